@@ -1,0 +1,34 @@
+//! # pneubench-core
+//!
+//! The part of pneubench that would run on the servo board: `#![no_std]`, no heap, no
+//! `unsafe`. It holds
+//!
+//! - [`units`]: the few non-SI units the thesis speaks in (inch, psi), converted at the edges;
+//! - [`rig`]: the rig's parameters with the thesis's defaults (Table 4.1, section 2.3) and the
+//!   piston areas of eqs. 3.6 and 3.7;
+//! - [`trajectory`]: tracking functions (step, sine, point list) with analytic derivatives;
+//! - [`control`]: the three sliding-mode schemes of chapter 4 (eqs. 4.7 to 4.18) and their gain
+//!   presets (Tables 4.1 and 5.13);
+//! - [`estimator`]: velocity from encoder counts;
+//! - [`signal_chain`]: force to chamber pressure, to valve current, to board voltage, and the
+//!   sensors' volts back to SI.
+//!
+//! Everything here is plain `f64` arithmetic on values passed in: time enters as an argument,
+//! so a run is reproducible from its inputs alone.
+#![no_std]
+#![forbid(unsafe_code)]
+
+pub mod control;
+pub mod estimator;
+pub mod rig;
+pub mod signal_chain;
+pub mod trajectory;
+pub mod units;
+
+pub use control::{
+    GainPreset, LawModel, LawOutput, MeasuredState, Scheme, SlidingModeGains, SlidingModeLaw,
+};
+pub use estimator::VelocityEstimator;
+pub use rig::RigParameters;
+pub use signal_chain::{ChamberCommand, SignalChain};
+pub use trajectory::{ReferenceState, Trajectory, TrajectoryPoint};
