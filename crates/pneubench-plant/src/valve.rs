@@ -1,0 +1,197 @@
+//! The pressure-regulating valves (thesis section 3.2), one per chamber.
+//!
+//! The input is the pressure the valve is told to regulate to (from the valve current), Pa; the
+//! output is the chamber pressure, Pa, clipped to `[0, max_pressure_pa]` (the regulator cannot
+//! exceed its supply nor go below atmosphere: pressures are gauge).
+//!
+//! - `Ideal`: the chamber pressure is the command.
+//! - `Fopdt`, eq. 3.9: `P(s)/R(s) = K exp(-t0 s) / (tau s + 1)`. The dead time is a ring buffer
+//!   of `round(t0 / dt)` integrator steps, so it is exact to one step; the lag is the exact
+//!   discretisation of the first-order system for an input held over the step,
+//!   `p += (K r - p)(1 - exp(-dt / tau))`.
+//! - `SecondOrder`, eqs. 3.10 to 3.12: the dead time replaced by a second lag,
+//!   `K / ((tau s + 1)(t0 s + 1))`, as two such stages in cascade (the second fed the mean of
+//!   the first stage's output over the step).
+//!
+//! Both valves start vented (0 Pa), with the dead-time buffer full of zeros.
+
+/// Which valve model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ValveKind {
+    /// Chamber pressure equals the command.
+    Ideal,
+    /// First order plus dead time, eq. 3.9.
+    Fopdt,
+    /// Two first-order lags, eq. 3.11.
+    SecondOrder,
+}
+
+impl ValveKind {
+    /// The config name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ValveKind::Ideal => "ideal",
+            ValveKind::Fopdt => "fopdt",
+            ValveKind::SecondOrder => "second_order",
+        }
+    }
+}
+
+/// Valve model parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ValveParameters {
+    /// Model.
+    pub kind: ValveKind,
+    /// Static gain K (chamber pressure per commanded pressure).
+    pub gain: f64,
+    /// Time constant tau, s. Thesis: response below 20 ms.
+    pub time_constant_s: f64,
+    /// Dead time t0, s. Thesis: 30 ms.
+    pub dead_time_s: f64,
+    /// Highest output pressure, Pa.
+    pub max_pressure_pa: f64,
+}
+
+/// One valve with its state.
+#[derive(Debug, Clone)]
+pub struct Valve {
+    kind: ValveKind,
+    gain: f64,
+    max_pressure_pa: f64,
+    /// Per-step retention of the first lag, exp(-dt/tau).
+    retain_lag: f64,
+    /// Per-step retention of the second lag (second order), exp(-dt/t0).
+    retain_second: f64,
+    delay: Vec<f64>,
+    head: usize,
+    first_stage_pa: f64,
+    output_pa: f64,
+}
+
+fn retention(dt_s: f64, time_constant_s: f64) -> f64 {
+    if time_constant_s > 0.0 {
+        (-dt_s / time_constant_s).exp()
+    } else {
+        0.0
+    }
+}
+
+impl Valve {
+    /// A vented valve stepped every `dt_s`.
+    pub fn new(parameters: &ValveParameters, dt_s: f64) -> Self {
+        let delay_steps = match parameters.kind {
+            ValveKind::Fopdt => (parameters.dead_time_s / dt_s).round() as usize,
+            ValveKind::Ideal | ValveKind::SecondOrder => 0,
+        };
+        Self {
+            kind: parameters.kind,
+            gain: parameters.gain,
+            max_pressure_pa: parameters.max_pressure_pa,
+            retain_lag: retention(dt_s, parameters.time_constant_s),
+            retain_second: retention(dt_s, parameters.dead_time_s),
+            delay: vec![0.0; delay_steps],
+            head: 0,
+            first_stage_pa: 0.0,
+            output_pa: 0.0,
+        }
+    }
+
+    /// The dead time this valve applies, in integrator steps.
+    pub fn delay_steps(&self) -> usize {
+        self.delay.len()
+    }
+
+    /// The chamber pressure now, Pa.
+    pub fn output_pa(&self) -> f64 {
+        self.output_pa
+    }
+
+    /// Advances one integrator step with `command_pa` held over it; returns the new pressure.
+    pub fn step(&mut self, command_pa: f64) -> f64 {
+        let target = self.gain * command_pa;
+        let unclipped = match self.kind {
+            ValveKind::Ideal => target,
+            ValveKind::Fopdt => {
+                let delayed = if self.delay.is_empty() {
+                    target
+                } else {
+                    let oldest = self.delay[self.head];
+                    self.delay[self.head] = target;
+                    self.head = (self.head + 1) % self.delay.len();
+                    oldest
+                };
+                delayed + (self.output_pa - delayed) * self.retain_lag
+            }
+            ValveKind::SecondOrder => {
+                let before = self.first_stage_pa;
+                self.first_stage_pa = target + (before - target) * self.retain_lag;
+                let feed = 0.5 * (before + self.first_stage_pa);
+                feed + (self.output_pa - feed) * self.retain_second
+            }
+        };
+        self.output_pa = unclipped.clamp(0.0, self.max_pressure_pa);
+        self.output_pa
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(kind: ValveKind, tau: f64, dead: f64) -> ValveParameters {
+        ValveParameters {
+            kind,
+            gain: 1.0,
+            time_constant_s: tau,
+            dead_time_s: dead,
+            max_pressure_pa: 689_476.0,
+        }
+    }
+
+    /// Eq. 3.9 step response: nothing until t0, then 1 - exp(-(t - t0)/tau), settling to the
+    /// command; the dead time exact to one integrator step.
+    #[test]
+    fn fopdt_step_response_is_exact() {
+        let dt = 1e-4;
+        let (tau, dead) = (0.02, 0.03);
+        let mut valve = Valve::new(&params(ValveKind::Fopdt, tau, dead), dt);
+        assert_eq!(valve.delay_steps(), 300);
+        let command = 3.0e5;
+        let mut first_rise_step = None;
+        for n in 1..=20_000 {
+            let p = valve.step(command);
+            if p > 0.0 && first_rise_step.is_none() {
+                first_rise_step = Some(n);
+            }
+            let t = n as f64 * dt;
+            let expected = if t > dead {
+                command * (1.0 - (-(t - dead) / tau).exp())
+            } else {
+                0.0
+            };
+            assert!((p - expected).abs() < 1e-6 * command, "t = {t}: {p} vs {expected}");
+        }
+        // Output first moves on step 301, i.e. after exactly 300 steps = 30 ms of dead time.
+        assert_eq!(first_rise_step, Some(301));
+        assert!((valve.output_pa() - command).abs() < 1e-9 * command);
+    }
+
+    #[test]
+    fn second_order_settles_without_overshoot() {
+        let mut valve = Valve::new(&params(ValveKind::SecondOrder, 0.02, 0.03), 1e-4);
+        let mut previous = 0.0;
+        for _ in 0..20_000 {
+            let p = valve.step(2.0e5);
+            assert!(p >= previous - 1e-9 && p <= 2.0e5 + 1e-6);
+            previous = p;
+        }
+        assert!((previous - 2.0e5).abs() < 1.0);
+    }
+
+    #[test]
+    fn output_is_clipped_to_the_supply() {
+        let mut valve = Valve::new(&params(ValveKind::Ideal, 0.0, 0.0), 1e-4);
+        assert_eq!(valve.step(1.0e7), 689_476.0);
+        assert_eq!(valve.step(-5.0), 0.0);
+    }
+}
