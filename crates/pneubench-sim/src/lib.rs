@@ -1,14 +1,47 @@
-pub fn add(left: u64, right: u64) -> u64 {
-    left + right
+//! # pneubench-sim
+//!
+//! Experiments on the simulated rig: the config format ([`config`]), validation and the closed
+//! loop in `sampled` or `continuous` mode ([`experiment`]), the per-period trace
+//! ([`trace`], written as `trace.csv`) and the metrics ([`metrics`], written as
+//! `metrics.json`).
+//!
+//! ```
+//! use pneubench_sim::{Config, Experiment};
+//! let config = Config::from_toml_str("[run]\nduration_s = 0.5", "<inline>").unwrap();
+//! let experiment = Experiment::from_config(&config, "<inline>").unwrap();
+//! let outcome = experiment.simulate();
+//! assert_eq!(outcome.trace.rows.len(), 501);
+//! ```
+
+pub mod config;
+pub mod experiment;
+pub mod metrics;
+pub mod trace;
+
+pub use config::{Config, ConfigError};
+pub use experiment::{Experiment, OwnedTrajectory};
+pub use metrics::Metrics;
+pub use trace::{Trace, TraceRow};
+
+/// A run's trace and metrics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// The trace.
+    pub trace: Trace,
+    /// Its metrics.
+    pub metrics: Metrics,
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn it_works() {
-        let result = add(2, 2);
-        assert_eq!(result, 4);
+impl Experiment {
+    /// Runs the experiment and computes its metrics.
+    pub fn simulate(&self) -> Outcome {
+        let trace = self.run();
+        let metrics = metrics::compute(
+            &trace.rows,
+            &self.trajectory,
+            self.initial_position_m,
+            &self.metrics,
+        );
+        Outcome { trace, metrics }
     }
 }
