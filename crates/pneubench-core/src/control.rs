@@ -340,9 +340,9 @@ impl SlidingModeLaw {
             + mu_v * x_dot
             + mu_c * sign(x_dot);
         let switching_force_n = match self.scheme {
-            Scheme::Smc1 => k * saturated,                                   // eq. 4.9
+            Scheme::Smc1 => k * saturated, // eq. 4.9
             Scheme::Smc2 => m * k * libm::pow(libm::fabs(s), exponent) * saturated, // eq. 4.14
-            Scheme::Smc3 => m * (k * s + zeta * saturated),                  // eq. 4.18
+            Scheme::Smc3 => m * (k * s + zeta * saturated), // eq. 4.18
         };
         let force_n = equivalent_force_n + switching_force_n;
         if !force_n.is_finite() {
@@ -434,10 +434,9 @@ mod tests {
             let out = law.update(&reference, &measured);
             assert!(out.sliding_variable.abs() < 1e-15);
             let m = law.model;
-            let x_ddot = (out.force_n
-                - m.viscous_friction_ns_per_m * velocity
-                - m.coulomb_friction_n)
-                / m.mass_kg;
+            let x_ddot =
+                (out.force_n - m.viscous_friction_ns_per_m * velocity - m.coulomb_friction_n)
+                    / m.mass_kg;
             let s_dot = lambda * (reference.velocity_mps - velocity)
                 + (reference.acceleration_mps2 - x_ddot);
             assert!(s_dot.abs() < 1e-12, "{scheme:?}: s' = {s_dot}");
@@ -462,7 +461,10 @@ mod tests {
                 }
             }
             let band_mm = lo * 1000.0;
-            assert!((band_mm - expected).abs() < 0.0015, "{scheme:?}: {band_mm} mm");
+            assert!(
+                (band_mm - expected).abs() < 0.0015,
+                "{scheme:?}: {band_mm} mm"
+            );
         }
     }
 
@@ -499,6 +501,9 @@ mod tests {
             assert_eq!(Scheme::from_name(scheme.name()), Some(scheme));
         }
         assert_eq!(GainPreset::Chapter5Weights.gains(Scheme::Smc3).k, 100.0);
-        assert_eq!(GainPreset::Chapter5Weights.gains(Scheme::Smc3).boundary, 0.015);
+        assert_eq!(
+            GainPreset::Chapter5Weights.gains(Scheme::Smc3).boundary,
+            0.015
+        );
     }
 }

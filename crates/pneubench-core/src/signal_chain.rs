@@ -156,7 +156,11 @@ impl LinearSensor {
 
     /// The output voltage for a value, clipped to the output range.
     pub fn to_volts(&self, value: f64) -> f64 {
-        let lowest = if self.bipolar { -self.full_scale_v } else { 0.0 };
+        let lowest = if self.bipolar {
+            -self.full_scale_v
+        } else {
+            0.0
+        };
         (self.full_scale_v * value / self.range).clamp(lowest, self.full_scale_v)
     }
 
@@ -167,7 +171,11 @@ impl LinearSensor {
 
     /// Whether a voltage is at (or past) the end of the output range.
     pub fn is_saturated(&self, volts: f64) -> bool {
-        let lowest = if self.bipolar { -self.full_scale_v } else { 0.0 };
+        let lowest = if self.bipolar {
+            -self.full_scale_v
+        } else {
+            0.0
+        };
         volts >= self.full_scale_v || (self.bipolar && volts <= lowest)
     }
 }

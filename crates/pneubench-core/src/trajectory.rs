@@ -157,9 +157,18 @@ mod tests {
     #[test]
     fn points_interpolate_and_hold() {
         let points = [
-            TrajectoryPoint { t_s: 0.0, position_m: 0.0 },
-            TrajectoryPoint { t_s: 1.0, position_m: 0.01 },
-            TrajectoryPoint { t_s: 2.0, position_m: 0.01 },
+            TrajectoryPoint {
+                t_s: 0.0,
+                position_m: 0.0,
+            },
+            TrajectoryPoint {
+                t_s: 1.0,
+                position_m: 0.01,
+            },
+            TrajectoryPoint {
+                t_s: 2.0,
+                position_m: 0.01,
+            },
         ];
         let trajectory = Trajectory::Points(&points);
         let mid = trajectory.sample(0.25);
@@ -168,6 +177,9 @@ mod tests {
         assert_eq!(trajectory.sample(-1.0).position_m, 0.0);
         assert_eq!(trajectory.sample(1.5).velocity_mps, 0.0);
         assert_eq!(trajectory.sample(9.0).position_m, 0.01);
-        assert_eq!(Trajectory::Points(&[]).sample(1.0), ReferenceState::default());
+        assert_eq!(
+            Trajectory::Points(&[]).sample(1.0),
+            ReferenceState::default()
+        );
     }
 }

@@ -22,13 +22,15 @@
 //! Sticking: at rest the piston stays put, exactly, while the driving force
 //! `|P1 A1 - P2 A2 - F_spring + F_stop + F_ext|` is at most the static friction `mu_s(dir, x)`;
 //! it breaks away when the force exceeds it and then slides against Coulomb friction. A moving
-//! piston whose velocity would cross zero within a step stops at the crossing and sticks. No
-//! creep, no chatter at rest.
+//! piston whose velocity reaches zero within a step stops at that instant (found exactly), and
+//! for the rest of the step sticks or, if the force exceeds static friction, moves off the other
+//! way. No creep, no chatter at rest.
 //!
 //! ## Integrator
 //!
 //! Fixed step `dt` (sub-steps of the control period). Over one step the pressures, spring,
-//! stop and Coulomb forces are held and the viscous term is integrated exactly:
+//! stop and Coulomb forces are held (the pressures at their mean over the step, exact for
+//! the ideal and first-order valves) and the viscous term is integrated exactly:
 //!
 //! ```text
 //! beta = c / m,  v(h) = F/c + (v0 - F/c) exp(-beta h),
@@ -49,7 +51,7 @@ pub mod valve;
 
 pub use friction::FrictionParameters;
 pub use sensors::{SensorParameters, SensorReading, Sensors};
-pub use valve::{Valve, ValveKind, ValveParameters};
+pub use valve::{Valve, ValveKind, ValveParameters, ValveStep};
 
 use pneubench_core::RigParameters;
 
@@ -238,8 +240,9 @@ impl Plant {
 
     /// Advances one integrator step with the valve commands (Pa) held over it.
     pub fn step(&mut self, command_pa: [f64; 2]) {
-        let chamber1_pa = self.valves[0].step(command_pa[0]);
-        let chamber2_pa = self.valves[1].step(command_pa[1]);
+        let valve1 = self.valves[0].step_with_mean(command_pa[0]);
+        let valve2 = self.valves[1].step_with_mean(command_pa[1]);
+        let (chamber1_pa, chamber2_pa) = (valve1.end_pa, valve2.end_pa);
         let p = &self.parameters;
         let h = self.dt_s;
         let mass = p.total_mass_kg();
@@ -249,21 +252,29 @@ impl Plant {
             ..
         } = self.state;
 
+        // The pressures' mean over the step drives the piston.
+        let (mean1, mean2) = (valve1.mean_pa, valve2.mean_pa);
         let piston_force_n = chamber1_pa * self.bore_area_m2 - chamber2_pa * self.rod_side_area_m2;
+        let pressure_force_n = mean1 * self.bore_area_m2 - mean2 * self.rod_side_area_m2;
         let end_stop_force_n = self.end_stop_force_n(x0, v0);
-        let driving_n = piston_force_n - p.spring_force_n + end_stop_force_n + self.external_force_n;
+        let driving_n =
+            pressure_force_n - p.spring_force_n + end_stop_force_n + self.external_force_n;
         let friction = &p.friction;
 
-        let (x, v, stuck) = if self.state.stuck || v0 == 0.0 {
+        // From rest: stay stuck, or break away in the direction of the push, for `span` s.
+        let from_rest = |x_rest: f64, span: f64| {
             let push = direction_of(driving_n);
-            if driving_n.abs() <= friction.static_n(push, x0) {
-                (x0, 0.0, true)
+            if driving_n.abs() <= friction.static_n(push, x_rest) {
+                (x_rest, 0.0, true)
             } else {
                 let c = friction.viscous_ns_per_m(push) + p.damper_ns_per_m;
-                let net = driving_n - push * friction.coulomb_n(push, x0);
-                let (x, v) = exact_step(x0, 0.0, net, c, mass, h);
+                let net = driving_n - push * friction.coulomb_n(push, x_rest);
+                let (x, v) = exact_step(x_rest, 0.0, net, c, mass, span);
                 (x, v, false)
             }
+        };
+        let (x, v, stuck) = if self.state.stuck || v0 == 0.0 {
+            from_rest(x0, h)
         } else {
             let moving = direction_of(v0);
             let c = friction.viscous_ns_per_m(moving) + p.damper_ns_per_m;
@@ -272,10 +283,11 @@ impl Plant {
             if v * moving > 0.0 {
                 (x, v, false)
             } else {
-                // The velocity crosses zero inside the step: stop there and stick.
+                // The velocity reaches zero inside the step: stop there, then stick or move
+                // off again for the rest of the step.
                 let t_stop = time_to_stop(v0, net, c, mass).clamp(0.0, h);
                 let (x_stop, _) = exact_step(x0, v0, net, c, mass, t_stop);
-                (x_stop, 0.0, true)
+                from_rest(x_stop, h - t_stop)
             }
         };
 

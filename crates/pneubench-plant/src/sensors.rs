@@ -194,7 +194,11 @@ mod tests {
             adc_bits: 0,
             ..SensorParameters::default()
         };
-        let read = |seed| Sensors::new(params, seed).read(0.0, 2.0e5, 0.0, 0.0).chamber1_pa;
+        let read = |seed| {
+            Sensors::new(params, seed)
+                .read(0.0, 2.0e5, 0.0, 0.0)
+                .chamber1_pa
+        };
         assert_eq!(read(7), read(7));
         assert_ne!(read(7), read(8));
     }

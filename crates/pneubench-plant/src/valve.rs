@@ -52,6 +52,15 @@ pub struct ValveParameters {
     pub max_pressure_pa: f64,
 }
 
+/// A valve's pressure over one integrator step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ValveStep {
+    /// Pressure at the end of the step, Pa.
+    pub end_pa: f64,
+    /// Mean pressure over the step, Pa.
+    pub mean_pa: f64,
+}
+
 /// One valve with its state.
 #[derive(Debug, Clone)]
 pub struct Valve {
@@ -62,6 +71,8 @@ pub struct Valve {
     retain_lag: f64,
     /// Per-step retention of the second lag (second order), exp(-dt/t0).
     retain_second: f64,
+    /// Mean over a step of a unit first-order transient, (tau/dt)(1 - exp(-dt/tau)).
+    mean_lag: f64,
     delay: Vec<f64>,
     head: usize,
     first_stage_pa: f64,
@@ -89,6 +100,12 @@ impl Valve {
             max_pressure_pa: parameters.max_pressure_pa,
             retain_lag: retention(dt_s, parameters.time_constant_s),
             retain_second: retention(dt_s, parameters.dead_time_s),
+            mean_lag: if parameters.time_constant_s > 0.0 {
+                parameters.time_constant_s / dt_s
+                    * (1.0 - retention(dt_s, parameters.time_constant_s))
+            } else {
+                0.0
+            },
             delay: vec![0.0; delay_steps],
             head: 0,
             first_stage_pa: 0.0,
@@ -106,11 +123,19 @@ impl Valve {
         self.output_pa
     }
 
-    /// Advances one integrator step with `command_pa` held over it; returns the new pressure.
+    /// Advances one integrator step with `command_pa` held over it; returns the pressure at
+    /// the end of the step.
     pub fn step(&mut self, command_pa: f64) -> f64 {
+        self.step_with_mean(command_pa).end_pa
+    }
+
+    /// Advances one integrator step and returns the pressure at its end and its mean over the
+    /// step (exact for the ideal and first-order models, trapezoidal for the second-order one).
+    pub fn step_with_mean(&mut self, command_pa: f64) -> ValveStep {
         let target = self.gain * command_pa;
-        let unclipped = match self.kind {
-            ValveKind::Ideal => target,
+        let start = self.output_pa;
+        let (end, mean) = match self.kind {
+            ValveKind::Ideal => (target, target),
             ValveKind::Fopdt => {
                 let delayed = if self.delay.is_empty() {
                     target
@@ -120,17 +145,25 @@ impl Valve {
                     self.head = (self.head + 1) % self.delay.len();
                     oldest
                 };
-                delayed + (self.output_pa - delayed) * self.retain_lag
+                (
+                    delayed + (start - delayed) * self.retain_lag,
+                    delayed + (start - delayed) * self.mean_lag,
+                )
             }
             ValveKind::SecondOrder => {
                 let before = self.first_stage_pa;
                 self.first_stage_pa = target + (before - target) * self.retain_lag;
                 let feed = 0.5 * (before + self.first_stage_pa);
-                feed + (self.output_pa - feed) * self.retain_second
+                let end = feed + (start - feed) * self.retain_second;
+                (end, 0.5 * (start + end))
             }
         };
-        self.output_pa = unclipped.clamp(0.0, self.max_pressure_pa);
-        self.output_pa
+        let clip = |p: f64| p.clamp(0.0, self.max_pressure_pa);
+        self.output_pa = clip(end);
+        ValveStep {
+            end_pa: self.output_pa,
+            mean_pa: clip(mean),
+        }
     }
 }
 
@@ -169,11 +202,27 @@ mod tests {
             } else {
                 0.0
             };
-            assert!((p - expected).abs() < 1e-6 * command, "t = {t}: {p} vs {expected}");
+            assert!(
+                (p - expected).abs() < 1e-6 * command,
+                "t = {t}: {p} vs {expected}"
+            );
         }
         // Output first moves on step 301, i.e. after exactly 300 steps = 30 ms of dead time.
         assert_eq!(first_rise_step, Some(301));
         assert!((valve.output_pa() - command).abs() < 1e-9 * command);
+    }
+
+    /// The mean over a step of the first-order response is the integral of the analytic one.
+    #[test]
+    fn fopdt_mean_is_the_integral_over_the_step() {
+        let (dt, tau, command) = (1e-3, 0.02, 1.0e5);
+        let mut valve = Valve::new(&params(ValveKind::Fopdt, tau, 0.0), dt);
+        for n in 0..50 {
+            let step = valve.step_with_mean(command);
+            let (t0, t1) = (n as f64 * dt, (n + 1) as f64 * dt);
+            let integral = command * (dt + tau * ((-t1 / tau).exp() - (-t0 / tau).exp()));
+            assert!((step.mean_pa * dt - integral).abs() < 1e-9 * command);
+        }
     }
 
     #[test]

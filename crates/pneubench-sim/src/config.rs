@@ -8,8 +8,9 @@
 //!   viscous friction plus damper, forward Coulomb friction): a perfect model unless a key
 //!   says otherwise;
 //! - gains come from the `gains` preset for the chosen `scheme`; single keys override them;
-//! - `[metrics] rms_window_start_s = 1.0`: RMS and maximum error exclude the first second,
-//!   the convergence from the initial error (the thesis does not state its window).
+//! - `[metrics] rms_window_start_s` defaults to 1 s (half the run if shorter): RMS and maximum
+//!   error exclude the convergence from the initial error (the thesis does not state its
+//!   window).
 
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -18,12 +19,12 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("cannot read config {path}: {source}")]
+    #[error("cannot read config {path}: {cause}")]
     Read {
         /// The file.
         path: PathBuf,
         /// Why.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The TOML is malformed, has an unknown key or a value of the wrong type.
     #[error("invalid config {origin}: {message}")]
@@ -354,7 +355,7 @@ impl Default for RunConfig {
             duration_s: 2.0,
             control: ControlMode::Sampled,
             control_rate_hz: 1000.0,
-            integrator_substeps: 10,
+            integrator_substeps: 20,
             seed: 1,
         }
     }
@@ -366,8 +367,10 @@ impl Default for RunConfig {
 pub struct MetricsConfig {
     /// Accuracy band of `time_to_band_s`, mm.
     pub band_mm: f64,
-    /// Start of the RMS and maximum-error window, s.
-    pub rms_window_start_s: f64,
+    /// Start of the RMS and maximum-error window, s (default: 1 s, or half the run if that
+    /// is shorter).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rms_window_start_s: Option<f64>,
     /// Length of the final window over which the steady-state position is averaged, s.
     pub settle_window_s: f64,
 }
@@ -376,7 +379,7 @@ impl Default for MetricsConfig {
     fn default() -> Self {
         Self {
             band_mm: 0.1,
-            rms_window_start_s: 1.0,
+            rms_window_start_s: None,
             settle_window_s: 0.2,
         }
     }
@@ -398,6 +401,14 @@ pub struct Config {
     pub metrics: MetricsConfig,
 }
 
+/// The config name of an enum value (`smc2`, `table_4_1`, `fopdt`, ...).
+pub fn name_of<T: Serialize>(value: &T) -> String {
+    match serde_json::to_value(value) {
+        Ok(serde_json::Value::String(name)) => name,
+        _ => String::from("?"),
+    }
+}
+
 impl Config {
     /// Parses TOML text; `origin` names it in errors (a path or "<inline>").
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
@@ -409,9 +420,9 @@ impl Config {
 
     /// Reads and parses a TOML file.
     pub fn from_path(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
             path: path.to_path_buf(),
-            source,
+            cause,
         })?;
         Self::from_toml_str(&text, &path.display().to_string())
     }

@@ -18,7 +18,9 @@ use crate::config::{
 use crate::trace::{Trace, TraceRow};
 use pneubench_core::control::{GainPreset, LawModel, Scheme, SlidingModeGains, SlidingModeLaw};
 use pneubench_core::signal_chain::{LinearSensor, SignalChain};
-use pneubench_core::{MeasuredState, RigParameters, Trajectory, TrajectoryPoint, VelocityEstimator};
+use pneubench_core::{
+    MeasuredState, RigParameters, Trajectory, TrajectoryPoint, VelocityEstimator,
+};
 use pneubench_plant::{
     FrictionParameters, Plant, PlantParameters, SensorParameters, Sensors, ValveKind,
     ValveParameters,
@@ -137,7 +139,13 @@ struct Check<'a> {
 }
 
 impl Check<'_> {
-    fn fail(&self, section: &'static str, key: &str, value: impl ToString, accepted: &str) -> ConfigError {
+    fn fail(
+        &self,
+        section: &'static str,
+        key: &str,
+        value: impl ToString,
+        accepted: &str,
+    ) -> ConfigError {
         ConfigError::Invalid {
             origin: self.origin.to_string(),
             section,
@@ -155,7 +163,12 @@ impl Check<'_> {
         }
     }
 
-    fn non_negative(&self, section: &'static str, key: &str, value: f64) -> Result<f64, ConfigError> {
+    fn non_negative(
+        &self,
+        section: &'static str,
+        key: &str,
+        value: f64,
+    ) -> Result<f64, ConfigError> {
         if value.is_finite() && value >= 0.0 {
             Ok(value)
         } else {
@@ -210,16 +223,30 @@ impl Experiment {
         const PLANT: &str = "plant";
         check.positive(PLANT, "moving_mass_kg", p.moving_mass_kg)?;
         check.non_negative(PLANT, "added_mass_kg", p.added_mass_kg)?;
-        check.non_negative(PLANT, "viscous_friction_ns_per_m", p.viscous_friction_ns_per_m)?;
+        check.non_negative(
+            PLANT,
+            "viscous_friction_ns_per_m",
+            p.viscous_friction_ns_per_m,
+        )?;
         check.non_negative(PLANT, "coulomb_friction_n", p.coulomb_friction_n)?;
         check.non_negative(PLANT, "damper_ns_per_m", p.damper_ns_per_m)?;
-        check.non_negative(PLANT, "back_cap_extra_friction_n", p.back_cap_extra_friction_n)?;
+        check.non_negative(
+            PLANT,
+            "back_cap_extra_friction_n",
+            p.back_cap_extra_friction_n,
+        )?;
         check.positive(PLANT, "back_cap_zone_m", p.back_cap_zone_m)?;
         let viscous_backward = p
             .viscous_friction_backward_ns_per_m
             .unwrap_or(p.viscous_friction_ns_per_m);
-        check.non_negative(PLANT, "viscous_friction_backward_ns_per_m", viscous_backward)?;
-        let coulomb_backward = p.coulomb_friction_backward_n.unwrap_or(p.coulomb_friction_n);
+        check.non_negative(
+            PLANT,
+            "viscous_friction_backward_ns_per_m",
+            viscous_backward,
+        )?;
+        let coulomb_backward = p
+            .coulomb_friction_backward_n
+            .unwrap_or(p.coulomb_friction_n);
         check.non_negative(PLANT, "coulomb_friction_backward_n", coulomb_backward)?;
         let static_backward = p.static_friction_backward_n.unwrap_or(p.static_friction_n);
         if !(p.static_friction_n.is_finite() && p.static_friction_n >= p.coulomb_friction_n) {
@@ -254,16 +281,41 @@ impl Experiment {
         check.non_negative(PLANT, "valve_time_constant_s", p.valve_time_constant_s)?;
         check.non_negative(PLANT, "valve_dead_time_s", p.valve_dead_time_s)?;
         check.non_negative(PLANT, "encoder_counts_per_inch", p.encoder_counts_per_inch)?;
-        check.positive(PLANT, "end_stop_stiffness_n_per_m", p.end_stop_stiffness_n_per_m)?;
-        check.non_negative(PLANT, "end_stop_damping_ns_per_m", p.end_stop_damping_ns_per_m)?;
-        check.positive(PLANT, "pressure_sensor_range_pa", p.pressure_sensor_range_pa)?;
-        check.positive(PLANT, "pressure_sensor_full_scale_v", p.pressure_sensor_full_scale_v)?;
-        check.non_negative(PLANT, "pressure_sensor_noise_pa", p.pressure_sensor_noise_pa)?;
+        check.positive(
+            PLANT,
+            "end_stop_stiffness_n_per_m",
+            p.end_stop_stiffness_n_per_m,
+        )?;
+        check.non_negative(
+            PLANT,
+            "end_stop_damping_ns_per_m",
+            p.end_stop_damping_ns_per_m,
+        )?;
+        check.positive(
+            PLANT,
+            "pressure_sensor_range_pa",
+            p.pressure_sensor_range_pa,
+        )?;
+        check.positive(
+            PLANT,
+            "pressure_sensor_full_scale_v",
+            p.pressure_sensor_full_scale_v,
+        )?;
+        check.non_negative(
+            PLANT,
+            "pressure_sensor_noise_pa",
+            p.pressure_sensor_noise_pa,
+        )?;
         check.positive(PLANT, "load_cell_range_n", p.load_cell_range_n)?;
         check.positive(PLANT, "load_cell_full_scale_v", p.load_cell_full_scale_v)?;
         check.non_negative(PLANT, "load_cell_noise_n", p.load_cell_noise_n)?;
         if p.adc_bits > 24 {
-            return Err(check.fail(PLANT, "adc_bits", p.adc_bits, "an integer from 0 (none) to 24"));
+            return Err(check.fail(
+                PLANT,
+                "adc_bits",
+                p.adc_bits,
+                "an integer from 0 (none) to 24",
+            ));
         }
 
         let rig = RigParameters {
@@ -408,7 +460,8 @@ impl Experiment {
         let t = &config.trajectory;
         const TRAJECTORY: &str = "trajectory";
         let stroke = p.stroke_m;
-        let initial_position_m = check.in_stroke("initial_position_mm", t.initial_position_mm, stroke)?;
+        let initial_position_m =
+            check.in_stroke("initial_position_mm", t.initial_position_mm, stroke)?;
         let trajectory = match t.kind {
             TrajectoryKind::Step => OwnedTrajectory::Step {
                 initial_m: initial_position_m,
@@ -459,8 +512,11 @@ impl Experiment {
                         ));
                     }
                     last_t = point.t_s;
-                    let position_m =
-                        check.in_stroke(&format!("points[{i}].position_mm"), point.position_mm, stroke)?;
+                    let position_m = check.in_stroke(
+                        &format!("points[{i}].position_mm"),
+                        point.position_mm,
+                        stroke,
+                    )?;
                     points.push(TrajectoryPoint {
                         t_s: point.t_s,
                         position_m,
@@ -474,7 +530,10 @@ impl Experiment {
         const METRICS: &str = "metrics";
         let metrics = MetricSettings {
             band_m: check.positive(METRICS, "band_mm", m.band_mm)? / 1000.0,
-            rms_window_start_s: check.non_negative(METRICS, "rms_window_start_s", m.rms_window_start_s)?,
+            rms_window_start_s: match m.rms_window_start_s {
+                Some(start) => check.non_negative(METRICS, "rms_window_start_s", start)?,
+                None => (0.5 * duration_s).min(1.0),
+            },
             settle_window_s: check.positive(METRICS, "settle_window_s", m.settle_window_s)?,
         };
         if metrics.rms_window_start_s >= duration_s {
@@ -602,7 +661,8 @@ impl Experiment {
                             position_m: now.position_m,
                             velocity_mps: now.velocity_mps,
                         };
-                        let (_, _, regulated) = actuate(self.law.update(&reference, &measured).force_n);
+                        let (_, _, regulated) =
+                            actuate(self.law.update(&reference, &measured).force_n);
                         plant.step(regulated);
                     }
                 }

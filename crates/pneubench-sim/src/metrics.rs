@@ -103,10 +103,16 @@ pub fn compute(
     let rms_error_mm = if window.is_empty() {
         0.0
     } else {
-        mm((window.iter().map(|r| r.error_m * r.error_m).sum::<f64>() / window.len() as f64).sqrt())
+        mm(
+            (window.iter().map(|r| r.error_m * r.error_m).sum::<f64>() / window.len() as f64)
+                .sqrt(),
+        )
     };
     let max_abs_error_mm = mm(window.iter().map(|r| r.error_m.abs()).fold(0.0, f64::max));
-    let max_pressure_pa = rows.iter().map(|r| r.p1_pa.max(r.p2_pa)).fold(0.0, f64::max);
+    let max_pressure_pa = rows
+        .iter()
+        .map(|r| r.p1_pa.max(r.p2_pa))
+        .fold(0.0, f64::max);
 
     let settle_start = (t_end - settings.settle_window_s).max(0.0);
     let settled: Vec<f64> = rows
@@ -157,19 +163,21 @@ pub fn compute(
             metrics.overshoot_pct = Some((100.0 * dir * (peak - ss) / span.abs()).max(0.0));
             let crossing = |fraction: f64| {
                 let level = x0 + fraction * span;
-                rows.iter().position(|r| dir * (r.x_encoder_m - level) >= 0.0).map(|i| {
-                    if i == 0 {
-                        rows[0].t_s
-                    } else {
-                        let (a, b) = (&rows[i - 1], &rows[i]);
-                        let (ya, yb) = (a.x_encoder_m, b.x_encoder_m);
-                        if yb == ya {
-                            b.t_s
+                rows.iter()
+                    .position(|r| dir * (r.x_encoder_m - level) >= 0.0)
+                    .map(|i| {
+                        if i == 0 {
+                            rows[0].t_s
                         } else {
-                            a.t_s + (level - ya) / (yb - ya) * (b.t_s - a.t_s)
+                            let (a, b) = (&rows[i - 1], &rows[i]);
+                            let (ya, yb) = (a.x_encoder_m, b.x_encoder_m);
+                            if yb == ya {
+                                b.t_s
+                            } else {
+                                a.t_s + (level - ya) / (yb - ya) * (b.t_s - a.t_s)
+                            }
                         }
-                    }
-                })
+                    })
             };
             if let (Some(t10), Some(t90)) = (crossing(0.1), crossing(0.9)) {
                 metrics.rise_time_10_90_s = Some(t90 - t10);

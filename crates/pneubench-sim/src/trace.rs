@@ -73,21 +73,21 @@ pub struct Trace {
 #[derive(Debug, thiserror::Error)]
 pub enum TraceError {
     /// I/O or CSV error.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Csv {
         /// The file.
         path: String,
         /// Why.
-        source: csv::Error,
+        cause: csv::Error,
     },
 }
 
 impl Trace {
     /// Writes the trace as CSV with a header row.
     pub fn write_csv(&self, path: &Path) -> Result<(), TraceError> {
-        let wrap = |source| TraceError::Csv {
+        let wrap = |cause| TraceError::Csv {
             path: path.display().to_string(),
-            source,
+            cause,
         };
         let mut writer = csv::Writer::from_path(path).map_err(wrap)?;
         self.write_to(&mut writer).map_err(wrap)?;
@@ -95,7 +95,10 @@ impl Trace {
     }
 
     /// Writes the trace as CSV to any writer.
-    pub fn write_to<W: std::io::Write>(&self, writer: &mut csv::Writer<W>) -> Result<(), csv::Error> {
+    pub fn write_to<W: std::io::Write>(
+        &self,
+        writer: &mut csv::Writer<W>,
+    ) -> Result<(), csv::Error> {
         for row in &self.rows {
             writer.serialize(row)?;
         }
@@ -104,9 +107,9 @@ impl Trace {
 
     /// Reads a trace written by [`Trace::write_csv`].
     pub fn read_csv(path: &Path) -> Result<Self, TraceError> {
-        let wrap = |source| TraceError::Csv {
+        let wrap = |cause| TraceError::Csv {
             path: path.display().to_string(),
-            source,
+            cause,
         };
         let mut reader = csv::Reader::from_path(path).map_err(wrap)?;
         let rows = reader
@@ -115,4 +118,9 @@ impl Trace {
             .map_err(wrap)?;
         Ok(Self { rows })
     }
+}
+
+/// A CSV writer configured as pneubench writes traces.
+pub fn csv_writer<W: std::io::Write>(inner: W) -> csv::Writer<W> {
+    csv::WriterBuilder::new().from_writer(inner)
 }

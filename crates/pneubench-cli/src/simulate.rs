@@ -1,0 +1,97 @@
+//! `pneubench simulate CONFIG.toml [--out DIR] [--format text|json]`.
+
+use crate::output::{Format, create_dir, write_atomically};
+use anyhow::Context;
+use pneubench_sim::config::name_of;
+use pneubench_sim::{Config, Experiment, Metrics};
+use std::path::PathBuf;
+
+/// Arguments of `simulate`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The experiment config (TOML).
+    config: PathBuf,
+    /// Where to write trace.csv, metrics.json and config.toml [default: out/<config name>].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// What to print on stdout.
+    #[arg(long, value_enum, default_value = "text")]
+    format: Format,
+}
+
+/// Runs `simulate`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let origin = args.config.display().to_string();
+    let config = Config::from_path(&args.config)?;
+    let experiment = Experiment::from_config(&config, &origin)?;
+    let out = args.out.unwrap_or_else(|| {
+        let stem = args
+            .config
+            .file_stem()
+            .map_or_else(|| "simulate".into(), |s| s.to_string_lossy().into_owned());
+        PathBuf::from("out").join(stem)
+    });
+    create_dir(&out)?;
+    let outcome = experiment.simulate();
+
+    let mut csv = Vec::new();
+    {
+        let mut writer = pneubench_sim::trace::csv_writer(&mut csv);
+        outcome
+            .trace
+            .write_to(&mut writer)
+            .context("cannot format the trace")?;
+        writer.flush().context("cannot format the trace")?;
+    }
+    write_atomically(&out.join("trace.csv"), &csv)?;
+    let metrics_json = serde_json::to_string_pretty(&outcome.metrics)? + "\n";
+    write_atomically(&out.join("metrics.json"), metrics_json.as_bytes())?;
+    write_atomically(&out.join("config.toml"), config.to_toml_string().as_bytes())?;
+
+    match args.format {
+        Format::Json => println!("{}", serde_json::to_string(&outcome.metrics)?),
+        Format::Text => print_text(&config, &outcome.metrics, &out),
+    }
+    Ok(())
+}
+
+fn show(value: Option<f64>, unit: &str, digits: usize) -> String {
+    value.map_or_else(|| "none".to_string(), |v| format!("{v:.digits$} {unit}"))
+}
+
+fn print_text(config: &Config, m: &Metrics, out: &std::path::Path) {
+    let c = &config.controller;
+    println!(
+        "{} {} ({} gains), {} mode at {} Hz, {} valve, {} s",
+        name_of(&c.scheme),
+        m.trajectory,
+        name_of(&c.gains),
+        name_of(&config.run.control),
+        config.run.control_rate_hz,
+        name_of(&config.plant.valve),
+        config.run.duration_s
+    );
+    println!(
+        "  time_to_band_s     {}  (|error| <= {} mm from then on)",
+        show(m.time_to_band_s, "s", 3),
+        m.band_mm
+    );
+    println!("  overshoot_mm       {}", show(m.overshoot_mm, "mm", 4));
+    println!("  ss_position_mm     {}", show(m.ss_position_mm, "mm", 4));
+    println!("  sse_mm             {}", show(m.sse_mm, "mm", 4));
+    println!(
+        "  rms_error_mm       {:.4} mm  over {:.3} to {:.3} s",
+        m.rms_error_mm, m.rms_window_s[0], m.rms_window_s[1]
+    );
+    println!("  rise_time_10_90_s  {}", show(m.rise_time_10_90_s, "s", 3));
+    println!("  max_pressure_pa    {:.0} Pa", m.max_pressure_pa);
+    if config.plant.rod_diameter_m == pneubench_sim::config::PlantConfig::default().rod_diameter_m {
+        println!(
+            "  note: rod_diameter_m = 0.003175 is an assumption (the thesis does not give it)"
+        );
+    }
+    println!(
+        "  wrote {}/trace.csv, metrics.json, config.toml",
+        out.display()
+    );
+}
