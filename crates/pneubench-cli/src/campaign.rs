@@ -1,22 +1,136 @@
 //! `pneubench campaign NAME|FILE.toml --out DIR`.
 
+use crate::output::{create_dir, write_atomically};
+use anyhow::Context;
+use pneubench_lab::report::{ReportInfo, render, utc_now};
+use pneubench_lab::results::{Quantity, comparisons, to_csv, to_json};
+use pneubench_lab::{Campaign, RunResult};
+use pneubench_sim::config::SchemeName;
+use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::time::Instant;
 
 /// Arguments of `campaign`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// A built-in campaign (`thesis`) or a campaign file (TOML).
     campaign: String,
-    /// Output directory.
+    /// Output directory: results.csv, results.json, report.html, runs/*.csv.
     #[arg(long)]
     out: PathBuf,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 /// Runs `campaign`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::bail!(
-        "campaign {} -> {}: not built yet",
-        args.campaign,
+    let started = Instant::now();
+    let campaign = Campaign::load(&args.campaign)?;
+    if let Some(threads) = args.threads {
+        anyhow::ensure!(threads > 0, "--threads must be at least 1");
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_global()
+            .context("cannot start the worker threads")?;
+    }
+    let runs_dir = args.out.join("runs");
+    create_dir(&runs_dir)?;
+
+    let bar = if std::io::stdout().is_terminal() {
+        let bar = indicatif::ProgressBar::new(campaign.runs.len() as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {elapsed}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let results = campaign.run(Some(&runs_dir), &|| bar.inc(1))?;
+    bar.finish_and_clear();
+
+    write_atomically(&args.out.join("results.csv"), &to_csv(&results)?)?;
+    write_atomically(
+        &args.out.join("results.json"),
+        (to_json(&campaign, &results)? + "\n").as_bytes(),
+    )?;
+    let info = ReportInfo {
+        command: format!(
+            "pneubench campaign {} --out {}",
+            args.campaign,
+            args.out.display()
+        ),
+        date: utc_now(),
+    };
+    write_atomically(
+        &args.out.join("report.html"),
+        render(&campaign, &results, &info).as_bytes(),
+    )?;
+
+    print_summary(&campaign, &results);
+    println!(
+        "{} runs in {:.2} s; wrote {}/results.csv, results.json, report.html, runs/",
+        results.len(),
+        started.elapsed().as_secs_f64(),
         args.out.display()
-    )
+    );
+    Ok(())
+}
+
+fn show(value: Option<f64>) -> String {
+    value.map_or_else(|| "none".to_string(), |v| format!("{v:.3}"))
+}
+
+fn print_summary(campaign: &Campaign, results: &[RunResult]) {
+    let schemes = [SchemeName::Smc1, SchemeName::Smc2, SchemeName::Smc3];
+    let all = comparisons(campaign, results);
+    if campaign.tables.is_empty() {
+        println!(
+            "{:<44} {:>10} {:>10} {:>9} {:>9}",
+            "run", "t_band_s", "over_mm", "sse_mm", "rms_mm"
+        );
+        for r in results {
+            let m = &r.outcome.metrics;
+            println!(
+                "{:<44} {:>10} {:>10} {:>9} {:>9.4}",
+                r.spec.id,
+                show(m.time_to_band_s),
+                m.overshoot_mm.map_or("-".into(), |v| format!("{v:.4}")),
+                m.sse_mm.map_or("-".into(), |v| format!("{v:.4}")),
+                m.rms_error_mm
+            );
+        }
+        return;
+    }
+    println!("time to band in s (sine: RMS error in mm), ours (thesis)");
+    println!(
+        "{:<12} {:>18} {:>18} {:>18}",
+        "table", "scheme 1", "scheme 2", "scheme 3"
+    );
+    for table in &campaign.tables {
+        let quantity = if table.rms_error_mm.is_empty() {
+            Quantity::TimeToBandS
+        } else {
+            Quantity::RmsErrorMm
+        };
+        let cells: Vec<String> = schemes
+            .iter()
+            .map(|s| {
+                let ours = campaign
+                    .table_run(table, *s)
+                    .and_then(|i| quantity.ours(&results[i].outcome.metrics));
+                let thesis = all
+                    .iter()
+                    .find(|c| c.table == table.id && c.scheme == *s && c.quantity == quantity)
+                    .map(|c| format!(" ({:.3})", c.thesis))
+                    .unwrap_or_default();
+                format!("{}{thesis}", show(ours))
+            })
+            .collect();
+        println!(
+            "{:<12} {:>18} {:>18} {:>18}",
+            table.id, cells[0], cells[1], cells[2]
+        );
+    }
 }

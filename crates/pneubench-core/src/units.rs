@@ -3,7 +3,7 @@
 /// Metres in one inch (exact).
 pub const METRES_PER_INCH: f64 = 0.0254;
 /// Pascals in one psi (exact to the definition 1 lbf/in²).
-pub const PASCALS_PER_PSI: f64 = 6894.757_293_168_361;
+pub const PASCALS_PER_PSI: f64 = 6_894.757_293_168_361;
 /// Millimetres in one metre.
 pub const MM_PER_M: f64 = 1000.0;
 

@@ -1,14 +1,13 @@
-pub fn add(left: u64, right: u64) -> u64 {
-    left + right
-}
+//! # pneubench-lab
+//!
+//! The lab bench around the simulated rig: campaigns (test matrices as data, the thesis's
+//! among them) run in parallel ([`campaign`]), their results as CSV and JSON ([`results`]),
+//! and a self-contained HTML report with the thesis's tables and figures ([`report`],
+//! drawn by [`svg`]).
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+pub mod campaign;
+pub mod report;
+pub mod results;
+pub mod svg;
 
-    #[test]
-    fn it_works() {
-        let result = add(2, 2);
-        assert_eq!(result, 4);
-    }
-}
+pub use campaign::{Campaign, CampaignError, RunResult, RunSpec};

@@ -13,6 +13,7 @@
 //!   - `rise_time_10_90_s`, `settling_time_2pct_s`, `overshoot_pct`, `peak_mm` as MATLAB's
 //!     `stepinfo` defines them, with the initial value `x0` given explicitly and the final
 //!     value `ss_position_mm`.
+//!
 //!   These are `null` for a sine.
 //! - `rms_error_mm`, `max_abs_error_mm`: over `rms_window_s` = [`rms_window_start_s`, end].
 //! - `max_pressure_pa`: the highest true chamber pressure.

@@ -1,0 +1,528 @@
+//! Campaigns: test matrices as data.
+//!
+//! A campaign file (TOML) holds cases; each case is a partial experiment config (the sections
+//! of a `simulate` config) and a matrix of config keys to vary. Every run's config is built by
+//! merging, in order, `[defaults]`, the case's `profile` (from `[profiles.NAME]`), the case's
+//! `config`, and one point of its matrix: the cartesian product of the `[cases.matrix]` lists,
+//! keyed by dotted config keys (`"controller.scheme"`, `"plant.added_mass_kg"`, ...), the last
+//! key varying fastest.
+//!
+//! ```toml
+//! name = "mine"
+//! seed = 7
+//! [profiles.rig]
+//! plant = { valve = "fopdt" }
+//! [[cases]]
+//! name = "steps"
+//! profile = "rig"
+//! config = { run = { duration_s = 1.5 } }
+//! [cases.matrix]
+//! "trajectory.target_mm" = [6.35, 38.1]
+//! "controller.scheme" = ["smc1", "smc2", "smc3"]
+//! ```
+//!
+//! Seeds: a run whose merged config sets `[run] seed` keeps it; otherwise its seed is derived
+//! from the campaign's `seed` and the run's id (FNV-1a), so adding or reordering cases never
+//! changes another run's seed. Every run's seed is recorded in the results.
+//!
+//! `[[tables]]` entries hold reference values (the thesis's) for one case, one point of its
+//! matrix (`where`) and each scheme; the report sets ours beside them.
+//!
+//! Everything is checked before any run starts: unknown keys, empty matrices, unknown schemes,
+//! presets or profiles, invalid values, tables that match no run.
+
+use pneubench_sim::config::{SchemeName, name_of};
+use pneubench_sim::{Config, Experiment, Outcome};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The built-in campaigns: name and TOML text.
+pub const BUILTIN: &[(&str, &str)] = &[("thesis", include_str!("../campaigns/thesis.toml"))];
+
+/// The text of a built-in campaign.
+pub fn builtin(name: &str) -> Option<&'static str> {
+    BUILTIN
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, text)| *text)
+}
+
+/// A campaign could not be loaded or run.
+#[derive(Debug, thiserror::Error)]
+pub enum CampaignError {
+    /// The file could not be read.
+    #[error("cannot read campaign {path}: {cause}")]
+    Read {
+        /// The file.
+        path: String,
+        /// Why.
+        cause: std::io::Error,
+    },
+    /// The file is malformed or inconsistent.
+    #[error("invalid campaign {origin}: {message}")]
+    Invalid {
+        /// The file or built-in name.
+        origin: String,
+        /// What is wrong, and where.
+        message: String,
+    },
+    /// Writing results failed.
+    #[error("cannot write {path}: {cause}")]
+    Write {
+        /// The file.
+        path: String,
+        /// Why.
+        cause: String,
+    },
+}
+
+/// Which figures the report draws for a case.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Figures {
+    /// Position against reference and the error near the target.
+    #[default]
+    Basic,
+    /// Also the sliding variable, the phase plane, pressures and valve voltages.
+    Full,
+    /// None.
+    None,
+}
+
+/// One case of a campaign file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseSpec {
+    /// Identifier, unique in the campaign (letters, digits, `_`, `-`, `.`).
+    pub name: String,
+    /// Heading in the report.
+    #[serde(default)]
+    pub title: String,
+    /// Group heading in the report (e.g. a chapter).
+    #[serde(default)]
+    pub group: String,
+    /// A profile of `[profiles]` merged under `config`.
+    #[serde(default)]
+    pub profile: Option<String>,
+    /// A partial experiment config.
+    #[serde(default)]
+    pub config: toml::Table,
+    /// Dotted config keys, each with a non-empty list of values.
+    #[serde(default)]
+    pub matrix: toml::Table,
+    /// Figures in the report.
+    #[serde(default)]
+    pub figures: Figures,
+}
+
+/// Reference values for one case and matrix point, per scheme.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableSpec {
+    /// Identifier (the thesis's table or section number).
+    pub id: String,
+    /// Caption.
+    pub title: String,
+    /// The case it compares with.
+    pub case: String,
+    /// Matrix values that pick the runs (schemes aside).
+    #[serde(default, rename = "where")]
+    pub filter: toml::Table,
+    /// Reference time to band, s.
+    #[serde(default)]
+    pub time_to_band_s: BTreeMap<SchemeName, f64>,
+    /// Reference first time in band, s.
+    #[serde(default)]
+    pub first_time_in_band_s: BTreeMap<SchemeName, f64>,
+    /// Reference steady-state position, inches.
+    #[serde(default)]
+    pub ss_inch: BTreeMap<SchemeName, f64>,
+    /// Reference RMS error, mm.
+    #[serde(default)]
+    pub rms_error_mm: BTreeMap<SchemeName, f64>,
+    /// Reference overshoot, mm.
+    #[serde(default)]
+    pub overshoot_mm: BTreeMap<SchemeName, f64>,
+    /// A remark shown under the table.
+    #[serde(default)]
+    pub note: Option<String>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CampaignFile {
+    name: String,
+    #[serde(default)]
+    title: String,
+    #[serde(default = "default_seed")]
+    seed: u64,
+    #[serde(default)]
+    defaults: toml::Table,
+    #[serde(default)]
+    profiles: BTreeMap<String, toml::Table>,
+    #[serde(default)]
+    cases: Vec<CaseSpec>,
+    #[serde(default)]
+    tables: Vec<TableSpec>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// One run: its id, case, matrix point, config and experiment.
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    /// Unique id, also the trace's file name under `runs/`.
+    pub id: String,
+    /// Index of its case in [`Campaign::cases`].
+    pub case: usize,
+    /// Its case's name.
+    pub case_name: String,
+    /// The matrix point: dotted key and value.
+    pub point: Vec<(String, toml::Value)>,
+    /// The merged config (seed filled in).
+    pub config: Config,
+    /// The validated experiment.
+    pub experiment: Experiment,
+}
+
+impl RunSpec {
+    /// The run's scheme.
+    pub fn scheme(&self) -> SchemeName {
+        self.config.controller.scheme
+    }
+
+    /// The run's seed.
+    pub fn seed(&self) -> u64 {
+        self.config.run.seed
+    }
+}
+
+/// A loaded, expanded and validated campaign.
+#[derive(Debug, Clone)]
+pub struct Campaign {
+    /// Name.
+    pub name: String,
+    /// Title.
+    pub title: String,
+    /// Cases, in file order.
+    pub cases: Vec<CaseSpec>,
+    /// Reference tables.
+    pub tables: Vec<TableSpec>,
+    /// Every run, case by case, matrix point by matrix point.
+    pub runs: Vec<RunSpec>,
+}
+
+/// A finished run.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// What was run.
+    pub spec: RunSpec,
+    /// Its trace and metrics.
+    pub outcome: Outcome,
+}
+
+fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(key), value) {
+            (Some(toml::Value::Table(inner)), toml::Value::Table(over_inner)) => {
+                merge(inner, over_inner)
+            }
+            _ => {
+                base.insert(key.clone(), value.clone());
+            }
+        }
+    }
+}
+
+/// FNV-1a over the campaign seed and the run id.
+fn derive_seed(campaign_seed: u64, id: &str) -> u64 {
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for byte in campaign_seed.to_le_bytes().iter().chain(id.as_bytes()) {
+        hash ^= u64::from(*byte);
+        hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    hash
+}
+
+fn value_label(value: &toml::Value) -> String {
+    match value {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Float(f) => format!("{f}"),
+        toml::Value::Integer(i) => format!("{i}"),
+        other => other.to_string(),
+    }
+}
+
+fn safe_name(text: &str) -> String {
+    text.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "._-".contains(c) {
+                c
+            } else {
+                '-'
+            }
+        })
+        .collect()
+}
+
+fn values_equal(a: &toml::Value, b: &toml::Value) -> bool {
+    let number = |v: &toml::Value| match v {
+        toml::Value::Float(f) => Some(*f),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    };
+    match (number(a), number(b)) {
+        (Some(x), Some(y)) => (x - y).abs() <= 1e-9 * x.abs().max(y.abs()).max(1.0),
+        _ => a == b,
+    }
+}
+
+impl Campaign {
+    /// Loads a built-in campaign by name, or a campaign file by path.
+    pub fn load(name_or_path: &str) -> Result<Self, CampaignError> {
+        if let Some(text) = builtin(name_or_path) {
+            return Self::from_toml_str(text, name_or_path);
+        }
+        let path = Path::new(name_or_path);
+        if !path.exists() && !name_or_path.ends_with(".toml") {
+            let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
+            return Err(CampaignError::Invalid {
+                origin: name_or_path.to_string(),
+                message: format!(
+                    "no built-in campaign of that name and no such file (built-in: {})",
+                    names.join(", ")
+                ),
+            });
+        }
+        let text = std::fs::read_to_string(path).map_err(|cause| CampaignError::Read {
+            path: name_or_path.to_string(),
+            cause,
+        })?;
+        Self::from_toml_str(&text, name_or_path)
+    }
+
+    /// Parses, expands and validates campaign text; `origin` names it in errors.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, CampaignError> {
+        let invalid = |message: String| CampaignError::Invalid {
+            origin: origin.to_string(),
+            message,
+        };
+        let file: CampaignFile = toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
+        if file.cases.is_empty() {
+            return Err(invalid(
+                "no [[cases]]: a campaign needs at least one case".into(),
+            ));
+        }
+        let mut runs = Vec::new();
+        let mut seen = std::collections::BTreeSet::new();
+        for (case_index, case) in file.cases.iter().enumerate() {
+            let where_case = format!("case `{}`", case.name);
+            if case.name.is_empty() || safe_name(&case.name) != case.name {
+                return Err(invalid(format!(
+                    "{where_case}: name must be non-empty letters, digits, `_`, `-` or `.`"
+                )));
+            }
+            if !seen.insert(case.name.clone()) {
+                return Err(invalid(format!(
+                    "{where_case}: a second case has this name"
+                )));
+            }
+            let mut base = file.defaults.clone();
+            if let Some(profile) = &case.profile {
+                let Some(table) = file.profiles.get(profile) else {
+                    let known: Vec<&str> = file.profiles.keys().map(String::as_str).collect();
+                    return Err(invalid(format!(
+                        "{where_case}: unknown profile `{profile}` (defined: {})",
+                        if known.is_empty() {
+                            "none".to_string()
+                        } else {
+                            known.join(", ")
+                        }
+                    )));
+                };
+                merge(&mut base, table);
+            }
+            merge(&mut base, &case.config);
+
+            let mut axes: Vec<(String, Vec<toml::Value>)> = Vec::new();
+            for (key, values) in &case.matrix {
+                let toml::Value::Array(list) = values else {
+                    return Err(invalid(format!(
+                        "{where_case}: matrix key \"{key}\" must be a list of values"
+                    )));
+                };
+                if list.is_empty() {
+                    return Err(invalid(format!(
+                        "{where_case}: matrix key \"{key}\" is an empty list: the matrix would \
+                         have no runs"
+                    )));
+                }
+                if key.split('.').count() != 2 {
+                    return Err(invalid(format!(
+                        "{where_case}: matrix key \"{key}\" must be SECTION.KEY, e.g. \
+                         \"controller.scheme\""
+                    )));
+                }
+                axes.push((key.clone(), list.clone()));
+            }
+
+            let total: usize = axes.iter().map(|(_, v)| v.len()).product();
+            for index in 0..total {
+                let mut point = Vec::with_capacity(axes.len());
+                let mut rest = index;
+                for (key, values) in axes.iter().rev() {
+                    point.push((key.clone(), values[rest % values.len()].clone()));
+                    rest /= values.len();
+                }
+                point.reverse();
+                let mut table = base.clone();
+                for (key, value) in &point {
+                    let (section, name) = key.split_once('.').expect("checked above");
+                    let entry = table
+                        .entry(section.to_string())
+                        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                    let toml::Value::Table(section_table) = entry else {
+                        return Err(invalid(format!(
+                            "{where_case}: `{section}` is not a section"
+                        )));
+                    };
+                    section_table.insert(name.to_string(), value.clone());
+                }
+                let labels: Vec<String> = point.iter().map(|(_, v)| value_label(v)).collect();
+                let id = if labels.is_empty() {
+                    case.name.clone()
+                } else {
+                    safe_name(&format!("{}__{}", case.name, labels.join("_")))
+                };
+                let run_origin = format!("{origin}, {where_case}, run {id}");
+                let has_seed = matches!(table.get("run"), Some(toml::Value::Table(r)) if r.contains_key("seed"));
+                if !has_seed {
+                    let seed = derive_seed(file.seed, &id) >> 1; // TOML integers are i64
+                    let entry = table
+                        .entry("run".to_string())
+                        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                    if let toml::Value::Table(run) = entry {
+                        run.insert("seed".into(), toml::Value::Integer(seed as i64));
+                    }
+                }
+                let config: Config =
+                    toml::Value::Table(table)
+                        .try_into()
+                        .map_err(|e: toml::de::Error| {
+                            invalid(format!("{where_case}, run {id}: {}", e.message()))
+                        })?;
+                let experiment = Experiment::from_config(&config, &run_origin).map_err(|e| {
+                    CampaignError::Invalid {
+                        origin: origin.to_string(),
+                        message: e.to_string(),
+                    }
+                })?;
+                if runs.iter().any(|r: &RunSpec| r.id == id) {
+                    return Err(invalid(format!("{where_case}: run id {id} is not unique")));
+                }
+                runs.push(RunSpec {
+                    id,
+                    case: case_index,
+                    case_name: case.name.clone(),
+                    point,
+                    config,
+                    experiment,
+                });
+            }
+        }
+        let campaign = Self {
+            name: file.name,
+            title: file.title,
+            cases: file.cases,
+            tables: file.tables,
+            runs,
+        };
+        for table in &campaign.tables {
+            let Some(case) = campaign.cases.iter().position(|c| c.name == table.case) else {
+                return Err(invalid(format!(
+                    "table `{}`: no case `{}`",
+                    table.id, table.case
+                )));
+            };
+            let schemes: Vec<SchemeName> = table
+                .time_to_band_s
+                .keys()
+                .chain(table.first_time_in_band_s.keys())
+                .chain(table.ss_inch.keys())
+                .chain(table.rms_error_mm.keys())
+                .chain(table.overshoot_mm.keys())
+                .copied()
+                .collect();
+            for scheme in schemes {
+                let matches = campaign.table_runs(table, case, scheme);
+                if matches.len() != 1 {
+                    return Err(invalid(format!(
+                        "table `{}`: `where` picks {} runs of case `{}` for {} (needs exactly one)",
+                        table.id,
+                        matches.len(),
+                        table.case,
+                        name_of(&scheme)
+                    )));
+                }
+            }
+        }
+        Ok(campaign)
+    }
+
+    fn table_runs(&self, table: &TableSpec, case: usize, scheme: SchemeName) -> Vec<usize> {
+        self.runs
+            .iter()
+            .enumerate()
+            .filter(|(_, run)| run.case == case && run.scheme() == scheme)
+            .filter(|(_, run)| {
+                table.filter.iter().all(|(key, wanted)| {
+                    run.point
+                        .iter()
+                        .any(|(k, v)| k == key && values_equal(v, wanted))
+                })
+            })
+            .map(|(i, _)| i)
+            .collect()
+    }
+
+    /// The index of the run a table compares with for a scheme, if any.
+    pub fn table_run(&self, table: &TableSpec, scheme: SchemeName) -> Option<usize> {
+        let case = self.cases.iter().position(|c| c.name == table.case)?;
+        let found = self.table_runs(table, case, scheme);
+        (found.len() == 1).then(|| found[0])
+    }
+
+    /// Runs every run in parallel, calling `progress` after each; writes each trace to
+    /// `runs_dir/<id>.csv` when given. Results come back in run order.
+    pub fn run(
+        &self,
+        runs_dir: Option<&Path>,
+        progress: &(dyn Fn() + Sync),
+    ) -> Result<Vec<RunResult>, CampaignError> {
+        use rayon::prelude::*;
+        self.runs
+            .par_iter()
+            .map(|spec| {
+                let outcome = spec.experiment.simulate();
+                if let Some(dir) = runs_dir {
+                    let path = dir.join(format!("{}.csv", spec.id));
+                    outcome
+                        .trace
+                        .write_csv(&path)
+                        .map_err(|e| CampaignError::Write {
+                            path: path.display().to_string(),
+                            cause: e.to_string(),
+                        })?;
+                }
+                progress();
+                Ok(RunResult {
+                    spec: spec.clone(),
+                    outcome,
+                })
+            })
+            .collect()
+    }
+}

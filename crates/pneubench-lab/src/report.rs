@@ -1,0 +1,551 @@
+//! The campaign report: one self-contained HTML file (inline CSS and SVG, no scripts, no
+//! external files or links) with, per case, the thesis's tables with our values beside them
+//! and figures like the thesis's.
+
+use crate::campaign::{Campaign, Figures, RunResult, TableSpec};
+use crate::results::{Comparison, Quantity, comparisons};
+use crate::svg::{Band, PALETTE, Plot, Series};
+use pneubench_sim::config::{SchemeName, name_of};
+use std::fmt::Write;
+
+/// What the report's header says about how it was made.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReportInfo {
+    /// The command that regenerates the report.
+    pub command: String,
+    /// When it was made (UTC).
+    pub date: String,
+}
+
+fn escape(text: &str) -> String {
+    text.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+fn fmt(value: Option<f64>, digits: usize) -> String {
+    value.map_or_else(|| "&mdash;".to_string(), |v| format!("{v:.digits$}"))
+}
+
+fn signed(value: Option<f64>, digits: usize) -> String {
+    value.map_or_else(String::new, |v| format!("{v:+.digits$}"))
+}
+
+const STYLE: &str = "body{font-family:sans-serif;max-width:1320px;margin:1em auto;padding:0 1em;color:#222}\
+h1{font-size:1.5em}h2{margin-top:2em;border-bottom:2px solid #ccc}h3{margin-top:1.6em}\
+table{border-collapse:collapse;font-size:12px;margin:4px}td,th{border:1px solid #ccc;padding:2px 5px;text-align:right}\
+th{background:#f3f3f3}td.l,th.l{text-align:left}caption{font-weight:bold;text-align:left;padding:3px 0;font-size:12px}\
+.grid{display:flex;flex-wrap:wrap;gap:8px;align-items:flex-start}.note{font-size:11px;color:#555;max-width:420px;text-align:left}\
+.meta{font-size:13px;color:#444}code{background:#f4f4f4;padding:1px 4px}.figs{display:flex;flex-wrap:wrap;gap:6px}\
+.bad{color:#b00}.cfg{font-size:12px;color:#444}details{margin:6px 0}summary{cursor:pointer;font-size:13px}";
+
+fn scheme_color(scheme: SchemeName) -> &'static str {
+    match scheme {
+        SchemeName::Smc1 => PALETTE[0],
+        SchemeName::Smc2 => PALETTE[1],
+        SchemeName::Smc3 => PALETTE[2],
+    }
+}
+
+fn scheme_title(scheme: SchemeName) -> String {
+    format!("Scheme {}", &name_of(&scheme)[3..])
+}
+
+/// The report as HTML text.
+pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> String {
+    let all = comparisons(campaign, results);
+    let mut html = String::new();
+    let _ = write!(
+        html,
+        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title><style>{STYLE}</style></head><body>",
+        escape(&campaign.title_or_name())
+    );
+    let _ = write!(html, "<h1>{}</h1>", escape(&campaign.title_or_name()));
+    let _ = write!(
+        html,
+        "<p class=\"meta\">pneubench {} &middot; {} &middot; {} runs &middot; regenerate with <code>{}</code></p>",
+        env!("CARGO_PKG_VERSION"),
+        escape(&info.date),
+        results.len(),
+        escape(&info.command)
+    );
+    html.push_str(
+        "<p class=\"meta\">Every number here comes from the runs of this campaign, written beside \
+         this file (<code>results.csv</code>, <code>results.json</code>, <code>runs/*.csv</code>). \
+         <b>Time to band</b> is the thesis's &ldquo;rise time&rdquo;: the time after which the \
+         position error stays within 0.1&nbsp;mm. Positions are those the controller sees (the \
+         encoder's). In tables, <i>ours</i>, <i>thesis</i> and <i>&Delta;</i> = ours &minus; thesis; \
+         &mdash; means undefined (never within the band to the end of the run).</p>",
+    );
+    html.push_str(&summary(campaign, &all));
+
+    let mut group = None;
+    for (case_index, case) in campaign.cases.iter().enumerate() {
+        if group.as_deref() != Some(case.group.as_str()) {
+            group = Some(case.group.clone());
+            if !case.group.is_empty() {
+                let _ = write!(html, "<h2>{}</h2>", escape(&case.group));
+            }
+        }
+        let runs: Vec<&RunResult> = results
+            .iter()
+            .filter(|r| r.spec.case == case_index)
+            .collect();
+        let title = if case.title.is_empty() {
+            &case.name
+        } else {
+            &case.title
+        };
+        let _ = write!(
+            html,
+            "<h3 id=\"{}\">{}</h3>",
+            escape(&case.name),
+            escape(title)
+        );
+        if let Some(first) = runs.first() {
+            html.push_str(&describe(first));
+        }
+        let tables: Vec<&TableSpec> = campaign
+            .tables
+            .iter()
+            .filter(|t| t.case == case.name)
+            .collect();
+        if !tables.is_empty() {
+            html.push_str("<div class=\"grid\">");
+            for table in tables {
+                html.push_str(&reference_table(campaign, results, table, &all));
+            }
+            html.push_str("</div>");
+        }
+        if case.figures != Figures::None {
+            html.push_str(&figures(&runs, case.figures));
+        }
+        html.push_str(&runs_table(&runs));
+    }
+    html.push_str("</body></html>\n");
+    html
+}
+
+impl Campaign {
+    fn title_or_name(&self) -> String {
+        if self.title.is_empty() {
+            self.name.clone()
+        } else {
+            self.title.clone()
+        }
+    }
+}
+
+fn summary(campaign: &Campaign, all: &[Comparison]) -> String {
+    let time: Vec<&Comparison> = all
+        .iter()
+        .filter(|c| c.quantity == Quantity::TimeToBandS)
+        .collect();
+    if time.is_empty() {
+        return String::new();
+    }
+    let mut html = String::from(
+        "<table><caption>Time to band against the thesis, per group of cases</caption>\
+         <tr><th class=\"l\">group</th><th>values</th><th>within 0.05 s</th><th>median |&Delta;| (s)</th><th>never in band (ours)</th></tr>",
+    );
+    let mut groups: Vec<String> = Vec::new();
+    for case in &campaign.cases {
+        if !groups.contains(&case.group) {
+            groups.push(case.group.clone());
+        }
+    }
+    for group in groups {
+        let in_group: Vec<&&Comparison> = time
+            .iter()
+            .filter(|c| {
+                campaign
+                    .tables
+                    .iter()
+                    .find(|t| t.id == c.table)
+                    .and_then(|t| campaign.cases.iter().find(|k| k.name == t.case))
+                    .is_some_and(|k| k.group == group)
+            })
+            .collect();
+        if in_group.is_empty() {
+            continue;
+        }
+        let mut diffs: Vec<f64> = in_group
+            .iter()
+            .filter_map(|c| c.difference())
+            .map(f64::abs)
+            .collect();
+        diffs.sort_by(f64::total_cmp);
+        let within = diffs.iter().filter(|d| **d <= 0.05).count();
+        let never = in_group.iter().filter(|c| c.ours.is_none()).count();
+        let median = if diffs.is_empty() {
+            None
+        } else {
+            Some(diffs[diffs.len() / 2])
+        };
+        let _ = write!(
+            html,
+            "<tr><td class=\"l\">{}</td><td>{}</td><td>{within}</td><td>{}</td><td>{never}</td></tr>",
+            escape(&group),
+            in_group.len(),
+            fmt(median, 3)
+        );
+    }
+    html.push_str("</table>");
+    html
+}
+
+fn describe(run: &RunResult) -> String {
+    let c = &run.spec.config;
+    let e = &run.spec.experiment;
+    let valve = match c.plant.valve {
+        pneubench_sim::config::ValveName::Ideal => "ideal valves".to_string(),
+        other => format!(
+            "{} valves (&tau; = {} ms, dead time {} ms)",
+            name_of(&other),
+            c.plant.valve_time_constant_s * 1000.0,
+            c.plant.valve_dead_time_s * 1000.0
+        ),
+    };
+    let encoder = if c.plant.encoder_counts_per_inch > 0.0 {
+        format!("encoder {} counts/in", c.plant.encoder_counts_per_inch)
+    } else {
+        "perfect position measurement".to_string()
+    };
+    format!(
+        "<p class=\"cfg\">{} control at {} Hz, {valve}, {encoder}; plant mass {:.3} kg, viscous {:.1} N&nbsp;s/m, \
+         Coulomb {} N, static {} N; gains <code>{}</code>; the law's model: {:.3} kg, {:.1} N&nbsp;s/m, {} N; {} s runs.</p>",
+        name_of(&c.run.control),
+        c.run.control_rate_hz,
+        e.plant.total_mass_kg(),
+        c.plant.viscous_friction_ns_per_m + c.plant.damper_ns_per_m,
+        c.plant.coulomb_friction_n,
+        c.plant.static_friction_n,
+        name_of(&c.controller.gains),
+        e.law.model.mass_kg,
+        e.law.model.viscous_friction_ns_per_m,
+        e.law.model.coulomb_friction_n,
+        c.run.duration_s
+    )
+}
+
+fn reference_table(
+    campaign: &Campaign,
+    results: &[RunResult],
+    table: &TableSpec,
+    all: &[Comparison],
+) -> String {
+    let schemes = [SchemeName::Smc1, SchemeName::Smc2, SchemeName::Smc3];
+    let runs: Vec<Option<&RunResult>> = schemes
+        .iter()
+        .map(|s| campaign.table_run(table, *s).map(|i| &results[i]))
+        .collect();
+    let mut html = format!(
+        "<table><caption>{}</caption><tr><th class=\"l\"></th>",
+        escape(&table.title)
+    );
+    for s in schemes {
+        let _ = write!(html, "<th colspan=\"3\">{}</th>", scheme_title(s));
+    }
+    html.push_str("</tr><tr><th></th>");
+    for _ in schemes {
+        html.push_str("<th>ours</th><th>thesis</th><th>&Delta;</th>");
+    }
+    html.push_str("</tr>");
+    let is_sine = runs
+        .iter()
+        .flatten()
+        .any(|r| r.outcome.metrics.trajectory == "sine");
+    let rows: &[(Quantity, usize)] = if is_sine {
+        &[
+            (Quantity::RmsErrorMm, 3),
+            (Quantity::FirstTimeInBandS, 3),
+            (Quantity::TimeToBandS, 3),
+        ]
+    } else {
+        &[
+            (Quantity::SsInch, 4),
+            (Quantity::TimeToBandS, 3),
+            (Quantity::OvershootMm, 4),
+        ]
+    };
+    for &(quantity, digits) in rows {
+        let _ = write!(html, "<tr><td class=\"l\">{}</td>", quantity.label());
+        for (s, run) in schemes.iter().zip(&runs) {
+            let ours = run.and_then(|r| quantity.ours(&r.outcome.metrics));
+            let found = all
+                .iter()
+                .find(|c| c.table == table.id && c.scheme == *s && c.quantity == quantity);
+            let class = match (quantity, found.and_then(Comparison::difference)) {
+                (Quantity::TimeToBandS, Some(d)) if d.abs() > 0.05 => " class=\"bad\"",
+                (Quantity::TimeToBandS, None) if found.is_some() => " class=\"bad\"",
+                _ => "",
+            };
+            let _ = write!(
+                html,
+                "<td>{}</td><td>{}</td><td{class}>{}</td>",
+                if run.is_some() {
+                    fmt(ours, digits)
+                } else {
+                    String::new()
+                },
+                found.map_or_else(String::new, |c| format!("{:.*}", digits, c.thesis)),
+                found.map_or_else(String::new, |c| signed(c.difference(), digits))
+            );
+        }
+        html.push_str("</tr>");
+    }
+    if !is_sine {
+        html.push_str("<tr><td class=\"l\">SS (mm)</td>");
+        for run in &runs {
+            let _ = write!(
+                html,
+                "<td>{}</td><td></td><td></td>",
+                run.map_or_else(String::new, |r| fmt(r.outcome.metrics.ss_position_mm, 3))
+            );
+        }
+        html.push_str("</tr>");
+    }
+    html.push_str("</table>");
+    if let Some(note) = &table.note {
+        let _ = write!(
+            html,
+            "<p class=\"note\">{}: {}</p>",
+            escape(&table.id),
+            escape(note)
+        );
+    }
+    format!("<div>{html}</div>")
+}
+
+fn point_label(run: &RunResult) -> String {
+    let parts: Vec<String> = run
+        .spec
+        .point
+        .iter()
+        .filter(|(k, _)| k != "controller.scheme")
+        .map(|(k, v)| {
+            let name = k.split('.').nth(1).unwrap_or(k);
+            let value = match v {
+                toml::Value::String(s) => s.clone(),
+                other => other.to_string(),
+            };
+            format!("{name} = {value}")
+        })
+        .collect();
+    parts.join(", ")
+}
+
+fn series(runs: &[&RunResult], f: impl Fn(&pneubench_sim::TraceRow) -> (f64, f64)) -> Vec<Series> {
+    runs.iter()
+        .map(|r| Series {
+            label: scheme_title(r.spec.scheme()),
+            points: r.outcome.trace.rows.iter().map(&f).collect(),
+            color: scheme_color(r.spec.scheme()),
+            dashed: false,
+        })
+        .collect()
+}
+
+fn figures(runs: &[&RunResult], kind: Figures) -> String {
+    let mut groups: Vec<(String, Vec<&RunResult>)> = Vec::new();
+    for run in runs {
+        let label = point_label(run);
+        match groups.iter_mut().find(|(l, _)| *l == label) {
+            Some((_, list)) => list.push(run),
+            None => groups.push((label, vec![run])),
+        }
+    }
+    let (w, h) = (430.0, 270.0);
+    let mut html = String::new();
+    for (label, group) in groups {
+        let Some(first) = group.first() else { continue };
+        let sine = first.outcome.metrics.trajectory == "sine";
+        let band_mm = first.outcome.metrics.band_mm;
+        let suffix = if label.is_empty() {
+            String::new()
+        } else {
+            format!(" ({label})")
+        };
+        let mut position = Plot {
+            title: format!("Position{suffix}"),
+            x_label: "t (s)".into(),
+            y_label: "x (mm)".into(),
+            series: series(&group, |r| (r.t_s, r.x_encoder_m * 1000.0)),
+            ..Plot::default()
+        };
+        position.series.push(Series {
+            label: "reference".into(),
+            points: first
+                .outcome
+                .trace
+                .rows
+                .iter()
+                .map(|r| (r.t_s, r.x_ref_m * 1000.0))
+                .collect(),
+            color: "#000",
+            dashed: true,
+        });
+        let error_limit = if sine { 1.0 } else { 0.5 };
+        let error = Plot {
+            title: format!("Error near the target, 0.1 mm band{suffix}"),
+            x_label: "t (s)".into(),
+            y_label: "x_ref - x (mm)".into(),
+            series: series(&group, |r| (r.t_s, r.error_m * 1000.0)),
+            bands: vec![Band {
+                low: -band_mm,
+                high: band_mm,
+            }],
+            y_range: Some((-error_limit, error_limit)),
+            ..Plot::default()
+        };
+        html.push_str("<div class=\"figs\">");
+        html.push_str(&position.to_svg(w, h));
+        html.push_str(&error.to_svg(w, h));
+        if kind == Figures::Full || sine {
+            let sliding = Plot {
+                title: format!("Sliding variable s{suffix}"),
+                x_label: "t (s)".into(),
+                y_label: "s (m/s)".into(),
+                series: series(&group, |r| (r.t_s, r.s)),
+                ..Plot::default()
+            };
+            html.push_str(&sliding.to_svg(w, h));
+        }
+        if kind == Figures::Full {
+            let mut phase = Plot {
+                title: format!("Phase plane, with s = 0{suffix}"),
+                x_label: "e (mm)".into(),
+                y_label: "de/dt (mm/s)".into(),
+                series: series(&group, |r| {
+                    (r.error_m * 1000.0, (r.v_ref_mps - r.v_est_mps) * 1000.0)
+                }),
+                keep_order: true,
+                ..Plot::default()
+            };
+            let e_max = group
+                .iter()
+                .flat_map(|r| {
+                    r.outcome
+                        .trace
+                        .rows
+                        .iter()
+                        .map(|row| row.error_m.abs() * 1000.0)
+                })
+                .fold(0.0, f64::max);
+            for run in &group {
+                let lambda = run.spec.experiment.law.gains.lambda;
+                phase.series.push(Series {
+                    label: format!("s = 0, {}", scheme_title(run.spec.scheme())),
+                    points: vec![(0.0, 0.0), (e_max, -lambda * e_max)],
+                    color: scheme_color(run.spec.scheme()),
+                    dashed: true,
+                });
+            }
+            html.push_str(&phase.to_svg(w, h));
+            for run in &group {
+                let rows = &run.outcome.trace.rows;
+                let pressures = Plot {
+                    title: format!(
+                        "Chamber pressures, {}{suffix}",
+                        scheme_title(run.spec.scheme())
+                    ),
+                    x_label: "t (s)".into(),
+                    y_label: "kPa".into(),
+                    series: vec![
+                        Series {
+                            label: "p1 (bore)".into(),
+                            points: rows.iter().map(|r| (r.t_s, r.p1_pa / 1000.0)).collect(),
+                            color: PALETTE[3],
+                            dashed: false,
+                        },
+                        Series {
+                            label: "p2 (rod)".into(),
+                            points: rows.iter().map(|r| (r.t_s, r.p2_pa / 1000.0)).collect(),
+                            color: PALETTE[4],
+                            dashed: false,
+                        },
+                    ],
+                    ..Plot::default()
+                };
+                let volts = Plot {
+                    title: format!(
+                        "Valve voltages, {}{suffix}",
+                        scheme_title(run.spec.scheme())
+                    ),
+                    x_label: "t (s)".into(),
+                    y_label: "V".into(),
+                    series: vec![
+                        Series {
+                            label: "valve 1".into(),
+                            points: rows.iter().map(|r| (r.t_s, r.valve1_v)).collect(),
+                            color: PALETTE[3],
+                            dashed: false,
+                        },
+                        Series {
+                            label: "valve 2".into(),
+                            points: rows.iter().map(|r| (r.t_s, r.valve2_v)).collect(),
+                            color: PALETTE[4],
+                            dashed: false,
+                        },
+                    ],
+                    y_range: Some((0.0, 10.5)),
+                    ..Plot::default()
+                };
+                html.push_str(&pressures.to_svg(w, h));
+                html.push_str(&volts.to_svg(w, h));
+            }
+        }
+        html.push_str("</div>");
+    }
+    html
+}
+
+fn runs_table(runs: &[&RunResult]) -> String {
+    let mut html = String::from(
+        "<details><summary>All runs of this case</summary><table><tr><th class=\"l\">run</th><th>seed</th>\
+         <th>time to band (s)</th><th>overshoot (mm)</th><th>SS (mm)</th><th>SSE (mm)</th><th>RMS (mm)</th>\
+         <th>rise 10-90 (s)</th><th>max p (kPa)</th></tr>",
+    );
+    for run in runs {
+        let m = &run.outcome.metrics;
+        let _ = write!(
+            html,
+            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.4}</td><td>{}</td><td>{:.0}</td></tr>",
+            escape(&run.spec.id),
+            run.spec.seed(),
+            fmt(m.time_to_band_s, 3),
+            fmt(m.overshoot_mm, 4),
+            fmt(m.ss_position_mm, 4),
+            fmt(m.sse_mm, 4),
+            m.rms_error_mm,
+            fmt(m.rise_time_10_90_s, 3),
+            m.max_pressure_pa / 1000.0
+        );
+    }
+    html.push_str("</table></details>");
+    html
+}
+
+/// Today's date and time in UTC from the system clock, as `YYYY-MM-DD HH:MM UTC`.
+pub fn utc_now() -> String {
+    let seconds = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs() as i64);
+    let (days, rest) = (seconds.div_euclid(86_400), seconds.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02} {:02}:{:02} UTC",
+        rest / 3600,
+        rest % 3600 / 60
+    )
+}
