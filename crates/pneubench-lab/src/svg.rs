@@ -136,7 +136,21 @@ impl Plot {
     /// The plot as an `<svg>` element of the given size in pixels.
     pub fn to_svg(&self, width: f64, height: f64) -> String {
         let (left, right, top, bottom) = (62.0, 12.0, 26.0, 42.0);
-        let legend_rows = if self.series.len() > 1 { 1.0 } else { 0.0 };
+        // Legend entries left to right, wrapping onto more rows as needed.
+        let mut legend = Vec::new();
+        if self.series.len() > 1 {
+            let (mut x, mut row) = (left, 0.0);
+            for series in &self.series {
+                let item = 30.0 + 6.5 * series.label.len() as f64;
+                if x > left && x + item > width - right {
+                    x = left;
+                    row += 1.0;
+                }
+                legend.push((x, row));
+                x += item;
+            }
+        }
+        let legend_rows = legend.last().map_or(0.0, |(_, row)| row + 1.0);
         let top = top + 16.0 * legend_rows;
         let (plot_w, plot_h) = (width - left - right, height - top - bottom);
 
@@ -304,28 +318,23 @@ impl Plot {
             );
         }
         svg.push_str("</g>");
-        if self.series.len() > 1 {
-            let mut x = left;
-            for series in &self.series {
-                let dash = if series.dashed {
-                    " stroke-dasharray=\"5 3\""
-                } else {
-                    ""
-                };
-                let _ = write!(
-                    svg,
-                    "<line x1=\"{x:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{}\" stroke-width=\"2\"{dash}/>\
-                     <text x=\"{:.1}\" y=\"{:.1}\">{}</text>",
-                    top - 8.0,
-                    x + 18.0,
-                    top - 8.0,
-                    series.color,
-                    x + 22.0,
-                    top - 4.0,
-                    escape(&series.label)
-                );
-                x += 30.0 + 6.5 * series.label.len() as f64;
-            }
+        for (series, (x, row)) in self.series.iter().zip(&legend) {
+            let y = top - 8.0 - 16.0 * (legend_rows - 1.0 - row);
+            let dash = if series.dashed {
+                " stroke-dasharray=\"5 3\""
+            } else {
+                ""
+            };
+            let _ = write!(
+                svg,
+                "<line x1=\"{x:.1}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"{}\" stroke-width=\"2\"{dash}/>\
+                 <text x=\"{:.1}\" y=\"{:.1}\">{}</text>",
+                x + 18.0,
+                series.color,
+                x + 22.0,
+                y + 4.0,
+                escape(&series.label)
+            );
         }
         svg.push_str("</svg>");
         svg

@@ -1,0 +1,21 @@
+//! Benchmarks of pneubench live in `benches/`; run them with `cargo bench -p pneubench-bench`.
+//! This library holds the configs they share.
+
+/// The realistic rig of the benchmarks: sampled at 1 kHz, fopdt valve (20 ms), 0.9 N static
+/// friction, 2000 counts/in encoder quantization, a 1.5 in step with scheme 2, 2 s.
+pub const REALISTIC_2S: &str = "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\n\
+    encoder_counts_per_inch = 2000\nstatic_friction_n = 0.9\n[controller]\nscheme = \"smc2\"\n\
+    [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"sampled\"\nduration_s = 2.0\n";
+
+/// The nominal model of the speed comparison: ideal valve, viscous plus Coulomb friction
+/// (static equal to Coulomb), scheme 2 with Table 4.1 gains, a 1.5 in step, 2 s, continuous.
+pub const NOMINAL_CONTINUOUS_2S: &str = "[plant]\nvalve = \"ideal\"\nencoder_counts_per_inch = 0\n\
+    static_friction_n = 0.8\nadc_bits = 0\n[controller]\nscheme = \"smc2\"\n[trajectory]\n\
+    target_mm = 38.1\n[run]\ncontrol = \"continuous\"\nduration_s = 2.0\n";
+
+/// A validated experiment from config text.
+pub fn experiment(text: &str) -> pneubench_sim::Experiment {
+    let config =
+        pneubench_sim::Config::from_toml_str(text, "<bench>").expect("bench config parses");
+    pneubench_sim::Experiment::from_config(&config, "<bench>").expect("bench config is valid")
+}
