@@ -18,6 +18,8 @@
 #![no_std]
 #![forbid(unsafe_code)]
 
+pub mod board;
+pub mod bowler;
 pub mod control;
 pub mod estimator;
 pub mod rig;

@@ -46,10 +46,12 @@
 //! constant.
 
 pub mod friction;
+pub mod rig;
 pub mod sensors;
 pub mod valve;
 
 pub use friction::FrictionParameters;
+pub use rig::SimulatedRig;
 pub use sensors::{SensorParameters, SensorReading, Sensors};
 pub use valve::{Valve, ValveKind, ValveParameters, ValveStep};
 

@@ -16,13 +16,14 @@ use crate::config::{
     ValveName,
 };
 use crate::trace::{Trace, TraceRow};
+use pneubench_core::board::BoardLoop;
 use pneubench_core::control::{GainPreset, LawModel, Scheme, SlidingModeGains, SlidingModeLaw};
 use pneubench_core::signal_chain::{LinearSensor, SignalChain};
 use pneubench_core::{
     MeasuredState, RigParameters, Trajectory, TrajectoryPoint, VelocityEstimator,
 };
 use pneubench_plant::{
-    FrictionParameters, Plant, PlantParameters, SensorParameters, Sensors, ValveKind,
+    FrictionParameters, Plant, PlantParameters, SensorParameters, SimulatedRig, ValveKind,
     ValveParameters,
 };
 
@@ -571,20 +572,76 @@ impl Experiment {
         self.periods as f64 * self.period_s
     }
 
+    /// The simulated rig of this experiment, at rest at the initial position.
+    pub fn rig(&self) -> SimulatedRig {
+        SimulatedRig::new(
+            self.plant,
+            self.period_s,
+            self.substeps as usize,
+            self.initial_position_m,
+            self.seed,
+        )
+    }
+
+    /// The board loop of this experiment (stopped) for a rig's encoder resolution.
+    pub fn board_loop(&self, counts_per_m: f64) -> BoardLoop {
+        let mut board = BoardLoop::new(
+            self.law,
+            self.estimator,
+            SignalChain::new(&self.plant.rig),
+            self.period_s,
+            counts_per_m,
+        );
+        board.band_m = self.metrics.band_m;
+        board
+    }
+
     /// Runs the experiment: one trace row per control period, from t = 0 to the duration.
+    ///
+    /// In `sampled` mode this is the board's own loop ([`BoardLoop`]) ticking on the simulated
+    /// rig, exactly as the emulated board runs it.
     pub fn run(&self) -> Trace {
-        let substeps = self.substeps as usize;
-        let dt_s = self.period_s / substeps as f64;
-        let mut plant = Plant::new(self.plant, dt_s, self.initial_position_m);
-        let mut sensors = Sensors::new(self.plant.sensors, self.seed);
-        let chain = SignalChain::new(&self.plant.rig);
-        let mut estimator = self.estimator;
+        let mut rig = self.rig();
         let trajectory = self.trajectory.as_core();
         let mut rows = Vec::with_capacity(self.periods as usize + 1);
+        match self.mode {
+            ControlMode::Sampled => {
+                let mut board = self.board_loop(rig.counts_per_m());
+                board.start();
+                for k in 0..=self.periods {
+                    let state = *rig.plant().state();
+                    let sample = board.tick(&trajectory, &mut rig);
+                    rows.push(TraceRow::from_tick(&state, rig.reading(), &sample));
+                    if k < self.periods {
+                        rig.advance();
+                    }
+                }
+            }
+            ControlMode::Continuous => self.run_continuous(&mut rig, &trajectory, &mut rows),
+        }
+        Trace { rows }
+    }
 
-        // Force to the pressure each valve regulates to, through current and voltage.
-        let actuate = |force_n: f64| {
-            let wanted = chain.force_to_pressures(force_n);
+    fn run_continuous(
+        &self,
+        rig: &mut SimulatedRig,
+        trajectory: &Trajectory<'_>,
+        rows: &mut Vec<TraceRow>,
+    ) {
+        let chain = SignalChain::new(&self.plant.rig);
+        let substeps = self.substeps as usize;
+        let dt_s = self.period_s / substeps as f64;
+        let mut estimator = self.estimator;
+        // The law on the true state; force to the pressure each valve regulates to.
+        let evaluate = |plant: &Plant, t_s: f64| {
+            let state = plant.state();
+            let reference = trajectory.sample(t_s);
+            let measured = MeasuredState {
+                position_m: state.position_m,
+                velocity_mps: state.velocity_mps,
+            };
+            let law = self.law.update(&reference, &measured);
+            let wanted = chain.force_to_pressures(law.force_n);
             let volts = [
                 chain.pressure_to_voltage_v(wanted.chamber1_pa),
                 chain.pressure_to_voltage_v(wanted.chamber2_pa),
@@ -593,32 +650,14 @@ impl Experiment {
                 chain.voltage_to_pressure_pa(volts[0]),
                 chain.voltage_to_pressure_pa(volts[1]),
             ];
-            (wanted, volts, regulated)
+            (reference, law, wanted, volts, regulated)
         };
-
         for k in 0..=self.periods {
             let t_s = k as f64 * self.period_s;
-            let state = *plant.state();
-            let reading = sensors.read(
-                state.position_m,
-                state.chamber1_pa,
-                state.chamber2_pa,
-                state.piston_force_n,
-            );
-            let reference = trajectory.sample(t_s);
+            let state = *rig.plant().state();
+            let reading = *rig.read_sensors();
             let estimated_velocity = estimator.update(reading.position_m);
-            let measured = match self.mode {
-                ControlMode::Sampled => MeasuredState {
-                    position_m: reading.position_m,
-                    velocity_mps: estimated_velocity,
-                },
-                ControlMode::Continuous => MeasuredState {
-                    position_m: state.position_m,
-                    velocity_mps: state.velocity_mps,
-                },
-            };
-            let out = self.law.update(&reference, &measured);
-            let (wanted, volts, regulated) = actuate(out.force_n);
+            let (reference, law, wanted, volts, regulated) = evaluate(rig.plant(), t_s);
             rows.push(TraceRow {
                 t_s,
                 x_ref_m: reference.position_m,
@@ -629,8 +668,8 @@ impl Experiment {
                 v_mps: state.velocity_mps,
                 v_est_mps: estimated_velocity,
                 error_m: reference.position_m - reading.position_m,
-                s: out.sliding_variable,
-                u_n: out.force_n,
+                s: law.sliding_variable,
+                u_n: law.force_n,
                 p1_cmd_pa: wanted.chamber1_pa,
                 p2_cmd_pa: wanted.chamber2_pa,
                 p1_pa: state.chamber1_pa,
@@ -646,28 +685,12 @@ impl Experiment {
             if k == self.periods {
                 break;
             }
-            match self.mode {
-                ControlMode::Sampled => {
-                    for _ in 0..substeps {
-                        plant.step(regulated);
-                    }
-                }
-                ControlMode::Continuous => {
-                    plant.step(regulated);
-                    for j in 1..substeps {
-                        let now = *plant.state();
-                        let reference = trajectory.sample(t_s + j as f64 * dt_s);
-                        let measured = MeasuredState {
-                            position_m: now.position_m,
-                            velocity_mps: now.velocity_mps,
-                        };
-                        let (_, _, regulated) =
-                            actuate(self.law.update(&reference, &measured).force_n);
-                        plant.step(regulated);
-                    }
-                }
+            let plant = rig.plant_mut();
+            plant.step(regulated);
+            for j in 1..substeps {
+                let (.., regulated) = evaluate(plant, t_s + j as f64 * dt_s);
+                plant.step(regulated);
             }
         }
-        Trace { rows }
     }
 }

@@ -1,0 +1,144 @@
+//! The simulated rig as the board's devices: the plant and its sensors behind the core's
+//! [`Encoder`], [`PressureSensors`], [`LoadCell`], [`ValveOutputs`] and [`LockValve`] traits.
+//!
+//! The board loop reads the encoder first each tick; that read takes one reading of every
+//! sensor (one draw of noise each, in a fixed order), which the pressure and load-cell reads of
+//! the same tick return. The valve voltages written are held (zero-order hold) while
+//! [`SimulatedRig::advance`] steps the plant through one control period; each valve regulates
+//! to the pressure its voltage stands for (voltage, converter current, valve current, pressure).
+//!
+//! A perfect encoder (`encoder_counts_per_m = 0`) reports nanometre counts:
+//! [`SimulatedRig::counts_per_m`] says which resolution the board must use.
+
+use crate::{Plant, PlantParameters, SensorReading, Sensors};
+use pneubench_core::board::{Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs};
+use pneubench_core::signal_chain::SignalChain;
+
+/// Counts per metre of the stand-in for a perfect encoder (1 nm).
+pub const PERFECT_COUNTS_PER_M: f64 = 1e9;
+
+/// The simulated rig: plant, sensors, held valve voltages and lock command.
+#[derive(Debug, Clone)]
+pub struct SimulatedRig {
+    plant: Plant,
+    sensors: Sensors,
+    chain: SignalChain,
+    substeps: usize,
+    reading: SensorReading,
+    volts: [f64; 2],
+    lock_engaged: bool,
+}
+
+impl SimulatedRig {
+    /// A rig at rest at `initial_position_m`, valves vented, with `substeps` plant steps per
+    /// control period of `period_s`, sensor noise seeded by `seed`.
+    pub fn new(
+        parameters: PlantParameters,
+        period_s: f64,
+        substeps: usize,
+        initial_position_m: f64,
+        seed: u64,
+    ) -> Self {
+        let substeps = substeps.max(1);
+        let chain = SignalChain::new(&parameters.rig);
+        Self {
+            plant: Plant::new(parameters, period_s / substeps as f64, initial_position_m),
+            sensors: Sensors::new(parameters.sensors, seed),
+            chain,
+            substeps,
+            reading: SensorReading::default(),
+            volts: [chain.pressure_to_voltage_v(0.0); 2],
+            lock_engaged: false,
+        }
+    }
+
+    /// The resolution the board must use, counts per metre.
+    pub fn counts_per_m(&self) -> f64 {
+        let cpm = self.sensors.parameters().encoder_counts_per_m;
+        if cpm > 0.0 { cpm } else { PERFECT_COUNTS_PER_M }
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The plant, to step it with other commands (continuous control) or disturb it.
+    pub fn plant_mut(&mut self) -> &mut Plant {
+        &mut self.plant
+    }
+
+    /// The sensor reading of the latest tick.
+    pub fn reading(&self) -> &SensorReading {
+        &self.reading
+    }
+
+    /// Reads every sensor now (what the encoder read of a tick does).
+    pub fn read_sensors(&mut self) -> &SensorReading {
+        let s = *self.plant.state();
+        self.reading =
+            self.sensors
+                .read(s.position_m, s.chamber1_pa, s.chamber2_pa, s.piston_force_n);
+        if self.sensors.parameters().encoder_counts_per_m <= 0.0 {
+            self.reading.encoder_counts = (s.position_m * PERFECT_COUNTS_PER_M).round() as i64;
+            self.reading.position_m = self.reading.encoder_counts as f64 / PERFECT_COUNTS_PER_M;
+        }
+        &self.reading
+    }
+
+    /// The valve voltages last written, V.
+    pub fn volts(&self) -> [f64; 2] {
+        self.volts
+    }
+
+    /// Whether the lock is commanded engaged.
+    pub fn lock_engaged(&self) -> bool {
+        self.lock_engaged
+    }
+
+    /// The pressures the valves regulate to for the held voltages, Pa.
+    pub fn regulated_pa(&self) -> [f64; 2] {
+        [
+            self.chain.voltage_to_pressure_pa(self.volts[0]),
+            self.chain.voltage_to_pressure_pa(self.volts[1]),
+        ]
+    }
+
+    /// Steps the plant through one control period with the held voltages.
+    pub fn advance(&mut self) {
+        let command = self.regulated_pa();
+        for _ in 0..self.substeps {
+            self.plant.step(command);
+        }
+    }
+}
+
+impl Encoder for SimulatedRig {
+    fn read_counts(&mut self) -> i64 {
+        self.read_sensors().encoder_counts
+    }
+}
+
+impl PressureSensors for SimulatedRig {
+    fn read_pa(&mut self) -> [f64; 2] {
+        [self.reading.chamber1_pa, self.reading.chamber2_pa]
+    }
+}
+
+impl LoadCell for SimulatedRig {
+    fn read_n(&mut self) -> f64 {
+        self.reading.load_cell_n
+    }
+}
+
+impl ValveOutputs for SimulatedRig {
+    fn write_volts(&mut self, volts: [f64; 2]) {
+        self.volts = volts;
+    }
+}
+
+impl LockValve for SimulatedRig {
+    fn set_engaged(&mut self, engaged: bool) {
+        self.lock_engaged = engaged;
+    }
+}
