@@ -1,7 +1,9 @@
 //! `pneubench`: the command-line shell over the pneubench libraries. One module per
 //! subcommand; each parses its arguments, calls a library and reports.
 
+mod board;
 mod campaign;
+mod host;
 mod output;
 mod simulate;
 
@@ -22,6 +24,10 @@ enum Command {
     Simulate(simulate::Args),
     /// Run a test matrix (built-in `thesis`, or a campaign file) and write its report.
     Campaign(campaign::Args),
+    /// Run the emulated servo board over Bowler (TCP or a pseudo-terminal).
+    Board(board::Args),
+    /// Drive a servo board, emulated or real, over Bowler.
+    Host(host::Args),
 }
 
 fn main() -> ExitCode {
@@ -29,6 +35,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(args),
         Command::Campaign(args) => campaign::run(args),
+        Command::Board(args) => board::run(args),
+        Command::Host(args) => host::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -473,20 +473,15 @@ mod tests {
     fn hex(text: &str) -> ([u8; 64], usize) {
         let mut out = [0u8; 64];
         let mut n = 0;
-        let digits: [u8; 128] = {
-            let mut d = [0u8; 128];
-            let mut k = 0;
-            for b in text.bytes().filter(u8::is_ascii_hexdigit) {
-                d[k] = b;
-                k += 1;
+        let mut high = None;
+        for c in text.chars().filter_map(|c| c.to_digit(16)) {
+            match high.take() {
+                None => high = Some(c as u8),
+                Some(h) => {
+                    out[n] = h << 4 | c as u8;
+                    n += 1;
+                }
             }
-            d
-        };
-        let count = digits.iter().take_while(|b| **b != 0).count();
-        while 2 * n < count {
-            let v = |c: u8| (c as char).to_digit(16).unwrap() as u8;
-            out[n] = v(digits[2 * n]) << 4 | v(digits[2 * n + 1]);
-            n += 1;
         }
         (out, n)
     }

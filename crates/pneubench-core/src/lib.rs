@@ -22,6 +22,7 @@ pub mod board;
 pub mod bowler;
 pub mod control;
 pub mod estimator;
+pub mod firmware;
 pub mod rig;
 pub mod signal_chain;
 pub mod trajectory;

@@ -1,0 +1,131 @@
+//! `pneubench board [--config CONFIG.toml] (--listen ADDR | --pty) [--pace realtime|lockstep]
+//! [--framing checksum|legacy]`: the emulated servo board.
+
+use anyhow::Context;
+use pneubench_board::{Emulator, Ended, Pace};
+use pneubench_core::bowler::Framing;
+use pneubench_sim::{Config, Experiment};
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// Loop pacing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PaceArg {
+    /// A tick at every wall-clock period; lateness measured.
+    Realtime,
+    /// As fast as the host drives it.
+    Lockstep,
+}
+
+/// Frame format of the link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FramingArg {
+    /// Current Bowler: a trailing data checksum.
+    Checksum,
+    /// Legacy revision 3: no data checksum.
+    Legacy,
+}
+
+impl FramingArg {
+    /// The core's framing.
+    pub fn framing(self) -> Framing {
+        match self {
+            FramingArg::Checksum => Framing::WithDataChecksum,
+            FramingArg::Legacy => Framing::Legacy,
+        }
+    }
+}
+
+/// Arguments of `board`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The rig ([plant]), control rate, integrator and seed ([run]) and default law.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Serve Bowler on this TCP address (e.g. 127.0.0.1:1965; port 0 picks a free one).
+    #[arg(long, conflicts_with = "pty", required_unless_present = "pty")]
+    listen: Option<String>,
+    /// Serve on a new pseudo-terminal; its path is the first line printed.
+    #[arg(long)]
+    pty: bool,
+    /// Loop pacing.
+    #[arg(long, value_enum, default_value = "realtime")]
+    pace: PaceArg,
+    /// Frame format.
+    #[arg(long, value_enum, default_value = "checksum")]
+    framing: FramingArg,
+}
+
+/// Runs `board` until SIGINT or SIGTERM.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let experiment = match &args.config {
+        Some(path) => Experiment::from_path(path)?,
+        None => Experiment::from_config(&Config::default(), "<defaults>")?,
+    };
+    let pace = match args.pace {
+        PaceArg::Realtime => Pace::Realtime,
+        PaceArg::Lockstep => Pace::Lockstep,
+    };
+    let mut emulator = Emulator::new(&experiment, args.framing.framing(), pace);
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .context("cannot install the SIGINT/SIGTERM handler")?;
+    }
+    let mut stdout = std::io::stdout();
+    if args.pty {
+        let (mut master, slave) =
+            serialport::TTYPort::pair().context("cannot open a pseudo-terminal")?;
+        let path =
+            serialport::SerialPort::name(&slave).context("the pseudo-terminal has no path")?;
+        writeln!(stdout, "{path}")?;
+        stdout.flush()?;
+        // Hold the slave open so the line stays up between hosts; serve until stopped.
+        while !stop.load(Ordering::Relaxed) {
+            match emulator.serve(&mut master, &stop) {
+                Ok(Ended::Stopped) => break,
+                Ok(Ended::Disconnected) => std::thread::sleep(Duration::from_millis(20)),
+                Err(e) => return Err(e).context("serving the pseudo-terminal"),
+            }
+        }
+        drop(slave);
+    } else {
+        let address = args.listen.as_deref().unwrap_or_default();
+        let listener = std::net::TcpListener::bind(address)
+            .with_context(|| format!("cannot listen on {address}"))?;
+        listener.set_nonblocking(true)?;
+        writeln!(stdout, "listening on tcp://{}", listener.local_addr()?)?;
+        stdout.flush()?;
+        while !stop.load(Ordering::Relaxed) {
+            match listener.accept() {
+                Ok((mut stream, _)) => {
+                    stream.set_nonblocking(false)?;
+                    stream.set_nodelay(true)?;
+                    match emulator.serve(&mut stream, &stop) {
+                        Ok(_) => {}
+                        Err(e) => eprintln!("link error: {e}"),
+                    }
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                    std::thread::sleep(Duration::from_millis(10))
+                }
+                Err(e) => return Err(e).context("accepting a connection"),
+            }
+        }
+    }
+    let report = emulator.lateness().report();
+    writeln!(
+        stdout,
+        "stopped after {} paced ticks; lateness p50 {} us, p99 {} us, max {} us; {} overruns",
+        emulator.lateness().count(),
+        report.lateness_p50_us,
+        report.lateness_p99_us,
+        report.lateness_max_us,
+        report.overruns
+    )?;
+    Ok(())
+}

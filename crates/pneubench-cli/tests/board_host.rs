@@ -1,0 +1,156 @@
+//! `pneubench board` and `pneubench host` end to end, as separate processes, over loopback TCP
+//! and over a pseudo-terminal, in real time: a 1.5 in step with scheme 2 against `simulate` of
+//! the same config in sampled mode. No assertion here is about wall-clock time.
+
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+
+struct Board(Child);
+
+impl Drop for Board {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn start_board(args: &[&str]) -> (Board, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .arg("board")
+        .args(args)
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("board starts");
+    let stdout = child.stdout.take().unwrap();
+    let mut first = String::new();
+    BufReader::new(stdout).read_line(&mut first).unwrap();
+    (Board(child), first.trim().to_string())
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pneubench-board-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn metrics(args: &[&str]) -> (serde_json::Value, String) {
+    let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let stdout = String::from_utf8(output.stdout).unwrap();
+    (
+        serde_json::from_str(stdout.lines().last().unwrap()).unwrap(),
+        stdout,
+    )
+}
+
+const CONFIG: &str = "[controller]\nscheme = \"smc2\"\n[trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"sampled\"\nduration_s = 2.0\n";
+
+fn compare_with_simulate(url: &str, dir: &std::path::Path) {
+    let config = dir.join("step.toml");
+    std::fs::write(&config, CONFIG).unwrap();
+    let config = config.to_str().unwrap();
+    let out = dir.join("host");
+    let (host, _) = metrics(&[
+        "host",
+        "--connect",
+        url,
+        "run",
+        config,
+        "--out",
+        out.to_str().unwrap(),
+        "--format",
+        "json",
+    ]);
+    let (sim, _) = metrics(&[
+        "simulate",
+        config,
+        "--out",
+        dir.join("sim").to_str().unwrap(),
+        "--format",
+        "json",
+    ]);
+    let t = |m: &serde_json::Value| m["time_to_band_s"].as_f64().expect("settles");
+    assert!(
+        (t(&host) - t(&sim)).abs() <= 0.005,
+        "time_to_band_s: host {} vs simulate {}",
+        t(&host),
+        t(&sim)
+    );
+    let count_mm = 25.4 / 2000.0;
+    let sse = |m: &serde_json::Value| m["sse_mm"].as_f64().unwrap();
+    assert!(
+        (sse(&host) - sse(&sim)).abs() <= count_mm,
+        "sse_mm: host {} vs simulate {}",
+        sse(&host),
+        sse(&sim)
+    );
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    assert_eq!(trace.lines().count(), 1 + 2001, "a sample lost");
+}
+
+#[test]
+fn host_drives_board_over_tcp() {
+    let dir = scratch("tcp");
+    let (_board, first) = start_board(&["--listen", "127.0.0.1:0"]);
+    let url = first
+        .strip_prefix("listening on ")
+        .expect("board prints its address")
+        .to_string();
+    let (_, ping) = {
+        let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+            .args(["host", "--connect", &url, "ping"])
+            .output()
+            .unwrap();
+        (output.status, String::from_utf8(output.stdout).unwrap())
+    };
+    assert!(ping.contains("pnb.bench"), "{ping}");
+    compare_with_simulate(&url, &dir);
+    let status = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(["host", "--connect", &url, "status"])
+        .output()
+        .unwrap();
+    let status = String::from_utf8(status.stdout).unwrap();
+    assert!(
+        status.contains("state idle") && status.contains("2001 samples streamed"),
+        "{status}"
+    );
+}
+
+#[test]
+fn host_drives_board_over_a_pseudo_terminal() {
+    let dir = scratch("pty");
+    let (_board, path) = start_board(&["--pty"]);
+    assert!(path.starts_with("/dev/"), "{path}");
+    compare_with_simulate(&format!("serial://{path}?baud=460800"), &dir);
+}
+
+#[test]
+fn host_without_a_board_fails_clearly() {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let url = format!("tcp://{}", listener.local_addr().unwrap());
+    // Something accepts but never answers: a clear error after the retries.
+    let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(["host", "--connect", &url, "--timeout-ms", "50", "ping"])
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("no reply to `_png`"), "{stderr}");
+    drop(listener);
+    // Nothing listens at all.
+    let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(["host", "--connect", &url, "ping"])
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("cannot open"));
+}
