@@ -79,5 +79,85 @@ fn campaign(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, law_step, plant_step, runs, campaign);
+/// Fixed device readings: the tick's own cost, without a plant.
+struct StubDevices(i64);
+impl pneubench_core::board::Encoder for StubDevices {
+    fn read_counts(&mut self) -> i64 {
+        self.0 += 1;
+        self.0 % 3000
+    }
+}
+impl pneubench_core::board::PressureSensors for StubDevices {
+    fn read_pa(&mut self) -> [f64; 2] {
+        [2.0e5, 0.0]
+    }
+}
+impl pneubench_core::board::LoadCell for StubDevices {
+    fn read_n(&mut self) -> f64 {
+        3.0
+    }
+}
+impl pneubench_core::board::ValveOutputs for StubDevices {
+    fn write_volts(&mut self, volts: [f64; 2]) {
+        black_box(volts);
+    }
+}
+impl pneubench_core::board::LockValve for StubDevices {
+    fn set_engaged(&mut self, engaged: bool) {
+        black_box(engaged);
+    }
+}
+
+fn protocol(c: &mut Criterion) {
+    use pneubench_core::bowler::{Frame, Framing, MAX_FRAME_LEN, Parser};
+    let experiment = experiment(REALISTIC_2S);
+    let board = experiment.board_loop(2000.0 / 0.0254);
+    let mut firmware = pneubench_core::firmware::Firmware::new([1; 6], board, 12_700_000);
+    let mut stream = Frame::new([1; 6], pneubench_core::bowler::Method::Post, *b"strm");
+    stream.set_args(&[2, 0, 1]).unwrap();
+    firmware.handle(&stream).expect("strm answered");
+    firmware.board.start();
+    let trajectory = experiment.trajectory.as_core();
+    let mut devices = StubDevices(0);
+    let sample = firmware.board.tick(&trajectory, &mut devices);
+    let mut frame = Frame::new([1; 6], pneubench_core::bowler::Method::Async, *b"smpl");
+    pneubench_core::firmware::write_sample(&mut frame, &sample).unwrap();
+    let mut bytes = [0u8; MAX_FRAME_LEN];
+    let n = frame.encode(Framing::WithDataChecksum, &mut bytes).unwrap();
+
+    let mut group = c.benchmark_group("bowler");
+    group.throughput(criterion::Throughput::Elements(1));
+    group.bench_function("encode_sample_frame", |b| {
+        b.iter(|| {
+            let mut out = [0u8; MAX_FRAME_LEN];
+            black_box(black_box(&frame).encode(Framing::WithDataChecksum, &mut out).unwrap())
+        })
+    });
+    let mut parser = Parser::new(Framing::WithDataChecksum);
+    group.bench_function("parse_sample_frame", |b| {
+        b.iter(|| {
+            let mut got = None;
+            for &byte in black_box(&bytes[..n]) {
+                got = parser.push(byte).or(got);
+            }
+            black_box(got.unwrap())
+        })
+    });
+    group.finish();
+
+    let mut group = c.benchmark_group("board_tick");
+    let mut board = experiment.board_loop(2000.0 / 0.0254);
+    board.start();
+    group.bench_function("loop_tick", |b| b.iter(|| black_box(board.tick(black_box(&trajectory), &mut devices))));
+    group.bench_function("firmware_tick_with_async_frame", |b| {
+        b.iter(|| {
+            let frame = firmware.tick(&mut devices).expect("async frame");
+            let mut out = [0u8; MAX_FRAME_LEN];
+            black_box(frame.encode(Framing::WithDataChecksum, &mut out).unwrap())
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, law_step, plant_step, runs, campaign, protocol);
 criterion_main!(benches);
