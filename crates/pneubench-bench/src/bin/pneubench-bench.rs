@@ -1,0 +1,70 @@
+//! Timing helpers for `bench/compare.sh` and `bench/scaling.sh`.
+//!
+//! - `pneubench-bench time-run nominal|realistic N`: runs the 2 s experiment N times in this
+//!   process; prints `seconds_per_run=` (median) and `time_to_band_s=`.
+//! - `pneubench-bench scale RUNS THREADS`: a campaign of RUNS realistic 2 s runs (one seed
+//!   each) on THREADS worker threads; prints `runs_per_s=`, `wall_s=` and the process's peak
+//!   resident memory `peak_rss_mib=` (VmHWM).
+
+use pneubench_bench::{NOMINAL_CONTINUOUS_2S, REALISTIC_2S, experiment};
+use std::time::Instant;
+
+fn usage() -> ! {
+    eprintln!("usage: pneubench-bench time-run nominal|realistic N | scale RUNS THREADS");
+    std::process::exit(2)
+}
+
+fn number(text: Option<String>) -> usize {
+    text.and_then(|t| t.parse().ok()).filter(|n| *n > 0).unwrap_or_else(|| usage())
+}
+
+fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).map(str::to_string))
+        .and_then(|l| l.split_whitespace().nth(1).and_then(|kb| kb.parse::<f64>().ok()))
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    match args.next().as_deref() {
+        Some("time-run") => {
+            let text = match args.next().as_deref() {
+                Some("nominal") => NOMINAL_CONTINUOUS_2S,
+                Some("realistic") => REALISTIC_2S,
+                _ => usage(),
+            };
+            let n = number(args.next());
+            let e = experiment(text);
+            let mut times = Vec::with_capacity(n);
+            let mut time_to_band = None;
+            for _ in 0..n {
+                let start = Instant::now();
+                let outcome = std::hint::black_box(e.simulate());
+                times.push(start.elapsed().as_secs_f64());
+                time_to_band = outcome.metrics.time_to_band_s;
+            }
+            times.sort_by(f64::total_cmp);
+            println!("seconds_per_run={:.6e}", times[n / 2]);
+            println!("time_to_band_s={}", time_to_band.map_or("null".into(), |t| format!("{t:.6}")));
+        }
+        Some("scale") => {
+            let (runs, threads) = (number(args.next()), number(args.next()));
+            let seeds: Vec<String> = (1..=runs).map(|s| s.to_string()).collect();
+            let text = format!(
+                "name = \"scale\"\n[defaults]\nplant = {{ valve = \"fopdt\", encoder_counts_per_inch = 2000, static_friction_n = 0.9 }}\n\
+                 [[cases]]\nname = \"r\"\n[cases.matrix]\n\"run.seed\" = [{}]\n",
+                seeds.join(", ")
+            );
+            let campaign = pneubench_lab::Campaign::from_toml_str(&text, "<scale>").expect("scale campaign");
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+            let start = Instant::now();
+            let results = pool.install(|| campaign.run(None, &|| {})).expect("runs");
+            let wall = start.elapsed().as_secs_f64();
+            std::hint::black_box(&results);
+            println!("runs={runs} threads={threads} wall_s={wall:.4} runs_per_s={:.1} peak_rss_mib={:.1}", runs as f64 / wall, peak_rss_mib());
+        }
+        _ => usage(),
+    }
+}
