@@ -130,7 +130,11 @@ fn protocol(c: &mut Criterion) {
     group.bench_function("encode_sample_frame", |b| {
         b.iter(|| {
             let mut out = [0u8; MAX_FRAME_LEN];
-            black_box(black_box(&frame).encode(Framing::WithDataChecksum, &mut out).unwrap())
+            black_box(
+                black_box(&frame)
+                    .encode(Framing::WithDataChecksum, &mut out)
+                    .unwrap(),
+            )
         })
     });
     let mut parser = Parser::new(Framing::WithDataChecksum);
@@ -148,7 +152,9 @@ fn protocol(c: &mut Criterion) {
     let mut group = c.benchmark_group("board_tick");
     let mut board = experiment.board_loop(2000.0 / 0.0254);
     board.start();
-    group.bench_function("loop_tick", |b| b.iter(|| black_box(board.tick(black_box(&trajectory), &mut devices))));
+    group.bench_function("loop_tick", |b| {
+        b.iter(|| black_box(board.tick(black_box(&trajectory), &mut devices)))
+    });
     group.bench_function("firmware_tick_with_async_frame", |b| {
         b.iter(|| {
             let frame = firmware.tick(&mut devices).expect("async frame");

@@ -15,14 +15,24 @@ fn usage() -> ! {
 }
 
 fn number(text: Option<String>) -> usize {
-    text.and_then(|t| t.parse().ok()).filter(|n| *n > 0).unwrap_or_else(|| usage())
+    text.and_then(|t| t.parse().ok())
+        .filter(|n| *n > 0)
+        .unwrap_or_else(|| usage())
 }
 
 fn peak_rss_mib() -> f64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()
-        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).map(str::to_string))
-        .and_then(|l| l.split_whitespace().nth(1).and_then(|kb| kb.parse::<f64>().ok()))
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .map(str::to_string)
+        })
+        .and_then(|l| {
+            l.split_whitespace()
+                .nth(1)
+                .and_then(|kb| kb.parse::<f64>().ok())
+        })
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
@@ -47,7 +57,10 @@ fn main() {
             }
             times.sort_by(f64::total_cmp);
             println!("seconds_per_run={:.6e}", times[n / 2]);
-            println!("time_to_band_s={}", time_to_band.map_or("null".into(), |t| format!("{t:.6}")));
+            println!(
+                "time_to_band_s={}",
+                time_to_band.map_or("null".into(), |t| format!("{t:.6}"))
+            );
         }
         Some("scale") => {
             let (runs, threads) = (number(args.next()), number(args.next()));
@@ -57,13 +70,21 @@ fn main() {
                  [[cases]]\nname = \"r\"\n[cases.matrix]\n\"run.seed\" = [{}]\n",
                 seeds.join(", ")
             );
-            let campaign = pneubench_lab::Campaign::from_toml_str(&text, "<scale>").expect("scale campaign");
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+            let campaign =
+                pneubench_lab::Campaign::from_toml_str(&text, "<scale>").expect("scale campaign");
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("thread pool");
             let start = Instant::now();
             let results = pool.install(|| campaign.run(None, &|| {})).expect("runs");
             let wall = start.elapsed().as_secs_f64();
             std::hint::black_box(&results);
-            println!("runs={runs} threads={threads} wall_s={wall:.4} runs_per_s={:.1} peak_rss_mib={:.1}", runs as f64 / wall, peak_rss_mib());
+            println!(
+                "runs={runs} threads={threads} wall_s={wall:.4} runs_per_s={:.1} peak_rss_mib={:.1}",
+                runs as f64 / wall,
+                peak_rss_mib()
+            );
         }
         _ => usage(),
     }
