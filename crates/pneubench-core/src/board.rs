@@ -11,6 +11,7 @@
 use crate::control::{LawOutput, MeasuredState, SlidingModeLaw};
 use crate::estimator::VelocityEstimator;
 use crate::signal_chain::SignalChain;
+use crate::supervisor::{FaultCode, Inputs, Supervisor, SupervisorConfig};
 use crate::trajectory::Trajectory;
 
 /// The quadrature encoder.
@@ -70,7 +71,7 @@ pub mod status {
 }
 
 /// What one tick read and wrote.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
     /// Tick number since the start.
     pub tick: u64,
@@ -98,6 +99,29 @@ pub struct Sample {
     pub valve_volts: [f64; 2],
     /// [`status`] bits.
     pub status: u8,
+    /// The latched fault.
+    pub fault: FaultCode,
+}
+
+impl Default for Sample {
+    fn default() -> Self {
+        Self {
+            tick: 0,
+            t_s: 0.0,
+            encoder_counts: 0,
+            position_m: 0.0,
+            velocity_mps: 0.0,
+            reference_m: 0.0,
+            reference_velocity_mps: 0.0,
+            pressures_pa: [0.0; 2],
+            load_cell_n: 0.0,
+            law: LawOutput::default(),
+            commanded_pa: [0.0; 2],
+            valve_volts: [0.0; 2],
+            status: 0,
+            fault: FaultCode::None,
+        }
+    }
 }
 
 /// The loop's settings and state.
@@ -115,14 +139,17 @@ pub struct BoardLoop {
     pub counts_per_m: f64,
     /// Band of the IN_BAND bit, m.
     pub band_m: f64,
+    /// The safety supervisor.
+    pub supervisor: Supervisor,
     running: bool,
+    starting: bool,
     lock_engaged: bool,
-    fault: bool,
     tick: u64,
 }
 
 impl BoardLoop {
-    /// A stopped loop.
+    /// A stopped loop with a supervisor that only clamps pressures (see
+    /// [`SupervisorConfig::permissive`]); replace `supervisor` for more.
     pub fn new(
         law: SlidingModeLaw,
         estimator: VelocityEstimator,
@@ -130,6 +157,11 @@ impl BoardLoop {
         period_s: f64,
         counts_per_m: f64,
     ) -> Self {
+        let supervisor = Supervisor::new(SupervisorConfig::permissive(
+            chain.max_pressure_pa(),
+            f64::INFINITY,
+            period_s,
+        ));
         Self {
             law,
             estimator,
@@ -137,9 +169,10 @@ impl BoardLoop {
             period_s,
             counts_per_m,
             band_m: 1e-4,
+            supervisor,
             running: false,
+            starting: false,
             lock_engaged: false,
-            fault: false,
             tick: 0,
         }
     }
@@ -149,6 +182,7 @@ impl BoardLoop {
         self.estimator.reset();
         self.tick = 0;
         self.running = true;
+        self.starting = true;
     }
 
     /// Stops the law; the valves vent from the next tick.
@@ -157,15 +191,14 @@ impl BoardLoop {
     }
 
     /// Latches a fault: valves vented, lock engaged, until [`BoardLoop::clear_fault`].
-    pub fn latch_fault(&mut self) {
-        self.fault = true;
+    pub fn latch_fault(&mut self, code: FaultCode) {
+        self.supervisor.latch(code);
         self.running = false;
-        self.lock_engaged = true;
     }
 
-    /// Clears a latched fault (the lock stays as it is).
+    /// Clears a latched fault (the lock stays engaged until the next move).
     pub fn clear_fault(&mut self) {
-        self.fault = false;
+        self.supervisor.clear();
     }
 
     /// Commands the lock.
@@ -180,7 +213,7 @@ impl BoardLoop {
 
     /// Whether a fault is latched.
     pub fn has_fault(&self) -> bool {
-        self.fault
+        self.supervisor.fault() != FaultCode::None
     }
 
     /// Ticks since the start.
@@ -206,22 +239,54 @@ impl BoardLoop {
         let t_s = self.tick as f64 * self.period_s;
         let velocity_mps = self.estimator.update(position_m);
         let reference = trajectory.sample(t_s);
+        if self.starting {
+            self.supervisor.start(position_m);
+            self.starting = false;
+        }
         let mut status = 0;
-        let (law, wanted) = if self.running && !self.fault {
-            status |= status::RUNNING;
-            let law = self.law.update(
+        let law = if self.running {
+            self.law.update(
                 &reference,
                 &MeasuredState {
                     position_m,
                     velocity_mps,
                 },
-            );
+            )
+        } else {
+            LawOutput::default()
+        };
+        let verdict = self.supervisor.tick(
+            &Inputs {
+                counts: encoder_counts,
+                position_m,
+                velocity_mps,
+                reference_m: reference.position_m,
+                pressures_pa,
+                load_cell_n,
+                force_n: law.force_n,
+            },
+            self.running,
+        );
+        if verdict.fault != FaultCode::None {
+            self.running = false;
+        }
+        let (law, wanted) = if verdict.drive {
+            status |= status::RUNNING;
             if law.invalid_input {
                 status |= status::INVALID_INPUT;
             }
             (law, self.chain.force_to_pressures(law.force_n))
         } else {
-            (LawOutput::default(), Default::default())
+            if self.running {
+                status |= status::RUNNING;
+            }
+            (
+                LawOutput {
+                    force_n: 0.0,
+                    ..law
+                },
+                Default::default(),
+            )
         };
         if wanted.saturated {
             status |= status::SATURATED;
@@ -229,18 +294,23 @@ impl BoardLoop {
         if libm::fabs(reference.position_m - position_m) <= self.band_m {
             status |= status::IN_BAND;
         }
-        if self.fault {
+        if verdict.fault != FaultCode::None {
             status |= status::FAULT;
         }
-        if self.lock_engaged {
+        let lock = verdict.lock_engaged || self.lock_engaged;
+        if lock {
             status |= status::LOCKED;
         }
-        let commanded_pa = [wanted.chamber1_pa, wanted.chamber2_pa];
+        let commanded_pa = [
+            self.supervisor.clamp_pa(wanted.chamber1_pa),
+            self.supervisor.clamp_pa(wanted.chamber2_pa),
+        ];
+        self.supervisor.commanded(commanded_pa);
         let valve_volts = [
             self.chain.pressure_to_voltage_v(commanded_pa[0]),
             self.chain.pressure_to_voltage_v(commanded_pa[1]),
         ];
-        devices.set_engaged(self.lock_engaged);
+        devices.set_engaged(lock);
         devices.write_volts(valve_volts);
         let sample = Sample {
             tick: self.tick,
@@ -256,6 +326,7 @@ impl BoardLoop {
             commanded_pa,
             valve_volts,
             status,
+            fault: verdict.fault,
         };
         self.tick += 1;
         sample

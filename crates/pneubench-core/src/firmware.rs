@@ -53,14 +53,6 @@ pub mod app_error {
     pub const BUFFER: u8 = 5;
 }
 
-/// Fault codes (`stat`).
-pub mod fault {
-    /// None.
-    pub const NONE: u32 = 0;
-    /// The host sent `abrt`.
-    pub const ABORTED: u32 = 1;
-}
-
 /// Loop timing as the pacing layer measures it (reported by `stat`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct TimingReport {
@@ -116,7 +108,9 @@ const fn rpc(
     }
 }
 
-const SAMPLE_TYPES: &[u8] = &[I32, I32, I32, I32, I32, I32, I32, I32, I32, I32, I32, I08];
+const SAMPLE_TYPES: &[u8] = &[
+    I32, I32, I32, I32, I32, I32, I32, I32, I32, I32, I32, I08, I08,
+];
 
 /// The board's namespaces.
 pub const NAMESPACES: [Namespace; 3] = [
@@ -291,7 +285,7 @@ pub fn trajectory_of<'a>(spec: &TrajectorySpec, points: &'a [TrajectoryPoint]) -
     }
 }
 
-/// Writes a sample as `smpl` arguments (45 bytes).
+/// Writes a sample as `smpl` arguments (46 bytes).
 pub fn write_sample(frame: &mut Frame, sample: &Sample) -> Result<(), FrameError> {
     let mut w = frame.writer();
     w.i32(sample.tick as i32)?
@@ -309,7 +303,8 @@ pub fn write_sample(frame: &mut Frame, sample: &Sample) -> Result<(), FrameError
         .i32(to_micro(sample.law.sliding_variable))?
         .i32(to_micro(sample.law.force_n))?
         .i32(to_micro(sample.velocity_mps))?
-        .u8(sample.status)?;
+        .u8(sample.status)?
+        .u8(sample.fault as u8)?;
     Ok(())
 }
 
@@ -336,6 +331,8 @@ pub struct WireSample {
     pub velocity_micro: i32,
     /// Status bits.
     pub status: u8,
+    /// Latched fault code ([`crate::supervisor::FaultCode`]).
+    pub fault: u8,
 }
 
 impl WireSample {
@@ -353,6 +350,7 @@ impl WireSample {
             force_micro: r.i32()?,
             velocity_micro: r.i32()?,
             status: r.u8()?,
+            fault: r.u8()?,
         })
     }
 }
@@ -374,7 +372,6 @@ pub struct Firmware {
     stream: StreamMode,
     decimation: u16,
     last: Sample,
-    fault_code: u32,
     samples_sent: u32,
 }
 
@@ -405,7 +402,6 @@ impl Firmware {
             stream: StreamMode::Off,
             decimation: 1,
             last: Sample::default(),
-            fault_code: fault::NONE,
             samples_sent: 0,
         }
     }
@@ -448,6 +444,7 @@ impl Firmware {
         if request.mac != self.mac && request.mac != BROADCAST {
             return None;
         }
+        self.board.supervisor.heartbeat();
         let mut reply = Frame::new(self.mac, Method::Post, request.rpc);
         reply.upstream = true;
         match request.method {
@@ -686,8 +683,8 @@ impl Firmware {
             }
             b"stop" => self.board.stop(),
             b"abrt" => {
-                self.board.latch_fault();
-                self.fault_code = fault::ABORTED;
+                self.board
+                    .latch_fault(crate::supervisor::FaultCode::Aborted);
             }
             b"smpl" => write_sample(reply, &self.last).map_err(|_| bad_args)?,
             b"lock" => {
@@ -706,17 +703,14 @@ impl Firmware {
                     .writer()
                     .u8(state)
                     .and_then(|w| w.i32(self.board.ticks() as i32))
-                    .and_then(|w| w.i32(as_i32(self.fault_code)))
+                    .and_then(|w| w.i32(i32::from(self.board.supervisor.fault() as u8)))
                     .and_then(|w| w.i32(as_i32(t.lateness_p50_us)))
                     .and_then(|w| w.i32(as_i32(t.lateness_p99_us)))
                     .and_then(|w| w.i32(as_i32(t.lateness_max_us)))
                     .and_then(|w| w.i32(as_i32(t.overruns)))
                     .and_then(|w| w.i32(as_i32(self.samples_sent)));
             }
-            b"clrf" => {
-                self.board.clear_fault();
-                self.fault_code = fault::NONE;
-            }
+            b"clrf" => self.board.clear_fault(),
             _ => return Err((0, 0x00)),
         }
         Ok(())

@@ -25,6 +25,7 @@ pub mod estimator;
 pub mod firmware;
 pub mod rig;
 pub mod signal_chain;
+pub mod supervisor;
 pub mod trajectory;
 pub mod units;
 
