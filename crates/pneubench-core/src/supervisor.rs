@@ -15,8 +15,9 @@
 //!   `pressure_residual_pa` below / above what the valve model (the configured first-order lag
 //!   and dead time, fed with the commands) expects, for `pressure_residual_ticks`;
 //! - watchdog: no word from the host for `watchdog_ticks` (0: off);
-//! - stroke limit: moving toward an end, the position plus the stopping distance
-//!   `|v| t_lock + v^2 / (2 a_brake)` would pass `braking_margin_m` from that end;
+//! - stroke limit: moving toward an end faster than `braking_min_speed_mps`, the position plus
+//!   the stopping distance `|v| t_lock + v^2 / (2 a_brake)` would pass `braking_margin_m` from
+//!   that end;
 //! - overshoot guard: the position passes the reference by more than `overshoot_guard_m` in the
 //!   direction of the move (0: off);
 //! - lock slip: locked, the rod moved by more than one count.
@@ -114,6 +115,8 @@ pub struct SupervisorConfig {
     pub braking_margin_m: f64,
     /// Deceleration assumed once vented and locked, m/s^2.
     pub braking_deceleration_mps2: f64,
+    /// Slower than this toward an end is no hazard (the stops are cushioned), m/s.
+    pub braking_min_speed_mps: f64,
     /// Overshoot guard, m (0: off).
     pub overshoot_guard_m: f64,
     /// Host silence that trips the watchdog, ticks (0: off).
@@ -166,6 +169,7 @@ impl SupervisorConfig {
             stroke_m,
             braking_margin_m: f64::NEG_INFINITY,
             braking_deceleration_mps2: 50.0,
+            braking_min_speed_mps: 0.02,
             overshoot_guard_m: 0.0,
             watchdog_ticks: 0,
             encoder_max_step_counts: i64::MAX,
@@ -409,7 +413,7 @@ impl Supervisor {
             }
         }
         let v = input.velocity_mps;
-        if running && v != 0.0 {
+        if running && libm::fabs(v) > c.braking_min_speed_mps {
             let stop = libm::fabs(v) * c.lock_engage_ticks as f64 * c.period_s
                 + v * v / (2.0 * c.braking_deceleration_mps2);
             let ahead = input.position_m + sign(v) * stop;

@@ -565,6 +565,8 @@ pub fn run<L: Link>(
                 valve2_v: f64::from(s.valve_uv[1]) * 1e-6,
                 stuck: false,
                 saturated: s.status & pneubench_core::board::status::SATURATED != 0,
+                lock_engaged: s.status & pneubench_core::board::status::LOCKED != 0,
+                fault_code: s.fault,
             }
         })
         .collect();

@@ -45,11 +45,13 @@
 //! model); the vented chamber follows the same valve dynamics to 0 Pa gauge; temperature is
 //! constant.
 
+pub mod faults;
 pub mod friction;
 pub mod rig;
 pub mod sensors;
 pub mod valve;
 
+pub use faults::{Fault, FaultKind};
 pub use friction::FrictionParameters;
 pub use rig::SimulatedRig;
 pub use sensors::{SensorParameters, SensorReading, Sensors};
@@ -80,6 +82,21 @@ pub struct PlantParameters {
     pub valve: ValveParameters,
     /// Sensors.
     pub sensors: SensorParameters,
+    /// The rod lock, if fitted.
+    pub lock: Option<LockParameters>,
+}
+
+/// The rod lock (thesis chapter 6): two opposed cylinders squeezing the rod, on one on-off
+/// valve. Closed, it adds `holding_force_n` to the static friction and, once the rod slips,
+/// the same to the sliding friction; open, it touches nothing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LockParameters {
+    /// Force the closed lock holds, N.
+    pub holding_force_n: f64,
+    /// From the valve opening to the lock holding, s.
+    pub engage_delay_s: f64,
+    /// From the valve closing to the lock open, s.
+    pub release_delay_s: f64,
 }
 
 impl PlantParameters {
@@ -102,6 +119,7 @@ impl PlantParameters {
                 max_pressure_pa: RigParameters::THESIS.max_pressure_pa,
             },
             sensors: SensorParameters::default(),
+            lock: None,
         }
     }
 
@@ -132,6 +150,8 @@ pub struct PlantState {
     pub piston_force_n: f64,
     /// Force of the end-stop cushions, N.
     pub end_stop_force_n: f64,
+    /// The lock holds the rod.
+    pub lock_engaged: bool,
 }
 
 /// The simulated rig.
@@ -144,6 +164,8 @@ pub struct Plant {
     valves: [Valve; 2],
     state: PlantState,
     external_force_n: f64,
+    lock_command: bool,
+    lock_timer_s: f64,
 }
 
 fn direction_of(value: f64) -> f64 {
@@ -197,6 +219,8 @@ impl Plant {
                 ..PlantState::default()
             },
             external_force_n: 0.0,
+            lock_command: false,
+            lock_timer_s: 0.0,
         };
         plant.state.end_stop_force_n = plant.end_stop_force_n(initial_position_m, 0.0);
         plant
@@ -211,6 +235,16 @@ impl Plant {
     /// Applies an external force from now on, N (positive extends).
     pub fn set_external_force_n(&mut self, force_n: f64) {
         self.external_force_n = force_n;
+    }
+
+    /// Commands the lock valve (no effect without a lock).
+    pub fn set_lock_command(&mut self, engaged: bool) {
+        self.lock_command = engaged;
+    }
+
+    /// The valve of a chamber (0 or 1), for fault injection.
+    pub fn valve_mut(&mut self, chamber: usize) -> &mut Valve {
+        &mut self.valves[chamber.min(1)]
     }
 
     /// The parameters.
@@ -262,15 +296,39 @@ impl Plant {
         let driving_n =
             pressure_force_n - p.spring_force_n + end_stop_force_n + self.external_force_n;
         let friction = &p.friction;
+        // The lock acts after its delay; closed, it adds its holding force to both frictions.
+        let mut lock_engaged = self.state.lock_engaged;
+        if let Some(lock) = &p.lock {
+            if self.lock_command != lock_engaged {
+                self.lock_timer_s += h;
+                let delay = if self.lock_command {
+                    lock.engage_delay_s
+                } else {
+                    lock.release_delay_s
+                };
+                if self.lock_timer_s >= delay - 1e-12 {
+                    lock_engaged = self.lock_command;
+                    self.lock_timer_s = 0.0;
+                }
+            } else {
+                self.lock_timer_s = 0.0;
+            }
+        }
+        let clamp_n = match (&p.lock, lock_engaged) {
+            (Some(lock), true) => lock.holding_force_n,
+            _ => 0.0,
+        };
+        let static_n = |dir: f64, x: f64| friction.static_n(dir, x) + clamp_n;
+        let coulomb_n = |dir: f64, x: f64| friction.coulomb_n(dir, x) + clamp_n;
 
         // From rest: stay stuck, or break away in the direction of the push, for `span` s.
         let from_rest = |x_rest: f64, span: f64| {
             let push = direction_of(driving_n);
-            if driving_n.abs() <= friction.static_n(push, x_rest) {
+            if driving_n.abs() <= static_n(push, x_rest) {
                 (x_rest, 0.0, true)
             } else {
                 let c = friction.viscous_ns_per_m(push) + p.damper_ns_per_m;
-                let net = driving_n - push * friction.coulomb_n(push, x_rest);
+                let net = driving_n - push * coulomb_n(push, x_rest);
                 let (x, v) = exact_step(x_rest, 0.0, net, c, mass, span);
                 (x, v, false)
             }
@@ -280,7 +338,7 @@ impl Plant {
         } else {
             let moving = direction_of(v0);
             let c = friction.viscous_ns_per_m(moving) + p.damper_ns_per_m;
-            let net = driving_n - moving * friction.coulomb_n(moving, x0);
+            let net = driving_n - moving * coulomb_n(moving, x0);
             let (x, v) = exact_step(x0, v0, net, c, mass, h);
             if v * moving > 0.0 {
                 (x, v, false)
@@ -303,6 +361,7 @@ impl Plant {
             chamber2_pa,
             piston_force_n,
             end_stop_force_n,
+            lock_engaged,
         };
     }
 }

@@ -10,7 +10,7 @@
 //! A perfect encoder (`encoder_counts_per_m = 0`) reports nanometre counts:
 //! [`SimulatedRig::counts_per_m`] says which resolution the board must use.
 
-use crate::{Plant, PlantParameters, SensorReading, Sensors};
+use crate::{Fault, FaultKind, Plant, PlantParameters, SensorReading, Sensors};
 use pneubench_core::board::{Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs};
 use pneubench_core::signal_chain::SignalChain;
 
@@ -27,6 +27,10 @@ pub struct SimulatedRig {
     reading: SensorReading,
     volts: [f64; 2],
     lock_engaged: bool,
+    period_s: f64,
+    ticks: u64,
+    faults: Vec<Fault>,
+    frozen_counts: Option<i64>,
 }
 
 impl SimulatedRig {
@@ -49,7 +53,35 @@ impl SimulatedRig {
             reading: SensorReading::default(),
             volts: [chain.pressure_to_voltage_v(0.0); 2],
             lock_engaged: false,
+            period_s,
+            ticks: 0,
+            faults: Vec::new(),
+            frozen_counts: None,
         }
+    }
+
+    /// Schedules faults (each acts from its start time on).
+    pub fn with_faults(mut self, faults: Vec<Fault>) -> Self {
+        self.faults = faults;
+        self
+    }
+
+    /// Simulated time: control periods advanced times the period, s.
+    pub fn t_s(&self) -> f64 {
+        self.ticks as f64 * self.period_s
+    }
+
+    fn active(&self) -> impl Iterator<Item = FaultKind> + '_ {
+        let now = self.t_s() + 1e-9;
+        self.faults
+            .iter()
+            .filter(move |f| f.start_s <= now)
+            .map(|f| f.kind)
+    }
+
+    /// Whether the host has gone silent (a [`FaultKind::HostSilent`] has started).
+    pub fn host_silent(&self) -> bool {
+        self.active().any(|k| k == FaultKind::HostSilent)
     }
 
     /// The resolution the board must use, counts per metre.
@@ -81,8 +113,36 @@ impl SimulatedRig {
                 .read(s.position_m, s.chamber1_pa, s.chamber2_pa, s.piston_force_n);
         if self.sensors.parameters().encoder_counts_per_m <= 0.0 {
             self.reading.encoder_counts = (s.position_m * PERFECT_COUNTS_PER_M).round() as i64;
-            self.reading.position_m = self.reading.encoder_counts as f64 / PERFECT_COUNTS_PER_M;
         }
+        let faults: Vec<FaultKind> = if self.faults.is_empty() {
+            Vec::new()
+        } else {
+            self.active().collect()
+        };
+        for kind in faults {
+            match kind {
+                FaultKind::EncoderJump { counts } => self.reading.encoder_counts += counts,
+                FaultKind::EncoderLost => {
+                    let frozen = *self
+                        .frozen_counts
+                        .get_or_insert(self.reading.encoder_counts);
+                    self.reading.encoder_counts = frozen;
+                }
+                FaultKind::PressureSensorDisconnected { chamber } => {
+                    let sensor = self.sensors.parameters().pressure_sensor;
+                    let rail = sensor.from_volts(sensor.full_scale_v);
+                    if chamber <= 1 {
+                        self.reading.chamber1_v = sensor.full_scale_v;
+                        self.reading.chamber1_pa = rail;
+                    } else {
+                        self.reading.chamber2_v = sensor.full_scale_v;
+                        self.reading.chamber2_pa = rail;
+                    }
+                }
+                _ => {}
+            }
+        }
+        self.reading.position_m = self.reading.encoder_counts as f64 / self.counts_per_m();
         &self.reading
     }
 
@@ -106,10 +166,30 @@ impl SimulatedRig {
 
     /// Steps the plant through one control period with the held voltages.
     pub fn advance(&mut self) {
+        if !self.faults.is_empty() {
+            let faults: Vec<FaultKind> = self.active().collect();
+            for kind in faults {
+                match kind {
+                    FaultKind::ExternalForce { force_n } => {
+                        self.plant.set_external_force_n(force_n)
+                    }
+                    FaultKind::SupplyLoss { supply_pa } => {
+                        self.plant.valve_mut(0).set_supply_pa(supply_pa);
+                        self.plant.valve_mut(1).set_supply_pa(supply_pa);
+                    }
+                    FaultKind::StuckValve { chamber } => {
+                        self.plant.valve_mut(chamber.saturating_sub(1)).stick()
+                    }
+                    _ => {}
+                }
+            }
+        }
+        self.plant.set_lock_command(self.lock_engaged);
         let command = self.regulated_pa();
         for _ in 0..self.substeps {
             self.plant.step(command);
         }
+        self.ticks += 1;
     }
 }
 

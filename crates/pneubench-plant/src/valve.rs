@@ -77,6 +77,8 @@ pub struct Valve {
     head: usize,
     first_stage_pa: f64,
     output_pa: f64,
+    supply_pa: f64,
+    stuck: bool,
 }
 
 fn retention(dt_s: f64, time_constant_s: f64) -> f64 {
@@ -110,7 +112,19 @@ impl Valve {
             head: 0,
             first_stage_pa: 0.0,
             output_pa: 0.0,
+            supply_pa: f64::INFINITY,
+            stuck: false,
         }
+    }
+
+    /// Limits the output to a (lost) supply pressure, Pa.
+    pub fn set_supply_pa(&mut self, supply_pa: f64) {
+        self.supply_pa = supply_pa;
+    }
+
+    /// Freezes the output where it is (a stuck valve).
+    pub fn stick(&mut self) {
+        self.stuck = true;
     }
 
     /// The dead time this valve applies, in integrator steps.
@@ -132,6 +146,12 @@ impl Valve {
     /// Advances one integrator step and returns the pressure at its end and its mean over the
     /// step (exact for the ideal and first-order models, trapezoidal for the second-order one).
     pub fn step_with_mean(&mut self, command_pa: f64) -> ValveStep {
+        if self.stuck {
+            return ValveStep {
+                end_pa: self.output_pa,
+                mean_pa: self.output_pa,
+            };
+        }
         let target = self.gain * command_pa;
         let start = self.output_pa;
         let (end, mean) = match self.kind {
@@ -158,7 +178,8 @@ impl Valve {
                 (end, 0.5 * (start + end))
             }
         };
-        let clip = |p: f64| p.clamp(0.0, self.max_pressure_pa);
+        let ceiling = self.max_pressure_pa.min(self.supply_pa).max(0.0);
+        let clip = |p: f64| p.clamp(0.0, ceiling);
         self.output_pa = clip(end);
         ValveStep {
             end_pa: self.output_pa,

@@ -385,6 +385,132 @@ impl Default for MetricsConfig {
     }
 }
 
+/// `[lock]`: the rod lock (thesis chapter 6) and when the supervisor engages it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LockConfig {
+    /// A lock is fitted.
+    pub present: bool,
+    /// Force it holds, N.
+    pub holding_force_n: f64,
+    /// From the command to holding, s.
+    pub engage_delay_s: f64,
+    /// From the command to open, s.
+    pub release_delay_s: f64,
+    /// Engage once the position has settled within the band.
+    pub engage_on_settle: bool,
+    /// The position must change by less than this ...
+    pub settle_threshold_mm: f64,
+    /// ... over this window, s.
+    pub settle_window_s: f64,
+}
+
+impl Default for LockConfig {
+    fn default() -> Self {
+        Self {
+            present: false,
+            holding_force_n: 30.0,
+            engage_delay_s: 0.02,
+            release_delay_s: 0.02,
+            engage_on_settle: true,
+            settle_threshold_mm: 0.0127,
+            settle_window_s: 0.2,
+        }
+    }
+}
+
+/// `[supervisor]`: the board's safety checks (sampled mode).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisorSection {
+    /// Highest commanded pressure, Pa (default: the plant's maximum).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_pressure_pa: Option<f64>,
+    /// Distance kept from each end of the stroke, mm.
+    pub braking_margin_mm: f64,
+    /// Deceleration assumed when stopping, m/s^2.
+    pub braking_deceleration_mps2: f64,
+    /// Slower than this toward an end is no hazard, m/s.
+    pub braking_min_speed_mps: f64,
+    /// Run the checks (false: only clamp the pressure, as a bare law).
+    pub enabled: bool,
+    /// Overshoot guard, mm (0: off).
+    pub overshoot_guard_mm: f64,
+    /// Host silence that trips the watchdog, s (0: off).
+    pub watchdog_s: f64,
+    /// Largest plausible encoder change in one period, mm (2.5 mm per 1 ms is 2.5 m/s).
+    pub encoder_max_step_mm: f64,
+    /// Driven with no count change this long: encoder lost, s (0: off).
+    pub encoder_lost_s: f64,
+    /// Persistence of a sensor at its rail, s.
+    pub sensor_window_s: f64,
+    /// Pressure residual against the valve model that counts, Pa.
+    pub pressure_residual_pa: f64,
+    /// Persistence of a pressure residual, s (0: off).
+    pub pressure_residual_window_s: f64,
+}
+
+impl Default for SupervisorSection {
+    fn default() -> Self {
+        Self {
+            max_pressure_pa: None,
+            braking_margin_mm: 2.0,
+            braking_deceleration_mps2: 50.0,
+            braking_min_speed_mps: 0.02,
+            enabled: true,
+            overshoot_guard_mm: 0.0,
+            watchdog_s: 0.0,
+            encoder_max_step_mm: 2.5,
+            encoder_lost_s: 0.1,
+            sensor_window_s: 0.005,
+            pressure_residual_pa: 137_895.0,
+            pressure_residual_window_s: 0.05,
+        }
+    }
+}
+
+/// Fault kinds of `[[faults]]`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FaultName {
+    /// The encoder count jumps by `counts`.
+    EncoderJump,
+    /// The encoder stops counting.
+    EncoderLost,
+    /// Pressure sensor `chamber` reads its rail.
+    PressureSensorDisconnected,
+    /// A force `force_n` on the carriage.
+    ExternalForce,
+    /// The supply drops to `supply_pa`.
+    SupplyLoss,
+    /// Valve `chamber` freezes.
+    StuckValve,
+    /// The host stops talking.
+    HostSilent,
+}
+
+/// One `[[faults]]` entry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultConfig {
+    /// What goes wrong.
+    pub kind: FaultName,
+    /// When, s.
+    pub start_s: f64,
+    /// encoder_jump: counts added (default 500).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub counts: Option<i64>,
+    /// pressure_sensor_disconnected, stuck_valve: chamber 1 or 2 (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chamber: Option<u8>,
+    /// external_force: force, N (positive extends; required).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub force_n: Option<f64>,
+    /// supply_loss: remaining supply, Pa (default 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub supply_pa: Option<f64>,
+}
+
 /// A whole experiment config.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -399,6 +525,13 @@ pub struct Config {
     pub run: RunConfig,
     /// The metrics.
     pub metrics: MetricsConfig,
+    /// The rod lock.
+    pub lock: LockConfig,
+    /// The supervisor.
+    pub supervisor: SupervisorSection,
+    /// Faults to inject.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<FaultConfig>,
 }
 
 /// The config name of an enum value (`smc2`, `table_4_1`, `fopdt`, ...).

@@ -11,6 +11,7 @@
 //! - `continuous`: the law runs at every integrator step on the true position and velocity,
 //!   as the thesis's Matlab simulation of the continuous law did (section 4.6).
 
+use crate::config::FaultName;
 use crate::config::{
     Config, ConfigError, ControlMode, EstimatorName, PresetName, SchemeName, TrajectoryKind,
     ValveName,
@@ -19,9 +20,11 @@ use crate::trace::{Trace, TraceRow};
 use pneubench_core::board::BoardLoop;
 use pneubench_core::control::{GainPreset, LawModel, Scheme, SlidingModeGains, SlidingModeLaw};
 use pneubench_core::signal_chain::{LinearSensor, SignalChain};
+use pneubench_core::supervisor::{Supervisor, SupervisorConfig};
 use pneubench_core::{
     MeasuredState, RigParameters, Trajectory, TrajectoryPoint, VelocityEstimator,
 };
+use pneubench_plant::{Fault, FaultKind, LockParameters};
 use pneubench_plant::{
     FrictionParameters, Plant, PlantParameters, SensorParameters, SimulatedRig, ValveKind,
     ValveParameters,
@@ -133,6 +136,10 @@ pub struct Experiment {
     pub seed: u64,
     /// Metric settings.
     pub metrics: MetricSettings,
+    /// The supervisor's settings.
+    pub supervisor: SupervisorConfig,
+    /// Faults injected into the rig.
+    pub faults: Vec<Fault>,
 }
 
 struct Check<'a> {
@@ -319,6 +326,19 @@ impl Experiment {
             ));
         }
 
+        let l = &config.lock;
+        const LOCK: &str = "lock";
+        let lock = if l.present {
+            Some(LockParameters {
+                holding_force_n: check.positive(LOCK, "holding_force_n", l.holding_force_n)?,
+                engage_delay_s: check.non_negative(LOCK, "engage_delay_s", l.engage_delay_s)?,
+                release_delay_s: check.non_negative(LOCK, "release_delay_s", l.release_delay_s)?,
+            })
+        } else {
+            None
+        };
+        check.positive(LOCK, "settle_threshold_mm", l.settle_threshold_mm)?;
+        check.positive(LOCK, "settle_window_s", l.settle_window_s)?;
         let rig = RigParameters {
             bore_diameter_m: p.bore_diameter_m,
             rod_diameter_m: p.rod_diameter_m,
@@ -370,6 +390,7 @@ impl Experiment {
                 load_cell_noise_n: p.load_cell_noise_n,
                 adc_bits: p.adc_bits,
             },
+            lock,
         };
 
         let c = &config.controller;
@@ -546,7 +567,176 @@ impl Experiment {
             ));
         }
 
+        let v = &config.supervisor;
+        const SUPERVISOR: &str = "supervisor";
+        let ticks = |seconds: f64| (seconds / period_s).round().min(f64::from(u32::MAX)) as u32;
+        let max_pressure_pa = match v.max_pressure_pa {
+            Some(max) if max.is_finite() && max > 0.0 && max <= p.max_pressure_pa => max,
+            Some(max) => {
+                return Err(check.fail(
+                    SUPERVISOR,
+                    "max_pressure_pa",
+                    max,
+                    &format!(
+                        "a pressure > 0 and at most [plant] max_pressure_pa ({})",
+                        p.max_pressure_pa
+                    ),
+                ));
+            }
+            None => p.max_pressure_pa,
+        };
+        let count_m = if p.encoder_counts_per_inch > 0.0 {
+            0.0254 / p.encoder_counts_per_inch
+        } else {
+            1.0 / pneubench_plant::rig::PERFECT_COUNTS_PER_M
+        };
+        let max_step_m =
+            check.positive(SUPERVISOR, "encoder_max_step_mm", v.encoder_max_step_mm)? / 1000.0;
+        let supervisor = SupervisorConfig {
+            max_pressure_pa,
+            stroke_m: p.stroke_m,
+            braking_margin_m: check.non_negative(
+                SUPERVISOR,
+                "braking_margin_mm",
+                v.braking_margin_mm,
+            )? / 1000.0,
+            braking_deceleration_mps2: check.positive(
+                SUPERVISOR,
+                "braking_deceleration_mps2",
+                v.braking_deceleration_mps2,
+            )?,
+            braking_min_speed_mps: check.non_negative(
+                SUPERVISOR,
+                "braking_min_speed_mps",
+                v.braking_min_speed_mps,
+            )?,
+            overshoot_guard_m: check.non_negative(
+                SUPERVISOR,
+                "overshoot_guard_mm",
+                v.overshoot_guard_mm,
+            )? / 1000.0,
+            watchdog_ticks: ticks(check.non_negative(SUPERVISOR, "watchdog_s", v.watchdog_s)?),
+            encoder_max_step_counts: (max_step_m / count_m).ceil().min(1e15) as i64,
+            encoder_lost_ticks: ticks(check.non_negative(
+                SUPERVISOR,
+                "encoder_lost_s",
+                v.encoder_lost_s,
+            )?),
+            static_friction_n: p.static_friction_n,
+            pressure_sensor_range_pa: p.pressure_sensor_range_pa,
+            load_cell_range_n: p.load_cell_range_n,
+            sensor_window_ticks: ticks(check.positive(
+                SUPERVISOR,
+                "sensor_window_s",
+                v.sensor_window_s,
+            )?)
+            .max(1),
+            pressure_residual_pa: check.positive(
+                SUPERVISOR,
+                "pressure_residual_pa",
+                v.pressure_residual_pa,
+            )?,
+            pressure_residual_ticks: ticks(check.non_negative(
+                SUPERVISOR,
+                "pressure_residual_window_s",
+                v.pressure_residual_window_s,
+            )?),
+            valve_time_constant_s: match p.valve {
+                ValveName::Ideal => 0.0,
+                ValveName::Fopdt | ValveName::SecondOrder => p.valve_time_constant_s,
+            },
+            valve_dead_time_ticks: match p.valve {
+                ValveName::Fopdt => ticks(p.valve_dead_time_s).min(127),
+                ValveName::Ideal | ValveName::SecondOrder => 0,
+            },
+            period_s,
+            engage_on_settle: l.engage_on_settle,
+            lock_present: l.present,
+            settle_threshold_m: l.settle_threshold_mm / 1000.0,
+            settle_window_ticks: ticks(l.settle_window_s),
+            lock_engage_ticks: ticks(l.engage_delay_s),
+            lock_release_ticks: ticks(l.release_delay_s),
+            count_m,
+            band_m: m.band_mm / 1000.0,
+        };
+        let supervisor = if v.enabled {
+            supervisor
+        } else {
+            let mut bare = SupervisorConfig::permissive(max_pressure_pa, p.stroke_m, period_s);
+            bare.lock_present = supervisor.lock_present;
+            bare.engage_on_settle = supervisor.engage_on_settle;
+            bare.settle_threshold_m = supervisor.settle_threshold_m;
+            bare.settle_window_ticks = supervisor.settle_window_ticks;
+            bare.lock_engage_ticks = supervisor.lock_engage_ticks;
+            bare.lock_release_ticks = supervisor.lock_release_ticks;
+            bare.count_m = supervisor.count_m;
+            bare.band_m = supervisor.band_m;
+            bare
+        };
+        let mut faults = Vec::with_capacity(config.faults.len());
+        for (i, f) in config.faults.iter().enumerate() {
+            let key = |name: &str| format!("faults[{i}].{name}");
+            const FAULTS: &str = "faults";
+            if !(f.start_s.is_finite() && f.start_s >= 0.0) {
+                return Err(check.fail(FAULTS, &key("start_s"), f.start_s, "a finite time >= 0"));
+            }
+            let chamber = match f.chamber.unwrap_or(1) {
+                c @ (1 | 2) => usize::from(c),
+                c => {
+                    return Err(check.fail(
+                        FAULTS,
+                        &key("chamber"),
+                        c,
+                        "1 (bore side) or 2 (rod side)",
+                    ));
+                }
+            };
+            let kind = match f.kind {
+                FaultName::EncoderJump => FaultKind::EncoderJump {
+                    counts: f.counts.unwrap_or(500),
+                },
+                FaultName::EncoderLost => FaultKind::EncoderLost,
+                FaultName::PressureSensorDisconnected => {
+                    FaultKind::PressureSensorDisconnected { chamber }
+                }
+                FaultName::ExternalForce => {
+                    let Some(force_n) = f.force_n.filter(|v| v.is_finite()) else {
+                        return Err(check.fail(
+                            FAULTS,
+                            &key("force_n"),
+                            f.force_n.map_or("missing".into(), |v| v.to_string()),
+                            "a finite force, N (external_force needs it)",
+                        ));
+                    };
+                    FaultKind::ExternalForce { force_n }
+                }
+                FaultName::SupplyLoss => FaultKind::SupplyLoss {
+                    supply_pa: check.non_negative(
+                        FAULTS,
+                        &key("supply_pa"),
+                        f.supply_pa.unwrap_or(0.0),
+                    )?,
+                },
+                FaultName::StuckValve => FaultKind::StuckValve { chamber },
+                FaultName::HostSilent => FaultKind::HostSilent,
+            };
+            faults.push(Fault {
+                kind,
+                start_s: f.start_s,
+            });
+        }
+        if r.control == ControlMode::Continuous && (!faults.is_empty() || l.present) {
+            return Err(check.fail(
+                RUN,
+                "control",
+                "\"continuous\"",
+                "\"sampled\": faults, the lock and the supervisor act in the board's loop",
+            ));
+        }
+
         Ok(Self {
+            supervisor,
+            faults,
             plant,
             law,
             estimator,
@@ -593,6 +783,7 @@ impl Experiment {
             counts_per_m,
         );
         board.band_m = self.metrics.band_m;
+        board.supervisor = Supervisor::new(self.supervisor);
         board
     }
 
@@ -610,6 +801,9 @@ impl Experiment {
                 board.start();
                 for k in 0..=self.periods {
                     let state = *rig.plant().state();
+                    if !rig.host_silent() {
+                        board.supervisor.heartbeat();
+                    }
                     let sample = board.tick(&trajectory, &mut rig);
                     rows.push(TraceRow::from_tick(&state, rig.reading(), &sample));
                     if k < self.periods {
@@ -681,6 +875,8 @@ impl Experiment {
                 valve2_v: volts[1],
                 stuck: state.stuck,
                 saturated: wanted.saturated,
+                lock_engaged: false,
+                fault_code: 0,
             });
             if k == self.periods {
                 break;

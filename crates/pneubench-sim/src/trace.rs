@@ -7,7 +7,8 @@
 //! (commanded force), `p1_cmd_pa`/`p2_cmd_pa` (commanded chamber pressures), `p1_pa`/`p2_pa`
 //! (true chamber pressures), `p1_sensor_pa`/`p2_sensor_pa` and `load_cell_n` (sensor readings),
 //! `valve1_v`/`valve2_v` (servo-board output voltages), `stuck` (held by static friction) and
-//! `saturated` (the force asked for more than the maximum pressure).
+//! `saturated` (the force asked for more than the maximum pressure), `lock_engaged` (the lock
+//! holds the rod) and `fault_code` (the supervisor's latched fault, 0 for none).
 //! The row at time t shows the state at t and the command computed from it.
 
 use serde::{Deserialize, Serialize};
@@ -60,6 +61,10 @@ pub struct TraceRow {
     pub stuck: bool,
     /// Pressure limit reached.
     pub saturated: bool,
+    /// The lock holds the rod.
+    pub lock_engaged: bool,
+    /// Latched fault code (0 none; see the supervisor's codes).
+    pub fault_code: u8,
 }
 
 impl TraceRow {
@@ -93,6 +98,8 @@ impl TraceRow {
             valve2_v: sample.valve_volts[1],
             stuck: state.stuck,
             saturated: sample.status & pneubench_core::board::status::SATURATED != 0,
+            lock_engaged: state.lock_engaged,
+            fault_code: sample.fault as u8,
         }
     }
 }
