@@ -2,6 +2,7 @@
 
 use crate::output::{create_dir, write_atomically};
 use anyhow::Context;
+use pneubench_lab::campaign::ResultsKind;
 use pneubench_lab::report::{ReportInfo, render, utc_now};
 use pneubench_lab::results::{Quantity, comparisons, to_csv, to_json};
 use pneubench_lab::{Campaign, RunResult};
@@ -50,7 +51,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let results = campaign.run(Some(&runs_dir), &|| bar.inc(1))?;
     bar.finish_and_clear();
 
-    write_atomically(&args.out.join("results.csv"), &to_csv(&results)?)?;
+    let faults = campaign.results == ResultsKind::Faults;
+    let csv = if faults {
+        pneubench_lab::faults::to_csv(&results)?
+    } else {
+        to_csv(&results)?
+    };
+    write_atomically(&args.out.join("results.csv"), &csv)?;
     write_atomically(
         &args.out.join("results.json"),
         (to_json(&campaign, &results)? + "\n").as_bytes(),
@@ -68,7 +75,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         render(&campaign, &results, &info).as_bytes(),
     )?;
 
-    print_summary(&campaign, &results);
+    if faults {
+        print_faults(&results);
+    } else {
+        print_summary(&campaign, &results);
+    }
     println!(
         "{} runs in {:.2} s; wrote {}/results.csv, results.json, report.html, runs/",
         results.len(),
@@ -76,6 +87,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+fn print_faults(results: &[RunResult]) {
+    println!(
+        "{:<30} {:<20} {:>12} {:>14} {:>14} {:>12} {:>5}",
+        "fault", "detected as", "detected ms", "safe state ms", "excursion mm", "max kPa", "safe"
+    );
+    for result in results {
+        let o = pneubench_lab::faults::outcome(result);
+        let ms = |v: Option<f64>| v.map_or("never".to_string(), |v| format!("{v:.0}"));
+        println!(
+            "{:<30} {:<20} {:>12} {:>14} {:>14.3} {:>12.0} {:>5}",
+            o.fault,
+            o.code,
+            ms(o.detected_after_ms),
+            ms(o.safe_state_after_ms),
+            o.max_excursion_mm,
+            o.max_pressure_pa / 1000.0,
+            o.safe
+        );
+    }
 }
 
 fn show(value: Option<f64>) -> String {

@@ -264,6 +264,9 @@ impl BoardLoop {
                 pressures_pa,
                 load_cell_n,
                 force_n: law.force_n,
+                pressure_force_n: self
+                    .chain
+                    .pressure_force_n(pressures_pa[0], pressures_pa[1]),
             },
             self.running,
         );

@@ -6,8 +6,9 @@
 //!
 //! - encoder jump: more than `encoder_max_step_counts` in one tick (faster than the piston can
 //!   move);
-//! - encoder lost: while the law pushes with more than twice the static friction, no count
-//!   change for `encoder_lost_ticks` (counts lost to strip clearance, a cut cable);
+//! - encoder lost: while the measured chamber pressures push with more than twice the static
+//!   friction, no count change for `encoder_lost_ticks` (counts lost to strip clearance, a cut
+//!   cable);
 //! - pressure sensor disconnected or out of range: a reading at or beyond the sensor's rail
 //!   while the valve model expects less than 90 % of it, for `sensor_window_ticks`;
 //! - load cell saturated: |reading| at 99.9 % of its range for `sensor_window_ticks`;
@@ -16,8 +17,11 @@
 //!   and dead time, fed with the commands) expects, for `pressure_residual_ticks`;
 //! - watchdog: no word from the host for `watchdog_ticks` (0: off);
 //! - stroke limit: moving toward an end faster than `braking_min_speed_mps`, the position plus
-//!   the stopping distance `|v| t_lock + v^2 / (2 a_brake)` would pass `braking_margin_m` from
-//!   that end;
+//!   the stopping distance would pass `braking_margin_m` from that end. The stopping distance
+//!   is the reaction distance `|v| (t_lock + tau_valve + t_dead)` (the lock closing, the
+//!   chambers venting) plus the coast-down against the lock and friction of the law's model,
+//!   `(m / c) (|v| - (F / c) ln(1 + c |v| / F))` with `F = F_lock + mu_c`, `c = mu_v`
+//!   (`v^2 / (2 F / m)` when `c = 0`);
 //! - overshoot guard: the position passes the reference by more than `overshoot_guard_m` in the
 //!   direction of the move (0: off);
 //! - lock slip: locked, the rod moved by more than one count.
@@ -113,8 +117,14 @@ pub struct SupervisorConfig {
     pub stroke_m: f64,
     /// Distance kept from each end, m.
     pub braking_margin_m: f64,
-    /// Deceleration assumed once vented and locked, m/s^2.
-    pub braking_deceleration_mps2: f64,
+    /// Holding force of the lock when closed, N (0 without a lock).
+    pub lock_holding_force_n: f64,
+    /// Moving mass the stopping distance assumes, kg (the law's model).
+    pub model_mass_kg: f64,
+    /// Viscous friction it assumes, N s/m.
+    pub model_viscous_ns_per_m: f64,
+    /// Coulomb friction it assumes, N.
+    pub model_coulomb_n: f64,
     /// Slower than this toward an end is no hazard (the stops are cushioned), m/s.
     pub braking_min_speed_mps: f64,
     /// Overshoot guard, m (0: off).
@@ -168,7 +178,10 @@ impl SupervisorConfig {
             max_pressure_pa,
             stroke_m,
             braking_margin_m: f64::NEG_INFINITY,
-            braking_deceleration_mps2: 50.0,
+            lock_holding_force_n: 0.0,
+            model_mass_kg: 0.268,
+            model_viscous_ns_per_m: 22.8,
+            model_coulomb_n: 0.8,
             braking_min_speed_mps: 0.02,
             overshoot_guard_m: 0.0,
             watchdog_ticks: 0,
@@ -254,6 +267,20 @@ fn sign(v: f64) -> f64 {
     }
 }
 
+/// How far the rod travels at `speed_mps` before it stops, once the safe state is commanded.
+pub fn stopping_distance_m(c: &SupervisorConfig, speed_mps: f64) -> f64 {
+    let reaction_s = (c.lock_engage_ticks + c.valve_dead_time_ticks) as f64 * c.period_s
+        + c.valve_time_constant_s;
+    let force = (c.lock_holding_force_n + c.model_coulomb_n).max(1e-6);
+    let (m, viscous) = (c.model_mass_kg, c.model_viscous_ns_per_m);
+    let coast = if viscous > 0.0 {
+        (m / viscous) * (speed_mps - (force / viscous) * libm::log1p(viscous * speed_mps / force))
+    } else {
+        m * speed_mps * speed_mps / (2.0 * force)
+    };
+    speed_mps * reaction_s + coast
+}
+
 /// What a tick measured and the law asked for, as the supervisor sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Inputs {
@@ -271,6 +298,8 @@ pub struct Inputs {
     pub load_cell_n: f64,
     /// The law's force, N (0 when not driving).
     pub force_n: f64,
+    /// The force the measured chamber pressures put on the piston, N.
+    pub pressure_force_n: f64,
 }
 
 impl Supervisor {
@@ -354,7 +383,7 @@ impl Supervisor {
             }
             if running
                 && c.encoder_lost_ticks > 0
-                && libm::fabs(input.force_n) > 2.0 * c.static_friction_n
+                && libm::fabs(input.pressure_force_n) > 2.0 * c.static_friction_n
                 && input.counts == last
             {
                 self.unmoved_ticks += 1;
@@ -414,8 +443,7 @@ impl Supervisor {
         }
         let v = input.velocity_mps;
         if running && libm::fabs(v) > c.braking_min_speed_mps {
-            let stop = libm::fabs(v) * c.lock_engage_ticks as f64 * c.period_s
-                + v * v / (2.0 * c.braking_deceleration_mps2);
+            let stop = stopping_distance_m(&c, libm::fabs(v));
             let ahead = input.position_m + sign(v) * stop;
             if (v > 0.0 && ahead > c.stroke_m - c.braking_margin_m)
                 || (v < 0.0 && ahead < c.braking_margin_m)
@@ -481,11 +509,17 @@ impl Supervisor {
             1.0
         };
         let delay = (c.valve_dead_time_ticks as usize).min(DELAY_LEN - 1);
-        for chamber in 0..2 {
-            self.delay[chamber][self.delay_head] = commanded_pa[chamber];
-            let delayed = self.delay[chamber][(self.delay_head + DELAY_LEN - delay) % DELAY_LEN];
+        let head = self.delay_head;
+        for ((line, expected), command) in self
+            .delay
+            .iter_mut()
+            .zip(&mut self.expected_pa)
+            .zip(commanded_pa)
+        {
+            line[head] = command;
+            let delayed = line[(head + DELAY_LEN - delay) % DELAY_LEN];
             // The pressure read next tick is the valve's after one more period.
-            self.expected_pa[chamber] += alpha * (delayed - self.expected_pa[chamber]);
+            *expected += alpha * (delayed - *expected);
         }
         self.delay_head = (self.delay_head + 1) % DELAY_LEN;
     }

@@ -38,7 +38,21 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// The built-in campaigns: name and TOML text.
-pub const BUILTIN: &[(&str, &str)] = &[("thesis", include_str!("../campaigns/thesis.toml"))];
+pub const BUILTIN: &[(&str, &str)] = &[
+    ("thesis", include_str!("../campaigns/thesis.toml")),
+    ("faults", include_str!("../campaigns/faults.toml")),
+];
+
+/// Which results a campaign writes besides `results.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ResultsKind {
+    /// `results.csv` with one row of metrics per run.
+    #[default]
+    Metrics,
+    /// `results.csv` with one row per fault run: detection, safe state, excursion, pressure.
+    Faults,
+}
 
 /// The text of a built-in campaign.
 pub fn builtin(name: &str) -> Option<&'static str> {
@@ -158,6 +172,8 @@ struct CampaignFile {
     #[serde(default = "default_seed")]
     seed: u64,
     #[serde(default)]
+    results: ResultsKind,
+    #[serde(default)]
     defaults: toml::Table,
     #[serde(default)]
     profiles: BTreeMap<String, toml::Table>,
@@ -211,6 +227,8 @@ pub struct Campaign {
     pub cases: Vec<CaseSpec>,
     /// Reference tables.
     pub tables: Vec<TableSpec>,
+    /// Which results it writes.
+    pub results: ResultsKind,
     /// Every run, case by case, matrix point by matrix point.
     pub runs: Vec<RunSpec>,
 }
@@ -438,8 +456,17 @@ impl Campaign {
             title: file.title,
             cases: file.cases,
             tables: file.tables,
+            results: file.results,
             runs,
         };
+        if campaign.results == ResultsKind::Faults {
+            if let Some(run) = campaign.runs.iter().find(|r| r.config.faults.is_empty()) {
+                return Err(invalid(format!(
+                    "run {}: a faults campaign needs a [[faults]] entry in every run",
+                    run.id
+                )));
+            }
+        }
         for table in &campaign.tables {
             let Some(case) = campaign.cases.iter().position(|c| c.name == table.case) else {
                 return Err(invalid(format!(

@@ -6,6 +6,7 @@
 //! drawn by [`svg`]).
 
 pub mod campaign;
+pub mod faults;
 pub mod report;
 pub mod results;
 pub mod svg;

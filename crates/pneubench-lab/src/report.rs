@@ -79,6 +79,9 @@ pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> 
          &mdash; means undefined (never within the band to the end of the run).</p>",
     );
     html.push_str(&summary(campaign, &all));
+    if campaign.results == crate::campaign::ResultsKind::Faults {
+        html.push_str(&faults_table(results));
+    }
 
     let mut group = None;
     for (case_index, case) in campaign.cases.iter().enumerate() {
@@ -189,6 +192,32 @@ fn summary(campaign: &Campaign, all: &[Comparison]) -> String {
             escape(&group),
             in_group.len(),
             fmt(median, 3)
+        );
+    }
+    html.push_str("</table>");
+    html
+}
+
+fn faults_table(results: &[RunResult]) -> String {
+    let mut html = String::from(
+        "<table><caption>Faults: detection and the safe state (valves vented, lock engaged, fault latched), \
+         times from the fault's start</caption><tr><th class=\"l\">fault</th><th class=\"l\">detected as</th>\
+         <th>detected after (ms)</th><th>safe state after (ms)</th><th>max excursion (mm)</th>\
+         <th>max pressure (kPa)</th><th>safe</th></tr>",
+    );
+    for result in results {
+        let o = crate::faults::outcome(result);
+        let _ = write!(
+            html,
+            "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.0}</td><td{}>{}</td></tr>",
+            escape(&o.fault),
+            escape(&o.code),
+            fmt(o.detected_after_ms, 0),
+            fmt(o.safe_state_after_ms, 0),
+            o.max_excursion_mm,
+            o.max_pressure_pa / 1000.0,
+            if o.safe { "" } else { " class=\"bad\"" },
+            o.safe
         );
     }
     html.push_str("</table>");

@@ -15,6 +15,8 @@ pub enum FaultKind {
         /// Chamber 1 or 2.
         chamber: usize,
     },
+    /// The load cell (or its amplifier) fails to its positive rail.
+    LoadCellSaturated,
     /// An external force on the carriage, N (positive extends).
     ExternalForce {
         /// Force, N.
@@ -41,6 +43,7 @@ impl FaultKind {
             FaultKind::EncoderJump { .. } => "encoder_jump",
             FaultKind::EncoderLost => "encoder_lost",
             FaultKind::PressureSensorDisconnected { .. } => "pressure_sensor_disconnected",
+            FaultKind::LoadCellSaturated => "load_cell_saturated",
             FaultKind::ExternalForce { .. } => "external_force",
             FaultKind::SupplyLoss { .. } => "supply_loss",
             FaultKind::StuckValve { .. } => "stuck_valve",

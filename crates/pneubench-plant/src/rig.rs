@@ -139,6 +139,11 @@ impl SimulatedRig {
                         self.reading.chamber2_pa = rail;
                     }
                 }
+                FaultKind::LoadCellSaturated => {
+                    let cell = self.sensors.parameters().load_cell;
+                    self.reading.load_cell_v = cell.full_scale_v;
+                    self.reading.load_cell_n = cell.from_volts(cell.full_scale_v);
+                }
                 _ => {}
             }
         }

@@ -428,8 +428,6 @@ pub struct SupervisorSection {
     pub max_pressure_pa: Option<f64>,
     /// Distance kept from each end of the stroke, mm.
     pub braking_margin_mm: f64,
-    /// Deceleration assumed when stopping, m/s^2.
-    pub braking_deceleration_mps2: f64,
     /// Slower than this toward an end is no hazard, m/s.
     pub braking_min_speed_mps: f64,
     /// Run the checks (false: only clamp the pressure, as a bare law).
@@ -455,13 +453,12 @@ impl Default for SupervisorSection {
         Self {
             max_pressure_pa: None,
             braking_margin_mm: 2.0,
-            braking_deceleration_mps2: 50.0,
             braking_min_speed_mps: 0.02,
             enabled: true,
             overshoot_guard_mm: 0.0,
             watchdog_s: 0.0,
             encoder_max_step_mm: 2.5,
-            encoder_lost_s: 0.1,
+            encoder_lost_s: 0.02,
             sensor_window_s: 0.005,
             pressure_residual_pa: 137_895.0,
             pressure_residual_window_s: 0.05,
@@ -479,6 +476,8 @@ pub enum FaultName {
     EncoderLost,
     /// Pressure sensor `chamber` reads its rail.
     PressureSensorDisconnected,
+    /// The load cell reads its rail.
+    LoadCellSaturated,
     /// A force `force_n` on the carriage.
     ExternalForce,
     /// The supply drops to `supply_pa`.

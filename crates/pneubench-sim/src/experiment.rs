@@ -600,11 +600,10 @@ impl Experiment {
                 "braking_margin_mm",
                 v.braking_margin_mm,
             )? / 1000.0,
-            braking_deceleration_mps2: check.positive(
-                SUPERVISOR,
-                "braking_deceleration_mps2",
-                v.braking_deceleration_mps2,
-            )?,
+            lock_holding_force_n: lock.map_or(0.0, |l| l.holding_force_n),
+            model_mass_kg: model.mass_kg,
+            model_viscous_ns_per_m: model.viscous_friction_ns_per_m,
+            model_coulomb_n: model.coulomb_friction_n,
             braking_min_speed_mps: check.non_negative(
                 SUPERVISOR,
                 "braking_min_speed_mps",
@@ -699,6 +698,7 @@ impl Experiment {
                 FaultName::PressureSensorDisconnected => {
                     FaultKind::PressureSensorDisconnected { chamber }
                 }
+                FaultName::LoadCellSaturated => FaultKind::LoadCellSaturated,
                 FaultName::ExternalForce => {
                     let Some(force_n) = f.force_n.filter(|v| v.is_finite()) else {
                         return Err(check.fail(
@@ -771,6 +771,7 @@ impl Experiment {
             self.initial_position_m,
             self.seed,
         )
+        .with_faults(self.faults.clone())
     }
 
     /// The board loop of this experiment (stopped) for a rig's encoder resolution.

@@ -23,6 +23,11 @@ pub use experiment::{Experiment, OwnedTrajectory};
 pub use metrics::Metrics;
 pub use trace::{Trace, TraceRow};
 
+/// The name of a latched fault code of the trace (`none`, `stroke_limit`, ...).
+pub fn fault_name(code: u8) -> &'static str {
+    pneubench_core::supervisor::FaultCode::from_u8(code).name()
+}
+
 /// A run's trace and metrics.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outcome {
