@@ -4,8 +4,10 @@
 mod board;
 mod campaign;
 mod host;
+mod identify;
 mod output;
 mod simulate;
+mod tune;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -28,6 +30,10 @@ enum Command {
     Board(board::Args),
     /// Drive a servo board, emulated or real, over Bowler.
     Host(host::Args),
+    /// Identify the rig's valve and friction from experiment logs.
+    Identify(identify::Args),
+    /// Tune a scheme's gains over a case set.
+    Tune(tune::Args),
 }
 
 fn main() -> ExitCode {
@@ -37,6 +43,8 @@ fn main() -> ExitCode {
         Command::Campaign(args) => campaign::run(args),
         Command::Board(args) => board::run(args),
         Command::Host(args) => host::run(args),
+        Command::Identify(args) => identify::run(args),
+        Command::Tune(args) => tune::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

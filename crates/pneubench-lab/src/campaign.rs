@@ -41,6 +41,10 @@ use std::path::Path;
 pub const BUILTIN: &[(&str, &str)] = &[
     ("thesis", include_str!("../campaigns/thesis.toml")),
     ("faults", include_str!("../campaigns/faults.toml")),
+    (
+        "tune_chapter_5",
+        include_str!("../campaigns/tune_chapter_5.toml"),
+    ),
 ];
 
 /// Which results a campaign writes besides `results.json`.

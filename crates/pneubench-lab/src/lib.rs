@@ -7,8 +7,10 @@
 
 pub mod campaign;
 pub mod faults;
+pub mod identify;
 pub mod report;
 pub mod results;
 pub mod svg;
+pub mod tune;
 
 pub use campaign::{Campaign, CampaignError, RunResult, RunSpec};

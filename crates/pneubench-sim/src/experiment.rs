@@ -215,6 +215,11 @@ fn scheme_of(name: SchemeName) -> Scheme {
     }
 }
 
+/// The gains of a preset for a scheme.
+pub fn preset_gains(preset: PresetName, scheme: SchemeName) -> SlidingModeGains {
+    preset_of(preset).gains(scheme_of(scheme))
+}
+
 fn preset_of(name: PresetName) -> GainPreset {
     match name {
         PresetName::Table4_1 => GainPreset::Table4_1,

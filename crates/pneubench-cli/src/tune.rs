@@ -1,0 +1,109 @@
+//! `pneubench tune CONFIG.toml --scheme smc1|smc2|smc3 [--cases FILE.toml] --out GAINS.toml
+//! [--format json]`.
+
+use crate::output::{Format, write_atomically};
+use anyhow::Context;
+use pneubench_lab::tune::{Budget, Tuner};
+use pneubench_sim::config::SchemeName;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+/// Arguments of `tune`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The rig to tune on ([plant], [run], [metrics] of this config).
+    config: PathBuf,
+    /// The scheme whose gains to tune.
+    #[arg(long, value_enum)]
+    scheme: SchemeArg,
+    /// A campaign file whose runs are the cases [default: the chapter 5 steps and loads].
+    #[arg(long)]
+    cases: Option<PathBuf>,
+    /// Where to write the tuned [controller] gains.
+    #[arg(long)]
+    out: PathBuf,
+    /// What to print: the table of tuned against Table 4.1, or everything as JSON.
+    #[arg(long, value_enum, default_value = "text")]
+    format: Format,
+    /// Particles of the swarm.
+    #[arg(long, default_value_t = 24)]
+    particles: usize,
+    /// Iterations of the swarm.
+    #[arg(long, default_value_t = 25)]
+    iterations: u64,
+    /// Seed of the swarm.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum SchemeArg {
+    Smc1,
+    Smc2,
+    Smc3,
+}
+
+/// Runs `tune`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    anyhow::ensure!(args.particles >= 2, "--particles must be at least 2");
+    let scheme = match args.scheme {
+        SchemeArg::Smc1 => SchemeName::Smc1,
+        SchemeArg::Smc2 => SchemeName::Smc2,
+        SchemeArg::Smc3 => SchemeName::Smc3,
+    };
+    let config_text = std::fs::read_to_string(&args.config)
+        .with_context(|| format!("cannot read config {}", args.config.display()))?;
+    let (cases_text, cases_origin) = match &args.cases {
+        Some(path) => (
+            std::fs::read_to_string(path)
+                .with_context(|| format!("cannot read cases {}", path.display()))?,
+            path.display().to_string(),
+        ),
+        None => (
+            pneubench_lab::campaign::builtin("tune_chapter_5")
+                .unwrap_or_default()
+                .to_string(),
+            "tune_chapter_5".to_string(),
+        ),
+    };
+    let total = args.particles as u64 * (args.iterations + 1) + 2;
+    let bar = if std::io::stdout().is_terminal() {
+        let bar = indicatif::ProgressBar::new(total);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} candidates  {elapsed}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let progress = || bar.inc(1);
+    let tuner = Tuner::new(
+        &config_text,
+        &args.config.display().to_string(),
+        &cases_text,
+        &cases_origin,
+        scheme,
+        &progress,
+    )?;
+    let result = tuner.tune(Budget {
+        particles: args.particles,
+        iterations: args.iterations,
+        seed: args.seed,
+    })?;
+    bar.finish_and_clear();
+    write_atomically(&args.out, result.to_controller_toml().as_bytes())?;
+    match args.format {
+        Format::Json => println!("{}", serde_json::to_string(&result)?),
+        Format::Text => {
+            print!("{}", result.to_controller_toml());
+            print!("{}", result.table());
+            println!(
+                "{} candidates evaluated; wrote {}",
+                result.evaluations,
+                args.out.display()
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,356 @@
+//! Automatic tuning of a scheme's gains (the thesis tuned by hand, sections 4.6 and 5.3).
+//!
+//! Particle swarm optimisation (argmin's `ParticleSwarm`, seeded) over the logarithms of the
+//! scheme's gains within bounds: `lambda` 2 to 60 1/s; `k` 2 to 46 N (scheme 1) or 10 to 1000
+//! (schemes 2 and 3); `boundary` 0.002 to 0.1 m/s; `exponent` 0.02 to 0.9 (scheme 2); `zeta` 5 to
+//! 1000 (scheme 3). The objective is the worst case over the case set of
+//!
+//! ```text
+//! time_to_band_s (the run's duration + 1 s if it never settles)
+//!   + [overshoot_mm > 0] (1 + 10 overshoot_mm)
+//!   + [sse_mm > 0.1] (1 + 10 (sse_mm - 0.1))
+//! ```
+//!
+//! so that no overshoot and an SSE within 0.1 mm come first, then speed. Each candidate's cases
+//! run in parallel. Non-finite costs are mapped to a large value (argmin issue 601).
+
+use crate::campaign::{Campaign, CampaignError};
+use argmin::core::{CostFunction, Executor, State};
+use argmin::solver::particleswarm::ParticleSwarm;
+use pneubench_sim::config::{SchemeName, name_of};
+use pneubench_sim::{Config, Metrics};
+use rand09::SeedableRng;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// The gains being tuned, as `[controller]` keys.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Gains {
+    /// Sliding-line slope, 1/s.
+    pub lambda: f64,
+    /// Switching gain.
+    pub k: f64,
+    /// Boundary layer, m/s.
+    pub boundary: f64,
+    /// Scheme 2 exponent.
+    pub exponent: f64,
+    /// Scheme 3 constant-rate term.
+    pub zeta: f64,
+}
+
+/// How one case went.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CaseResult {
+    /// Run id of the case set.
+    pub case: String,
+    /// Its metrics.
+    pub metrics: Metrics,
+    /// Its objective term.
+    pub cost: f64,
+}
+
+/// The result of tuning.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TuneResult {
+    /// Scheme.
+    pub scheme: SchemeName,
+    /// Tuned gains.
+    pub tuned: Gains,
+    /// The Table 4.1 gains.
+    pub baseline: Gains,
+    /// Cases with the tuned gains.
+    pub tuned_cases: Vec<CaseResult>,
+    /// Cases with Table 4.1.
+    pub baseline_cases: Vec<CaseResult>,
+    /// Worst case, tuned.
+    pub tuned_cost: f64,
+    /// Worst case, Table 4.1.
+    pub baseline_cost: f64,
+    /// Objective evaluations.
+    pub evaluations: u64,
+}
+
+/// Particle swarm budget.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Budget {
+    /// Particles.
+    pub particles: usize,
+    /// Iterations.
+    pub iterations: u64,
+    /// Seed of the swarm.
+    pub seed: u64,
+}
+
+fn bounds(scheme: SchemeName) -> (Vec<f64>, Vec<f64>) {
+    let k = match scheme {
+        SchemeName::Smc1 => (2.0f64, 46.0f64),
+        _ => (10.0, 1000.0),
+    };
+    let mut low = vec![2.0f64.ln(), k.0.ln(), 0.002f64.ln()];
+    let mut high = vec![60.0f64.ln(), k.1.ln(), 0.1f64.ln()];
+    match scheme {
+        SchemeName::Smc1 => {}
+        SchemeName::Smc2 => {
+            low.push(0.02f64.ln());
+            high.push(0.9f64.ln());
+        }
+        SchemeName::Smc3 => {
+            low.push(5.0f64.ln());
+            high.push(1000.0f64.ln());
+        }
+    }
+    (low, high)
+}
+
+fn gains_of(scheme: SchemeName, p: &[f64], base: Gains) -> Gains {
+    let mut g = Gains {
+        lambda: p[0].exp(),
+        k: p[1].exp(),
+        boundary: p[2].exp(),
+        ..base
+    };
+    match scheme {
+        SchemeName::Smc1 => {}
+        SchemeName::Smc2 => g.exponent = p[3].exp(),
+        SchemeName::Smc3 => g.zeta = p[3].exp(),
+    }
+    g
+}
+
+/// The objective term of one run.
+pub fn case_cost(metrics: &Metrics, duration_s: f64) -> f64 {
+    let mut cost = metrics.time_to_band_s.unwrap_or(duration_s + 1.0);
+    let overshoot = metrics.overshoot_mm.unwrap_or(0.0);
+    if overshoot > 0.0 {
+        cost += 1.0 + 10.0 * overshoot;
+    }
+    let sse = metrics.sse_mm.unwrap_or(0.0);
+    if sse > 0.1 {
+        cost += 1.0 + 10.0 * (sse - 0.1);
+    }
+    if cost.is_finite() { cost } else { 1e6 }
+}
+
+/// The cases of a tuning run: the case set's runs on the rig of `config`.
+pub struct Tuner<'a> {
+    cases: Campaign,
+    scheme: SchemeName,
+    progress: &'a (dyn Fn() + Sync),
+    evaluations: std::sync::atomic::AtomicU64,
+}
+
+impl<'a> Tuner<'a> {
+    /// A tuner for `scheme` on the rig of `config` (as TOML text) over the case set (a campaign
+    /// file's text; its runs are the cases, their controller replaced by the candidate).
+    pub fn new(
+        config_toml: &str,
+        config_origin: &str,
+        case_set_toml: &str,
+        case_set_origin: &str,
+        scheme: SchemeName,
+        progress: &'a (dyn Fn() + Sync),
+    ) -> Result<Self, CampaignError> {
+        let invalid = |origin: &str, message: String| CampaignError::Invalid {
+            origin: origin.to_string(),
+            message,
+        };
+        let mut defaults: toml::Table = toml::from_str(config_toml)
+            .map_err(|e: toml::de::Error| invalid(config_origin, e.to_string()))?;
+        // The rig's own config is checked whole first.
+        Config::from_toml_str(config_toml, config_origin)
+            .map_err(|e| invalid(config_origin, e.to_string()))?;
+        let controller = defaults
+            .entry("controller")
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        if let toml::Value::Table(c) = controller {
+            c.insert("scheme".into(), toml::Value::String(name_of(&scheme)));
+        }
+        let mut set: toml::Table = toml::from_str(case_set_toml)
+            .map_err(|e: toml::de::Error| invalid(case_set_origin, e.to_string()))?;
+        let merged = match set.remove("defaults") {
+            Some(toml::Value::Table(mut own)) => {
+                for (key, value) in defaults {
+                    own.insert(key, value);
+                }
+                own
+            }
+            _ => defaults,
+        };
+        set.insert("defaults".into(), toml::Value::Table(merged));
+        let text = toml::to_string(&set).map_err(|e| invalid(case_set_origin, e.to_string()))?;
+        let cases = Campaign::from_toml_str(&text, case_set_origin)?;
+        Ok(Self {
+            cases,
+            scheme,
+            progress,
+            evaluations: std::sync::atomic::AtomicU64::new(0),
+        })
+    }
+
+    /// The Table 4.1 gains of the scheme.
+    pub fn baseline(&self) -> Gains {
+        let g = pneubench_sim::experiment::preset_gains(
+            pneubench_sim::config::PresetName::Table4_1,
+            self.scheme,
+        );
+        Gains {
+            lambda: g.lambda,
+            k: g.k,
+            boundary: g.boundary,
+            exponent: g.exponent,
+            zeta: g.zeta,
+        }
+    }
+
+    /// Every case with `gains`.
+    pub fn evaluate(&self, gains: &Gains) -> Vec<CaseResult> {
+        let results: Vec<CaseResult> = self
+            .cases
+            .runs
+            .par_iter()
+            .map(|run| {
+                let mut experiment = run.experiment.clone();
+                let g = &mut experiment.law.gains;
+                (g.lambda, g.k, g.boundary, g.exponent, g.zeta) = (
+                    gains.lambda,
+                    gains.k,
+                    gains.boundary,
+                    gains.exponent,
+                    gains.zeta,
+                );
+                let metrics = experiment.simulate().metrics;
+                let cost = case_cost(&metrics, experiment.duration_s());
+                CaseResult {
+                    case: run.id.clone(),
+                    metrics,
+                    cost,
+                }
+            })
+            .collect();
+        (self.progress)();
+        self.evaluations
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        results
+    }
+
+    /// Tunes within `budget`.
+    pub fn tune(&self, budget: Budget) -> Result<TuneResult, CampaignError> {
+        let baseline = self.baseline();
+        let problem = Objective {
+            tuner: self,
+            base: baseline,
+        };
+        let solver = ParticleSwarm::new(bounds(self.scheme), budget.particles.max(2))
+            .with_rng_generator(rand09::rngs::StdRng::seed_from_u64(budget.seed));
+        let fail = |e: argmin::core::Error| CampaignError::Invalid {
+            origin: "tune".into(),
+            message: e.to_string(),
+        };
+        let result = Executor::new(problem, solver)
+            .configure(|state| state.max_iters(budget.iterations))
+            .run()
+            .map_err(fail)?;
+        let state = result.state();
+        let best = state
+            .get_best_param()
+            .ok_or_else(|| CampaignError::Invalid {
+                origin: "tune".into(),
+                message: "the swarm found no candidate".into(),
+            })?;
+        let tuned = gains_of(self.scheme, &best.position, baseline);
+        let tuned_cases = self.evaluate(&tuned);
+        let baseline_cases = self.evaluate(&baseline);
+        let worst = |cases: &[CaseResult]| cases.iter().map(|c| c.cost).fold(0.0, f64::max);
+        Ok(TuneResult {
+            scheme: self.scheme,
+            tuned,
+            baseline,
+            tuned_cost: worst(&tuned_cases),
+            baseline_cost: worst(&baseline_cases),
+            tuned_cases,
+            baseline_cases,
+            evaluations: self.evaluations.load(std::sync::atomic::Ordering::Relaxed),
+        })
+    }
+}
+
+struct Objective<'a, 'b> {
+    tuner: &'b Tuner<'a>,
+    base: Gains,
+}
+
+impl CostFunction for Objective<'_, '_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+
+    fn cost(&self, p: &Self::Param) -> Result<f64, argmin::core::Error> {
+        let gains = gains_of(self.tuner.scheme, p, self.base);
+        let worst = self
+            .tuner
+            .evaluate(&gains)
+            .iter()
+            .map(|c| c.cost)
+            .fold(0.0, f64::max);
+        Ok(if worst.is_finite() { worst } else { 1e6 })
+    }
+}
+
+impl TuneResult {
+    /// The tuned gains as a `[controller]` section.
+    pub fn to_controller_toml(&self) -> String {
+        let g = &self.tuned;
+        let mut out = format!(
+            "# Tuned by pneubench tune: worst-case objective {:.4} (Table 4.1: {:.4}).\n[controller]\nscheme = \"{}\"\nlambda = {:.4}\nk = {:.4}\nboundary = {:.6}\n",
+            self.tuned_cost,
+            self.baseline_cost,
+            name_of(&self.scheme),
+            g.lambda,
+            g.k,
+            g.boundary
+        );
+        match self.scheme {
+            SchemeName::Smc1 => {}
+            SchemeName::Smc2 => out += &format!("exponent = {:.4}\n", g.exponent),
+            SchemeName::Smc3 => out += &format!("zeta = {:.4}\n", g.zeta),
+        }
+        out
+    }
+
+    /// A plain-text table, tuned against Table 4.1, case by case.
+    pub fn table(&self) -> String {
+        let show = |v: Option<f64>, d: usize| v.map_or("none".to_string(), |v| format!("{v:.d$}"));
+        let mut out = format!(
+            "{:<28} {:>22} {:>22}\n{:<28} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6}\n",
+            "case", "tuned", "Table 4.1", "", "t_band", "over", "sse", "t_band", "over", "sse"
+        );
+        for (t, b) in self.tuned_cases.iter().zip(&self.baseline_cases) {
+            out += &format!(
+                "{:<28} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6}\n",
+                t.case,
+                show(t.metrics.time_to_band_s, 3),
+                show(t.metrics.overshoot_mm, 3),
+                show(t.metrics.sse_mm, 3),
+                show(b.metrics.time_to_band_s, 3),
+                show(b.metrics.overshoot_mm, 3),
+                show(b.metrics.sse_mm, 3)
+            );
+        }
+        let worst = |cases: &[CaseResult], f: &dyn Fn(&Metrics) -> Option<f64>| {
+            cases
+                .iter()
+                .map(|c| f(&c.metrics).unwrap_or(f64::INFINITY))
+                .fold(0.0, f64::max)
+        };
+        out += &format!(
+            "{:<28} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6}\n",
+            "worst case",
+            format!("{:.3}", worst(&self.tuned_cases, &|m| m.time_to_band_s)),
+            format!("{:.3}", worst(&self.tuned_cases, &|m| m.overshoot_mm)),
+            format!("{:.3}", worst(&self.tuned_cases, &|m| m.sse_mm)),
+            format!("{:.3}", worst(&self.baseline_cases, &|m| m.time_to_band_s)),
+            format!("{:.3}", worst(&self.baseline_cases, &|m| m.overshoot_mm)),
+            format!("{:.3}", worst(&self.baseline_cases, &|m| m.sse_mm))
+        );
+        out
+    }
+}
