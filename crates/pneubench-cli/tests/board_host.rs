@@ -2,8 +2,10 @@
 //! and over a pseudo-terminal, in real time: a 1.5 in step with scheme 2 against `simulate` of
 //! the same config in sampled mode. No assertion here is about wall-clock time.
 
+mod common;
+use common::scratch;
+
 use std::io::{BufRead, BufReader};
-use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 
 struct Board(Child);
@@ -26,13 +28,6 @@ fn start_board(args: &[&str]) -> (Board, String) {
     let mut first = String::new();
     BufReader::new(stdout).read_line(&mut first).unwrap();
     (Board(child), first.trim().to_string())
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pneubench-board-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 fn metrics(args: &[&str]) -> (serde_json::Value, String) {

@@ -1,21 +1,9 @@
 //! The `pneubench` command end to end: files written, formats, errors, exit codes.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::{pneubench, scratch};
 
-fn pneubench(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pneubench"))
-        .args(args)
-        .output()
-        .expect("pneubench runs")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("pneubench-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use std::path::Path;
 
 fn write(dir: &Path, name: &str, text: &str) -> String {
     let path = dir.join(name);

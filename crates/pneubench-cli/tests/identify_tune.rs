@@ -1,20 +1,7 @@
 //! `pneubench identify` and `pneubench tune` end to end.
 
-use std::process::Command;
-
-fn pneubench(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_pneubench"))
-        .args(args)
-        .output()
-        .expect("pneubench runs")
-}
-
-fn scratch(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("pneubench-cli-id-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+mod common;
+use common::{pneubench, scratch};
 
 #[test]
 fn identify_run_then_fit() {

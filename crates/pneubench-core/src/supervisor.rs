@@ -35,6 +35,8 @@
 //! vented, the rod held). When the reference moves away by more than the band it releases the
 //! lock and waits `lock_release_ticks`, valves vented, before driving again.
 
+use crate::control::sign;
+
 /// Why the board went to the safe state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u8)]
@@ -255,16 +257,6 @@ pub struct Supervisor {
     delay_head: usize,
     silent_ticks: u32,
     move_origin_m: f64,
-}
-
-fn sign(v: f64) -> f64 {
-    if v > 0.0 {
-        1.0
-    } else if v < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
 }
 
 /// How far the rod travels at `speed_mps` before it stops, once the safe state is commanded.

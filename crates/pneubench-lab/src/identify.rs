@@ -265,12 +265,16 @@ pub fn run_experiments(experiment: &Experiment) -> (Manifest, Vec<Log>) {
     (manifest, logs)
 }
 
+fn io_error(path: &Path, cause: &dyn std::fmt::Display) -> IdentifyError {
+    IdentifyError::Io {
+        path: path.display().to_string(),
+        cause: cause.to_string(),
+    }
+}
+
 /// Writes the manifest and the logs into `dir`.
 pub fn write(dir: &Path, manifest: &Manifest, logs: &[Log]) -> Result<(), IdentifyError> {
-    let io = |path: &Path, e: &dyn std::fmt::Display| IdentifyError::Io {
-        path: path.display().to_string(),
-        cause: e.to_string(),
-    };
+    let io = io_error;
     std::fs::create_dir_all(dir).map_err(|e| io(dir, &e))?;
     for log in logs {
         let path = dir.join(&log.spec.file);
@@ -288,10 +292,7 @@ pub fn write(dir: &Path, manifest: &Manifest, logs: &[Log]) -> Result<(), Identi
 /// Reads `dir/experiments.toml` and its logs.
 pub fn read(dir: &Path) -> Result<(Manifest, Vec<Log>), IdentifyError> {
     let path = dir.join("experiments.toml");
-    let io = |path: &Path, e: &dyn std::fmt::Display| IdentifyError::Io {
-        path: path.display().to_string(),
-        cause: e.to_string(),
-    };
+    let io = io_error;
     let text = std::fs::read_to_string(&path).map_err(|e| io(&path, &e))?;
     let manifest: Manifest = toml::from_str(&text).map_err(|e| io(&path, &e))?;
     let mut logs = Vec::new();

@@ -58,6 +58,7 @@ pub use sensors::{SensorParameters, SensorReading, Sensors};
 pub use valve::{Valve, ValveKind, ValveParameters, ValveStep};
 
 use pneubench_core::RigParameters;
+use pneubench_core::control::sign;
 
 /// Everything the plant needs to know. SI units, named in each field.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -166,16 +167,6 @@ pub struct Plant {
     external_force_n: f64,
     lock_command: bool,
     lock_timer_s: f64,
-}
-
-fn direction_of(value: f64) -> f64 {
-    if value > 0.0 {
-        1.0
-    } else if value < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
 }
 
 /// Constant force `force_n` against viscous `c` on mass `m` for `h` seconds from `(x0, v0)`.
@@ -323,7 +314,7 @@ impl Plant {
 
         // From rest: stay stuck, or break away in the direction of the push, for `span` s.
         let from_rest = |x_rest: f64, span: f64| {
-            let push = direction_of(driving_n);
+            let push = sign(driving_n);
             if driving_n.abs() <= static_n(push, x_rest) {
                 (x_rest, 0.0, true)
             } else {
@@ -336,7 +327,7 @@ impl Plant {
         let (x, v, stuck) = if self.state.stuck || v0 == 0.0 {
             from_rest(x0, h)
         } else {
-            let moving = direction_of(v0);
+            let moving = sign(v0);
             let c = friction.viscous_ns_per_m(moving) + p.damper_ns_per_m;
             let net = driving_n - moving * coulomb_n(moving, x0);
             let (x, v) = exact_step(x0, v0, net, c, mass, h);
