@@ -257,6 +257,8 @@ pub struct Supervisor {
     delay_head: usize,
     silent_ticks: u32,
     move_origin_m: f64,
+    /// Per-tick gain of the valve model, 1 - exp(-T / tau).
+    valve_alpha: f64,
 }
 
 /// How far the rod travels at `speed_mps` before it stops, once the safe state is commanded.
@@ -315,6 +317,11 @@ impl Supervisor {
             delay_head: 0,
             silent_ticks: 0,
             move_origin_m: 0.0,
+            valve_alpha: if config.valve_time_constant_s > 0.0 {
+                1.0 - libm::exp(-config.period_s / config.valve_time_constant_s)
+            } else {
+                1.0
+            },
         }
     }
 
@@ -495,11 +502,7 @@ impl Supervisor {
     /// Feeds the valve model with this tick's commanded pressures (after the verdict).
     pub fn commanded(&mut self, commanded_pa: [f64; 2]) {
         let c = self.config;
-        let alpha = if c.valve_time_constant_s > 0.0 {
-            1.0 - libm::exp(-c.period_s / c.valve_time_constant_s)
-        } else {
-            1.0
-        };
+        let alpha = self.valve_alpha;
         let delay = (c.valve_dead_time_ticks as usize).min(DELAY_LEN - 1);
         let head = self.delay_head;
         for ((line, expected), command) in self
