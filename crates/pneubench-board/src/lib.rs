@@ -11,7 +11,8 @@
 //!   leave, never what the physics or the samples are.
 //! - [`Pace::Lockstep`]: as fast as the host drives it: with synchronous streaming each `smpl`
 //!   request runs one tick and returns its sample; with asynchronous streaming the loop runs
-//!   free while started, sending each due sample.
+//!   free while started (or in the safe state after a fault), sending each due sample. Idle,
+//!   the rig does not advance.
 //!
 //! Between ticks the board reads whatever bytes have arrived and answers every complete frame.
 
@@ -240,8 +241,10 @@ impl Emulator {
                 if stop.load(Ordering::Relaxed) {
                     return Ok(Ended::Stopped);
                 }
+                // Free-running while started, and in the safe state after a fault (the rig keeps
+                // moving until the lock and friction stop it).
                 let free_running = self.firmware.stream_mode().0 == StreamMode::Asynchronous
-                    && self.firmware.board.is_running();
+                    && (self.firmware.board.is_running() || self.firmware.board.has_fault());
                 let Some(read) = self.poll(link, &mut parser)? else {
                     return Ok(Ended::Disconnected);
                 };

@@ -14,13 +14,20 @@ pub struct Args {
 
 #[derive(Debug, clap::Subcommand)]
 enum Action {
-    /// Run the identification experiments on the simulated rig of CONFIG and write their logs.
+    /// Run the identification experiments on the simulated rig of CONFIG (or on a board with
+    /// --connect) and write their logs.
     Run {
-        /// The rig ([plant]) and control rate ([run]).
+        /// The rig ([plant]: its geometry and maximum pressure for a board) and control rate.
         config: PathBuf,
         /// Where the logs and experiments.toml go.
         #[arg(long)]
         out: PathBuf,
+        /// Run on a board instead: tcp://HOST:PORT or serial:///dev/ttyX?baud=N.
+        #[arg(long)]
+        connect: Option<String>,
+        /// Frame format of the board's link.
+        #[arg(long, value_enum, default_value = "checksum")]
+        framing: crate::board::FramingArg,
     },
     /// Fit the logs of DIR: valve gain, time constant and dead time; friction per direction.
     Fit {
@@ -35,9 +42,23 @@ enum Action {
 /// Runs `identify`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.action {
-        Action::Run { config, out } => {
+        Action::Run {
+            config,
+            out,
+            connect,
+            framing,
+        } => {
             let experiment = Experiment::from_path(&config)?;
-            let (manifest, logs) = identify::run_experiments(&experiment);
+            let (manifest, logs) = match connect {
+                None => identify::run_experiments(&experiment),
+                Some(url) => {
+                    let link =
+                        pneubench_link::connect(&url, std::time::Duration::from_millis(500))?;
+                    let mut client = pneubench_host::Client::new(link, framing.framing());
+                    identify::run_on_board(&mut client, &experiment.plant.rig, experiment.period_s)
+                        .map_err(|e| anyhow::anyhow!("identification on {url}: {e}"))?
+                }
+            };
             identify::write(&out, &manifest, &logs)?;
             println!(
                 "wrote {} logs and experiments.toml to {}",

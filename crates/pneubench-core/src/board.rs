@@ -145,6 +145,7 @@ pub struct BoardLoop {
     starting: bool,
     lock_engaged: bool,
     tick: u64,
+    open_loop_pa: Option<[f64; 2]>,
 }
 
 impl BoardLoop {
@@ -174,6 +175,7 @@ impl BoardLoop {
             starting: false,
             lock_engaged: false,
             tick: 0,
+            open_loop_pa: None,
         }
     }
 
@@ -185,9 +187,28 @@ impl BoardLoop {
         self.starting = true;
     }
 
-    /// Stops the law; the valves vent from the next tick.
+    /// Stops the law (or the open-loop command); the valves vent from the next tick.
     pub fn stop(&mut self) {
         self.running = false;
+        self.open_loop_pa = None;
+        self.supervisor.set_open_loop(false);
+    }
+
+    /// Starts open-loop operation from tick 0: the chambers get `pressures_pa` (clamped by the
+    /// supervisor) instead of the law's output, for identification experiments. The
+    /// supervisor's checks stay on, but for the lock on settle, the overshoot guard and the
+    /// lost-encoder check (a held piston under pressure is the point of some experiments).
+    pub fn start_open_loop(&mut self, pressures_pa: [f64; 2]) {
+        self.start();
+        self.open_loop_pa = Some(pressures_pa);
+        self.supervisor.set_open_loop(true);
+    }
+
+    /// Changes the open-loop command (no effect unless open loop is running).
+    pub fn set_open_loop_pa(&mut self, pressures_pa: [f64; 2]) {
+        if self.open_loop_pa.is_some() {
+            self.open_loop_pa = Some(pressures_pa);
+        }
     }
 
     /// Latches a fault: valves vented, lock engaged, until [`BoardLoop::clear_fault`].
@@ -240,11 +261,11 @@ impl BoardLoop {
         let velocity_mps = self.estimator.update(position_m);
         let reference = trajectory.sample(t_s);
         if self.starting {
-            self.supervisor.start(position_m);
+            self.supervisor.start(position_m, encoder_counts);
             self.starting = false;
         }
         let mut status = 0;
-        let law = if self.running {
+        let law = if self.running && self.open_loop_pa.is_none() {
             self.law.update(
                 &reference,
                 &MeasuredState {
@@ -278,7 +299,17 @@ impl BoardLoop {
             if law.invalid_input {
                 status |= status::INVALID_INPUT;
             }
-            (law, self.chain.force_to_pressures(law.force_n))
+            match self.open_loop_pa {
+                Some([p1, p2]) => (
+                    law,
+                    crate::signal_chain::ChamberCommand {
+                        chamber1_pa: p1,
+                        chamber2_pa: p2,
+                        saturated: false,
+                    },
+                ),
+                None => (law, self.chain.force_to_pressures(law.force_n)),
+            }
         } else {
             if self.running {
                 status |= status::RUNNING;

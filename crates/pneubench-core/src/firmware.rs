@@ -207,9 +207,62 @@ pub const NAMESPACES: [Namespace; 3] = [
                 &[I08, I32, I32, I32, I32, I32, I32, I32],
             ),
             rpc(b"clrf", Method::Post, &[], Method::Post, &[]),
+            rpc(
+                b"olrn",
+                Method::Post,
+                &[I08, I08, I32, I32, I32, I32],
+                Method::Post,
+                &[I08, I08, I32, I32, I32, I32],
+            ),
         ],
     },
 ];
+
+/// An open-loop pressure program (`olrn`) for identification experiments.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OpenLoopProgram {
+    /// Chamber driven (1 or 2); the other is vented.
+    pub chamber: u8,
+    /// 1: step from `from_pa` to `to_pa` at `change_s`; 2: ramp from `from_pa` to `to_pa` over
+    /// the duration.
+    pub kind: u8,
+    /// Pressure at the start, Pa.
+    pub from_pa: f64,
+    /// Pressure after the step, or at the end of the ramp, Pa.
+    pub to_pa: f64,
+    /// Step time, s.
+    pub change_s: f64,
+    /// Length of the program, s.
+    pub duration_s: f64,
+}
+
+impl OpenLoopProgram {
+    /// The chamber pressures at `t_s`.
+    pub fn pressures_at(&self, t_s: f64) -> [f64; 2] {
+        let p = match self.kind {
+            1 => {
+                if t_s >= self.change_s {
+                    self.to_pa
+                } else {
+                    self.from_pa
+                }
+            }
+            _ => {
+                let fraction = if self.duration_s > 0.0 {
+                    (t_s / self.duration_s).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                self.from_pa + (self.to_pa - self.from_pa) * fraction
+            }
+        };
+        if self.chamber == 1 {
+            [p, 0.0]
+        } else {
+            [0.0, p]
+        }
+    }
+}
 
 /// The trajectory as loaded (the points live in the firmware's buffer).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -373,6 +426,7 @@ pub struct Firmware {
     decimation: u16,
     last: Sample,
     samples_sent: u32,
+    program: Option<OpenLoopProgram>,
 }
 
 fn error_reply(reply: &mut Frame, zone: u8, section: u8) {
@@ -403,6 +457,7 @@ impl Firmware {
             decimation: 1,
             last: Sample::default(),
             samples_sent: 0,
+            program: None,
         }
     }
 
@@ -424,11 +479,21 @@ impl Firmware {
     /// One control period. Returns the ASYNC `smpl` frame to send, when streaming
     /// asynchronously and this tick is due.
     pub fn tick<D: Devices>(&mut self, devices: &mut D) -> Option<Frame> {
+        if let Some(program) = self.program {
+            let t_s = self.board.ticks() as f64 * self.board.period_s;
+            if t_s > program.duration_s + 1e-9 || !self.board.is_running() {
+                self.board.stop();
+                self.program = None;
+            } else {
+                self.board.set_open_loop_pa(program.pressures_at(t_s));
+            }
+        }
         let trajectory = trajectory_of(&self.trajectory, &self.points);
         self.last = self.board.tick(&trajectory, devices);
         let due = self.last.tick % u64::from(self.decimation.max(1)) == 0;
-        if self.stream == StreamMode::Asynchronous && due && self.last.status & status::RUNNING != 0
-        {
+        // While running, and in the safe state after a fault (so that the fault is streamed).
+        let streaming = self.last.status & (status::RUNNING | status::FAULT) != 0;
+        if self.stream == StreamMode::Asynchronous && due && streaming {
             let mut frame = Frame::new(self.mac, Method::Async, *b"smpl");
             frame.upstream = true;
             frame.id = 2;
@@ -681,7 +746,10 @@ impl Firmware {
                 }
                 self.board.start();
             }
-            b"stop" => self.board.stop(),
+            b"stop" => {
+                self.board.stop();
+                self.program = None;
+            }
             b"abrt" => {
                 self.board
                     .latch_fault(crate::supervisor::FaultCode::Aborted);
@@ -711,6 +779,35 @@ impl Firmware {
                     .and_then(|w| w.i32(as_i32(self.samples_sent)));
             }
             b"clrf" => self.board.clear_fault(),
+            b"olrn" => {
+                expect_idle(idle)?;
+                if self.board.has_fault() {
+                    return Err((ZONE, FAULT_LATCHED));
+                }
+                let (chamber, kind) = (r.u8().ok_or(bad_args)?, r.u8().ok_or(bad_args)?);
+                let mut next = || r.i32().ok_or(bad_args);
+                let (from_pa, to_pa, change_us, duration_us) = (next()?, next()?, next()?, next()?);
+                if !matches!(chamber, 1 | 2)
+                    || !matches!(kind, 1 | 2)
+                    || from_pa < 0
+                    || to_pa < 0
+                    || change_us < 0
+                    || duration_us <= 0
+                {
+                    return Err(bad_value);
+                }
+                let program = OpenLoopProgram {
+                    chamber,
+                    kind,
+                    from_pa: f64::from(from_pa),
+                    to_pa: f64::from(to_pa),
+                    change_s: from_micro(change_us),
+                    duration_s: from_micro(duration_us),
+                };
+                self.board.start_open_loop(program.pressures_at(0.0));
+                self.program = Some(program);
+                echo(reply)?;
+            }
             _ => return Err((0, 0x00)),
         }
         Ok(())

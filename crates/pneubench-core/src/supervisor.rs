@@ -33,7 +33,8 @@
 //! by less than `settle_threshold_m` over `settle_window_ticks` and the error is within the
 //! band, the supervisor engages the lock and, after `lock_engage_ticks`, stops driving (valves
 //! vented, the rod held). When the reference moves away by more than the band it releases the
-//! lock and waits `lock_release_ticks`, valves vented, before driving again.
+//! lock and waits `lock_release_ticks`, valves vented, before driving again. Open-loop
+//! operation (identification) releases the lock the same way before it drives.
 
 use crate::control::sign;
 
@@ -257,6 +258,7 @@ pub struct Supervisor {
     delay_head: usize,
     silent_ticks: u32,
     move_origin_m: f64,
+    open_loop: bool,
     /// Per-tick gain of the valve model, 1 - exp(-T / tau).
     valve_alpha: f64,
 }
@@ -317,6 +319,7 @@ impl Supervisor {
             delay_head: 0,
             silent_ticks: 0,
             move_origin_m: 0.0,
+            open_loop: false,
             valve_alpha: if config.valve_time_constant_s > 0.0 {
                 1.0 - libm::exp(-config.period_s / config.valve_time_constant_s)
             } else {
@@ -356,13 +359,19 @@ impl Supervisor {
         }
     }
 
+    /// Open-loop operation: no lock on settle, no overshoot guard, no lost-encoder check.
+    pub fn set_open_loop(&mut self, open_loop: bool) {
+        self.open_loop = open_loop;
+    }
+
     /// The host spoke: resets the watchdog.
     pub fn heartbeat(&mut self) {
         self.silent_ticks = 0;
     }
 
-    /// A new run starts at `position_m`.
-    pub fn start(&mut self, position_m: f64) {
+    /// A new run starts at `position_m`, encoder count `counts` (a held lock holds it here).
+    pub fn start(&mut self, position_m: f64, counts: i64) {
+        self.locked_counts = counts;
         self.move_origin_m = position_m;
         self.still_ticks = 0;
         self.unmoved_ticks = 0;
@@ -381,6 +390,7 @@ impl Supervisor {
                 self.latch(FaultCode::EncoderJump);
             }
             if running
+                && !self.open_loop
                 && c.encoder_lost_ticks > 0
                 && libm::fabs(input.pressure_force_n) > 2.0 * c.static_friction_n
                 && input.counts == last
@@ -450,7 +460,7 @@ impl Supervisor {
                 self.latch(FaultCode::StrokeLimit);
             }
         }
-        if running && c.overshoot_guard_m > 0.0 {
+        if running && !self.open_loop && c.overshoot_guard_m > 0.0 {
             let dir = sign(input.reference_m - self.move_origin_m);
             if dir * (input.position_m - input.reference_m) > c.overshoot_guard_m {
                 self.latch(FaultCode::Overshoot);
@@ -544,7 +554,17 @@ impl Supervisor {
                 fault: self.fault,
             };
         }
-        if running {
+        if running && self.open_loop {
+            // Open loop needs the rod free: release the lock and wait for it.
+            self.lock = match self.lock {
+                LockState::Locked | LockState::Engaging(_) => {
+                    LockState::Releasing(self.config.lock_release_ticks)
+                }
+                LockState::Releasing(0) => LockState::Open,
+                LockState::Releasing(n) => LockState::Releasing(n - 1),
+                LockState::Open => LockState::Open,
+            };
+        } else if running {
             self.lock_logic(input);
         }
         let drive = running && self.lock == LockState::Open;

@@ -219,6 +219,11 @@ impl<L: Link> Client<L> {
         Ok(self.asynchronous.pop_front())
     }
 
+    /// Drops the asynchronous frames received and not yet taken.
+    pub fn clear_async(&mut self) {
+        self.asynchronous.clear();
+    }
+
     /// Pings the board.
     pub fn ping(&mut self) -> Result<Frame, HostError> {
         self.call(Method::Get, b"_png", &[])
@@ -504,7 +509,8 @@ pub fn run<L: Link>(
             rpc: "smpl".into(),
             why: "too short".into(),
         })?;
-        if sample.status & pneubench_core::board::status::RUNNING == 0 {
+        let faulted = sample.fault != 0;
+        if sample.status & pneubench_core::board::status::RUNNING == 0 && !faulted {
             continue; // a sample from before the start
         }
         let tick = sample.tick;
@@ -522,6 +528,9 @@ pub fn run<L: Link>(
             newest = Some(tick);
         }
         samples.push(sample);
+        if faulted {
+            break; // the board is in its safe state: the run ends here, the fault in the trace
+        }
     }
     client.call(Method::Post, b"stop", &[])?;
     client.call(Method::Post, b"strm", &[0, 0, 1])?;

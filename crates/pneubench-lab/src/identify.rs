@@ -26,8 +26,8 @@
 //! Logs are CSV with the columns `t_s, command1_pa, command2_pa, p1_sensor_pa, p2_sensor_pa,
 //! encoder_counts, x_m`; `experiments.toml` beside them says what each is and the geometry.
 
+use pneubench_core::firmware::OpenLoopProgram;
 use pneubench_core::signal_chain::SignalChain;
-use pneubench_plant::SimulatedRig;
 use pneubench_sim::Experiment;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -125,144 +125,389 @@ pub enum IdentifyError {
     },
 }
 
-fn open_loop(rig: &mut SimulatedRig, chain: &SignalChain, command_pa: [f64; 2]) -> LogRow {
-    let t_s = rig.t_s();
-    let reading = *rig.read_sensors();
-    pneubench_core::board::ValveOutputs::write_volts(
-        rig,
-        [
-            chain.pressure_to_voltage_v(command_pa[0]),
-            chain.pressure_to_voltage_v(command_pa[1]),
-        ],
-    );
-    rig.advance();
-    LogRow {
-        t_s,
-        command1_pa: command_pa[0],
-        command2_pa: command_pa[1],
-        p1_sensor_pa: reading.chamber1_pa,
-        p2_sensor_pa: reading.chamber2_pa,
-        encoder_counts: reading.encoder_counts,
-        x_m: reading.position_m,
-    }
+/// A constant-pressure run ends this far from the end it moves toward, m.
+pub const STOP_BEFORE_END_M: f64 = 0.045;
+
+/// Where an experiment starts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Start {
+    /// At rest at the back stop (x = 0).
+    BackStop,
+    /// At rest at the front stop (x = stroke).
+    FrontStop,
+    /// At rest at mid-stroke.
+    Middle,
 }
 
-/// Runs the identification experiments open loop on the rig of `experiment`.
-pub fn run_experiments(experiment: &Experiment) -> (Manifest, Vec<Log>) {
-    let rig_parameters = experiment.plant.rig;
-    let chain = SignalChain::new(&rig_parameters);
-    let max = rig_parameters.max_pressure_pa;
-    let stroke = rig_parameters.stroke_m;
-    let period = experiment.period_s;
-    let ticks = |seconds: f64| (seconds / period).round() as usize;
-    let fresh = |start_m: f64| {
-        let mut e = experiment.clone();
-        e.initial_position_m = start_m;
-        e.faults.clear();
-        e.rig()
-    };
-    let mut logs = Vec::new();
+/// One identification experiment: where it starts and the open-loop pressure program.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Its log.
+    pub spec: LogSpec,
+    /// Start.
+    pub start: Start,
+    /// The pressure program.
+    pub program: OpenLoopProgram,
+    /// End early once the piston is within [`STOP_BEFORE_END_M`] of the end it moves toward
+    /// (so that it coasts to rest, vented, before the end, inside the supervisor's limits).
+    pub stop_near_end: bool,
+    /// End early this long after the first encoder change, s.
+    pub stop_after_motion_s: Option<f64>,
+}
 
+/// The experiments of [`run_experiments`], for a rig.
+pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
+    let max = rig.max_pressure_pa;
     let step_time_s = 0.05;
-    let mut rig = fresh(0.0);
-    let rows = (0..ticks(0.4))
-        .map(|k| {
-            let command = if k as f64 * period >= step_time_s {
-                0.5 * max
-            } else {
-                0.0
-            };
-            open_loop(&mut rig, &chain, [0.0, command])
-        })
-        .collect();
-    logs.push(Log {
+    let mut plans = vec![Plan {
         spec: LogSpec {
             file: "valve_step.csv".into(),
             kind: LogKind::ValveStep,
             chamber: 2,
             step_time_s,
         },
-        rows,
-    });
-
-    for (direction, chamber, start) in [("forward", 1u8, 0.0), ("backward", 2u8, stroke)] {
+        start: Start::BackStop,
+        program: OpenLoopProgram {
+            chamber: 2,
+            kind: 1,
+            from_pa: 0.0,
+            to_pa: (0.5 * max).round(),
+            change_s: step_time_s,
+            duration_s: 0.4,
+        },
+        stop_near_end: false,
+        stop_after_motion_s: None,
+    }];
+    for (direction, chamber, start) in [
+        ("forward", 1u8, Start::BackStop),
+        ("backward", 2u8, Start::FrontStop),
+    ] {
         for psi in CONSTANT_PRESSURES_PSI {
-            let mut rig = fresh(start);
-            let pressure = psi * PA_PER_PSI;
-            let command = if chamber == 1 {
-                [pressure, 0.0]
-            } else {
-                [0.0, pressure]
-            };
-            let mut rows = Vec::new();
-            for _ in 0..ticks(1.0) {
-                let row = open_loop(&mut rig, &chain, command);
-                let done = if chamber == 1 {
-                    row.x_m > stroke - 0.005
-                } else {
-                    row.x_m < 0.005
-                };
-                rows.push(row);
-                if done && rows.len() > 10 {
-                    break;
-                }
-            }
-            logs.push(Log {
+            let pressure = (psi * PA_PER_PSI).round();
+            plans.push(Plan {
                 spec: LogSpec {
                     file: format!("constant_{direction}_{psi:.0}psi.csv"),
                     kind: LogKind::ConstantPressure,
                     chamber,
                     step_time_s: 0.0,
                 },
-                rows,
+                start,
+                program: OpenLoopProgram {
+                    chamber,
+                    kind: 1,
+                    from_pa: pressure,
+                    to_pa: pressure,
+                    change_s: 0.0,
+                    duration_s: 1.0,
+                },
+                stop_near_end: true,
+                stop_after_motion_s: None,
             });
         }
         // A slow ramp of the pressure force, 1 N/s, from mid-stroke.
-        let mut rig = fresh(0.5 * stroke);
         let area = if chamber == 1 {
-            rig_parameters.bore_area_m2()
+            rig.bore_area_m2()
         } else {
-            rig_parameters.rod_side_area_m2()
+            rig.rod_side_area_m2()
         };
-        let mut rows = Vec::new();
-        let mut moved_at = None;
-        for k in 0..ticks(6.0) {
-            let force = k as f64 * period * 1.0;
-            let pressure = (force / area).min(max);
-            let command = if chamber == 1 {
-                [pressure, 0.0]
-            } else {
-                [0.0, pressure]
-            };
-            let row = open_loop(&mut rig, &chain, command);
-            if moved_at.is_none()
-                && rows
-                    .first()
-                    .is_some_and(|f: &LogRow| f.encoder_counts != row.encoder_counts)
-            {
-                moved_at = Some(k);
-            }
-            rows.push(row);
-            if moved_at.is_some_and(|m| k > m + ticks(0.05)) {
-                break;
-            }
-        }
-        logs.push(Log {
+        let duration_s = 6.0;
+        plans.push(Plan {
             spec: LogSpec {
                 file: format!("ramp_{direction}.csv"),
                 kind: LogKind::Ramp,
                 chamber,
                 step_time_s: 0.0,
             },
+            start: Start::Middle,
+            program: OpenLoopProgram {
+                chamber,
+                kind: 2,
+                from_pa: 0.0,
+                to_pa: (duration_s / area).round().min(max),
+                change_s: 0.0,
+                duration_s,
+            },
+            stop_near_end: false,
+            stop_after_motion_s: Some(0.05),
+        });
+    }
+    plans
+}
+
+/// Whether a plan's run is over after `row` (given its first row).
+fn plan_done(
+    plan: &Plan,
+    first: &LogRow,
+    row: &LogRow,
+    period_s: f64,
+    moved_at: &mut Option<f64>,
+    stroke_m: f64,
+) -> bool {
+    if row.t_s > plan.program.duration_s + 1e-9 {
+        return true;
+    }
+    if plan.stop_near_end {
+        let near = if plan.program.chamber == 1 {
+            row.x_m > stroke_m - STOP_BEFORE_END_M
+        } else {
+            row.x_m < STOP_BEFORE_END_M
+        };
+        if near && row.t_s > 10.0 * period_s {
+            return true;
+        }
+    }
+    if let Some(after) = plan.stop_after_motion_s {
+        if moved_at.is_none() && row.encoder_counts != first.encoder_counts {
+            *moved_at = Some(row.t_s);
+        }
+        if moved_at.is_some_and(|m| row.t_s > m + after) {
+            return true;
+        }
+    }
+    false
+}
+
+fn manifest_of(rig: &pneubench_core::RigParameters, logs: &[Log]) -> Manifest {
+    Manifest {
+        bore_diameter_m: rig.bore_diameter_m,
+        rod_diameter_m: rig.rod_diameter_m,
+        logs: logs.iter().map(|l| l.spec.clone()).collect(),
+    }
+}
+
+/// Runs the identification experiments open loop on the simulated rig of `experiment`.
+pub fn run_experiments(experiment: &Experiment) -> (Manifest, Vec<Log>) {
+    let rig_parameters = experiment.plant.rig;
+    let chain = SignalChain::new(&rig_parameters);
+    let stroke = rig_parameters.stroke_m;
+    let period = experiment.period_s;
+    let mut logs = Vec::new();
+    for plan in plans(&rig_parameters) {
+        let mut e = experiment.clone();
+        e.initial_position_m = match plan.start {
+            Start::BackStop => 0.0,
+            Start::FrontStop => stroke,
+            Start::Middle => 0.5 * stroke,
+        };
+        e.faults.clear();
+        let mut rig = e.rig();
+        let mut rows: Vec<LogRow> = Vec::new();
+        let mut moved_at = None;
+        loop {
+            let t_s = rig.t_s();
+            let command = plan.program.pressures_at(t_s);
+            let reading = *rig.read_sensors();
+            pneubench_core::board::ValveOutputs::write_volts(
+                &mut rig,
+                [
+                    chain.pressure_to_voltage_v(command[0]),
+                    chain.pressure_to_voltage_v(command[1]),
+                ],
+            );
+            rig.advance();
+            let row = LogRow {
+                t_s,
+                command1_pa: command[0],
+                command2_pa: command[1],
+                p1_sensor_pa: reading.chamber1_pa,
+                p2_sensor_pa: reading.chamber2_pa,
+                encoder_counts: reading.encoder_counts,
+                x_m: reading.position_m,
+            };
+            let done = rows
+                .first()
+                .is_some_and(|first| plan_done(&plan, first, &row, period, &mut moved_at, stroke));
+            rows.push(row);
+            if done {
+                break;
+            }
+        }
+        logs.push(Log {
+            spec: plan.spec,
             rows,
         });
     }
-    let manifest = Manifest {
-        bore_diameter_m: rig_parameters.bore_diameter_m,
-        rod_diameter_m: rig_parameters.rod_diameter_m,
-        logs: logs.iter().map(|l| l.spec.clone()).collect(),
+    (manifest_of(&rig_parameters, &logs), logs)
+}
+
+/// Runs the identification experiments on a board through the host: each starts with the
+/// piston brought to its start (pushed toward a stop open loop at 5 % of the maximum pressure
+/// for 1.5 s, until it rests there or the supervisor's stroke limit stops it a few mm short;
+/// for the ramps, from there pushed forward as gently for 0.45 s), then
+/// runs its pressure program (`olrn`) while the board streams its samples. A fault the
+/// supervisor latches on the way (the end of a constant-pressure run reaching the stroke
+/// limit) ends that run's log and is cleared before the next.
+/// `rig` is the board's cylinder (geometry and maximum pressure).
+pub fn run_on_board<L: pneubench_link::Link>(
+    client: &mut pneubench_host::Client<L>,
+    rig: &pneubench_core::RigParameters,
+    period_s: f64,
+) -> Result<(Manifest, Vec<Log>), pneubench_host::HostError> {
+    use pneubench_core::bowler::Method;
+    let max = rig.max_pressure_pa;
+    let stroke = rig.stroke_m;
+    let i32s = |values: &[i32]| {
+        values
+            .iter()
+            .flat_map(|v| v.to_be_bytes())
+            .collect::<Vec<u8>>()
     };
-    (manifest, logs)
+    let olrn = |client: &mut pneubench_host::Client<L>, p: &OpenLoopProgram| {
+        let mut args = vec![p.chamber, p.kind];
+        args.extend(i32s(&[
+            p.from_pa.round() as i32,
+            p.to_pa.round() as i32,
+            (p.change_s * 1e6).round() as i32,
+            (p.duration_s * 1e6).round() as i32,
+        ]));
+        client.call(Method::Post, b"olrn", &args)
+    };
+    // Collects the samples of the running program until `done` says so or the board stops.
+    let collect = |client: &mut pneubench_host::Client<L>,
+                   plan: Option<&Plan>,
+                   duration_s: f64,
+                   stop_on_fault: bool|
+     -> Result<(Vec<LogRow>, bool), pneubench_host::HostError> {
+        let mut rows: Vec<LogRow> = Vec::new();
+        let mut faulted = false;
+        let mut moved_at = None;
+        let counts_per_m = 1e12 / f64::from(pm_per_count(client)?);
+        client.clear_async();
+        client.call(Method::Post, b"strm", &[2, 0, 1])?;
+        while let Some(frame) = client.next_async(std::time::Duration::from_secs(2))? {
+            let Some(sample) = pneubench_core::firmware::WireSample::read(&frame) else {
+                continue;
+            };
+            if sample.status & pneubench_core::board::status::RUNNING == 0 && sample.fault == 0 {
+                continue;
+            }
+            let t_s = f64::from(sample.tick) * period_s;
+            let command = plan.map_or([0.0; 2], |p| p.program.pressures_at(t_s));
+            let row = LogRow {
+                t_s,
+                command1_pa: command[0],
+                command2_pa: command[1],
+                p1_sensor_pa: f64::from(sample.pressures_pa[0]),
+                p2_sensor_pa: f64::from(sample.pressures_pa[1]),
+                encoder_counts: i64::from(sample.encoder_counts),
+                x_m: f64::from(sample.encoder_counts) / counts_per_m,
+            };
+            let finished = match plan {
+                Some(plan) => rows.first().is_some_and(|first| {
+                    plan_done(plan, first, &row, period_s, &mut moved_at, stroke)
+                }),
+                None => false,
+            };
+            rows.push(row);
+            faulted |= sample.fault != 0;
+            if finished || (stop_on_fault && sample.fault != 0) || t_s >= duration_s {
+                break;
+            }
+        }
+        client.call(Method::Post, b"stop", &[])?;
+        client.call(Method::Post, b"strm", &[0, 0, 1])?;
+        if client.status()?.fault_code != 0 {
+            client.call(Method::Post, b"clrf", &[])?;
+        }
+        Ok((rows, faulted))
+    };
+    // Both chambers vented for 0.3 s, until one such rest passes without a fault: the piston
+    // comes to rest (a run may end in the supervisor's safe state with the piston still moving).
+    let settle = |client: &mut pneubench_host::Client<L>| -> Result<(), pneubench_host::HostError> {
+        for _ in 0..5 {
+            olrn(
+                client,
+                &OpenLoopProgram {
+                    chamber: 1,
+                    kind: 1,
+                    from_pa: 0.0,
+                    to_pa: 0.0,
+                    change_s: 0.0,
+                    duration_s: 0.3,
+                },
+            )?;
+            let (_, faulted) = collect(client, None, 0.3, false)?;
+            if !faulted {
+                return Ok(());
+            }
+        }
+        Ok(())
+    };
+    let push_to = |client: &mut pneubench_host::Client<L>,
+                   chamber: u8|
+     -> Result<(), pneubench_host::HostError> {
+        let p = (0.05 * max).round();
+        olrn(
+            client,
+            &OpenLoopProgram {
+                chamber,
+                kind: 1,
+                from_pa: p,
+                to_pa: p,
+                change_s: 0.0,
+                duration_s: 1.5,
+            },
+        )?;
+        collect(client, None, 1.5, false)?;
+        settle(client)
+    };
+    client.ping()?;
+    client.call(Method::Post, b"stop", &[])?;
+    client.call(
+        Method::Post,
+        b"rate",
+        &i32s(&[(1e3 / period_s).round() as i32]),
+    )?;
+    let mut logs = Vec::new();
+    for plan in plans(rig) {
+        match plan.start {
+            Start::BackStop => push_to(client, 2)?,
+            Start::FrontStop => push_to(client, 1)?,
+            Start::Middle => {
+                // From the back stop, a gentle open-loop push forward, then rest.
+                push_to(client, 2)?;
+                let p = (0.05 * max).round();
+                olrn(
+                    client,
+                    &OpenLoopProgram {
+                        chamber: 1,
+                        kind: 1,
+                        from_pa: p,
+                        to_pa: p,
+                        change_s: 0.0,
+                        duration_s: 0.45,
+                    },
+                )?;
+                collect(client, None, 0.45, false)?;
+                settle(client)?;
+            }
+        }
+        if client.status()?.fault_code != 0 {
+            client.call(Method::Post, b"clrf", &[])?;
+        }
+        olrn(client, &plan.program)?;
+        let (rows, _) = collect(client, Some(&plan), plan.program.duration_s, true)?;
+        settle(client)?;
+        logs.push(Log {
+            spec: plan.spec,
+            rows,
+        });
+    }
+    Ok((manifest_of(rig, &logs), logs))
+}
+
+fn pm_per_count<L: pneubench_link::Link>(
+    client: &mut pneubench_host::Client<L>,
+) -> Result<i32, pneubench_host::HostError> {
+    let info = client.call(pneubench_core::bowler::Method::Get, b"info", &[])?;
+    let mut r = info.reader();
+    r.i32();
+    r.i32()
+        .filter(|v| *v > 0)
+        .ok_or_else(|| pneubench_host::HostError::Garbled {
+            rpc: "info".into(),
+            why: "no encoder resolution".into(),
+        })
 }
 
 fn io_error(path: &Path, cause: &dyn std::fmt::Display) -> IdentifyError {
@@ -555,15 +800,20 @@ fn fit_valve(log: &Log) -> Result<(Estimate, Estimate, Estimate, f64), IdentifyE
     ))
 }
 
-/// The regression rows of a constant-pressure log: from the last sample at rest (breakaway,
-/// v = 0) on, the motion integrated twice,
+/// The regression rows of a constant-pressure log: from breakaway (the pressure force reaching
+/// the static friction `static_n`, fitted from the ramps; v = 0) on, the motion integrated
+/// twice,
 ///
 /// ```text
 /// G(t) = int int F dt dt = m (x - x0) + mu_v int (x - x0) dt + mu_c (t - t0)^2 / 2
 /// ```
 ///
 /// which is linear in (m, mu_v, mu_c) and needs no differentiation of the quantized encoder.
-fn integrated_rows(log: &Log, area_m2: f64) -> Result<Vec<([f64; 3], f64)>, IdentifyError> {
+fn integrated_rows(
+    log: &Log,
+    area_m2: f64,
+    static_n: f64,
+) -> Result<Vec<([f64; 3], f64)>, IdentifyError> {
     let bad = |why: &str| IdentifyError::BadLog {
         file: log.spec.file.clone(),
         why: why.to_string(),
@@ -585,7 +835,25 @@ fn integrated_rows(log: &Log, area_m2: f64) -> Result<Vec<([f64; 3], f64)>, Iden
             "no motion: the piston moved less than 5 mm; the friction fit needs a longer run",
         ));
     }
-    let start = moving.saturating_sub(1);
+    // From the breakaway: the last sample before the pressure force passes the static
+    // friction (the piston is at rest there, v = 0); the first count change comes later, once
+    // it has already picked up speed.
+    let force_of = |r: &LogRow| {
+        (if log.spec.chamber == 1 {
+            r.p1_sensor_pa
+        } else {
+            r.p2_sensor_pa
+        }) * area_m2
+    };
+    // The crossing is taken on a 5-sample mean, so that sensor noise does not set it early.
+    let smoothed = |i: usize| {
+        let window = &rows[i.saturating_sub(2)..(i + 3).min(rows.len())];
+        window.iter().map(force_of).sum::<f64>() / window.len() as f64
+    };
+    let start = (0..=moving)
+        .find(|&i| smoothed(i) >= static_n)
+        .unwrap_or(moving)
+        .saturating_sub(1);
     let (t0, x0) = (rows[start].t_s, rows[start].x_m);
     let direction = if rows[rows.len() - 1].x_m >= x0 {
         1.0
@@ -734,6 +1002,11 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
     let mut residuals = [0.0; 2];
     for (index, chamber) in [1u8, 2].into_iter().enumerate() {
         let area = if chamber == 1 { a1 } else { a2 };
+        let ramp = logs
+            .iter()
+            .find(|l| l.spec.kind == LogKind::Ramp && l.spec.chamber == chamber)
+            .ok_or_else(|| need(&format!("ramp (chamber {chamber})")))?;
+        let (static_n, static_ci) = breakaway_force(ramp, area)?;
         let runs: Vec<&Log> = logs
             .iter()
             .filter(|l| l.spec.kind == LogKind::ConstantPressure && l.spec.chamber == chamber)
@@ -745,7 +1018,7 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
         }
         let mut rows = Vec::new();
         for run in runs {
-            rows.extend(integrated_rows(run, area)?);
+            rows.extend(integrated_rows(run, area, static_n)?);
         }
         let Some(([_mass, viscous, coulomb], errors, rms)) = least_squares(&rows) else {
             return Err(IdentifyError::BadLog {
@@ -758,11 +1031,6 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
         residuals[index] = rms;
         let t = 1.96;
         let (viscous_ci, coulomb_ci) = (t * errors[1], t * errors[2]);
-        let ramp = logs
-            .iter()
-            .find(|l| l.spec.kind == LogKind::Ramp && l.spec.chamber == chamber)
-            .ok_or_else(|| need(&format!("ramp (chamber {chamber})")))?;
-        let (static_n, static_ci) = breakaway_force(ramp, area)?;
         friction.push((
             Estimate::pm(viscous, viscous_ci),
             Estimate::pm(coulomb, coulomb_ci),
