@@ -224,7 +224,8 @@ pub struct OpenLoopProgram {
     /// Chamber driven (1 or 2); the other is vented.
     pub chamber: u8,
     /// 1: step from `from_pa` to `to_pa` at `change_s`; 2: ramp from `from_pa` to `to_pa` over
-    /// the duration.
+    /// the duration; 3: pseudo-random binary sequence between `from_pa` and `to_pa`, one bit
+    /// every `change_s` (PRBS-9, x^9 + x^5 + 1, from state 0x1ff).
     pub kind: u8,
     /// Pressure at the start, Pa.
     pub from_pa: f64,
@@ -240,6 +241,18 @@ impl OpenLoopProgram {
     /// The chamber pressures at `t_s`.
     pub fn pressures_at(&self, t_s: f64) -> [f64; 2] {
         let p = match self.kind {
+            3 => {
+                let bits = if self.change_s > 0.0 {
+                    libm::floor(t_s / self.change_s) as u32
+                } else {
+                    0
+                };
+                if prbs9_bit(bits) {
+                    self.to_pa
+                } else {
+                    self.from_pa
+                }
+            }
             1 => {
                 if t_s >= self.change_s {
                     self.to_pa
@@ -262,6 +275,16 @@ impl OpenLoopProgram {
             [0.0, p]
         }
     }
+}
+
+/// Bit `n` of the PRBS-9 sequence (x^9 + x^5 + 1) from state 0x1ff; period 511.
+pub fn prbs9_bit(n: u32) -> bool {
+    let mut state: u16 = 0x1ff;
+    for _ in 0..n % 511 {
+        let feedback = ((state >> 8) ^ (state >> 4)) & 1;
+        state = ((state << 1) | feedback) & 0x1ff;
+    }
+    state & 0x100 != 0
 }
 
 /// The trajectory as loaded (the points live in the firmware's buffer).
@@ -788,7 +811,7 @@ impl Firmware {
                 let mut next = || r.i32().ok_or(bad_args);
                 let (from_pa, to_pa, change_us, duration_us) = (next()?, next()?, next()?, next()?);
                 if !matches!(chamber, 1 | 2)
-                    || !matches!(kind, 1 | 2)
+                    || !matches!(kind, 1..=3)
                     || from_pa < 0
                     || to_pa < 0
                     || change_us < 0

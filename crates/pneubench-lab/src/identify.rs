@@ -6,6 +6,8 @@
 //!   the maximum pressure (section 3.2: the piston at the end so it cannot move);
 //! - `constant_forward_Npsi`, `constant_backward_Npsi`: one chamber at a constant 15, 20, 25, 30,
 //!   35 psi, the other vented, from rest at one end (section 4.5);
+//! - `valve_prbs`: the same held piston, chamber 2 driven by a pseudo-random binary sequence
+//!   (PRBS-9, 20 ms bits, 15 to 55 % of the maximum pressure) for a general fit of the valve;
 //! - `ramp_forward`, `ramp_backward`: the pressure force raised slowly from zero until the piston
 //!   breaks away.
 //!
@@ -21,7 +23,9 @@
 //!   runs of a direction, F from the pressure sensor times the piston area. 95 % intervals from
 //!   the regression (optimistic: the integrated residuals are correlated);
 //! - static friction per direction: the pressure force at breakaway (the first encoder count
-//!   change), from a line fitted to the force over the 0.3 s before it.
+//!   change), from a line fitted to the force over the 0.3 s before it;
+//! - the valve again from the PRBS run, by simulation error of the discrete model (a cross-check
+//!   of the step fit, reported beside it).
 //!
 //! Logs are CSV with the columns `t_s, command1_pa, command2_pa, p1_sensor_pa, p2_sensor_pa,
 //! encoder_counts, x_m`; `experiments.toml` beside them says what each is and the geometry.
@@ -43,6 +47,8 @@ pub const CONSTANT_PRESSURES_PSI: [f64; 5] = [15.0, 20.0, 25.0, 30.0, 35.0];
 pub enum LogKind {
     /// Valve step, piston held.
     ValveStep,
+    /// Valve driven by a pseudo-random binary sequence, piston held.
+    ValvePrbs,
     /// Constant pressure.
     ConstantPressure,
     /// Slow force ramp to breakaway.
@@ -178,6 +184,25 @@ pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
         stop_near_end: false,
         stop_after_motion_s: None,
     }];
+    plans.push(Plan {
+        spec: LogSpec {
+            file: "valve_prbs.csv".into(),
+            kind: LogKind::ValvePrbs,
+            chamber: 2,
+            step_time_s: 0.0,
+        },
+        start: Start::BackStop,
+        program: OpenLoopProgram {
+            chamber: 2,
+            kind: 3,
+            from_pa: (0.15 * max).round(),
+            to_pa: (0.55 * max).round(),
+            change_s: 0.02,
+            duration_s: 2.0,
+        },
+        stop_near_end: false,
+        stop_after_motion_s: None,
+    });
     for (direction, chamber, start) in [
         ("forward", 1u8, Start::BackStop),
         ("backward", 2u8, Start::FrontStop),
@@ -641,6 +666,9 @@ pub struct Estimates {
     pub static_friction_backward_n: Estimate,
     /// RMS residual of the valve fit, Pa.
     pub valve_residual_rms_pa: f64,
+    /// The valve from the PRBS run (a cross-check of the step fit): gain, time constant (s),
+    /// dead time (s), RMS residual (Pa).
+    pub prbs_valve: Option<[f64; 4]>,
     /// RMS residual of the friction fits (double-integrated force), N s^2 (forward, backward).
     pub friction_residual_rms_n: [f64; 2],
 }
@@ -797,6 +825,81 @@ fn fit_valve(log: &Log) -> Result<(Estimate, Estimate, Estimate, f64), IdentifyE
         Estimate::pm(best.tau, t * var_tau.sqrt()),
         Estimate::pm(best.dead, period),
         (best.sse / n as f64).sqrt(),
+    ))
+}
+
+/// The valve's first-order-plus-dead-time model fitted to any input (here the PRBS) by
+/// simulation error: for a dead time of `d` samples and a time constant tau, the discrete
+/// response to the held commands, `p[k+1] = K u[k-d] + (p[k] - K u[k-d]) exp(-T / tau)`, is
+/// linear in K (closed form); tau by golden section, d on the grid. Exact for commands held
+/// over each period.
+fn fit_valve_general(log: &Log) -> Result<(f64, f64, f64, f64), IdentifyError> {
+    let bad = |why: &str| IdentifyError::BadLog {
+        file: log.spec.file.clone(),
+        why: why.to_string(),
+    };
+    let rows = &log.rows;
+    if rows.len() < 100 {
+        return Err(bad("too short: a PRBS fit needs at least 100 samples"));
+    }
+    let (command, measured): (Vec<f64>, Vec<f64>) = rows
+        .iter()
+        .map(|r| {
+            if log.spec.chamber == 1 {
+                (r.command1_pa, r.p1_sensor_pa)
+            } else {
+                (r.command2_pa, r.p2_sensor_pa)
+            }
+        })
+        .unzip();
+    let period = (rows[rows.len() - 1].t_s - rows[0].t_s) / (rows.len() - 1) as f64;
+    let unit_response = |tau: f64, delay: usize| -> Vec<f64> {
+        let retain = (-period / tau).exp();
+        let mut p = measured[0];
+        let mut out = Vec::with_capacity(command.len());
+        for k in 0..command.len() {
+            out.push(p);
+            let u = if k >= delay { command[k - delay] } else { 0.0 };
+            p = u + (p - u) * retain;
+        }
+        out
+    };
+    let sse_gain = |tau: f64, delay: usize| -> (f64, f64) {
+        // Unit-gain response r with the initial pressure removed; K from least squares.
+        let r = unit_response(tau, delay);
+        let (num, den) = r
+            .iter()
+            .zip(&measured)
+            .fold((0.0, 0.0), |(n, d), (ri, y)| (n + ri * y, d + ri * ri));
+        let gain = if den > 0.0 { num / den } else { 0.0 };
+        let sse = r
+            .iter()
+            .zip(&measured)
+            .map(|(ri, y)| (y - gain * ri).powi(2))
+            .sum();
+        (sse, gain)
+    };
+    let mut best = (f64::INFINITY, 0.0, 0.0, 0usize);
+    for delay in 0..=100usize.min(rows.len() / 4) {
+        let (mut a, mut b) = ((1e-4f64).ln(), (1.0f64).ln());
+        let golden = 0.618_033_988_749_894_9;
+        let cost = |log_tau: f64| sse_gain(log_tau.exp(), delay).0;
+        for _ in 0..60 {
+            let (c, d) = (b - golden * (b - a), a + golden * (b - a));
+            if cost(c) < cost(d) { b = d } else { a = c }
+        }
+        let tau = (0.5 * (a + b)).exp();
+        let (sse, gain) = sse_gain(tau, delay);
+        if sse < best.0 {
+            best = (sse, gain, tau, delay);
+        }
+    }
+    let (sse, gain, tau, delay) = best;
+    Ok((
+        gain,
+        tau,
+        delay as f64 * period,
+        (sse / rows.len() as f64).sqrt(),
     ))
 }
 
@@ -998,6 +1101,13 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
         .ok_or_else(|| need("valve_step"))?;
     let (valve_gain, valve_time_constant_s, valve_dead_time_s, valve_residual_rms_pa) =
         fit_valve(step)?;
+    let prbs_valve = match logs.iter().find(|l| l.spec.kind == LogKind::ValvePrbs) {
+        Some(log) => {
+            let (gain, tau, dead, rms) = fit_valve_general(log)?;
+            Some([gain, tau, dead, rms])
+        }
+        None => None,
+    };
     let mut friction = Vec::new();
     let mut residuals = [0.0; 2];
     for (index, chamber) in [1u8, 2].into_iter().enumerate() {
@@ -1048,6 +1158,7 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
         static_friction_n: friction[0].2,
         static_friction_backward_n: friction[1].2,
         valve_residual_rms_pa,
+        prbs_valve,
         friction_residual_rms_n: residuals,
     })
 }
@@ -1090,6 +1201,11 @@ impl Estimates {
             self.friction_residual_rms_n[0],
             self.friction_residual_rms_n[1]
         );
+        if let Some([gain, tau, dead, rms]) = self.prbs_valve {
+            out += &format!(
+                "# cross-check from the PRBS run: valve_gain {gain:.6}, valve_time_constant_s {tau:.6}, valve_dead_time_s {dead:.6} ({rms:.0} Pa RMS)\n"
+            );
+        }
         out
     }
 }

@@ -111,6 +111,14 @@ fn estimates_within_five_percent_on_unseen_rigs() {
             static_backward,
             0.05,
         );
+        // The PRBS run gives the valve as well.
+        let [prbs_gain, prbs_tau, prbs_dead, _] = e.prbs_valve.expect("PRBS fitted");
+        within(&label("prbs valve_gain"), prbs_gain, gain, 0.05);
+        within(&label("prbs valve_time_constant_s"), prbs_tau, tau, 0.05);
+        assert!(
+            (prbs_dead - dead).abs() <= 0.001 + 1e-9,
+            "seed {seed} PRBS dead time {prbs_dead} vs {dead}"
+        );
         // The intervals hold the value they were fitted around.
         for est in [
             e.valve_gain,

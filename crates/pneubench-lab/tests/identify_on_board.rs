@@ -28,7 +28,7 @@ fn identification_through_the_host() {
     drop(client);
     board.join().unwrap().unwrap();
 
-    assert_eq!(logs.len(), 13);
+    assert_eq!(logs.len(), 14);
     let e = fit(&manifest, &logs).unwrap();
     let within_fraction = |name: &str, got: f64, truth: f64, fraction: f64| {
         assert!(
