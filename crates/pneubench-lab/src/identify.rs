@@ -697,6 +697,44 @@ fn fopdt(t: f64, step_s: f64, u: f64, gain: f64, tau: f64, dead: f64) -> f64 {
     }
 }
 
+/// The driven chamber's commands and measured pressures of a valve log.
+fn valve_series(log: &Log) -> (Vec<f64>, Vec<f64>) {
+    log.rows
+        .iter()
+        .map(|r| {
+            if log.spec.chamber == 1 {
+                (r.command1_pa, r.p1_sensor_pa)
+            } else {
+                (r.command2_pa, r.p2_sensor_pa)
+            }
+        })
+        .unzip()
+}
+
+/// The minimum of a unimodal `cost` over `[a, b]` by golden-section search (one new
+/// evaluation per iteration).
+fn golden_section(mut a: f64, mut b: f64, iterations: usize, cost: impl Fn(f64) -> f64) -> f64 {
+    let golden = 0.618_033_988_749_894_9;
+    let (mut c, mut d) = (b - golden * (b - a), a + golden * (b - a));
+    let (mut fc, mut fd) = (cost(c), cost(d));
+    for _ in 0..iterations {
+        if fc < fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - golden * (b - a);
+            fc = cost(c);
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + golden * (b - a);
+            fd = cost(d);
+        }
+    }
+    0.5 * (a + b)
+}
+
 struct ValveFit {
     gain: f64,
     tau: f64,
@@ -713,16 +751,7 @@ fn fit_valve(log: &Log) -> Result<(Estimate, Estimate, Estimate, f64), IdentifyE
     if rows.len() < 50 {
         return Err(bad("too short: a valve step needs at least 50 samples"));
     }
-    let (command, measured): (Vec<f64>, Vec<f64>) = rows
-        .iter()
-        .map(|r| {
-            if log.spec.chamber == 1 {
-                (r.command1_pa, r.p1_sensor_pa)
-            } else {
-                (r.command2_pa, r.p2_sensor_pa)
-            }
-        })
-        .unzip();
+    let (command, measured) = valve_series(log);
     let u = command.iter().copied().fold(0.0, f64::max);
     if u <= 0.0 {
         return Err(bad("no step: the command never rises above 0"));
@@ -760,30 +789,11 @@ fn fit_valve(log: &Log) -> Result<(Estimate, Estimate, Estimate, f64), IdentifyE
     };
     let fit_tau = |dead: f64| -> ValveFit {
         // Golden section on log(tau) over 0.1 ms .. 1 s.
-        let (mut a, mut b) = ((1e-4f64).ln(), (1.0f64).ln());
-        let golden = 0.618_033_988_749_894_9;
         let cost = |log_tau: f64| {
             let tau = log_tau.exp();
             sse_for(best_gain(tau, dead), tau, dead)
         };
-        let (mut c, mut d) = (b - golden * (b - a), a + golden * (b - a));
-        let (mut fc, mut fd) = (cost(c), cost(d));
-        for _ in 0..80 {
-            if fc < fd {
-                b = d;
-                d = c;
-                fd = fc;
-                c = b - golden * (b - a);
-                fc = cost(c);
-            } else {
-                a = c;
-                c = d;
-                fc = fd;
-                d = a + golden * (b - a);
-                fd = cost(d);
-            }
-        }
-        let tau = (0.5 * (a + b)).exp();
+        let tau = golden_section((1e-4f64).ln(), (1.0f64).ln(), 80, cost).exp();
         let gain = best_gain(tau, dead);
         ValveFit {
             gain,
@@ -842,16 +852,7 @@ fn fit_valve_general(log: &Log) -> Result<(f64, f64, f64, f64), IdentifyError> {
     if rows.len() < 100 {
         return Err(bad("too short: a PRBS fit needs at least 100 samples"));
     }
-    let (command, measured): (Vec<f64>, Vec<f64>) = rows
-        .iter()
-        .map(|r| {
-            if log.spec.chamber == 1 {
-                (r.command1_pa, r.p1_sensor_pa)
-            } else {
-                (r.command2_pa, r.p2_sensor_pa)
-            }
-        })
-        .unzip();
+    let (command, measured) = valve_series(log);
     let period = (rows[rows.len() - 1].t_s - rows[0].t_s) / (rows.len() - 1) as f64;
     let unit_response = |tau: f64, delay: usize| -> Vec<f64> {
         let retain = (-period / tau).exp();
@@ -881,14 +882,8 @@ fn fit_valve_general(log: &Log) -> Result<(f64, f64, f64, f64), IdentifyError> {
     };
     let mut best = (f64::INFINITY, 0.0, 0.0, 0usize);
     for delay in 0..=100usize.min(rows.len() / 4) {
-        let (mut a, mut b) = ((1e-4f64).ln(), (1.0f64).ln());
-        let golden = 0.618_033_988_749_894_9;
         let cost = |log_tau: f64| sse_gain(log_tau.exp(), delay).0;
-        for _ in 0..60 {
-            let (c, d) = (b - golden * (b - a), a + golden * (b - a));
-            if cost(c) < cost(d) { b = d } else { a = c }
-        }
-        let tau = (0.5 * (a + b)).exp();
+        let tau = golden_section((1e-4f64).ln(), (1.0f64).ln(), 60, cost).exp();
         let (sse, gain) = sse_gain(tau, delay);
         if sse < best.0 {
             best = (sse, gain, tau, delay);
