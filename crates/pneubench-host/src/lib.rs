@@ -245,6 +245,25 @@ impl<L: Link> Client<L> {
             .collect()
     }
 
+    /// `info`: control rate, encoder resolution, maximum pressure, trajectory buffer.
+    pub fn info(&mut self) -> Result<BoardInfo, HostError> {
+        let reply = self.call(Method::Get, b"info", &[])?;
+        let mut r = reply.reader();
+        let garbled = |why: &str| HostError::Garbled {
+            rpc: "info".into(),
+            why: why.into(),
+        };
+        let info = BoardInfo {
+            rate_mhz: r.i32().ok_or_else(|| garbled("short"))?,
+            pm_per_count: r.i32().ok_or_else(|| garbled("short"))?,
+            max_pressure_pa: r.i32().ok_or_else(|| garbled("short"))?,
+        };
+        if info.pm_per_count <= 0 {
+            return Err(garbled("encoder resolution not positive"));
+        }
+        Ok(info)
+    }
+
     /// `stat`: state, tick, fault code, lateness p50/p99/max (us), overruns, samples sent.
     pub fn status(&mut self) -> Result<BoardStatus, HostError> {
         let reply = self.call(Method::Get, b"stat", &[])?;
@@ -265,6 +284,24 @@ impl<L: Link> Client<L> {
             overruns: next()?,
             samples_sent: next()?,
         })
+    }
+}
+
+/// A board's `info` reply.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BoardInfo {
+    /// Control rate, mHz.
+    pub rate_mhz: i32,
+    /// Encoder resolution, picometres per count (> 0).
+    pub pm_per_count: i32,
+    /// Maximum chamber pressure, Pa.
+    pub max_pressure_pa: i32,
+}
+
+impl BoardInfo {
+    /// Encoder counts per metre.
+    pub fn counts_per_m(&self) -> f64 {
+        1e12 / f64::from(self.pm_per_count)
     }
 }
 
@@ -316,7 +353,8 @@ pub struct HostRun {
     pub reordered: u64,
 }
 
-fn arg_i32s(values: &[i32]) -> Vec<u8> {
+/// Big-endian I32 arguments.
+pub fn arg_i32s(values: &[i32]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_be_bytes()).collect()
 }
 
@@ -369,21 +407,8 @@ pub fn run<L: Link>(
             namespaces.join(", ")
         )));
     }
-    let info = client.call(Method::Get, b"info", &[])?;
-    let mut r = info.reader();
-    let garbled = |why: &str| HostError::Garbled {
-        rpc: "info".into(),
-        why: why.into(),
-    };
-    let (_rate_mhz, pm_per_count) = (
-        r.i32().ok_or_else(|| garbled("short"))?,
-        r.i32().ok_or_else(|| garbled("short"))?,
-    );
-    let max_pressure_pa = f64::from(r.i32().ok_or_else(|| garbled("short"))?);
-    if pm_per_count <= 0 {
-        return Err(garbled("encoder resolution not positive"));
-    }
-    let counts_per_m = 1e12 / f64::from(pm_per_count);
+    let info = client.info()?;
+    let (counts_per_m, max_pressure_pa) = (info.counts_per_m(), f64::from(info.max_pressure_pa));
     let rate_mhz = round_i32(1e3 / experiment.period_s);
     client.call(Method::Post, b"stop", &[])?;
     client.call(Method::Post, b"rate", &arg_i32s(&[rate_mhz]))?;

@@ -371,12 +371,9 @@ pub fn run_on_board<L: pneubench_link::Link>(
     use pneubench_core::bowler::Method;
     let max = rig.max_pressure_pa;
     let stroke = rig.stroke_m;
-    let i32s = |values: &[i32]| {
-        values
-            .iter()
-            .flat_map(|v| v.to_be_bytes())
-            .collect::<Vec<u8>>()
-    };
+    let i32s = pneubench_host::arg_i32s;
+    client.ping()?;
+    let counts_per_m = client.info()?.counts_per_m();
     let olrn = |client: &mut pneubench_host::Client<L>, p: &OpenLoopProgram| {
         let mut args = vec![p.chamber, p.kind];
         args.extend(i32s(&[
@@ -396,7 +393,6 @@ pub fn run_on_board<L: pneubench_link::Link>(
         let mut rows: Vec<LogRow> = Vec::new();
         let mut faulted = false;
         let mut moved_at = None;
-        let counts_per_m = 1e12 / f64::from(pm_per_count(client)?);
         client.clear_async();
         client.call(Method::Post, b"strm", &[2, 0, 1])?;
         while let Some(frame) = client.next_async(std::time::Duration::from_secs(2))? {
@@ -476,7 +472,6 @@ pub fn run_on_board<L: pneubench_link::Link>(
         collect(client, None, 1.5, false)?;
         settle(client)
     };
-    client.ping()?;
     client.call(Method::Post, b"stop", &[])?;
     client.call(
         Method::Post,
@@ -519,20 +514,6 @@ pub fn run_on_board<L: pneubench_link::Link>(
         });
     }
     Ok((manifest_of(rig, &logs), logs))
-}
-
-fn pm_per_count<L: pneubench_link::Link>(
-    client: &mut pneubench_host::Client<L>,
-) -> Result<i32, pneubench_host::HostError> {
-    let info = client.call(pneubench_core::bowler::Method::Get, b"info", &[])?;
-    let mut r = info.reader();
-    r.i32();
-    r.i32()
-        .filter(|v| *v > 0)
-        .ok_or_else(|| pneubench_host::HostError::Garbled {
-            rpc: "info".into(),
-            why: "no encoder resolution".into(),
-        })
 }
 
 fn io_error(path: &Path, cause: &dyn std::fmt::Display) -> IdentifyError {
