@@ -10,6 +10,7 @@
 //! - [`control`]: the three sliding-mode schemes of chapter 4 (eqs. 4.7 to 4.18) and their gain
 //!   presets (Tables 4.1 and 5.13);
 //! - [`estimator`]: velocity from encoder counts;
+//! - [`rng`]: the portable seeded random number generator everything seeded uses;
 //! - [`signal_chain`]: force to chamber pressure, to valve current, to board voltage, and the
 //!   sensors' volts back to SI.
 //!
@@ -24,6 +25,7 @@ pub mod control;
 pub mod estimator;
 pub mod firmware;
 pub mod rig;
+pub mod rng;
 pub mod signal_chain;
 pub mod supervisor;
 pub mod trajectory;

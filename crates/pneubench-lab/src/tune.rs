@@ -17,9 +17,9 @@
 use crate::campaign::{Campaign, CampaignError};
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::particleswarm::ParticleSwarm;
+use pneubench_core::rng::PortableRng;
 use pneubench_sim::config::{SchemeName, name_of};
 use pneubench_sim::{Config, Metrics};
-use rand09::SeedableRng;
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -241,7 +241,7 @@ impl<'a> Tuner<'a> {
             base: baseline,
         };
         let solver = ParticleSwarm::new(bounds(self.scheme), budget.particles.max(2))
-            .with_rng_generator(rand09::rngs::StdRng::seed_from_u64(budget.seed));
+            .with_rng_generator(SwarmRng(PortableRng::seed_from_u64(budget.seed)));
         let fail = |e: argmin::core::Error| CampaignError::Invalid {
             origin: "tune".into(),
             message: e.to_string(),
@@ -352,5 +352,24 @@ impl TuneResult {
             format!("{:.3}", worst(&self.baseline_cases, &|m| m.sse_mm))
         );
         out
+    }
+}
+
+/// The portable generator of the core, lent to argmin's swarm (which takes a `rand` 0.9
+/// generator): the swarm's draws depend on our fixed algorithm, not on `rand`'s `StdRng`,
+/// whose algorithm `rand` does not promise to keep.
+struct SwarmRng(PortableRng);
+
+impl rand09::RngCore for SwarmRng {
+    fn next_u32(&mut self) -> u32 {
+        self.0.next_u32()
+    }
+
+    fn next_u64(&mut self) -> u64 {
+        self.0.next_u64()
+    }
+
+    fn fill_bytes(&mut self, dest: &mut [u8]) {
+        self.0.fill_bytes(dest);
     }
 }

@@ -13,10 +13,8 @@
 //! Noise comes from a PCG64 generator seeded from the run's seed, drawn in a fixed order each
 //! read, so a run is reproducible bit for bit.
 
+use pneubench_core::rng::PortableRng;
 use pneubench_core::signal_chain::LinearSensor;
-use rand::SeedableRng;
-use rand_distr::{Distribution, Normal};
-use rand_pcg::Pcg64;
 
 /// Sensor parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,8 +71,7 @@ pub struct SensorReading {
 #[derive(Debug, Clone)]
 pub struct Sensors {
     parameters: SensorParameters,
-    rng: Pcg64,
-    unit_normal: Normal<f64>,
+    rng: PortableRng,
 }
 
 fn quantise(volts: f64, sensor: &LinearSensor, bits: u32) -> f64 {
@@ -97,8 +94,7 @@ impl Sensors {
     pub fn new(parameters: SensorParameters, seed: u64) -> Self {
         Self {
             parameters,
-            rng: Pcg64::seed_from_u64(seed),
-            unit_normal: Normal::new(0.0, 1.0).expect("unit normal is valid"),
+            rng: PortableRng::seed_from_u64(seed),
         }
     }
 
@@ -129,7 +125,7 @@ impl Sensors {
 
     fn analog(&mut self, value: f64, noise_std: f64, sensor: LinearSensor) -> (f64, f64) {
         let noisy = if noise_std > 0.0 {
-            value + noise_std * self.unit_normal.sample(&mut self.rng)
+            value + noise_std * self.rng.standard_normal()
         } else {
             value
         };
