@@ -81,38 +81,45 @@ pub struct Budget {
     pub seed: u64,
 }
 
-fn bounds(scheme: SchemeName) -> (Vec<f64>, Vec<f64>) {
+/// The search bounds of each gain, in the gain's own units (lambda 1/s, k, boundary m/s, then
+/// scheme 2's exponent or scheme 3's zeta).
+fn linear_bounds(scheme: SchemeName) -> Vec<(f64, f64)> {
     let k = match scheme {
-        SchemeName::Smc1 => (2.0f64, 46.0f64),
+        SchemeName::Smc1 => (2.0, 46.0),
         _ => (10.0, 1000.0),
     };
-    let mut low = vec![2.0f64.ln(), k.0.ln(), 0.002f64.ln()];
-    let mut high = vec![60.0f64.ln(), k.1.ln(), 0.1f64.ln()];
+    let mut bounds = vec![(2.0, 60.0), k, (0.002, 0.1)];
     match scheme {
         SchemeName::Smc1 => {}
-        SchemeName::Smc2 => {
-            low.push(0.02f64.ln());
-            high.push(0.9f64.ln());
-        }
-        SchemeName::Smc3 => {
-            low.push(5.0f64.ln());
-            high.push(1000.0f64.ln());
-        }
+        SchemeName::Smc2 => bounds.push((0.02, 0.9)),
+        SchemeName::Smc3 => bounds.push((5.0, 1000.0)),
     }
-    (low, high)
+    bounds
 }
 
+/// The swarm searches the logarithms of the gains.
+fn bounds(scheme: SchemeName) -> (Vec<f64>, Vec<f64>) {
+    linear_bounds(scheme)
+        .into_iter()
+        .map(|(low, high)| (low.ln(), high.ln()))
+        .unzip()
+}
+
+/// The gains at a point of the swarm, clamped to their bounds in their own units, so that the
+/// rounding of `exp(ln(x))` (0.1 comes back as 0.10000000000000002) never leaves a bound.
 fn gains_of(scheme: SchemeName, p: &[f64], base: Gains) -> Gains {
+    let bounds = linear_bounds(scheme);
+    let gain = |i: usize| p[i].exp().clamp(bounds[i].0, bounds[i].1);
     let mut g = Gains {
-        lambda: p[0].exp(),
-        k: p[1].exp(),
-        boundary: p[2].exp(),
+        lambda: gain(0),
+        k: gain(1),
+        boundary: gain(2),
         ..base
     };
     match scheme {
         SchemeName::Smc1 => {}
-        SchemeName::Smc2 => g.exponent = p[3].exp(),
-        SchemeName::Smc3 => g.zeta = p[3].exp(),
+        SchemeName::Smc2 => g.exponent = gain(3),
+        SchemeName::Smc3 => g.zeta = gain(3),
     }
     g
 }

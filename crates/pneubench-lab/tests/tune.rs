@@ -24,7 +24,9 @@ fn tuning_improves_on_table_4_1_reproducibly() {
             a.baseline_cost
         );
         assert!(
-            (2.0..=60.0).contains(&a.tuned.lambda) && (0.002..=0.1).contains(&a.tuned.boundary)
+            (2.0..=60.0).contains(&a.tuned.lambda) && (0.002..=0.1).contains(&a.tuned.boundary),
+            "{scheme:?}: {:?}",
+            a.tuned
         );
         let b = tuner.tune(budget).unwrap();
         assert_eq!(a.tuned, b.tuned, "same seed, different gains");
