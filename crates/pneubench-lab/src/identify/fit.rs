@@ -1,0 +1,188 @@
+//! The estimates and their 95 % intervals, and [`fit`]: every parameter the logs allow.
+
+use super::friction::{breakaway_force, integrated_rows};
+use super::stats::{LinearFit, least_squares, t95};
+use super::valve::{fit_valve, fit_valve_general};
+use super::{IdentifyError, Log, LogKind, Manifest};
+use serde::Serialize;
+
+/// An estimate with its 95 % interval.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Estimate {
+    /// Value.
+    pub value: f64,
+    /// Lower end of the 95 % interval.
+    pub ci95_low: f64,
+    /// Upper end.
+    pub ci95_high: f64,
+}
+
+impl Estimate {
+    pub(super) fn pm(value: f64, half: f64) -> Self {
+        Self {
+            value,
+            ci95_low: value - half,
+            ci95_high: value + half,
+        }
+    }
+}
+
+/// The fitted parameters, keyed as `[plant]` keys, with residuals.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Estimates {
+    /// `valve_gain`.
+    pub valve_gain: Estimate,
+    /// `valve_time_constant_s`.
+    pub valve_time_constant_s: Estimate,
+    /// `valve_dead_time_s`.
+    pub valve_dead_time_s: Estimate,
+    /// `viscous_friction_ns_per_m` (forward).
+    pub viscous_friction_ns_per_m: Estimate,
+    /// `viscous_friction_backward_ns_per_m`.
+    pub viscous_friction_backward_ns_per_m: Estimate,
+    /// `coulomb_friction_n` (forward).
+    pub coulomb_friction_n: Estimate,
+    /// `coulomb_friction_backward_n`.
+    pub coulomb_friction_backward_n: Estimate,
+    /// `static_friction_n` (forward).
+    pub static_friction_n: Estimate,
+    /// `static_friction_backward_n`.
+    pub static_friction_backward_n: Estimate,
+    /// RMS residual of the valve fit, Pa.
+    pub valve_residual_rms_pa: f64,
+    /// The valve from the PRBS run (a cross-check of the step fit): gain, time constant (s),
+    /// dead time (s), RMS residual (Pa).
+    pub prbs_valve: Option<[f64; 4]>,
+    /// RMS residual of the friction fits (double-integrated force), N s^2 (forward, backward).
+    pub friction_residual_rms_n: [f64; 2],
+}
+
+/// Fits every parameter the logs allow.
+pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError> {
+    let a1 = std::f64::consts::FRAC_PI_4 * manifest.bore_diameter_m.powi(2);
+    let a2 = std::f64::consts::FRAC_PI_4
+        * (manifest.bore_diameter_m.powi(2) - manifest.rod_diameter_m.powi(2));
+    let need = |what: &str| IdentifyError::BadLog {
+        file: "experiments.toml".into(),
+        why: format!("no {what} log: run `pneubench identify run` first"),
+    };
+    let step = logs
+        .iter()
+        .find(|l| l.spec.kind == LogKind::ValveStep)
+        .ok_or_else(|| need("valve_step"))?;
+    let (valve_gain, valve_time_constant_s, valve_dead_time_s, valve_residual_rms_pa) =
+        fit_valve(step)?;
+    let prbs_valve = match logs.iter().find(|l| l.spec.kind == LogKind::ValvePrbs) {
+        Some(log) => {
+            let (gain, tau, dead, rms) = fit_valve_general(log)?;
+            Some([gain, tau, dead, rms])
+        }
+        None => None,
+    };
+    let mut friction = Vec::new();
+    let mut residuals = [0.0; 2];
+    for (index, chamber) in [1u8, 2].into_iter().enumerate() {
+        let area = if chamber == 1 { a1 } else { a2 };
+        let ramp = logs
+            .iter()
+            .find(|l| l.spec.kind == LogKind::Ramp && l.spec.chamber == chamber)
+            .ok_or_else(|| need(&format!("ramp (chamber {chamber})")))?;
+        let (static_n, static_ci) = breakaway_force(ramp, area)?;
+        let runs: Vec<&Log> = logs
+            .iter()
+            .filter(|l| l.spec.kind == LogKind::ConstantPressure && l.spec.chamber == chamber)
+            .collect();
+        if runs.len() < 2 {
+            return Err(need(&format!(
+                "set of two or more constant-pressure (chamber {chamber})"
+            )));
+        }
+        let mut rows = Vec::new();
+        for run in runs {
+            rows.extend(integrated_rows(run, area, static_n)?);
+        }
+        let Some(LinearFit {
+            coefficients: [_mass, viscous, coulomb],
+            standard_errors: errors,
+            residual_rms: rms,
+            dof,
+        }) = least_squares(&rows)
+        else {
+            return Err(IdentifyError::BadLog {
+                file: "experiments.toml".into(),
+                why: format!(
+                    "the chamber {chamber} runs do not determine mass, viscous and Coulomb friction (too alike)"
+                ),
+            });
+        };
+        residuals[index] = rms;
+        let t = t95(dof);
+        let (viscous_ci, coulomb_ci) = (t * errors[1], t * errors[2]);
+        friction.push((
+            Estimate::pm(viscous, viscous_ci),
+            Estimate::pm(coulomb, coulomb_ci),
+            Estimate::pm(static_n, static_ci),
+        ));
+    }
+    Ok(Estimates {
+        valve_gain,
+        valve_time_constant_s,
+        valve_dead_time_s,
+        viscous_friction_ns_per_m: friction[0].0,
+        viscous_friction_backward_ns_per_m: friction[1].0,
+        coulomb_friction_n: friction[0].1,
+        coulomb_friction_backward_n: friction[1].1,
+        static_friction_n: friction[0].2,
+        static_friction_backward_n: friction[1].2,
+        valve_residual_rms_pa,
+        prbs_valve,
+        friction_residual_rms_n: residuals,
+    })
+}
+
+impl Estimates {
+    /// The estimates as a `[plant]` TOML section, intervals in comments.
+    pub fn to_plant_toml(&self) -> String {
+        let rows: [(&str, &Estimate); 9] = [
+            ("valve_gain", &self.valve_gain),
+            ("valve_time_constant_s", &self.valve_time_constant_s),
+            ("valve_dead_time_s", &self.valve_dead_time_s),
+            ("viscous_friction_ns_per_m", &self.viscous_friction_ns_per_m),
+            (
+                "viscous_friction_backward_ns_per_m",
+                &self.viscous_friction_backward_ns_per_m,
+            ),
+            ("coulomb_friction_n", &self.coulomb_friction_n),
+            (
+                "coulomb_friction_backward_n",
+                &self.coulomb_friction_backward_n,
+            ),
+            ("static_friction_n", &self.static_friction_n),
+            (
+                "static_friction_backward_n",
+                &self.static_friction_backward_n,
+            ),
+        ];
+        let mut out = String::from(
+            "# Identified by pneubench identify fit; 95 % intervals in the comments.\n[plant]\n",
+        );
+        for (key, e) in rows {
+            out += &format!(
+                "{key} = {:.6}    # [{:.6}, {:.6}]\n",
+                e.value, e.ci95_low, e.ci95_high
+            );
+        }
+        out += &format!(
+            "# residuals: valve {:.0} Pa RMS; friction fits {:.3e} N s^2 (forward), {:.3e} N s^2 (backward) RMS\n",
+            self.valve_residual_rms_pa,
+            self.friction_residual_rms_n[0],
+            self.friction_residual_rms_n[1]
+        );
+        if let Some([gain, tau, dead, rms]) = self.prbs_valve {
+            out += &format!(
+                "# cross-check from the PRBS run: valve_gain {gain:.6}, valve_time_constant_s {tau:.6}, valve_dead_time_s {dead:.6} ({rms:.0} Pa RMS)\n"
+            );
+        }
+        out
+    }
+}
