@@ -203,42 +203,7 @@ pub struct SlidingModeLaw {
     pub model: LawModel,
 }
 
-/// Why a set of gains or a model cannot be used.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LawParameterError {
-    /// `lambda` must be finite and > 0 (eq. 4.4).
-    Lambda,
-    /// `k` must be finite and > 0.
-    Gain,
-    /// `boundary` must be finite and > 0.
-    Boundary,
-    /// `exponent` must be finite and > 0 (scheme 2).
-    Exponent,
-    /// `zeta` must be finite and > 0 (scheme 3).
-    Zeta,
-    /// The model mass must be finite and > 0.
-    ModelMass,
-    /// The model friction must be finite and >= 0.
-    ModelFriction,
-}
-
-impl LawParameterError {
-    /// The config key at fault and what it accepts.
-    pub fn describe(self) -> (&'static str, &'static str) {
-        match self {
-            Self::Lambda => ("lambda", "a finite number > 0 (1/s)"),
-            Self::Gain => ("k", "a finite number > 0"),
-            Self::Boundary => ("boundary", "a finite number > 0 (m/s)"),
-            Self::Exponent => ("exponent", "a finite number > 0"),
-            Self::Zeta => ("zeta", "a finite number > 0 (m/s^2)"),
-            Self::ModelMass => ("model_mass_kg", "a finite number > 0 (kg)"),
-            Self::ModelFriction => (
-                "model_viscous_friction_ns_per_m / model_coulomb_friction_n",
-                "finite numbers >= 0",
-            ),
-        }
-    }
-}
+pub use crate::law_parameters::LawParameterError;
 
 /// `sign(y)` with `sign(0) = 0`.
 pub fn sign(y: f64) -> f64 {
@@ -264,37 +229,6 @@ impl SlidingModeLaw {
             gains,
             model,
         }
-    }
-
-    /// Checks that the gains and model are usable by this scheme.
-    pub fn validate(&self) -> Result<(), LawParameterError> {
-        let positive = |v: f64| v.is_finite() && v > 0.0;
-        let g = &self.gains;
-        if !positive(g.lambda) {
-            return Err(LawParameterError::Lambda);
-        }
-        if !positive(g.k) {
-            return Err(LawParameterError::Gain);
-        }
-        if !positive(g.boundary) {
-            return Err(LawParameterError::Boundary);
-        }
-        if self.scheme == Scheme::Smc2 && !positive(g.exponent) {
-            return Err(LawParameterError::Exponent);
-        }
-        if self.scheme == Scheme::Smc3 && !positive(g.zeta) {
-            return Err(LawParameterError::Zeta);
-        }
-        if !positive(self.model.mass_kg) {
-            return Err(LawParameterError::ModelMass);
-        }
-        let friction_ok = |v: f64| v.is_finite() && v >= 0.0;
-        if !friction_ok(self.model.viscous_friction_ns_per_m)
-            || !friction_ok(self.model.coulomb_friction_n)
-        {
-            return Err(LawParameterError::ModelFriction);
-        }
-        Ok(())
     }
 
     /// Evaluates the law for a reference and a measured state.

@@ -9,6 +9,8 @@
 //! - [`trajectory`]: tracking functions (step, sine, point list) with analytic derivatives;
 //! - [`control`]: the three sliding-mode schemes of chapter 4 (eqs. 4.7 to 4.18) and their gain
 //!   presets (Tables 4.1 and 5.13);
+//! - [`law_parameters`]: the one validation of the laws' gains and model (accepted ranges,
+//!   typed errors);
 //! - [`estimator`]: velocity from encoder counts;
 //! - [`rng`]: the portable seeded random number generator everything seeded uses;
 //! - [`signal_chain`]: force to chamber pressure, to valve current, to board voltage, and the
@@ -24,6 +26,7 @@ pub mod bowler;
 pub mod control;
 pub mod estimator;
 pub mod firmware;
+pub mod law_parameters;
 pub mod rig;
 pub mod rng;
 pub mod signal_chain;
@@ -35,6 +38,7 @@ pub use control::{
     GainPreset, LawModel, LawOutput, MeasuredState, Scheme, SlidingModeGains, SlidingModeLaw,
 };
 pub use estimator::VelocityEstimator;
+pub use law_parameters::{LawParameter, ParameterError, ParameterRange};
 pub use rig::RigParameters;
 pub use signal_chain::{ChamberCommand, SignalChain};
 pub use trajectory::{ReferenceState, Trajectory, TrajectoryPoint};

@@ -12,12 +12,15 @@
 //! ```
 //!
 //! so that no overshoot and an SSE within 0.1 mm come first, then speed. Each candidate's cases
-//! run in parallel. Non-finite costs are mapped to a large value (argmin issue 601).
+//! run in parallel. Non-finite costs are mapped to a large value (argmin issue 601). The search
+//! ranges are [`ParameterRange`]s inside those the law accepts (`pneubench_core::law_parameters`),
+//! and every candidate passes the law's own validation before it runs.
 
 use crate::campaign::{Campaign, CampaignError};
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::particleswarm::ParticleSwarm;
 use pneubench_core::rng::PortableRng;
+use pneubench_core::{LawParameter, ParameterError, ParameterRange, Scheme, SlidingModeGains};
 use pneubench_sim::config::{SchemeName, name_of};
 use pneubench_sim::{Config, Metrics};
 use rayon::prelude::*;
@@ -81,18 +84,34 @@ pub struct Budget {
     pub seed: u64,
 }
 
-/// The search bounds of each gain, in the gain's own units (lambda 1/s, k, boundary m/s, then
-/// scheme 2's exponent or scheme 3's zeta).
-fn linear_bounds(scheme: SchemeName) -> Vec<(f64, f64)> {
+/// The core's scheme of a config scheme name.
+fn core_scheme(scheme: SchemeName) -> Scheme {
+    match scheme {
+        SchemeName::Smc1 => Scheme::Smc1,
+        SchemeName::Smc2 => Scheme::Smc2,
+        SchemeName::Smc3 => Scheme::Smc3,
+    }
+}
+
+/// The search range of each gain the scheme uses, in the gain's own units (lambda 1/s, k,
+/// boundary m/s, then scheme 2's exponent or scheme 3's zeta): closed ranges inside the ranges
+/// the law accepts ([`LawParameter::accepted`]; a test checks it).
+fn linear_bounds(scheme: SchemeName) -> Vec<(LawParameter, ParameterRange)> {
     let k = match scheme {
-        SchemeName::Smc1 => (2.0, 46.0),
-        _ => (10.0, 1000.0),
+        SchemeName::Smc1 => ParameterRange::closed(2.0, 46.0),
+        _ => ParameterRange::closed(10.0, 1000.0),
     };
-    let mut bounds = vec![(2.0, 60.0), k, (0.002, 0.1)];
+    let mut bounds = vec![
+        (LawParameter::Lambda, ParameterRange::closed(2.0, 60.0)),
+        (LawParameter::K, k),
+        (LawParameter::Boundary, ParameterRange::closed(0.002, 0.1)),
+    ];
     match scheme {
         SchemeName::Smc1 => {}
-        SchemeName::Smc2 => bounds.push((0.02, 0.9)),
-        SchemeName::Smc3 => bounds.push((5.0, 1000.0)),
+        SchemeName::Smc2 => {
+            bounds.push((LawParameter::Exponent, ParameterRange::closed(0.02, 0.9)))
+        }
+        SchemeName::Smc3 => bounds.push((LawParameter::Zeta, ParameterRange::closed(5.0, 1000.0))),
     }
     bounds
 }
@@ -101,6 +120,7 @@ fn linear_bounds(scheme: SchemeName) -> Vec<(f64, f64)> {
 fn bounds(scheme: SchemeName) -> (Vec<f64>, Vec<f64>) {
     linear_bounds(scheme)
         .into_iter()
+        .filter_map(|(_, range)| range.finite_ends())
         .map(|(low, high)| (low.ln(), high.ln()))
         .unzip()
 }
@@ -108,20 +128,38 @@ fn bounds(scheme: SchemeName) -> (Vec<f64>, Vec<f64>) {
 /// The gains at a point of the swarm, clamped to their bounds in their own units, so that the
 /// rounding of `exp(ln(x))` (0.1 comes back as 0.10000000000000002) never leaves a bound.
 fn gains_of(scheme: SchemeName, p: &[f64], base: Gains) -> Gains {
-    let bounds = linear_bounds(scheme);
-    let gain = |i: usize| p[i].exp().clamp(bounds[i].0, bounds[i].1);
-    let mut g = Gains {
-        lambda: gain(0),
-        k: gain(1),
-        boundary: gain(2),
-        ..base
-    };
-    match scheme {
-        SchemeName::Smc1 => {}
-        SchemeName::Smc2 => g.exponent = gain(3),
-        SchemeName::Smc3 => g.zeta = gain(3),
+    let mut g = base;
+    for ((parameter, range), x) in linear_bounds(scheme).into_iter().zip(p) {
+        let value = range.clamp(x.exp()).unwrap_or(f64::NAN);
+        match parameter {
+            LawParameter::Lambda => g.lambda = value,
+            LawParameter::K => g.k = value,
+            LawParameter::Boundary => g.boundary = value,
+            LawParameter::Exponent => g.exponent = value,
+            LawParameter::Zeta => g.zeta = value,
+            _ => {}
+        }
     }
     g
+}
+
+impl Gains {
+    /// The core's gains.
+    pub fn to_core(&self) -> SlidingModeGains {
+        SlidingModeGains {
+            lambda: self.lambda,
+            k: self.k,
+            boundary: self.boundary,
+            exponent: self.exponent,
+            zeta: self.zeta,
+        }
+    }
+
+    /// Checks the gains `scheme` uses with the law's own validation
+    /// ([`SlidingModeGains::validate`]).
+    pub fn validate(&self, scheme: SchemeName) -> Result<(), ParameterError> {
+        self.to_core().validate(core_scheme(scheme))
+    }
 }
 
 /// The objective term of one run.
@@ -196,10 +234,7 @@ impl<'a> Tuner<'a> {
 
     /// The Table 4.1 gains of the scheme.
     pub fn baseline(&self) -> Gains {
-        let g = pneubench_sim::experiment::preset_gains(
-            pneubench_sim::config::PresetName::Table4_1,
-            self.scheme,
-        );
+        let g = pneubench_core::GainPreset::Table4_1.gains(core_scheme(self.scheme));
         Gains {
             lambda: g.lambda,
             k: g.k,
@@ -265,6 +300,12 @@ impl<'a> Tuner<'a> {
                 message: "the swarm found no candidate".into(),
             })?;
         let tuned = gains_of(self.scheme, &best.position, baseline);
+        tuned
+            .validate(self.scheme)
+            .map_err(|e| CampaignError::Invalid {
+                origin: "tune".into(),
+                message: format!("the swarm's best gains are not usable: {e}"),
+            })?;
         let tuned_cases = self.evaluate(&tuned);
         let baseline_cases = self.evaluate(&baseline);
         let worst = |cases: &[CaseResult]| cases.iter().map(|c| c.cost).fold(0.0, f64::max);
@@ -292,6 +333,10 @@ impl CostFunction for Objective<'_, '_> {
 
     fn cost(&self, p: &Self::Param) -> Result<f64, argmin::core::Error> {
         let gains = gains_of(self.tuner.scheme, p, self.base);
+        // A candidate the law refuses is never simulated, and costs as a non-finite one.
+        if gains.validate(self.tuner.scheme).is_err() {
+            return Ok(1e6);
+        }
         let worst = self
             .tuner
             .evaluate(&gains)
@@ -378,5 +423,60 @@ impl rand09::RngCore for SwarmRng {
 
     fn fill_bytes(&mut self, dest: &mut [u8]) {
         self.0.fill_bytes(dest);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every search range lies inside the range the law accepts, so the swarm never proposes a
+    /// gain the config or the board would refuse.
+    #[test]
+    fn search_ranges_are_within_the_accepted_ranges() {
+        for scheme in [SchemeName::Smc1, SchemeName::Smc2, SchemeName::Smc3] {
+            let ranges = linear_bounds(scheme);
+            for (parameter, range) in &ranges {
+                assert!(
+                    range.is_within(&parameter.accepted()),
+                    "{scheme:?} {parameter}: {range} not within {}",
+                    parameter.accepted()
+                );
+                assert!(parameter.used_by(core_scheme(scheme)));
+            }
+            // The corners of the log-space box give gains inside the ranges and accepted.
+            let (low, high) = bounds(scheme);
+            let base = Gains {
+                lambda: 1.0,
+                k: 1.0,
+                boundary: 1.0,
+                exponent: 0.5,
+                zeta: 1.0,
+            };
+            for corner in [&low, &high] {
+                let g = gains_of(scheme, corner, base);
+                assert_eq!(g.validate(scheme), Ok(()), "{scheme:?} {g:?}");
+                let core = g.to_core();
+                for (parameter, range) in &ranges {
+                    let value = parameter.of_gains(&core).unwrap();
+                    assert!(range.contains(value), "{scheme:?} {parameter} = {value}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn refused_gains_are_named() {
+        let mut g = Gains {
+            lambda: 12.0,
+            k: 32.0,
+            boundary: 0.02,
+            exponent: 0.1,
+            zeta: 88.0,
+        };
+        g.boundary = -0.01;
+        let error = g.validate(SchemeName::Smc1).unwrap_err();
+        assert_eq!(error.parameter, LawParameter::Boundary);
+        assert_eq!(error.value, -0.01);
     }
 }
