@@ -327,23 +327,64 @@ mod tests {
         assert!((out.sliding_variable - 12.0 * 0.0381).abs() < 1e-15);
     }
 
-    /// Scheme 2 far from the surface: m k |s|^a.
+    /// Each law imposes its reaching law on its own model (eq. 3.8 / 4.13): with
+    /// `x'' = (u - mu_v x' - mu_c sign(x')) / m` and `s' = lambda (x_d' - x') + (x_d'' - x'')`,
+    ///
+    /// - scheme 1: `s' = -(k / m) sat(s / d)` (eq. 4.7 with eq. 4.9);
+    /// - scheme 2: `s' = -k |s|^a sat(s / d)` (eq. 4.11);
+    /// - scheme 3: `s' = -k s - zeta sat(s / d)` (eq. 4.17);
+    ///
+    /// so that `s s' < 0` off the surface. Checked over states inside and outside the boundary
+    /// layer, on both sides, moving or not.
     #[test]
-    fn scheme_2_power_rate_term() {
-        let (reference, measured) = at_rest(0.0381);
-        let out = law(Scheme::Smc2).update(&reference, &measured);
-        let s: f64 = 16.0 * 0.0381;
-        let expected = 0.268 * 108.0 * libm::pow(s, 0.1);
-        assert!((out.force_n - expected).abs() < 1e-12);
-    }
-
-    /// Scheme 3 far from the surface: m (k s + zeta).
-    #[test]
-    fn scheme_3_exponential_plus_constant_rate() {
-        let (reference, measured) = at_rest(0.0381);
-        let out = law(Scheme::Smc3).update(&reference, &measured);
-        let s = 12.0 * 0.0381;
-        assert!((out.force_n - 0.268 * (110.0 * s + 88.0)).abs() < 1e-12);
+    fn each_law_imposes_its_reaching_law_on_its_model() {
+        for scheme in Scheme::ALL {
+            let law = law(scheme);
+            let SlidingModeGains {
+                lambda,
+                k,
+                boundary,
+                exponent,
+                zeta,
+            } = law.gains;
+            let LawModel {
+                mass_kg: m,
+                viscous_friction_ns_per_m: mu_v,
+                coulomb_friction_n: mu_c,
+            } = law.model;
+            for (error, velocity, reference_velocity, reference_acceleration) in [
+                (0.0381, 0.0, 0.0, 0.0),
+                (-0.02, 0.1, 0.0, 0.0),
+                (1e-4, -0.01, 0.02, 0.5),
+                (-3e-4, 0.003, -0.01, -1.0),
+                (0.005, -0.2, 0.1, 2.0),
+            ] {
+                let reference = ReferenceState {
+                    position_m: 0.05,
+                    velocity_mps: reference_velocity,
+                    acceleration_mps2: reference_acceleration,
+                };
+                let measured = MeasuredState {
+                    position_m: 0.05 - error,
+                    velocity_mps: velocity,
+                };
+                let out = law.update(&reference, &measured);
+                let acceleration = (out.force_n - mu_v * velocity - mu_c * sign(velocity)) / m;
+                let s = out.sliding_variable;
+                let s_rate = lambda * (reference_velocity - velocity) + reference_acceleration
+                    - acceleration;
+                let reaching = match scheme {
+                    Scheme::Smc1 => -(k / m) * sat(s / boundary),
+                    Scheme::Smc2 => -k * libm::pow(libm::fabs(s), exponent) * sat(s / boundary),
+                    Scheme::Smc3 => -k * s - zeta * sat(s / boundary),
+                };
+                assert!(
+                    (s_rate - reaching).abs() < 1e-9 * (1.0 + reaching.abs()),
+                    "{scheme:?} e = {error}: s' = {s_rate}, reaching law {reaching}"
+                );
+                assert!(s * s_rate < 0.0, "{scheme:?}: s s' >= 0");
+            }
+        }
     }
 
     /// On the sliding surface (s = 0) the switching term vanishes and u is the equivalent
