@@ -6,6 +6,7 @@ mod campaign;
 mod host;
 mod identify;
 mod output;
+mod pil;
 mod simulate;
 mod tune;
 
@@ -34,6 +35,8 @@ enum Command {
     Identify(identify::Args),
     /// Tune a scheme's gains over a case set.
     Tune(tune::Args),
+    /// Run the firmware in QEMU processor-in-the-loop against the simulated plant.
+    Pil(pil::Args),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +48,7 @@ fn main() -> ExitCode {
         Command::Host(args) => host::run(args),
         Command::Identify(args) => identify::run(args),
         Command::Tune(args) => tune::run(args),
+        Command::Pil(args) => pil::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
