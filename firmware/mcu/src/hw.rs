@@ -30,7 +30,11 @@ pub struct Uart {
 const UART_DATA: usize = 0x00;
 const UART_STATE: usize = 0x04;
 const UART_CTRL: usize = 0x08;
+const UART_INTCLEAR: usize = 0x0C;
 const UART_BAUDDIV: usize = 0x10;
+/// CTRL: transmit and receive enabled, receive interrupt enabled.
+const CTRL_TX_RX_RXINT: u32 = 0b1011;
+const INT_RX: u32 = 1 << 1;
 const STATE_TX_FULL: u32 = 1 << 0;
 const STATE_RX_FULL: u32 = 1 << 1;
 
@@ -40,11 +44,22 @@ impl Uart {
     /// UART1 (0x4000_5000): the processor-in-the-loop link to the plant.
     pub const UART1: usize = 0x4000_5000;
 
-    /// Enables the UART at `base` (one of [`Uart::UART0`], [`Uart::UART1`]) at 25 MHz / 16.
+    /// Enables the UART at `base` (one of [`Uart::UART0`], [`Uart::UART1`]) at 25 MHz / 16,
+    /// with its receive interrupt (which only wakes the processor: see [`Uart::clear_rx_interrupt`]).
     pub fn new(base: usize) -> Self {
         write(base + UART_BAUDDIV, 16);
-        write(base + UART_CTRL, 0b11);
+        write(base + UART_CTRL, CTRL_TX_RX_RXINT);
         Self { base }
+    }
+
+    /// Whether a byte is waiting.
+    pub fn has_byte(&self) -> bool {
+        read(self.base + UART_STATE) & STATE_RX_FULL != 0
+    }
+
+    /// Clears the receive interrupt of the UART at `base` (the byte stays in the buffer).
+    pub fn clear_rx_interrupt(base: usize) {
+        write(base + UART_INTCLEAR, INT_RX);
     }
 
     /// The byte received, if one is waiting.
@@ -59,6 +74,22 @@ impl Uart {
             while read(self.base + UART_STATE) & STATE_TX_FULL != 0 {}
             write(self.base + UART_DATA, u32::from(b));
         }
+    }
+}
+
+/// The UARTs' receive interrupts on the AN386 (UART0 RX is IRQ 0, UART1 RX is IRQ 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RxInterrupt {
+    /// UART0 receive.
+    Uart0 = 0,
+    /// UART1 receive.
+    Uart1 = 2,
+}
+
+// SAFETY: the numbers are those of the AN386's interrupt map, all below its 32 lines.
+unsafe impl cortex_m::interrupt::InterruptNumber for RxInterrupt {
+    fn number(self) -> u16 {
+        self as u16
     }
 }
 

@@ -28,7 +28,7 @@ use cortex_m::peripheral::{SYST, syst::SystClkSource};
 use cortex_m_rt::{entry, exception};
 use devices::PilDevices;
 use glue::{FRAME_BYTES, Server};
-use hw::{CLOCK_HZ, CostTimer, LockPin, Uart};
+use hw::{CLOCK_HZ, CostTimer, LockPin, RxInterrupt, Uart};
 use pneubench_core::board::BoardLoop;
 use pneubench_core::control::{GainPreset, LawModel, Scheme, SlidingModeLaw};
 use pneubench_core::{RigParameters, SignalChain, VelocityEstimator};
@@ -46,6 +46,16 @@ fn SysTick() {
     DUE.fetch_add(1, Ordering::Relaxed);
 }
 
+/// The UARTs' receive interrupts only wake the main loop from WFI: clear them and return.
+#[exception]
+unsafe fn DefaultHandler(irq: i16) {
+    match irq {
+        0 => Uart::clear_rx_interrupt(Uart::UART0),
+        2 => Uart::clear_rx_interrupt(Uart::UART1),
+        _ => {}
+    }
+}
+
 /// Programs SysTick for a control period, s (clamped to its 24-bit reload).
 fn pace(syst: &mut SYST, period_s: f64) {
     let reload = (period_s * f64::from(CLOCK_HZ)) as u32;
@@ -56,6 +66,19 @@ fn pace(syst: &mut SYST, period_s: f64) {
     syst.enable_interrupt();
     syst.enable_counter();
     DUE.store(0, Ordering::Relaxed);
+}
+
+/// Sleeps until an interrupt (a period, a byte) unless `ready` says there is work. Interrupts
+/// are masked from the check to the WFI, so one that comes in between still wakes it (WFI
+/// wakes on a pending interrupt). Sleeping, rather than polling the UARTs, leaves QEMU's
+/// I/O thread the time to deliver the next byte.
+fn sleep_unless(ready: impl FnOnce() -> bool) {
+    cortex_m::interrupt::disable();
+    if !ready() {
+        cortex_m::asm::wfi();
+    }
+    // SAFETY: not inside a critical section: interrupts were enabled before `disable` above.
+    unsafe { cortex_m::interrupt::enable() };
 }
 
 /// The loop before the plant configures it: the thesis's rig and scheme 2, Table 4.1.
@@ -107,6 +130,11 @@ fn main() -> ! {
     let mut pending: Option<SensorFrame> = None;
     let mut figures = Figures::default();
     let mut reply = [0u8; FRAME_BYTES];
+    // SAFETY: the handlers of these interrupts (DefaultHandler) only clear them.
+    unsafe {
+        cortex_m::peripheral::NVIC::unmask(RxInterrupt::Uart0);
+        cortex_m::peripheral::NVIC::unmask(RxInterrupt::Uart1);
+    }
     loop {
         while let Some(byte) = host.try_read() {
             if let Some(n) = server.push(byte, &mut reply) {
@@ -117,18 +145,17 @@ fn main() -> ! {
             period_s = server.board().period_s;
             pace(&mut core.SYST, period_s);
         }
-        if pending.is_none() {
-            if let Some(byte) = plant.try_read() {
-                if let Some((kind, payload)) = parser.push(byte) {
-                    pending = plant_frame(kind, payload, server, &mut plant, &figures, &timer);
-                    if pending.is_some() && DUE.load(Ordering::Relaxed) > 0 {
-                        figures.late += 1;
-                    }
+        while pending.is_none() {
+            let Some(byte) = plant.try_read() else { break };
+            if let Some((kind, payload)) = parser.push(byte) {
+                pending = plant_frame(kind, payload, server, &mut plant, &figures, &timer);
+                if pending.is_some() && DUE.load(Ordering::Relaxed) > 0 {
+                    figures.late += 1;
                 }
             }
         }
-        if let Some(sensors) = pending {
-            if DUE.load(Ordering::Relaxed) > 0 {
+        match pending {
+            Some(sensors) if DUE.load(Ordering::Relaxed) > 0 => {
                 DUE.store(0, Ordering::Relaxed);
                 pending = None;
                 let mut devices = PilDevices {
@@ -156,6 +183,9 @@ fn main() -> ! {
                 figures.cost_sum += u64::from(cost);
                 figures.cost_max = figures.cost_max.max(cost);
             }
+            Some(_) => sleep_unless(|| DUE.load(Ordering::Relaxed) > 0 || host.has_byte()),
+            // Polled: sleeping here until the byte's interrupt is slower in QEMU.
+            None => {}
         }
     }
 }

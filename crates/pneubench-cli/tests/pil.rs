@@ -1,0 +1,206 @@
+//! `pneubench pil`: the firmware (firmware/mcu, built here for thumbv7em-none-eabihf) in
+//! `qemu-system-arm`, the plant on the PC, in lockstep, against `simulate --control sampled`
+//! of the same config. QEMU is required: without it these tests fail, they do not skip.
+
+mod common;
+use common::{pneubench, scratch};
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+/// Builds the firmware (a no-op when it is up to date) and returns its ELF.
+fn firmware() -> &'static Path {
+    static ELF: OnceLock<PathBuf> = OnceLock::new();
+    ELF.get_or_init(|| {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        // From its own directory: that is where cargo finds its .cargo/config.toml (target).
+        let status = Command::new(env!("CARGO"))
+            .args(["build", "--release"])
+            .current_dir(root.join("firmware/mcu"))
+            .env_remove("CARGO_TARGET_DIR")
+            .env_remove("RUSTFLAGS")
+            .env_remove("CARGO_ENCODED_RUSTFLAGS")
+            .status()
+            .expect("cargo runs");
+        assert!(status.success(), "the firmware does not build");
+        root.join("firmware/mcu/target/thumbv7em-none-eabihf/release/pneubench-mcu")
+    })
+}
+
+type Rows = Vec<std::collections::HashMap<String, String>>;
+
+fn rows(path: &Path) -> Rows {
+    let mut reader = csv::Reader::from_path(path).unwrap();
+    let headers = reader.headers().unwrap().clone();
+    reader
+        .records()
+        .map(|r| {
+            let r = r.unwrap();
+            headers
+                .iter()
+                .zip(r.iter())
+                .map(|(h, v)| (h.to_string(), v.to_string()))
+                .collect()
+        })
+        .collect()
+}
+
+fn num(row: &std::collections::HashMap<String, String>, key: &str) -> f64 {
+    row[key].parse().unwrap()
+}
+
+/// Runs CONFIG through `pil` and `simulate`; returns both traces.
+fn pil_and_simulate(dir: &Path, config: &str) -> (Rows, Rows, serde_json::Value) {
+    let path = dir.join("config.toml");
+    std::fs::write(&path, config).unwrap();
+    let path = path.to_str().unwrap();
+    let pil_out = dir.join("pil");
+    let output = pneubench(&[
+        "pil",
+        path,
+        "--out",
+        pil_out.to_str().unwrap(),
+        "--firmware",
+        firmware().to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "pil: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let sim_out = dir.join("sim");
+    let output = pneubench(&["simulate", path, "--out", sim_out.to_str().unwrap()]);
+    assert!(output.status.success());
+    let figures: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(pil_out.join("firmware.json")).unwrap())
+            .unwrap();
+    (
+        rows(&pil_out.join("trace.csv")),
+        rows(&sim_out.join("trace.csv")),
+        figures,
+    )
+}
+
+/// The same tick on the firmware and in `simulate`: the same count and fault, and the same
+/// valve voltages and pressure readings to the wire's resolution (1 uV, 1 Pa). (The lock
+/// columns differ in meaning: the host's is the lock commanded, `simulate`'s the rig's lock,
+/// which engages after its delay.)
+fn assert_same_tick(
+    pil: &std::collections::HashMap<String, String>,
+    sim: &std::collections::HashMap<String, String>,
+) {
+    let tick = &sim["t_s"];
+    assert_eq!(pil["t_s"], sim["t_s"]);
+    assert_eq!(
+        pil["encoder_counts"], sim["encoder_counts"],
+        "count at {tick} s"
+    );
+    assert_eq!(pil["fault_code"], sim["fault_code"], "fault at {tick} s");
+    for key in ["valve1_v", "valve2_v"] {
+        let d = (num(pil, key) - num(sim, key)).abs();
+        assert!(d <= 0.5e-6 + 1e-12, "{key} differs by {d} V at {tick} s");
+    }
+    for (p, s) in [("p1_pa", "p1_sensor_pa"), ("p2_pa", "p2_sensor_pa")] {
+        let d = (num(pil, p) - num(sim, s)).abs();
+        assert!(d <= 0.5, "{s} differs by {d} Pa at {tick} s");
+    }
+}
+
+/// The 38.1 mm step, scheme 2 with Table 4.1's gains, on the realistic rig (fopdt valve,
+/// 0.9 N static friction, 2000 counts/in, sensor noise on), count for count.
+#[test]
+fn pil_step_equals_simulate_sampled_count_for_count() {
+    let dir = scratch("pil-step");
+    let config = "[plant]\nvalve = \"fopdt\"\nstatic_friction_n = 0.9\n\
+                  pressure_sensor_noise_pa = 400.0\nload_cell_noise_n = 0.05\n\
+                  [controller]\nscheme = \"smc2\"\n[trajectory]\ntarget_mm = 38.1\n\
+                  [run]\ncontrol = \"sampled\"\nduration_s = 2.0\nseed = 7\n";
+    let (pil, sim, figures) = pil_and_simulate(&dir, config);
+    assert_eq!(pil.len(), 2001, "a sample lost");
+    assert_eq!(pil.len(), sim.len());
+    for (p, s) in pil.iter().zip(&sim) {
+        assert_same_tick(p, s);
+    }
+    let moved = num(&sim[2000], "encoder_counts");
+    assert!(moved > 1400.0, "the step moved {moved} counts");
+    // The firmware measured itself: a tick costs instructions, and fits the stack it has.
+    let per_tick = figures["instructions_per_tick_mean"].as_f64().unwrap();
+    assert!(per_tick > 1000.0, "{figures}");
+    let stack = figures["stack_used_bytes"].as_u64().unwrap();
+    assert!(stack > 0 && stack < figures["stack_reserved_bytes"].as_u64().unwrap());
+}
+
+/// Faults injected into the plant: the firmware detects each at the tick the emulator's loop
+/// does, and ends in the same safe state (fault latched, valves vented, lock engaged).
+#[test]
+fn pil_faults_end_in_the_safe_state_as_in_simulate() {
+    let defaults = "[plant]\nvalve = \"fopdt\"\nstatic_friction_n = 0.9\n\
+                    pressure_sensor_noise_pa = 300\n[controller]\nscheme = \"smc2\"\n\
+                    [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"sampled\"\n\
+                    duration_s = 0.6\nseed = 5\n[lock]\npresent = true\n\
+                    engage_on_settle = false\n[supervisor]\nwatchdog_s = 0.1\n\
+                    overshoot_guard_mm = 0.2\n";
+    let faults = [
+        (
+            "encoder_jump",
+            "kind = \"encoder_jump\"\nstart_s = 0.1\ncounts = 500\n",
+        ),
+        (
+            "pressure_sensor",
+            "kind = \"pressure_sensor_disconnected\"\nstart_s = 0.1\nchamber = 1\n",
+        ),
+        (
+            "stuck_valve",
+            "kind = \"stuck_valve\"\nstart_s = 0.05\nchamber = 1\n",
+        ),
+        (
+            "supply_loss",
+            "kind = \"supply_loss\"\nstart_s = 0.05\nsupply_pa = 0.0\n",
+        ),
+    ];
+    for (name, fault) in faults {
+        let dir = scratch(&format!("pil-fault-{name}"));
+        let config = format!("{defaults}[[faults]]\n{fault}");
+        let (pil, sim, _) = pil_and_simulate(&dir, &config);
+        let detected = sim
+            .iter()
+            .position(|r| r["fault_code"] != "0")
+            .unwrap_or_else(|| panic!("{name}: simulate never detects it"));
+        assert_eq!(
+            pil.len(),
+            detected + 1,
+            "{name}: the host stops at the fault"
+        );
+        for (p, s) in pil.iter().zip(&sim) {
+            assert_same_tick(p, s);
+        }
+        let last = &pil[detected];
+        assert_eq!(last["lock_engaged"], "true", "{name}: lock not commanded");
+        let engaged = sim[detected..].iter().any(|r| r["lock_engaged"] == "true");
+        assert!(engaged, "{name}: the rig's lock never engages in simulate");
+        for key in ["valve1_v", "valve2_v"] {
+            assert!(
+                (num(last, key) - 2.0).abs() < 1e-6,
+                "{name}: {key} not vented"
+            );
+        }
+    }
+}
+
+#[test]
+fn pil_without_the_firmware_fails_clearly() {
+    let dir = scratch("pil-missing");
+    let config = dir.join("c.toml");
+    std::fs::write(&config, "[run]\ncontrol = \"sampled\"\n").unwrap();
+    let output = pneubench(&[
+        "pil",
+        config.to_str().unwrap(),
+        "--out",
+        dir.join("o").to_str().unwrap(),
+        "--firmware",
+        dir.join("nothing.elf").to_str().unwrap(),
+    ]);
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("no firmware at"));
+}
