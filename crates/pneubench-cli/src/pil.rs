@@ -368,6 +368,7 @@ fn figures(report: &Report, costs: &[u32]) -> serde_json::Value {
         "firmware_ticks_since_reset": report.ticks,
         "late_sensor_frames": report.late_ticks,
         "stack_used_bytes": report.stack_used_bytes,
+        "stack_boot_bytes": report.stack_boot_bytes,
         "stack_reserved_bytes": report.stack_size_bytes,
         "static_ram_bytes": report.static_ram_bytes,
         "bowler_frames": report.bowler_frames,

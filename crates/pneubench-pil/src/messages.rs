@@ -298,8 +298,10 @@ pub struct Report {
     pub cost_max_counts: u32,
     /// Ticks whose sensor frame arrived after the next period was due.
     pub late_ticks: u32,
-    /// Deepest stack use since reset, bytes (stack painting).
+    /// Deepest stack use in operation (since the end of start-up), bytes (stack painting).
     pub stack_used_bytes: u32,
+    /// Deepest stack use during start-up (building the firmware's state), bytes.
+    pub stack_boot_bytes: u32,
     /// Stack reserved, bytes.
     pub stack_size_bytes: u32,
     /// Statics (.data + .bss), bytes.
@@ -319,6 +321,7 @@ impl Report {
             .u32(self.cost_max_counts)
             .u32(self.late_ticks)
             .u32(self.stack_used_bytes)
+            .u32(self.stack_boot_bytes)
             .u32(self.stack_size_bytes)
             .u32(self.static_ram_bytes)
             .u32(self.bowler_frames)
@@ -335,6 +338,7 @@ impl Report {
             cost_max_counts: r.u32()?,
             late_ticks: r.u32()?,
             stack_used_bytes: r.u32()?,
+            stack_boot_bytes: r.u32()?,
             stack_size_bytes: r.u32()?,
             static_ram_bytes: r.u32()?,
             bowler_frames: r.u32()?,

@@ -101,6 +101,7 @@ fn default_board() -> BoardLoop {
 /// The figures measured so far.
 #[derive(Default)]
 struct Figures {
+    stack_boot: u32,
     ticks: u32,
     cost_sum: u64,
     cost_max: u32,
@@ -124,11 +125,18 @@ fn main() -> ! {
     let mut lock = LockPin;
     let server: &'static mut Server =
         cortex_m::singleton!(: Server = Server::new(default_board(), 12_700)).expect("once");
+    // The start-up peak (the server is built on the stack, then moved to its static), then
+    // the stack is painted again for the peak in operation.
+    let stack_boot = stack::used_bytes() as u32;
+    stack::paint();
     let mut parser = Parser::new();
     let mut period_s = server.board().period_s;
     pace(&mut core.SYST, period_s);
     let mut pending: Option<SensorFrame> = None;
-    let mut figures = Figures::default();
+    let mut figures = Figures {
+        stack_boot,
+        ..Figures::default()
+    };
     let mut reply = [0u8; FRAME_BYTES];
     // SAFETY: the handlers of these interrupts (DefaultHandler) only clear them.
     unsafe {
@@ -216,6 +224,7 @@ fn plant_frame(
                 cost_max_counts: figures.cost_max,
                 late_ticks: figures.late,
                 stack_used_bytes: stack::used_bytes() as u32,
+                stack_boot_bytes: figures.stack_boot,
                 stack_size_bytes: stack::size_bytes() as u32,
                 static_ram_bytes: stack::static_bytes() as u32,
                 bowler_frames: frames,
