@@ -188,6 +188,44 @@ fn pil_faults_end_in_the_safe_state_as_in_simulate() {
     }
 }
 
+/// `--bench`: on the M4F the law in f32 (FPU) costs a fraction of f64 (soft-float), and both
+/// give the core's force to f32's precision.
+#[test]
+fn pil_bench_times_the_law_in_f64_and_f32() {
+    let dir = scratch("pil-bench");
+    let config = dir.join("c.toml");
+    std::fs::write(&config, "[run]\ncontrol = \"sampled\"\nduration_s = 0.01\n").unwrap();
+    let out = dir.join("o");
+    let output = pneubench(&[
+        "pil",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--firmware",
+        firmware().to_str().unwrap(),
+        "--bench",
+        "20",
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let figures: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("firmware.json")).unwrap()).unwrap();
+    let rows = figures["bench_per_evaluation"].as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    for row in rows {
+        let cost = |k: &str| row[format!("{k}_instructions")].as_f64().unwrap();
+        let force = |k: &str| row[format!("{k}_last_force_n")].as_f64().unwrap();
+        assert!(cost("generic_f32") > 0.0, "{row}");
+        assert!(cost("generic_f32") * 5.0 < cost("core_f64"), "{row}");
+        assert_eq!(force("generic_f64"), force("core_f64"), "{row}");
+        let relative = (force("generic_f32") - force("core_f64")).abs() / force("core_f64").abs();
+        assert!(relative < 1e-5, "{row}");
+    }
+}
+
 #[test]
 fn pil_without_the_firmware_fails_clearly() {
     let dir = scratch("pil-missing");

@@ -442,3 +442,92 @@ impl BenchResult {
         (r.remaining() == 0).then_some(result)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pneubench_core::control::GainPreset;
+
+    fn config() -> BoardConfig {
+        let law = SlidingModeLaw::new(
+            Scheme::Smc3,
+            GainPreset::Table4_1.gains(Scheme::Smc3),
+            LawModel::THESIS,
+        );
+        let mut supervisor = SupervisorConfig::permissive(689_476.0, 0.114, 0.001);
+        supervisor.watchdog_ticks = 100;
+        supervisor.lock_present = true;
+        supervisor.encoder_max_step_counts = -3;
+        BoardConfig {
+            period_s: 0.001,
+            counts_per_m: 2000.0 / 0.0254,
+            band_m: 1e-4,
+            pm_per_count: 12_700_000,
+            rig: RigParameters::THESIS,
+            law,
+            estimator_alpha: 0.25,
+            supervisor,
+        }
+    }
+
+    #[test]
+    fn board_config_round_trips_exactly_and_builds_its_loop() {
+        let config = config();
+        let mut buf = [0u8; crate::MAX_PAYLOAD];
+        let mut w = Writer::new(&mut buf);
+        config.write(&mut w);
+        let n = w.finish().expect("fits one frame");
+        assert_eq!(BoardConfig::read(&buf[..n]), Some(config));
+        let board = config.board_loop();
+        assert_eq!(board.supervisor.config, config.supervisor);
+        assert_eq!(board.law, config.law);
+        assert!(matches!(
+            board.estimator,
+            VelocityEstimator::Filtered { alpha, .. } if alpha == 0.25
+        ));
+    }
+
+    #[test]
+    fn short_long_and_out_of_range_payloads_are_refused() {
+        let mut buf = [0u8; crate::MAX_PAYLOAD];
+        let mut w = Writer::new(&mut buf);
+        config().write(&mut w);
+        let n = w.finish().unwrap();
+        assert_eq!(BoardConfig::read(&buf[..n - 1]), None, "short");
+        assert_eq!(BoardConfig::read(&buf[..n + 1]), None, "a byte left over");
+        let mut bad = buf;
+        bad[..8].copy_from_slice(&(-1.0f64).to_le_bytes());
+        assert_eq!(BoardConfig::read(&bad[..n]), None, "negative period");
+        assert_eq!(SensorFrame::read(&[0; SensorFrame::LEN - 1]), None);
+        let mut actuators = [0u8; ActuatorFrame::LEN];
+        ActuatorFrame::default().write(&mut Writer::new(&mut actuators));
+        actuators[20] = 2;
+        assert_eq!(ActuatorFrame::read(&actuators), None, "a lock byte of 2");
+        let request = [4u8, 9, 1, 0];
+        assert_eq!(BenchRequest::read(&request), None, "scheme 9");
+    }
+
+    #[test]
+    fn tick_frames_round_trip() {
+        let sensors = SensorFrame {
+            tick: 7,
+            counts: -12,
+            pressures_pa: [1.5, f64::MIN_POSITIVE],
+            load_cell_n: -0.25,
+        };
+        let mut buf = [0u8; SensorFrame::LEN];
+        sensors.write(&mut Writer::new(&mut buf));
+        assert_eq!(SensorFrame::read(&buf), Some(sensors));
+        let outputs = ActuatorFrame {
+            tick: 7,
+            volts: [2.0, 9.75],
+            lock_engaged: true,
+            running: false,
+            fault: 3,
+            cost_counts: 4000,
+        };
+        let mut buf = [0u8; ActuatorFrame::LEN];
+        outputs.write(&mut Writer::new(&mut buf));
+        assert_eq!(ActuatorFrame::read(&buf), Some(outputs));
+    }
+}
