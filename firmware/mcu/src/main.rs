@@ -29,7 +29,7 @@ use cortex_m_rt::{entry, exception};
 use devices::PilDevices;
 use glue::{FRAME_BYTES, Server};
 use hw::{CLOCK_HZ, CostTimer, LockPin, RxInterrupt, Uart};
-use pneubench_core::board::BoardLoop;
+use pneubench_core::board::{BoardLoop, Clock};
 use pneubench_core::control::{GainPreset, LawModel, Scheme, SlidingModeLaw};
 use pneubench_core::{RigParameters, SignalChain, VelocityEstimator};
 use pneubench_pil::frame::OVERHEAD;
@@ -38,12 +38,21 @@ use pneubench_pil::{
     Writer, encode,
 };
 
-/// Control periods elapsed and not yet used by a tick (SysTick adds one each period).
-static DUE: AtomicU32 = AtomicU32::new(0);
+/// Control periods elapsed since the loop was last paced (SysTick adds one each period).
+static PERIODS: AtomicU32 = AtomicU32::new(0);
 
 #[exception]
 fn SysTick() {
-    DUE.fetch_add(1, Ordering::Relaxed);
+    PERIODS.fetch_add(1, Ordering::Relaxed);
+}
+
+/// The core's tick source on SysTick: control periods since the loop was last paced.
+struct PeriodClock;
+
+impl Clock for PeriodClock {
+    fn now_ticks(&self) -> u64 {
+        u64::from(PERIODS.load(Ordering::Relaxed))
+    }
 }
 
 /// The UARTs' receive interrupts only wake the main loop from WFI: clear them and return.
@@ -65,7 +74,7 @@ fn pace(syst: &mut SYST, period_s: f64) {
     syst.clear_current();
     syst.enable_interrupt();
     syst.enable_counter();
-    DUE.store(0, Ordering::Relaxed);
+    PERIODS.store(0, Ordering::Relaxed);
 }
 
 /// Sleeps until an interrupt (a period, a byte) unless `ready` says there is work. Interrupts
@@ -132,6 +141,9 @@ fn main() -> ! {
     let mut parser = Parser::new();
     let mut period_s = server.board().period_s;
     pace(&mut core.SYST, period_s);
+    // A tick runs once its sensor frame is in and a period has begun since the last tick.
+    let clock = PeriodClock;
+    let mut last_period = 0;
     let mut pending: Option<SensorFrame> = None;
     let mut figures = Figures {
         stack_boot,
@@ -152,19 +164,20 @@ fn main() -> ! {
         if server.board().period_s != period_s {
             period_s = server.board().period_s;
             pace(&mut core.SYST, period_s);
+            last_period = 0;
         }
         while pending.is_none() {
             let Some(byte) = plant.try_read() else { break };
             if let Some((kind, payload)) = parser.push(byte) {
                 pending = plant_frame(kind, payload, server, &mut plant, &figures, &timer);
-                if pending.is_some() && DUE.load(Ordering::Relaxed) > 0 {
+                if pending.is_some() && clock.now_ticks() > last_period {
                     figures.late += 1;
                 }
             }
         }
         match pending {
-            Some(sensors) if DUE.load(Ordering::Relaxed) > 0 => {
-                DUE.store(0, Ordering::Relaxed);
+            Some(sensors) if clock.now_ticks() > last_period => {
+                last_period = clock.now_ticks();
                 pending = None;
                 let mut devices = PilDevices {
                     sensors,
@@ -191,7 +204,7 @@ fn main() -> ! {
                 figures.cost_sum += u64::from(cost);
                 figures.cost_max = figures.cost_max.max(cost);
             }
-            Some(_) => sleep_unless(|| DUE.load(Ordering::Relaxed) > 0 || host.has_byte()),
+            Some(_) => sleep_unless(|| clock.now_ticks() > last_period || host.has_byte()),
             // Polled: sleeping here until the byte's interrupt is slower in QEMU.
             None => {}
         }
