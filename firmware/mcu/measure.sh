@@ -65,9 +65,12 @@ for scheme in ("smc1", "smc2", "smc3"):
           f"{mean / 168:>15.1f} ({peak / 168:.1f})  {mean / 80:>22.1f} ({peak / 80:.1f})")
 print("law + signal chain per evaluation, instructions (timing harness subtracted):")
 print("scheme  core f64  generic f64  generic f32")
-for row in figures["smc2"]["bench_per_evaluation"]:
+bench = figures["smc2"]["bench_per_evaluation"]
+for row in bench["law_and_chain"]:
     print(f"smc{row['scheme']}    {row['core_f64_instructions']:>8.0f}  "
           f"{row['generic_f64_instructions']:>11.0f}  {row['generic_f32_instructions']:>11.0f}")
+print("calibration: a loop of 2 instructions (subs, bne) measures "
+      f"{bench['calibration_instructions_per_two_instruction_loop']:.4f} instructions per iteration")
 print(f"stack at start-up (building the firmware's state): {figures['smc2']['stack_boot_bytes']} bytes; "
       f"reserved: {figures['smc2']['stack_reserved_bytes']} bytes")
 print("1 ms budget = 168000 cycles at 168 MHz, 80000 at 80 MHz (1 cycle per instruction assumed)")

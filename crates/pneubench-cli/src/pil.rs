@@ -315,6 +315,18 @@ fn instructions(counts: f64, timer_hz: u32) -> f64 {
 /// Times the law and chain of each scheme in f64 and f32 on the firmware.
 fn bench(plant: &mut Plant, iterations: u16, timer_hz: u32) -> anyhow::Result<serde_json::Value> {
     let mut rows = Vec::new();
+    let mut payload = [0u8; 4];
+    BenchRequest {
+        kind: BenchKind::Calibrate,
+        scheme: 1,
+        iterations,
+    }
+    .write(&mut Writer::new(&mut payload));
+    plant.send(Kind::Bench, &payload)?;
+    let calibration = BenchResult::read(&plant.expect(Kind::BenchResult)?)
+        .context("garbled bench result from the firmware")?;
+    let per_loop = instructions(f64::from(calibration.counts), timer_hz)
+        / (f64::from(iterations.max(1)) * 1000.0);
     for scheme in 1..=3u8 {
         let mut run = |kind: BenchKind| -> anyhow::Result<BenchResult> {
             let mut payload = [0u8; 4];
@@ -345,7 +357,10 @@ fn bench(plant: &mut Plant, iterations: u16, timer_hz: u32) -> anyhow::Result<se
         }
         rows.push(row);
     }
-    Ok(serde_json::Value::Array(rows))
+    Ok(serde_json::json!({
+        "calibration_instructions_per_two_instruction_loop": per_loop,
+        "law_and_chain": rows,
+    }))
 }
 
 /// The firmware's figures as JSON.

@@ -213,7 +213,13 @@ fn pil_bench_times_the_law_in_f64_and_f32() {
     );
     let figures: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("firmware.json")).unwrap()).unwrap();
-    let rows = figures["bench_per_evaluation"].as_array().unwrap();
+    let bench = &figures["bench_per_evaluation"];
+    // One timer count is 5 instructions at -icount shift=3: a 2-instruction loop reads as 2.
+    let calibration = bench["calibration_instructions_per_two_instruction_loop"]
+        .as_f64()
+        .unwrap();
+    assert!((calibration - 2.0).abs() < 0.01, "{bench}");
+    let rows = bench["law_and_chain"].as_array().unwrap();
     assert_eq!(rows.len(), 3);
     for row in rows {
         let cost = |k: &str| row[format!("{k}_instructions")].as_f64().unwrap();

@@ -359,15 +359,19 @@ pub enum BenchKind {
     GenericF32,
     /// Nothing: the cost of the timing harness, to subtract.
     Empty,
+    /// A loop of exactly two instructions per iteration (`subs`, `bne`), `iterations` x 1000
+    /// times: checks the timer-count-to-instruction conversion.
+    Calibrate,
 }
 
 impl BenchKind {
     /// All kinds, in wire order.
-    pub const ALL: [BenchKind; 4] = [
+    pub const ALL: [BenchKind; 5] = [
         BenchKind::LawF64,
         BenchKind::GenericF64,
         BenchKind::GenericF32,
         BenchKind::Empty,
+        BenchKind::Calibrate,
     ];
 
     /// Its byte.
@@ -377,6 +381,7 @@ impl BenchKind {
             BenchKind::GenericF64 => 2,
             BenchKind::GenericF32 => 3,
             BenchKind::Empty => 4,
+            BenchKind::Calibrate => 5,
         }
     }
 

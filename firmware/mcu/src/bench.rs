@@ -82,6 +82,23 @@ pub fn run(request: &BenchRequest, timer: &CostTimer) -> BenchResult {
         BenchKind::LawF64 => core_f64(&law, request, timer),
         BenchKind::GenericF64 => generic::<f64>(&law, request, timer),
         BenchKind::GenericF32 => generic::<f32>(&law, request, timer),
+        BenchKind::Calibrate => {
+            let loops = u32::from(request.iterations) * 1000;
+            let start = timer.now();
+            // SAFETY: a register-only countdown loop: no memory, no stack, flags clobbered.
+            unsafe {
+                core::arch::asm!(
+                    "2:",
+                    "subs {n}, {n}, #1",
+                    "bne 2b",
+                    n = inout(reg) loops.max(1) => _,
+                );
+            }
+            BenchResult {
+                counts: timer.since(start),
+                force_n: 0.0,
+            }
+        }
         BenchKind::Empty => {
             let start = timer.now();
             for i in 0..request.iterations {
