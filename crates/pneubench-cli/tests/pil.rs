@@ -141,25 +141,45 @@ fn pil_faults_end_in_the_safe_state_as_in_simulate() {
                     duration_s = 0.6\nseed = 5\n[lock]\npresent = true\n\
                     engage_on_settle = false\n[supervisor]\nwatchdog_s = 0.1\n\
                     overshoot_guard_mm = 0.2\n";
+    // (name, the supervisor's fault code, the fault)
     let faults = [
         (
             "encoder_jump",
+            "5",
             "kind = \"encoder_jump\"\nstart_s = 0.1\ncounts = 500\n",
         ),
         (
             "pressure_sensor",
+            "7",
             "kind = \"pressure_sensor_disconnected\"\nstart_s = 0.1\nchamber = 1\n",
         ),
         (
             "stuck_valve",
+            "10",
             "kind = \"stuck_valve\"\nstart_s = 0.05\nchamber = 1\n",
         ),
         (
             "supply_loss",
+            "9",
             "kind = \"supply_loss\"\nstart_s = 0.05\nsupply_pa = 0.0\n",
         ),
+        (
+            "encoder_lost",
+            "6",
+            "kind = \"encoder_lost\"\nstart_s = 0.05\n",
+        ),
+        (
+            "load_cell",
+            "8",
+            "kind = \"load_cell_saturated\"\nstart_s = 0.1\n",
+        ),
+        (
+            "overshoot_guard",
+            "3",
+            "kind = \"external_force\"\nstart_s = 0.45\nforce_n = 15.0\n",
+        ),
     ];
-    for (name, fault) in faults {
+    for (name, code, fault) in faults {
         let dir = scratch(&format!("pil-fault-{name}"));
         let config = format!("{defaults}[[faults]]\n{fault}");
         let (pil, sim, _) = pil_and_simulate(&dir, &config);
