@@ -188,6 +188,10 @@ fn pil_faults_end_in_the_safe_state_as_in_simulate() {
             .position(|r| r["fault_code"] != "0")
             .unwrap_or_else(|| panic!("{name}: simulate never detects it"));
         assert_eq!(
+            sim[detected]["fault_code"], code,
+            "{name}: simulate's fault"
+        );
+        assert_eq!(
             pil.len(),
             detected + 1,
             "{name}: the host stops at the fault"
