@@ -411,9 +411,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .finish()
         .context("the board settings do not fit a PIL frame")?;
     plant.send(Kind::Config, &payload[..n])?;
-    plant
-        .expect(Kind::ConfigAck)
-        .context("the firmware did not take the board settings")?;
+    plant.expect(Kind::ConfigAck).with_context(|| {
+        format!(
+            "the firmware did not take the board settings (is {} the pneubench-mcu \
+                 firmware for mps2-an386?)",
+            args.firmware.display()
+        )
+    })?;
     let plant = Arc::new(Mutex::new(plant));
     let link = PilLink {
         host,
