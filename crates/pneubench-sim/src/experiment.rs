@@ -24,6 +24,8 @@ use pneubench_core::supervisor::{Supervisor, SupervisorConfig};
 use pneubench_core::{
     MeasuredState, RigParameters, Trajectory, TrajectoryPoint, VelocityEstimator,
 };
+pub use pneubench_experiment::metrics::MetricSettings;
+pub use pneubench_experiment::trajectory::OwnedTrajectory;
 use pneubench_plant::{Fault, FaultKind, LockParameters};
 use pneubench_plant::{
     FrictionParameters, Plant, PlantParameters, SensorParameters, SimulatedRig, ValveKind,
@@ -32,84 +34,6 @@ use pneubench_plant::{
 
 /// Most trace rows one experiment may produce (duration times control rate).
 pub const MAX_ROWS: f64 = 2.0e6;
-
-/// A tracking function that owns its points.
-#[derive(Debug, Clone, PartialEq)]
-pub enum OwnedTrajectory {
-    /// A step.
-    Step {
-        /// Start position, m.
-        initial_m: f64,
-        /// Target, m.
-        target_m: f64,
-        /// Step time, s.
-        start_s: f64,
-    },
-    /// A sine.
-    Sine {
-        /// Amplitude, m.
-        amplitude_m: f64,
-        /// Frequency, Hz.
-        frequency_hz: f64,
-        /// Offset, m.
-        offset_m: f64,
-    },
-    /// A point list.
-    Points(Vec<TrajectoryPoint>),
-}
-
-impl OwnedTrajectory {
-    /// The core's borrowed view.
-    pub fn as_core(&self) -> Trajectory<'_> {
-        match *self {
-            OwnedTrajectory::Step {
-                initial_m,
-                target_m,
-                start_s,
-            } => Trajectory::Step {
-                initial_m,
-                target_m,
-                start_s,
-            },
-            OwnedTrajectory::Sine {
-                amplitude_m,
-                frequency_hz,
-                offset_m,
-            } => Trajectory::Sine {
-                amplitude_m,
-                frequency_hz,
-                offset_m,
-            },
-            OwnedTrajectory::Points(ref points) => Trajectory::Points(points),
-        }
-    }
-
-    /// `step`, `sine` or `points`.
-    pub fn kind_name(&self) -> &'static str {
-        match self {
-            OwnedTrajectory::Step { .. } => "step",
-            OwnedTrajectory::Sine { .. } => "sine",
-            OwnedTrajectory::Points(_) => "points",
-        }
-    }
-
-    /// Whether it is a set-point move (step or point list), for which overshoot, steady state
-    /// and the step-response metrics are defined.
-    pub fn is_set_point(&self) -> bool {
-        !matches!(self, OwnedTrajectory::Sine { .. })
-    }
-}
-
-/// Metric settings, SI.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MetricSettings {
-    /// Band of `time_to_band_s`, m.
-    pub band_m: f64,
-    /// Start of the RMS window, s.
-    pub rms_window_start_s: f64,
-    /// Final window for the steady state, s.
-    pub settle_window_s: f64,
-}
 
 /// A validated experiment, ready to run.
 #[derive(Debug, Clone, PartialEq)]
@@ -811,7 +735,7 @@ impl Experiment {
                         board.supervisor.heartbeat();
                     }
                     let sample = board.tick(&trajectory, &mut rig);
-                    rows.push(TraceRow::from_tick(&state, rig.reading(), &sample));
+                    rows.push(trace_row(&state, rig.reading(), &sample));
                     if k < self.periods {
                         rig.advance();
                     }
@@ -894,5 +818,40 @@ impl Experiment {
                 plant.step(regulated);
             }
         }
+    }
+}
+
+/// The row of one board tick on the simulated rig: the plant's true state at the tick,
+/// the sensor reading, and what the board computed.
+pub fn trace_row(
+    state: &pneubench_plant::PlantState,
+    reading: &pneubench_plant::SensorReading,
+    sample: &pneubench_core::board::Sample,
+) -> TraceRow {
+    TraceRow {
+        t_s: sample.t_s,
+        x_ref_m: sample.reference_m,
+        v_ref_mps: sample.reference_velocity_mps,
+        x_m: state.position_m,
+        x_encoder_m: sample.position_m,
+        encoder_counts: sample.encoder_counts,
+        v_mps: state.velocity_mps,
+        v_est_mps: sample.velocity_mps,
+        error_m: sample.reference_m - sample.position_m,
+        s: sample.law.sliding_variable,
+        u_n: sample.law.force_n,
+        p1_cmd_pa: sample.commanded_pa[0],
+        p2_cmd_pa: sample.commanded_pa[1],
+        p1_pa: state.chamber1_pa,
+        p2_pa: state.chamber2_pa,
+        p1_sensor_pa: reading.chamber1_pa,
+        p2_sensor_pa: reading.chamber2_pa,
+        load_cell_n: reading.load_cell_n,
+        valve1_v: sample.valve_volts[0],
+        valve2_v: sample.valve_volts[1],
+        stuck: state.stuck,
+        saturated: sample.status & pneubench_core::board::status::SATURATED != 0,
+        lock_engaged: state.lock_engaged,
+        fault_code: sample.fault as u8,
     }
 }

@@ -1,7 +1,8 @@
 //! # pneubench-sim
 //!
-//! Experiments on the simulated rig: the config format ([`config`]), validation and the closed
-//! loop in `sampled` or `continuous` mode ([`experiment`]), the per-period trace
+//! Experiments on the simulated rig: the config format ([`config`], from
+//! `pneubench-experiment`, re-exported here with the trace and the metrics), validation and the
+//! closed loop in `sampled` or `continuous` mode ([`experiment`]), the per-period trace
 //! ([`trace`], written as `trace.csv`) and the metrics ([`metrics`], written as
 //! `metrics.json`).
 //!
@@ -13,10 +14,8 @@
 //! assert_eq!(outcome.trace.rows.len(), 501);
 //! ```
 
-pub mod config;
 pub mod experiment;
-pub mod metrics;
-pub mod trace;
+pub use pneubench_experiment::{config, metrics, trace};
 
 pub use config::{Config, ConfigError};
 pub use experiment::{Experiment, OwnedTrajectory};

@@ -67,43 +67,6 @@ pub struct TraceRow {
     pub fault_code: u8,
 }
 
-impl TraceRow {
-    /// The row of one board tick on the simulated rig: the plant's true state at the tick,
-    /// the sensor reading, and what the board computed.
-    pub fn from_tick(
-        state: &pneubench_plant::PlantState,
-        reading: &pneubench_plant::SensorReading,
-        sample: &pneubench_core::board::Sample,
-    ) -> Self {
-        Self {
-            t_s: sample.t_s,
-            x_ref_m: sample.reference_m,
-            v_ref_mps: sample.reference_velocity_mps,
-            x_m: state.position_m,
-            x_encoder_m: sample.position_m,
-            encoder_counts: sample.encoder_counts,
-            v_mps: state.velocity_mps,
-            v_est_mps: sample.velocity_mps,
-            error_m: sample.reference_m - sample.position_m,
-            s: sample.law.sliding_variable,
-            u_n: sample.law.force_n,
-            p1_cmd_pa: sample.commanded_pa[0],
-            p2_cmd_pa: sample.commanded_pa[1],
-            p1_pa: state.chamber1_pa,
-            p2_pa: state.chamber2_pa,
-            p1_sensor_pa: reading.chamber1_pa,
-            p2_sensor_pa: reading.chamber2_pa,
-            load_cell_n: reading.load_cell_n,
-            valve1_v: sample.valve_volts[0],
-            valve2_v: sample.valve_volts[1],
-            stuck: state.stuck,
-            saturated: sample.status & pneubench_core::board::status::SATURATED != 0,
-            lock_engaged: state.lock_engaged,
-            fault_code: sample.fault as u8,
-        }
-    }
-}
-
 /// A whole run.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Trace {

@@ -18,9 +18,20 @@
 //! - `rms_error_mm`, `max_abs_error_mm`: over `rms_window_s` = [`rms_window_start_s`, end].
 //! - `max_pressure_pa`: the highest true chamber pressure.
 
-use crate::experiment::{MetricSettings, OwnedTrajectory};
 use crate::trace::TraceRow;
+use crate::trajectory::OwnedTrajectory;
 use serde::{Deserialize, Serialize};
+
+/// Metric settings, SI.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MetricSettings {
+    /// Band of `time_to_band_s`, m.
+    pub band_m: f64,
+    /// Start of the RMS window, s.
+    pub rms_window_start_s: f64,
+    /// Final window for the steady state, s.
+    pub settle_window_s: f64,
+}
 
 /// The metrics of one run, as written to `metrics.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
