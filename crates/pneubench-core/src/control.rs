@@ -29,7 +29,12 @@
 //! with [`LawOutput::invalid_input`] set, and the signal chain decides what is reachable.
 
 /// Which of the thesis's sliding-mode schemes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
 pub enum Scheme {
     /// Scheme 1: proportional switching, eqs. 4.7 to 4.10.
     Smc1,
@@ -84,13 +89,17 @@ pub struct SlidingModeGains {
 
 /// Named gain sets from the thesis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum GainPreset {
     /// Table 4.1: hand-tuned for point-to-point moves (chapters 4 and 5).
+    #[cfg_attr(feature = "serde", serde(rename = "table_4_1"))]
     Table4_1,
     /// Table 5.13: re-tuned for the sine.
+    #[cfg_attr(feature = "serde", serde(rename = "table_5_13"))]
     Table5_13,
     /// Table 4.1 with scheme 3's `k = 100`, `d = 0.015`, as used in the chapter 5 weight tests
     /// (section 5.2.1.3).
+    #[cfg_attr(feature = "serde", serde(rename = "chapter_5_weights"))]
     Chapter5Weights,
 }
 

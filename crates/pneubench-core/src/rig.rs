@@ -11,6 +11,34 @@
 //! The rod diameter d2 is not given in the thesis; 3.175 mm (1/8 in) is an assumption of
 //! pneubench, kept as a parameter.
 
+/// Which valve model the rig's pressure regulators follow (thesis section 3.2; the models
+/// themselves are the plant's).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(
+    feature = "serde",
+    derive(serde::Serialize, serde::Deserialize),
+    serde(rename_all = "snake_case")
+)]
+pub enum ValveKind {
+    /// Chamber pressure equals the command.
+    Ideal,
+    /// First order plus dead time, eq. 3.9.
+    Fopdt,
+    /// Two first-order lags, eq. 3.11.
+    SecondOrder,
+}
+
+impl ValveKind {
+    /// The config name.
+    pub fn name(self) -> &'static str {
+        match self {
+            ValveKind::Ideal => "ideal",
+            ValveKind::Fopdt => "fopdt",
+            ValveKind::SecondOrder => "second_order",
+        }
+    }
+}
+
 /// Geometry and limits of the cylinder. Every field is SI and says its unit in its name.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RigParameters {

@@ -15,27 +15,8 @@
 //!
 //! Both valves start vented (0 Pa), with the dead-time buffer full of zeros.
 
-/// Which valve model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum ValveKind {
-    /// Chamber pressure equals the command.
-    Ideal,
-    /// First order plus dead time, eq. 3.9.
-    Fopdt,
-    /// Two first-order lags, eq. 3.11.
-    SecondOrder,
-}
-
-impl ValveKind {
-    /// The config name.
-    pub fn name(self) -> &'static str {
-        match self {
-            ValveKind::Ideal => "ideal",
-            ValveKind::Fopdt => "fopdt",
-            ValveKind::SecondOrder => "second_order",
-        }
-    }
-}
+/// Which valve model (defined in the core, where the config and the supervisor need it).
+pub use pneubench_core::rig::ValveKind;
 
 /// Valve model parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]

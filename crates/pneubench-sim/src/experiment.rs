@@ -11,29 +11,21 @@
 //! - `continuous`: the law runs at every integrator step on the true position and velocity,
 //!   as the thesis's Matlab simulation of the continuous law did (section 4.6).
 
-use crate::config::FaultName;
-use crate::config::{
-    Config, ConfigError, ControlMode, EstimatorName, PresetName, SchemeName, TrajectoryKind,
-    ValveName,
-};
+use crate::config::{Config, ConfigError, ControlMode, FaultConfig, FaultName, PlantConfig};
 use crate::trace::{Trace, TraceRow};
 use pneubench_core::board::BoardLoop;
-use pneubench_core::control::{GainPreset, LawModel, Scheme, SlidingModeGains, SlidingModeLaw};
+use pneubench_core::control::{SlidingModeGains, SlidingModeLaw};
 use pneubench_core::signal_chain::{LinearSensor, SignalChain};
 use pneubench_core::supervisor::{Supervisor, SupervisorConfig};
-use pneubench_core::{
-    MeasuredState, RigParameters, Trajectory, TrajectoryPoint, VelocityEstimator,
-};
+use pneubench_core::{MeasuredState, RigParameters, Trajectory, VelocityEstimator};
+use pneubench_experiment::Resolved;
+pub use pneubench_experiment::config::MAX_ROWS;
 pub use pneubench_experiment::metrics::MetricSettings;
 pub use pneubench_experiment::trajectory::OwnedTrajectory;
 use pneubench_plant::{Fault, FaultKind, LockParameters};
 use pneubench_plant::{
-    FrictionParameters, Plant, PlantParameters, SensorParameters, SimulatedRig, ValveKind,
-    ValveParameters,
+    FrictionParameters, Plant, PlantParameters, SensorParameters, SimulatedRig, ValveParameters,
 };
-
-/// Most trace rows one experiment may produce (duration times control rate).
-pub const MAX_ROWS: f64 = 2.0e6;
 
 /// A validated experiment, ready to run.
 #[derive(Debug, Clone, PartialEq)]
@@ -66,618 +58,121 @@ pub struct Experiment {
     pub faults: Vec<Fault>,
 }
 
-struct Check<'a> {
-    origin: &'a str,
-}
-
-impl Check<'_> {
-    fn fail(
-        &self,
-        section: &'static str,
-        key: &str,
-        value: impl ToString,
-        accepted: &str,
-    ) -> ConfigError {
-        ConfigError::Invalid {
-            origin: self.origin.to_string(),
-            section,
-            key: key.to_string(),
-            value: value.to_string(),
-            accepted: accepted.to_string(),
-        }
-    }
-
-    fn positive(&self, section: &'static str, key: &str, value: f64) -> Result<f64, ConfigError> {
-        if value.is_finite() && value > 0.0 {
-            Ok(value)
-        } else {
-            Err(self.fail(section, key, value, "a finite number > 0"))
-        }
-    }
-
-    fn non_negative(
-        &self,
-        section: &'static str,
-        key: &str,
-        value: f64,
-    ) -> Result<f64, ConfigError> {
-        if value.is_finite() && value >= 0.0 {
-            Ok(value)
-        } else {
-            Err(self.fail(section, key, value, "a finite number >= 0"))
-        }
-    }
-
-    fn finite(&self, section: &'static str, key: &str, value: f64) -> Result<f64, ConfigError> {
-        if value.is_finite() {
-            Ok(value)
-        } else {
-            Err(self.fail(section, key, value, "a finite number"))
-        }
-    }
-
-    fn in_stroke(&self, key: &str, mm: f64, stroke_m: f64) -> Result<f64, ConfigError> {
-        let stroke_mm = stroke_m * 1000.0;
-        if mm.is_finite() && (0.0..=stroke_mm).contains(&mm) {
-            Ok(mm / 1000.0)
-        } else {
-            Err(self.fail(
-                "trajectory",
-                key,
-                mm,
-                &format!("a position within the stroke, 0 to {stroke_mm} mm"),
-            ))
-        }
-    }
-}
-
-fn scheme_of(name: SchemeName) -> Scheme {
-    match name {
-        SchemeName::Smc1 => Scheme::Smc1,
-        SchemeName::Smc2 => Scheme::Smc2,
-        SchemeName::Smc3 => Scheme::Smc3,
-    }
-}
-
 /// The gains of a preset for a scheme.
-pub fn preset_gains(preset: PresetName, scheme: SchemeName) -> SlidingModeGains {
-    preset_of(preset).gains(scheme_of(scheme))
+pub fn preset_gains(
+    preset: crate::config::GainPreset,
+    scheme: crate::config::Scheme,
+) -> SlidingModeGains {
+    preset.gains(scheme)
 }
 
-fn preset_of(name: PresetName) -> GainPreset {
-    match name {
-        PresetName::Table4_1 => GainPreset::Table4_1,
-        PresetName::Table5_13 => GainPreset::Table5_13,
-        PresetName::Chapter5Weights => GainPreset::Chapter5Weights,
+/// The simulated rig's parameters of a validated `[plant]` and `[lock]`.
+pub fn plant_parameters(p: &PlantConfig, lock: &crate::config::LockConfig) -> PlantParameters {
+    let rig = RigParameters {
+        bore_diameter_m: p.bore_diameter_m,
+        rod_diameter_m: p.rod_diameter_m,
+        stroke_m: p.stroke_m,
+        max_pressure_pa: p.max_pressure_pa,
+    };
+    PlantParameters {
+        rig,
+        moving_mass_kg: p.moving_mass_kg,
+        added_mass_kg: p.added_mass_kg,
+        friction: FrictionParameters {
+            viscous_forward_ns_per_m: p.viscous_friction_ns_per_m,
+            viscous_backward_ns_per_m: p.viscous_backward_ns_per_m(),
+            coulomb_forward_n: p.coulomb_friction_n,
+            coulomb_backward_n: p.coulomb_backward_n(),
+            static_forward_n: p.static_friction_n,
+            static_backward_n: p.static_backward_n(),
+            back_cap_extra_n: p.back_cap_extra_friction_n,
+            back_cap_zone_m: p.back_cap_zone_m,
+        },
+        damper_ns_per_m: p.damper_ns_per_m,
+        spring_force_n: p.spring_force_n,
+        end_stop_stiffness_n_per_m: p.end_stop_stiffness_n_per_m,
+        end_stop_damping_ns_per_m: p.end_stop_damping_ns_per_m,
+        valve: ValveParameters {
+            kind: p.valve,
+            gain: p.valve_gain,
+            time_constant_s: p.valve_time_constant_s,
+            dead_time_s: p.valve_dead_time_s,
+            max_pressure_pa: p.max_pressure_pa,
+        },
+        sensors: SensorParameters {
+            encoder_counts_per_m: p.encoder_counts_per_inch / 0.0254,
+            pressure_sensor: LinearSensor {
+                range: p.pressure_sensor_range_pa,
+                full_scale_v: p.pressure_sensor_full_scale_v,
+                bipolar: false,
+            },
+            pressure_noise_pa: p.pressure_sensor_noise_pa,
+            load_cell: LinearSensor {
+                range: p.load_cell_range_n,
+                full_scale_v: p.load_cell_full_scale_v,
+                bipolar: true,
+            },
+            load_cell_noise_n: p.load_cell_noise_n,
+            adc_bits: p.adc_bits,
+        },
+        lock: lock.present.then_some(LockParameters {
+            holding_force_n: lock.holding_force_n,
+            engage_delay_s: lock.engage_delay_s,
+            release_delay_s: lock.release_delay_s,
+        }),
+    }
+}
+
+/// The rig fault of a validated `[[faults]]` entry.
+pub fn fault(f: &FaultConfig) -> Fault {
+    let chamber = f.chamber();
+    let kind = match f.kind {
+        FaultName::EncoderJump => FaultKind::EncoderJump {
+            counts: f.counts.unwrap_or(500),
+        },
+        FaultName::EncoderLost => FaultKind::EncoderLost,
+        FaultName::PressureSensorDisconnected => FaultKind::PressureSensorDisconnected { chamber },
+        FaultName::LoadCellSaturated => FaultKind::LoadCellSaturated,
+        FaultName::ExternalForce => FaultKind::ExternalForce {
+            force_n: f.force_n.unwrap_or(0.0),
+        },
+        FaultName::SupplyLoss => FaultKind::SupplyLoss {
+            supply_pa: f.supply_pa.unwrap_or(0.0),
+        },
+        FaultName::StuckValve => FaultKind::StuckValve { chamber },
+        FaultName::HostSilent => FaultKind::HostSilent,
+    };
+    Fault {
+        kind,
+        start_s: f.start_s,
     }
 }
 
 impl Experiment {
-    /// Validates a config; `origin` names it in errors.
+    /// Validates a config (every key, [`Config::validate`]), resolves it and builds the
+    /// simulated rig's parameters; `origin` names it in errors.
     pub fn from_config(config: &Config, origin: &str) -> Result<Self, ConfigError> {
-        let check = Check { origin };
-        let p = &config.plant;
-        const PLANT: &str = "plant";
-        check.positive(PLANT, "moving_mass_kg", p.moving_mass_kg)?;
-        check.non_negative(PLANT, "added_mass_kg", p.added_mass_kg)?;
-        check.non_negative(
-            PLANT,
-            "viscous_friction_ns_per_m",
-            p.viscous_friction_ns_per_m,
-        )?;
-        check.non_negative(PLANT, "coulomb_friction_n", p.coulomb_friction_n)?;
-        check.non_negative(PLANT, "damper_ns_per_m", p.damper_ns_per_m)?;
-        check.non_negative(
-            PLANT,
-            "back_cap_extra_friction_n",
-            p.back_cap_extra_friction_n,
-        )?;
-        check.positive(PLANT, "back_cap_zone_m", p.back_cap_zone_m)?;
-        let viscous_backward = p
-            .viscous_friction_backward_ns_per_m
-            .unwrap_or(p.viscous_friction_ns_per_m);
-        check.non_negative(
-            PLANT,
-            "viscous_friction_backward_ns_per_m",
-            viscous_backward,
-        )?;
-        let coulomb_backward = p
-            .coulomb_friction_backward_n
-            .unwrap_or(p.coulomb_friction_n);
-        check.non_negative(PLANT, "coulomb_friction_backward_n", coulomb_backward)?;
-        let static_backward = p.static_friction_backward_n.unwrap_or(p.static_friction_n);
-        if !(p.static_friction_n.is_finite() && p.static_friction_n >= p.coulomb_friction_n) {
-            return Err(check.fail(
-                PLANT,
-                "static_friction_n",
-                p.static_friction_n,
-                &format!("a number >= coulomb_friction_n ({})", p.coulomb_friction_n),
-            ));
-        }
-        if !(static_backward.is_finite() && static_backward >= coulomb_backward) {
-            return Err(check.fail(
-                PLANT,
-                "static_friction_backward_n",
-                static_backward,
-                &format!("a number >= the backward Coulomb friction ({coulomb_backward})"),
-            ));
-        }
-        let bore = check.positive(PLANT, "bore_diameter_m", p.bore_diameter_m)?;
-        if !(p.rod_diameter_m.is_finite() && p.rod_diameter_m >= 0.0 && p.rod_diameter_m < bore) {
-            return Err(check.fail(
-                PLANT,
-                "rod_diameter_m",
-                p.rod_diameter_m,
-                &format!("a number >= 0 and below bore_diameter_m ({bore})"),
-            ));
-        }
-        check.positive(PLANT, "stroke_m", p.stroke_m)?;
-        check.positive(PLANT, "max_pressure_pa", p.max_pressure_pa)?;
-        check.finite(PLANT, "spring_force_n", p.spring_force_n)?;
-        check.positive(PLANT, "valve_gain", p.valve_gain)?;
-        check.non_negative(PLANT, "valve_time_constant_s", p.valve_time_constant_s)?;
-        check.non_negative(PLANT, "valve_dead_time_s", p.valve_dead_time_s)?;
-        check.non_negative(PLANT, "encoder_counts_per_inch", p.encoder_counts_per_inch)?;
-        check.positive(
-            PLANT,
-            "end_stop_stiffness_n_per_m",
-            p.end_stop_stiffness_n_per_m,
-        )?;
-        check.non_negative(
-            PLANT,
-            "end_stop_damping_ns_per_m",
-            p.end_stop_damping_ns_per_m,
-        )?;
-        check.positive(
-            PLANT,
-            "pressure_sensor_range_pa",
-            p.pressure_sensor_range_pa,
-        )?;
-        check.positive(
-            PLANT,
-            "pressure_sensor_full_scale_v",
-            p.pressure_sensor_full_scale_v,
-        )?;
-        check.non_negative(
-            PLANT,
-            "pressure_sensor_noise_pa",
-            p.pressure_sensor_noise_pa,
-        )?;
-        check.positive(PLANT, "load_cell_range_n", p.load_cell_range_n)?;
-        check.positive(PLANT, "load_cell_full_scale_v", p.load_cell_full_scale_v)?;
-        check.non_negative(PLANT, "load_cell_noise_n", p.load_cell_noise_n)?;
-        if p.adc_bits > 24 {
-            return Err(check.fail(
-                PLANT,
-                "adc_bits",
-                p.adc_bits,
-                "an integer from 0 (none) to 24",
-            ));
-        }
+        let resolved = Resolved::from_config(config, origin)?;
+        Ok(Self::from_resolved(config, resolved))
+    }
 
-        let l = &config.lock;
-        const LOCK: &str = "lock";
-        let lock = if l.present {
-            Some(LockParameters {
-                holding_force_n: check.positive(LOCK, "holding_force_n", l.holding_force_n)?,
-                engage_delay_s: check.non_negative(LOCK, "engage_delay_s", l.engage_delay_s)?,
-                release_delay_s: check.non_negative(LOCK, "release_delay_s", l.release_delay_s)?,
-            })
-        } else {
-            None
-        };
-        check.positive(LOCK, "settle_threshold_mm", l.settle_threshold_mm)?;
-        check.positive(LOCK, "settle_window_s", l.settle_window_s)?;
-        let rig = RigParameters {
-            bore_diameter_m: p.bore_diameter_m,
-            rod_diameter_m: p.rod_diameter_m,
-            stroke_m: p.stroke_m,
-            max_pressure_pa: p.max_pressure_pa,
-        };
-        let plant = PlantParameters {
-            rig,
-            moving_mass_kg: p.moving_mass_kg,
-            added_mass_kg: p.added_mass_kg,
-            friction: FrictionParameters {
-                viscous_forward_ns_per_m: p.viscous_friction_ns_per_m,
-                viscous_backward_ns_per_m: viscous_backward,
-                coulomb_forward_n: p.coulomb_friction_n,
-                coulomb_backward_n: coulomb_backward,
-                static_forward_n: p.static_friction_n,
-                static_backward_n: static_backward,
-                back_cap_extra_n: p.back_cap_extra_friction_n,
-                back_cap_zone_m: p.back_cap_zone_m,
-            },
-            damper_ns_per_m: p.damper_ns_per_m,
-            spring_force_n: p.spring_force_n,
-            end_stop_stiffness_n_per_m: p.end_stop_stiffness_n_per_m,
-            end_stop_damping_ns_per_m: p.end_stop_damping_ns_per_m,
-            valve: ValveParameters {
-                kind: match p.valve {
-                    ValveName::Ideal => ValveKind::Ideal,
-                    ValveName::Fopdt => ValveKind::Fopdt,
-                    ValveName::SecondOrder => ValveKind::SecondOrder,
-                },
-                gain: p.valve_gain,
-                time_constant_s: p.valve_time_constant_s,
-                dead_time_s: p.valve_dead_time_s,
-                max_pressure_pa: p.max_pressure_pa,
-            },
-            sensors: SensorParameters {
-                encoder_counts_per_m: p.encoder_counts_per_inch / 0.0254,
-                pressure_sensor: LinearSensor {
-                    range: p.pressure_sensor_range_pa,
-                    full_scale_v: p.pressure_sensor_full_scale_v,
-                    bipolar: false,
-                },
-                pressure_noise_pa: p.pressure_sensor_noise_pa,
-                load_cell: LinearSensor {
-                    range: p.load_cell_range_n,
-                    full_scale_v: p.load_cell_full_scale_v,
-                    bipolar: true,
-                },
-                load_cell_noise_n: p.load_cell_noise_n,
-                adc_bits: p.adc_bits,
-            },
-            lock,
-        };
-
-        let c = &config.controller;
-        const CONTROLLER: &str = "controller";
-        let scheme = scheme_of(c.scheme);
-        let preset = preset_of(c.gains).gains(scheme);
-        let gains = SlidingModeGains {
-            lambda: c.lambda.unwrap_or(preset.lambda),
-            k: c.k.unwrap_or(preset.k),
-            boundary: c.boundary.unwrap_or(preset.boundary),
-            exponent: c.exponent.unwrap_or(preset.exponent),
-            zeta: c.zeta.unwrap_or(preset.zeta),
-        };
-        let model = LawModel {
-            mass_kg: c.model_mass_kg.unwrap_or(plant.total_mass_kg()),
-            viscous_friction_ns_per_m: c
-                .model_viscous_friction_ns_per_m
-                .unwrap_or(p.viscous_friction_ns_per_m + p.damper_ns_per_m),
-            coulomb_friction_n: c.model_coulomb_friction_n.unwrap_or(p.coulomb_friction_n),
-        };
-        let law = SlidingModeLaw::new(scheme, gains, model);
-        if let Err(e) = law.validate() {
-            let (key, accepted) = e.describe();
-            let value = match e {
-                pneubench_core::control::LawParameterError::Lambda => gains.lambda,
-                pneubench_core::control::LawParameterError::Gain => gains.k,
-                pneubench_core::control::LawParameterError::Boundary => gains.boundary,
-                pneubench_core::control::LawParameterError::Exponent => gains.exponent,
-                pneubench_core::control::LawParameterError::Zeta => gains.zeta,
-                pneubench_core::control::LawParameterError::ModelMass => model.mass_kg,
-                pneubench_core::control::LawParameterError::ModelFriction => {
-                    if model.viscous_friction_ns_per_m.is_finite()
-                        && model.viscous_friction_ns_per_m >= 0.0
-                    {
-                        model.coulomb_friction_n
-                    } else {
-                        model.viscous_friction_ns_per_m
-                    }
-                }
-            };
-            return Err(check.fail(CONTROLLER, key, value, accepted));
-        }
-
-        let r = &config.run;
-        const RUN: &str = "run";
-        let duration_s = check.positive(RUN, "duration_s", r.duration_s)?;
-        let rate = check.positive(RUN, "control_rate_hz", r.control_rate_hz)?;
-        if r.integrator_substeps == 0 || r.integrator_substeps > 10_000 {
-            return Err(check.fail(
-                RUN,
-                "integrator_substeps",
-                r.integrator_substeps,
-                "an integer from 1 to 10000",
-            ));
-        }
-        let rows = duration_s * rate;
-        if rows > MAX_ROWS {
-            return Err(check.fail(
-                RUN,
-                "duration_s",
-                duration_s,
-                &format!(
-                    "a duration with duration_s * control_rate_hz at most {MAX_ROWS} rows \
-                     (got {rows})"
-                ),
-            ));
-        }
-        if rows < 1.0 {
-            return Err(check.fail(
-                RUN,
-                "duration_s",
-                duration_s,
-                "at least one control period (1 / control_rate_hz)",
-            ));
-        }
-        let period_s = 1.0 / rate;
-        let estimator = match c.velocity_estimator {
-            EstimatorName::Difference => VelocityEstimator::difference(period_s),
-            EstimatorName::Filtered => {
-                let cutoff = check.positive(
-                    CONTROLLER,
-                    "velocity_filter_cutoff_hz",
-                    c.velocity_filter_cutoff_hz,
-                )?;
-                VelocityEstimator::filtered(period_s, cutoff)
-            }
-        };
-
-        let t = &config.trajectory;
-        const TRAJECTORY: &str = "trajectory";
-        let stroke = p.stroke_m;
-        let initial_position_m =
-            check.in_stroke("initial_position_mm", t.initial_position_mm, stroke)?;
-        let trajectory = match t.kind {
-            TrajectoryKind::Step => OwnedTrajectory::Step {
-                initial_m: initial_position_m,
-                target_m: check.in_stroke("target_mm", t.target_mm, stroke)?,
-                start_s: check.non_negative(TRAJECTORY, "step_time_s", t.step_time_s)?,
-            },
-            TrajectoryKind::Sine => {
-                let amplitude = check.non_negative(TRAJECTORY, "amplitude_mm", t.amplitude_mm)?;
-                check.non_negative(TRAJECTORY, "frequency_hz", t.frequency_hz)?;
-                let offset = check.finite(TRAJECTORY, "offset_mm", t.offset_mm)?;
-                let stroke_mm = stroke * 1000.0;
-                if offset - amplitude < 0.0 || offset + amplitude > stroke_mm {
-                    return Err(check.fail(
-                        TRAJECTORY,
-                        "offset_mm",
-                        offset,
-                        &format!(
-                            "offset_mm +- amplitude_mm ({amplitude}) within the stroke, \
-                             0 to {stroke_mm} mm"
-                        ),
-                    ));
-                }
-                OwnedTrajectory::Sine {
-                    amplitude_m: amplitude / 1000.0,
-                    frequency_hz: t.frequency_hz,
-                    offset_m: offset / 1000.0,
-                }
-            }
-            TrajectoryKind::Points => {
-                if t.points.is_empty() {
-                    return Err(check.fail(
-                        TRAJECTORY,
-                        "points",
-                        "[]",
-                        "at least one [[trajectory.points]] entry with t_s and position_mm",
-                    ));
-                }
-                let mut points = Vec::with_capacity(t.points.len());
-                let mut last_t = f64::NEG_INFINITY;
-                for (i, point) in t.points.iter().enumerate() {
-                    let key = format!("points[{i}].t_s");
-                    if !(point.t_s.is_finite() && point.t_s >= 0.0 && point.t_s > last_t) {
-                        return Err(check.fail(
-                            TRAJECTORY,
-                            &key,
-                            point.t_s,
-                            "a finite time >= 0, later than the point before",
-                        ));
-                    }
-                    last_t = point.t_s;
-                    let position_m = check.in_stroke(
-                        &format!("points[{i}].position_mm"),
-                        point.position_mm,
-                        stroke,
-                    )?;
-                    points.push(TrajectoryPoint {
-                        t_s: point.t_s,
-                        position_m,
-                    });
-                }
-                OwnedTrajectory::Points(points)
-            }
-        };
-
-        let m = &config.metrics;
-        const METRICS: &str = "metrics";
-        let metrics = MetricSettings {
-            band_m: check.positive(METRICS, "band_mm", m.band_mm)? / 1000.0,
-            rms_window_start_s: match m.rms_window_start_s {
-                Some(start) => check.non_negative(METRICS, "rms_window_start_s", start)?,
-                None => (0.5 * duration_s).min(1.0),
-            },
-            settle_window_s: check.positive(METRICS, "settle_window_s", m.settle_window_s)?,
-        };
-        if metrics.rms_window_start_s >= duration_s {
-            return Err(check.fail(
-                METRICS,
-                "rms_window_start_s",
-                metrics.rms_window_start_s,
-                &format!("a time before the end of the run ([run] duration_s = {duration_s})"),
-            ));
-        }
-
-        let v = &config.supervisor;
-        const SUPERVISOR: &str = "supervisor";
-        let ticks = |seconds: f64| (seconds / period_s).round().min(f64::from(u32::MAX)) as u32;
-        let max_pressure_pa = match v.max_pressure_pa {
-            Some(max) if max.is_finite() && max > 0.0 && max <= p.max_pressure_pa => max,
-            Some(max) => {
-                return Err(check.fail(
-                    SUPERVISOR,
-                    "max_pressure_pa",
-                    max,
-                    &format!(
-                        "a pressure > 0 and at most [plant] max_pressure_pa ({})",
-                        p.max_pressure_pa
-                    ),
-                ));
-            }
-            None => p.max_pressure_pa,
-        };
-        let count_m = if p.encoder_counts_per_inch > 0.0 {
-            0.0254 / p.encoder_counts_per_inch
-        } else {
-            1.0 / pneubench_plant::rig::PERFECT_COUNTS_PER_M
-        };
-        let max_step_m =
-            check.positive(SUPERVISOR, "encoder_max_step_mm", v.encoder_max_step_mm)? / 1000.0;
-        let supervisor = SupervisorConfig {
-            max_pressure_pa,
-            stroke_m: p.stroke_m,
-            braking_margin_m: check.non_negative(
-                SUPERVISOR,
-                "braking_margin_mm",
-                v.braking_margin_mm,
-            )? / 1000.0,
-            lock_holding_force_n: lock.map_or(0.0, |l| l.holding_force_n),
-            model_mass_kg: model.mass_kg,
-            model_viscous_ns_per_m: model.viscous_friction_ns_per_m,
-            model_coulomb_n: model.coulomb_friction_n,
-            braking_min_speed_mps: check.non_negative(
-                SUPERVISOR,
-                "braking_min_speed_mps",
-                v.braking_min_speed_mps,
-            )?,
-            overshoot_guard_m: check.non_negative(
-                SUPERVISOR,
-                "overshoot_guard_mm",
-                v.overshoot_guard_mm,
-            )? / 1000.0,
-            watchdog_ticks: ticks(check.non_negative(SUPERVISOR, "watchdog_s", v.watchdog_s)?),
-            encoder_max_step_counts: (max_step_m / count_m).ceil().min(1e15) as i64,
-            encoder_lost_ticks: ticks(check.non_negative(
-                SUPERVISOR,
-                "encoder_lost_s",
-                v.encoder_lost_s,
-            )?),
-            static_friction_n: p.static_friction_n,
-            pressure_sensor_range_pa: p.pressure_sensor_range_pa,
-            load_cell_range_n: p.load_cell_range_n,
-            sensor_window_ticks: ticks(check.positive(
-                SUPERVISOR,
-                "sensor_window_s",
-                v.sensor_window_s,
-            )?)
-            .max(1),
-            pressure_residual_pa: check.positive(
-                SUPERVISOR,
-                "pressure_residual_pa",
-                v.pressure_residual_pa,
-            )?,
-            pressure_residual_ticks: ticks(check.non_negative(
-                SUPERVISOR,
-                "pressure_residual_window_s",
-                v.pressure_residual_window_s,
-            )?),
-            valve_time_constant_s: match p.valve {
-                ValveName::Ideal => 0.0,
-                ValveName::Fopdt | ValveName::SecondOrder => p.valve_time_constant_s,
-            },
-            valve_dead_time_ticks: match p.valve {
-                ValveName::Fopdt => ticks(p.valve_dead_time_s).min(127),
-                ValveName::Ideal | ValveName::SecondOrder => 0,
-            },
-            period_s,
-            engage_on_settle: l.engage_on_settle,
-            lock_present: l.present,
-            settle_threshold_m: l.settle_threshold_mm / 1000.0,
-            settle_window_ticks: ticks(l.settle_window_s),
-            lock_engage_ticks: ticks(l.engage_delay_s),
-            lock_release_ticks: ticks(l.release_delay_s),
-            count_m,
-            band_m: m.band_mm / 1000.0,
-        };
-        let supervisor = if v.enabled {
-            supervisor
-        } else {
-            let mut bare = SupervisorConfig::permissive(max_pressure_pa, p.stroke_m, period_s);
-            bare.lock_present = supervisor.lock_present;
-            bare.engage_on_settle = supervisor.engage_on_settle;
-            bare.settle_threshold_m = supervisor.settle_threshold_m;
-            bare.settle_window_ticks = supervisor.settle_window_ticks;
-            bare.lock_engage_ticks = supervisor.lock_engage_ticks;
-            bare.lock_release_ticks = supervisor.lock_release_ticks;
-            bare.count_m = supervisor.count_m;
-            bare.band_m = supervisor.band_m;
-            bare
-        };
-        let mut faults = Vec::with_capacity(config.faults.len());
-        for (i, f) in config.faults.iter().enumerate() {
-            let key = |name: &str| format!("faults[{i}].{name}");
-            const FAULTS: &str = "faults";
-            if !(f.start_s.is_finite() && f.start_s >= 0.0) {
-                return Err(check.fail(FAULTS, &key("start_s"), f.start_s, "a finite time >= 0"));
-            }
-            let chamber = match f.chamber.unwrap_or(1) {
-                c @ (1 | 2) => usize::from(c),
-                c => {
-                    return Err(check.fail(
-                        FAULTS,
-                        &key("chamber"),
-                        c,
-                        "1 (bore side) or 2 (rod side)",
-                    ));
-                }
-            };
-            let kind = match f.kind {
-                FaultName::EncoderJump => FaultKind::EncoderJump {
-                    counts: f.counts.unwrap_or(500),
-                },
-                FaultName::EncoderLost => FaultKind::EncoderLost,
-                FaultName::PressureSensorDisconnected => {
-                    FaultKind::PressureSensorDisconnected { chamber }
-                }
-                FaultName::LoadCellSaturated => FaultKind::LoadCellSaturated,
-                FaultName::ExternalForce => {
-                    let Some(force_n) = f.force_n.filter(|v| v.is_finite()) else {
-                        return Err(check.fail(
-                            FAULTS,
-                            &key("force_n"),
-                            f.force_n.map_or("missing".into(), |v| v.to_string()),
-                            "a finite force, N (external_force needs it)",
-                        ));
-                    };
-                    FaultKind::ExternalForce { force_n }
-                }
-                FaultName::SupplyLoss => FaultKind::SupplyLoss {
-                    supply_pa: check.non_negative(
-                        FAULTS,
-                        &key("supply_pa"),
-                        f.supply_pa.unwrap_or(0.0),
-                    )?,
-                },
-                FaultName::StuckValve => FaultKind::StuckValve { chamber },
-                FaultName::HostSilent => FaultKind::HostSilent,
-            };
-            faults.push(Fault {
-                kind,
-                start_s: f.start_s,
-            });
-        }
-        if r.control == ControlMode::Continuous && (!faults.is_empty() || l.present) {
-            return Err(check.fail(
-                RUN,
-                "control",
-                "\"continuous\"",
-                "\"sampled\": faults, the lock and the supervisor act in the board's loop",
-            ));
-        }
-
-        Ok(Self {
-            supervisor,
-            faults,
-            plant,
-            law,
-            estimator,
-            trajectory,
-            initial_position_m,
-            mode: r.control,
-            period_s,
-            periods: rows.round() as u64,
-            substeps: r.integrator_substeps,
+    /// The experiment of a config already validated and resolved.
+    pub fn from_resolved(config: &Config, r: Resolved) -> Self {
+        Self {
+            plant: plant_parameters(&config.plant, &config.lock),
+            faults: config.faults.iter().map(fault).collect(),
+            law: r.law,
+            estimator: r.estimator,
+            trajectory: r.trajectory,
+            initial_position_m: r.initial_position_m,
+            mode: r.mode,
+            period_s: r.period_s,
+            periods: r.periods,
+            substeps: r.substeps,
             seed: r.seed,
-            metrics,
-        })
+            metrics: r.metrics,
+            supervisor: r.supervisor,
+        }
     }
 
     /// Parses, validates and returns the experiment of a TOML file.

@@ -1,0 +1,120 @@
+//! The checks every config key goes through: finiteness and a closed or half-open range, with
+//! an error that names the file, the section, the key, the value and what is accepted.
+
+use super::ConfigError;
+
+/// Names the file in every error it builds.
+#[derive(Debug, Clone, Copy)]
+pub struct Check<'a> {
+    /// The file (or "<inline>").
+    pub origin: &'a str,
+}
+
+impl Check<'_> {
+    /// An [`ConfigError::Invalid`] for `[section] key = value`.
+    pub fn fail(
+        &self,
+        section: &'static str,
+        key: &str,
+        value: impl ToString,
+        accepted: &str,
+    ) -> ConfigError {
+        ConfigError::Invalid {
+            origin: self.origin.to_string(),
+            section,
+            key: key.to_string(),
+            value: value.to_string(),
+            accepted: accepted.to_string(),
+        }
+    }
+
+    /// `value` finite, `> 0` and at most `max`.
+    pub fn positive(
+        &self,
+        section: &'static str,
+        key: &str,
+        value: f64,
+        max: f64,
+    ) -> Result<f64, ConfigError> {
+        if value.is_finite() && value > 0.0 && value <= max {
+            Ok(value)
+        } else {
+            Err(self.fail(
+                section,
+                key,
+                value,
+                &format!("a finite number > 0 and at most {max}"),
+            ))
+        }
+    }
+
+    /// `value` finite, `>= 0` and at most `max`.
+    pub fn non_negative(
+        &self,
+        section: &'static str,
+        key: &str,
+        value: f64,
+        max: f64,
+    ) -> Result<f64, ConfigError> {
+        if value.is_finite() && (0.0..=max).contains(&value) {
+            Ok(value)
+        } else {
+            Err(self.fail(
+                section,
+                key,
+                value,
+                &format!("a finite number >= 0 and at most {max}"),
+            ))
+        }
+    }
+
+    /// `value` finite with `|value| <= max`.
+    pub fn finite(
+        &self,
+        section: &'static str,
+        key: &str,
+        value: f64,
+        max: f64,
+    ) -> Result<f64, ConfigError> {
+        if value.is_finite() && value.abs() <= max {
+            Ok(value)
+        } else {
+            Err(self.fail(
+                section,
+                key,
+                value,
+                &format!("a finite number from -{max} to {max}"),
+            ))
+        }
+    }
+
+    /// An optional key: checked with `rule` when given.
+    pub fn optional(
+        &self,
+        value: Option<f64>,
+        rule: impl FnOnce(f64) -> Result<f64, ConfigError>,
+    ) -> Result<Option<f64>, ConfigError> {
+        value.map(rule).transpose()
+    }
+
+    /// A position in mm within the stroke; returns metres.
+    pub fn in_stroke(
+        &self,
+        section: &'static str,
+        key: &str,
+        mm: f64,
+        stroke_m: f64,
+    ) -> Result<f64, ConfigError> {
+        let stroke_mm = stroke_m * 1000.0;
+        if mm.is_finite() && (0.0..=stroke_mm).contains(&mm) {
+            Ok(mm / 1000.0)
+        } else {
+            Err(self.fail(
+                section,
+                key,
+                mm,
+                &format!("a position within the stroke, 0 to {stroke_mm} mm"),
+            ))
+        }
+    }
+}

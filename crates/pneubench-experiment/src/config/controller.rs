@@ -1,0 +1,166 @@
+//! `[controller]`: the law, its gains and its model. Every gain key is checked whichever
+//! scheme is chosen (an `exponent` of `nan` is refused under scheme 1 too), and so is the
+//! filter cut-off whichever estimator is chosen.
+
+use super::check::Check;
+use super::plant::PlantConfig;
+use super::{ConfigError, GainPreset, Scheme};
+use pneubench_core::VelocityEstimator;
+use pneubench_core::control::{LawModel, SlidingModeGains, SlidingModeLaw};
+use serde::{Deserialize, Serialize};
+
+/// Velocity estimator names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorName {
+    /// One-period backward difference.
+    Difference,
+    /// Backward difference through a first-order low-pass.
+    Filtered,
+}
+
+/// `[controller]`: the law, its gains and its model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// Which scheme.
+    pub scheme: Scheme,
+    /// Gain preset; the single gains below override it.
+    pub gains: GainPreset,
+    /// Sliding-line slope, 1/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lambda: Option<f64>,
+    /// Switching gain.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub k: Option<f64>,
+    /// Boundary-layer width, m/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub boundary: Option<f64>,
+    /// Scheme 2 exponent.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub exponent: Option<f64>,
+    /// Scheme 3 constant-rate term, m/s².
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub zeta: Option<f64>,
+    /// Mass the law believes, kg (default: the plant's moving plus added mass).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_mass_kg: Option<f64>,
+    /// Viscous friction the law believes, N s/m (default: the plant's, damper included).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_viscous_friction_ns_per_m: Option<f64>,
+    /// Coulomb friction the law believes, N (default: the plant's).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_coulomb_friction_n: Option<f64>,
+    /// Velocity estimator (sampled mode).
+    pub velocity_estimator: EstimatorName,
+    /// Cut-off of the filtered estimator, Hz.
+    pub velocity_filter_cutoff_hz: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            scheme: Scheme::Smc2,
+            gains: GainPreset::Table4_1,
+            lambda: None,
+            k: None,
+            boundary: None,
+            exponent: None,
+            zeta: None,
+            model_mass_kg: None,
+            model_viscous_friction_ns_per_m: None,
+            model_coulomb_friction_n: None,
+            velocity_estimator: EstimatorName::Difference,
+            velocity_filter_cutoff_hz: 100.0,
+        }
+    }
+}
+
+const CONTROLLER: &str = "controller";
+/// Largest gain of any kind (lambda 1/s, k, boundary m/s, zeta m/s²).
+const GAIN: f64 = 1.0e6;
+
+impl ControllerConfig {
+    /// The gains: the preset's for the scheme, with the single keys over them.
+    pub fn gains(&self) -> SlidingModeGains {
+        let preset = self.gains.gains(self.scheme);
+        SlidingModeGains {
+            lambda: self.lambda.unwrap_or(preset.lambda),
+            k: self.k.unwrap_or(preset.k),
+            boundary: self.boundary.unwrap_or(preset.boundary),
+            exponent: self.exponent.unwrap_or(preset.exponent),
+            zeta: self.zeta.unwrap_or(preset.zeta),
+        }
+    }
+
+    /// The model the law believes: the keys given, the plant's own values otherwise.
+    pub fn model(&self, plant: &PlantConfig) -> LawModel {
+        LawModel {
+            mass_kg: self.model_mass_kg.unwrap_or(plant.total_mass_kg()),
+            viscous_friction_ns_per_m: self
+                .model_viscous_friction_ns_per_m
+                .unwrap_or(plant.viscous_friction_ns_per_m + plant.damper_ns_per_m),
+            coulomb_friction_n: self
+                .model_coulomb_friction_n
+                .unwrap_or(plant.coulomb_friction_n),
+        }
+    }
+
+    /// The law (gains and model resolved).
+    pub fn law(&self, plant: &PlantConfig) -> SlidingModeLaw {
+        SlidingModeLaw::new(self.scheme, self.gains(), self.model(plant))
+    }
+
+    /// The velocity estimator at a control period.
+    pub fn estimator(&self, period_s: f64) -> VelocityEstimator {
+        match self.velocity_estimator {
+            EstimatorName::Difference => VelocityEstimator::difference(period_s),
+            EstimatorName::Filtered => {
+                VelocityEstimator::filtered(period_s, self.velocity_filter_cutoff_hz)
+            }
+        }
+    }
+
+    /// Checks every gain and model key (resolved against the preset and the plant) whichever
+    /// scheme is chosen, then the law's own rules.
+    pub fn validate(&self, check: &Check<'_>, plant: &PlantConfig) -> Result<(), ConfigError> {
+        let g = self.gains();
+        for (key, value) in [
+            ("lambda", g.lambda),
+            ("k", g.k),
+            ("boundary", g.boundary),
+            ("exponent", g.exponent),
+            ("zeta", g.zeta),
+        ] {
+            check.positive(CONTROLLER, key, value, GAIN)?;
+        }
+        let m = self.model(plant);
+        check.positive(CONTROLLER, "model_mass_kg", m.mass_kg, 1.0e3)?;
+        check.non_negative(
+            CONTROLLER,
+            "model_viscous_friction_ns_per_m",
+            m.viscous_friction_ns_per_m,
+            2.0e6,
+        )?;
+        check.non_negative(
+            CONTROLLER,
+            "model_coulomb_friction_n",
+            m.coulomb_friction_n,
+            1.0e6,
+        )?;
+        check.positive(
+            CONTROLLER,
+            "velocity_filter_cutoff_hz",
+            self.velocity_filter_cutoff_hz,
+            1.0e6,
+        )?;
+        self.law(plant).validate().map_err(|e| {
+            check.fail(
+                CONTROLLER,
+                "gains",
+                format!("{e:?}"),
+                "gains and a model the law accepts",
+            )
+        })
+    }
+}

@@ -1,0 +1,70 @@
+//! Resolution of a validated config into what a run needs wherever it runs (the simulated rig
+//! or a real board): the law with its gains and model, the velocity estimator, the tracking
+//! function, the run settings, the metric settings and the supervisor's settings. The
+//! simulated rig itself (the plant's parameters, the injected faults) is built by
+//! `pneubench-sim`.
+
+use crate::config::safety::SupervisorContext;
+use crate::config::{Config, ConfigError, ControlMode};
+use crate::metrics::MetricSettings;
+use crate::trajectory::OwnedTrajectory;
+use pneubench_core::VelocityEstimator;
+use pneubench_core::control::SlidingModeLaw;
+use pneubench_core::supervisor::SupervisorConfig;
+
+/// A validated config, resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Resolved {
+    /// The law.
+    pub law: SlidingModeLaw,
+    /// Velocity estimator (sampled mode).
+    pub estimator: VelocityEstimator,
+    /// The tracking function.
+    pub trajectory: OwnedTrajectory,
+    /// Start position, m.
+    pub initial_position_m: f64,
+    /// Execution mode.
+    pub mode: ControlMode,
+    /// Control period, s.
+    pub period_s: f64,
+    /// Number of control periods.
+    pub periods: u64,
+    /// Integrator steps per period.
+    pub substeps: u32,
+    /// Sensor-noise seed.
+    pub seed: u64,
+    /// Metric settings.
+    pub metrics: MetricSettings,
+    /// The supervisor's settings.
+    pub supervisor: SupervisorConfig,
+}
+
+impl Resolved {
+    /// Validates a config ([`Config::validate`]) and resolves it; `origin` names it in errors.
+    pub fn from_config(config: &Config, origin: &str) -> Result<Self, ConfigError> {
+        config.validate(origin)?;
+        let (c, r) = (&config.controller, &config.run);
+        let period_s = r.period_s();
+        let law = c.law(&config.plant);
+        let supervisor = config.supervisor.supervisor(&SupervisorContext {
+            plant: &config.plant,
+            lock: &config.lock,
+            model: law.model,
+            period_s,
+            band_mm: config.metrics.band_mm,
+        });
+        Ok(Self {
+            law,
+            estimator: c.estimator(period_s),
+            trajectory: config.trajectory.trajectory(),
+            initial_position_m: config.trajectory.initial_position_mm / 1000.0,
+            mode: r.control,
+            period_s,
+            periods: r.periods(),
+            substeps: r.integrator_substeps,
+            seed: r.seed,
+            metrics: config.metrics.settings(r.duration_s),
+            supervisor,
+        })
+    }
+}
