@@ -1,4 +1,5 @@
-//! `pneubench campaign NAME|FILE.toml --out DIR`.
+//! `pneubench campaign NAME|FILE.toml --out DIR`, or `pneubench campaign NAME --dump [FILE]`
+//! to write a built-in campaign as a file to start from.
 
 use crate::output::{create_dir, write_atomically};
 use anyhow::Context;
@@ -14,11 +15,15 @@ use std::time::Instant;
 /// Arguments of `campaign`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A built-in campaign (`thesis`) or a campaign file (TOML).
+    /// A built-in campaign (`thesis`, `faults`, `tune_chapter_5`) or a campaign file (TOML).
     campaign: String,
     /// Output directory: results.csv, results.json, report.html, runs/*.csv.
-    #[arg(long)]
-    out: PathBuf,
+    #[arg(long, required_unless_present = "dump")]
+    out: Option<PathBuf>,
+    /// Write the built-in campaign's file to FILE [default: NAME.toml] instead of running it
+    /// (an existing file is not overwritten).
+    #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "", conflicts_with = "out")]
+    dump: Option<PathBuf>,
     /// Worker threads [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
@@ -26,6 +31,12 @@ pub struct Args {
 
 /// Runs `campaign`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(dump) = &args.dump {
+        return dump_builtin(&args.campaign, dump);
+    }
+    let Some(out) = args.out.clone() else {
+        anyhow::bail!("--out DIR is needed to run a campaign");
+    };
     let started = Instant::now();
     let campaign = Campaign::load(&args.campaign)?;
     if let Some(threads) = args.threads {
@@ -35,7 +46,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .build_global()
             .context("cannot start the worker threads")?;
     }
-    let runs_dir = args.out.join("runs");
+    let runs_dir = out.join("runs");
     create_dir(&runs_dir)?;
 
     let bar = if std::io::stdout().is_terminal() {
@@ -57,21 +68,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         to_csv(&results)?
     };
-    write_atomically(&args.out.join("results.csv"), &csv)?;
+    write_atomically(&out.join("results.csv"), &csv)?;
     write_atomically(
-        &args.out.join("results.json"),
+        &out.join("results.json"),
         (to_json(&campaign, &results)? + "\n").as_bytes(),
     )?;
     let info = ReportInfo {
         command: format!(
             "pneubench campaign {} --out {}",
             args.campaign,
-            args.out.display()
+            out.display()
         ),
         date: utc_now(),
     };
     write_atomically(
-        &args.out.join("report.html"),
+        &out.join("report.html"),
         render(&campaign, &results, &info).as_bytes(),
     )?;
 
@@ -84,7 +95,45 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "{} runs in {:.2} s; wrote {}/results.csv, results.json, report.html, runs/",
         results.len(),
         started.elapsed().as_secs_f64(),
-        args.out.display()
+        out.display()
+    );
+    Ok(())
+}
+
+/// Writes the text of a built-in campaign to `path` (`NAME.toml` when empty), refusing to
+/// overwrite a file.
+fn dump_builtin(name: &str, path: &std::path::Path) -> anyhow::Result<()> {
+    let Some(text) = pneubench_lab::campaign::builtin(name) else {
+        let names: Vec<&str> = pneubench_lab::campaign::BUILTIN
+            .iter()
+            .map(|(n, _)| *n)
+            .collect();
+        anyhow::bail!(
+            "--dump: no built-in campaign `{name}` (built-in: {})",
+            names.join(", ")
+        );
+    };
+    let path = if path.as_os_str().is_empty() {
+        PathBuf::from(format!("{name}.toml"))
+    } else {
+        path.to_path_buf()
+    };
+    let mut file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&path)
+        .with_context(|| {
+            format!(
+                "--dump: cannot create {} (it is not overwritten)",
+                path.display()
+            )
+        })?;
+    std::io::Write::write_all(&mut file, text.as_bytes())
+        .with_context(|| format!("--dump: cannot write {}", path.display()))?;
+    println!(
+        "wrote the built-in campaign `{name}` to {}; run it with pneubench campaign {} --out DIR",
+        path.display(),
+        path.display()
     );
     Ok(())
 }

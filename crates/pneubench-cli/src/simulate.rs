@@ -1,4 +1,5 @@
-//! `pneubench simulate CONFIG.toml [--out DIR] [--format text|json]`.
+//! `pneubench simulate CONFIG.toml [MORE.toml ...] [--out DIR] [--format text|json]`: later
+//! files override earlier ones key by key.
 
 use crate::output::{Format, create_dir, write_atomically};
 use anyhow::Context;
@@ -9,9 +10,12 @@ use std::path::PathBuf;
 /// Arguments of `simulate`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The experiment config (TOML).
-    config: PathBuf,
-    /// Where to write trace.csv, metrics.json and config.toml [default: out/<config name>].
+    /// The experiment config (TOML); several files merge key by key, later ones over earlier
+    /// ones (e.g. a rig, then gains, then an experiment).
+    #[arg(required = true, num_args = 1..)]
+    config: Vec<PathBuf>,
+    /// Where to write trace.csv, metrics.json and config.toml [default: out/<last config's
+    /// name>].
     #[arg(long)]
     out: Option<PathBuf>,
     /// What to print on stdout.
@@ -21,13 +25,14 @@ pub struct Args {
 
 /// Runs `simulate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let origin = args.config.display().to_string();
-    let config = Config::from_path(&args.config)?;
+    let origin = pneubench_sim::config::origin_of(&args.config);
+    let config = Config::from_paths(&args.config)?;
     let experiment = Experiment::from_config(&config, &origin)?;
     let out = args.out.unwrap_or_else(|| {
         let stem = args
             .config
-            .file_stem()
+            .last()
+            .and_then(|path| path.file_stem())
             .map_or_else(|| "simulate".into(), |s| s.to_string_lossy().into_owned());
         PathBuf::from("out").join(stem)
     });
@@ -46,11 +51,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     write_atomically(&out.join("trace.csv"), &csv)?;
     let metrics_json = serde_json::to_string_pretty(&outcome.metrics)? + "\n";
     write_atomically(&out.join("metrics.json"), metrics_json.as_bytes())?;
-    write_atomically(&out.join("config.toml"), config.to_toml_string().as_bytes())?;
+    // Every resolved value (gains, the law's model, windows): running it again gives the same
+    // trace, byte for byte.
+    let effective = config.effective().to_toml_string();
+    write_atomically(&out.join("config.toml"), effective.as_bytes())?;
 
     match args.format {
         Format::Json => println!("{}", serde_json::to_string(&outcome.metrics)?),
-        Format::Text => print_text(&config, &outcome.metrics, &out),
+        Format::Text => print_text(&config, &experiment, &outcome.metrics, &out),
     }
     Ok(())
 }
@@ -59,7 +67,7 @@ fn show(value: Option<f64>, unit: &str, digits: usize) -> String {
     value.map_or_else(|| "none".to_string(), |v| format!("{v:.digits$} {unit}"))
 }
 
-fn print_text(config: &Config, m: &Metrics, out: &std::path::Path) {
+fn print_text(config: &Config, experiment: &Experiment, m: &Metrics, out: &std::path::Path) {
     let c = &config.controller;
     println!(
         "{} {} ({} gains), {} mode at {} Hz, {} valve, {} s",
@@ -70,6 +78,15 @@ fn print_text(config: &Config, m: &Metrics, out: &std::path::Path) {
         config.run.control_rate_hz,
         name_of(&config.plant.valve),
         config.run.duration_s
+    );
+    let (g, model) = (&experiment.law.gains, &experiment.law.model);
+    println!(
+        "  gains              lambda {} 1/s, k {}, boundary {} m/s, exponent {}, zeta {} m/s^2",
+        g.lambda, g.k, g.boundary, g.exponent, g.zeta
+    );
+    println!(
+        "  law's model        mass {} kg, viscous {} N s/m, Coulomb {} N",
+        model.mass_kg, model.viscous_friction_ns_per_m, model.coulomb_friction_n
     );
     println!(
         "  time_to_band_s     {}  (|error| <= {} mm from then on)",

@@ -31,10 +31,10 @@
 //! Everything is checked before any run starts: unknown keys, empty matrices, unknown schemes,
 //! presets or profiles, invalid values, tables that match no run.
 
-use pneubench_sim::config::{SchemeName, name_of};
+use pneubench_sim::config::{SchemeName, merge_tables, name_of, read_bounded};
 use pneubench_sim::{Config, Experiment, Outcome};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet, HashSet};
 use std::path::Path;
 
 /// The built-in campaigns: name and TOML text.
@@ -246,19 +246,6 @@ pub struct RunResult {
     pub outcome: Outcome,
 }
 
-fn merge(base: &mut toml::Table, over: &toml::Table) {
-    for (key, value) in over {
-        match (base.get_mut(key), value) {
-            (Some(toml::Value::Table(inner)), toml::Value::Table(over_inner)) => {
-                merge(inner, over_inner)
-            }
-            _ => {
-                base.insert(key.clone(), value.clone());
-            }
-        }
-    }
-}
-
 /// FNV-1a over the campaign seed and the run id.
 fn derive_seed(campaign_seed: u64, id: &str) -> u64 {
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
@@ -302,8 +289,164 @@ fn values_equal(a: &toml::Value, b: &toml::Value) -> bool {
     }
 }
 
+/// Most runs a campaign may expand to (all cases together).
+pub const MAX_RUNS: usize = 100_000;
+
+/// Largest campaign file, bytes.
+pub const MAX_CAMPAIGN_BYTES: u64 = 4 << 20;
+
+/// One axis of a case's matrix: the dotted key and its values.
+type Axis = (String, Vec<toml::Value>);
+
+impl CampaignFile {
+    /// The config under every run of `case`: `[defaults]`, its profile, its `config`.
+    fn case_base(&self, case: &CaseSpec, where_case: &str) -> Result<toml::Table, String> {
+        let mut base = self.defaults.clone();
+        if let Some(profile) = &case.profile {
+            let Some(table) = self.profiles.get(profile) else {
+                let known: Vec<&str> = self.profiles.keys().map(String::as_str).collect();
+                return Err(format!(
+                    "{where_case}: unknown profile `{profile}` (defined: {})",
+                    if known.is_empty() {
+                        "none".to_string()
+                    } else {
+                        known.join(", ")
+                    }
+                ));
+            };
+            merge_tables(&mut base, table);
+        }
+        merge_tables(&mut base, &case.config);
+        Ok(base)
+    }
+}
+
+/// The axes of a case's matrix, checked.
+fn axes_of(case: &CaseSpec, where_case: &str) -> Result<Vec<Axis>, String> {
+    let mut axes = Vec::with_capacity(case.matrix.len());
+    for (key, values) in &case.matrix {
+        let toml::Value::Array(list) = values else {
+            return Err(format!(
+                "{where_case}: matrix key \"{key}\" must be a list of values"
+            ));
+        };
+        if list.is_empty() {
+            return Err(format!(
+                "{where_case}: matrix key \"{key}\" is an empty list: the matrix would have no \
+                 runs"
+            ));
+        }
+        if key.split('.').count() != 2 {
+            return Err(format!(
+                "{where_case}: matrix key \"{key}\" must be SECTION.KEY, e.g. \
+                 \"controller.scheme\""
+            ));
+        }
+        axes.push((key.clone(), list.clone()));
+    }
+    Ok(axes)
+}
+
+/// The number of runs of every case, checked for overflow and against [`MAX_RUNS`] before
+/// any run is built.
+fn run_counts(cases: &[CaseSpec]) -> Result<Vec<usize>, String> {
+    let too_many = |what: String| {
+        format!(
+            "{what}: more than {MAX_RUNS} runs (the limit of one campaign); split it into \
+             several campaigns or shorten the matrix lists"
+        )
+    };
+    let mut counts = Vec::with_capacity(cases.len());
+    let mut total: usize = 0;
+    for case in cases {
+        let mut count: usize = 1;
+        for values in case.matrix.values() {
+            let len = values.as_array().map_or(1, Vec::len);
+            count = count
+                .checked_mul(len)
+                .filter(|c| *c <= MAX_RUNS)
+                .ok_or_else(|| too_many(format!("case `{}`: its matrix has", case.name)))?;
+        }
+        total = total
+            .checked_add(count)
+            .filter(|t| *t <= MAX_RUNS)
+            .ok_or_else(|| too_many("the cases together have".into()))?;
+        counts.push(count);
+    }
+    Ok(counts)
+}
+
+/// Matrix point `index` of `axes`, the last axis varying fastest.
+fn point_of(axes: &[Axis], index: usize) -> Vec<(String, toml::Value)> {
+    let mut point = Vec::with_capacity(axes.len());
+    let mut rest = index;
+    for (key, values) in axes.iter().rev() {
+        point.push((key.clone(), values[rest % values.len()].clone()));
+        rest /= values.len();
+    }
+    point.reverse();
+    point
+}
+
+/// What every run of a case shares.
+struct CaseContext<'a> {
+    origin: &'a str,
+    campaign_seed: u64,
+    case_index: usize,
+    case: &'a CaseSpec,
+    base: toml::Table,
+}
+
+impl CaseContext<'_> {
+    /// The run at one matrix point.
+    fn run(&self, point: Vec<(String, toml::Value)>) -> Result<RunSpec, String> {
+        let where_case = format!("case `{}`", self.case.name);
+        let mut table = self.base.clone();
+        for (key, value) in &point {
+            let (section, name) = key.split_once('.').expect("checked by axes_of");
+            let entry = table
+                .entry(section.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            let toml::Value::Table(section_table) = entry else {
+                return Err(format!("{where_case}: `{section}` is not a section"));
+            };
+            section_table.insert(name.to_string(), value.clone());
+        }
+        let labels: Vec<String> = point.iter().map(|(_, v)| value_label(v)).collect();
+        let id = if labels.is_empty() {
+            self.case.name.clone()
+        } else {
+            safe_name(&format!("{}__{}", self.case.name, labels.join("_")))
+        };
+        let has_seed =
+            matches!(table.get("run"), Some(toml::Value::Table(r)) if r.contains_key("seed"));
+        if !has_seed {
+            let seed = derive_seed(self.campaign_seed, &id) >> 1; // TOML integers are i64
+            let entry = table
+                .entry("run".to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            if let toml::Value::Table(run) = entry {
+                run.insert("seed".into(), toml::Value::Integer(seed as i64));
+            }
+        }
+        let run_origin = format!("{}, {where_case}, run {id}", self.origin);
+        let config = Config::from_table(table, &run_origin).map_err(|e| e.to_string())?;
+        let experiment =
+            Experiment::from_config(&config, &run_origin).map_err(|e| e.to_string())?;
+        Ok(RunSpec {
+            id,
+            case: self.case_index,
+            case_name: self.case.name.clone(),
+            point,
+            config,
+            experiment,
+        })
+    }
+}
+
 impl Campaign {
-    /// Loads a built-in campaign by name, or a campaign file by path.
+    /// Loads a built-in campaign by name, or a campaign file by path (at most
+    /// [`MAX_CAMPAIGN_BYTES`]).
     pub fn load(name_or_path: &str) -> Result<Self, CampaignError> {
         if let Some(text) = builtin(name_or_path) {
             return Self::from_toml_str(text, name_or_path);
@@ -319,14 +462,15 @@ impl Campaign {
                 ),
             });
         }
-        let text = std::fs::read_to_string(path).map_err(|cause| CampaignError::Read {
+        let text = read_bounded(path, MAX_CAMPAIGN_BYTES).map_err(|cause| CampaignError::Read {
             path: name_or_path.to_string(),
             cause,
         })?;
         Self::from_toml_str(&text, name_or_path)
     }
 
-    /// Parses, expands and validates campaign text; `origin` names it in errors.
+    /// Parses, expands and validates campaign text; `origin` names it in errors. Expansion is
+    /// linear in the number of runs, which is checked against [`MAX_RUNS`] first.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, CampaignError> {
         let invalid = |message: String| CampaignError::Invalid {
             origin: origin.to_string(),
@@ -338,9 +482,11 @@ impl Campaign {
                 "no [[cases]]: a campaign needs at least one case".into(),
             ));
         }
-        let mut runs = Vec::new();
-        let mut seen = std::collections::BTreeSet::new();
-        for (case_index, case) in file.cases.iter().enumerate() {
+        let counts = run_counts(&file.cases).map_err(invalid)?;
+        let mut runs = Vec::with_capacity(counts.iter().sum());
+        let mut seen = BTreeSet::new();
+        let mut ids = HashSet::with_capacity(runs.capacity());
+        for ((case_index, case), count) in file.cases.iter().enumerate().zip(counts) {
             let where_case = format!("case `{}`", case.name);
             if case.name.is_empty() || safe_name(&case.name) != case.name {
                 return Err(invalid(format!(
@@ -352,107 +498,23 @@ impl Campaign {
                     "{where_case}: a second case has this name"
                 )));
             }
-            let mut base = file.defaults.clone();
-            if let Some(profile) = &case.profile {
-                let Some(table) = file.profiles.get(profile) else {
-                    let known: Vec<&str> = file.profiles.keys().map(String::as_str).collect();
+            let axes = axes_of(case, &where_case).map_err(invalid)?;
+            let context = CaseContext {
+                origin,
+                campaign_seed: file.seed,
+                case_index,
+                case,
+                base: file.case_base(case, &where_case).map_err(invalid)?,
+            };
+            for index in 0..count {
+                let run = context.run(point_of(&axes, index)).map_err(invalid)?;
+                if !ids.insert(run.id.clone()) {
                     return Err(invalid(format!(
-                        "{where_case}: unknown profile `{profile}` (defined: {})",
-                        if known.is_empty() {
-                            "none".to_string()
-                        } else {
-                            known.join(", ")
-                        }
-                    )));
-                };
-                merge(&mut base, table);
-            }
-            merge(&mut base, &case.config);
-
-            let mut axes: Vec<(String, Vec<toml::Value>)> = Vec::new();
-            for (key, values) in &case.matrix {
-                let toml::Value::Array(list) = values else {
-                    return Err(invalid(format!(
-                        "{where_case}: matrix key \"{key}\" must be a list of values"
-                    )));
-                };
-                if list.is_empty() {
-                    return Err(invalid(format!(
-                        "{where_case}: matrix key \"{key}\" is an empty list: the matrix would \
-                         have no runs"
+                        "{where_case}: run id {} is not unique",
+                        run.id
                     )));
                 }
-                if key.split('.').count() != 2 {
-                    return Err(invalid(format!(
-                        "{where_case}: matrix key \"{key}\" must be SECTION.KEY, e.g. \
-                         \"controller.scheme\""
-                    )));
-                }
-                axes.push((key.clone(), list.clone()));
-            }
-
-            let total: usize = axes.iter().map(|(_, v)| v.len()).product();
-            for index in 0..total {
-                let mut point = Vec::with_capacity(axes.len());
-                let mut rest = index;
-                for (key, values) in axes.iter().rev() {
-                    point.push((key.clone(), values[rest % values.len()].clone()));
-                    rest /= values.len();
-                }
-                point.reverse();
-                let mut table = base.clone();
-                for (key, value) in &point {
-                    let (section, name) = key.split_once('.').expect("checked above");
-                    let entry = table
-                        .entry(section.to_string())
-                        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-                    let toml::Value::Table(section_table) = entry else {
-                        return Err(invalid(format!(
-                            "{where_case}: `{section}` is not a section"
-                        )));
-                    };
-                    section_table.insert(name.to_string(), value.clone());
-                }
-                let labels: Vec<String> = point.iter().map(|(_, v)| value_label(v)).collect();
-                let id = if labels.is_empty() {
-                    case.name.clone()
-                } else {
-                    safe_name(&format!("{}__{}", case.name, labels.join("_")))
-                };
-                let run_origin = format!("{origin}, {where_case}, run {id}");
-                let has_seed = matches!(table.get("run"), Some(toml::Value::Table(r)) if r.contains_key("seed"));
-                if !has_seed {
-                    let seed = derive_seed(file.seed, &id) >> 1; // TOML integers are i64
-                    let entry = table
-                        .entry("run".to_string())
-                        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-                    if let toml::Value::Table(run) = entry {
-                        run.insert("seed".into(), toml::Value::Integer(seed as i64));
-                    }
-                }
-                let config: Config =
-                    toml::Value::Table(table)
-                        .try_into()
-                        .map_err(|e: toml::de::Error| {
-                            invalid(format!("{where_case}, run {id}: {}", e.message()))
-                        })?;
-                let experiment = Experiment::from_config(&config, &run_origin).map_err(|e| {
-                    CampaignError::Invalid {
-                        origin: origin.to_string(),
-                        message: e.to_string(),
-                    }
-                })?;
-                if runs.iter().any(|r: &RunSpec| r.id == id) {
-                    return Err(invalid(format!("{where_case}: run id {id} is not unique")));
-                }
-                runs.push(RunSpec {
-                    id,
-                    case: case_index,
-                    case_name: case.name.clone(),
-                    point,
-                    config,
-                    experiment,
-                });
+                runs.push(run);
             }
         }
         let campaign = Self {
@@ -463,20 +525,23 @@ impl Campaign {
             results: file.results,
             runs,
         };
-        if campaign.results == ResultsKind::Faults {
-            if let Some(run) = campaign.runs.iter().find(|r| r.config.faults.is_empty()) {
-                return Err(invalid(format!(
+        campaign.check_tables().map_err(invalid)?;
+        Ok(campaign)
+    }
+
+    /// A faults campaign has faults in every run; every table picks one run per scheme.
+    fn check_tables(&self) -> Result<(), String> {
+        if self.results == ResultsKind::Faults {
+            if let Some(run) = self.runs.iter().find(|r| r.config.faults.is_empty()) {
+                return Err(format!(
                     "run {}: a faults campaign needs a [[faults]] entry in every run",
                     run.id
-                )));
+                ));
             }
         }
-        for table in &campaign.tables {
-            let Some(case) = campaign.cases.iter().position(|c| c.name == table.case) else {
-                return Err(invalid(format!(
-                    "table `{}`: no case `{}`",
-                    table.id, table.case
-                )));
+        for table in &self.tables {
+            let Some(case) = self.cases.iter().position(|c| c.name == table.case) else {
+                return Err(format!("table `{}`: no case `{}`", table.id, table.case));
             };
             let schemes: Vec<SchemeName> = table
                 .time_to_band_s
@@ -488,19 +553,19 @@ impl Campaign {
                 .copied()
                 .collect();
             for scheme in schemes {
-                let matches = campaign.table_runs(table, case, scheme);
+                let matches = self.table_runs(table, case, scheme);
                 if matches.len() != 1 {
-                    return Err(invalid(format!(
+                    return Err(format!(
                         "table `{}`: `where` picks {} runs of case `{}` for {} (needs exactly one)",
                         table.id,
                         matches.len(),
                         table.case,
                         name_of(&scheme)
-                    )));
+                    ));
                 }
             }
         }
-        Ok(campaign)
+        Ok(())
     }
 
     fn table_runs(&self, table: &TableSpec, case: usize, scheme: SchemeName) -> Vec<usize> {
