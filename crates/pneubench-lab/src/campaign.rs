@@ -31,11 +31,14 @@
 //! Everything is checked before any run starts: unknown keys, empty matrices, unknown schemes,
 //! presets or profiles, invalid values, tables that match no run.
 
-use pneubench_sim::config::{SchemeName, merge_tables, name_of, read_bounded};
+use pneubench_sim::config::{SchemeName, name_of, read_bounded};
 use pneubench_sim::{Config, Experiment, Outcome};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet, HashSet};
 use std::path::Path;
+
+mod expand;
+use expand::{CaseContext, axes_of, point_of, run_counts, safe_name};
 
 /// The built-in campaigns: name and TOML text.
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -246,37 +249,6 @@ pub struct RunResult {
     pub outcome: Outcome,
 }
 
-/// FNV-1a over the campaign seed and the run id.
-fn derive_seed(campaign_seed: u64, id: &str) -> u64 {
-    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
-    for byte in campaign_seed.to_le_bytes().iter().chain(id.as_bytes()) {
-        hash ^= u64::from(*byte);
-        hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    hash
-}
-
-fn value_label(value: &toml::Value) -> String {
-    match value {
-        toml::Value::String(s) => s.clone(),
-        toml::Value::Float(f) => format!("{f}"),
-        toml::Value::Integer(i) => format!("{i}"),
-        other => other.to_string(),
-    }
-}
-
-fn safe_name(text: &str) -> String {
-    text.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || "._-".contains(c) {
-                c
-            } else {
-                '-'
-            }
-        })
-        .collect()
-}
-
 fn values_equal(a: &toml::Value, b: &toml::Value) -> bool {
     let number = |v: &toml::Value| match v {
         toml::Value::Float(f) => Some(*f),
@@ -294,155 +266,6 @@ pub const MAX_RUNS: usize = 100_000;
 
 /// Largest campaign file, bytes.
 pub const MAX_CAMPAIGN_BYTES: u64 = 4 << 20;
-
-/// One axis of a case's matrix: the dotted key and its values.
-type Axis = (String, Vec<toml::Value>);
-
-impl CampaignFile {
-    /// The config under every run of `case`: `[defaults]`, its profile, its `config`.
-    fn case_base(&self, case: &CaseSpec, where_case: &str) -> Result<toml::Table, String> {
-        let mut base = self.defaults.clone();
-        if let Some(profile) = &case.profile {
-            let Some(table) = self.profiles.get(profile) else {
-                let known: Vec<&str> = self.profiles.keys().map(String::as_str).collect();
-                return Err(format!(
-                    "{where_case}: unknown profile `{profile}` (defined: {})",
-                    if known.is_empty() {
-                        "none".to_string()
-                    } else {
-                        known.join(", ")
-                    }
-                ));
-            };
-            merge_tables(&mut base, table);
-        }
-        merge_tables(&mut base, &case.config);
-        Ok(base)
-    }
-}
-
-/// The axes of a case's matrix, checked.
-fn axes_of(case: &CaseSpec, where_case: &str) -> Result<Vec<Axis>, String> {
-    let mut axes = Vec::with_capacity(case.matrix.len());
-    for (key, values) in &case.matrix {
-        let toml::Value::Array(list) = values else {
-            return Err(format!(
-                "{where_case}: matrix key \"{key}\" must be a list of values"
-            ));
-        };
-        if list.is_empty() {
-            return Err(format!(
-                "{where_case}: matrix key \"{key}\" is an empty list: the matrix would have no \
-                 runs"
-            ));
-        }
-        if key.split('.').count() != 2 {
-            return Err(format!(
-                "{where_case}: matrix key \"{key}\" must be SECTION.KEY, e.g. \
-                 \"controller.scheme\""
-            ));
-        }
-        axes.push((key.clone(), list.clone()));
-    }
-    Ok(axes)
-}
-
-/// The number of runs of every case, checked for overflow and against [`MAX_RUNS`] before
-/// any run is built.
-fn run_counts(cases: &[CaseSpec]) -> Result<Vec<usize>, String> {
-    let too_many = |what: String| {
-        format!(
-            "{what}: more than {MAX_RUNS} runs (the limit of one campaign); split it into \
-             several campaigns or shorten the matrix lists"
-        )
-    };
-    let mut counts = Vec::with_capacity(cases.len());
-    let mut total: usize = 0;
-    for case in cases {
-        let mut count: usize = 1;
-        for values in case.matrix.values() {
-            let len = values.as_array().map_or(1, Vec::len);
-            count = count
-                .checked_mul(len)
-                .filter(|c| *c <= MAX_RUNS)
-                .ok_or_else(|| too_many(format!("case `{}`: its matrix has", case.name)))?;
-        }
-        total = total
-            .checked_add(count)
-            .filter(|t| *t <= MAX_RUNS)
-            .ok_or_else(|| too_many("the cases together have".into()))?;
-        counts.push(count);
-    }
-    Ok(counts)
-}
-
-/// Matrix point `index` of `axes`, the last axis varying fastest.
-fn point_of(axes: &[Axis], index: usize) -> Vec<(String, toml::Value)> {
-    let mut point = Vec::with_capacity(axes.len());
-    let mut rest = index;
-    for (key, values) in axes.iter().rev() {
-        point.push((key.clone(), values[rest % values.len()].clone()));
-        rest /= values.len();
-    }
-    point.reverse();
-    point
-}
-
-/// What every run of a case shares.
-struct CaseContext<'a> {
-    origin: &'a str,
-    campaign_seed: u64,
-    case_index: usize,
-    case: &'a CaseSpec,
-    base: toml::Table,
-}
-
-impl CaseContext<'_> {
-    /// The run at one matrix point.
-    fn run(&self, point: Vec<(String, toml::Value)>) -> Result<RunSpec, String> {
-        let where_case = format!("case `{}`", self.case.name);
-        let mut table = self.base.clone();
-        for (key, value) in &point {
-            let (section, name) = key.split_once('.').expect("checked by axes_of");
-            let entry = table
-                .entry(section.to_string())
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-            let toml::Value::Table(section_table) = entry else {
-                return Err(format!("{where_case}: `{section}` is not a section"));
-            };
-            section_table.insert(name.to_string(), value.clone());
-        }
-        let labels: Vec<String> = point.iter().map(|(_, v)| value_label(v)).collect();
-        let id = if labels.is_empty() {
-            self.case.name.clone()
-        } else {
-            safe_name(&format!("{}__{}", self.case.name, labels.join("_")))
-        };
-        let has_seed =
-            matches!(table.get("run"), Some(toml::Value::Table(r)) if r.contains_key("seed"));
-        if !has_seed {
-            let seed = derive_seed(self.campaign_seed, &id) >> 1; // TOML integers are i64
-            let entry = table
-                .entry("run".to_string())
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-            if let toml::Value::Table(run) = entry {
-                run.insert("seed".into(), toml::Value::Integer(seed as i64));
-            }
-        }
-        let run_origin = format!("{}, {where_case}, run {id}", self.origin);
-        let config = Config::from_table(table, &run_origin).map_err(|e| e.to_string())?;
-        let experiment =
-            Experiment::from_config(&config, &run_origin).map_err(|e| e.to_string())?;
-        Ok(RunSpec {
-            id,
-            case: self.case_index,
-            case_name: self.case.name.clone(),
-            point,
-            config,
-            experiment,
-        })
-    }
-}
 
 impl Campaign {
     /// Loads a built-in campaign by name, or a campaign file by path (at most
