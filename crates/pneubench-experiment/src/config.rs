@@ -68,7 +68,7 @@ pub enum ConfigError {
     /// The TOML is malformed, has an unknown key or a value of the wrong type.
     #[error("invalid config {origin}: {message}")]
     Parse {
-        /// The file (or "<inline>").
+        /// The file (or `"<inline>"`).
         origin: String,
         /// toml's message, with line, column and the accepted keys or values.
         message: String,
@@ -76,7 +76,7 @@ pub enum ConfigError {
     /// A value is out of range.
     #[error("invalid config {origin}: [{section}] {key} = {value}: expected {accepted}")]
     Invalid {
-        /// The file (or "<inline>").
+        /// The file (or `"<inline>"`).
         origin: String,
         /// Section name.
         section: &'static str,
@@ -162,7 +162,7 @@ fn parse_error(origin: &str, message: String) -> ConfigError {
 }
 
 impl Config {
-    /// Parses TOML text; `origin` names it in errors (a path or "<inline>"). A `[plant] rig`
+    /// Parses TOML text; `origin` names it in errors (a path or `"<inline>"`). A `[plant] rig`
     /// is resolved.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
         // Parsed as a config first, so that errors carry toml's line and column.

@@ -1,5 +1,11 @@
-//! The tracking function of an experiment, owning its points (the core's [`Trajectory`] borrows
-//! them).
+//! The tracking function of an experiment, owning its points.
+//!
+//! The core's [`Trajectory`] is the one definition of the tracking functions (their equations,
+//! sampling and derivatives); it borrows a point list because the core has no heap (the
+//! firmware keeps its points in a fixed array and lends a slice). An experiment read from a
+//! config must own its points, so this type holds the same parameters with a `Vec`, is built
+//! directly from `[trajectory]`, and has one conversion, [`OwnedTrajectory::as_core`], a
+//! borrow that copies nothing but the scalars: every use samples through the core's type.
 
 use pneubench_core::{Trajectory, TrajectoryPoint};
 

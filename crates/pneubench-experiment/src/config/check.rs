@@ -6,7 +6,7 @@ use super::ConfigError;
 /// Names the file in every error it builds.
 #[derive(Debug, Clone, Copy)]
 pub struct Check<'a> {
-    /// The file (or "<inline>").
+    /// The file (or `"<inline>"`).
     pub origin: &'a str,
 }
 
