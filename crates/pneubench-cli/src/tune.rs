@@ -4,9 +4,16 @@
 use crate::output::{Format, write_atomically};
 use anyhow::Context;
 use pneubench_lab::tune::{Budget, Tuner};
-use pneubench_sim::config::SchemeName;
+use pneubench_sim::config::{MAX_CONFIG_BYTES, SchemeName, read_bounded};
 use std::io::IsTerminal;
 use std::path::PathBuf;
+
+/// Most particles of the swarm.
+const MAX_PARTICLES: usize = 10_000;
+/// Most iterations of the swarm.
+const MAX_ITERATIONS: u64 = 100_000;
+/// Most candidates (particles times iterations plus one) of one tuning.
+const MAX_CANDIDATES: u64 = 1_000_000;
 
 /// Arguments of `tune`.
 #[derive(Debug, clap::Args)]
@@ -45,17 +52,34 @@ enum SchemeArg {
 
 /// Runs `tune`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::ensure!(args.particles >= 2, "--particles must be at least 2");
+    anyhow::ensure!(
+        (2..=MAX_PARTICLES).contains(&args.particles),
+        "--particles {}: expected 2 to {MAX_PARTICLES}",
+        args.particles
+    );
+    anyhow::ensure!(
+        args.iterations <= MAX_ITERATIONS,
+        "--iterations {}: expected at most {MAX_ITERATIONS}",
+        args.iterations
+    );
+    let candidates = (args.particles as u64).saturating_mul(args.iterations + 1);
+    anyhow::ensure!(
+        candidates <= MAX_CANDIDATES,
+        "--particles {} --iterations {}: {candidates} candidates, more than the limit of \
+         {MAX_CANDIDATES} (each runs every case)",
+        args.particles,
+        args.iterations
+    );
     let scheme = match args.scheme {
         SchemeArg::Smc1 => SchemeName::Smc1,
         SchemeArg::Smc2 => SchemeName::Smc2,
         SchemeArg::Smc3 => SchemeName::Smc3,
     };
-    let config_text = std::fs::read_to_string(&args.config)
+    let config_text = read_bounded(&args.config, MAX_CONFIG_BYTES)
         .with_context(|| format!("cannot read config {}", args.config.display()))?;
     let (cases_text, cases_origin) = match &args.cases {
         Some(path) => (
-            std::fs::read_to_string(path)
+            read_bounded(path, pneubench_lab::campaign::MAX_CAMPAIGN_BYTES)
                 .with_context(|| format!("cannot read cases {}", path.display()))?,
             path.display().to_string(),
         ),

@@ -127,3 +127,36 @@ fn campaign_dump_writes_a_builtin_campaign_to_start_from() {
     let output = pneubench(&["campaign", "nope", "--dump", file.to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&output.stderr).contains("built-in: thesis, faults"));
 }
+
+#[test]
+fn tune_budgets_are_bounded() {
+    let dir = scratch("tune-budget");
+    let rig = write(&dir, "rig.toml", "[run]\nduration_s = 0.2\n");
+    let out = dir.join("gains.toml");
+    for (args, expected) in [
+        (vec!["--particles", "1000000000"], "expected 2 to 10000"),
+        (
+            vec!["--iterations", "18446744073709551615"],
+            "at most 100000",
+        ),
+        (
+            vec!["--particles", "10000", "--iterations", "100000"],
+            "more than the limit",
+        ),
+    ] {
+        let mut all = vec![
+            "tune",
+            &rig,
+            "--scheme",
+            "smc1",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        all.extend(args);
+        let output = pneubench(&all);
+        assert!(!output.status.success());
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(stderr.contains(expected), "{stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}
