@@ -8,6 +8,20 @@
 //!
 //! It depends on `pneubench-core` only, so a host talking to a real board can use it without
 //! linking the simulator.
+//!
+//! ```
+//! use pneubench_experiment::{Config, Resolved};
+//! let config = Config::from_toml_str(
+//!     "[plant]\nrig = \"thesis_chapter_5\"\n[controller]\nscheme = \"smc3\"\n",
+//!     "<inline>",
+//! )
+//! .unwrap();
+//! let run = Resolved::from_config(&config, "<inline>").unwrap();
+//! assert_eq!(run.law.gains.k, 110.0); // Table 4.1, scheme 3
+//! assert_eq!(run.periods, 2000);
+//! let bad = Config::from_toml_str("[controller]\nscheme = \"smc1\"\nexponent = nan\n", "x");
+//! assert!(Resolved::from_config(&bad.unwrap(), "x").is_err()); // unused by smc1, still checked
+//! ```
 
 pub mod config;
 pub mod metrics;
