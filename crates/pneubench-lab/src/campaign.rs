@@ -31,11 +31,14 @@
 //! Everything is checked before any run starts: unknown keys, empty matrices, unknown schemes,
 //! presets or profiles, invalid values, tables that match no run.
 
-use pneubench_sim::config::{SchemeName, name_of};
+use pneubench_sim::config::{SchemeName, name_of, read_bounded};
 use pneubench_sim::{Config, Experiment, Outcome};
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet, HashSet};
 use std::path::Path;
+
+mod expand;
+use expand::{CaseContext, axes_of, point_of, run_counts, safe_name};
 
 /// The built-in campaigns: name and TOML text.
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -246,50 +249,6 @@ pub struct RunResult {
     pub outcome: Outcome,
 }
 
-fn merge(base: &mut toml::Table, over: &toml::Table) {
-    for (key, value) in over {
-        match (base.get_mut(key), value) {
-            (Some(toml::Value::Table(inner)), toml::Value::Table(over_inner)) => {
-                merge(inner, over_inner)
-            }
-            _ => {
-                base.insert(key.clone(), value.clone());
-            }
-        }
-    }
-}
-
-/// FNV-1a over the campaign seed and the run id.
-fn derive_seed(campaign_seed: u64, id: &str) -> u64 {
-    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
-    for byte in campaign_seed.to_le_bytes().iter().chain(id.as_bytes()) {
-        hash ^= u64::from(*byte);
-        hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    hash
-}
-
-fn value_label(value: &toml::Value) -> String {
-    match value {
-        toml::Value::String(s) => s.clone(),
-        toml::Value::Float(f) => format!("{f}"),
-        toml::Value::Integer(i) => format!("{i}"),
-        other => other.to_string(),
-    }
-}
-
-fn safe_name(text: &str) -> String {
-    text.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || "._-".contains(c) {
-                c
-            } else {
-                '-'
-            }
-        })
-        .collect()
-}
-
 fn values_equal(a: &toml::Value, b: &toml::Value) -> bool {
     let number = |v: &toml::Value| match v {
         toml::Value::Float(f) => Some(*f),
@@ -302,8 +261,15 @@ fn values_equal(a: &toml::Value, b: &toml::Value) -> bool {
     }
 }
 
+/// Most runs a campaign may expand to (all cases together).
+pub const MAX_RUNS: usize = 100_000;
+
+/// Largest campaign file, bytes.
+pub const MAX_CAMPAIGN_BYTES: u64 = 4 << 20;
+
 impl Campaign {
-    /// Loads a built-in campaign by name, or a campaign file by path.
+    /// Loads a built-in campaign by name, or a campaign file by path (at most
+    /// [`MAX_CAMPAIGN_BYTES`]).
     pub fn load(name_or_path: &str) -> Result<Self, CampaignError> {
         if let Some(text) = builtin(name_or_path) {
             return Self::from_toml_str(text, name_or_path);
@@ -319,14 +285,15 @@ impl Campaign {
                 ),
             });
         }
-        let text = std::fs::read_to_string(path).map_err(|cause| CampaignError::Read {
+        let text = read_bounded(path, MAX_CAMPAIGN_BYTES).map_err(|cause| CampaignError::Read {
             path: name_or_path.to_string(),
             cause,
         })?;
         Self::from_toml_str(&text, name_or_path)
     }
 
-    /// Parses, expands and validates campaign text; `origin` names it in errors.
+    /// Parses, expands and validates campaign text; `origin` names it in errors. Expansion is
+    /// linear in the number of runs, which is checked against [`MAX_RUNS`] first.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, CampaignError> {
         let invalid = |message: String| CampaignError::Invalid {
             origin: origin.to_string(),
@@ -338,9 +305,11 @@ impl Campaign {
                 "no [[cases]]: a campaign needs at least one case".into(),
             ));
         }
-        let mut runs = Vec::new();
-        let mut seen = std::collections::BTreeSet::new();
-        for (case_index, case) in file.cases.iter().enumerate() {
+        let counts = run_counts(&file.cases).map_err(invalid)?;
+        let mut runs = Vec::with_capacity(counts.iter().sum());
+        let mut seen = BTreeSet::new();
+        let mut ids = HashSet::with_capacity(runs.capacity());
+        for ((case_index, case), count) in file.cases.iter().enumerate().zip(counts) {
             let where_case = format!("case `{}`", case.name);
             if case.name.is_empty() || safe_name(&case.name) != case.name {
                 return Err(invalid(format!(
@@ -352,107 +321,23 @@ impl Campaign {
                     "{where_case}: a second case has this name"
                 )));
             }
-            let mut base = file.defaults.clone();
-            if let Some(profile) = &case.profile {
-                let Some(table) = file.profiles.get(profile) else {
-                    let known: Vec<&str> = file.profiles.keys().map(String::as_str).collect();
+            let axes = axes_of(case, &where_case).map_err(invalid)?;
+            let context = CaseContext {
+                origin,
+                campaign_seed: file.seed,
+                case_index,
+                case,
+                base: file.case_base(case, &where_case).map_err(invalid)?,
+            };
+            for index in 0..count {
+                let run = context.run(point_of(&axes, index)).map_err(invalid)?;
+                if !ids.insert(run.id.clone()) {
                     return Err(invalid(format!(
-                        "{where_case}: unknown profile `{profile}` (defined: {})",
-                        if known.is_empty() {
-                            "none".to_string()
-                        } else {
-                            known.join(", ")
-                        }
-                    )));
-                };
-                merge(&mut base, table);
-            }
-            merge(&mut base, &case.config);
-
-            let mut axes: Vec<(String, Vec<toml::Value>)> = Vec::new();
-            for (key, values) in &case.matrix {
-                let toml::Value::Array(list) = values else {
-                    return Err(invalid(format!(
-                        "{where_case}: matrix key \"{key}\" must be a list of values"
-                    )));
-                };
-                if list.is_empty() {
-                    return Err(invalid(format!(
-                        "{where_case}: matrix key \"{key}\" is an empty list: the matrix would \
-                         have no runs"
+                        "{where_case}: run id {} is not unique",
+                        run.id
                     )));
                 }
-                if key.split('.').count() != 2 {
-                    return Err(invalid(format!(
-                        "{where_case}: matrix key \"{key}\" must be SECTION.KEY, e.g. \
-                         \"controller.scheme\""
-                    )));
-                }
-                axes.push((key.clone(), list.clone()));
-            }
-
-            let total: usize = axes.iter().map(|(_, v)| v.len()).product();
-            for index in 0..total {
-                let mut point = Vec::with_capacity(axes.len());
-                let mut rest = index;
-                for (key, values) in axes.iter().rev() {
-                    point.push((key.clone(), values[rest % values.len()].clone()));
-                    rest /= values.len();
-                }
-                point.reverse();
-                let mut table = base.clone();
-                for (key, value) in &point {
-                    let (section, name) = key.split_once('.').expect("checked above");
-                    let entry = table
-                        .entry(section.to_string())
-                        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-                    let toml::Value::Table(section_table) = entry else {
-                        return Err(invalid(format!(
-                            "{where_case}: `{section}` is not a section"
-                        )));
-                    };
-                    section_table.insert(name.to_string(), value.clone());
-                }
-                let labels: Vec<String> = point.iter().map(|(_, v)| value_label(v)).collect();
-                let id = if labels.is_empty() {
-                    case.name.clone()
-                } else {
-                    safe_name(&format!("{}__{}", case.name, labels.join("_")))
-                };
-                let run_origin = format!("{origin}, {where_case}, run {id}");
-                let has_seed = matches!(table.get("run"), Some(toml::Value::Table(r)) if r.contains_key("seed"));
-                if !has_seed {
-                    let seed = derive_seed(file.seed, &id) >> 1; // TOML integers are i64
-                    let entry = table
-                        .entry("run".to_string())
-                        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-                    if let toml::Value::Table(run) = entry {
-                        run.insert("seed".into(), toml::Value::Integer(seed as i64));
-                    }
-                }
-                let config: Config =
-                    toml::Value::Table(table)
-                        .try_into()
-                        .map_err(|e: toml::de::Error| {
-                            invalid(format!("{where_case}, run {id}: {}", e.message()))
-                        })?;
-                let experiment = Experiment::from_config(&config, &run_origin).map_err(|e| {
-                    CampaignError::Invalid {
-                        origin: origin.to_string(),
-                        message: e.to_string(),
-                    }
-                })?;
-                if runs.iter().any(|r: &RunSpec| r.id == id) {
-                    return Err(invalid(format!("{where_case}: run id {id} is not unique")));
-                }
-                runs.push(RunSpec {
-                    id,
-                    case: case_index,
-                    case_name: case.name.clone(),
-                    point,
-                    config,
-                    experiment,
-                });
+                runs.push(run);
             }
         }
         let campaign = Self {
@@ -463,20 +348,23 @@ impl Campaign {
             results: file.results,
             runs,
         };
-        if campaign.results == ResultsKind::Faults {
-            if let Some(run) = campaign.runs.iter().find(|r| r.config.faults.is_empty()) {
-                return Err(invalid(format!(
+        campaign.check_tables().map_err(invalid)?;
+        Ok(campaign)
+    }
+
+    /// A faults campaign has faults in every run; every table picks one run per scheme.
+    fn check_tables(&self) -> Result<(), String> {
+        if self.results == ResultsKind::Faults {
+            if let Some(run) = self.runs.iter().find(|r| r.config.faults.is_empty()) {
+                return Err(format!(
                     "run {}: a faults campaign needs a [[faults]] entry in every run",
                     run.id
-                )));
+                ));
             }
         }
-        for table in &campaign.tables {
-            let Some(case) = campaign.cases.iter().position(|c| c.name == table.case) else {
-                return Err(invalid(format!(
-                    "table `{}`: no case `{}`",
-                    table.id, table.case
-                )));
+        for table in &self.tables {
+            let Some(case) = self.cases.iter().position(|c| c.name == table.case) else {
+                return Err(format!("table `{}`: no case `{}`", table.id, table.case));
             };
             let schemes: Vec<SchemeName> = table
                 .time_to_band_s
@@ -488,19 +376,19 @@ impl Campaign {
                 .copied()
                 .collect();
             for scheme in schemes {
-                let matches = campaign.table_runs(table, case, scheme);
+                let matches = self.table_runs(table, case, scheme);
                 if matches.len() != 1 {
-                    return Err(invalid(format!(
+                    return Err(format!(
                         "table `{}`: `where` picks {} runs of case `{}` for {} (needs exactly one)",
                         table.id,
                         matches.len(),
                         table.case,
                         name_of(&scheme)
-                    )));
+                    ));
                 }
             }
         }
-        Ok(campaign)
+        Ok(())
     }
 
     fn table_runs(&self, table: &TableSpec, case: usize, scheme: SchemeName) -> Vec<usize> {
