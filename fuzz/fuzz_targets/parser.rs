@@ -3,7 +3,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use pneubench_core::bowler::{Frame, Framing, MAX_FRAME_LEN, Parser};
+use pneubench_protocol::{Frame, Framing, MAX_FRAME_LEN, Parser};
 
 fuzz_target!(|data: &[u8]| {
     for framing in [Framing::Legacy, Framing::WithDataChecksum] {

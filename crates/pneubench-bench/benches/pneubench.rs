@@ -109,19 +109,24 @@ impl pneubench_core::board::LockValve for StubDevices {
 }
 
 fn protocol(c: &mut Criterion) {
-    use pneubench_core::bowler::{Frame, Framing, MAX_FRAME_LEN, Parser};
+    use pneubench_protocol::{Framing, MAX_FRAME_LEN, Parser, Request, StreamMode, WireSample};
     let experiment = experiment(REALISTIC_2S);
     let board = experiment.board_loop(2000.0 / 0.0254);
-    let mut firmware = pneubench_core::firmware::Firmware::new([1; 6], board, 12_700_000);
-    let mut stream = Frame::new([1; 6], pneubench_core::bowler::Method::Post, *b"strm");
-    stream.set_args(&[2, 0, 1]).unwrap();
+    let mut firmware = pneubench_firmware::Firmware::new([1; 6], board, 12_700_000);
+    let stream = Request::SetStream {
+        mode: StreamMode::Asynchronous,
+        decimation: 1,
+    }
+    .encode([1; 6])
+    .unwrap();
     firmware.handle(&stream).expect("strm answered");
     firmware.board.start();
     let trajectory = experiment.trajectory.as_core();
     let mut devices = StubDevices(0);
     let sample = firmware.board.tick(&trajectory, &mut devices);
-    let mut frame = Frame::new([1; 6], pneubench_core::bowler::Method::Async, *b"smpl");
-    pneubench_core::firmware::write_sample(&mut frame, &sample).unwrap();
+    let frame = WireSample::from_sample(0, &sample)
+        .async_frame([1; 6])
+        .unwrap();
     let mut bytes = [0u8; MAX_FRAME_LEN];
     let n = frame.encode(Framing::WithDataChecksum, &mut bytes).unwrap();
 

@@ -1,6 +1,6 @@
 //! # pneubench-board
 //!
-//! The emulated servo board: the core's [`Firmware`] (board loop, trajectory buffer, Bowler
+//! The emulated servo board: the [`Firmware`] (board loop, trajectory buffer, Bowler
 //! RPC server) ticking on the [`SimulatedRig`], served over any [`Link`].
 //!
 //! The plant advances in control ticks, never in wall time. Pacing decides only when a tick
@@ -16,10 +16,10 @@
 //!
 //! Between ticks the board reads whatever bytes have arrived and answers every complete frame.
 
-use pneubench_core::bowler::{Frame, Framing, MAX_FRAME_LEN, Method, Parser};
-use pneubench_core::firmware::{Firmware, StreamMode, TimingReport};
+use pneubench_firmware::{Firmware, StreamMode, TimingReport};
 use pneubench_link::{Link, is_timeout};
 use pneubench_plant::SimulatedRig;
+use pneubench_protocol::{Frame, Framing, MAX_FRAME_LEN, Method, Parser};
 use pneubench_sim::Experiment;
 use std::io;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -109,6 +109,8 @@ pub struct Emulator {
     pub firmware: Firmware,
     /// The simulated rig under it.
     pub rig: SimulatedRig,
+    /// The rig as built, restored on a reset (`rset`).
+    initial_rig: SimulatedRig,
     framing: Framing,
     pace: Pace,
     lateness: Lateness,
@@ -124,6 +126,7 @@ impl Emulator {
         let pm_per_count = (1e12 / counts_per_m).round() as i32;
         Self {
             firmware: Firmware::new(DEFAULT_MAC, board, pm_per_count),
+            initial_rig: rig.clone(),
             rig,
             framing,
             pace,
@@ -170,6 +173,10 @@ impl Emulator {
         }
         if let Some(reply) = self.firmware.handle(request) {
             self.send(link, &reply)?;
+        }
+        if self.firmware.take_reset_request() {
+            // The emulator's homing step: the rig as built, at rest at its initial position.
+            self.rig = self.initial_rig.clone();
         }
         Ok(())
     }

@@ -2,8 +2,9 @@
 //! firmware's answers to the reference core RPCs.
 
 use pneubench_board::{Emulator, Pace};
-use pneubench_core::bowler::{Framing, Method};
+use pneubench_core::supervisor::FaultCode;
 use pneubench_host::{Client, HostError, Streaming};
+use pneubench_protocol::{AxisState, Framing, Method};
 use pneubench_sim::{Config, Experiment};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -98,14 +99,15 @@ fn core_namespaces_and_errors() {
         );
         assert_eq!(
             client.namespaces().unwrap(),
-            ["bcs.core.*;0.3;;", "bcs.rpc.*;0.3;;", "pnb.bench.*;0.1;;"]
+            ["bcs.core.*;0.3;;", "bcs.rpc.*;0.3;;", "pnb.bench.*;0.2;;"]
         );
         let rpc = client.call(Method::Get, b"_rpc", &[2, 0]).unwrap();
-        assert_eq!(&rpc.args()[..3], &[2, 0, 17]);
+        assert_eq!(&rpc.args()[..3], &[2, 0, 19]);
         assert_eq!(&rpc.args()[3..7], b"info");
         assert_eq!(rpc.id, 1, "answered by namespace 1");
         let args = client.call(Method::Get, b"args", &[2, 3]).unwrap();
-        assert_eq!(args.args(), &[2, 3, 0x20, 1, 8, 0x20, 1, 8]); // schm: POST [I08] -> POST [I08]
+        // schm: POST [I08 axis, I08 scheme] -> POST [I08 axis, I08 scheme]
+        assert_eq!(args.args(), &[2, 3, 0x20, 2, 8, 8, 0x20, 2, 8, 8]);
         let refused = |r: Result<_, HostError>| match r {
             Err(HostError::Refused { zone, section, .. }) => (zone, section),
             other => panic!("not refused: {other:?}"),
@@ -133,20 +135,39 @@ fn core_namespaces_and_errors() {
             refused(client.call(Method::Other(0x55), b"_png", &[])),
             (0, 0x7f)
         );
-        assert_eq!(refused(client.call(Method::Post, b"schm", &[9])), (0x50, 2));
         assert_eq!(
-            refused(client.call(Method::Post, b"gain", &[1, 2])),
+            refused(client.call(Method::Post, b"schm", &[0, 9])),
+            (0x50, 2)
+        );
+        assert_eq!(
+            refused(client.call(Method::Post, b"gain", &[0, 1, 2])),
             (0x50, 1)
         );
+        // Over-long arguments are refused too.
+        assert_eq!(
+            refused(client.call(Method::Post, b"schm", &[0, 1, 0])),
+            (0x50, 1)
+        );
+        // Only axis 0 exists.
+        assert_eq!(
+            refused(client.call(Method::Post, b"schm", &[1, 1])),
+            (0x50, 6)
+        );
         // Running: configuration is refused until stopped.
-        client.call(Method::Post, b"strt", &[]).unwrap();
-        assert_eq!(refused(client.call(Method::Post, b"schm", &[1])), (0x50, 3));
-        client.call(Method::Critical, b"abrt", &[]).unwrap();
-        let status = client.status().unwrap();
-        assert_eq!((status.state, status.fault_code), (2, 1));
-        assert_eq!(refused(client.call(Method::Post, b"strt", &[])), (0x50, 4));
-        client.call(Method::Post, b"clrf", &[]).unwrap();
-        assert_eq!(client.status().unwrap().state, 0);
+        client.start(0).unwrap();
+        assert_eq!(
+            refused(client.call(Method::Post, b"schm", &[0, 1])),
+            (0x50, 3)
+        );
+        client.abort().unwrap();
+        let status = client.status(0).unwrap();
+        assert_eq!(
+            (status.state, status.fault),
+            (AxisState::Fault, FaultCode::Aborted)
+        );
+        assert_eq!(refused(client.call(Method::Post, b"strt", &[0])), (0x50, 4));
+        client.clear_fault(0).unwrap();
+        assert_eq!(client.status(0).unwrap().state, AxisState::Idle);
     });
 }
 
@@ -195,7 +216,7 @@ fn garbage_then_reply() {
     let (host_end, mut board_end) = pneubench_link::memory_pair();
     let mut client = Client::new(host_end, Framing::WithDataChecksum);
     let responder = std::thread::spawn(move || {
-        let mut reply = pneubench_core::bowler::Frame::new([1; 6], Method::Post, *b"_png");
+        let mut reply = pneubench_protocol::Frame::new([1; 6], Method::Post, *b"_png");
         reply.upstream = true;
         let mut bytes = [0u8; 64];
         let n = reply.encode(Framing::WithDataChecksum, &mut bytes).unwrap();

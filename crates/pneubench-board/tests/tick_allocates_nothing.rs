@@ -38,7 +38,7 @@ fn board_tick_and_firmware_tick_do_not_allocate() {
     let mut board: BoardLoop = experiment.board_loop(rig.counts_per_m());
     let trajectory = experiment.trajectory.as_core();
     board.start();
-    let mut firmware = pneubench_core::firmware::Firmware::new([0; 6], board, 12_700_000);
+    let mut firmware = pneubench_firmware::Firmware::new([0; 6], board, 12_700_000);
     let before = ALLOCATIONS.load(Ordering::Relaxed);
     for _ in 0..2000 {
         let sample = board.tick(&trajectory, &mut rig);

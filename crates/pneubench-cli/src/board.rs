@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use pneubench_board::{Emulator, Ended, Pace};
-use pneubench_core::bowler::Framing;
+use pneubench_protocol::Framing;
 use pneubench_sim::{Config, Experiment};
 use std::io::Write;
 use std::path::PathBuf;

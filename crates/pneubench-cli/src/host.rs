@@ -1,12 +1,19 @@
-//! `pneubench host --connect URL (run CONFIG.toml --out DIR [--format json] | ping | status)`.
+//! `pneubench host --connect URL (run CONFIG.toml --out DIR [--format json] | ping | status |
+//! clear | stop | abort | reset)`.
 
 use crate::board::FramingArg;
 use crate::output::{Format, create_dir, write_atomically};
 use anyhow::Context;
-use pneubench_host::{Client, Streaming};
-use pneubench_sim::Experiment;
-use std::path::PathBuf;
+use pneubench_core::supervisor::FaultCode;
+use pneubench_host::{Client, HostRun, ModelSource, RunOptions, Streaming};
+use pneubench_protocol::AxisState;
+use pneubench_protocol::fault::Described;
+use pneubench_sim::{Config, Experiment};
+use std::path::{Path, PathBuf};
 use std::time::Duration;
+
+/// The axis the commands act on (today's board has one).
+const AXIS: u8 = 0;
 
 /// Arguments of `host`.
 #[derive(Debug, clap::Args)]
@@ -30,7 +37,10 @@ pub struct Args {
 /// What to do with the board.
 #[derive(Debug, clap::Subcommand)]
 enum Action {
-    /// Configure the board from CONFIG, run the trajectory, write trace.csv and metrics.json.
+    /// Reset the board's axis (its rig back to the initial state), configure it from CONFIG,
+    /// run the trajectory, write trace.csv and metrics.json. CONFIG's [plant] is not the
+    /// board's rig (a warning says so); the law's model comes from CONFIG's [controller]
+    /// model_* keys, or else from the board's default model.
     Run {
         /// The experiment ([controller], [trajectory], [run], [metrics]).
         config: PathBuf,
@@ -49,8 +59,17 @@ enum Action {
     },
     /// Ping the board and list its namespaces.
     Ping,
-    /// The board's state, faults and loop timing.
+    /// The board's state, latched fault (in words, with its time) and loop timing.
     Status,
+    /// Clear a latched fault.
+    Clear,
+    /// Stop the run; the valves vent.
+    Stop,
+    /// Abort: valves vented, rod lock engaged, fault `aborted` latched.
+    Abort,
+    /// Reset: stop, clear the run state and put the rig back to its initial state (the
+    /// emulator restores its rig; a real board homes). Refused while a fault is latched.
+    Reset,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -66,38 +85,61 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut client = Client::new(link, args.framing.framing());
     client.timeout = timeout;
     client.attempts = args.attempts;
+    let url = &args.connect;
     match args.action {
         Action::Ping => {
-            client
-                .ping()
-                .with_context(|| format!("pinging {}", args.connect))?;
+            client.ping().with_context(|| format!("pinging {url}"))?;
             let namespaces = client.namespaces()?;
-            println!(
-                "{} answers; namespaces: {}",
-                args.connect,
-                namespaces.join(" ")
-            );
+            println!("{url} answers; namespaces: {}", namespaces.join(" "));
         }
         Action::Status => {
             let s = client
-                .status()
-                .with_context(|| format!("asking {} for its status", args.connect))?;
+                .status(AXIS)
+                .with_context(|| format!("asking {url} for its status"))?;
+            let period_s = client.info(AXIS)?.period_s().unwrap_or(0.0);
             let state = match s.state {
-                0 => "idle",
-                1 => "running",
-                2 => "fault",
-                _ => "unknown",
+                AxisState::Idle => "idle",
+                AxisState::Running => "running",
+                AxisState::Fault => "fault",
+            };
+            let fault = match (s.fault, s.fault_tick) {
+                (FaultCode::None, _) => "no fault".to_string(),
+                (code, Some(tick)) => format!(
+                    "fault {} at tick {tick} ({:.3} s); valves vented, rod lock engaged",
+                    Described(code),
+                    f64::from(tick) * period_s
+                ),
+                (code, None) => {
+                    format!("fault {}; valves vented, rod lock engaged", Described(code))
+                }
             };
             println!(
-                "state {state}, tick {}, fault code {}, lateness p50 {} us, p99 {} us, max {} us, {} overruns, {} samples streamed",
+                "state {state}, tick {}, {fault}, lateness p50 {} us, p99 {} us, max {} us, {} overruns, {} samples streamed",
                 s.tick,
-                s.fault_code,
                 s.lateness_p50_us,
                 s.lateness_p99_us,
                 s.lateness_max_us,
                 s.overruns,
                 s.samples_sent
             );
+        }
+        Action::Clear => match client.clear_latched_fault(AXIS)? {
+            Some(code) => println!("cleared fault {}", Described(code)),
+            None => println!("no fault was latched"),
+        },
+        Action::Stop => {
+            client.stop(AXIS)?;
+            println!("stopped; the valves vent");
+        }
+        Action::Abort => {
+            client.abort()?;
+            println!("aborted: valves vented, rod lock engaged, fault `aborted` latched");
+        }
+        Action::Reset => {
+            client
+                .reset(AXIS)
+                .with_context(|| format!("resetting {url}"))?;
+            println!("reset: run state cleared, the rig back to its initial state");
         }
         Action::Run {
             config,
@@ -106,47 +148,114 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             stream,
             decimation,
         } => {
-            let experiment = Experiment::from_path(&config)?;
             anyhow::ensure!(decimation > 0, "--decimation must be at least 1");
             let streaming = match stream {
                 StreamArg::Async => Streaming::Asynchronous { decimation },
                 StreamArg::Sync => Streaming::Synchronous,
             };
-            let result = pneubench_host::run(&mut client, &experiment, streaming)
-                .with_context(|| format!("running {} on {}", config.display(), args.connect))?;
-            create_dir(&out)?;
-            let mut csv = Vec::new();
-            {
-                let mut writer = pneubench_sim::trace::csv_writer(&mut csv);
-                result
-                    .trace
-                    .write_to(&mut writer)
-                    .context("cannot format the trace")?;
-                writer.flush()?;
-            }
-            write_atomically(&out.join("trace.csv"), &csv)?;
-            write_atomically(
-                &out.join("metrics.json"),
-                (serde_json::to_string_pretty(&result.metrics)? + "\n").as_bytes(),
-            )?;
-            match format {
-                Format::Json => println!("{}", serde_json::to_string(&result.metrics)?),
-                Format::Text => {
-                    let m = &result.metrics;
-                    println!(
-                        "{} samples ({} lost, {} duplicated, {} reordered); time_to_band_s {}; overshoot_mm {}; sse_mm {}",
-                        result.trace.rows.len(),
-                        result.lost,
-                        result.duplicated,
-                        result.reordered,
-                        m.time_to_band_s
-                            .map_or("none".into(), |t| format!("{t:.3}")),
-                        m.overshoot_mm.map_or("-".into(), |v| format!("{v:.4}")),
-                        m.sse_mm.map_or("-".into(), |v| format!("{v:.4}"))
-                    );
-                    println!("wrote {}/trace.csv, metrics.json", out.display());
-                }
-            }
+            let (experiment, model) = load(&config)?;
+            let options = RunOptions {
+                model,
+                ..RunOptions::new(streaming)
+            };
+            let result = pneubench_host::run_with(&mut client, &experiment, &options)
+                .with_context(|| format!("running {} on {url}", config.display()))?;
+            write(&result, &out)?;
+            report(&result, format, url, &out)?;
+        }
+    }
+    Ok(())
+}
+
+/// The experiment of CONFIG, and where the law's model comes from. Warns about what the board
+/// does not take from CONFIG.
+fn load(config: &Path) -> anyhow::Result<(Experiment, ModelSource)> {
+    let parsed = Config::from_path(config)?;
+    let experiment = Experiment::from_config(&parsed, &config.display().to_string())?;
+    let table: Option<toml::Table> = std::fs::read_to_string(config)
+        .ok()
+        .and_then(|text| text.parse().ok());
+    let has = |key: &str| table.as_ref().is_some_and(|t| t.contains_key(key));
+    if has("plant") || has("faults") {
+        eprintln!(
+            "warning: {} has a [plant] or [[faults]] section; a board runs on its own rig, so they are ignored (the board's rig is what it is)",
+            config.display()
+        );
+    }
+    let c = &parsed.controller;
+    let model = if c.model_mass_kg.is_none()
+        && c.model_viscous_friction_ns_per_m.is_none()
+        && c.model_coulomb_friction_n.is_none()
+    {
+        ModelSource::Board
+    } else {
+        ModelSource::Experiment
+    };
+    Ok((experiment, model))
+}
+
+fn write(result: &HostRun, out: &Path) -> anyhow::Result<()> {
+    create_dir(out)?;
+    let mut csv = Vec::new();
+    {
+        let mut writer = pneubench_sim::trace::csv_writer(&mut csv);
+        result
+            .trace
+            .write_to(&mut writer)
+            .context("cannot format the trace")?;
+        writer.flush()?;
+    }
+    write_atomically(&out.join("trace.csv"), &csv)?;
+    write_atomically(
+        &out.join("metrics.json"),
+        (serde_json::to_string_pretty(&result.metrics)? + "\n").as_bytes(),
+    )
+}
+
+fn report(result: &HostRun, format: Format, url: &str, out: &Path) -> anyhow::Result<()> {
+    if let Some(fault) = result.fault {
+        eprintln!(
+            "fault {} at {:.3} s (tick {}): the supervisor stopped the run, vented both valves and engaged the rod lock; clear it with `pneubench host --connect {url} clear`",
+            Described(fault.code),
+            result.fault_time_s().unwrap_or(0.0),
+            fault.tick
+        );
+    }
+    if result.dropped > 0 {
+        eprintln!(
+            "warning: the host's receive queue was full and dropped {} samples",
+            result.dropped
+        );
+    }
+    match format {
+        Format::Json => println!("{}", serde_json::to_string(&result.metrics)?),
+        Format::Text => {
+            let m = &result.metrics;
+            let model = &result.model;
+            println!(
+                "law model: mass {} kg, viscous friction {} N s/m, Coulomb friction {} N",
+                model.mass_kg, model.viscous_friction_ns_per_m, model.coulomb_friction_n
+            );
+            let ended = match result.fault {
+                Some(f) => format!(
+                    "; ended by fault {} at {:.3} s",
+                    f.code.name(),
+                    result.fault_time_s().unwrap_or(0.0)
+                ),
+                None => String::new(),
+            };
+            println!(
+                "{} samples ({} lost, {} duplicated, {} reordered){ended}; time_to_band_s {}; overshoot_mm {}; sse_mm {}",
+                result.trace.rows.len(),
+                result.lost,
+                result.duplicated,
+                result.reordered,
+                m.time_to_band_s
+                    .map_or("none".into(), |t| format!("{t:.3}")),
+                m.overshoot_mm.map_or("-".into(), |v| format!("{v:.4}")),
+                m.sse_mm.map_or("-".into(), |v| format!("{v:.4}"))
+            );
+            println!("wrote {}/trace.csv, metrics.json", out.display());
         }
     }
     Ok(())

@@ -194,6 +194,17 @@ impl BoardLoop {
         self.supervisor.set_open_loop(false);
     }
 
+    /// Clears the run state: stopped, tick 0, a fresh velocity estimate, the lock command
+    /// released. Settings (law, estimator kind, chain, period, supervisor limits) are kept, and
+    /// so is a latched fault (only [`BoardLoop::clear_fault`] clears it).
+    pub fn reset(&mut self) {
+        self.stop();
+        self.estimator.reset();
+        self.tick = 0;
+        self.starting = false;
+        self.lock_engaged = false;
+    }
+
     /// Starts open-loop operation from tick 0: the chambers get `pressures_pa` (clamped by the
     /// supervisor) instead of the law's output, for identification experiments. The
     /// supervisor's checks stay on, but for the lock on settle, the overshoot guard and the

@@ -10,6 +10,8 @@
 //! - [`control`]: the three sliding-mode schemes of chapter 4 (eqs. 4.7 to 4.18) and their gain
 //!   presets (Tables 4.1 and 5.13);
 //! - [`estimator`]: velocity from encoder counts;
+//! - [`program`]: open-loop pressure programs for identification;
+//! - [`code`]: the wire codes of the core's enums (`TryFrom<u8>`);
 //! - [`rng`]: the portable seeded random number generator everything seeded uses;
 //! - [`signal_chain`]: force to chamber pressure, to valve current, to board voltage, and the
 //!   sensors' volts back to SI.
@@ -20,10 +22,10 @@
 #![forbid(unsafe_code)]
 
 pub mod board;
-pub mod bowler;
+pub mod code;
 pub mod control;
 pub mod estimator;
-pub mod firmware;
+pub mod program;
 pub mod rig;
 pub mod rng;
 pub mod signal_chain;

@@ -2,8 +2,8 @@
 //! pressure programs, `olrn`), and fit nearly as well as on the simulated rig directly.
 
 use pneubench_board::{Emulator, Pace};
-use pneubench_core::bowler::Framing;
 use pneubench_lab::identify::{fit, run_on_board};
+use pneubench_protocol::Framing;
 use pneubench_sim::{Config, Experiment};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};

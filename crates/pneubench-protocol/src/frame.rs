@@ -18,7 +18,7 @@
 //! The revision byte does not say whether the data checksum is present, so the framing is a
 //! setting of each link ([`Framing`]).
 //!
-//! The parser ([`Parser`]) holds at most one frame (267 bytes) in a fixed buffer. It hunts for
+//! The parser ([`crate::Parser`]) holds at most one frame (267 bytes) in a fixed buffer. It hunts for
 //! 0x03, checks the header once 11 bytes are in and on a bad revision, checksum or length
 //! (L < 4) drops one byte and rescans what it holds; a frame with a bad data checksum is
 //! dropped whole, as the reference C stack does. Every rejection is counted.
@@ -116,6 +116,23 @@ pub enum FrameError {
     /// The output buffer is too small.
     BufferTooSmall,
 }
+
+impl core::fmt::Display for FrameError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            FrameError::Truncated => "fewer bytes than the frame's header and length say",
+            FrameError::TrailingBytes => "more bytes than the frame's header and length say",
+            FrameError::Revision => "byte 0 is not the Bowler revision 0x03",
+            FrameError::HeaderChecksum => "the header checksum (byte 10) does not match",
+            FrameError::DataChecksum => "the data checksum does not match",
+            FrameError::Length => "the data length (byte 9) is below 4",
+            FrameError::ArgsTooLong => "more than 251 argument bytes",
+            FrameError::BufferTooSmall => "the output buffer is too small for the frame",
+        })
+    }
+}
+
+impl core::error::Error for FrameError {}
 
 /// One frame, held in place (no heap).
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -246,7 +263,7 @@ impl Frame {
 }
 
 /// Checks the first 11 bytes; returns the whole frame's length.
-fn check_header(bytes: &[u8], framing: Framing) -> Result<usize, FrameError> {
+pub(crate) fn check_header(bytes: &[u8], framing: Framing) -> Result<usize, FrameError> {
     if bytes.len() < HEADER_LEN {
         return Err(FrameError::Truncated);
     }
@@ -335,140 +352,17 @@ impl<'a> ArgReader<'a> {
     pub fn remaining(&self) -> usize {
         self.bytes.len() - self.at
     }
-}
 
-/// Counts of what the parser rejected.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct ParserStats {
-    /// Frames delivered.
-    pub frames: u64,
-    /// Bytes skipped while hunting for a frame start.
-    pub skipped_bytes: u64,
-    /// Candidate headers rejected (bad checksum, revision or length).
-    pub bad_headers: u64,
-    /// Whole frames dropped for a bad data checksum.
-    pub bad_data_checksums: u64,
-}
-
-/// A byte-stream parser on a fixed buffer of one frame.
-#[derive(Clone)]
-pub struct Parser {
-    framing: Framing,
-    buffer: [u8; MAX_FRAME_LEN],
-    len: usize,
-    stats: ParserStats,
-}
-
-impl core::fmt::Debug for Parser {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.debug_struct("Parser")
-            .field("framing", &self.framing)
-            .field("buffered", &self.len)
-            .field("stats", &self.stats)
-            .finish()
+    /// Whether every byte was read.
+    pub fn is_empty(&self) -> bool {
+        self.remaining() == 0
     }
-}
-
-impl Parser {
-    /// An empty parser for a link's framing.
-    pub fn new(framing: Framing) -> Self {
-        Self {
-            framing,
-            buffer: [0; MAX_FRAME_LEN],
-            len: 0,
-            stats: ParserStats::default(),
-        }
-    }
-
-    /// The link's framing.
-    pub fn framing(&self) -> Framing {
-        self.framing
-    }
-
-    /// Bytes held (never more than one frame).
-    pub fn buffered(&self) -> usize {
-        self.len
-    }
-
-    /// What was delivered and rejected so far.
-    pub fn stats(&self) -> ParserStats {
-        self.stats
-    }
-
-    /// Drops the first held byte, then everything before the next 0x03.
-    fn shift(&mut self) {
-        let mut start = 1;
-        while start < self.len && self.buffer[start] != REVISION {
-            start += 1;
-        }
-        self.stats.skipped_bytes += (start - 1) as u64;
-        self.buffer.copy_within(start..self.len, 0);
-        self.len -= start;
-    }
-
-    /// Feeds one byte; returns a frame when one is complete and valid.
-    pub fn push(&mut self, byte: u8) -> Option<Frame> {
-        if self.len == 0 && byte != REVISION {
-            self.stats.skipped_bytes += 1;
-            return None;
-        }
-        self.buffer[self.len] = byte;
-        self.len += 1;
-        loop {
-            if self.len < HEADER_LEN {
-                return None;
-            }
-            let total = match check_header(&self.buffer[..HEADER_LEN], self.framing) {
-                Ok(total) => total,
-                Err(_) => {
-                    self.stats.bad_headers += 1;
-                    self.shift();
-                    continue;
-                }
-            };
-            if self.len < total {
-                return None;
-            }
-            let result = Frame::decode(&self.buffer[..total], self.framing);
-            // `total` is at most MAX_FRAME_LEN, so nothing is held beyond this frame.
-            self.len = 0;
-            return match result {
-                Ok(frame) => {
-                    self.stats.frames += 1;
-                    Some(frame)
-                }
-                Err(_) => {
-                    self.stats.bad_data_checksums += 1;
-                    None
-                }
-            };
-        }
-    }
-}
-
-/// Argument type codes, for introspection (`args`).
-pub mod types {
-    /// 1 byte.
-    pub const I08: u8 = 8;
-    /// 2 bytes big-endian.
-    pub const I16: u8 = 16;
-    /// 4 bytes big-endian, signed.
-    pub const I32: u8 = 32;
-    /// Count byte and bytes.
-    pub const STR: u8 = 37;
-    /// Count byte and 4-byte integers.
-    pub const I32STR: u8 = 38;
-    /// Bytes up to a 0x00.
-    pub const ASCII: u8 = 39;
-    /// 4-byte value times 1000.
-    pub const FIXED1K: u8 = 42;
-    /// 1 byte, 0 or 1.
-    pub const BOOL: u8 = 43;
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Parser;
 
     fn hex(text: &str) -> ([u8; 64], usize) {
         let mut out = [0u8; 64];

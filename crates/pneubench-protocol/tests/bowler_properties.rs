@@ -1,7 +1,7 @@
 //! Property tests of the Bowler codec and parser: round trips of random frames, and random
 //! bytes that never panic and never leave the parser holding more than one frame.
 
-use pneubench_core::bowler::{Frame, Framing, MAX_ARGS_LEN, MAX_FRAME_LEN, Method, Parser};
+use pneubench_protocol::{Frame, Framing, MAX_ARGS_LEN, MAX_FRAME_LEN, Method, Parser};
 use proptest::prelude::*;
 
 fn method() -> impl Strategy<Value = Method> {

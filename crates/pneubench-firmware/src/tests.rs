@@ -1,0 +1,503 @@
+//! The dispatcher: every request answered, every error code produced where the protocol says.
+
+use super::*;
+use pneubench_core::board::{Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs};
+use pneubench_core::control::{GainPreset, Scheme};
+use pneubench_core::program::{Chamber, ProgramKind};
+use pneubench_core::{RigParameters, SignalChain};
+use pneubench_protocol::wire::{PointChunk, WirePoint};
+use pneubench_protocol::{Method, WireGains, WireProgram};
+
+const MAC: [u8; 6] = [0x74, 0xf7, 0x26, 1, 1, 1];
+
+/// A rig that holds still at 10 mm.
+struct Still;
+impl Encoder for Still {
+    fn read_counts(&mut self) -> i64 {
+        10_000
+    }
+}
+impl PressureSensors for Still {
+    fn read_pa(&mut self) -> [f64; 2] {
+        [0.0; 2]
+    }
+}
+impl LoadCell for Still {
+    fn read_n(&mut self) -> f64 {
+        0.0
+    }
+}
+impl ValveOutputs for Still {
+    fn write_volts(&mut self, _: [f64; 2]) {}
+}
+impl LockValve for Still {
+    fn set_engaged(&mut self, _: bool) {}
+}
+
+fn firmware() -> Firmware {
+    let law = SlidingModeLaw::new(
+        Scheme::Smc2,
+        GainPreset::Table4_1.gains(Scheme::Smc2),
+        LawModel::THESIS,
+    );
+    let board = BoardLoop::new(
+        law,
+        VelocityEstimator::difference(1e-3),
+        SignalChain::new(&RigParameters::THESIS),
+        1e-3,
+        0.0,
+    );
+    Firmware::new(MAC, board, 1_000_000)
+}
+
+/// A raw request frame to the board.
+fn raw(method: Method, rpc: &[u8; 4], args: &[u8]) -> Frame {
+    let mut frame = Frame::new(MAC, method, *rpc);
+    frame.set_args(args).unwrap();
+    frame
+}
+
+/// The (zone, section) of an `_err` reply, or `None` for another reply.
+fn refusal(fw: &mut Firmware, frame: &Frame) -> Option<(u8, u8)> {
+    let reply = fw.handle(frame).expect("answered");
+    assert!(reply.upstream && reply.mac == MAC);
+    (&reply.rpc == b"_err").then(|| {
+        assert_eq!(reply.method, Method::Status);
+        (reply.args()[0], reply.args()[1])
+    })
+}
+
+fn send(fw: &mut Firmware, request: Request) -> Result<Reply, WireError> {
+    let reply = fw.handle(&request.encode(MAC).unwrap()).expect("answered");
+    match Reply::decode(&reply, &request).expect("a reply that decodes") {
+        Reply::Error(e) => Err(e),
+        other => Ok(other),
+    }
+}
+
+fn program(duration_us: i32) -> WireProgram {
+    WireProgram {
+        chamber: Chamber::One,
+        kind: ProgramKind::Step,
+        from_pa: 0,
+        to_pa: 100_000,
+        change_us: 1000,
+        duration_us,
+    }
+}
+
+/// One request of every kind, each answered with the reply of its own RPC.
+#[test]
+fn every_request_is_answered() {
+    let gains = WireGains::from_gains(&GainPreset::Table4_1.gains(Scheme::Smc1));
+    let points = PointChunk::new(&[WirePoint {
+        t_us: 0,
+        position_um: 1000,
+    }])
+    .unwrap();
+    let requests = [
+        Request::Ping,
+        Request::NamespaceCount,
+        Request::NamespaceName { index: 2 },
+        Request::RpcName {
+            namespace: 2,
+            index: 0,
+        },
+        Request::RpcArgs {
+            namespace: 2,
+            index: 3,
+        },
+        Request::Info { axis: 0 },
+        Request::SetRate { rate_mhz: 500_000 },
+        Request::SetStream {
+            mode: StreamMode::Asynchronous,
+            decimation: 2,
+        },
+        Request::SetScheme {
+            axis: 0,
+            scheme: Scheme::Smc1,
+        },
+        Request::SetGains { axis: 0, gains },
+        Request::SetModel {
+            axis: 0,
+            model: WireModel::from_model(&LawModel::THESIS),
+        },
+        Request::DefaultModel { axis: 0 },
+        Request::SetEstimator {
+            axis: 0,
+            estimator: WireEstimator::Filtered { cutoff_mhz: 50_000 },
+        },
+        Request::LoadPoints {
+            axis: 0,
+            first: 0,
+            points,
+        },
+        Request::SetTrajectory {
+            axis: 0,
+            trajectory: WireTrajectory::Points { count: 1 },
+        },
+        Request::SetLock {
+            axis: 0,
+            engaged: true,
+        },
+        Request::Start { axis: 0 },
+        Request::Sample { axis: 0 },
+        Request::Status { axis: 0 },
+        Request::Stop { axis: 0 },
+        Request::OpenLoop {
+            axis: 0,
+            program: program(10_000),
+        },
+        Request::Stop { axis: 0 },
+        Request::Reset { axis: 0 },
+        Request::Abort,
+        Request::ClearFault { axis: 0 },
+    ];
+    let mut fw = firmware();
+    for request in requests {
+        let reply = send(&mut fw, request).unwrap_or_else(|e| panic!("{request:?}: {e}"));
+        assert_eq!(reply.rpc_name(), request.rpc().name, "{request:?}");
+    }
+}
+
+#[test]
+fn setters_take_effect_and_echo() {
+    let mut fw = firmware();
+    let gains = WireGains::from_gains(&GainPreset::Table5_13.gains(Scheme::Smc3));
+    assert_eq!(
+        send(&mut fw, Request::SetGains { axis: 0, gains }),
+        Ok(Reply::Gains { axis: 0, gains })
+    );
+    assert_eq!(fw.board.law.gains, gains.to_gains());
+    send(&mut fw, Request::SetRate { rate_mhz: 250_000 }).unwrap();
+    assert!((fw.board.period_s - 0.004).abs() < 1e-15);
+    let model = WireModel {
+        mass_ukg: 500_000,
+        viscous_u_ns_per_m: 10_000_000,
+        coulomb_un: 0,
+    };
+    send(&mut fw, Request::SetModel { axis: 0, model }).unwrap();
+    assert_eq!(fw.board.law.model, model.to_model());
+    // The default model stays what the board was built with.
+    assert_eq!(
+        send(&mut fw, Request::DefaultModel { axis: 0 }),
+        Ok(Reply::DefaultModel {
+            axis: 0,
+            model: WireModel::from_model(&LawModel::THESIS)
+        })
+    );
+}
+
+#[test]
+fn core_namespace_error_codes() {
+    let mut fw = firmware();
+    let cases: [(Frame, (u8, u8)); 12] = [
+        (raw(Method::Get, b"nope", &[]), (0, 0x00)),
+        (raw(Method::Post, b"_png", &[]), (0, 0x00)),
+        (raw(Method::Status, b"_png", &[]), (0, 0x00)),
+        (raw(Method::Get, b"_png", &[1]), (0, 0x04)),
+        (raw(Method::Get, b"_nms", &[0, 0]), (0, 0x04)),
+        (raw(Method::Get, b"_nms", &[9]), (0, 0x05)),
+        (raw(Method::Get, b"_rpc", &[]), (0, 0x09)),
+        (raw(Method::Get, b"_rpc", &[7, 0]), (0, 0x09)),
+        (raw(Method::Get, b"args", &[0]), (0, 0x0a)),
+        (raw(Method::Get, b"_rpc", &[0, 9]), (0, 0x0a)),
+        (raw(Method::Get, b"_rpc", &[0, 0, 0]), (0, 0x04)),
+        (raw(Method::Async, b"_png", &[]), (0, 0x7f)),
+    ];
+    for (frame, code) in cases {
+        assert_eq!(refusal(&mut fw, &frame), Some(code), "{frame:?}");
+    }
+    assert_eq!(
+        refusal(&mut fw, &raw(Method::Other(0x55), b"_png", &[])),
+        Some((0, 0x7f))
+    );
+    // The handler's namespace is in byte 8 of the error reply.
+    let reply = fw.handle(&raw(Method::Get, b"_rpc", &[7, 0])).unwrap();
+    assert_eq!(reply.id, 1);
+}
+
+#[test]
+fn bench_argument_and_value_errors() {
+    let mut fw = firmware();
+    let bad_args = Some((0x50, 1));
+    let bad_value = Some((0x50, 2));
+    for (frame, code) in [
+        (raw(Method::Post, b"gain", &[0, 1, 2]), bad_args),
+        (raw(Method::Post, b"schm", &[0, 1, 0]), bad_args),
+        (raw(Method::Post, b"schm", &[0]), bad_args),
+        (raw(Method::Post, b"strt", &[]), bad_args),
+        (raw(Method::Post, b"strt", &[0, 0]), bad_args),
+        (raw(Method::Critical, b"abrt", &[0]), bad_args),
+        (raw(Method::Get, b"info", &[0, 0]), bad_args),
+        // tpts: count 2 with one point's bytes.
+        (
+            raw(Method::Post, b"tpts", &[0, 0, 0, 2, 0, 0, 0, 0, 0, 0, 0, 0]),
+            bad_args,
+        ),
+        (raw(Method::Post, b"schm", &[0, 9]), bad_value),
+        (raw(Method::Post, b"strm", &[3, 0, 1]), bad_value),
+        (raw(Method::Post, b"strm", &[1, 0, 0]), bad_value),
+        (raw(Method::Post, b"rate", &0i32.to_be_bytes()), bad_value),
+        (raw(Method::Post, b"lock", &[0, 2]), bad_value),
+        (raw(Method::Post, b"vest", &[0, 2, 0, 0, 0, 0]), bad_value),
+        (raw(Method::Post, b"vest", &[0, 7, 0, 0, 0, 0]), bad_value),
+        (
+            raw(
+                Method::Post,
+                b"traj",
+                &[0, 9, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+            ),
+            bad_value,
+        ),
+    ] {
+        assert_eq!(refusal(&mut fw, &frame), code, "{frame:?}");
+    }
+    let negative_k = WireGains {
+        k: -1,
+        ..WireGains::from_gains(&fw.board.law.gains)
+    };
+    assert_eq!(
+        send(
+            &mut fw,
+            Request::SetGains {
+                axis: 0,
+                gains: negative_k
+            }
+        ),
+        Err(WireError::BadValue)
+    );
+    let massless = WireModel {
+        mass_ukg: 0,
+        ..WireModel::from_model(&LawModel::THESIS)
+    };
+    assert_eq!(
+        send(
+            &mut fw,
+            Request::SetModel {
+                axis: 0,
+                model: massless
+            }
+        ),
+        Err(WireError::BadValue)
+    );
+    assert_eq!(
+        send(
+            &mut fw,
+            Request::OpenLoop {
+                axis: 0,
+                program: program(0)
+            }
+        ),
+        Err(WireError::BadValue)
+    );
+    let mut bad_chamber = program(1000).encode_for_test();
+    bad_chamber[1] = 3;
+    assert_eq!(
+        refusal(&mut fw, &raw(Method::Post, b"olrn", &bad_chamber)),
+        bad_value
+    );
+    // Nothing refused changed the law.
+    assert_eq!(fw.board.law.gains, firmware().board.law.gains);
+}
+
+#[test]
+fn busy_fault_buffer_and_axis_errors() {
+    let mut fw = firmware();
+    assert_eq!(
+        send(
+            &mut fw,
+            Request::SetTrajectory {
+                axis: 0,
+                trajectory: WireTrajectory::Points { count: 1 }
+            }
+        ),
+        Err(WireError::Buffer)
+    );
+    let one = PointChunk::new(&[WirePoint::default()]).unwrap();
+    assert_eq!(
+        send(
+            &mut fw,
+            Request::LoadPoints {
+                axis: 0,
+                first: 5,
+                points: one
+            }
+        ),
+        Err(WireError::Buffer)
+    );
+    for axis in [1, 7, 255] {
+        assert_eq!(
+            send(&mut fw, Request::Info { axis }),
+            Err(WireError::NoSuchAxis)
+        );
+        assert_eq!(
+            send(&mut fw, Request::Start { axis }),
+            Err(WireError::NoSuchAxis)
+        );
+        assert_eq!(
+            send(&mut fw, Request::Reset { axis }),
+            Err(WireError::NoSuchAxis)
+        );
+    }
+    send(&mut fw, Request::Start { axis: 0 }).unwrap();
+    assert_eq!(
+        send(
+            &mut fw,
+            Request::SetScheme {
+                axis: 0,
+                scheme: Scheme::Smc1
+            }
+        ),
+        Err(WireError::Busy)
+    );
+    assert_eq!(
+        send(&mut fw, Request::Start { axis: 0 }),
+        Err(WireError::Busy)
+    );
+    assert_eq!(
+        send(&mut fw, Request::SetRate { rate_mhz: 1 }),
+        Err(WireError::Busy)
+    );
+    send(&mut fw, Request::Abort).unwrap();
+    for request in [
+        Request::Start { axis: 0 },
+        Request::Reset { axis: 0 },
+        Request::OpenLoop {
+            axis: 0,
+            program: program(1000),
+        },
+    ] {
+        assert_eq!(
+            send(&mut fw, request),
+            Err(WireError::FaultLatched),
+            "{request:?}"
+        );
+    }
+    send(&mut fw, Request::ClearFault { axis: 0 }).unwrap();
+    send(&mut fw, Request::Start { axis: 0 }).unwrap();
+}
+
+/// A law whose scheme needs a gain the others do not: refused at the start, as the config
+/// would refuse it.
+#[test]
+fn start_validates_the_law_as_the_config_does() {
+    let mut fw = firmware();
+    send(
+        &mut fw,
+        Request::SetScheme {
+            axis: 0,
+            scheme: Scheme::Smc1,
+        },
+    )
+    .unwrap();
+    let gains = WireGains {
+        exponent: 0,
+        ..WireGains::from_gains(&fw.board.law.gains)
+    };
+    send(&mut fw, Request::SetGains { axis: 0, gains }).unwrap();
+    send(
+        &mut fw,
+        Request::SetScheme {
+            axis: 0,
+            scheme: Scheme::Smc2,
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        send(&mut fw, Request::Start { axis: 0 }),
+        Err(WireError::BadValue)
+    );
+}
+
+#[test]
+fn addressing() {
+    let mut fw = firmware();
+    let mut other = raw(Method::Get, b"_png", &[]);
+    other.mac = [1; 6];
+    assert!(fw.handle(&other).is_none());
+    let mut broadcast = other;
+    broadcast.mac = BROADCAST;
+    assert_eq!(fw.handle(&broadcast).unwrap().mac, MAC);
+}
+
+#[test]
+fn fault_time_status_and_reset() {
+    let mut fw = firmware();
+    send(&mut fw, Request::Start { axis: 0 }).unwrap();
+    for _ in 0..5 {
+        fw.tick(&mut Still);
+    }
+    send(&mut fw, Request::Abort).unwrap();
+    fw.tick(&mut Still);
+    let Ok(Reply::Status(status)) = send(&mut fw, Request::Status { axis: 0 }) else {
+        panic!("no status");
+    };
+    assert_eq!(
+        (status.state, status.fault, status.fault_tick),
+        (AxisState::Fault, FaultCode::Aborted, Some(5))
+    );
+    send(&mut fw, Request::ClearFault { axis: 0 }).unwrap();
+    assert!(!fw.reset_requested());
+    send(&mut fw, Request::Reset { axis: 0 }).unwrap();
+    assert!(fw.take_reset_request());
+    assert!(!fw.take_reset_request(), "taken once");
+    let Ok(Reply::Status(status)) = send(&mut fw, Request::Status { axis: 0 }) else {
+        panic!("no status");
+    };
+    assert_eq!(
+        (status.state, status.tick, status.fault_tick),
+        (AxisState::Idle, 0, None)
+    );
+    assert_eq!(*fw.last_sample(), Sample::default());
+}
+
+/// Asynchronous streaming sends every `decimation`-th tick while running, and decodes.
+#[test]
+fn async_stream_of_a_program() {
+    let mut fw = firmware();
+    send(
+        &mut fw,
+        Request::SetStream {
+            mode: StreamMode::Asynchronous,
+            decimation: 2,
+        },
+    )
+    .unwrap();
+    send(
+        &mut fw,
+        Request::OpenLoop {
+            axis: 0,
+            program: program(10_000),
+        },
+    )
+    .unwrap();
+    let frames: usize = (0..20)
+        .filter_map(|_| fw.tick(&mut Still))
+        .map(|f| {
+            let s = WireSample::decode(&f).unwrap();
+            assert!(f.method == Method::Async && f.id == 2 && s.is_running());
+            s
+        })
+        .count();
+    // Ticks 0..=10 run (the program ends after 10 ms); every second one is sent.
+    assert_eq!(frames, 6);
+    assert!(fw.program().is_none());
+}
+
+trait EncodeForTest {
+    fn encode_for_test(&self) -> [u8; 19];
+}
+
+impl EncodeForTest for WireProgram {
+    /// The `olrn` arguments, axis first.
+    fn encode_for_test(&self) -> [u8; 19] {
+        let frame = Request::OpenLoop {
+            axis: 0,
+            program: *self,
+        }
+        .encode(MAC)
+        .unwrap();
+        frame.args().try_into().unwrap()
+    }
+}

@@ -1,0 +1,358 @@
+//! A closed-loop run on a board: configure from an experiment, start, receive the stream,
+//! and log it as `simulate` does.
+
+use crate::{Client, HostError};
+use pneubench_core::board::status;
+use pneubench_core::control::LawModel;
+use pneubench_core::supervisor::FaultCode;
+use pneubench_core::{RigParameters, SignalChain, TrajectoryPoint};
+use pneubench_link::Link;
+use pneubench_protocol::units::{from_micro, micro_rounded};
+use pneubench_protocol::{StreamMode, WireSample, WireTrajectory};
+use pneubench_sim::experiment::OwnedTrajectory;
+use pneubench_sim::{Experiment, Metrics, Trace, TraceRow};
+use std::time::Duration;
+
+/// The axis the run drives (today's board has one).
+const AXIS: u8 = 0;
+
+/// How the run's samples come back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Streaming {
+    /// The host asks for each sample (`smpl` GET).
+    Synchronous,
+    /// The board sends every `decimation`-th tick's sample by itself.
+    Asynchronous {
+        /// Ticks per sample.
+        decimation: u16,
+    },
+}
+
+/// Where the law's model comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ModelSource {
+    /// The experiment's (its config's `model_*` keys, or its plant's values).
+    Experiment,
+    /// The board's default model (`dmdl`): what the board's rig is built with.
+    Board,
+}
+
+/// How to run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunOptions {
+    /// Streaming.
+    pub streaming: Streaming,
+    /// The law's model.
+    pub model: ModelSource,
+    /// Reset the axis first (`rset`: the rig back to its initial state, so that runs repeat).
+    pub reset: bool,
+}
+
+impl RunOptions {
+    /// The experiment's model, a reset first, and the given streaming.
+    pub fn new(streaming: Streaming) -> Self {
+        Self {
+            streaming,
+            model: ModelSource::Experiment,
+            reset: true,
+        }
+    }
+}
+
+/// A fault that ended a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FaultEvent {
+    /// The fault.
+    pub code: FaultCode,
+    /// The tick of the first sample that carried it.
+    pub tick: u32,
+}
+
+/// A finished run on a board.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HostRun {
+    /// The trace, one row per received sample.
+    pub trace: Trace,
+    /// Its metrics.
+    pub metrics: Metrics,
+    /// Samples expected (up to the fault, if one ended the run) but never received.
+    pub lost: u64,
+    /// Samples received twice.
+    pub duplicated: u64,
+    /// Samples that arrived after a later one.
+    pub reordered: u64,
+    /// Asynchronous frames the host's queue dropped (it was full).
+    pub dropped: u64,
+    /// The fault that ended the run, if any.
+    pub fault: Option<FaultEvent>,
+    /// The control period the board ran, s.
+    pub period_s: f64,
+    /// The law's model the board ran.
+    pub model: LawModel,
+}
+
+impl HostRun {
+    /// When the fault that ended the run happened, s.
+    pub fn fault_time_s(&self) -> Option<f64> {
+        self.fault.map(|f| f64::from(f.tick) * self.period_s)
+    }
+}
+
+/// The trajectory as the board will hold it (wire-rounded), for the host's own reference.
+pub fn wire_trajectory(trajectory: &OwnedTrajectory) -> OwnedTrajectory {
+    let um = micro_rounded;
+    match trajectory {
+        OwnedTrajectory::Step {
+            initial_m,
+            target_m,
+            start_s,
+        } => OwnedTrajectory::Step {
+            initial_m: um(*initial_m),
+            target_m: um(*target_m),
+            start_s: um(*start_s),
+        },
+        OwnedTrajectory::Sine {
+            amplitude_m,
+            frequency_hz,
+            offset_m,
+        } => OwnedTrajectory::Sine {
+            amplitude_m: um(*amplitude_m),
+            frequency_hz: um(*frequency_hz),
+            offset_m: um(*offset_m),
+        },
+        OwnedTrajectory::Points(points) => OwnedTrajectory::Points(
+            points
+                .iter()
+                .map(|p| TrajectoryPoint {
+                    t_s: um(p.t_s),
+                    position_m: um(p.position_m),
+                })
+                .collect(),
+        ),
+    }
+}
+
+/// [`run_with`] the experiment's model, a reset first.
+pub fn run<L: Link>(
+    client: &mut Client<L>,
+    experiment: &Experiment,
+    streaming: Streaming,
+) -> Result<HostRun, HostError> {
+    run_with(client, experiment, &RunOptions::new(streaming))
+}
+
+/// Checks the board speaks this protocol and is in a state to run; returns its `info`.
+fn check_board<L: Link>(
+    client: &mut Client<L>,
+) -> Result<pneubench_protocol::BoardInfo, HostError> {
+    client.ping()?;
+    let namespaces = client.namespaces()?;
+    let ours = pneubench_protocol::namespace::NAMESPACES[2].name;
+    if !namespaces.iter().any(|n| n == ours) {
+        return Err(HostError::Unsupported(format!(
+            "the board has no {ours} namespace (it has: {}); board and host must be of the same protocol version",
+            namespaces.join(", ")
+        )));
+    }
+    let info = client.info(AXIS)?;
+    client.stop(AXIS)?;
+    let status = client.status(AXIS)?;
+    if status.fault != FaultCode::None {
+        return Err(HostError::Unsupported(format!(
+            "a fault is latched on the board: {}; clear it first (`pneubench host ... clear`)",
+            pneubench_protocol::fault::Described(status.fault)
+        )));
+    }
+    Ok(info)
+}
+
+/// Configures the board from `experiment`, runs it for the experiment's duration and collects
+/// the samples. A fault ends the run at the first sample that carries it.
+pub fn run_with<L: Link>(
+    client: &mut Client<L>,
+    experiment: &Experiment,
+    options: &RunOptions,
+) -> Result<HostRun, HostError> {
+    let info = check_board(client)?;
+    let counts_per_m = info.counts_per_m().unwrap_or(1e6);
+    if options.reset {
+        client.reset(AXIS)?;
+    }
+    let period_s = client.set_rate_hz(1.0 / experiment.period_s)?;
+    let law = &experiment.law;
+    let model = match options.model {
+        ModelSource::Experiment => law.model,
+        ModelSource::Board => client.default_model(AXIS)?,
+    };
+    client.set_scheme(AXIS, law.scheme)?;
+    client.set_gains(AXIS, &law.gains)?;
+    client.set_model(AXIS, &model)?;
+    client.set_estimator(AXIS, &experiment.estimator)?;
+    let trajectory = wire_trajectory(&experiment.trajectory);
+    match &trajectory {
+        OwnedTrajectory::Points(points) => client.load_point_list(AXIS, points)?,
+        other => {
+            let wire = WireTrajectory::from_core(&other.as_core()).expect("a step or a sine");
+            client.set_trajectory(AXIS, wire)?;
+        }
+    }
+    let (mode, decimation) = match options.streaming {
+        Streaming::Synchronous => (StreamMode::Synchronous, 1u16),
+        Streaming::Asynchronous { decimation } => (StreamMode::Asynchronous, decimation.max(1)),
+    };
+    client.set_stream(mode, decimation)?;
+    client.clear_async();
+    let dropped_before = client.dropped_async();
+    client.start(AXIS)?;
+    let received = receive(client, options.streaming, experiment.periods, decimation)?;
+    client.stop(AXIS)?;
+    client.set_stream(StreamMode::Off, 1)?;
+    let Received {
+        mut samples,
+        duplicated,
+        reordered,
+        fault,
+    } = received;
+    samples.sort_by_key(|s| s.tick);
+    // Expected: every decimation-th tick up to the end, or up to the fault that ended the run
+    // (what the board streams in its safe state after it is not part of the run).
+    let last = fault.map_or(experiment.periods, |f| u64::from(f.tick));
+    let expected = (0..=last).step_by(usize::from(decimation)).count() as u64;
+    let lost = expected.saturating_sub(samples.len() as u64);
+    let rig = RigParameters {
+        max_pressure_pa: f64::from(info.max_pressure_pa),
+        ..RigParameters::THESIS
+    };
+    let chain = SignalChain::new(&rig);
+    let core_trajectory = trajectory.as_core();
+    let rows = samples
+        .iter()
+        .map(|s| row(s, period_s, counts_per_m, &chain, &core_trajectory))
+        .collect();
+    let trace = Trace { rows };
+    let metrics = pneubench_sim::metrics::compute(
+        &trace.rows,
+        &trajectory,
+        experiment.initial_position_m,
+        &experiment.metrics,
+    );
+    Ok(HostRun {
+        trace,
+        metrics,
+        lost,
+        duplicated,
+        reordered,
+        dropped: client.dropped_async() - dropped_before,
+        fault,
+        period_s,
+        model,
+    })
+}
+
+struct Received {
+    samples: Vec<WireSample>,
+    duplicated: u64,
+    reordered: u64,
+    fault: Option<FaultEvent>,
+}
+
+/// Receives the run's samples, through `last_tick` or the first faulted one.
+fn receive<L: Link>(
+    client: &mut Client<L>,
+    streaming: Streaming,
+    last_tick: u64,
+    decimation: u16,
+) -> Result<Received, HostError> {
+    let mut samples: Vec<WireSample> = Vec::with_capacity(last_tick as usize + 1);
+    let mut newest: Option<u32> = None;
+    let (mut duplicated, mut reordered) = (0u64, 0u64);
+    let mut seen = vec![false; last_tick as usize + 1];
+    let stall = Duration::from_secs(2).max(client.timeout * 4);
+    let mut fault = None;
+    while newest.is_none_or(|t| u64::from(t) + u64::from(decimation) <= last_tick) {
+        let sample = match streaming {
+            Streaming::Synchronous => Some(client.sample(AXIS)?),
+            Streaming::Asynchronous { .. } => client.next_sample(stall)?,
+        };
+        let Some(sample) = sample else {
+            return Err(HostError::NoReply {
+                rpc: "smpl (stream)".into(),
+                attempts: 1,
+                timeout_ms: stall.as_millis(),
+            });
+        };
+        if sample.axis != AXIS || (!sample.is_running() && !sample.is_faulted()) {
+            continue; // another axis, or a sample from before the start
+        }
+        let tick = sample.tick;
+        if u64::from(tick) > last_tick {
+            break;
+        }
+        if seen[tick as usize] {
+            duplicated += 1;
+            continue;
+        }
+        seen[tick as usize] = true;
+        if newest.is_some_and(|n| tick < n) {
+            reordered += 1;
+        } else {
+            newest = Some(tick);
+        }
+        samples.push(sample);
+        if sample.is_faulted() {
+            // The board is in its safe state: the run ends here, the fault in the trace.
+            fault = Some(FaultEvent {
+                code: sample.fault,
+                tick,
+            });
+            break;
+        }
+    }
+    Ok(Received {
+        samples,
+        duplicated,
+        reordered,
+        fault,
+    })
+}
+
+/// One trace row of a sample.
+fn row(
+    s: &WireSample,
+    period_s: f64,
+    counts_per_m: f64,
+    chain: &SignalChain,
+    trajectory: &pneubench_core::Trajectory<'_>,
+) -> TraceRow {
+    let t_s = f64::from(s.tick) * period_s;
+    let reference = trajectory.sample(t_s);
+    let x = f64::from(s.encoder_counts) / counts_per_m;
+    let volts = s.valve_uv.map(from_micro);
+    let pressures = s.pressures_pa.map(f64::from);
+    TraceRow {
+        t_s,
+        x_ref_m: reference.position_m,
+        v_ref_mps: reference.velocity_mps,
+        x_m: x,
+        x_encoder_m: x,
+        encoder_counts: i64::from(s.encoder_counts),
+        v_mps: from_micro(s.velocity_micro),
+        v_est_mps: from_micro(s.velocity_micro),
+        error_m: reference.position_m - x,
+        s: from_micro(s.s_micro),
+        u_n: from_micro(s.force_micro),
+        p1_cmd_pa: chain.voltage_to_pressure_pa(volts[0]),
+        p2_cmd_pa: chain.voltage_to_pressure_pa(volts[1]),
+        p1_pa: pressures[0],
+        p2_pa: pressures[1],
+        p1_sensor_pa: pressures[0],
+        p2_sensor_pa: pressures[1],
+        load_cell_n: f64::from(s.load_cell_mn) * 1e-3,
+        valve1_v: volts[0],
+        valve2_v: volts[1],
+        stuck: false,
+        saturated: s.status & status::SATURATED != 0,
+        lock_engaged: s.status & status::LOCKED != 0,
+        fault_code: s.fault as u8,
+    }
+}
