@@ -30,7 +30,7 @@
 //! Logs are CSV with the columns `t_s, command1_pa, command2_pa, p1_sensor_pa, p2_sensor_pa,
 //! encoder_counts, x_m`; `experiments.toml` beside them says what each is and the geometry.
 
-use pneubench_core::firmware::OpenLoopProgram;
+use pneubench_core::program::{Chamber, OpenLoopProgram, ProgramKind};
 use pneubench_core::signal_chain::SignalChain;
 use pneubench_sim::Experiment;
 use serde::{Deserialize, Serialize};
@@ -174,8 +174,8 @@ pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
         },
         start: Start::BackStop,
         program: OpenLoopProgram {
-            chamber: 2,
-            kind: 1,
+            chamber: Chamber::Two,
+            kind: ProgramKind::Step,
             from_pa: 0.0,
             to_pa: (0.5 * max).round(),
             change_s: step_time_s,
@@ -193,8 +193,8 @@ pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
         },
         start: Start::BackStop,
         program: OpenLoopProgram {
-            chamber: 2,
-            kind: 3,
+            chamber: Chamber::Two,
+            kind: ProgramKind::Prbs,
             from_pa: (0.15 * max).round(),
             to_pa: (0.55 * max).round(),
             change_s: 0.02,
@@ -218,8 +218,8 @@ pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
                 },
                 start,
                 program: OpenLoopProgram {
-                    chamber,
-                    kind: 1,
+                    chamber: program_chamber(chamber),
+                    kind: ProgramKind::Step,
                     from_pa: pressure,
                     to_pa: pressure,
                     change_s: 0.0,
@@ -245,8 +245,8 @@ pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
             },
             start: Start::Middle,
             program: OpenLoopProgram {
-                chamber,
-                kind: 2,
+                chamber: program_chamber(chamber),
+                kind: ProgramKind::Ramp,
                 from_pa: 0.0,
                 to_pa: (duration_s / area).round().min(max),
                 change_s: 0.0,
@@ -257,6 +257,15 @@ pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
         });
     }
     plans
+}
+
+/// The chamber of a log's chamber number (1, else 2).
+fn program_chamber(chamber: u8) -> Chamber {
+    if chamber == 1 {
+        Chamber::One
+    } else {
+        Chamber::Two
+    }
 }
 
 /// Whether a plan's run is over after `row` (given its first row).
@@ -272,7 +281,7 @@ fn plan_done(
         return true;
     }
     if plan.stop_near_end {
-        let near = if plan.program.chamber == 1 {
+        let near = if plan.program.chamber == Chamber::One {
             row.x_m > stroke_m - STOP_BEFORE_END_M
         } else {
             row.x_m < STOP_BEFORE_END_M
@@ -368,22 +377,15 @@ pub fn run_on_board<L: pneubench_link::Link>(
     rig: &pneubench_core::RigParameters,
     period_s: f64,
 ) -> Result<(Manifest, Vec<Log>), pneubench_host::HostError> {
-    use pneubench_core::bowler::Method;
+    use pneubench_core::supervisor::FaultCode;
+    use pneubench_protocol::StreamMode;
+    const AXIS: u8 = 0;
     let max = rig.max_pressure_pa;
     let stroke = rig.stroke_m;
-    let i32s = pneubench_host::arg_i32s;
     client.ping()?;
-    let counts_per_m = client.info()?.counts_per_m();
-    let olrn = |client: &mut pneubench_host::Client<L>, p: &OpenLoopProgram| {
-        let mut args = vec![p.chamber, p.kind];
-        args.extend(i32s(&[
-            p.from_pa.round() as i32,
-            p.to_pa.round() as i32,
-            (p.change_s * 1e6).round() as i32,
-            (p.duration_s * 1e6).round() as i32,
-        ]));
-        client.call(Method::Post, b"olrn", &args)
-    };
+    let counts_per_m = client.info(AXIS)?.counts_per_m().unwrap_or(1e6);
+    let olrn =
+        |client: &mut pneubench_host::Client<L>, p: &OpenLoopProgram| client.open_loop(AXIS, p);
     // Collects the samples of the running program until `done` says so or the board stops.
     let collect = |client: &mut pneubench_host::Client<L>,
                    plan: Option<&Plan>,
@@ -394,12 +396,9 @@ pub fn run_on_board<L: pneubench_link::Link>(
         let mut faulted = false;
         let mut moved_at = None;
         client.clear_async();
-        client.call(Method::Post, b"strm", &[2, 0, 1])?;
-        while let Some(frame) = client.next_async(std::time::Duration::from_secs(2))? {
-            let Some(sample) = pneubench_core::firmware::WireSample::read(&frame) else {
-                continue;
-            };
-            if sample.status & pneubench_core::board::status::RUNNING == 0 && sample.fault == 0 {
+        client.set_stream(StreamMode::Asynchronous, 1)?;
+        while let Some(sample) = client.next_sample(std::time::Duration::from_secs(2))? {
+            if !sample.is_running() && !sample.is_faulted() {
                 continue;
             }
             let t_s = f64::from(sample.tick) * period_s;
@@ -420,16 +419,14 @@ pub fn run_on_board<L: pneubench_link::Link>(
                 None => false,
             };
             rows.push(row);
-            faulted |= sample.fault != 0;
-            if finished || (stop_on_fault && sample.fault != 0) || t_s >= duration_s {
+            faulted |= sample.is_faulted();
+            if finished || (stop_on_fault && sample.is_faulted()) || t_s >= duration_s {
                 break;
             }
         }
-        client.call(Method::Post, b"stop", &[])?;
-        client.call(Method::Post, b"strm", &[0, 0, 1])?;
-        if client.status()?.fault_code != 0 {
-            client.call(Method::Post, b"clrf", &[])?;
-        }
+        client.stop(AXIS)?;
+        client.set_stream(StreamMode::Off, 1)?;
+        client.clear_latched_fault(AXIS)?;
         Ok((rows, faulted))
     };
     // Both chambers vented for 0.3 s, until one such rest passes without a fault: the piston
@@ -439,8 +436,8 @@ pub fn run_on_board<L: pneubench_link::Link>(
             olrn(
                 client,
                 &OpenLoopProgram {
-                    chamber: 1,
-                    kind: 1,
+                    chamber: Chamber::One,
+                    kind: ProgramKind::Step,
                     from_pa: 0.0,
                     to_pa: 0.0,
                     change_s: 0.0,
@@ -455,14 +452,14 @@ pub fn run_on_board<L: pneubench_link::Link>(
         Ok(())
     };
     let push_to = |client: &mut pneubench_host::Client<L>,
-                   chamber: u8|
+                   chamber: Chamber|
      -> Result<(), pneubench_host::HostError> {
         let p = (0.05 * max).round();
         olrn(
             client,
             &OpenLoopProgram {
                 chamber,
-                kind: 1,
+                kind: ProgramKind::Step,
                 from_pa: p,
                 to_pa: p,
                 change_s: 0.0,
@@ -472,26 +469,22 @@ pub fn run_on_board<L: pneubench_link::Link>(
         collect(client, None, 1.5, false)?;
         settle(client)
     };
-    client.call(Method::Post, b"stop", &[])?;
-    client.call(
-        Method::Post,
-        b"rate",
-        &i32s(&[(1e3 / period_s).round() as i32]),
-    )?;
+    client.stop(AXIS)?;
+    client.set_rate_hz(1.0 / period_s)?;
     let mut logs = Vec::new();
     for plan in plans(rig) {
         match plan.start {
-            Start::BackStop => push_to(client, 2)?,
-            Start::FrontStop => push_to(client, 1)?,
+            Start::BackStop => push_to(client, Chamber::Two)?,
+            Start::FrontStop => push_to(client, Chamber::One)?,
             Start::Middle => {
                 // From the back stop, a gentle open-loop push forward, then rest.
-                push_to(client, 2)?;
+                push_to(client, Chamber::Two)?;
                 let p = (0.05 * max).round();
                 olrn(
                     client,
                     &OpenLoopProgram {
-                        chamber: 1,
-                        kind: 1,
+                        chamber: Chamber::One,
+                        kind: ProgramKind::Step,
                         from_pa: p,
                         to_pa: p,
                         change_s: 0.0,
@@ -502,8 +495,8 @@ pub fn run_on_board<L: pneubench_link::Link>(
                 settle(client)?;
             }
         }
-        if client.status()?.fault_code != 0 {
-            client.call(Method::Post, b"clrf", &[])?;
+        if client.status(AXIS)?.fault != FaultCode::None {
+            client.clear_fault(AXIS)?;
         }
         olrn(client, &plan.program)?;
         let (rows, _) = collect(client, Some(&plan), plan.program.duration_s, true)?;
