@@ -208,6 +208,45 @@ fn method_name(method: Method) -> &'static str {
     }
 }
 
+/// Writes the table of namespaces (index, name, RPCs with their request methods) as markdown.
+pub fn write_namespace_index(out: &mut impl Write) -> fmt::Result {
+    writeln!(out, "| index | namespace | RPCs |")?;
+    writeln!(out, "| --- | --- | --- |")?;
+    for (index, namespace) in NAMESPACES.iter().enumerate() {
+        write!(out, "| {index} | `{}` |", namespace.name)?;
+        for (i, info) in namespace.rpcs.iter().enumerate() {
+            let sep = if i == 0 { " " } else { ", " };
+            write!(out, "{sep}`{}` {}", info.name_str(), method_name(info.down))?;
+        }
+        writeln!(out, " |")?;
+    }
+    Ok(())
+}
+
+/// Every generated section of `docs/PROTOCOL.md`: (marker name, writer).
+pub const DOC_SECTIONS: [(&str, fn(&mut dyn Write) -> fmt::Result); 5] = [
+    ("namespaces", |out| write_namespace_index(&mut Dyn(out))),
+    ("core", |out| {
+        write_rpc_table(&mut Dyn(&mut *out), &NAMESPACES[0])?;
+        writeln!(out)?;
+        write_rpc_table(&mut Dyn(out), &NAMESPACES[1])
+    }),
+    ("bench", |out| {
+        write_rpc_table(&mut Dyn(out), &NAMESPACES[2])
+    }),
+    ("errors", |out| write_error_table(&mut Dyn(out))),
+    ("faults", |out| write_fault_table(&mut Dyn(out))),
+];
+
+/// A `dyn Write` as an `impl Write`.
+struct Dyn<'a>(&'a mut dyn Write);
+
+impl Write for Dyn<'_> {
+    fn write_str(&mut self, s: &str) -> fmt::Result {
+        self.0.write_str(s)
+    }
+}
+
 /// Writes the RPC table of a namespace as markdown (the tables of `docs/PROTOCOL.md`).
 pub fn write_rpc_table(out: &mut impl Write, namespace: &Namespace) -> fmt::Result {
     writeln!(out, "| RPC | request | reply | what |")?;

@@ -11,7 +11,11 @@ use crate::wire::{
 use pneubench_core::control::Scheme;
 
 /// A request to the board.
+///
+/// A `tpts` chunk (240 bytes) is held in place, as everything here (no heap), so the enum is
+/// as large as that variant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[allow(clippy::large_enum_variant)]
 pub enum Request {
     /// `_png`: ping.
     Ping,
