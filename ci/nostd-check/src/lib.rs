@@ -1,4 +1,5 @@
-//! One control step of each scheme, through the signal chain, with no std and no heap.
+//! One control step of each scheme, through the signal chain, and one request through the
+//! firmware's dispatcher, with no std and no heap.
 #![no_std]
 
 use pneubench_core::{
@@ -25,6 +26,39 @@ pub fn pneubench_tick(scheme_number: u8, t_s: f64, position_m: f64) -> f64 {
     let out = law.update(&reference, &MeasuredState { position_m, velocity_mps });
     let chain = SignalChain::new(&RigParameters::THESIS);
     chain.pressure_to_voltage_v(chain.force_to_pressures(out.force_n).chamber1_pa)
+}
+
+/// Answers one `_png` request frame through the firmware's dispatcher and the protocol's
+/// codec; returns the reply's encoded length (0 if none).
+pub fn pneubench_ping(out: &mut [u8; pneubench_protocol::MAX_FRAME_LEN]) -> usize {
+    use pneubench_protocol::{BROADCAST, Framing, Parser, Request};
+    let law = SlidingModeLaw::new(
+        Scheme::Smc1,
+        GainPreset::Table4_1.gains(Scheme::Smc1),
+        LawModel::THESIS,
+    );
+    let chain = SignalChain::new(&RigParameters::THESIS);
+    let board = pneubench_core::board::BoardLoop::new(
+        law,
+        VelocityEstimator::difference(0.001),
+        chain,
+        0.001,
+        0.0,
+    );
+    let mut firmware = pneubench_firmware::Firmware::new([1; 6], board, 1_000_000);
+    let Ok(request) = Request::Ping.encode(BROADCAST) else {
+        return 0;
+    };
+    let mut bytes = [0u8; pneubench_protocol::MAX_FRAME_LEN];
+    let Ok(n) = request.encode(Framing::WithDataChecksum, &mut bytes) else {
+        return 0;
+    };
+    let mut parser = Parser::new(Framing::WithDataChecksum);
+    let frame = bytes[..n].iter().filter_map(|&b| parser.push(b)).last();
+    frame
+        .and_then(|f| firmware.handle(&f))
+        .and_then(|reply| reply.encode(Framing::WithDataChecksum, out).ok())
+        .unwrap_or(0)
 }
 
 #[panic_handler]

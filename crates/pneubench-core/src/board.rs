@@ -194,11 +194,14 @@ impl BoardLoop {
         self.supervisor.set_open_loop(false);
     }
 
-    /// Clears the run state: stopped, tick 0, a fresh velocity estimate, the lock command
-    /// released. Settings (law, estimator kind, chain, period, supervisor limits) are kept, and
-    /// so is a latched fault (only [`BoardLoop::clear_fault`] clears it).
+    /// Clears the run state, as at power-up: stopped, tick 0, a fresh velocity estimate, the
+    /// lock command released, and a fresh supervisor (its encoder history and lock state
+    /// forgotten: the rig is about to be put back to its initial state) on the same limits.
+    /// Settings (law, estimator kind, chain, period, supervisor limits) are kept. A latched
+    /// fault is the caller's to refuse: this clears it with the rest.
     pub fn reset(&mut self) {
         self.stop();
+        self.supervisor = Supervisor::new(self.supervisor.config);
         self.estimator.reset();
         self.tick = 0;
         self.starting = false;

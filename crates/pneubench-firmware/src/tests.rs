@@ -501,3 +501,49 @@ impl EncodeForTest for WireProgram {
         frame.args().try_into().unwrap()
     }
 }
+
+/// A rig at a settable count.
+struct At(i64);
+impl Encoder for At {
+    fn read_counts(&mut self) -> i64 {
+        self.0
+    }
+}
+impl PressureSensors for At {
+    fn read_pa(&mut self) -> [f64; 2] {
+        [0.0; 2]
+    }
+}
+impl LoadCell for At {
+    fn read_n(&mut self) -> f64 {
+        0.0
+    }
+}
+impl ValveOutputs for At {
+    fn write_volts(&mut self, _: [f64; 2]) {}
+}
+impl LockValve for At {
+    fn set_engaged(&mut self, _: bool) {}
+}
+
+/// After a reset the rig is back at its start: the supervisor does not take that for an
+/// encoder jump (it would without the reset's fresh supervisor).
+#[test]
+fn reset_forgets_the_encoder_history() {
+    let mut fw = firmware();
+    fw.board.supervisor.config.encoder_max_step_counts = 100;
+    send(&mut fw, Request::Start { axis: 0 }).unwrap();
+    fw.tick(&mut At(38_100));
+    send(&mut fw, Request::Stop { axis: 0 }).unwrap();
+    let mut moved = fw.clone();
+    send(&mut fw, Request::Reset { axis: 0 }).unwrap();
+    assert!(fw.take_reset_request());
+    send(&mut fw, Request::Start { axis: 0 }).unwrap();
+    assert_eq!(fw.tick(&mut At(0)), None);
+    assert_eq!(fw.last_sample().fault, FaultCode::None);
+    // The same jump without the reset is a fault.
+    send(&mut moved, Request::Start { axis: 0 }).unwrap();
+    moved.tick(&mut At(0));
+    assert_eq!(moved.last_sample().fault, FaultCode::EncoderJump);
+    assert_eq!(fw.board.supervisor.config.encoder_max_step_counts, 100);
+}

@@ -1,0 +1,281 @@
+//! The typed host against the emulated board, in lockstep over an in-memory link: runs repeat
+//! (reset), a run that a fault ends names it and counts nothing after it as lost, the law's
+//! model comes from the board when asked, and the host's receive queue is bounded.
+
+use pneubench_board::{Emulator, Pace};
+use pneubench_core::supervisor::FaultCode;
+use pneubench_host::{Client, ModelSource, RunOptions, Streaming};
+use pneubench_protocol::{AxisState, Framing};
+use pneubench_sim::{Config, Experiment};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+fn experiment(text: &str) -> Experiment {
+    Experiment::from_config(&Config::from_toml_str(text, "<test>").unwrap(), "<test>").unwrap()
+}
+
+fn with_board<T>(
+    board_config: &str,
+    f: impl FnOnce(&mut Client<pneubench_link::MemoryLink>) -> T,
+) -> T {
+    let (host_end, mut board_end) = pneubench_link::memory_pair();
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut emulator = Emulator::new(
+        &experiment(board_config),
+        Framing::WithDataChecksum,
+        Pace::Lockstep,
+    );
+    let board = {
+        let stop = Arc::clone(&stop);
+        std::thread::spawn(move || emulator.serve(&mut board_end, &stop))
+    };
+    let mut client = Client::new(host_end, Framing::WithDataChecksum);
+    let out = f(&mut client);
+    stop.store(true, Ordering::Relaxed);
+    drop(client);
+    board.join().unwrap().unwrap();
+    out
+}
+
+const STEP: &str =
+    "[controller]\nscheme = \"smc2\"\n[trajectory]\ntarget_mm = 38.1\n[run]\nduration_s = 0.6\n";
+
+/// Two runs of one config on one board give the same trace, because each starts with a reset;
+/// without it the second starts where the first ended.
+#[test]
+fn board_runs_repeat() {
+    let e = experiment(STEP);
+    let streaming = Streaming::Asynchronous { decimation: 1 };
+    let (first, second, unreset) = with_board("", |client| {
+        let first = pneubench_host::run(client, &e, streaming).unwrap();
+        let second = pneubench_host::run(client, &e, streaming).unwrap();
+        let options = RunOptions {
+            reset: false,
+            ..RunOptions::new(streaming)
+        };
+        let unreset = pneubench_host::run_with(client, &e, &options).unwrap();
+        (first, second, unreset)
+    });
+    assert_eq!(first.trace, second.trace);
+    assert_eq!(first.lost, 0);
+    let start = |run: &pneubench_host::HostRun| run.trace.rows[0].encoder_counts;
+    assert_ne!(
+        start(&first),
+        start(&unreset),
+        "without a reset the run starts where the last ended"
+    );
+}
+
+/// A fault ends the run: named, timed, and what the board streams after it is not lost.
+#[test]
+fn a_fault_is_named_and_nothing_after_it_is_lost() {
+    let board = "[plant]\nencoder_counts_per_inch = 2000\n[[faults]]\nkind = \"encoder_jump\"\nstart_s = 0.1\ncounts = 500\n";
+    let e = experiment(STEP);
+    let run = with_board(board, |client| {
+        let run =
+            pneubench_host::run(client, &e, Streaming::Asynchronous { decimation: 1 }).unwrap();
+        let status = client.status(0).unwrap();
+        assert_eq!(
+            (status.state, status.fault),
+            (AxisState::Fault, FaultCode::EncoderJump)
+        );
+        assert_eq!(status.fault_tick, run.fault.map(|f| f.tick));
+        // A latched fault: a clear error before anything runs, and `rset` refused.
+        let message = pneubench_host::run(client, &e, Streaming::Synchronous)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            message.contains("encoder_jump") && message.contains("clear"),
+            "{message}"
+        );
+        assert!(client.reset(0).is_err());
+        assert_eq!(
+            client.clear_latched_fault(0).unwrap(),
+            Some(FaultCode::EncoderJump)
+        );
+        client.reset(0).unwrap();
+        run
+    });
+    let fault = run.fault.expect("the run faulted");
+    assert_eq!(fault.code, FaultCode::EncoderJump);
+    let t = run.fault_time_s().unwrap();
+    assert!((0.1..0.2).contains(&t), "fault at {t} s");
+    assert_eq!(run.lost, 0, "samples after the fault are not lost");
+    assert_eq!(run.trace.rows.len() as u32, fault.tick + 1);
+    assert_eq!(
+        run.trace.rows.last().unwrap().fault_code,
+        FaultCode::EncoderJump as u8
+    );
+}
+
+/// The law's default model is the board's; a run can take it instead of the config's.
+#[test]
+fn the_model_from_the_board() {
+    let board = "[controller]\nmodel_mass_kg = 0.5\nmodel_viscous_friction_ns_per_m = 30\nmodel_coulomb_friction_n = 1.5\n";
+    let e = experiment(STEP);
+    let (default, run) = with_board(board, |client| {
+        let default = client.default_model(0).unwrap();
+        let options = RunOptions {
+            model: ModelSource::Board,
+            ..RunOptions::new(Streaming::Synchronous)
+        };
+        (
+            default,
+            pneubench_host::run_with(client, &e, &options).unwrap(),
+        )
+    });
+    assert_eq!(
+        (
+            default.mass_kg,
+            default.viscous_friction_ns_per_m,
+            default.coulomb_friction_n
+        ),
+        (0.5, 30.0, 1.5)
+    );
+    assert_eq!(run.model, default);
+    assert_ne!(e.law.model, default);
+}
+
+/// Typed setters reach the board; refusals name the error in words.
+#[test]
+fn typed_requests_and_refusals() {
+    with_board("", |client| {
+        let info = client.info(0).unwrap();
+        assert_eq!((info.axis, info.axes, info.buffer_points), (0, 1, 256));
+        let message = client.info(1).unwrap_err().to_string();
+        assert!(message.contains("no such axis"), "{message}");
+        client.abort().unwrap();
+        let message = client.start(0).unwrap_err().to_string();
+        assert!(message.contains("a fault is latched"), "{message}");
+        assert_eq!(
+            client.clear_latched_fault(0).unwrap(),
+            Some(FaultCode::Aborted)
+        );
+        assert_eq!(client.clear_latched_fault(0).unwrap(), None);
+    });
+}
+
+/// A host that does not read for a while keeps at most its queue's capacity, and counts the
+/// rest as dropped.
+#[test]
+fn the_receive_queue_is_bounded() {
+    with_board("", |client| {
+        client.async_capacity = 50;
+        client
+            .set_stream(pneubench_protocol::StreamMode::Asynchronous, 1)
+            .unwrap();
+        client.start(0).unwrap();
+        // Synchronous calls while the board streams: the samples pile up in the queue.
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        client.status(0).unwrap();
+        client.stop(0).unwrap();
+        assert!(client.dropped_async() > 0, "nothing dropped");
+        let mut kept = 0;
+        while client
+            .next_sample(std::time::Duration::from_millis(50))
+            .unwrap()
+            .is_some()
+        {
+            kept += 1;
+        }
+        // The queue held at most 50 (and the board may send a last few after the stop).
+        assert!(kept <= 50 + 5, "{kept} kept");
+    });
+}
+
+mod cli {
+    use std::io::{BufRead, BufReader};
+    use std::process::{Child, Command, Stdio};
+
+    struct Board(Child);
+
+    impl Drop for Board {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+
+    fn host(url: &str, args: &[&str]) -> (bool, String, String) {
+        let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+            .args(["host", "--connect", url])
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            output.status.success(),
+            String::from_utf8_lossy(&output.stdout).into_owned(),
+            String::from_utf8_lossy(&output.stderr).into_owned(),
+        )
+    }
+
+    /// `host status`, `abort`, `reset`, `clear`, `stop` and `run` on a board process, with
+    /// faults in words and a warning for a `[plant]` the board does not have.
+    #[test]
+    fn host_commands_on_a_board() {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+            .args(["board", "--listen", "127.0.0.1:0"])
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("board starts");
+        let mut first = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut first)
+            .unwrap();
+        let _board = Board(child);
+        let url = first
+            .trim()
+            .strip_prefix("listening on ")
+            .unwrap()
+            .to_string();
+
+        let (ok, out, _) = host(&url, &["status"]);
+        assert!(
+            ok && out.contains("state idle") && out.contains("no fault"),
+            "{out}"
+        );
+        let (ok, out, _) = host(&url, &["abort"]);
+        assert!(ok && out.contains("aborted"), "{out}");
+        let (ok, out, _) = host(&url, &["status"]);
+        assert!(
+            ok && out.contains("state fault")
+                && out.contains("fault aborted (1): the host sent `abrt`"),
+            "{out}"
+        );
+        let (ok, _, err) = host(&url, &["reset"]);
+        assert!(!ok && err.contains("a fault is latched"), "{err}");
+        let (ok, out, _) = host(&url, &["clear"]);
+        assert!(ok && out.contains("cleared fault aborted"), "{out}");
+        let (ok, out, _) = host(&url, &["clear"]);
+        assert!(ok && out.contains("no fault was latched"), "{out}");
+        let (ok, out, _) = host(&url, &["reset"]);
+        assert!(ok && out.contains("reset"), "{out}");
+        let (ok, out, _) = host(&url, &["stop"]);
+        assert!(ok && out.contains("stopped"), "{out}");
+
+        let dir = std::env::temp_dir().join(format!("pneubench-host-cmds-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let config = dir.join("with_plant.toml");
+        std::fs::write(
+            &config,
+            "[plant]\nadded_mass_kg = 0.2\n[trajectory]\ntarget_mm = 10\n[run]\nduration_s = 0.3\n",
+        )
+        .unwrap();
+        let out_dir = dir.join("run");
+        let (ok, out, err) = host(
+            &url,
+            &[
+                "run",
+                config.to_str().unwrap(),
+                "--out",
+                out_dir.to_str().unwrap(),
+            ],
+        );
+        assert!(ok, "{err}");
+        assert!(err.contains("warning") && err.contains("[plant]"), "{err}");
+        // No model_* keys: the law's model is the board's default.
+        assert!(out.contains("law model: mass"), "{out}");
+        assert!(out.contains("301 samples (0 lost"), "{out}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
