@@ -303,7 +303,13 @@ proptest! {
             method in method(), args in prop::collection::vec(any::<u8>(), 0..=MAX_ARGS_LEN), request in request()) {
         let mut frame = Frame::new(BROADCAST, method, name);
         frame.set_args(&args).unwrap();
-        let _ = Request::decode(&frame);
+        // What decodes is what it encodes back to: no byte is ignored.
+        if let Ok(decoded) = Request::decode(&frame) {
+            if matches!(method, Method::Get | Method::Post | Method::Critical) {
+                let again = decoded.encode(BROADCAST).unwrap();
+                prop_assert_eq!(again.args(), frame.args());
+            }
+        }
         let _ = Reply::decode(&frame, &request);
         let _ = WireSample::decode(&frame);
     }

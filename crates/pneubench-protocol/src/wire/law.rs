@@ -113,8 +113,7 @@ impl WireModel {
     }
 }
 
-/// A velocity estimator (`vest`): I08 kind, I32 cut-off (mHz; 0 and ignored for the
-/// difference).
+/// A velocity estimator (`vest`): I08 kind, I32 cut-off (mHz; 0 for the difference).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum WireEstimator {
     /// One-period backward difference.
@@ -170,6 +169,7 @@ impl WireEstimator {
         let kind: EstimatorKind = r.code()?;
         let cutoff_mhz = r.i32()?;
         Ok(match kind {
+            EstimatorKind::Difference if cutoff_mhz != 0 => return Err(WireError::BadValue),
             EstimatorKind::Difference => WireEstimator::Difference,
             EstimatorKind::Filtered => WireEstimator::Filtered { cutoff_mhz },
         })

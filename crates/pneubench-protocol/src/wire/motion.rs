@@ -28,7 +28,7 @@ pub enum WireTrajectory {
         /// Offset, um.
         offset_um: i32,
     },
-    /// The first `count` points of the buffer (a; b and c are 0 and ignored).
+    /// The first `count` points of the buffer (a; b and c must be 0).
     Points {
         /// Points used.
         count: u16,
@@ -120,6 +120,7 @@ impl WireTrajectory {
                 frequency_uhz: b,
                 offset_um: c,
             },
+            TrajectoryKind::Points if b != 0 || c != 0 => return Err(WireError::BadValue),
             TrajectoryKind::Points => WireTrajectory::Points {
                 count: u16::try_from(a).map_err(|_| WireError::BadValue)?,
             },
