@@ -209,6 +209,80 @@ mod cli {
         )
     }
 
+    fn board(args: &[&str]) -> (Board, String) {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+            .arg("board")
+            .args(args)
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("board starts");
+        let mut first = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut first)
+            .unwrap();
+        let url = first
+            .trim()
+            .strip_prefix("listening on ")
+            .unwrap()
+            .to_string();
+        (Board(child), url)
+    }
+
+    /// A run that a fault ends says so on the terminal: name, code, meaning, time, what the
+    /// supervisor did; nothing streamed after it is lost; `status` names it with its time.
+    #[test]
+    fn host_run_names_the_fault() {
+        let dir = std::env::temp_dir().join(format!("pneubench-host-fault-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let board_config = dir.join("board.toml");
+        std::fs::write(
+            &board_config,
+            "[plant]\nencoder_counts_per_inch = 2000\n[[faults]]\nkind = \"encoder_jump\"\nstart_s = 0.1\ncounts = 500\n",
+        )
+        .unwrap();
+        let (_board, url) = board(&[
+            "--config",
+            board_config.to_str().unwrap(),
+            "--listen",
+            "127.0.0.1:0",
+            "--pace",
+            "lockstep",
+        ]);
+        let config = dir.join("step.toml");
+        std::fs::write(
+            &config,
+            "[trajectory]\ntarget_mm = 38.1\n[run]\nduration_s = 1.0\n",
+        )
+        .unwrap();
+        let out_dir = dir.join("run");
+        let (ok, out, err) = host(
+            &url,
+            &[
+                "run",
+                config.to_str().unwrap(),
+                "--out",
+                out_dir.to_str().unwrap(),
+            ],
+        );
+        assert!(ok, "{err}");
+        assert!(
+            err.contains("fault encoder_jump (5): the encoder jumped")
+                && err.contains("vented both valves and engaged the rod lock")
+                && err.contains(" at 0.1"),
+            "{err}"
+        );
+        assert!(
+            out.contains("(0 lost") && out.contains("ended by fault encoder_jump"),
+            "{out}"
+        );
+        let (ok, out, _) = host(&url, &["status"]);
+        assert!(
+            ok && out.contains("fault encoder_jump (5)") && out.contains("(0.1"),
+            "{out}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     /// `host status`, `abort`, `reset`, `clear`, `stop` and `run` on a board process, with
     /// faults in words and a warning for a `[plant]` the board does not have.
     #[test]

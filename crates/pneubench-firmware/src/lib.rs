@@ -7,8 +7,10 @@
 //! Entry points, for any environment (the emulator of `pneubench-board`, a microcontroller):
 //!
 //! - [`Firmware::new`]: around a board loop;
-//! - [`Firmware::handle`]: a request frame in, the reply frame out (`None` when the frame is for
-//!   another board); [`Firmware::dispatch`] is the same on decoded values;
+//! - [`Firmware::feed`]: one received byte in (through the link's [`Parser`]), the reply frame
+//!   to send out when it completed a request; [`Firmware::handle`] is the same for a whole
+//!   frame (`None` when the frame is for another board), [`Firmware::dispatch`] for a decoded
+//!   request;
 //! - [`Firmware::tick`]: one control period; returns the ASYNC sample frame to send, if due;
 //! - [`Firmware::take_reset_request`]: whether the host asked for a reset (`rset`) since the
 //!   last call. The environment then puts the rig back to its initial state before the next
@@ -32,8 +34,8 @@ use pneubench_protocol::reply::{MAX_NAME_LEN, MAX_TYPES_LEN};
 use pneubench_protocol::units::round_i32;
 use pneubench_protocol::wire::{Bytes, MAX_POINTS};
 use pneubench_protocol::{
-    AxisState, BROADCAST, BoardInfo, BoardStatus, Frame, Reply, Request, WireError, WireEstimator,
-    WireModel, WireSample, WireTrajectory,
+    AxisState, BROADCAST, BoardInfo, BoardStatus, Frame, Parser, Reply, Request, WireError,
+    WireEstimator, WireModel, WireSample, WireTrajectory,
 };
 
 pub use pneubench_protocol::StreamMode;
@@ -172,6 +174,13 @@ impl Firmware {
             return Some(frame);
         }
         None
+    }
+
+    /// Feeds one received byte to the link's parser; when it completes a request frame for
+    /// this board, returns the reply frame to send.
+    pub fn feed(&mut self, parser: &mut Parser, byte: u8) -> Option<Frame> {
+        let frame = parser.push(byte)?;
+        self.handle(&frame)
     }
 
     /// Answers a request frame; `None` when it is not for this board. Every request addressed

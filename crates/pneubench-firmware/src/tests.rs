@@ -1,5 +1,6 @@
 //! The dispatcher: every request answered, every error code produced where the protocol says.
 
+extern crate std;
 use super::*;
 use pneubench_core::board::{Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs};
 use pneubench_core::control::{GainPreset, Scheme};
@@ -7,6 +8,7 @@ use pneubench_core::program::{Chamber, ProgramKind};
 use pneubench_core::{RigParameters, SignalChain};
 use pneubench_protocol::wire::{PointChunk, WirePoint};
 use pneubench_protocol::{Method, WireGains, WireProgram};
+use std::vec::Vec;
 
 const MAC: [u8; 6] = [0x74, 0xf7, 0x26, 1, 1, 1];
 
@@ -546,4 +548,25 @@ fn reset_forgets_the_encoder_history() {
     moved.tick(&mut At(0));
     assert_eq!(moved.last_sample().fault, FaultCode::EncoderJump);
     assert_eq!(fw.board.supervisor.config.encoder_max_step_counts, 100);
+}
+
+/// Bytes in, one reply out per complete request, garbage skipped.
+#[test]
+fn feeding_bytes() {
+    use pneubench_protocol::{Framing, MAX_FRAME_LEN};
+    let mut fw = firmware();
+    let mut parser = Parser::new(Framing::Legacy);
+    let mut bytes = [0u8; MAX_FRAME_LEN];
+    let n = Request::Status { axis: 0 }
+        .encode(BROADCAST)
+        .unwrap()
+        .encode(Framing::Legacy, &mut bytes)
+        .unwrap();
+    let stream = [&[0xffu8, 0x00, 0x42][..], &bytes[..n], &bytes[..n]].concat();
+    let replies: Vec<Frame> = stream
+        .iter()
+        .filter_map(|&b| fw.feed(&mut parser, b))
+        .collect();
+    assert_eq!(replies.len(), 2);
+    assert!(replies.iter().all(|r| &r.rpc == b"stat" && r.upstream));
 }

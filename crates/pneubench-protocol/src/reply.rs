@@ -27,12 +27,12 @@ pub const MAX_TYPES_LEN: usize = 32;
 pub enum Reply {
     /// `_png`.
     Pong,
-    /// `_nms` []: the namespace count.
+    /// `_nms` with no argument: the namespace count.
     NamespaceCount {
         /// Namespaces.
         count: u8,
     },
-    /// `_nms` [i]: a namespace's name.
+    /// `_nms` with an index: a namespace's name.
     NamespaceName {
         /// `name.*;version;;`.
         name: Bytes<MAX_NAME_LEN>,

@@ -19,9 +19,9 @@ use pneubench_core::control::Scheme;
 pub enum Request {
     /// `_png`: ping.
     Ping,
-    /// `_nms` []: how many namespaces.
+    /// `_nms` with no argument: how many namespaces.
     NamespaceCount,
-    /// `_nms` [index]: a namespace's name.
+    /// `_nms` with an index: a namespace's name.
     NamespaceName {
         /// Namespace index.
         index: u8,
