@@ -223,8 +223,11 @@ pub fn write_namespace_index(out: &mut impl Write) -> fmt::Result {
     Ok(())
 }
 
+/// A writer of one generated section of `docs/PROTOCOL.md`.
+pub type SectionWriter = fn(&mut dyn Write) -> fmt::Result;
+
 /// Every generated section of `docs/PROTOCOL.md`: (marker name, writer).
-pub const DOC_SECTIONS: [(&str, fn(&mut dyn Write) -> fmt::Result); 5] = [
+pub const DOC_SECTIONS: [(&str, SectionWriter); 5] = [
     ("namespaces", |out| write_namespace_index(&mut Dyn(out))),
     ("core", |out| {
         write_rpc_table(&mut Dyn(&mut *out), &NAMESPACES[0])?;
