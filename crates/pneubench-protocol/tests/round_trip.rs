@@ -252,6 +252,20 @@ fn reply() -> impl Strategy<Value = (Reply, Request)> {
     ]
 }
 
+/// The argument bytes a type list declares, when every type has a fixed size.
+fn declared_len(types: &[u8]) -> Option<usize> {
+    use pneubench_protocol::namespace::types::{I08, I16, I32};
+    types
+        .iter()
+        .map(|t| match *t {
+            I08 => Some(1),
+            I16 => Some(2),
+            I32 => Some(4),
+            _ => None,
+        })
+        .sum()
+}
+
 /// The frame through the bytes of `framing` and the parser.
 fn over_the_wire(frame: &Frame, framing: Framing) -> Frame {
     let mut bytes = [0u8; MAX_FRAME_LEN];
@@ -272,6 +286,10 @@ proptest! {
         prop_assert_eq!(frame.rpc, request.rpc().name);
         let received = over_the_wire(&frame, framing);
         prop_assert_eq!(Request::decode(&received), Ok(request));
+        // What the board advertises (`args`) is what the codec writes.
+        if let (Some(len), false) = (declared_len(request.rpc().down_types), &request.rpc().name == b"_nms") {
+            prop_assert_eq!(received.args().len(), len);
+        }
         // Exact lengths: one byte more or less is refused (but `_nms`, whose two shapes differ
         // by one byte).
         let args = received.args();
@@ -294,6 +312,9 @@ proptest! {
         prop_assert!(frame.upstream && frame.mac == mac);
         let received = over_the_wire(&frame, framing);
         prop_assert_eq!(Reply::decode(&received, &request), Ok(reply));
+        if let (Some(len), false) = (declared_len(request.rpc().up_types), matches!(reply, Reply::Error(_))) {
+            prop_assert_eq!(received.args().len(), len, "{:?}", reply);
+        }
     }
 
     /// Any arguments under any RPC name and method: decoding never panics.
