@@ -16,7 +16,6 @@
 use crate::output::{Format, create_dir, write_atomically};
 use anyhow::{Context, bail};
 use pneubench_core::board::{Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs};
-use pneubench_core::bowler::{Framing, Method, Parser as BowlerParser};
 use pneubench_host::{Client, Streaming};
 use pneubench_link::Link;
 use pneubench_pil::frame::OVERHEAD;
@@ -25,6 +24,7 @@ use pneubench_pil::{
     Report, SensorFrame, Writer, encode,
 };
 use pneubench_plant::SimulatedRig;
+use pneubench_protocol::{Framing, Method, Parser as BowlerParser};
 use pneubench_sim::Experiment;
 use std::io::{self, Read, Write};
 use std::net::{TcpListener, TcpStream};

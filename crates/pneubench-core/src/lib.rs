@@ -12,6 +12,8 @@
 //! - [`law_parameters`]: the one validation of the laws' gains and model (accepted ranges,
 //!   typed errors);
 //! - [`estimator`]: velocity from encoder counts;
+//! - [`program`]: open-loop pressure programs for identification;
+//! - [`code`]: the wire codes of the core's enums (`TryFrom<u8>`);
 //! - [`rng`]: the portable seeded random number generator everything seeded uses;
 //! - [`signal_chain`]: force to chamber pressure, to valve current, to board voltage, and the
 //!   sensors' volts back to SI.
@@ -22,11 +24,11 @@
 #![forbid(unsafe_code)]
 
 pub mod board;
-pub mod bowler;
+pub mod code;
 pub mod control;
 pub mod estimator;
-pub mod firmware;
 pub mod law_parameters;
+pub mod program;
 pub mod rig;
 pub mod rng;
 pub mod signal_chain;

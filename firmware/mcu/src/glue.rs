@@ -1,10 +1,10 @@
 //! Every use of the core's firmware and Bowler API, in one place: the RPC server the emulator
-//! runs (`pneubench_core::firmware::Firmware`), its frame parser and encoder
-//! (`pneubench_core::bowler`). The rest of the firmware talks to [`Server`] only.
+//! runs (`pneubench_firmware::Firmware`), its frame parser and encoder
+//! (`pneubench_protocol`). The rest of the firmware talks to [`Server`] only.
 
 use pneubench_core::board::{BoardLoop, Devices};
-use pneubench_core::bowler::{Framing, MAX_FRAME_LEN, Parser};
-use pneubench_core::firmware::Firmware;
+use pneubench_firmware::Firmware;
+use pneubench_protocol::{Framing, MAX_FRAME_LEN, Parser};
 
 /// The board's MAC: the emulator's default (the reference stack's default address).
 pub const MAC: [u8; 6] = [0x74, 0xf7, 0x26, 0x01, 0x01, 0x01];

@@ -1,14 +1,14 @@
 //! The identification experiments on a board, through the host: the [`plans`] run as open-loop
 //! pressure programs (`olrn`) while the board streams its samples.
 //!
-//! This runner speaks the board's RPCs (`olrn`, `strm`, `stop`, `rate`, `clrf`) through the
-//! host's raw call; it shares the plans, the end-of-run rule and the log types with the
+//! This runner speaks to the board through the host's typed client (`open_loop`, `set_stream`,
+//! `next_sample`, `stop`, `set_rate_hz`, `clear_fault`); it shares the plans, the end-of-run rule and the log types with the
 //! simulator runner.
 
 use super::log::manifest_of;
 use super::plan::plan_done;
 use super::{Log, LogRow, Manifest, Plan, Start, plans};
-use pneubench_core::firmware::OpenLoopProgram;
+use pneubench_core::program::{Chamber, OpenLoopProgram, ProgramKind};
 
 /// Runs the identification experiments on a board through the host: each starts with the
 /// piston brought to its start (pushed toward a stop open loop at 5 % of the maximum pressure
@@ -23,22 +23,15 @@ pub fn run_on_board<L: pneubench_link::Link>(
     rig: &pneubench_core::RigParameters,
     period_s: f64,
 ) -> Result<(Manifest, Vec<Log>), pneubench_host::HostError> {
-    use pneubench_core::bowler::Method;
+    use pneubench_core::supervisor::FaultCode;
+    use pneubench_protocol::StreamMode;
+    const AXIS: u8 = 0;
     let max = rig.max_pressure_pa;
     let stroke = rig.stroke_m;
-    let i32s = pneubench_host::arg_i32s;
     client.ping()?;
-    let counts_per_m = client.info()?.counts_per_m();
-    let olrn = |client: &mut pneubench_host::Client<L>, p: &OpenLoopProgram| {
-        let mut args = vec![p.chamber, p.kind];
-        args.extend(i32s(&[
-            p.from_pa.round() as i32,
-            p.to_pa.round() as i32,
-            (p.change_s * 1e6).round() as i32,
-            (p.duration_s * 1e6).round() as i32,
-        ]));
-        client.call(Method::Post, b"olrn", &args)
-    };
+    let counts_per_m = client.info(AXIS)?.counts_per_m().unwrap_or(1e6);
+    let olrn =
+        |client: &mut pneubench_host::Client<L>, p: &OpenLoopProgram| client.open_loop(AXIS, p);
     // Collects the samples of the running program until `done` says so or the board stops.
     let collect = |client: &mut pneubench_host::Client<L>,
                    plan: Option<&Plan>,
@@ -49,12 +42,9 @@ pub fn run_on_board<L: pneubench_link::Link>(
         let mut faulted = false;
         let mut moved_at = None;
         client.clear_async();
-        client.call(Method::Post, b"strm", &[2, 0, 1])?;
-        while let Some(frame) = client.next_async(std::time::Duration::from_secs(2))? {
-            let Some(sample) = pneubench_core::firmware::WireSample::read(&frame) else {
-                continue;
-            };
-            if sample.status & pneubench_core::board::status::RUNNING == 0 && sample.fault == 0 {
+        client.set_stream(StreamMode::Asynchronous, 1)?;
+        while let Some(sample) = client.next_sample(std::time::Duration::from_secs(2))? {
+            if !sample.is_running() && !sample.is_faulted() {
                 continue;
             }
             let t_s = f64::from(sample.tick) * period_s;
@@ -75,16 +65,14 @@ pub fn run_on_board<L: pneubench_link::Link>(
                 None => false,
             };
             rows.push(row);
-            faulted |= sample.fault != 0;
-            if finished || (stop_on_fault && sample.fault != 0) || t_s >= duration_s {
+            faulted |= sample.is_faulted();
+            if finished || (stop_on_fault && sample.is_faulted()) || t_s >= duration_s {
                 break;
             }
         }
-        client.call(Method::Post, b"stop", &[])?;
-        client.call(Method::Post, b"strm", &[0, 0, 1])?;
-        if client.status()?.fault_code != 0 {
-            client.call(Method::Post, b"clrf", &[])?;
-        }
+        client.stop(AXIS)?;
+        client.set_stream(StreamMode::Off, 1)?;
+        client.clear_latched_fault(AXIS)?;
         Ok((rows, faulted))
     };
     // Both chambers vented for 0.3 s, until one such rest passes without a fault: the piston
@@ -94,8 +82,8 @@ pub fn run_on_board<L: pneubench_link::Link>(
             olrn(
                 client,
                 &OpenLoopProgram {
-                    chamber: 1,
-                    kind: 1,
+                    chamber: Chamber::One,
+                    kind: ProgramKind::Step,
                     from_pa: 0.0,
                     to_pa: 0.0,
                     change_s: 0.0,
@@ -110,14 +98,14 @@ pub fn run_on_board<L: pneubench_link::Link>(
         Ok(())
     };
     let push_to = |client: &mut pneubench_host::Client<L>,
-                   chamber: u8|
+                   chamber: Chamber|
      -> Result<(), pneubench_host::HostError> {
         let p = (0.05 * max).round();
         olrn(
             client,
             &OpenLoopProgram {
                 chamber,
-                kind: 1,
+                kind: ProgramKind::Step,
                 from_pa: p,
                 to_pa: p,
                 change_s: 0.0,
@@ -127,26 +115,22 @@ pub fn run_on_board<L: pneubench_link::Link>(
         collect(client, None, 1.5, false)?;
         settle(client)
     };
-    client.call(Method::Post, b"stop", &[])?;
-    client.call(
-        Method::Post,
-        b"rate",
-        &i32s(&[(1e3 / period_s).round() as i32]),
-    )?;
+    client.stop(AXIS)?;
+    client.set_rate_hz(1.0 / period_s)?;
     let mut logs = Vec::new();
     for plan in plans(rig) {
         match plan.start {
-            Start::BackStop => push_to(client, 2)?,
-            Start::FrontStop => push_to(client, 1)?,
+            Start::BackStop => push_to(client, Chamber::Two)?,
+            Start::FrontStop => push_to(client, Chamber::One)?,
             Start::Middle => {
                 // From the back stop, a gentle open-loop push forward, then rest.
-                push_to(client, 2)?;
+                push_to(client, Chamber::Two)?;
                 let p = (0.05 * max).round();
                 olrn(
                     client,
                     &OpenLoopProgram {
-                        chamber: 1,
-                        kind: 1,
+                        chamber: Chamber::One,
+                        kind: ProgramKind::Step,
                         from_pa: p,
                         to_pa: p,
                         change_s: 0.0,
@@ -157,8 +141,8 @@ pub fn run_on_board<L: pneubench_link::Link>(
                 settle(client)?;
             }
         }
-        if client.status()?.fault_code != 0 {
-            client.call(Method::Post, b"clrf", &[])?;
+        if client.status(AXIS)?.fault != FaultCode::None {
+            client.clear_fault(AXIS)?;
         }
         olrn(client, &plan.program)?;
         let (rows, _) = collect(client, Some(&plan), plan.program.duration_s, true)?;

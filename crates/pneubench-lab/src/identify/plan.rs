@@ -2,7 +2,7 @@
 //! program, and when its run ends. Both runners (the simulated rig, the board) run these.
 
 use super::{LogKind, LogRow, LogSpec};
-use pneubench_core::firmware::OpenLoopProgram;
+use pneubench_core::program::{Chamber, OpenLoopProgram, ProgramKind};
 
 /// Pascals per psi.
 const PA_PER_PSI: f64 = 6_894.757_293_168_361;
@@ -52,8 +52,8 @@ pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
         },
         start: Start::BackStop,
         program: OpenLoopProgram {
-            chamber: 2,
-            kind: 1,
+            chamber: Chamber::Two,
+            kind: ProgramKind::Step,
             from_pa: 0.0,
             to_pa: (0.5 * max).round(),
             change_s: step_time_s,
@@ -71,8 +71,8 @@ pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
         },
         start: Start::BackStop,
         program: OpenLoopProgram {
-            chamber: 2,
-            kind: 3,
+            chamber: Chamber::Two,
+            kind: ProgramKind::Prbs,
             from_pa: (0.15 * max).round(),
             to_pa: (0.55 * max).round(),
             change_s: 0.02,
@@ -96,8 +96,8 @@ pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
                 },
                 start,
                 program: OpenLoopProgram {
-                    chamber,
-                    kind: 1,
+                    chamber: program_chamber(chamber),
+                    kind: ProgramKind::Step,
                     from_pa: pressure,
                     to_pa: pressure,
                     change_s: 0.0,
@@ -123,8 +123,8 @@ pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
             },
             start: Start::Middle,
             program: OpenLoopProgram {
-                chamber,
-                kind: 2,
+                chamber: program_chamber(chamber),
+                kind: ProgramKind::Ramp,
                 from_pa: 0.0,
                 to_pa: (duration_s / area).round().min(max),
                 change_s: 0.0,
@@ -135,6 +135,15 @@ pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
         });
     }
     plans
+}
+
+/// The chamber of a log's chamber number (1, else 2).
+fn program_chamber(chamber: u8) -> Chamber {
+    if chamber == 1 {
+        Chamber::One
+    } else {
+        Chamber::Two
+    }
 }
 
 /// Whether a plan's run is over after `row` (given its first row).
@@ -150,7 +159,7 @@ pub(super) fn plan_done(
         return true;
     }
     if plan.stop_near_end {
-        let near = if plan.program.chamber == 1 {
+        let near = if plan.program.chamber == Chamber::One {
             row.x_m > stroke_m - STOP_BEFORE_END_M
         } else {
             row.x_m < STOP_BEFORE_END_M
