@@ -11,6 +11,8 @@
 //!   presets (Tables 4.1 and 5.13);
 //! - [`estimator`]: velocity from encoder counts;
 //! - [`rng`]: the portable seeded random number generator everything seeded uses;
+//! - [`board`], [`supervisor`], [`braking`], [`firmware`]: the servo board's loop, its
+//!   safety supervisor and stopping-distance bound, and its Bowler RPC server;
 //! - [`signal_chain`]: force to chamber pressure, to valve current, to board voltage, and the
 //!   sensors' volts back to SI.
 //!
@@ -21,6 +23,7 @@
 
 pub mod board;
 pub mod bowler;
+pub mod braking;
 pub mod control;
 pub mod estimator;
 pub mod firmware;

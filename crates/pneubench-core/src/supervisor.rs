@@ -16,12 +16,8 @@
 //!   `pressure_residual_pa` below / above what the valve model (the configured first-order lag
 //!   and dead time, fed with the commands) expects, for `pressure_residual_ticks`;
 //! - watchdog: no word from the host for `watchdog_ticks` (0: off);
-//! - stroke limit: moving toward an end faster than `braking_min_speed_mps`, the position plus
-//!   the stopping distance would pass `braking_margin_m` from that end. The stopping distance
-//!   is the reaction distance `|v| (t_lock + tau_valve + t_dead)` (the lock closing, the
-//!   chambers venting) plus the coast-down against the lock and friction of the law's model,
-//!   `(m / c) (|v| - (F / c) ln(1 + c |v| / F))` with `F = F_lock + mu_c`, `c = mu_v`
-//!   (`v^2 / (2 F / m)` when `c = 0`);
+//! - stroke limit: toward an end faster than `braking_min_speed_mps`, the position plus the
+//!   stopping distance ([`crate::braking`]) would pass `braking_margin_m` from that end;
 //! - overshoot guard: the position passes the reference by more than `overshoot_guard_m` in the
 //!   direction of the move (0: off);
 //! - lock slip: locked, the rod moved by more than one count.
@@ -36,6 +32,7 @@
 //! lock and waits `lock_release_ticks`, valves vented, before driving again. Open-loop
 //! operation (identification) releases the lock the same way before it drives.
 
+use crate::braking::{braking_start, reaction_and_coast_m, stopping_distance_m};
 use crate::control::sign;
 
 /// Why the board went to the safe state.
@@ -122,6 +119,13 @@ pub struct SupervisorConfig {
     pub braking_margin_m: f64,
     /// Holding force of the lock when closed, N (0 without a lock).
     pub lock_holding_force_n: f64,
+    /// Largest force from outside the cylinder (a spring, gravity, a push) that the stopping
+    /// distance assumes acts toward the end, N.
+    pub external_force_n: f64,
+    /// Bore-side piston area, m² (the stopping distance's pressure force).
+    pub bore_area_m2: f64,
+    /// Rod-side piston area, m² (likewise).
+    pub rod_side_area_m2: f64,
     /// Moving mass the stopping distance assumes, kg (the law's model).
     pub model_mass_kg: f64,
     /// Viscous friction it assumes, N s/m.
@@ -182,6 +186,9 @@ impl SupervisorConfig {
             stroke_m,
             braking_margin_m: f64::NEG_INFINITY,
             lock_holding_force_n: 0.0,
+            external_force_n: 0.0,
+            bore_area_m2: 0.0,
+            rod_side_area_m2: 0.0,
             model_mass_kg: 0.268,
             model_viscous_ns_per_m: 22.8,
             model_coulomb_n: 0.8,
@@ -261,20 +268,6 @@ pub struct Supervisor {
     open_loop: bool,
     /// Per-tick gain of the valve model, 1 - exp(-T / tau).
     valve_alpha: f64,
-}
-
-/// How far the rod travels at `speed_mps` before it stops, once the safe state is commanded.
-pub fn stopping_distance_m(c: &SupervisorConfig, speed_mps: f64) -> f64 {
-    let reaction_s = (c.lock_engage_ticks + c.valve_dead_time_ticks) as f64 * c.period_s
-        + c.valve_time_constant_s;
-    let force = (c.lock_holding_force_n + c.model_coulomb_n).max(1e-6);
-    let (m, viscous) = (c.model_mass_kg, c.model_viscous_ns_per_m);
-    let coast = if viscous > 0.0 {
-        (m / viscous) * (speed_mps - (force / viscous) * libm::log1p(viscous * speed_mps / force))
-    } else {
-        m * speed_mps * speed_mps / (2.0 * force)
-    };
-    speed_mps * reaction_s + coast
 }
 
 /// What a tick measured and the law asked for, as the supervisor sees it.
@@ -450,15 +443,8 @@ impl Supervisor {
                 self.latch(FaultCode::Watchdog);
             }
         }
-        let v = input.velocity_mps;
-        if running && libm::fabs(v) > c.braking_min_speed_mps {
-            let stop = stopping_distance_m(&c, libm::fabs(v));
-            let ahead = input.position_m + sign(v) * stop;
-            if (v > 0.0 && ahead > c.stroke_m - c.braking_margin_m)
-                || (v < 0.0 && ahead < c.braking_margin_m)
-            {
-                self.latch(FaultCode::StrokeLimit);
-            }
+        if running && libm::fabs(input.velocity_mps) > c.braking_min_speed_mps {
+            self.check_stroke(input);
         }
         if running && !self.open_loop && c.overshoot_guard_m > 0.0 {
             let dir = sign(input.reference_m - self.move_origin_m);
@@ -468,6 +454,32 @@ impl Supervisor {
         }
         if self.lock == LockState::Locked && (input.counts - self.locked_counts).abs() > 1 {
             self.latch(FaultCode::LockSlip);
+        }
+    }
+
+    /// The stroke limit: latches when the worst-case stopping distance from now would pass
+    /// the braking margin of the end the rod moves toward.
+    fn check_stroke(&mut self, input: &Inputs) {
+        let c = self.config;
+        let s = sign(input.velocity_mps);
+        let room_m = if s > 0.0 {
+            c.stroke_m - c.braking_margin_m - input.position_m
+        } else {
+            input.position_m - c.braking_margin_m
+        };
+        if room_m == f64::INFINITY {
+            return;
+        }
+        let estimate = reaction_and_coast_m(&c, libm::fabs(input.velocity_mps));
+        // Without a lock no bound worth having exists (see `braking`): the estimate decides.
+        let stop = if c.lock_present {
+            let start = braking_start(&c, input, self.last_counts, self.pending(), s);
+            estimate.max(stopping_distance_m(&c, &start, room_m.max(0.0)))
+        } else {
+            estimate
+        };
+        if stop > room_m {
+            self.latch(FaultCode::StrokeLimit);
         }
     }
 
@@ -507,6 +519,15 @@ impl Supervisor {
             LockState::Releasing(n) => LockState::Releasing(n - 1),
             other => other,
         };
+    }
+
+    /// The commands of both chambers not yet applied by the valves' dead time, newest first.
+    fn pending(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
+        let delay = (self.config.valve_dead_time_ticks as usize).min(DELAY_LEN - 1);
+        (0..delay).map(move |back| {
+            let i = (self.delay_head + DELAY_LEN - 1 - back) % DELAY_LEN;
+            [self.delay[0][i], self.delay[1][i]]
+        })
     }
 
     /// Feeds the valve model with this tick's commanded pressures (after the verdict).

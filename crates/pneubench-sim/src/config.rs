@@ -430,6 +430,10 @@ pub struct SupervisorSection {
     pub braking_margin_mm: f64,
     /// Slower than this toward an end is no hazard, m/s.
     pub braking_min_speed_mps: f64,
+    /// Largest external force (not known to the law) that the stopping distance assumes
+    /// pushes toward the end, N (default: the plant's |spring_force_n|).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub external_force_n: Option<f64>,
     /// Run the checks (false: only clamp the pressure, as a bare law).
     pub enabled: bool,
     /// Overshoot guard, mm (0: off).
@@ -454,6 +458,7 @@ impl Default for SupervisorSection {
             max_pressure_pa: None,
             braking_margin_mm: 2.0,
             braking_min_speed_mps: 0.02,
+            external_force_n: None,
             enabled: true,
             overshoot_guard_mm: 0.0,
             watchdog_s: 0.0,

@@ -606,6 +606,12 @@ impl Experiment {
                 v.braking_margin_mm,
             )? / 1000.0,
             lock_holding_force_n: lock.map_or(0.0, |l| l.holding_force_n),
+            external_force_n: match v.external_force_n {
+                Some(force) => check.non_negative(SUPERVISOR, "external_force_n", force)?,
+                None => p.spring_force_n.abs(),
+            },
+            bore_area_m2: plant.rig.bore_area_m2(),
+            rod_side_area_m2: plant.rig.rod_side_area_m2(),
             model_mass_kg: model.mass_kg,
             model_viscous_ns_per_m: model.viscous_friction_ns_per_m,
             model_coulomb_n: model.coulomb_friction_n,

@@ -100,6 +100,77 @@ fn lock_releases_for_the_next_move() {
     assert!(rows.iter().all(|r| r.fault_code == 0));
 }
 
+/// One case of the pressure and stroke limits: the commanded and measured pressures stay at
+/// or below the maximum, and the piston, starting away from the ends, never reaches a hard stop
+/// (below 0 or past the stroke). `Err` names the first row that broke a limit.
+#[allow(clippy::too_many_arguments)]
+fn limits_hold(
+    scheme: &str,
+    lambda: f64,
+    k: f64,
+    boundary: f64,
+    initial_mm: f64,
+    target_mm: f64,
+    added_mass_kg: f64,
+    spring_force_n: f64,
+    max_pressure_pa: f64,
+) -> Result<(), String> {
+    let outcome = simulate(&format!(
+        "[plant]\nadded_mass_kg = {added_mass_kg}\nspring_force_n = {spring_force_n}\n\
+         [controller]\nscheme = \"{scheme}\"\nlambda = {lambda}\nk = {k}\nboundary = {boundary}\n\
+         [trajectory]\ninitial_position_mm = {initial_mm}\ntarget_mm = {target_mm}\n[lock]\npresent = true\n\
+         [supervisor]\nmax_pressure_pa = {max_pressure_pa}\n[run]\nduration_s = 1.5\n"
+    ));
+    for r in &outcome.trace.rows {
+        if r.p1_cmd_pa > max_pressure_pa || r.p2_cmd_pa > max_pressure_pa {
+            return Err(format!("commanded over the maximum at {} s", r.t_s));
+        }
+        if r.p1_pa > max_pressure_pa + 1e-6 || r.p2_pa > max_pressure_pa + 1e-6 {
+            return Err(format!("chamber over the maximum at {} s", r.t_s));
+        }
+        if r.x_m < -5e-5 || r.x_m > 0.114 {
+            return Err(format!("hit a stop: x = {} at {} s", r.x_m, r.t_s));
+        }
+    }
+    Ok(())
+}
+
+/// Found by the property below: a 9.4 N push toward the front end that the law's model does
+/// not know, with 0.93 kg added, carried the piston into the front stop (x = 0.114033 m at
+/// 0.085 s) although the stroke limit had latched.
+#[test]
+fn regression_unknown_push_toward_the_front_stop() {
+    limits_hold(
+        "smc2",
+        54.41076158889893,
+        51.05625472792136,
+        0.002,
+        80.40648619220254,
+        107.63616853835711,
+        0.9300770589616489,
+        -9.398722835175109,
+        569446.5365394879,
+    )
+    .unwrap();
+}
+
+/// Found by the property below: a fast retraction of a heavy carriage with high gains.
+#[test]
+fn regression_heavy_fast_retraction() {
+    limits_hold(
+        "smc1",
+        39.77632792508653,
+        506.9100765887382,
+        0.002,
+        92.66727032680463,
+        5.0,
+        0.9303617607061514,
+        0.0,
+        419544.9710519286,
+    )
+    .unwrap();
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
@@ -118,16 +189,10 @@ proptest! {
         spring_force_n in -10.0f64..10.0,
         max_pressure_pa in 2.0e5f64..689_476.0,
     ) {
-        let outcome = simulate(&format!(
-            "[plant]\nadded_mass_kg = {added_mass_kg}\nspring_force_n = {spring_force_n}\n\
-             [controller]\nscheme = \"{scheme}\"\nlambda = {lambda}\nk = {k}\nboundary = {boundary}\n\
-             [trajectory]\ninitial_position_mm = {initial_mm}\ntarget_mm = {target_mm}\n[lock]\npresent = true\n\
-             [supervisor]\nmax_pressure_pa = {max_pressure_pa}\n[run]\nduration_s = 1.5\n"
-        ));
-        for r in &outcome.trace.rows {
-            prop_assert!(r.p1_cmd_pa <= max_pressure_pa && r.p2_cmd_pa <= max_pressure_pa);
-            prop_assert!(r.p1_pa <= max_pressure_pa + 1e-6 && r.p2_pa <= max_pressure_pa + 1e-6);
-            prop_assert!(r.x_m >= -5e-5 && r.x_m <= 0.114, "hit a stop: x = {} at {} s", r.x_m, r.t_s);
-        }
+        let verdict = limits_hold(
+            scheme, lambda, k, boundary, initial_mm, target_mm, added_mass_kg, spring_force_n,
+            max_pressure_pa,
+        );
+        prop_assert!(verdict.is_ok(), "{}", verdict.unwrap_err());
     }
 }
