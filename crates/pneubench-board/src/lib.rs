@@ -14,10 +14,27 @@
 //!   free while started (or in the safe state after a fault), sending each due sample. Idle,
 //!   the rig does not advance.
 //!
-//! Between ticks the board reads whatever bytes have arrived and answers every complete frame.
+//! Between ticks the board answers the frames that have arrived, at most [`REQUEST_BUDGET`] per
+//! control period: the rest wait, unread, in the link (the sender's buffer fills and it
+//! waits), so no flood of requests can starve the loop.
+//!
+//! The loop runs with or without a host. [`Emulator::run`] takes its links from a
+//! [`LinkSource`] and serves one controlling client at a time; another that connects meanwhile
+//! gets [`BUSY_MESSAGE`] and is closed. When the client goes away the loop goes on: in real
+//! time at every deadline, in lockstep free-running while the law runs or until the rig has
+//! come to rest after a fault, so that the watchdog (silence for `watchdog_s`) fires and the
+//! safe state is reached with no host at all. A frame the link cannot take now (a host that
+//! stopped reading a pseudo-terminal) is dropped and counted, never waited for; a link that
+//! fails on write counts as closed.
+//!
+//! The physics follows the board's control period: a `rate` request (while idle) rebuilds the
+//! simulated rig's integrator for the new period ([`SimulatedRig::set_period_s`]) and converts
+//! the supervisor's durations ([`BoardLoop::sync_period`]). [`Emulator::reset_rig`] puts the
+//! rig back in its config's initial state, for runs that repeat.
 
 use pneubench_core::bowler::{Frame, Framing, MAX_FRAME_LEN, Method, Parser};
 use pneubench_core::firmware::{Firmware, StreamMode, TimingReport};
+use pneubench_core::supervisor::{FaultCode, Supervisor};
 use pneubench_link::{Link, is_timeout};
 use pneubench_plant::SimulatedRig;
 use pneubench_sim::Experiment;
@@ -27,6 +44,13 @@ use std::time::{Duration, Instant};
 
 /// The emulator's default MAC (the reference stack's default address).
 pub const DEFAULT_MAC: [u8; 6] = [0x74, 0xf7, 0x26, 0x01, 0x01, 0x01];
+
+/// Requests answered per control period at most.
+pub const REQUEST_BUDGET: usize = 8;
+
+/// What a second client gets before it is closed.
+pub const BUSY_MESSAGE: &str =
+    "pneubench board: busy: another host controls this board; connect again when it is done\n";
 
 /// Longest sleep between looks at the link.
 const POLL_INTERVAL: Duration = Duration::from_micros(200);
@@ -93,13 +117,97 @@ impl Lateness {
     }
 }
 
-/// Why serving a link ended.
+/// Why serving ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Ended {
-    /// The peer closed the link.
+    /// The peer closed the link ([`Emulator::serve`] only).
     Disconnected,
     /// The stop flag was raised (SIGINT, SIGTERM).
     Stopped,
+}
+
+/// Where the board's links come from ([`Emulator::run`]).
+pub trait LinkSource<'l> {
+    /// A new client's link if one is waiting; never blocks.
+    fn accept(&mut self) -> io::Result<Option<Box<dyn Link + 'l>>>;
+
+    /// The client of `link` went away: the link to go on listening on (a pseudo-terminal
+    /// stays up between hosts), or `None` to wait for the next [`LinkSource::accept`].
+    fn closed(&mut self, link: Box<dyn Link + 'l>) -> Option<Box<dyn Link + 'l>> {
+        drop(link);
+        None
+    }
+}
+
+/// The one link [`Emulator::serve`] serves.
+struct OneLink<'l>(Option<Box<dyn Link + 'l>>);
+
+impl<'l> LinkSource<'l> for OneLink<'l> {
+    fn accept(&mut self) -> io::Result<Option<Box<dyn Link + 'l>>> {
+        Ok(self.0.take())
+    }
+}
+
+/// What the board saw, counted in control periods run since the emulator started.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Events {
+    /// Control periods run.
+    pub ticks: u64,
+    /// Requests answered.
+    pub requests: u64,
+    /// The period of the latest request (the watchdog counts from it).
+    pub last_request_tick: Option<u64>,
+    /// The fault latched now and the period it latched in.
+    pub fault: Option<(FaultCode, u64)>,
+    /// Most requests answered within one period.
+    pub max_requests_per_tick: usize,
+    /// Clients that went away.
+    pub links_lost: u32,
+    /// Clients refused while another was served.
+    pub refused: u32,
+    /// Frames dropped because the link could not take them.
+    pub dropped_frames: u64,
+}
+
+/// Why [`Emulator::reset_rig`] refused.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ResetError {
+    /// The law (or an open-loop program) is running.
+    #[error("cannot reset the rig while running: stop first")]
+    Running,
+    /// The position is not within the stroke.
+    #[error("initial position {0} m is not within the stroke (0 to {1} m)")]
+    Position(f64, f64),
+}
+
+/// Bytes read from the link and not yet parsed.
+struct Inbox {
+    parser: Parser,
+    buf: [u8; 512],
+    start: usize,
+    end: usize,
+}
+
+impl Inbox {
+    fn new(framing: Framing) -> Self {
+        Self {
+            parser: Parser::new(framing),
+            buf: [0; 512],
+            start: 0,
+            end: 0,
+        }
+    }
+}
+
+/// What a look at the link found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Polled {
+    /// Nothing waiting.
+    Idle,
+    /// Frames answered (or the budget spent): look again soon.
+    Busy,
+    /// The peer went away.
+    Closed,
 }
 
 /// The emulated board.
@@ -112,7 +220,12 @@ pub struct Emulator {
     framing: Framing,
     pace: Pace,
     lateness: Lateness,
+    events: Events,
+    served_this_tick: usize,
 }
+
+/// Longest a faulted rig is left to come to rest with no host driving the loop, s.
+const SETTLE_S: f64 = 2.0;
 
 impl Emulator {
     /// A board over the rig of `experiment`, its law, gains and trajectory as the defaults the
@@ -128,6 +241,8 @@ impl Emulator {
             framing,
             pace,
             lateness: Lateness::default(),
+            events: Events::default(),
+            served_this_tick: 0,
         }
     }
 
@@ -136,124 +251,250 @@ impl Emulator {
         &self.lateness
     }
 
-    fn send<L: Link + ?Sized>(&self, link: &mut L, frame: &Frame) -> io::Result<()> {
-        let mut bytes = [0u8; MAX_FRAME_LEN];
-        let n = frame
-            .encode(self.framing, &mut bytes)
-            .map_err(|e| io::Error::other(format!("{e:?}")))?;
-        link.write_all(&bytes[..n])
+    /// What the board saw so far.
+    pub fn events(&self) -> &Events {
+        &self.events
     }
 
-    fn tick<L: Link + ?Sized>(&mut self, link: &mut L) -> io::Result<()> {
-        let frame = self.firmware.tick(&mut self.rig);
-        self.rig.advance();
-        if let Some(frame) = frame {
-            self.send(link, &frame)?;
+    /// Puts the simulated rig back in its config's initial state, as a homing step of a real
+    /// board would: at rest at `initial_position_m` (`None`: the config's), chambers and
+    /// valves vented, the lock released, the sensor noise restarted from the config's seed,
+    /// the fault schedule from t = 0, at the present control period. The supervisor restarts
+    /// (its valve model vented, its encoder memory at the new position, the lock open) with a
+    /// latched fault kept: only a clear releases it. The law, gains, trajectory and streaming
+    /// stay as the host set them. Refused while running.
+    pub fn reset_rig(&mut self, initial_position_m: Option<f64>) -> Result<(), ResetError> {
+        let board = &mut self.firmware.board;
+        if board.is_running() {
+            return Err(ResetError::Running);
         }
+        let stroke = self.rig.plant().parameters().rig.stroke_m;
+        if let Some(x) = initial_position_m
+            && !(x.is_finite() && (0.0..=stroke).contains(&x))
+        {
+            return Err(ResetError::Position(x, stroke));
+        }
+        self.rig.reset(initial_position_m);
+        board.sync_period();
+        let fault = board.supervisor.fault();
+        board.supervisor = Supervisor::new(board.supervisor.config);
+        board.supervisor.latch(fault);
+        board.set_lock(false);
         Ok(())
     }
 
+    fn send(&mut self, link: &mut dyn Link, frame: &Frame) -> bool {
+        let mut bytes = [0u8; MAX_FRAME_LEN];
+        let Ok(n) = frame.encode(self.framing, &mut bytes) else {
+            return true;
+        };
+        match link.write_all(&bytes[..n]) {
+            Ok(()) => true,
+            Err(e) if is_timeout(&e) => {
+                // The peer is not reading: drop the frame (and what is queued), never wait.
+                self.events.dropped_frames += 1;
+                let _ = link.discard_output();
+                true
+            }
+            Err(_) => false,
+        }
+    }
+
+    /// One control period; `false` when the link failed on the way out.
+    fn tick(&mut self, link: Option<&mut dyn Link>) -> bool {
+        if self.rig.period_s() != self.firmware.board.period_s {
+            self.rig.set_period_s(self.firmware.board.period_s);
+        }
+        self.firmware.board.sync_period();
+        let frame = self.firmware.tick(&mut self.rig);
+        self.rig.advance();
+        let fault = self.firmware.board.supervisor.fault();
+        self.events.fault = match (fault, self.events.fault) {
+            (FaultCode::None, _) => None,
+            (_, Some(seen)) => Some(seen),
+            (code, None) => Some((code, self.events.ticks)),
+        };
+        self.events.ticks += 1;
+        self.served_this_tick = 0;
+        match (frame, link) {
+            (Some(frame), Some(link)) => self.send(link, &frame),
+            _ => true,
+        }
+    }
+
     /// Answers one request; in lockstep with synchronous streaming a running `smpl` first
-    /// runs its tick.
-    fn answer<L: Link + ?Sized>(&mut self, link: &mut L, request: &Frame) -> io::Result<()> {
+    /// runs its tick. `false` when the link failed.
+    fn answer(&mut self, link: &mut dyn Link, request: &Frame) -> bool {
         let sync = self.firmware.stream_mode().0 == StreamMode::Synchronous;
         if self.pace == Pace::Lockstep
             && sync
             && &request.rpc == b"smpl"
             && request.method == Method::Get
             && self.firmware.board.is_running()
+            && !self.tick(Some(&mut *link))
         {
-            self.tick(link)?;
+            return false;
         }
         if &request.rpc == b"stat" {
             self.firmware.timing = self.lateness.report();
         }
-        if let Some(reply) = self.firmware.handle(request) {
-            self.send(link, &reply)?;
+        self.events.requests += 1;
+        self.events.last_request_tick = Some(self.events.ticks);
+        self.served_this_tick += 1;
+        self.events.max_requests_per_tick =
+            self.events.max_requests_per_tick.max(self.served_this_tick);
+        match self.firmware.handle(request) {
+            Some(reply) => self.send(link, &reply),
+            None => true,
         }
-        Ok(())
     }
 
-    /// Answers every complete frame that has arrived, without waiting. `Ok(None)`: the peer
-    /// closed the link; `Ok(Some(n))`: `n` bytes were read.
-    fn poll<L: Link + ?Sized>(
+    /// Answers the frames waiting, at most `budget` of them, without waiting.
+    fn serve_requests(
         &mut self,
-        link: &mut L,
-        parser: &mut Parser,
-    ) -> io::Result<Option<usize>> {
-        link.set_nonblocking()?;
-        let mut buf = [0u8; 512];
-        let mut total = 0;
+        link: &mut dyn Link,
+        inbox: &mut Inbox,
+        budget: &mut usize,
+    ) -> Polled {
+        if link.set_nonblocking().is_err() {
+            return Polled::Closed;
+        }
+        let mut busy = false;
         loop {
-            match link.read(&mut buf) {
-                Ok(0) => return Ok(None),
-                Ok(n) => {
-                    total += n;
-                    for &byte in &buf[..n] {
-                        if let Some(frame) = parser.push(byte) {
-                            self.answer(link, &frame)?;
-                        }
+            while inbox.start < inbox.end {
+                if *budget == 0 {
+                    return Polled::Busy;
+                }
+                let byte = inbox.buf[inbox.start];
+                inbox.start += 1;
+                if let Some(frame) = inbox.parser.push(byte) {
+                    *budget -= 1;
+                    busy = true;
+                    if !self.answer(link, &frame) {
+                        return Polled::Closed;
                     }
                 }
+            }
+            if *budget == 0 {
+                return Polled::Busy;
+            }
+            match link.read(&mut inbox.buf) {
+                Ok(0) => return Polled::Closed,
+                Ok(n) => (inbox.start, inbox.end, busy) = (0, n, true),
                 Err(e) if is_timeout(&e) || e.kind() == io::ErrorKind::Interrupted => {
-                    return Ok(Some(total));
+                    return if busy { Polled::Busy } else { Polled::Idle };
                 }
-                // A pseudo-terminal whose other end closed reads as EIO.
-                Err(e) if e.raw_os_error() == Some(5) => return Ok(None),
-                Err(e) => return Err(e),
+                // Anything else (a pseudo-terminal whose other end closed reads as EIO).
+                Err(_) => return Polled::Closed,
             }
         }
+    }
+
+    /// Whether a lockstep loop runs a tick without being asked: while streaming
+    /// asynchronously and running or faulted, while running with no client, and while a
+    /// faulted rig is still coming to rest.
+    fn free_running(&self, connected: bool) -> bool {
+        let board = &self.firmware.board;
+        let asynchronous = self.firmware.stream_mode().0 == StreamMode::Asynchronous;
+        let settling = self.events.fault.is_some_and(|(_, at)| {
+            let state = self.rig.plant().state();
+            let moving =
+                state.velocity_mps != 0.0 || state.chamber1_pa > 1.0 || state.chamber2_pa > 1.0;
+            moving && ((self.events.ticks - at) as f64) * board.period_s < SETTLE_S
+        });
+        settling
+            || (asynchronous && (board.is_running() || board.has_fault()))
+            || (!connected && board.is_running())
     }
 
     /// Serves one link until the peer closes it or `stop` is raised.
-    pub fn serve<L: Link + ?Sized>(
+    pub fn serve<L: Link>(&mut self, link: &mut L, stop: &AtomicBool) -> io::Result<Ended> {
+        let mut source = OneLink(Some(Box::new(link)));
+        self.drive(&mut source, stop, true)
+    }
+
+    /// Runs the board until `stop` is raised, serving one client at a time from `source`;
+    /// the loop goes on with no client (see the crate's documentation).
+    pub fn run<'l>(
         &mut self,
-        link: &mut L,
+        source: &mut dyn LinkSource<'l>,
         stop: &AtomicBool,
+    ) -> io::Result<()> {
+        self.drive(source, stop, false).map(|_| ())
+    }
+
+    fn drive<'l>(
+        &mut self,
+        source: &mut dyn LinkSource<'l>,
+        stop: &AtomicBool,
+        end_on_close: bool,
     ) -> io::Result<Ended> {
-        let mut parser = Parser::new(self.framing);
-        match self.pace {
-            Pace::Realtime => {
-                let period = Duration::from_secs_f64(self.firmware.board.period_s);
-                let mut deadline = Instant::now() + period;
-                loop {
-                    if stop.load(Ordering::Relaxed) {
-                        return Ok(Ended::Stopped);
+        let mut link: Option<Box<dyn Link + 'l>> = None;
+        let mut inbox = Inbox::new(self.framing);
+        let period = |e: &Self| Duration::from_secs_f64(e.firmware.board.period_s);
+        let mut deadline = Instant::now() + period(self);
+        loop {
+            if stop.load(Ordering::Relaxed) {
+                return Ok(Ended::Stopped);
+            }
+            let mut budget = REQUEST_BUDGET;
+            // Looks at the link until the deadline (real time) or once (lockstep).
+            loop {
+                if let Some(mut new) = source.accept()? {
+                    if link.is_none() {
+                        link = Some(new);
+                        inbox = Inbox::new(self.framing);
+                    } else {
+                        let _ = (*new).set_nonblocking();
+                        let _ = new.write_all(BUSY_MESSAGE.as_bytes());
+                        self.events.refused += 1;
                     }
-                    loop {
-                        let Some(read) = self.poll(link, &mut parser)? else {
-                            return Ok(Ended::Disconnected);
-                        };
-                        let now = Instant::now();
-                        if now >= deadline {
-                            break;
+                }
+                let polled = match link.as_mut() {
+                    Some(l) => self.serve_requests(&mut **l, &mut inbox, &mut budget),
+                    None => Polled::Idle,
+                };
+                if polled == Polled::Closed {
+                    self.events.links_lost += 1;
+                    if end_on_close {
+                        return Ok(Ended::Disconnected);
+                    }
+                    link = link.take().and_then(|l| source.closed(l));
+                    inbox = Inbox::new(self.framing);
+                }
+                let now = Instant::now();
+                match self.pace {
+                    Pace::Lockstep => {
+                        if !self.free_running(link.is_some()) && polled != Polled::Busy {
+                            std::thread::sleep(POLL_INTERVAL);
                         }
-                        if read == 0 {
+                        break;
+                    }
+                    Pace::Realtime if now >= deadline => break,
+                    Pace::Realtime => {
+                        if polled != Polled::Busy || budget == 0 {
                             std::thread::sleep((deadline - now).min(POLL_INTERVAL));
                         }
                     }
-                    self.lateness.record(Instant::now() - deadline, period);
-                    self.tick(link)?;
-                    deadline += Duration::from_secs_f64(self.firmware.board.period_s);
                 }
             }
-            Pace::Lockstep => loop {
-                if stop.load(Ordering::Relaxed) {
-                    return Ok(Ended::Stopped);
+            let run_tick = match self.pace {
+                Pace::Lockstep => self.free_running(link.is_some()),
+                Pace::Realtime => {
+                    self.lateness
+                        .record(Instant::now() - deadline, period(self));
+                    deadline += period(self);
+                    true
                 }
-                // Free-running while started, and in the safe state after a fault (the rig keeps
-                // moving until the lock and friction stop it).
-                let free_running = self.firmware.stream_mode().0 == StreamMode::Asynchronous
-                    && (self.firmware.board.is_running() || self.firmware.board.has_fault());
-                let Some(read) = self.poll(link, &mut parser)? else {
+            };
+            if run_tick && !self.tick(link.as_mut().map(|l| &mut **l as &mut dyn Link)) {
+                self.events.links_lost += 1;
+                if end_on_close {
                     return Ok(Ended::Disconnected);
-                };
-                if free_running {
-                    self.tick(link)?;
-                } else if read == 0 {
-                    std::thread::sleep(POLL_INTERVAL);
                 }
-            },
+                link = link.take().and_then(|l| source.closed(l));
+                inbox = Inbox::new(self.framing);
+            }
         }
     }
 }

@@ -2,14 +2,14 @@
 //! [--framing checksum|legacy]`: the emulated servo board.
 
 use anyhow::Context;
-use pneubench_board::{Emulator, Ended, Pace};
+use pneubench_board::{Emulator, LinkSource, Pace};
 use pneubench_core::bowler::Framing;
+use pneubench_link::Link;
 use pneubench_sim::{Config, Experiment};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
 
 /// Loop pacing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -78,20 +78,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let mut stdout = std::io::stdout();
     if args.pty {
-        let (mut master, slave) =
+        let (master, slave) =
             serialport::TTYPort::pair().context("cannot open a pseudo-terminal")?;
         let path =
             serialport::SerialPort::name(&slave).context("the pseudo-terminal has no path")?;
         writeln!(stdout, "{path}")?;
         stdout.flush()?;
-        // Hold the slave open so the line stays up between hosts; serve until stopped.
-        while !stop.load(Ordering::Relaxed) {
-            match emulator.serve(&mut master, &stop) {
-                Ok(Ended::Stopped) => break,
-                Ok(Ended::Disconnected) => std::thread::sleep(Duration::from_millis(20)),
-                Err(e) => return Err(e).context("serving the pseudo-terminal"),
-            }
-        }
+        // The slave stays open here, so the line stays up between hosts.
+        let mut source = PtySource(Some(Box::new(master)));
+        emulator
+            .run(&mut source, &stop)
+            .context("serving the pseudo-terminal")?;
         drop(slave);
     } else {
         let address = args.listen.as_deref().unwrap_or_default();
@@ -100,22 +97,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         listener.set_nonblocking(true)?;
         writeln!(stdout, "listening on tcp://{}", listener.local_addr()?)?;
         stdout.flush()?;
-        while !stop.load(Ordering::Relaxed) {
-            match listener.accept() {
-                Ok((mut stream, _)) => {
-                    stream.set_nonblocking(false)?;
-                    stream.set_nodelay(true)?;
-                    match emulator.serve(&mut stream, &stop) {
-                        Ok(_) => {}
-                        Err(e) => eprintln!("link error: {e}"),
-                    }
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
-                    std::thread::sleep(Duration::from_millis(10))
-                }
-                Err(e) => return Err(e).context("accepting a connection"),
-            }
-        }
+        let mut source = TcpSource(listener);
+        emulator.run(&mut source, &stop).context("serving TCP")?;
     }
     let report = emulator.lateness().report();
     writeln!(
@@ -127,5 +110,46 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         report.lateness_max_us,
         report.overruns
     )?;
+    let events = emulator.events();
+    writeln!(
+        stdout,
+        "{} periods, {} requests (at most {} in one period), {} clients lost, {} refused, \
+         {} frames dropped",
+        events.ticks,
+        events.requests,
+        events.max_requests_per_tick,
+        events.links_lost,
+        events.refused,
+        events.dropped_frames
+    )?;
     Ok(())
+}
+
+/// The pseudo-terminal's master: one link for the board's life, kept when a host goes away.
+struct PtySource(Option<Box<dyn Link>>);
+
+impl LinkSource<'static> for PtySource {
+    fn accept(&mut self) -> std::io::Result<Option<Box<dyn Link>>> {
+        Ok(self.0.take())
+    }
+
+    fn closed(&mut self, link: Box<dyn Link>) -> Option<Box<dyn Link>> {
+        Some(link)
+    }
+}
+
+/// A TCP listener: each connection a client (the board serves one, refuses the others).
+struct TcpSource(std::net::TcpListener);
+
+impl LinkSource<'static> for TcpSource {
+    fn accept(&mut self) -> std::io::Result<Option<Box<dyn Link>>> {
+        match self.0.accept() {
+            Ok((stream, _)) => {
+                stream.set_nodelay(true)?;
+                Ok(Some(Box::new(stream)))
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
 }

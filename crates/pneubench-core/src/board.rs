@@ -124,6 +124,32 @@ impl Default for Sample {
     }
 }
 
+/// `config` for a control period of `period_s`: every duration kept in ticks converted to
+/// the new period (rounded, at least one tick where it was at least one, the valve dead time
+/// at most 127), the largest plausible encoder step scaled with the period.
+pub fn rescaled(config: &SupervisorConfig, period_s: f64) -> SupervisorConfig {
+    let ratio = config.period_s / period_s;
+    let ticks = |n: u32| {
+        let scaled = libm::round(f64::from(n) * ratio).min(f64::from(u32::MAX)) as u32;
+        if n > 0 { scaled.max(1) } else { 0 }
+    };
+    let mut c = *config;
+    c.period_s = period_s;
+    c.watchdog_ticks = ticks(config.watchdog_ticks);
+    c.encoder_lost_ticks = ticks(config.encoder_lost_ticks);
+    c.sensor_window_ticks = ticks(config.sensor_window_ticks);
+    c.pressure_residual_ticks = ticks(config.pressure_residual_ticks);
+    c.valve_dead_time_ticks = ticks(config.valve_dead_time_ticks).min(127);
+    c.settle_window_ticks = ticks(config.settle_window_ticks);
+    c.lock_engage_ticks = ticks(config.lock_engage_ticks);
+    c.lock_release_ticks = ticks(config.lock_release_ticks);
+    if config.encoder_max_step_counts < i64::MAX {
+        c.encoder_max_step_counts =
+            libm::ceil(config.encoder_max_step_counts as f64 / ratio).min(1e15) as i64;
+    }
+    c
+}
+
 /// The loop's settings and state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BoardLoop {
@@ -177,6 +203,30 @@ impl BoardLoop {
             tick: 0,
             open_loop_pa: None,
         }
+    }
+
+    /// Changes the control period while stopped (a no-op while running): the supervisor's
+    /// durations, kept in ticks, are converted to the new period (see [`rescaled`]) and its
+    /// state restarted, the latched fault kept. The velocity estimator keeps its own period:
+    /// set it again for the new rate.
+    pub fn set_period_s(&mut self, period_s: f64) {
+        if self.running || !(period_s.is_finite() && period_s > 0.0) {
+            return;
+        }
+        self.period_s = period_s;
+        self.sync_period();
+    }
+
+    /// Brings the supervisor to `period_s` after the field was changed directly (as the
+    /// firmware's `rate` does); nothing when they agree.
+    pub fn sync_period(&mut self) {
+        let config = self.supervisor.config;
+        if config.period_s == self.period_s {
+            return;
+        }
+        let fault = self.supervisor.fault();
+        self.supervisor = Supervisor::new(rescaled(&config, self.period_s));
+        self.supervisor.latch(fault);
     }
 
     /// Starts the law from tick 0 with a fresh velocity estimate.

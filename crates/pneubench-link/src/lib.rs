@@ -19,6 +19,12 @@ pub trait Link: Read + Write + Send {
     /// [`Link::set_read_timeout`]. Socket timeouts are rounded up to the kernel's tick (often
     /// 4 ms), so a loop with sub-millisecond deadlines polls this way and sleeps itself.
     fn set_nonblocking(&mut self) -> io::Result<()>;
+
+    /// Drops bytes written but not yet taken by the peer, where the link can (a
+    /// pseudo-terminal whose host stopped reading); a no-op elsewhere.
+    fn discard_output(&mut self) -> io::Result<()> {
+        Ok(())
+    }
 }
 
 impl Link for std::net::TcpStream {
@@ -40,6 +46,11 @@ impl Link for serialport::TTYPort {
     fn set_nonblocking(&mut self) -> io::Result<()> {
         serialport::SerialPort::set_timeout(self, Duration::ZERO).map_err(io::Error::other)
     }
+
+    fn discard_output(&mut self) -> io::Result<()> {
+        serialport::SerialPort::clear(self, serialport::ClearBuffer::Output)
+            .map_err(io::Error::other)
+    }
 }
 
 impl Link for Box<dyn Link> {
@@ -49,6 +60,24 @@ impl Link for Box<dyn Link> {
 
     fn set_nonblocking(&mut self) -> io::Result<()> {
         (**self).set_nonblocking()
+    }
+
+    fn discard_output(&mut self) -> io::Result<()> {
+        (**self).discard_output()
+    }
+}
+
+impl<T: Link + ?Sized> Link for &mut T {
+    fn set_read_timeout(&mut self, timeout: Duration) -> io::Result<()> {
+        (**self).set_read_timeout(timeout)
+    }
+
+    fn set_nonblocking(&mut self) -> io::Result<()> {
+        (**self).set_nonblocking()
+    }
+
+    fn discard_output(&mut self) -> io::Result<()> {
+        (**self).discard_output()
     }
 }
 

@@ -31,6 +31,8 @@ pub struct SimulatedRig {
     ticks: u64,
     faults: Vec<Fault>,
     frozen_counts: Option<i64>,
+    initial_position_m: f64,
+    seed: u64,
 }
 
 impl SimulatedRig {
@@ -57,7 +59,56 @@ impl SimulatedRig {
             ticks: 0,
             faults: Vec::new(),
             frozen_counts: None,
+            initial_position_m,
+            seed,
         }
+    }
+
+    /// Puts the rig back in the state [`SimulatedRig::new`] gave it, at `initial_position_m`
+    /// (`None`: the one it was built with): at rest, chambers and valves vented, lock open,
+    /// the sensor noise restarted from the seed, the fault schedule from t = 0. The control
+    /// period stays the present one ([`SimulatedRig::set_period_s`]).
+    pub fn reset(&mut self, initial_position_m: Option<f64>) {
+        let position = initial_position_m.unwrap_or(self.initial_position_m);
+        let mut fresh = Self::new(
+            *self.plant.parameters(),
+            self.period_s,
+            self.substeps,
+            position,
+            self.seed,
+        )
+        .with_faults(std::mem::take(&mut self.faults));
+        fresh.initial_position_m = self.initial_position_m;
+        *self = fresh;
+    }
+
+    /// The control period each [`SimulatedRig::advance`] steps through, s.
+    pub fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    /// Steps through `period_s` per [`SimulatedRig::advance`] from now on (the same number of
+    /// plant steps per period). The plant is rebuilt for the new step at its present position
+    /// and velocity, valves and chambers vented, the lock open (the board commands it again
+    /// at its next tick): exact for a rig at rest with vented chambers, which is how a board
+    /// leaves it while idle, the only time a rate may change. The sensor noise stream and the
+    /// simulated time go on.
+    pub fn set_period_s(&mut self, period_s: f64) {
+        if period_s == self.period_s || !(period_s.is_finite() && period_s > 0.0) {
+            return;
+        }
+        let state = *self.plant.state();
+        let t_s = self.t_s();
+        self.plant = Plant::new(
+            *self.plant.parameters(),
+            period_s / self.substeps as f64,
+            state.position_m,
+        );
+        if state.velocity_mps != 0.0 {
+            self.plant.set_velocity_mps(state.velocity_mps);
+        }
+        self.period_s = period_s;
+        self.ticks = (t_s / period_s).round() as u64;
     }
 
     /// Schedules faults (each acts from its start time on).
