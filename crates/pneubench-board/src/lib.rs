@@ -392,14 +392,18 @@ impl Emulator {
 
     /// Whether a lockstep loop runs a tick without being asked: while streaming
     /// asynchronously and running or faulted, while running with no client, and while a
-    /// faulted rig is still coming to rest.
+    /// faulted rig is still coming to rest (moving, chambers not vented, a fitted lock not
+    /// yet holding), for at most [`SETTLE_S`] after the fault.
     fn free_running(&self, connected: bool) -> bool {
         let board = &self.firmware.board;
         let asynchronous = self.firmware.stream_mode().0 == StreamMode::Asynchronous;
         let settling = self.events.fault.is_some_and(|(_, at)| {
-            let state = self.rig.plant().state();
-            let moving =
-                state.velocity_mps != 0.0 || state.chamber1_pa > 1.0 || state.chamber2_pa > 1.0;
+            let plant = self.rig.plant();
+            let state = plant.state();
+            let moving = state.velocity_mps != 0.0
+                || state.chamber1_pa > 1.0
+                || state.chamber2_pa > 1.0
+                || (plant.parameters().lock.is_some() && !state.lock_engaged);
             moving && ((self.events.ticks - at) as f64) * board.period_s < SETTLE_S
         });
         settling
@@ -441,6 +445,15 @@ impl Emulator {
             // Looks at the link until the deadline (real time) or once (lockstep).
             loop {
                 if let Some(mut new) = source.accept()? {
+                    // A client that just left must not make the next one look like a second.
+                    let closed = link.as_mut().is_some_and(|l| {
+                        self.serve_requests(&mut **l, &mut inbox, &mut budget) == Polled::Closed
+                    });
+                    if closed {
+                        self.events.links_lost += 1;
+                        link = link.take().and_then(|l| source.closed(l));
+                        inbox = Inbox::new(self.framing);
+                    }
                     if link.is_none() {
                         link = Some(new);
                         inbox = Inbox::new(self.framing);

@@ -126,7 +126,7 @@ impl Default for Sample {
 
 /// `config` for a control period of `period_s`: every duration kept in ticks converted to
 /// the new period (rounded, at least one tick where it was at least one, the valve dead time
-/// at most 127), the largest plausible encoder step scaled with the period.
+/// at most 127). The largest plausible encoder step stays per period, as the config states it.
 pub fn rescaled(config: &SupervisorConfig, period_s: f64) -> SupervisorConfig {
     let ratio = config.period_s / period_s;
     let ticks = |n: u32| {
@@ -143,10 +143,6 @@ pub fn rescaled(config: &SupervisorConfig, period_s: f64) -> SupervisorConfig {
     c.settle_window_ticks = ticks(config.settle_window_ticks);
     c.lock_engage_ticks = ticks(config.lock_engage_ticks);
     c.lock_release_ticks = ticks(config.lock_release_ticks);
-    if config.encoder_max_step_counts < i64::MAX {
-        c.encoder_max_step_counts =
-            libm::ceil(config.encoder_max_step_counts as f64 / ratio).min(1e15) as i64;
-    }
     c
 }
 

@@ -1,0 +1,300 @@
+//! The board keeps ticking and keeps its safety with or without a client: the watchdog on a
+//! dropped link, the request budget, one controlling client, the physics at the board's rate,
+//! and runs that repeat after a reset of the rig.
+
+use pneubench_board::{BUSY_MESSAGE, Emulator, LinkSource, Pace, REQUEST_BUDGET, ResetError};
+use pneubench_core::bowler::{Frame, Framing, Method, Parser};
+use pneubench_core::rng::PortableRng;
+use pneubench_core::supervisor::FaultCode;
+use pneubench_host::{Client, Streaming};
+use pneubench_link::{Link, MemoryLink, memory_pair};
+use pneubench_sim::{Config, Experiment};
+use std::io::{Read, Write};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+fn experiment(text: &str) -> Experiment {
+    Experiment::from_config(&Config::from_toml_str(text, "<test>").unwrap(), "<test>").unwrap()
+}
+
+/// Clients arriving on a channel, as connections on a listener.
+struct Queue(mpsc::Receiver<MemoryLink>);
+
+impl LinkSource<'static> for Queue {
+    fn accept(&mut self) -> std::io::Result<Option<Box<dyn Link>>> {
+        Ok(self.0.try_recv().ok().map(|l| Box::new(l) as Box<dyn Link>))
+    }
+}
+
+/// A running board and the way to connect to it.
+struct Board {
+    connect: mpsc::Sender<MemoryLink>,
+    stop: Arc<AtomicBool>,
+    thread: JoinHandle<Emulator>,
+}
+
+impl Board {
+    fn start(mut emulator: Emulator) -> Self {
+        let (connect, incoming) = mpsc::channel();
+        let stop = Arc::new(AtomicBool::new(false));
+        let thread = {
+            let stop = Arc::clone(&stop);
+            std::thread::spawn(move || {
+                emulator.run(&mut Queue(incoming), &stop).unwrap();
+                emulator
+            })
+        };
+        Self {
+            connect,
+            stop,
+            thread,
+        }
+    }
+
+    fn client(&self) -> Client<MemoryLink> {
+        let (host, board) = memory_pair();
+        self.connect.send(board).unwrap();
+        Client::new(host, Framing::WithDataChecksum)
+    }
+
+    fn raw(&self) -> MemoryLink {
+        let (host, board) = memory_pair();
+        self.connect.send(board).unwrap();
+        host
+    }
+
+    fn stop(self) -> Emulator {
+        self.stop.store(true, Ordering::Relaxed);
+        self.thread.join().unwrap()
+    }
+}
+
+const WATCHDOG: &str = "[supervisor]\nwatchdog_s = 0.05\n[lock]\npresent = true\n\
+    [trajectory]\ntarget_mm = 38.1\n[run]\nduration_s = 2.0\n";
+
+/// The link dropped at a random tick of a run, 50 times (lockstep, synchronous streaming: each
+/// `smpl` is a request and a tick): every time the watchdog latches within its bound of the
+/// last request, the board goes on ticking with no host until the rod is at rest, and ends in
+/// the safe state: valves vented, the lock engaged, the watchdog fault latched.
+#[test]
+fn link_dropped_at_a_random_tick_fifty_times() {
+    let e = experiment(WATCHDOG);
+    let watchdog_ticks = u64::from(e.supervisor.watchdog_ticks);
+    let mut rng = PortableRng::seed_from_u64(19);
+    for round in 0..50 {
+        let drop_at = 1 + rng.next_u64() % 1500;
+        let board = Board::start(Emulator::new(&e, Framing::WithDataChecksum, Pace::Lockstep));
+        {
+            let mut client = board.client();
+            client.call(Method::Post, b"strm", &[1, 0, 1]).unwrap();
+            let mut step = vec![1u8];
+            for v in [0i32, 38_100, 0] {
+                step.extend(v.to_be_bytes());
+            }
+            client.call(Method::Post, b"traj", &step).unwrap();
+            client.call(Method::Post, b"strt", &[]).unwrap();
+            for _ in 0..drop_at {
+                client.call(Method::Get, b"smpl", &[]).unwrap();
+            }
+        } // the link drops here
+        // No request now (one would feed the watchdog): look at the board between stretches.
+        let mut board = board;
+        let start = Instant::now();
+        let emulator = loop {
+            std::thread::sleep(Duration::from_millis(10));
+            let emulator = board.stop();
+            let state = *emulator.rig.plant().state();
+            if emulator.events().fault.is_some() && state.velocity_mps == 0.0 && state.lock_engaged
+            {
+                break emulator;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(20),
+                "round {round}, dropped at {drop_at}: {state:?} {:?} {:?}",
+                emulator.events(),
+                emulator.firmware.last_sample()
+            );
+            board = Board::start(emulator);
+        };
+        let events = emulator.events();
+        let (code, at) = events.fault.expect("a fault latched");
+        assert_eq!(
+            code,
+            FaultCode::Watchdog,
+            "round {round}, dropped at {drop_at}"
+        );
+        // Requests after the drop (the status looks) come after the fault.
+        assert!(
+            at <= drop_at + watchdog_ticks + 1,
+            "round {round}: dropped after tick {drop_at}, watchdog at {at}"
+        );
+        assert!(
+            at >= drop_at + watchdog_ticks - 1,
+            "round {round}: early at {at}"
+        );
+        assert!(events.ticks > at, "round {round}: no tick after the fault");
+        let state = emulator.rig.plant().state();
+        if drop_at > 200 {
+            assert!(
+                state.position_m > 0.03,
+                "round {round}: the run did not move the rod"
+            );
+        }
+        assert_eq!(state.velocity_mps, 0.0, "round {round}: still moving");
+        assert!(state.lock_engaged, "round {round}: lock not engaged");
+        let sample = emulator.firmware.last_sample();
+        assert_eq!(sample.commanded_pa, [0.0, 0.0], "round {round}: not vented");
+    }
+}
+
+/// In real time the loop ticks at its deadlines with no client at all, before and after one.
+#[test]
+fn realtime_board_ticks_without_a_client() {
+    let e = experiment(WATCHDOG);
+    let board = Board::start(Emulator::new(&e, Framing::WithDataChecksum, Pace::Realtime));
+    std::thread::sleep(Duration::from_millis(100));
+    {
+        let mut client = board.client();
+        client.call(Method::Post, b"strt", &[]).unwrap();
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let emulator = board.stop();
+    let events = emulator.events();
+    let (code, at) = events.fault.expect("the watchdog fired");
+    assert_eq!(code, FaultCode::Watchdog);
+    let request = events.last_request_tick.unwrap();
+    assert!(at - request <= u64::from(e.supervisor.watchdog_ticks) + 1);
+    assert!(request > 0, "no tick before the client came");
+    assert!(events.ticks > at, "no tick after the fault");
+}
+
+/// A flood of requests is answered within the per-period budget: between two streamed
+/// samples (one per period) at most [`REQUEST_BUDGET`] replies, and every request answered.
+#[test]
+fn request_flood_is_served_within_the_budget() {
+    let e = experiment("[run]\nduration_s = 5.0\n");
+    let board = Board::start(Emulator::new(&e, Framing::WithDataChecksum, Pace::Lockstep));
+    let mut link = board.raw();
+    let frame = |method, rpc: &[u8; 4], args: &[u8]| {
+        let mut f = Frame::new(pneubench_board::DEFAULT_MAC, method, *rpc);
+        f.set_args(args).unwrap();
+        let mut bytes = [0u8; 64];
+        let n = f.encode(Framing::WithDataChecksum, &mut bytes).unwrap();
+        bytes[..n].to_vec()
+    };
+    let mut burst = frame(Method::Post, b"strm", &[2, 0, 1]);
+    burst.extend(frame(Method::Post, b"strt", &[]));
+    const FLOOD: usize = 400;
+    for _ in 0..FLOOD {
+        burst.extend(frame(Method::Get, b"_png", &[]));
+    }
+    link.write_all(&burst).unwrap();
+    let mut parser = Parser::new(Framing::WithDataChecksum);
+    let (mut pongs, mut run, mut worst, mut samples) = (0, 0, 0, 0);
+    let mut buf = [0u8; 4096];
+    link.set_read_timeout(Duration::from_secs(5)).unwrap();
+    while pongs < FLOOD {
+        let n = link.read(&mut buf).unwrap();
+        for &b in &buf[..n] {
+            if let Some(f) = parser.push(b) {
+                if &f.rpc == b"_png" {
+                    pongs += 1;
+                    run += 1;
+                    worst = worst.max(run);
+                } else if f.method == Method::Async {
+                    samples += 1;
+                    run = 0;
+                }
+            }
+        }
+    }
+    drop(link);
+    let emulator = board.stop();
+    assert!(samples > FLOOD / REQUEST_BUDGET - 2, "{samples} samples");
+    assert!(worst <= REQUEST_BUDGET, "{worst} replies in one period");
+    assert!(emulator.events().max_requests_per_tick <= REQUEST_BUDGET);
+}
+
+/// One controlling client: a second one gets the busy message and is closed; once the first
+/// goes, the next is served.
+#[test]
+fn one_controlling_client() {
+    let e = experiment("");
+    let board = Board::start(Emulator::new(&e, Framing::WithDataChecksum, Pace::Lockstep));
+    let mut first = board.client();
+    first.ping().unwrap();
+    let mut second = board.raw();
+    second.set_read_timeout(Duration::from_secs(5)).unwrap();
+    let mut said = Vec::new();
+    second.read_to_end(&mut said).unwrap();
+    assert_eq!(String::from_utf8_lossy(&said), BUSY_MESSAGE);
+    first.ping().unwrap();
+    drop(first);
+    let mut third = board.client();
+    third.ping().unwrap();
+    drop(third);
+    let emulator = board.stop();
+    assert_eq!(emulator.events().refused, 1);
+}
+
+/// A board started at 1 kHz runs a 100 Hz config at 100 Hz: the host's run is the
+/// simulation's of that config, count for count. (`encoder_max_step_mm` is per period: at
+/// 100 Hz the default 2.5 mm is 0.25 m/s, which this step exceeds, so it is raised here.)
+#[test]
+fn the_physics_follows_the_rate() {
+    let e = experiment(
+        "[controller]\nscheme = \"smc2\"\n[trajectory]\ntarget_mm = 38.1\n\
+         [supervisor]\nencoder_max_step_mm = 25\n[run]\ncontrol_rate_hz = 100\nduration_s = 1.0\n",
+    );
+    let board = Board::start(Emulator::new(
+        &experiment("[supervisor]\nencoder_max_step_mm = 25\n"),
+        Framing::WithDataChecksum,
+        Pace::Lockstep,
+    ));
+    let run = pneubench_host::run(&mut board.client(), &e, Streaming::Synchronous).unwrap();
+    board.stop();
+    let simulated = e.simulate();
+    assert!(simulated.trace.rows.iter().all(|r| r.fault_code == 0));
+    assert_eq!(run.trace.rows.len(), simulated.trace.rows.len());
+    for (host, sim) in run.trace.rows.iter().zip(&simulated.trace.rows) {
+        assert_eq!(host.encoder_counts, sim.encoder_counts, "t = {}", sim.t_s);
+    }
+}
+
+/// Two runs of one config, the rig reset before each, give identical traces; without the
+/// reset the second starts where the first ended. A reset while running is refused.
+#[test]
+fn runs_after_a_reset_repeat() {
+    let text = "[plant]\npressure_sensor_noise_pa = 300\n[lock]\npresent = true\n\
+        [trajectory]\ninitial_position_mm = 20\ntarget_mm = 60\n[run]\nduration_s = 0.8\n";
+    let e = experiment(text);
+    let mut emulator = Emulator::new(&e, Framing::WithDataChecksum, Pace::Lockstep);
+    let mut traces = Vec::new();
+    for reset in [true, true, false] {
+        if reset {
+            emulator.reset_rig(None).unwrap();
+        }
+        let board = Board::start(emulator);
+        let run = pneubench_host::run(&mut board.client(), &e, Streaming::Synchronous).unwrap();
+        emulator = board.stop();
+        traces.push(run.trace);
+    }
+    assert_eq!(traces[0], traces[1]);
+    assert_ne!(
+        traces[1].rows[0].encoder_counts,
+        traces[2].rows[0].encoder_counts
+    );
+    assert_eq!(e.simulate().trace.rows.len(), traces[0].rows.len());
+    emulator.firmware.board.start();
+    assert_eq!(emulator.reset_rig(None), Err(ResetError::Running));
+    emulator.firmware.board.stop();
+    assert!(matches!(
+        emulator.reset_rig(Some(1.0)),
+        Err(ResetError::Position(..))
+    ));
+    emulator.reset_rig(Some(0.05)).unwrap();
+    assert_eq!(emulator.rig.plant().state().position_m, 0.05);
+}
