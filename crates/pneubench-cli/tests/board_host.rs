@@ -149,3 +149,42 @@ fn host_without_a_board_fails_clearly() {
     assert!(!output.status.success());
     assert!(String::from_utf8_lossy(&output.stderr).contains("cannot open"));
 }
+
+/// A `--pty` board outlives its host: the host killed in the middle of a streaming run, the
+/// board still runs and answers the next host on the same pseudo-terminal.
+#[test]
+fn pty_board_survives_its_host() {
+    let dir = scratch("pty-survives");
+    let (mut board, path) = start_board(&["--pty"]);
+    let url = format!("serial://{path}?baud=460800");
+    let config = dir.join("long.toml");
+    std::fs::write(
+        &config,
+        "[trajectory]\nkind = \"sine\"\n[run]\ncontrol = \"sampled\"\nduration_s = 30.0\n",
+    )
+    .unwrap();
+    let mut host = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(["host", "--connect", &url, "run", config.to_str().unwrap()])
+        .args(["--out", dir.join("host").to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Let it start streaming, then kill it (nothing reads the samples from here on).
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    host.kill().unwrap();
+    host.wait().unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    assert!(board.0.try_wait().unwrap().is_none(), "the board exited");
+    let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(["host", "--connect", &url, "status"])
+        .output()
+        .unwrap();
+    let status = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success() && status.contains("state running"),
+        "{status} {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(board.0.try_wait().unwrap().is_none(), "the board exited");
+}
