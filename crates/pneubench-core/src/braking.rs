@@ -28,10 +28,11 @@
 //! The supervisor uses the larger of this bound and the older reaction-and-coast estimate
 //! ([`reaction_and_coast_m`]) when a lock is fitted. Without a lock, venting alone cannot
 //! stop a rod driven at speed within the stroke (the chambers push for several valve time
-//! constants while friction alone brakes), so no useful bound exists and the estimate alone
-//! decides: a documented limit of a lockless rig, not a guarantee.
+//! constants while friction alone brakes), and no push stronger than friction can be resisted
+//! at all, so no useful bound exists: the estimate alone decides, without the external force
+//! (tripping could not help against it): a documented limit of a lockless rig.
 
-use crate::supervisor::{Inputs, SupervisorConfig};
+use crate::supervisor::{DELAY_LEN, Inputs, SupervisorConfig};
 
 /// Integration step of the bound, s.
 const STEP_S: f64 = 5e-4;
@@ -50,18 +51,55 @@ pub struct BrakingStart {
     pub dead_time_force_n: f64,
 }
 
-/// Where the worst-case stop starts for a rod moving toward `s` (+1 or -1): the speed (the
-/// larger of the estimate and the last count difference, plus a period of the largest
-/// acceleration, since the estimate is up to a period old) and the largest pressure force
-/// toward the end while the valves' dead time runs out (`pending`: the commands not yet
-/// applied, which may push harder than the chambers do now).
-pub fn braking_start(
+/// The stroke limit: whether the stopping distance from now, toward the end the rod moves to,
+/// would pass that end's braking margin. With a lock fitted, the larger of the estimate and
+/// the bound; without, the estimate alone, push-free (see the module's documentation).
+pub(crate) fn stroke_limit_reached(
     c: &SupervisorConfig,
     input: &Inputs,
     last_counts: Option<i64>,
-    pending: impl Iterator<Item = [f64; 2]>,
+    delay: (&[[f64; DELAY_LEN]; 2], usize),
+) -> bool {
+    let s = crate::control::sign(input.velocity_mps);
+    let room_m = if s > 0.0 {
+        c.stroke_m - c.braking_margin_m - input.position_m
+    } else {
+        input.position_m - c.braking_margin_m
+    };
+    if !room_m.is_finite() {
+        return false;
+    }
+    let mut free = *c;
+    if !c.lock_present {
+        free.external_force_n = 0.0;
+    }
+    let estimate = reaction_and_coast_m(&free, libm::fabs(input.velocity_mps));
+    let stop = if c.lock_present {
+        let start = braking_start(c, input, last_counts, delay, s);
+        estimate.max(stopping_distance_m(c, &start, room_m.max(0.0)))
+    } else {
+        estimate
+    };
+    stop > room_m
+}
+
+/// Where the worst-case stop starts for a rod moving toward `s` (+1 or -1): the speed (the
+/// larger of the estimate and the last count difference, plus a period of the largest
+/// acceleration, since the estimate is up to a period old) and the largest pressure force
+/// toward the end while the valves' dead time runs out (`delay`: the supervisor's line of
+/// commands and its head; those not yet applied may push harder than the chambers do now).
+pub(crate) fn braking_start(
+    c: &SupervisorConfig,
+    input: &Inputs,
+    last_counts: Option<i64>,
+    delay: (&[[f64; DELAY_LEN]; 2], usize),
     s: f64,
 ) -> BrakingStart {
+    let (line, head) = delay;
+    let pending = (0..(c.valve_dead_time_ticks as usize).min(DELAY_LEN - 1)).map(|back| {
+        let i = (head + DELAY_LEN - 1 - back) % DELAY_LEN;
+        [line[0][i], line[1][i]]
+    });
     let raw_mps = last_counts.map_or(0.0, |last| {
         (input.counts - last) as f64 * c.count_m / c.period_s
     });

@@ -12,9 +12,9 @@
 //! - pressure sensor disconnected or out of range: a reading at or beyond the sensor's rail
 //!   while the valve model expects less than 90 % of it, for `sensor_window_ticks`;
 //! - load cell saturated: |reading| at 99.9 % of its range for `sensor_window_ticks`;
-//! - supply loss / stuck valve: the measured chamber pressure stays more than
-//!   `pressure_residual_pa` below / above what the valve model (the configured first-order lag
-//!   and dead time, fed with the commands) expects, for `pressure_residual_ticks`;
+//! - supply loss / stuck valve: for `pressure_residual_ticks`, the measured chamber pressure
+//!   stays below / above what the valve model (the configured lag and dead time, fed with the
+//!   commands) expects by more than [`starved_margin_pa`] / `pressure_residual_pa`;
 //! - watchdog: no word from the host for `watchdog_ticks` (0: off);
 //! - stroke limit: toward an end faster than `braking_min_speed_mps`, the position plus the
 //!   stopping distance ([`crate::braking`]) would pass `braking_margin_m` from that end;
@@ -32,7 +32,7 @@
 //! lock and waits `lock_release_ticks`, valves vented, before driving again. Open-loop
 //! operation (identification) releases the lock the same way before it drives.
 
-use crate::braking::{braking_start, reaction_and_coast_m, stopping_distance_m};
+use crate::braking::stroke_limit_reached;
 use crate::control::sign;
 
 /// Why the board went to the safe state.
@@ -119,8 +119,7 @@ pub struct SupervisorConfig {
     pub braking_margin_m: f64,
     /// Holding force of the lock when closed, N (0 without a lock).
     pub lock_holding_force_n: f64,
-    /// Largest force from outside the cylinder (a spring, gravity, a push) that the stopping
-    /// distance assumes acts toward the end, N.
+    /// Largest outside force (spring, gravity, push) toward an end the stop assumes, N.
     pub external_force_n: f64,
     /// Bore-side piston area, m² (the stopping distance's pressure force).
     pub bore_area_m2: f64,
@@ -231,7 +230,7 @@ pub enum LockState {
     Releasing(u32),
 }
 
-const DELAY_LEN: usize = 128;
+pub(crate) const DELAY_LEN: usize = 128;
 
 /// What the supervisor decided for this tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -268,6 +267,12 @@ pub struct Supervisor {
     open_loop: bool,
     /// Per-tick gain of the valve model, 1 - exp(-T / tau).
     valve_alpha: f64,
+}
+
+/// How far below `expected_pa` a chamber must read to be starved: `pressure_residual_pa`, or
+/// half of `expected_pa` if less, never under a tenth of `pressure_residual_pa` (noise).
+pub fn starved_margin_pa(pressure_residual_pa: f64, expected_pa: f64) -> f64 {
+    (0.5 * expected_pa).clamp(0.1 * pressure_residual_pa, pressure_residual_pa)
 }
 
 /// What a tick measured and the law asked for, as the supervisor sees it.
@@ -425,7 +430,8 @@ impl Supervisor {
                 };
                 if count(
                     &mut self.low_ticks[chamber],
-                    residual < -c.pressure_residual_pa,
+                    residual
+                        < -starved_margin_pa(c.pressure_residual_pa, self.expected_pa[chamber]),
                 ) {
                     self.latch(FaultCode::SupplyLoss);
                 }
@@ -444,7 +450,10 @@ impl Supervisor {
             }
         }
         if running && libm::fabs(input.velocity_mps) > c.braking_min_speed_mps {
-            self.check_stroke(input);
+            let delay = (&self.delay, self.delay_head);
+            if stroke_limit_reached(&c, input, self.last_counts, delay) {
+                self.latch(FaultCode::StrokeLimit);
+            }
         }
         if running && !self.open_loop && c.overshoot_guard_m > 0.0 {
             let dir = sign(input.reference_m - self.move_origin_m);
@@ -454,32 +463,6 @@ impl Supervisor {
         }
         if self.lock == LockState::Locked && (input.counts - self.locked_counts).abs() > 1 {
             self.latch(FaultCode::LockSlip);
-        }
-    }
-
-    /// The stroke limit: latches when the worst-case stopping distance from now would pass
-    /// the braking margin of the end the rod moves toward.
-    fn check_stroke(&mut self, input: &Inputs) {
-        let c = self.config;
-        let s = sign(input.velocity_mps);
-        let room_m = if s > 0.0 {
-            c.stroke_m - c.braking_margin_m - input.position_m
-        } else {
-            input.position_m - c.braking_margin_m
-        };
-        if room_m == f64::INFINITY {
-            return;
-        }
-        let estimate = reaction_and_coast_m(&c, libm::fabs(input.velocity_mps));
-        // Without a lock no bound worth having exists (see `braking`): the estimate decides.
-        let stop = if c.lock_present {
-            let start = braking_start(&c, input, self.last_counts, self.pending(), s);
-            estimate.max(stopping_distance_m(&c, &start, room_m.max(0.0)))
-        } else {
-            estimate
-        };
-        if stop > room_m {
-            self.latch(FaultCode::StrokeLimit);
         }
     }
 
@@ -519,15 +502,6 @@ impl Supervisor {
             LockState::Releasing(n) => LockState::Releasing(n - 1),
             other => other,
         };
-    }
-
-    /// The commands of both chambers not yet applied by the valves' dead time, newest first.
-    fn pending(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
-        let delay = (self.config.valve_dead_time_ticks as usize).min(DELAY_LEN - 1);
-        (0..delay).map(move |back| {
-            let i = (self.delay_head + DELAY_LEN - 1 - back) % DELAY_LEN;
-            [self.delay[0][i], self.delay[1][i]]
-        })
     }
 
     /// Feeds the valve model with this tick's commanded pressures (after the verdict).

@@ -196,3 +196,30 @@ proptest! {
         prop_assert!(verdict.is_ok(), "{}", verdict.unwrap_err());
     }
 }
+
+/// Holding against a 8 N spring (about 120 kPa in chamber 1, below the 137.9 kPa residual),
+/// a lost supply is detected as such: the chamber reads half of what the valve model expects.
+/// (The lost-encoder check is off: holding a load still, with the chambers pushing more than
+/// twice the static friction, reads to it as an encoder that stopped counting.)
+#[test]
+fn supply_loss_while_holding_at_a_low_pressure_is_detected() {
+    let outcome = simulate(
+        "[plant]\nspring_force_n = 8.0\n[trajectory]\ninitial_position_mm = 20\ntarget_mm = 38.1\n\
+         [supervisor]\nencoder_lost_s = 0\n[run]\nduration_s = 1.5\n\
+         [[faults]]\nkind = \"supply_loss\"\nstart_s = 1.0\nsupply_pa = 0.0\n",
+    );
+    let rows = &outcome.trace.rows;
+    let before = rows.iter().find(|r| r.t_s >= 0.99).unwrap();
+    assert!(
+        before.p1_cmd_pa > 60_000.0 && before.p1_cmd_pa < 137_895.0,
+        "holding at {} Pa",
+        before.p1_cmd_pa
+    );
+    let fault = rows.iter().find(|r| r.fault_code != 0).expect("detected");
+    assert_eq!(pneubench_sim::fault_name(fault.fault_code), "supply_loss");
+    assert!(
+        fault.t_s >= 1.0 && fault.t_s - 1.0 < 0.1,
+        "at {} s",
+        fault.t_s
+    );
+}
