@@ -160,7 +160,9 @@ fn realtime_board_ticks_without_a_client() {
         let mut client = board.client();
         client.call(Method::Post, b"strt", &[]).unwrap();
     }
-    std::thread::sleep(Duration::from_millis(300));
+    // 50 periods of watchdog, with room for a loaded machine (lateness delays ticks, the
+    // count of ticks is what the watchdog goes by).
+    std::thread::sleep(Duration::from_millis(800));
     let emulator = board.stop();
     let events = emulator.events();
     let (code, at) = events.fault.expect("the watchdog fired");
