@@ -188,3 +188,52 @@ fn pty_board_survives_its_host() {
     );
     assert!(board.0.try_wait().unwrap().is_none(), "the board exited");
 }
+
+/// With the watchdog on, a host killed in the middle of a TCP run leaves a board that goes on
+/// ticking: the watchdog fires with no host, and the next host finds the fault latched.
+#[test]
+fn dropped_tcp_host_trips_the_watchdog() {
+    let dir = scratch("tcp-dropped");
+    let board_config = dir.join("board.toml");
+    std::fs::write(&board_config, "[supervisor]\nwatchdog_s = 0.1\n").unwrap();
+    let (mut board, first) = start_board(&[
+        "--listen",
+        "127.0.0.1:0",
+        "--config",
+        board_config.to_str().unwrap(),
+    ]);
+    let url = first.strip_prefix("listening on ").unwrap().to_string();
+    let config = dir.join("long.toml");
+    std::fs::write(
+        &config,
+        "[trajectory]\nkind = \"sine\"\n[run]\ncontrol = \"sampled\"\nduration_s = 30.0\n",
+    )
+    .unwrap();
+    let mut host = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(["host", "--connect", &url, "run", config.to_str().unwrap()])
+        .args([
+            "--stream",
+            "sync",
+            "--out",
+            dir.join("host").to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    host.kill().unwrap();
+    host.wait().unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(["host", "--connect", &url, "status"])
+        .output()
+        .unwrap();
+    let status = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        status.contains("state fault") && status.contains("fault code 4"),
+        "{status} {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(board.0.try_wait().unwrap().is_none(), "the board exited");
+}
