@@ -12,16 +12,12 @@
 //! - pressure sensor disconnected or out of range: a reading at or beyond the sensor's rail
 //!   while the valve model expects less than 90 % of it, for `sensor_window_ticks`;
 //! - load cell saturated: |reading| at 99.9 % of its range for `sensor_window_ticks`;
-//! - supply loss / stuck valve: the measured chamber pressure stays more than
-//!   `pressure_residual_pa` below / above what the valve model (the configured first-order lag
-//!   and dead time, fed with the commands) expects, for `pressure_residual_ticks`;
+//! - supply loss / stuck valve: for `pressure_residual_ticks`, the measured chamber pressure
+//!   stays below / above what the valve model (the configured lag and dead time, fed with the
+//!   commands) expects by more than [`starved_margin_pa`] / `pressure_residual_pa`;
 //! - watchdog: no word from the host for `watchdog_ticks` (0: off);
-//! - stroke limit: moving toward an end faster than `braking_min_speed_mps`, the position plus
-//!   the stopping distance would pass `braking_margin_m` from that end. The stopping distance
-//!   is the reaction distance `|v| (t_lock + tau_valve + t_dead)` (the lock closing, the
-//!   chambers venting) plus the coast-down against the lock and friction of the law's model,
-//!   `(m / c) (|v| - (F / c) ln(1 + c |v| / F))` with `F = F_lock + mu_c`, `c = mu_v`
-//!   (`v^2 / (2 F / m)` when `c = 0`);
+//! - stroke limit: toward an end faster than `braking_min_speed_mps`, the position plus the
+//!   stopping distance ([`crate::braking`]) would pass `braking_margin_m` from that end;
 //! - overshoot guard: the position passes the reference by more than `overshoot_guard_m` in the
 //!   direction of the move (0: off);
 //! - lock slip: locked, the rod moved by more than one count.
@@ -36,6 +32,7 @@
 //! lock and waits `lock_release_ticks`, valves vented, before driving again. Open-loop
 //! operation (identification) releases the lock the same way before it drives.
 
+use crate::braking::stroke_limit_reached;
 use crate::control::sign;
 
 /// Why the board went to the safe state.
@@ -122,6 +119,12 @@ pub struct SupervisorConfig {
     pub braking_margin_m: f64,
     /// Holding force of the lock when closed, N (0 without a lock).
     pub lock_holding_force_n: f64,
+    /// Largest outside force (spring, gravity, push) toward an end the stop assumes, N.
+    pub external_force_n: f64,
+    /// Bore-side piston area, m² (the stopping distance's pressure force).
+    pub bore_area_m2: f64,
+    /// Rod-side piston area, m² (likewise).
+    pub rod_side_area_m2: f64,
     /// Moving mass the stopping distance assumes, kg (the law's model).
     pub model_mass_kg: f64,
     /// Viscous friction it assumes, N s/m.
@@ -182,6 +185,9 @@ impl SupervisorConfig {
             stroke_m,
             braking_margin_m: f64::NEG_INFINITY,
             lock_holding_force_n: 0.0,
+            external_force_n: 0.0,
+            bore_area_m2: 0.0,
+            rod_side_area_m2: 0.0,
             model_mass_kg: 0.268,
             model_viscous_ns_per_m: 22.8,
             model_coulomb_n: 0.8,
@@ -224,7 +230,7 @@ pub enum LockState {
     Releasing(u32),
 }
 
-const DELAY_LEN: usize = 128;
+pub(crate) const DELAY_LEN: usize = 128;
 
 /// What the supervisor decided for this tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -263,18 +269,10 @@ pub struct Supervisor {
     valve_alpha: f64,
 }
 
-/// How far the rod travels at `speed_mps` before it stops, once the safe state is commanded.
-pub fn stopping_distance_m(c: &SupervisorConfig, speed_mps: f64) -> f64 {
-    let reaction_s = (c.lock_engage_ticks + c.valve_dead_time_ticks) as f64 * c.period_s
-        + c.valve_time_constant_s;
-    let force = (c.lock_holding_force_n + c.model_coulomb_n).max(1e-6);
-    let (m, viscous) = (c.model_mass_kg, c.model_viscous_ns_per_m);
-    let coast = if viscous > 0.0 {
-        (m / viscous) * (speed_mps - (force / viscous) * libm::log1p(viscous * speed_mps / force))
-    } else {
-        m * speed_mps * speed_mps / (2.0 * force)
-    };
-    speed_mps * reaction_s + coast
+/// How far below `expected_pa` a chamber must read to be starved: `pressure_residual_pa`, or
+/// half of `expected_pa` if less, never under a tenth of `pressure_residual_pa` (noise).
+pub fn starved_margin_pa(pressure_residual_pa: f64, expected_pa: f64) -> f64 {
+    (0.5 * expected_pa).clamp(0.1 * pressure_residual_pa, pressure_residual_pa)
 }
 
 /// What a tick measured and the law asked for, as the supervisor sees it.
@@ -432,7 +430,8 @@ impl Supervisor {
                 };
                 if count(
                     &mut self.low_ticks[chamber],
-                    residual < -c.pressure_residual_pa,
+                    residual
+                        < -starved_margin_pa(c.pressure_residual_pa, self.expected_pa[chamber]),
                 ) {
                     self.latch(FaultCode::SupplyLoss);
                 }
@@ -450,13 +449,9 @@ impl Supervisor {
                 self.latch(FaultCode::Watchdog);
             }
         }
-        let v = input.velocity_mps;
-        if running && libm::fabs(v) > c.braking_min_speed_mps {
-            let stop = stopping_distance_m(&c, libm::fabs(v));
-            let ahead = input.position_m + sign(v) * stop;
-            if (v > 0.0 && ahead > c.stroke_m - c.braking_margin_m)
-                || (v < 0.0 && ahead < c.braking_margin_m)
-            {
+        if running && libm::fabs(input.velocity_mps) > c.braking_min_speed_mps {
+            let delay = (&self.delay, self.delay_head);
+            if stroke_limit_reached(&c, input, self.last_counts, delay) {
                 self.latch(FaultCode::StrokeLimit);
             }
         }

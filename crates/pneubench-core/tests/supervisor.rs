@@ -6,9 +6,8 @@
 use pneubench_core::board::{
     BoardLoop, Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs, status,
 };
-use pneubench_core::supervisor::{
-    FaultCode, Inputs, LockState, Supervisor, SupervisorConfig, stopping_distance_m,
-};
+use pneubench_core::braking::reaction_and_coast_m;
+use pneubench_core::supervisor::{FaultCode, Inputs, LockState, Supervisor, SupervisorConfig};
 use pneubench_core::{
     GainPreset, LawModel, RigParameters, Scheme, SignalChain, SlidingModeLaw, Trajectory,
     VelocityEstimator,
@@ -294,7 +293,8 @@ fn watchdog_trips_one_tick_after_its_silence() {
     assert_eq!(ticks(&mut s, &at_rest(), 10_000), FaultCode::None);
 }
 
-/// The stopping distance is the reaction distance plus the coast-down of `m v' = -(F + c v)`:
+/// The reaction-and-coast estimate of the stopping distance (what a rig without a lock uses
+/// alone) is the reaction distance plus the coast-down of `m v' = -(F + c v)`:
 /// checked against a fine numerical integration of that equation.
 #[test]
 fn stopping_distance_matches_the_coast_down_equation() {
@@ -318,7 +318,7 @@ fn stopping_distance_matches_the_coast_down_equation() {
         }
         let reaction = speed * (30.0 * PERIOD_S + 0.02);
         let expected = reaction + x;
-        let got = stopping_distance_m(&config, speed);
+        let got = reaction_and_coast_m(&config, speed);
         assert!(
             (got - expected).abs() < 1e-6 * expected + 1e-9,
             "{speed} m/s: {got} vs {expected}"
@@ -335,7 +335,7 @@ fn stroke_limit_at_its_threshold() {
         ..permissive()
     };
     let speed = 0.3;
-    let stop = stopping_distance_m(&config, speed);
+    let stop = reaction_and_coast_m(&config, speed);
     let limit = STROKE_M - 0.005;
     let toward_end = |position_m: f64, velocity_mps: f64| Inputs {
         position_m,

@@ -137,6 +137,9 @@ fn write_supervisor(w: &mut Writer<'_>, s: &SupervisorConfig) {
         .f64(s.stroke_m)
         .f64(s.braking_margin_m)
         .f64(s.lock_holding_force_n)
+        .f64(s.external_force_n)
+        .f64(s.bore_area_m2)
+        .f64(s.rod_side_area_m2)
         .f64(s.model_mass_kg)
         .f64(s.model_viscous_ns_per_m)
         .f64(s.model_coulomb_n)
@@ -170,6 +173,9 @@ fn read_supervisor(r: &mut Reader<'_>) -> Option<SupervisorConfig> {
         stroke_m: r.f64()?,
         braking_margin_m: r.f64()?,
         lock_holding_force_n: r.f64()?,
+        external_force_n: r.f64()?,
+        bore_area_m2: r.f64()?,
+        rod_side_area_m2: r.f64()?,
         model_mass_kg: r.f64()?,
         model_viscous_ns_per_m: r.f64()?,
         model_coulomb_n: r.f64()?,

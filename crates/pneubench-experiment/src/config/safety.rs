@@ -74,6 +74,10 @@ pub struct SupervisorSection {
     pub braking_margin_mm: f64,
     /// Slower than this toward an end is no hazard, m/s.
     pub braking_min_speed_mps: f64,
+    /// Largest external force (not known to the law) that the stopping distance assumes
+    /// pushes toward the end, N (default: the plant's |spring_force_n|).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub external_force_n: Option<f64>,
     /// Run the checks (false: only clamp the pressure, as a bare law).
     pub enabled: bool,
     /// Overshoot guard, mm (0: off).
@@ -98,6 +102,7 @@ impl Default for SupervisorSection {
             max_pressure_pa: None,
             braking_margin_mm: 2.0,
             braking_min_speed_mps: 0.02,
+            external_force_n: None,
             enabled: true,
             overshoot_guard_mm: 0.0,
             watchdog_s: 0.0,
@@ -159,6 +164,9 @@ impl SupervisorSection {
             self.braking_min_speed_mps,
             1.0e3,
         )?;
+        if let Some(force) = self.external_force_n {
+            check.non_negative(SUPERVISOR, "external_force_n", force, 1.0e4)?;
+        }
         check.non_negative(
             SUPERVISOR,
             "overshoot_guard_mm",
@@ -207,11 +215,20 @@ impl SupervisorSection {
         let max_pressure_pa = self.max_pressure_pa(p);
         let count_m = p.count_m();
         let max_step_m = self.encoder_max_step_mm / 1000.0;
+        let cylinder = pneubench_core::RigParameters {
+            bore_diameter_m: p.bore_diameter_m,
+            rod_diameter_m: p.rod_diameter_m,
+            stroke_m: p.stroke_m,
+            max_pressure_pa: p.max_pressure_pa,
+        };
         let supervisor = SupervisorConfig {
             max_pressure_pa,
             stroke_m: p.stroke_m,
             braking_margin_m: self.braking_margin_mm / 1000.0,
             lock_holding_force_n: if l.present { l.holding_force_n } else { 0.0 },
+            external_force_n: self.external_force_n.unwrap_or(p.spring_force_n.abs()),
+            bore_area_m2: cylinder.bore_area_m2(),
+            rod_side_area_m2: cylinder.rod_side_area_m2(),
             model_mass_kg: model.mass_kg,
             model_viscous_ns_per_m: model.viscous_friction_ns_per_m,
             model_coulomb_n: model.coulomb_friction_n,
