@@ -5,6 +5,7 @@ mod board;
 mod campaign;
 mod host;
 mod identify;
+mod igtl;
 mod output;
 mod simulate;
 mod tune;
@@ -34,6 +35,8 @@ enum Command {
     Identify(identify::Args),
     /// Tune a scheme's gains over a case set.
     Tune(tune::Args),
+    /// Serve OpenIGTLink (3D Slicer) in front of a servo board: targets in, pose and state out.
+    Igtl(igtl::Args),
 }
 
 fn main() -> ExitCode {
@@ -45,6 +48,7 @@ fn main() -> ExitCode {
         Command::Host(args) => host::run(args),
         Command::Identify(args) => identify::run(args),
         Command::Tune(args) => tune::run(args),
+        Command::Igtl(args) => igtl::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

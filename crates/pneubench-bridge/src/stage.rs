@@ -1,0 +1,185 @@
+//! The stage as the bridge drives it, and the moves it plans.
+//!
+//! A move is a minimum-jerk profile from the current position `x0` to the target `x1`,
+//! `x(t) = x0 + (x1 - x0) (10 s^3 - 15 s^4 + 6 s^5)`, `s = t / T`, sampled at
+//! [`MOVE_POINTS`] points for the board's piecewise-linear point trajectory (its peak speed is
+//! `1.875 |x1 - x0| / T`; `T` is chosen for the configured top speed, at least
+//! [`MIN_MOVE_S`]). Before a plan is sent it is checked against the board's own stroke-limit
+//! rule (the supervisor's [`stopping_distance_m`]): at every point moving faster than
+//! `braking_min_speed_mps` toward an end, with the speed raised by [`SPEED_MARGIN`] for tracking
+//! lag, the position plus the stopping distance must stay inside the braking margins. A plan
+//! that fails is slowed (halved, up to [`SLOWDOWNS`] times) and refused if it still fails: the
+//! bridge never sends a move the supervisor would stop.
+
+use pneubench_core::supervisor::{FaultCode, SupervisorConfig, stopping_distance_m};
+use pneubench_core::trajectory::TrajectoryPoint;
+
+/// Points of a planned move (one `tpts` frame holds 31).
+pub const MOVE_POINTS: usize = 31;
+/// Shortest move, s.
+pub const MIN_MOVE_S: f64 = 0.3;
+/// Factor on the planned speed in the stroke-limit check.
+pub const SPEED_MARGIN: f64 = 1.25;
+/// Times a plan is slowed before it is refused.
+pub const SLOWDOWNS: u32 = 6;
+
+/// What the stage reports.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StageSample {
+    /// Axis 1 position, m.
+    pub position_m: f64,
+    /// Time since the current move started, s.
+    pub move_time_s: f64,
+    /// The law is running.
+    pub running: bool,
+    /// The lock is engaged.
+    pub locked: bool,
+    /// The latched fault.
+    pub fault: FaultCode,
+}
+
+/// A stage error (the link or the board), as text for the log and STATUS.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct StageError(pub String);
+
+/// A stage the bridge can drive. Every call blocks until the stage answered.
+pub trait Stage {
+    /// The latest sample.
+    fn poll(&mut self) -> Result<StageSample, StageError>;
+    /// Starts `plan` (the law stopped, the points loaded, the law started).
+    fn start_move(&mut self, plan: &MovePlan) -> Result<(), StageError>;
+    /// Stops the law (valves vented).
+    fn stop(&mut self) -> Result<(), StageError>;
+    /// Stops the law and engages the lock (`true`), or releases it (`false`).
+    fn set_lock(&mut self, engaged: bool) -> Result<(), StageError>;
+    /// Clears a latched fault.
+    fn clear_fault(&mut self) -> Result<(), StageError>;
+}
+
+/// A planned move of axis 1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MovePlan {
+    /// The points, from t = 0 at the start position to the target at `duration_s`.
+    pub points: Vec<TrajectoryPoint>,
+    /// Target, m.
+    pub target_m: f64,
+    /// Duration, s.
+    pub duration_s: f64,
+}
+
+/// Why a move was not planned.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "the board would stop this move at the stroke limit: at {position_mm:.2} mm and {speed_mm_s:.1} mm/s the stopping distance reaches the braking margin, even at 1/{slowdown} of the top speed"
+)]
+pub struct PlanError {
+    /// Where the check failed, mm.
+    pub position_mm: f64,
+    /// At what planned speed, mm/s.
+    pub speed_mm_s: f64,
+    /// The slowest plan tried, as a divisor of the top speed.
+    pub slowdown: u32,
+}
+
+fn min_jerk(from_m: f64, to_m: f64, duration_s: f64) -> Vec<TrajectoryPoint> {
+    (0..MOVE_POINTS)
+        .map(|i| {
+            let s = i as f64 / (MOVE_POINTS - 1) as f64;
+            let blend = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+            TrajectoryPoint {
+                t_s: s * duration_s,
+                position_m: from_m + (to_m - from_m) * blend,
+            }
+        })
+        .collect()
+}
+
+/// The first point of `points` where the stroke-limit rule would fire: (position, speed).
+fn stroke_violation(points: &[TrajectoryPoint], c: &SupervisorConfig) -> Option<(f64, f64)> {
+    points.windows(2).find_map(|w| {
+        let v = (w[1].position_m - w[0].position_m) / (w[1].t_s - w[0].t_s) * SPEED_MARGIN;
+        if v.abs() <= c.braking_min_speed_mps {
+            return None;
+        }
+        let stop = stopping_distance_m(c, v.abs());
+        [w[0].position_m, w[1].position_m].into_iter().find_map(|x| {
+            let ahead = x + v.signum() * stop;
+            let outside = (v > 0.0 && ahead > c.stroke_m - c.braking_margin_m)
+                || (v < 0.0 && ahead < c.braking_margin_m);
+            outside.then_some((x, v))
+        })
+    })
+}
+
+/// Plans a move from `from_m` to `to_m` at up to `max_speed_mps`, checked as the module says.
+pub fn plan_move(
+    from_m: f64,
+    to_m: f64,
+    max_speed_mps: f64,
+    supervisor: &SupervisorConfig,
+) -> Result<MovePlan, PlanError> {
+    let mut speed = max_speed_mps;
+    let mut last = (from_m, 0.0);
+    for slowdown in 0..=SLOWDOWNS {
+        let duration_s = (1.875 * (to_m - from_m).abs() / speed).max(MIN_MOVE_S);
+        let points = min_jerk(from_m, to_m, duration_s);
+        match stroke_violation(&points, supervisor) {
+            None => {
+                return Ok(MovePlan {
+                    points,
+                    target_m: to_m,
+                    duration_s,
+                });
+            }
+            Some(found) => last = found,
+        }
+        if slowdown < SLOWDOWNS {
+            speed *= 0.5;
+        }
+    }
+    Err(PlanError {
+        position_mm: last.0 * 1e3,
+        speed_mm_s: last.1 * 1e3,
+        slowdown: 1 << SLOWDOWNS,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pneubench_sim::Experiment;
+
+    fn supervisor() -> SupervisorConfig {
+        Experiment::from_config(&Default::default(), "t").unwrap().supervisor
+    }
+
+    #[test]
+    fn a_plan_starts_and_ends_at_rest_and_keeps_to_the_speed() {
+        let plan = plan_move(0.0, 0.05, 0.04, &supervisor()).unwrap();
+        let (first, last) = (plan.points[0], plan.points[MOVE_POINTS - 1]);
+        assert_eq!((first.t_s, first.position_m), (0.0, 0.0));
+        assert!((last.position_m - 0.05).abs() < 1e-15 && (last.t_s - plan.duration_s).abs() < 1e-12);
+        let top = plan
+            .points
+            .windows(2)
+            .map(|w| (w[1].position_m - w[0].position_m) / (w[1].t_s - w[0].t_s))
+            .fold(0.0f64, f64::max);
+        assert!(top <= 0.04 + 1e-9 && top > 0.035, "top speed {top}");
+        assert!(plan.points.windows(2).all(|w| w[1].position_m >= w[0].position_m));
+    }
+
+    #[test]
+    fn plans_toward_an_end_respect_the_stopping_distance() {
+        let c = supervisor();
+        // A fast approach to the top of the workspace is slowed until the rule holds.
+        let plan = plan_move(0.01, 0.112, 0.5, &c).unwrap();
+        assert!(stroke_violation(&plan.points, &c).is_none());
+        assert!(plan.duration_s > 1.875 * 0.102 / 0.5);
+        // A target inside the margin cannot be approached at any speed that moves.
+        let mut tight = c;
+        tight.braking_min_speed_mps = 0.0;
+        let error = plan_move(0.01, 0.1139, 0.04, &tight).unwrap_err();
+        assert!(error.to_string().contains("stroke limit"), "{error}");
+    }
+}
