@@ -215,13 +215,17 @@ impl<S: Stage> Bridge<S> {
                     StageState::Stopped => 3,
                     _ => 4,
                 };
-                let at = self
-                    .last
-                    .map_or(String::new(), |s| format!(" at {:.3} mm", s.position_m * 1e3));
+                let at = self.last.map_or(String::new(), |s| {
+                    format!(" at {:.3} mm", s.position_m * 1e3)
+                });
                 let target = self
                     .target_m
                     .map_or(String::new(), |t| format!(", target {:.3} mm", t * 1e3));
-                (status_code::OK, subcode, format!("{}{at}{target}", state.word()))
+                (
+                    status_code::OK,
+                    subcode,
+                    format!("{}{at}{target}", state.word()),
+                )
             }
         };
         Reply::Status {
@@ -236,10 +240,10 @@ impl<S: Stage> Bridge<S> {
     /// The pose TRANSFORM (image frame), once the stage has been polled.
     pub fn pose(&self) -> Option<Reply> {
         let sample = self.last?;
-        let pose = self
-            .config
-            .registration
-            .stage_pose_in_image([sample.position_m * 1e3, 0.0, 0.0]);
+        let pose =
+            self.config
+                .registration
+                .stage_pose_in_image([sample.position_m * 1e3, 0.0, 0.0]);
         Some(Reply::Transform {
             device: device(POSE_DEVICE),
             transform: Transform {
@@ -259,7 +263,11 @@ impl<S: Stage> Bridge<S> {
                     Error::BodyTooLarge { .. } => status_code::RESOURCE_ERROR,
                     _ => status_code::UNKNOWN_ERROR,
                 };
-                let text = format!("{} refused: {}", type_text(&rejected.header.type_name), rejected.error);
+                let text = format!(
+                    "{} refused: {}",
+                    type_text(&rejected.header.type_name),
+                    rejected.error
+                );
                 return vec![error(rejected.header.device_name, code, text)];
             }
         };
@@ -281,7 +289,9 @@ impl<S: Stage> Bridge<S> {
                 self.target(from, [f64::from(x), f64::from(y), f64::from(z)])
             }
             Message::String(text) => {
-                let command = String::from_utf8_lossy(text.bytes).trim().to_ascii_lowercase();
+                let command = String::from_utf8_lossy(text.bytes)
+                    .trim()
+                    .to_ascii_lowercase();
                 vec![self.command(from, &command)]
             }
             Message::Query(q) => match (q.kind, q.data_type.as_bytes()) {
@@ -319,7 +329,10 @@ impl<S: Stage> Bridge<S> {
     fn target(&mut self, from: DeviceName, image_mm: [f64; 3]) -> Vec<Reply> {
         let stage_mm = self.config.registration.image_to_stage(image_mm);
         let x_mm = stage_mm[0];
-        let (low, high) = (self.config.workspace_min_mm[0], self.config.workspace_max_mm[0]);
+        let (low, high) = (
+            self.config.workspace_min_mm[0],
+            self.config.workspace_max_mm[0],
+        );
         if !x_mm.is_finite() || x_mm < low || x_mm > high {
             return vec![error(
                 from,
@@ -339,7 +352,10 @@ impl<S: Stage> Bridge<S> {
                 return error(
                     from,
                     status_code::NOT_READY,
-                    format!("fault {} latched: STRING clear first; not moved", fault.name()),
+                    format!(
+                        "fault {} latched: STRING clear first; not moved",
+                        fault.name()
+                    ),
                 );
             }
             StageState::Locked => {

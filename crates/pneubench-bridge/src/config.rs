@@ -22,8 +22,8 @@
 //! first component of a mapped target moves it.
 
 use pneubench_core::supervisor::SupervisorConfig;
-use pneubench_sim::config::{Config, ConfigError};
 use pneubench_sim::Experiment;
+use pneubench_sim::config::{Config, ConfigError};
 use serde::Deserialize;
 use std::path::Path;
 
@@ -100,7 +100,9 @@ impl BridgeConfig {
             origin: origin.to_string(),
             message,
         };
-        let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| parse(e.to_string()))?;
+        let mut table: toml::Table = text
+            .parse()
+            .map_err(|e: toml::de::Error| parse(e.to_string()))?;
         let section: IgtlSection = match table.remove(SECTION) {
             Some(value) => value
                 .try_into()
@@ -119,17 +121,30 @@ impl BridgeConfig {
         Ok((Self::validate(section, &experiment, origin)?, experiment))
     }
 
-    fn validate(s: IgtlSection, experiment: &Experiment, origin: &str) -> Result<Self, ConfigError> {
+    fn validate(
+        s: IgtlSection,
+        experiment: &Experiment,
+        origin: &str,
+    ) -> Result<Self, ConfigError> {
         let supervisor = experiment.supervisor;
         let (low_mm, high_mm) = (
             supervisor.braking_margin_m.max(0.0) * 1e3,
             (supervisor.stroke_m - supervisor.braking_margin_m.max(0.0)) * 1e3,
         );
-        let limits = format!("{AXES} value(s) within the stroke less the braking margin, {low_mm} to {high_mm} mm");
-        let axes = |key: &str, value: Option<Vec<f64>>, default: f64| -> Result<[f64; AXES], ConfigError> {
+        let limits = format!(
+            "{AXES} value(s) within the stroke less the braking margin, {low_mm} to {high_mm} mm"
+        );
+        let axes = |key: &str,
+                    value: Option<Vec<f64>>,
+                    default: f64|
+         -> Result<[f64; AXES], ConfigError> {
             match value {
                 None => Ok([default; AXES]),
-                Some(v) if v.len() == AXES && v.iter().all(|x| x.is_finite() && (low_mm..=high_mm).contains(x)) => {
+                Some(v)
+                    if v.len() == AXES
+                        && v.iter()
+                            .all(|x| x.is_finite() && (low_mm..=high_mm).contains(x)) =>
+                {
                     let mut out = [0.0; AXES];
                     out.copy_from_slice(&v);
                     Ok(out)
@@ -139,31 +154,64 @@ impl BridgeConfig {
         };
         let workspace_min_mm = axes("workspace_min_mm", s.workspace_min_mm, low_mm)?;
         let workspace_max_mm = axes("workspace_max_mm", s.workspace_max_mm, high_mm)?;
-        if workspace_min_mm.iter().zip(&workspace_max_mm).any(|(a, b)| a > b) {
-            return Err(invalid(origin, "workspace_max_mm", workspace_max_mm, "values at or above workspace_min_mm"));
+        if workspace_min_mm
+            .iter()
+            .zip(&workspace_max_mm)
+            .any(|(a, b)| a > b)
+        {
+            return Err(invalid(
+                origin,
+                "workspace_max_mm",
+                workspace_max_mm,
+                "values at or above workspace_min_mm",
+            ));
         }
         let home_mm = axes("home_mm", s.home_mm, workspace_min_mm[0])?;
-        if home_mm.iter().zip(workspace_min_mm.iter().zip(&workspace_max_mm)).any(|(h, (a, b))| h < a || h > b) {
-            return Err(invalid(origin, "home_mm", home_mm, "a point within the workspace"));
+        if home_mm
+            .iter()
+            .zip(workspace_min_mm.iter().zip(&workspace_max_mm))
+            .any(|(h, (a, b))| h < a || h > b)
+        {
+            return Err(invalid(
+                origin,
+                "home_mm",
+                home_mm,
+                "a point within the workspace",
+            ));
         }
         let registration = match s.registration {
             None => crate::Registration::IDENTITY,
             Some(m) => crate::Registration::new(m).map_err(|why| {
-                invalid(origin, "registration", m, &format!("a 4x4 rigid or affine transform, rows, last row 0 0 0 1 ({why})"))
+                invalid(
+                    origin,
+                    "registration",
+                    m,
+                    &format!("a 4x4 rigid or affine transform, rows, last row 0 0 0 1 ({why})"),
+                )
             })?,
         };
         let positive = |key: &str, value: f64, max: f64| {
             if value.is_finite() && value > 0.0 && value <= max {
                 Ok(value)
             } else {
-                Err(invalid(origin, key, value, &format!("a number > 0 and at most {max}")))
+                Err(invalid(
+                    origin,
+                    key,
+                    value,
+                    &format!("a number > 0 and at most {max}"),
+                ))
             }
         };
         let pose_rate_hz = positive("pose_rate_hz", s.pose_rate_hz.unwrap_or(20.0), 1000.0)?;
         let max_speed_mm_s = positive("max_speed_mm_s", s.max_speed_mm_s.unwrap_or(40.0), 1000.0)?;
         let max_body = s.max_body_bytes.unwrap_or(4096);
         if !(64..=1 << 20).contains(&max_body) {
-            return Err(invalid(origin, "max_body_bytes", max_body, "64 to 1048576 bytes"));
+            return Err(invalid(
+                origin,
+                "max_body_bytes",
+                max_body,
+                "64 to 1048576 bytes",
+            ));
         }
         Ok(Self {
             registration,
@@ -194,7 +242,11 @@ mod tests {
 
     #[test]
     fn bad_keys_are_named() {
-        let error = |text: &str| BridgeConfig::from_toml_str(text, "t.toml").unwrap_err().to_string();
+        let error = |text: &str| {
+            BridgeConfig::from_toml_str(text, "t.toml")
+                .unwrap_err()
+                .to_string()
+        };
         let e = error("[igtl]\nworkspace_max_mm = [200.0]\n");
         assert!(e.contains("workspace_max_mm") && e.contains("112"), "{e}");
         let e = error("[igtl]\nregistration = [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,1,1]]\n");
@@ -212,7 +264,8 @@ mod tests {
     #[test]
     fn the_experiment_sections_still_apply() {
         let (c, experiment) =
-            BridgeConfig::from_toml_str("[plant]\nstroke_m = 0.2\n[igtl]\nhome_mm = [50]\n", "t").unwrap();
+            BridgeConfig::from_toml_str("[plant]\nstroke_m = 0.2\n[igtl]\nhome_mm = [50]\n", "t")
+                .unwrap();
         assert!((experiment.plant.rig.stroke_m - 0.2).abs() < 1e-12);
         assert!((c.workspace_max_mm[0] - 198.0).abs() < 1e-9);
         assert_eq!(c.home_mm, [50.0]);

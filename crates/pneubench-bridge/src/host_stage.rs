@@ -34,8 +34,12 @@ impl<L: Link> HostStage<L> {
             )));
         }
         let info = client.info().map_err(stage_error)?;
-        client.call(Method::Post, b"stop", &[]).map_err(stage_error)?;
-        client.call(Method::Post, b"strm", &[0, 0, 1]).map_err(stage_error)?;
+        client
+            .call(Method::Post, b"stop", &[])
+            .map_err(stage_error)?;
+        client
+            .call(Method::Post, b"strm", &[0, 0, 1])
+            .map_err(stage_error)?;
         Ok(Self {
             client,
             counts_per_m: info.counts_per_m(),
@@ -44,13 +48,19 @@ impl<L: Link> HostStage<L> {
     }
 
     fn post(&mut self, rpc: &[u8; 4], args: &[u8]) -> Result<(), StageError> {
-        self.client.call(Method::Post, rpc, args).map(|_| ()).map_err(stage_error)
+        self.client
+            .call(Method::Post, rpc, args)
+            .map(|_| ())
+            .map_err(stage_error)
     }
 }
 
 impl<L: Link> Stage for HostStage<L> {
     fn poll(&mut self) -> Result<StageSample, StageError> {
-        let frame = self.client.call(Method::Get, b"smpl", &[]).map_err(stage_error)?;
+        let frame = self
+            .client
+            .call(Method::Get, b"smpl", &[])
+            .map_err(stage_error)?;
         let s = WireSample::read(&frame)
             .ok_or_else(|| StageError("a short smpl reply from the board".into()))?;
         Ok(StageSample {

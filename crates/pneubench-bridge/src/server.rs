@@ -139,7 +139,9 @@ fn read_peer<S: Stage>(
     let n = match p.stream.read(buf) {
         Ok(0) => return Err("closed".into()),
         Ok(n) => n,
-        Err(e) if e.kind() == io::ErrorKind::WouldBlock || e.kind() == io::ErrorKind::Interrupted => {
+        Err(e)
+            if e.kind() == io::ErrorKind::WouldBlock || e.kind() == io::ErrorKind::Interrupted =>
+        {
             return Ok(false);
         }
         Err(e) => return Err(e.to_string()),

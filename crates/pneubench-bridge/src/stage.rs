@@ -103,12 +103,14 @@ fn stroke_violation(points: &[TrajectoryPoint], c: &SupervisorConfig) -> Option<
             return None;
         }
         let stop = stopping_distance_m(c, v.abs());
-        [w[0].position_m, w[1].position_m].into_iter().find_map(|x| {
-            let ahead = x + v.signum() * stop;
-            let outside = (v > 0.0 && ahead > c.stroke_m - c.braking_margin_m)
-                || (v < 0.0 && ahead < c.braking_margin_m);
-            outside.then_some((x, v))
-        })
+        [w[0].position_m, w[1].position_m]
+            .into_iter()
+            .find_map(|x| {
+                let ahead = x + v.signum() * stop;
+                let outside = (v > 0.0 && ahead > c.stroke_m - c.braking_margin_m)
+                    || (v < 0.0 && ahead < c.braking_margin_m);
+                outside.then_some((x, v))
+            })
     })
 }
 
@@ -151,7 +153,9 @@ mod tests {
     use pneubench_sim::Experiment;
 
     fn supervisor() -> SupervisorConfig {
-        Experiment::from_config(&Default::default(), "t").unwrap().supervisor
+        Experiment::from_config(&Default::default(), "t")
+            .unwrap()
+            .supervisor
     }
 
     #[test]
@@ -159,14 +163,20 @@ mod tests {
         let plan = plan_move(0.0, 0.05, 0.04, &supervisor()).unwrap();
         let (first, last) = (plan.points[0], plan.points[MOVE_POINTS - 1]);
         assert_eq!((first.t_s, first.position_m), (0.0, 0.0));
-        assert!((last.position_m - 0.05).abs() < 1e-15 && (last.t_s - plan.duration_s).abs() < 1e-12);
+        assert!(
+            (last.position_m - 0.05).abs() < 1e-15 && (last.t_s - plan.duration_s).abs() < 1e-12
+        );
         let top = plan
             .points
             .windows(2)
             .map(|w| (w[1].position_m - w[0].position_m) / (w[1].t_s - w[0].t_s))
             .fold(0.0f64, f64::max);
         assert!(top <= 0.04 + 1e-9 && top > 0.035, "top speed {top}");
-        assert!(plan.points.windows(2).all(|w| w[1].position_m >= w[0].position_m));
+        assert!(
+            plan.points
+                .windows(2)
+                .all(|w| w[1].position_m >= w[0].position_m)
+        );
     }
 
     #[test]
