@@ -54,8 +54,8 @@ impl Registration {
                 inverse[r][c] = cof[c][r] / det;
             }
         }
-        for r in 0..3 {
-            inverse[r][3] = -(0..3).map(|c| inverse[r][c] * matrix[c][3]).sum::<f64>();
+        for row in inverse.iter_mut().take(3) {
+            row[3] = -(0..3).map(|c| row[c] * matrix[c][3]).sum::<f64>();
         }
         Ok(Self {
             forward: matrix,
