@@ -27,6 +27,28 @@ pub fn pneubench_tick(scheme_number: u8, t_s: f64, position_m: f64) -> f64 {
     chain.pressure_to_voltage_v(chain.force_to_pressures(out.force_n).chamber1_pa)
 }
 
+/// Encodes a target TRANSFORM and reads it back through the OpenIGTLink parser, with no std
+/// and no heap; returns its x translation, mm (NaN on failure).
+pub fn pneubench_igtl_round_trip(x_mm: f32) -> f32 {
+    use pneubench_igtl::{Envelope, Message, Parser, Transform, encode};
+    let mut out = [0u8; 128];
+    let message = Message::Transform(Transform::translation([x_mm, 0.0, 0.0]));
+    let Ok(envelope) = Envelope::v1("Target") else { return f32::NAN };
+    let Ok(n) = encode(&mut out, &envelope, &message) else { return f32::NAN };
+    let mut parser: Parser<256> = Parser::new(128);
+    let mut rest = &out[..n];
+    while !rest.is_empty() {
+        let (taken, event) = parser.feed(rest);
+        rest = &rest[taken..];
+        if let Some(Ok(packet)) = event {
+            if let Ok(Message::Transform(t)) = packet.message() {
+                return t.translation_mm()[0];
+            }
+        }
+    }
+    f32::NAN
+}
+
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     loop {}
