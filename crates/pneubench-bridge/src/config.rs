@@ -203,6 +203,18 @@ impl BridgeConfig {
             }
         };
         let pose_rate_hz = positive("pose_rate_hz", s.pose_rate_hz.unwrap_or(20.0), 1000.0)?;
+        let watchdog_s = f64::from(supervisor.watchdog_ticks) * supervisor.period_s;
+        if supervisor.watchdog_ticks > 0 && 2.0 / pose_rate_hz > watchdog_s {
+            return Err(invalid(
+                origin,
+                "pose_rate_hz",
+                pose_rate_hz,
+                &format!(
+                    "at least {} Hz: the bridge polls the board at this rate, twice within [supervisor] watchdog_s = {watchdog_s}",
+                    2.0 / watchdog_s
+                ),
+            ));
+        }
         let max_speed_mm_s = positive("max_speed_mm_s", s.max_speed_mm_s.unwrap_or(40.0), 1000.0)?;
         let max_body = s.max_body_bytes.unwrap_or(4096);
         if !(64..=1 << 20).contains(&max_body) {
@@ -257,6 +269,11 @@ mod tests {
         assert!(e.contains("unknown field") && e.contains("speed"), "{e}");
         let e = error("[igtl]\npose_rate_hz = 0\n");
         assert!(e.contains("pose_rate_hz"), "{e}");
+        let e = error("[supervisor]\nwatchdog_s = 0.05\n[igtl]\npose_rate_hz = 20\n");
+        assert!(
+            e.contains("pose_rate_hz") && e.contains("at least 40 Hz"),
+            "{e}"
+        );
         let e = error("[plant]\nstroke_m = -1\n");
         assert!(e.contains("stroke_m"), "{e}");
     }
