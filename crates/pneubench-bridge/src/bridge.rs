@@ -459,3 +459,12 @@ pub(crate) fn busy_status() -> Reply {
         "another peer is connected".into(),
     )
 }
+
+/// The state STATUS while the board does not answer.
+pub(crate) fn link_lost_status(text: &str) -> Reply {
+    error(
+        device(STATE_DEVICE),
+        status_code::TIME_OUT,
+        text.to_string(),
+    )
+}

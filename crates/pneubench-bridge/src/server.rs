@@ -4,7 +4,7 @@
 //! The loop polls the stage at the pose rate whether or not a peer is connected (the board's
 //! watchdog stays fed and its supervisor keeps the stage safe; a move in progress finishes),
 //! streams the pose to a connected peer, and sends the state STATUS on every change and once
-//! a second. Replies use the header version the peer last spoke (1 until it sends version 2).
+//! a second (while the board does not answer, STATUS 7 instead). Replies use the header version the peer last spoke (1 until it sends version 2).
 //! A peer whose header announces a body above the limit gets a STATUS error and is closed:
 //! OpenIGTLink has no marker to find the next message by.
 
@@ -53,6 +53,7 @@ pub fn serve<S: Stage>(
     let mut next_pose = Instant::now();
     let mut next_state = Instant::now();
     let mut buf = vec![0u8; 64 * 1024];
+    let mut stage_error: Option<String> = None;
     while !stop.load(Ordering::Relaxed) {
         match listener.accept() {
             Ok((stream, address)) => {
@@ -74,6 +75,7 @@ pub fn serve<S: Stage>(
                     if p.send(&bridge.state_status()).is_ok() {
                         peer = Some(p);
                         bridge.streaming = true;
+                        next_state = Instant::now() + Duration::from_secs(1);
                     }
                 }
             }
@@ -97,9 +99,19 @@ pub fn serve<S: Stage>(
                 next_pose = now_instant + pose_period;
             }
             let changed = match bridge.poll() {
-                Ok(changed) => changed,
+                Ok(changed) => {
+                    if stage_error.take().is_some() {
+                        log("stage answers again");
+                    }
+                    changed
+                }
                 Err(e) => {
-                    log(&format!("stage: {e}"));
+                    let text = format!("the board does not answer: {e}");
+                    if stage_error.as_deref() != Some(text.as_str()) {
+                        log(&text);
+                        stage_error = Some(text);
+                        next_state = now_instant;
+                    }
                     None
                 }
             };
@@ -112,7 +124,10 @@ pub fn serve<S: Stage>(
                     out.push(status);
                     next_state = now_instant + Duration::from_secs(1);
                 } else if now_instant >= next_state {
-                    out.push(bridge.state_status());
+                    out.push(match &stage_error {
+                        Some(text) => crate::bridge::link_lost_status(text),
+                        None => bridge.state_status(),
+                    });
                     next_state = now_instant + Duration::from_secs(1);
                 }
                 if let Err(e) = out.iter().try_for_each(|r| p.send(r)) {
