@@ -2,7 +2,8 @@
 
     python pyigtl_client.py HOST PORT
 
-Sends targets as TRANSFORM (with y and z set, which the one-axis stage ignores) and as
+Sends targets as TRANSFORM (with y and z set, which the one-axis stage ignores; one in header
+version 2 with metadata, so that the replies and the pose come back in version 2) and as
 POSITION, waits for the state STATUS `reached`, and checks the streamed pose is within 0.1 mm
 of each target; then an out-of-workspace target and an unknown command, which must be refused
 with STATUS errors and leave the stage where it was. Prints one line per check; exits 1 on the
@@ -67,11 +68,13 @@ def reply(client, device):
     return wait(client, device, lambda m: m.message_type == "STATUS", "STATUS reply", 10.0)
 
 
-def reach(client, target_mm, send):
+def reach(client, target_mm, send, version=1):
     send()
     answer = reply(client, "Target")
     if answer.code != 1:
         fail(f"target {target_mm} refused: {answer.code} {answer.status_message}")
+    if answer.header_version != version:
+        fail(f"a version {version} target answered in version {answer.header_version}")
     wait(client, "StageState", lambda m: m.message_type == "STATUS" and m.error_name == "reached",
          f"'reached' for {target_mm} mm")
     worst = 0.0
@@ -79,7 +82,8 @@ def reach(client, target_mm, send):
         worst = max(worst, abs(pose_mm(client) - target_mm))
     if worst > BAND_MM:
         fail(f"pose {worst:.4f} mm from the target {target_mm} mm")
-    print(f"reached {target_mm} mm: pose within {worst:.4f} mm ({answer.status_message})", flush=True)
+    print(f"reached {target_mm} mm: pose within {worst:.4f} mm (header version {version}; "
+          f"{answer.status_message})", flush=True)
     return worst
 
 
@@ -92,18 +96,21 @@ def main():
     start = pose_mm(client)
     print(f"pose streams: axis at {start:.3f} mm", flush=True)
 
-    def transform(x, y=7.0, z=-3.0):
+    def transform(x, y=7.0, z=-3.0, version=1):
         matrix = np.eye(4)
         matrix[:3, 3] = [x, y, z]
-        return lambda: client.send_message(
-            pyigtl.TransformMessage(matrix, device_name="Target"), wait=True)
+        message = pyigtl.TransformMessage(matrix, device_name="Target")
+        if version == 2:
+            message.header_version = 2
+            message.metadata = {"Units": "mm", "Frame": "RAS"}
+        return lambda: client.send_message(message, wait=True)
 
     def position(x):
         return lambda: client.send_message(
             pyigtl.PositionMessage([x, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], device_name="Target"),
             wait=True)
 
-    errors = [reach(client, 50.0, transform(50.0)), reach(client, 20.0, transform(20.0)),
+    errors = [reach(client, 50.0, transform(50.0)), reach(client, 20.0, transform(20.0, version=2), version=2),
               reach(client, 80.0, position(80.0))]
 
     held = pose_mm(client)
