@@ -8,8 +8,9 @@
 //!   Otherwise a planned move ([`crate::stage::plan_move`]) starts and a STATUS OK answers.
 //! - STRING `stop`, `lock`, `release`, `home`, `clear` (clear a latched fault), any case:
 //!   done, answered with STATUS OK; anything else: STATUS 12 (unknown instruction).
-//! - GET_TRANS / GET_TRANSFORM / GET_POSITION: one pose TRANSFORM; GET_STATUS: the state
-//!   STATUS; STT_TRANS / STP_TRANS: pose streaming on / off (on at connection).
+//! - GET_TRANS / GET_TRANSFORM: one pose TRANSFORM; GET_POSITION: the pose as the
+//!   documented 28-byte POSITION (the quaternion of the registration's inverse linear part,
+//!   which is a rotation when the registration is rigid); GET_STATUS: the state STATUS; STT_TRANS / STP_TRANS: pose streaming on / off (on at connection).
 //! - Other types: STATUS 12. Rejected messages (bad CRC 9, unknown version 17, body too
 //!   large 11, malformed content 2): a STATUS error; none touches the stage.
 //!
@@ -21,8 +22,8 @@ use crate::config::BridgeConfig;
 use crate::stage::{Stage, StageError, StageSample, plan_move};
 use pneubench_core::supervisor::FaultCode;
 use pneubench_igtl::{
-    DeviceName, Envelope, Error, Event, Message, Name, QueryKind, Status, Timestamp, Transform,
-    encode, status_code,
+    DeviceName, Envelope, Error, Event, Message, Name, Position, QueryKind, Status, Timestamp,
+    Transform, encode, status_code,
 };
 
 /// Device name of the pose TRANSFORM.
@@ -76,6 +77,13 @@ pub enum Reply {
         /// Description.
         text: String,
     },
+    /// A POSITION.
+    Position {
+        /// Device name.
+        device: DeviceName,
+        /// The position and orientation.
+        position: Position,
+    },
     /// A TRANSFORM.
     Transform {
         /// Device name.
@@ -105,6 +113,7 @@ impl Reply {
                 }),
             ),
             Reply::Transform { device, transform } => (*device, Message::Transform(*transform)),
+            Reply::Position { device, position } => (*device, Message::Position(*position)),
         };
         let envelope = Envelope {
             version,
@@ -295,9 +304,8 @@ impl<S: Stage> Bridge<S> {
                 vec![self.command(from, &command)]
             }
             Message::Query(q) => match (q.kind, q.data_type.as_bytes()) {
-                (QueryKind::Get, b"TRANS" | b"TRANSFORM" | b"POSITION") => {
-                    self.pose().into_iter().collect()
-                }
+                (QueryKind::Get, b"TRANS" | b"TRANSFORM") => self.pose().into_iter().collect(),
+                (QueryKind::Get, b"POSITION") => self.pose().map(as_position).into_iter().collect(),
                 (QueryKind::Get, b"STATUS") => vec![self.state_status()],
                 (QueryKind::Start, b"TRANS" | b"TRANSFORM") => {
                     self.streaming = true;
@@ -424,6 +432,56 @@ impl<S: Stage> Bridge<S> {
             }
             Err(e) => error(from, status_code::UNKNOWN_ERROR, format!("stage: {e}")),
         }
+    }
+}
+
+/// A pose TRANSFORM as a POSITION: the translation and the quaternion (OX, OY, OZ, W) of the
+/// 3x3 part, by Shepperd's method (the largest of the four squared components first).
+fn as_position(pose: Reply) -> Reply {
+    let Reply::Transform { device, transform } = pose else {
+        return pose;
+    };
+    let m = transform.matrix.map(|row| row.map(f64::from));
+    let trace = m[0][0] + m[1][1] + m[2][2];
+    let (x, y, z, w) = if trace > 0.0 {
+        let s = 2.0 * (1.0 + trace).sqrt();
+        (
+            (m[2][1] - m[1][2]) / s,
+            (m[0][2] - m[2][0]) / s,
+            (m[1][0] - m[0][1]) / s,
+            s / 4.0,
+        )
+    } else if m[0][0] > m[1][1] && m[0][0] > m[2][2] {
+        let s = 2.0 * (1.0 + m[0][0] - m[1][1] - m[2][2]).sqrt();
+        (
+            s / 4.0,
+            (m[0][1] + m[1][0]) / s,
+            (m[0][2] + m[2][0]) / s,
+            (m[2][1] - m[1][2]) / s,
+        )
+    } else if m[1][1] > m[2][2] {
+        let s = 2.0 * (1.0 + m[1][1] - m[0][0] - m[2][2]).sqrt();
+        (
+            (m[0][1] + m[1][0]) / s,
+            s / 4.0,
+            (m[1][2] + m[2][1]) / s,
+            (m[0][2] - m[2][0]) / s,
+        )
+    } else {
+        let s = 2.0 * (1.0 + m[2][2] - m[0][0] - m[1][1]).sqrt();
+        (
+            (m[0][2] + m[2][0]) / s,
+            (m[1][2] + m[2][1]) / s,
+            s / 4.0,
+            (m[1][0] - m[0][1]) / s,
+        )
+    };
+    Reply::Position {
+        device,
+        position: Position {
+            position_mm: transform.translation_mm(),
+            quaternion: [x, y, z, w].map(|v| v as f32),
+        },
     }
 }
 

@@ -69,6 +69,7 @@ fn send(bridge: &mut Bridge<Recorder>, bytes: &[u8]) -> Vec<(u16, String)> {
         .map(|r| match r {
             Reply::Status { code, text, .. } => (code, text),
             Reply::Transform { .. } => (0, "pose".into()),
+            Reply::Position { position, .. } => (0, format!("{:?}", position.quaternion)),
         })
         .collect()
 }
@@ -229,6 +230,18 @@ fn pose_and_state_queries() {
         out
     };
     assert_eq!(send(&mut b, &get("GET_TRANS")), [(0, "pose".to_string())]);
+    assert_eq!(
+        send(&mut b, &get("GET_POSITION")),
+        [(0, "[0.0, 0.0, 0.0, 1.0]".to_string())]
+    );
+    // Stage x along image y: the pose is a quarter turn about z.
+    let mut turned =
+        bridge("registration = [[0, 1, 0, 0], [-1, 0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]");
+    turned.poll().unwrap();
+    let [(_, q)] = &send(&mut turned, &get("GET_POSITION"))[..] else {
+        panic!()
+    };
+    assert_eq!(q, "[0.0, 0.0, 0.70710677, 0.70710677]");
     assert_eq!(send(&mut b, &get("GET_STATUS"))[0].0, status_code::OK);
     send(&mut b, &get("STP_TRANS"));
     assert!(!b.streaming);

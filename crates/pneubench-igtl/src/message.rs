@@ -9,7 +9,7 @@
 //!   of 152 bytes per item (name 64, group 32, RGBA 4, XYZ 12, quaternion 16, diameter 4, owner
 //!   20), which no OpenIGTLink document describes. It is accepted when the content is a
 //!   whole number of such items (never a size the documented forms use), reading the first
-//!   item's XYZ and quaternion; it is never sent.
+//!   item's XYZ and quaternion; it is never written (POSITION encodes as the 28 bytes).
 //! - STRING: u16 encoding (IANA MIBenum, 3 = US-ASCII), u16 length, the bytes.
 //! - STATUS: u16 code, i64 sub-code, char[20] error name, then a message to the end of the
 //!   content (the reference library sends it NUL terminated; a trailing NUL is dropped on
