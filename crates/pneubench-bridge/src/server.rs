@@ -163,6 +163,7 @@ fn read_peer<S: Stage>(
     };
     let mut rest = &buf[..n];
     let mut replies = vec![];
+    let state = bridge.state();
     while !rest.is_empty() {
         let (taken, event) = p.parser.feed(rest);
         rest = &rest[taken..];
@@ -183,6 +184,9 @@ fn read_peer<S: Stage>(
                 "a body of more than {limit} bytes announced; OpenIGTLink cannot resynchronise"
             ));
         }
+    }
+    if bridge.state() != state {
+        replies.push(bridge.state_status());
     }
     for reply in &replies {
         p.send(reply).map_err(|e| e.to_string())?;

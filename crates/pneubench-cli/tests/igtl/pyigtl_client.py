@@ -75,6 +75,8 @@ def reach(client, target_mm, send, version=1):
         fail(f"target {target_mm} refused: {answer.code} {answer.status_message}")
     if answer.header_version != version:
         fail(f"a version {version} target answered in version {answer.header_version}")
+    wait(client, "StageState", lambda m: m.message_type == "STATUS" and m.error_name == "moving",
+         f"'moving' for {target_mm} mm", 5.0)
     wait(client, "StageState", lambda m: m.message_type == "STATUS" and m.error_name == "reached",
          f"'reached' for {target_mm} mm")
     worst = 0.0
