@@ -369,3 +369,29 @@ fn hostile_messages_get_status_errors_and_leave_the_stage_untouched() {
     let reached = peer.pose();
     assert!((reached - 30.0).abs() <= 0.1, "pose {reached} mm");
 }
+
+#[test]
+fn bad_configs_and_a_missing_board_are_explained() {
+    let dir = std::env::temp_dir().join(format!("pneubench-igtl-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("stage.toml");
+    std::fs::write(&config, "[igtl]\nworkspace_max_mm = [500]\n").unwrap();
+    let run = |args: &[&str]| {
+        let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(!output.status.success(), "{args:?} succeeded");
+        String::from_utf8_lossy(&output.stderr).into_owned()
+    };
+    let config = config.to_str().unwrap();
+    let listen = ["igtl", "--listen", "127.0.0.1:0", "--connect"];
+    let error = run(&[&listen[..], &["tcp://127.0.0.1:9", config]].concat());
+    assert!(
+        error.contains("stage.toml") && error.contains("[igtl] workspace_max_mm"),
+        "{error}"
+    );
+    let error = run(&[&listen[..], &["tcp://127.0.0.1:9", "--timeout-ms", "100"]].concat());
+    assert!(error.contains("127.0.0.1:9"), "{error}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
