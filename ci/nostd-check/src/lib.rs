@@ -61,6 +61,28 @@ pub fn pneubench_ping(out: &mut [u8; pneubench_protocol::MAX_FRAME_LEN]) -> usiz
         .unwrap_or(0)
 }
 
+/// Encodes a target TRANSFORM and reads it back through the OpenIGTLink parser, with no std
+/// and no heap; returns its x translation, mm (NaN on failure).
+pub fn pneubench_igtl_round_trip(x_mm: f32) -> f32 {
+    use pneubench_igtl::{Envelope, Message, Parser, Transform, encode};
+    let mut out = [0u8; 128];
+    let message = Message::Transform(Transform::translation([x_mm, 0.0, 0.0]));
+    let Ok(envelope) = Envelope::v1("Target") else { return f32::NAN };
+    let Ok(n) = encode(&mut out, &envelope, &message) else { return f32::NAN };
+    let mut parser: Parser<256> = Parser::new(128);
+    let mut rest = &out[..n];
+    while !rest.is_empty() {
+        let (taken, event) = parser.feed(rest);
+        rest = &rest[taken..];
+        if let Some(Ok(packet)) = event {
+            if let Ok(Message::Transform(t)) = packet.message() {
+                return t.translation_mm()[0];
+            }
+        }
+    }
+    f32::NAN
+}
+
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     loop {}

@@ -5,6 +5,7 @@ mod board;
 mod campaign;
 mod host;
 mod identify;
+mod igtl;
 mod output;
 mod pil;
 mod simulate;
@@ -37,6 +38,8 @@ enum Command {
     Tune(tune::Args),
     /// Run the firmware in QEMU processor-in-the-loop against the simulated plant.
     Pil(pil::Args),
+    /// Serve OpenIGTLink (3D Slicer) in front of a servo board: targets in, pose and state out.
+    Igtl(igtl::Args),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +52,7 @@ fn main() -> ExitCode {
         Command::Identify(args) => identify::run(args),
         Command::Tune(args) => tune::run(args),
         Command::Pil(args) => pil::run(args),
+        Command::Igtl(args) => igtl::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
