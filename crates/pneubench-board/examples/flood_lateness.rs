@@ -12,7 +12,7 @@
 
 use pneubench_board::{Emulator, LinkSource, Pace};
 use pneubench_link::Link;
-use pneubench_protocol::{Frame, Framing, Method};
+use pneubench_protocol::{Framing, MAX_FRAME_LEN, Request};
 use pneubench_sim::{Config, Experiment};
 use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
@@ -35,9 +35,9 @@ impl LinkSource<'static> for Listener {
     }
 }
 
-fn frame(rpc: &[u8; 4], method: Method) -> Vec<u8> {
-    let f = Frame::new(pneubench_board::DEFAULT_MAC, method, *rpc);
-    let mut bytes = [0u8; 64];
+fn frame(request: Request) -> Vec<u8> {
+    let f = request.encode(pneubench_board::DEFAULT_MAC).unwrap();
+    let mut bytes = [0u8; MAX_FRAME_LEN];
     let n = f.encode(Framing::WithDataChecksum, &mut bytes).unwrap();
     bytes[..n].to_vec()
 }
@@ -58,7 +58,7 @@ fn case(flood: bool, seconds: f64) {
         })
     };
     let mut host = TcpStream::connect(address).unwrap();
-    host.write_all(&frame(b"strt", Method::Post)).unwrap();
+    host.write_all(&frame(Request::Start { axis: 0 })).unwrap();
     let mut drain = host.try_clone().unwrap();
     let draining = std::thread::spawn(move || {
         let mut buf = [0u8; 65536];
@@ -72,7 +72,7 @@ fn case(flood: bool, seconds: f64) {
         let stop = Arc::clone(&stop);
         let mut host = host.try_clone().unwrap();
         std::thread::spawn(move || {
-            let burst: Vec<u8> = (0..256).flat_map(|_| frame(b"_png", Method::Get)).collect();
+            let burst: Vec<u8> = (0..256).flat_map(|_| frame(Request::Ping)).collect();
             while flood && !stop.load(Ordering::Relaxed) {
                 if host.write_all(&burst).is_err() {
                     break;

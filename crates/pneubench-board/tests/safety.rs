@@ -5,9 +5,11 @@
 use pneubench_board::{BUSY_MESSAGE, Emulator, LinkSource, Pace, REQUEST_BUDGET, ResetError};
 use pneubench_core::rng::PortableRng;
 use pneubench_core::supervisor::FaultCode;
-use pneubench_host::{Client, Streaming};
+use pneubench_host::{Client, RunOptions, Streaming};
 use pneubench_link::{Link, MemoryLink, memory_pair};
-use pneubench_protocol::{Frame, Framing, Method, Parser};
+use pneubench_protocol::{
+    Framing, MAX_FRAME_LEN, Method, Parser, Request, StreamMode, WireTrajectory,
+};
 use pneubench_sim::{Config, Experiment};
 use std::io::{Read, Write};
 use std::sync::Arc;
@@ -89,15 +91,16 @@ fn link_dropped_at_a_random_tick_fifty_times() {
         let board = Board::start(Emulator::new(&e, Framing::WithDataChecksum, Pace::Lockstep));
         {
             let mut client = board.client();
-            client.call(Method::Post, b"strm", &[1, 0, 1]).unwrap();
-            let mut step = vec![1u8];
-            for v in [0i32, 38_100, 0] {
-                step.extend(v.to_be_bytes());
-            }
-            client.call(Method::Post, b"traj", &step).unwrap();
-            client.call(Method::Post, b"strt", &[]).unwrap();
+            client.set_stream(StreamMode::Synchronous, 1).unwrap();
+            let step = WireTrajectory::Step {
+                initial_um: 0,
+                target_um: 38_100,
+                start_us: 0,
+            };
+            client.set_trajectory(0, step).unwrap();
+            client.start(0).unwrap();
             for _ in 0..drop_at {
-                client.call(Method::Get, b"smpl", &[]).unwrap();
+                client.sample(0).unwrap();
             }
         } // the link drops here
         // No request now (one would feed the watchdog): look at the board between stretches.
@@ -158,7 +161,7 @@ fn realtime_board_ticks_without_a_client() {
     std::thread::sleep(Duration::from_millis(100));
     {
         let mut client = board.client();
-        client.call(Method::Post, b"strt", &[]).unwrap();
+        client.start(0).unwrap();
     }
     // 50 periods of watchdog, with room for a loaded machine (lateness delays ticks, the
     // count of ticks is what the watchdog goes by).
@@ -180,18 +183,20 @@ fn request_flood_is_served_within_the_budget() {
     let e = experiment("[run]\nduration_s = 5.0\n");
     let board = Board::start(Emulator::new(&e, Framing::WithDataChecksum, Pace::Lockstep));
     let mut link = board.raw();
-    let frame = |method, rpc: &[u8; 4], args: &[u8]| {
-        let mut f = Frame::new(pneubench_board::DEFAULT_MAC, method, *rpc);
-        f.set_args(args).unwrap();
-        let mut bytes = [0u8; 64];
+    let frame = |request: Request| {
+        let f = request.encode(pneubench_board::DEFAULT_MAC).unwrap();
+        let mut bytes = [0u8; MAX_FRAME_LEN];
         let n = f.encode(Framing::WithDataChecksum, &mut bytes).unwrap();
         bytes[..n].to_vec()
     };
-    let mut burst = frame(Method::Post, b"strm", &[2, 0, 1]);
-    burst.extend(frame(Method::Post, b"strt", &[]));
+    let mut burst = frame(Request::SetStream {
+        mode: StreamMode::Asynchronous,
+        decimation: 1,
+    });
+    burst.extend(frame(Request::Start { axis: 0 }));
     const FLOOD: usize = 400;
     for _ in 0..FLOOD {
-        burst.extend(frame(Method::Get, b"_png", &[]));
+        burst.extend(frame(Request::Ping));
     }
     link.write_all(&burst).unwrap();
     let mut parser = Parser::new(Framing::WithDataChecksum);
@@ -266,8 +271,9 @@ fn the_physics_follows_the_rate() {
     }
 }
 
-/// Two runs of one config, the rig reset before each, give identical traces; without the
-/// reset the second starts where the first ended. A reset while running is refused.
+/// Two runs of one config, the rig reset before each (the host's `rset`, which calls
+/// `reset_rig`), give identical traces; without the reset the next starts where the one
+/// before ended. A reset while running is refused.
 #[test]
 fn runs_after_a_reset_repeat() {
     let text = "[plant]\npressure_sensor_noise_pa = 300\n[lock]\npresent = true\n\
@@ -276,11 +282,12 @@ fn runs_after_a_reset_repeat() {
     let mut emulator = Emulator::new(&e, Framing::WithDataChecksum, Pace::Lockstep);
     let mut traces = Vec::new();
     for reset in [true, true, false] {
-        if reset {
-            emulator.reset_rig(None).unwrap();
-        }
         let board = Board::start(emulator);
-        let run = pneubench_host::run(&mut board.client(), &e, Streaming::Synchronous).unwrap();
+        let options = RunOptions {
+            reset,
+            ..RunOptions::new(Streaming::Synchronous)
+        };
+        let run = pneubench_host::run_with(&mut board.client(), &e, &options).unwrap();
         emulator = board.stop();
         traces.push(run.trace);
     }
