@@ -86,6 +86,11 @@ fn case(flood: bool, seconds: f64) {
     let _ = host.shutdown(std::net::Shutdown::Both);
     flooding.join().unwrap();
     draining.join().unwrap();
+    // A refused `strt` would leave the board idle and the figures about an idle loop.
+    assert!(
+        emulator.firmware.board.is_running(),
+        "the law is not running: the board refused `strt`"
+    );
     let r = emulator.lateness().report();
     let e = emulator.events();
     println!(
