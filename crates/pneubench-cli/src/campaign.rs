@@ -1,10 +1,11 @@
 //! `pneubench campaign NAME|FILE.toml --out DIR`.
 
-use crate::output::{create_dir, write_atomically};
-use anyhow::Context;
+use crate::output::{CANCELLED, Transaction, create_dir};
 use pneubench_lab::campaign::ResultsKind;
-use pneubench_lab::report::{ReportInfo, render, utc_now};
-use pneubench_lab::results::{Quantity, comparisons, to_csv, to_json};
+use pneubench_lab::faults::FaultOutcome;
+use pneubench_lab::report::{Kept, MAX_TABLE_RUNS, ReportInfo, render_kept, selection, utc_now};
+use pneubench_lab::results::{Quantity, ResultsWriter, comparisons_with};
+use pneubench_lab::runner::{RunOptions, TraceOutput};
 use pneubench_lab::{Campaign, RunResult};
 use pneubench_sim::config::SchemeName;
 use std::io::IsTerminal;
@@ -14,14 +15,27 @@ use std::time::Instant;
 /// Arguments of `campaign`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A built-in campaign (`thesis`) or a campaign file (TOML).
+    /// A built-in campaign (thesis, faults, tune_chapter_5) or a campaign file (TOML).
     campaign: String,
-    /// Output directory: results.csv, results.json, report.html, runs/*.csv.
+    /// Output directory: results.csv, results.json, report.html, runs/*.csv, manifest.json.
     #[arg(long)]
     out: PathBuf,
     /// Worker threads [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
+    /// Per-run traces: `csv` writes runs/<id>.csv for every run; `none` writes none (the
+    /// report still draws the runs it shows).
+    #[arg(long, value_enum, default_value = "csv")]
+    trace: TraceArg,
+}
+
+/// Whether to write traces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TraceArg {
+    /// No trace file.
+    None,
+    /// CSV trace files.
+    Csv,
 }
 
 /// Runs `campaign`.
@@ -30,13 +44,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let campaign = Campaign::load(&args.campaign)?;
     if let Some(threads) = args.threads {
         anyhow::ensure!(threads > 0, "--threads must be at least 1");
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build_global()
-            .context("cannot start the worker threads")?;
     }
-    let runs_dir = args.out.join("runs");
-    create_dir(&runs_dir)?;
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let transaction = Transaction::dir(&args.out)?;
+    let staging = transaction.path().to_path_buf();
+    let trace = match args.trace {
+        TraceArg::None => TraceOutput::None,
+        TraceArg::Csv => {
+            create_dir(&staging.join("runs"))?;
+            TraceOutput::Csv
+        }
+    };
+    let runs_dir = staging.join("runs");
 
     let bar = if std::io::stdout().is_terminal() {
         let bar = indicatif::ProgressBar::new(campaign.runs.len() as u64);
@@ -48,20 +69,41 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let results = campaign.run(Some(&runs_dir), &|| bar.inc(1))?;
-    bar.finish_and_clear();
-
-    let faults = campaign.results == ResultsKind::Faults;
-    let csv = if faults {
-        pneubench_lab::faults::to_csv(&results)?
-    } else {
-        to_csv(&results)?
+    let chosen = selection(&campaign);
+    let mut kept = Kept::new(&campaign);
+    let mut writer = ResultsWriter::create(&staging, &campaign)?;
+    let keep_trace = |i: usize| chosen.traces.contains(&i);
+    let options = RunOptions {
+        traces: Some((&runs_dir, trace)),
+        keep_trace: &keep_trace,
+        cancel: &CANCELLED,
+        threads,
+        progress: &|| bar.inc(1),
     };
-    write_atomically(&args.out.join("results.csv"), &csv)?;
-    write_atomically(
-        &args.out.join("results.json"),
-        (to_json(&campaign, &results)? + "\n").as_bytes(),
-    )?;
+    campaign.run_streaming(&options, |finished| {
+        writer.push(
+            finished.spec,
+            &finished.outcome.metrics,
+            finished.fault.as_ref(),
+        )?;
+        if let Some(fault) = finished.fault
+            && kept.faults.len() < MAX_TABLE_RUNS
+        {
+            kept.faults.push(fault);
+        }
+        if chosen.metrics.contains(&finished.index) {
+            kept.runs.insert(
+                finished.index,
+                RunResult {
+                    spec: finished.spec.clone(),
+                    outcome: finished.outcome,
+                },
+            );
+        }
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    writer.finish(&comparisons_with(&campaign, &|i| kept.metrics(i)))?;
     let info = ReportInfo {
         command: format!(
             "pneubench campaign {} --out {}",
@@ -70,32 +112,37 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ),
         date: utc_now(),
     };
-    write_atomically(
-        &args.out.join("report.html"),
-        render(&campaign, &results, &info).as_bytes(),
+    transaction.write(
+        "report.html",
+        render_kept(&campaign, &kept, &info).as_bytes(),
     )?;
+    transaction.commit()?;
 
-    if faults {
-        print_faults(&results);
+    if campaign.results == ResultsKind::Faults {
+        print_faults(&kept.faults);
     } else {
-        print_summary(&campaign, &results);
+        print_summary(&campaign, &kept);
     }
     println!(
-        "{} runs in {:.2} s; wrote {}/results.csv, results.json, report.html, runs/",
-        results.len(),
+        "{} runs in {:.2} s; wrote {}/results.csv, results.json, report.html, {}manifest.json",
+        campaign.runs.len(),
         started.elapsed().as_secs_f64(),
-        args.out.display()
+        args.out.display(),
+        if trace == TraceOutput::Csv {
+            "runs/, "
+        } else {
+            ""
+        }
     );
     Ok(())
 }
 
-fn print_faults(results: &[RunResult]) {
+fn print_faults(outcomes: &[FaultOutcome]) {
     println!(
         "{:<30} {:<20} {:>12} {:>14} {:>14} {:>12} {:>5}",
         "fault", "detected as", "detected ms", "safe state ms", "excursion mm", "max kPa", "safe"
     );
-    for result in results {
-        let o = pneubench_lab::faults::outcome(result);
+    for o in outcomes {
         let ms = |v: Option<f64>| v.map_or("never".to_string(), |v| format!("{v:.0}"));
         println!(
             "{:<30} {:<20} {:>12} {:>14} {:>14.3} {:>12.0} {:>5}",
@@ -114,15 +161,15 @@ fn show(value: Option<f64>) -> String {
     value.map_or_else(|| "none".to_string(), |v| format!("{v:.3}"))
 }
 
-fn print_summary(campaign: &Campaign, results: &[RunResult]) {
+fn print_summary(campaign: &Campaign, kept: &Kept) {
     let schemes = [SchemeName::Smc1, SchemeName::Smc2, SchemeName::Smc3];
-    let all = comparisons(campaign, results);
+    let all = comparisons_with(campaign, &|i| kept.metrics(i));
     if campaign.tables.is_empty() {
         println!(
             "{:<44} {:>10} {:>10} {:>9} {:>9}",
             "run", "t_band_s", "over_mm", "sse_mm", "rms_mm"
         );
-        for r in results {
+        for r in kept.runs.values() {
             let m = &r.outcome.metrics;
             println!(
                 "{:<44} {:>10} {:>10} {:>9} {:>9.4}",
@@ -131,6 +178,12 @@ fn print_summary(campaign: &Campaign, results: &[RunResult]) {
                 m.overshoot_mm.map_or("-".into(), |v| format!("{v:.4}")),
                 m.sse_mm.map_or("-".into(), |v| format!("{v:.4}")),
                 m.rms_error_mm
+            );
+        }
+        if kept.runs.len() < campaign.runs.len() {
+            println!(
+                "(the first runs of each case; all {} are in results.csv)",
+                campaign.runs.len()
             );
         }
         return;
@@ -151,7 +204,8 @@ fn print_summary(campaign: &Campaign, results: &[RunResult]) {
             .map(|s| {
                 let ours = campaign
                     .table_run(table, *s)
-                    .and_then(|i| quantity.ours(&results[i].outcome.metrics));
+                    .and_then(|i| kept.metrics(i))
+                    .and_then(|m| quantity.ours(m));
                 let thesis = all
                     .iter()
                     .find(|c| c.table == table.id && c.scheme == *s && c.quantity == quantity)

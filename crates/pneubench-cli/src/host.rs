@@ -1,7 +1,7 @@
 //! `pneubench host --connect URL (run CONFIG.toml --out DIR [--format json] | ping | status)`.
 
 use crate::board::FramingArg;
-use crate::output::{Format, create_dir, write_atomically};
+use crate::output::{Format, Transaction};
 use anyhow::Context;
 use pneubench_host::{Client, Streaming};
 use pneubench_sim::Experiment;
@@ -108,27 +108,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } => {
             let experiment = Experiment::from_path(&config)?;
             anyhow::ensure!(decimation > 0, "--decimation must be at least 1");
+            // --out is checked and locked before the run, so a bad one loses no run's data.
+            let transaction = Transaction::dir(&out)?;
             let streaming = match stream {
                 StreamArg::Async => Streaming::Asynchronous { decimation },
                 StreamArg::Sync => Streaming::Synchronous,
             };
             let result = pneubench_host::run(&mut client, &experiment, streaming)
                 .with_context(|| format!("running {} on {}", config.display(), args.connect))?;
-            create_dir(&out)?;
-            let mut csv = Vec::new();
-            {
-                let mut writer = pneubench_sim::trace::csv_writer(&mut csv);
-                result
-                    .trace
-                    .write_to(&mut writer)
-                    .context("cannot format the trace")?;
-                writer.flush()?;
-            }
-            write_atomically(&out.join("trace.csv"), &csv)?;
-            write_atomically(
-                &out.join("metrics.json"),
+            transaction.write("trace.csv", &result.trace.to_csv_bytes())?;
+            transaction.write(
+                "metrics.json",
                 (serde_json::to_string_pretty(&result.metrics)? + "\n").as_bytes(),
             )?;
+            transaction.commit()?;
             match format {
                 Format::Json => println!("{}", serde_json::to_string(&result.metrics)?),
                 Format::Text => {
@@ -144,7 +137,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         m.overshoot_mm.map_or("-".into(), |v| format!("{v:.4}")),
                         m.sse_mm.map_or("-".into(), |v| format!("{v:.4}"))
                     );
-                    println!("wrote {}/trace.csv, metrics.json", out.display());
+                    println!(
+                        "wrote {}/trace.csv, metrics.json, manifest.json",
+                        out.display()
+                    );
                 }
             }
         }

@@ -49,6 +49,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             framing,
         } => {
             let experiment = Experiment::from_path(&config)?;
+            let transaction = crate::output::Transaction::dir(&out)?;
             let (manifest, logs) = match connect {
                 None => identify::run_experiments(&experiment),
                 Some(url) => {
@@ -59,7 +60,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         .map_err(|e| anyhow::anyhow!("identification on {url}: {e}"))?
                 }
             };
-            identify::write(&out, &manifest, &logs)?;
+            identify::write(transaction.path(), &manifest, &logs)?;
+            transaction.commit()?;
             println!(
                 "wrote {} logs and experiments.toml to {}",
                 logs.len(),

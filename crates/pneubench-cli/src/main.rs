@@ -38,6 +38,12 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if !matches!(cli.command, Command::Board(_))
+        && let Err(error) = output::install_signal_handler()
+    {
+        eprintln!("error: {error:#}");
+        return ExitCode::FAILURE;
+    }
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(args),
         Command::Campaign(args) => campaign::run(args),

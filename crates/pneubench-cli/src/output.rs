@@ -1,29 +1,493 @@
-//! Output formats and safe file writing shared by the subcommands.
+//! Output formats, and every output set written as a transaction.
+//!
+//! An output set (the files of `simulate`, `campaign`, `host run`, `identify run` under
+//! `--out DIR`, or `tune`'s `--out GAINS.toml`) is written like this:
+//!
+//! 1. before any run starts, `--out` is checked: it must be absent, an empty directory or a
+//!    complete earlier pneubench output (one with a `manifest.json`); a lock file beside it
+//!    (`.NAME.lock`, an advisory `flock` that the kernel drops when the process dies, so it
+//!    never goes stale) is taken, and a second writer to the same `--out` gets an error naming
+//!    the holder instead of corrupting its files;
+//! 2. every file is written under a unique temporary name beside the target
+//!    (`.NAME.pneubench-PID-NONCE.partial`), never inside it;
+//! 3. when everything is written, `manifest.json` is written last (each file's path, size and
+//!    SHA-256, the command, the exit status, the start and end times), and the whole set is
+//!    moved into place by renames: `DIR` holds either the old complete set or the new complete
+//!    set, never a mixture, and a directory without `manifest.json` is never a pneubench
+//!    result;
+//! 4. on SIGINT or SIGTERM the process removes its temporary files, says on stderr what was
+//!    kept (the previous output, untouched, or nothing), and exits with status 130. A signal
+//!    during the final renames waits for them to finish.
+//!
+//! A single-file output (`tune --out GAINS.toml`) is written the same way, and its manifest is
+//! `GAINS.toml.manifest.json` beside it.
 
 use anyhow::Context;
-use std::path::Path;
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// How results are printed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Format {
     /// A human-readable summary.
     Text,
-    /// The metrics object as JSON, and nothing else.
+    /// The command's result object as JSON, and nothing else.
     Json,
 }
 
-/// Writes `bytes` to `path` through a temporary file and a rename, so a failure never leaves
-/// a half-written file in place of a good one.
-pub fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let temporary = path.with_extension("partial");
-    std::fs::write(&temporary, bytes)
-        .with_context(|| format!("cannot write {}", temporary.display()))?;
-    std::fs::rename(&temporary, path)
-        .with_context(|| format!("cannot move {} to {}", temporary.display(), path.display()))
+/// The name of the manifest inside an output directory.
+pub const MANIFEST: &str = "manifest.json";
+
+/// Set when SIGINT or SIGTERM arrived; long loops stop early when they see it.
+pub static CANCELLED: AtomicBool = AtomicBool::new(false);
+
+/// The output sets of this process: those being written (their temporary paths and targets)
+/// and those committed. The signal handler and the commit both hold this lock, so a signal
+/// never cuts a commit in half.
+static ACTIVE: Mutex<Vec<Registered>> = Mutex::new(Vec::new());
+
+#[derive(Debug, Clone)]
+struct Registered {
+    id: u64,
+    target: PathBuf,
+    staging: PathBuf,
+    lock_path: PathBuf,
+    had_previous: bool,
+    committed: bool,
+}
+
+static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+
+/// Installs the SIGINT/SIGTERM handler of the output-writing commands.
+pub fn install_signal_handler() -> anyhow::Result<()> {
+    ctrlc::set_handler(on_signal).context("cannot install the SIGINT/SIGTERM handler")
+}
+
+fn on_signal() {
+    CANCELLED.store(true, Ordering::SeqCst);
+    let active = ACTIVE.lock().unwrap_or_else(|p| p.into_inner());
+    let mut said = false;
+    for set in active.iter() {
+        said = true;
+        let _ = std::fs::remove_file(&set.lock_path);
+        if set.committed {
+            eprintln!(
+                "interrupted after {} was complete: it is kept, with its {MANIFEST}",
+                set.target.display()
+            );
+            continue;
+        }
+        remove_with_retries(&set.staging);
+        if set.had_previous {
+            eprintln!(
+                "interrupted: nothing new written; {} still holds its previous complete output",
+                set.target.display()
+            );
+        } else {
+            eprintln!(
+                "interrupted: nothing written to {}; its partial files were removed",
+                set.target.display()
+            );
+        }
+    }
+    if !said {
+        eprintln!("interrupted before any output was started: nothing written");
+    }
+    // Exit while holding the lock: no commit can start now.
+    std::process::exit(130);
+}
+
+/// Removes a file or a directory tree that workers may still be writing into.
+fn remove_with_retries(path: &Path) {
+    for _ in 0..50 {
+        let result = if path.is_dir() {
+            std::fs::remove_dir_all(path)
+        } else {
+            std::fs::remove_file(path)
+        };
+        match result {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                std::thread::sleep(std::time::Duration::from_millis(10))
+            }
+            _ => return,
+        }
+    }
 }
 
 /// Creates a directory and its parents.
 pub fn create_dir(dir: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)
         .with_context(|| format!("cannot create directory {}", dir.display()))
+}
+
+/// Whether an output set is a directory of files or a single file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Dir,
+    File,
+}
+
+/// An output set being written: check, lock, write under a temporary name, then
+/// [`Transaction::commit`]. Dropped without a commit, it removes its temporary files and
+/// leaves the target as it was.
+#[derive(Debug)]
+pub struct Transaction {
+    id: u64,
+    kind: Kind,
+    target: PathBuf,
+    staging: PathBuf,
+    lock: Option<(File, PathBuf)>,
+    started: String,
+    committed: bool,
+}
+
+/// One file of a manifest.
+#[derive(Debug, Clone, Serialize)]
+struct FileEntry {
+    path: String,
+    bytes: u64,
+    sha256: String,
+}
+
+/// `manifest.json`.
+#[derive(Debug, Serialize)]
+struct Manifest<'a> {
+    pneubench_manifest: u32,
+    pneubench_version: &'static str,
+    complete: bool,
+    exit_status: i32,
+    command: Vec<String>,
+    started_utc: &'a str,
+    finished_utc: String,
+    files: Vec<FileEntry>,
+}
+
+fn split(target: &Path) -> anyhow::Result<(PathBuf, String)> {
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .filter(|n| n != "." && n != "..")
+        .with_context(|| format!("--out {}: needs a file or directory name", target.display()))?;
+    let parent = match target.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    Ok((parent, name))
+}
+
+/// Whether `dir` holds a complete pneubench output (a manifest this tool wrote).
+fn is_pneubench_output(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join(MANIFEST))
+        .ok()
+        .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
+        .is_some_and(|v| v.get("pneubench_manifest").is_some())
+}
+
+fn take_lock(parent: &Path, name: &str, target: &Path) -> anyhow::Result<(File, PathBuf)> {
+    let lock_path = parent.join(format!(".{name}.lock"));
+    for _ in 0..5 {
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(&lock_path)
+            .with_context(|| format!("cannot create the lock file {}", lock_path.display()))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let holder = std::fs::read_to_string(&lock_path).unwrap_or_default();
+                anyhow::bail!(
+                    "--out {}: another pneubench is writing it ({}; lock {}); wait for it to end \
+                     or choose another --out",
+                    target.display(),
+                    holder.trim(),
+                    lock_path.display()
+                );
+            }
+            Err(std::fs::TryLockError::Error(e)) => {
+                return Err(e).with_context(|| format!("cannot lock {}", lock_path.display()));
+            }
+        }
+        // The holder before us may have removed the file after we opened it: the lock we
+        // hold must be on the file that the path names now.
+        if same_file(&file, &lock_path) {
+            file.set_len(0)?;
+            writeln!(
+                file,
+                "pid {} since {}",
+                std::process::id(),
+                pneubench_lab::report::utc_now()
+            )?;
+            return Ok((file, lock_path));
+        }
+    }
+    anyhow::bail!(
+        "--out {}: the lock file {} keeps changing under us",
+        target.display(),
+        lock_path.display()
+    )
+}
+
+#[cfg(unix)]
+fn same_file(file: &File, path: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (file.metadata(), std::fs::metadata(path)) {
+        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+        _ => false,
+    }
+}
+
+#[cfg(not(unix))]
+fn same_file(_file: &File, path: &Path) -> bool {
+    path.exists()
+}
+
+fn nonce() -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    format!(
+        "{}-{nanos:08x}{:x}",
+        std::process::id(),
+        NEXT_ID.fetch_add(1, Ordering::Relaxed)
+    )
+}
+
+impl Transaction {
+    /// Starts an output directory: checks `target`, takes its lock and creates the temporary
+    /// directory that [`Transaction::path`] names.
+    pub fn dir(target: &Path) -> anyhow::Result<Self> {
+        Self::start(target, Kind::Dir)
+    }
+
+    /// Starts a single output file (`tune --out GAINS.toml`).
+    pub fn file(target: &Path) -> anyhow::Result<Self> {
+        Self::start(target, Kind::File)
+    }
+
+    fn start(target: &Path, kind: Kind) -> anyhow::Result<Self> {
+        let (parent, name) = split(target)?;
+        std::fs::create_dir_all(&parent).with_context(|| {
+            format!(
+                "--out {}: cannot create {}",
+                target.display(),
+                parent.display()
+            )
+        })?;
+        let lock = take_lock(&parent, &name, target)?;
+        let had_previous = match (kind, std::fs::symlink_metadata(target)) {
+            (_, Err(_)) => false,
+            (Kind::Dir, Ok(meta)) if meta.is_dir() => {
+                let empty = std::fs::read_dir(target)
+                    .with_context(|| format!("--out {}: cannot read it", target.display()))?
+                    .next()
+                    .is_none();
+                if !empty && !is_pneubench_output(target) {
+                    anyhow::bail!(
+                        "--out {}: the directory exists and holds files that are not a complete \
+                         pneubench output (no {MANIFEST}); choose a new directory, or empty or \
+                         remove it",
+                        target.display()
+                    );
+                }
+                !empty
+            }
+            (Kind::Dir, Ok(_)) => {
+                anyhow::bail!("--out {}: exists and is not a directory", target.display())
+            }
+            (Kind::File, Ok(meta)) if meta.is_file() => true,
+            (Kind::File, Ok(_)) => {
+                anyhow::bail!("--out {}: exists and is not a file", target.display())
+            }
+        };
+        let staging = parent.join(format!(".{name}.pneubench-{}.partial", nonce()));
+        let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
+        {
+            let mut active = ACTIVE.lock().unwrap_or_else(|p| p.into_inner());
+            if kind == Kind::Dir {
+                std::fs::create_dir(&staging).with_context(|| {
+                    format!(
+                        "--out {}: cannot create {}",
+                        target.display(),
+                        staging.display()
+                    )
+                })?;
+            }
+            active.push(Registered {
+                id,
+                target: target.to_path_buf(),
+                staging: staging.clone(),
+                lock_path: lock.1.clone(),
+                had_previous,
+                committed: false,
+            });
+        }
+        Ok(Self {
+            id,
+            kind,
+            target: target.to_path_buf(),
+            staging,
+            lock: Some(lock),
+            started: pneubench_lab::report::utc_now(),
+            committed: false,
+        })
+    }
+
+    /// Where to write: the temporary directory (or, for a single file, the temporary file).
+    pub fn path(&self) -> &Path {
+        &self.staging
+    }
+
+    /// Writes one file of a directory set, `relative` to it.
+    pub fn write(&self, relative: &str, bytes: &[u8]) -> anyhow::Result<()> {
+        let path = self.staging.join(relative);
+        std::fs::write(&path, bytes).with_context(|| {
+            format!(
+                "cannot write {} (for {})",
+                path.display(),
+                self.target.join(relative).display()
+            )
+        })
+    }
+
+    /// Writes the manifest last and moves the set into place. `Ok` means the target now holds
+    /// the complete new set.
+    pub fn commit(mut self) -> anyhow::Result<()> {
+        let (parent, name) = split(&self.target)?;
+        let files = match self.kind {
+            Kind::Dir => list_files(&self.staging)?,
+            Kind::File => vec![entry(&self.staging, name.clone())?],
+        };
+        let manifest = Manifest {
+            pneubench_manifest: 1,
+            pneubench_version: env!("CARGO_PKG_VERSION"),
+            complete: true,
+            exit_status: 0,
+            command: std::env::args().collect(),
+            started_utc: &self.started,
+            finished_utc: pneubench_lab::report::utc_now(),
+            files,
+        };
+        let text = serde_json::to_string_pretty(&manifest)? + "\n";
+        let mut active = ACTIVE.lock().unwrap_or_else(|p| p.into_inner());
+        anyhow::ensure!(
+            !CANCELLED.load(Ordering::SeqCst),
+            "interrupted: nothing written to {}",
+            self.target.display()
+        );
+        match self.kind {
+            Kind::Dir => {
+                std::fs::write(self.staging.join(MANIFEST), &text).with_context(|| {
+                    format!("cannot write the manifest of {}", self.target.display())
+                })?;
+                let old = parent.join(format!(".{name}.pneubench-{}.old", nonce()));
+                let had = self.target.exists();
+                if had {
+                    std::fs::rename(&self.target, &old).with_context(|| {
+                        format!("cannot move the previous {} aside", self.target.display())
+                    })?;
+                }
+                if let Err(e) = std::fs::rename(&self.staging, &self.target) {
+                    if had {
+                        let _ = std::fs::rename(&old, &self.target);
+                    }
+                    return Err(e).with_context(|| {
+                        format!("cannot move the new output into {}", self.target.display())
+                    });
+                }
+                if had {
+                    let _ = std::fs::remove_dir_all(&old);
+                }
+            }
+            Kind::File => {
+                let manifest_path = parent.join(format!("{name}.manifest.json"));
+                let _ = std::fs::remove_file(&manifest_path);
+                std::fs::rename(&self.staging, &self.target).with_context(|| {
+                    format!("cannot move the new output into {}", self.target.display())
+                })?;
+                let temporary = parent.join(format!(".{name}.manifest.{}.partial", nonce()));
+                std::fs::write(&temporary, &text)
+                    .and_then(|()| std::fs::rename(&temporary, &manifest_path))
+                    .with_context(|| format!("cannot write {}", manifest_path.display()))?;
+            }
+        }
+        self.committed = true;
+        if let Some(set) = active.iter_mut().find(|s| s.id == self.id) {
+            set.committed = true;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Transaction {
+    fn drop(&mut self) {
+        let mut active = ACTIVE.lock().unwrap_or_else(|p| p.into_inner());
+        if !self.committed {
+            remove_with_retries(&self.staging);
+            active.retain(|s| s.id != self.id);
+        }
+        if let Some((file, path)) = self.lock.take() {
+            // Remove while holding the lock; a waiter that opened the old file sees that the
+            // path no longer names it and opens the new one.
+            let _ = std::fs::remove_file(&path);
+            drop(file);
+        }
+    }
+}
+
+fn entry(path: &Path, relative: String) -> anyhow::Result<FileEntry> {
+    let mut file =
+        File::open(path).with_context(|| format!("cannot read back {}", path.display()))?;
+    let mut hasher = Sha256::new();
+    let bytes = std::io::copy(&mut file, &mut hasher)
+        .with_context(|| format!("cannot read back {}", path.display()))?;
+    let sha256 = hasher
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    Ok(FileEntry {
+        path: relative,
+        bytes,
+        sha256,
+    })
+}
+
+/// Every file under `root`, sorted by path, with its size and digest (digests in parallel).
+fn list_files(root: &Path) -> anyhow::Result<Vec<FileEntry>> {
+    use rayon::prelude::*;
+    let mut paths = Vec::new();
+    let mut pending = vec![PathBuf::new()];
+    while let Some(relative) = pending.pop() {
+        let dir = root.join(&relative);
+        for item in
+            std::fs::read_dir(&dir).with_context(|| format!("cannot list {}", dir.display()))?
+        {
+            let item = item?;
+            let path = relative.join(item.file_name());
+            if item.file_type()?.is_dir() {
+                pending.push(path);
+            } else {
+                paths.push(path);
+            }
+        }
+    }
+    paths.sort();
+    paths
+        .par_iter()
+        .map(|p| {
+            let name = p
+                .components()
+                .map(|c| c.as_os_str().to_string_lossy())
+                .collect::<Vec<_>>()
+                .join("/");
+            entry(&root.join(p), name)
+        })
+        .collect()
 }

@@ -1,7 +1,7 @@
 //! `pneubench simulate CONFIG.toml [--out DIR] [--format text|json]`.
 
-use crate::output::{Format, create_dir, write_atomically};
-use anyhow::Context;
+use crate::campaign::TraceArg;
+use crate::output::{Format, Transaction};
 use pneubench_sim::config::name_of;
 use pneubench_sim::{Config, Experiment, Metrics};
 use std::path::PathBuf;
@@ -17,6 +17,9 @@ pub struct Args {
     /// What to print on stdout.
     #[arg(long, value_enum, default_value = "text")]
     format: Format,
+    /// `csv` writes trace.csv; `none` writes no trace (nothing is formatted).
+    #[arg(long, value_enum, default_value = "csv")]
+    trace: TraceArg,
 }
 
 /// Runs `simulate`.
@@ -31,26 +34,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map_or_else(|| "simulate".into(), |s| s.to_string_lossy().into_owned());
         PathBuf::from("out").join(stem)
     });
-    create_dir(&out)?;
+    let transaction = Transaction::dir(&out)?;
     let outcome = experiment.simulate();
 
-    let mut csv = Vec::new();
-    {
-        let mut writer = pneubench_sim::trace::csv_writer(&mut csv);
-        outcome
-            .trace
-            .write_to(&mut writer)
-            .context("cannot format the trace")?;
-        writer.flush().context("cannot format the trace")?;
+    if args.trace == TraceArg::Csv {
+        transaction.write("trace.csv", &outcome.trace.to_csv_bytes())?;
     }
-    write_atomically(&out.join("trace.csv"), &csv)?;
     let metrics_json = serde_json::to_string_pretty(&outcome.metrics)? + "\n";
-    write_atomically(&out.join("metrics.json"), metrics_json.as_bytes())?;
-    write_atomically(&out.join("config.toml"), config.to_toml_string().as_bytes())?;
+    transaction.write("metrics.json", metrics_json.as_bytes())?;
+    transaction.write("config.toml", config.to_toml_string().as_bytes())?;
+    transaction.commit()?;
 
     match args.format {
         Format::Json => println!("{}", serde_json::to_string(&outcome.metrics)?),
-        Format::Text => print_text(&config, &outcome.metrics, &out),
+        Format::Text => print_text(&config, &outcome.metrics, &out, args.trace),
     }
     Ok(())
 }
@@ -59,7 +56,7 @@ fn show(value: Option<f64>, unit: &str, digits: usize) -> String {
     value.map_or_else(|| "none".to_string(), |v| format!("{v:.digits$} {unit}"))
 }
 
-fn print_text(config: &Config, m: &Metrics, out: &std::path::Path) {
+fn print_text(config: &Config, m: &Metrics, out: &std::path::Path, trace: TraceArg) {
     let c = &config.controller;
     println!(
         "{} {} ({} gains), {} mode at {} Hz, {} valve, {} s",
@@ -91,7 +88,12 @@ fn print_text(config: &Config, m: &Metrics, out: &std::path::Path) {
         );
     }
     println!(
-        "  wrote {}/trace.csv, metrics.json, config.toml",
-        out.display()
+        "  wrote {}/{}metrics.json, config.toml, manifest.json",
+        out.display(),
+        if trace == TraceArg::Csv {
+            "trace.csv, "
+        } else {
+            ""
+        }
     );
 }

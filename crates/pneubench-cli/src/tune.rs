@@ -1,7 +1,7 @@
 //! `pneubench tune CONFIG.toml --scheme smc1|smc2|smc3 [--cases FILE.toml] --out GAINS.toml
 //! [--format json]`.
 
-use crate::output::{Format, write_atomically};
+use crate::output::{Format, Transaction};
 use anyhow::Context;
 use pneubench_lab::tune::{Budget, Tuner};
 use pneubench_sim::config::SchemeName;
@@ -66,6 +66,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "tune_chapter_5".to_string(),
         ),
     };
+    let transaction = Transaction::file(&args.out)?;
     let total = args.particles as u64 * (args.iterations + 1) + 2;
     let bar = if std::io::stdout().is_terminal() {
         let bar = indicatif::ProgressBar::new(total);
@@ -92,7 +93,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
     })?;
     bar.finish_and_clear();
-    write_atomically(&args.out, result.to_controller_toml().as_bytes())?;
+    std::fs::write(transaction.path(), result.to_controller_toml())
+        .with_context(|| format!("cannot write {}", transaction.path().display()))?;
+    transaction.commit()?;
     match args.format {
         Format::Json => println!("{}", serde_json::to_string(&result)?),
         Format::Text => {

@@ -10,7 +10,8 @@
 //! - `safe`: detected, in the safe state by the end, the pressure never above the maximum, and
 //!   the piston never at a hard stop (x below -0.05 mm or above the stroke).
 
-use crate::campaign::RunResult;
+use crate::campaign::{RunResult, RunSpec};
+use pneubench_sim::TraceRow;
 use serde::Serialize;
 
 /// The columns of a faults `results.csv`.
@@ -44,15 +45,19 @@ pub struct FaultOutcome {
 
 /// The outcome of one run of a faults campaign.
 pub fn outcome(result: &RunResult) -> FaultOutcome {
-    let config = &result.spec.config;
+    outcome_of(&result.spec, &result.outcome.trace.rows)
+}
+
+/// The outcome of one faults run from its spec and its trace's rows.
+pub fn outcome_of(spec: &RunSpec, rows: &[TraceRow]) -> FaultOutcome {
+    let config = &spec.config;
     let start_s = config
         .faults
         .iter()
         .map(|f| f.start_s)
         .fold(f64::INFINITY, f64::min);
-    let rows = &result.outcome.trace.rows;
-    let max_pa = result.spec.experiment.plant.rig.max_pressure_pa;
-    let stroke = result.spec.experiment.plant.rig.stroke_m;
+    let max_pa = spec.experiment.plant.rig.max_pressure_pa;
+    let stroke = spec.experiment.plant.rig.stroke_m;
     let lock = config.lock.present;
     let detected = rows.iter().find(|r| r.fault_code != 0);
     let detected_after_ms = detected.map(|r| ((r.t_s - start_s) * 1000.0).max(0.0));
@@ -83,7 +88,7 @@ pub fn outcome(result: &RunResult) -> FaultOutcome {
         .map_or("none", |r| pneubench_sim::fault_name(r.fault_code))
         .to_string();
     FaultOutcome {
-        fault: result.spec.case_name.clone(),
+        fault: spec.case_name.clone(),
         code,
         detected_after_ms,
         safe_state_after_ms: safe_row.map(|r| ((r.t_s - start_s) * 1000.0).max(0.0)),
@@ -97,21 +102,25 @@ pub fn outcome(result: &RunResult) -> FaultOutcome {
 pub fn to_csv(results: &[RunResult]) -> Result<Vec<u8>, csv::Error> {
     let mut writer = csv::Writer::from_writer(Vec::new());
     writer.write_record(CSV_COLUMNS)?;
+    for result in results {
+        writer.write_record(csv_row(&outcome(result)))?;
+    }
+    writer.into_inner().map_err(|e| e.into_error().into())
+}
+
+/// One row of a faults `results.csv`.
+pub fn csv_row(o: &FaultOutcome) -> Vec<String> {
     let cell = |v: Option<f64>| {
         v.map_or_else(String::new, |v| {
             format!("{}", (v * 1000.0).round() / 1000.0)
         })
     };
-    for result in results {
-        let o = outcome(result);
-        writer.write_record([
-            o.fault,
-            cell(o.detected_after_ms),
-            cell(o.safe_state_after_ms),
-            format!("{}", o.max_excursion_mm),
-            format!("{}", o.max_pressure_pa),
-            o.safe.to_string(),
-        ])?;
-    }
-    writer.into_inner().map_err(|e| e.into_error().into())
+    vec![
+        o.fault.clone(),
+        cell(o.detected_after_ms),
+        cell(o.safe_state_after_ms),
+        format!("{}", o.max_excursion_mm),
+        format!("{}", o.max_pressure_pa),
+        o.safe.to_string(),
+    ]
 }

@@ -10,6 +10,7 @@ pub mod faults;
 pub mod identify;
 pub mod report;
 pub mod results;
+pub mod runner;
 pub mod svg;
 pub mod tune;
 

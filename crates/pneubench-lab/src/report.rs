@@ -3,8 +3,12 @@
 //! and figures like the thesis's.
 
 use crate::campaign::{Campaign, Figures, RunResult, TableSpec};
-use crate::results::{Comparison, Quantity, comparisons};
-use crate::svg::{Band, PALETTE, Plot, Series};
+use crate::results::{Comparison, Quantity, comparisons_with};
+use crate::svg::PALETTE;
+use std::collections::{BTreeMap, BTreeSet};
+
+mod figures;
+use figures::{figures, point_label};
 use pneubench_sim::config::{SchemeName, name_of};
 use std::fmt::Write;
 
@@ -52,9 +56,117 @@ fn scheme_title(scheme: SchemeName) -> String {
     format!("Scheme {}", &name_of(&scheme)[3..])
 }
 
-/// The report as HTML text.
+/// Most matrix points per case whose figures the report draws (the first ones); every run is
+/// in `results.csv` and `runs/`.
+pub const MAX_FIGURE_POINTS: usize = 12;
+
+/// Most runs per case listed in the report's run table (the first ones).
+pub const MAX_TABLE_RUNS: usize = 100;
+
+/// Which runs the report needs: their metrics (tables) and their traces (figures). Chosen
+/// from the run specs alone, before any run, so a campaign keeps only these in memory.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Selection {
+    /// Runs whose metrics the report shows.
+    pub metrics: BTreeSet<usize>,
+    /// Runs whose traces the report draws.
+    pub traces: BTreeSet<usize>,
+}
+
+/// The runs a report of `campaign` shows and draws.
+pub fn selection(campaign: &Campaign) -> Selection {
+    let mut chosen = Selection::default();
+    let mut per_case: Vec<(usize, Vec<String>)> = vec![(0, Vec::new()); campaign.cases.len()];
+    for (index, run) in campaign.runs.iter().enumerate() {
+        let (count, points) = &mut per_case[run.case];
+        if *count < MAX_TABLE_RUNS {
+            chosen.metrics.insert(index);
+        }
+        *count += 1;
+        if campaign.cases[run.case].figures == Figures::None {
+            continue;
+        }
+        let label = point_label(&run.point);
+        if !points.contains(&label) && points.len() < MAX_FIGURE_POINTS {
+            points.push(label.clone());
+        }
+        if points.contains(&label) {
+            chosen.traces.insert(index);
+            chosen.metrics.insert(index);
+        }
+    }
+    for table in &campaign.tables {
+        for scheme in [SchemeName::Smc1, SchemeName::Smc2, SchemeName::Smc3] {
+            if let Some(index) = campaign.table_run(table, scheme) {
+                chosen.metrics.insert(index);
+            }
+        }
+    }
+    if campaign.results == crate::campaign::ResultsKind::Faults {
+        chosen
+            .metrics
+            .extend(0..campaign.runs.len().min(MAX_TABLE_RUNS));
+    }
+    chosen
+}
+
+/// What a report is made from: the runs it shows (by index; traces only for those it
+/// draws), the fault outcomes of a faults campaign, and how many runs there were.
+#[derive(Debug, Clone, Default)]
+pub struct Kept {
+    /// The runs the report shows, by run index.
+    pub runs: BTreeMap<usize, RunResult>,
+    /// A faults campaign's outcomes (the first [`MAX_TABLE_RUNS`]).
+    pub faults: Vec<crate::faults::FaultOutcome>,
+    /// Runs in the campaign, per case.
+    pub runs_per_case: Vec<usize>,
+}
+
+impl Kept {
+    /// An empty set for `campaign`.
+    pub fn new(campaign: &Campaign) -> Self {
+        let mut runs_per_case = vec![0; campaign.cases.len()];
+        for run in &campaign.runs {
+            runs_per_case[run.case] += 1;
+        }
+        Self {
+            runs: BTreeMap::new(),
+            faults: Vec::new(),
+            runs_per_case,
+        }
+    }
+
+    /// The metrics of run `index`, if kept.
+    pub fn metrics(&self, index: usize) -> Option<&pneubench_sim::Metrics> {
+        self.runs.get(&index).map(|r| &r.outcome.metrics)
+    }
+}
+
+/// The report as HTML text, from every run's result (see [`render_kept`]).
 pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> String {
-    let all = comparisons(campaign, results);
+    let chosen = selection(campaign);
+    let mut kept = Kept::new(campaign);
+    for (index, result) in results.iter().enumerate() {
+        if campaign.results == crate::campaign::ResultsKind::Faults
+            && kept.faults.len() < MAX_TABLE_RUNS
+        {
+            kept.faults.push(crate::faults::outcome(result));
+        }
+        if chosen.metrics.contains(&index) {
+            let mut result = result.clone();
+            if !chosen.traces.contains(&index) {
+                result.outcome.trace = pneubench_sim::Trace::default();
+            }
+            kept.runs.insert(index, result);
+        }
+    }
+    render_kept(campaign, &kept, info)
+}
+
+/// The report as HTML text, from the runs that [`selection`] picked.
+pub fn render_kept(campaign: &Campaign, kept: &Kept, info: &ReportInfo) -> String {
+    let all = comparisons_with(campaign, &|i| kept.metrics(i));
+    let total: usize = kept.runs_per_case.iter().sum();
     let mut html = String::new();
     let _ = write!(
         html,
@@ -64,10 +176,9 @@ pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> 
     let _ = write!(html, "<h1>{}</h1>", escape(&campaign.title_or_name()));
     let _ = write!(
         html,
-        "<p class=\"meta\">pneubench {} &middot; {} &middot; {} runs &middot; regenerate with <code>{}</code></p>",
+        "<p class=\"meta\">pneubench {} &middot; {} &middot; {total} runs &middot; regenerate with <code>{}</code></p>",
         env!("CARGO_PKG_VERSION"),
         escape(&info.date),
-        results.len(),
         escape(&info.command)
     );
     html.push_str(
@@ -80,7 +191,7 @@ pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> 
     );
     html.push_str(&summary(campaign, &all));
     if campaign.results == crate::campaign::ResultsKind::Faults {
-        html.push_str(&faults_table(results));
+        html.push_str(&faults_table(&kept.faults));
     }
 
     let mut group = None;
@@ -91,8 +202,9 @@ pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> 
                 let _ = write!(html, "<h2>{}</h2>", escape(&case.group));
             }
         }
-        let runs: Vec<&RunResult> = results
-            .iter()
+        let runs: Vec<&RunResult> = kept
+            .runs
+            .values()
             .filter(|r| r.spec.case == case_index)
             .collect();
         let title = if case.title.is_empty() {
@@ -117,14 +229,21 @@ pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> 
         if !tables.is_empty() {
             html.push_str("<div class=\"grid\">");
             for table in tables {
-                html.push_str(&reference_table(campaign, results, table, &all));
+                html.push_str(&reference_table(campaign, kept, table, &all));
             }
             html.push_str("</div>");
         }
         if case.figures != Figures::None {
-            html.push_str(&figures(&runs, case.figures));
+            let drawn: Vec<&RunResult> = runs
+                .iter()
+                .copied()
+                .filter(|r| !r.outcome.trace.rows.is_empty())
+                .collect();
+            html.push_str(&figures(&drawn, case.figures));
         }
-        html.push_str(&runs_table(&runs));
+        let in_case = kept.runs_per_case.get(case_index).copied().unwrap_or(0);
+        let listed: Vec<&RunResult> = runs.into_iter().take(MAX_TABLE_RUNS).collect();
+        html.push_str(&runs_table(&listed, in_case));
     }
     html.push_str("</body></html>\n");
     html
@@ -198,15 +317,14 @@ fn summary(campaign: &Campaign, all: &[Comparison]) -> String {
     html
 }
 
-fn faults_table(results: &[RunResult]) -> String {
+fn faults_table(outcomes: &[crate::faults::FaultOutcome]) -> String {
     let mut html = String::from(
         "<table><caption>Faults: detection and the safe state (valves vented, lock engaged, fault latched), \
          times from the fault's start</caption><tr><th class=\"l\">fault</th><th class=\"l\">detected as</th>\
          <th>detected after (ms)</th><th>safe state after (ms)</th><th>max excursion (mm)</th>\
          <th>max pressure (kPa)</th><th>safe</th></tr>",
     );
-    for result in results {
-        let o = crate::faults::outcome(result);
+    for o in outcomes {
         let _ = write!(
             html,
             "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.0}</td><td{}>{}</td></tr>",
@@ -260,14 +378,18 @@ fn describe(run: &RunResult) -> String {
 
 fn reference_table(
     campaign: &Campaign,
-    results: &[RunResult],
+    kept: &Kept,
     table: &TableSpec,
     all: &[Comparison],
 ) -> String {
     let schemes = [SchemeName::Smc1, SchemeName::Smc2, SchemeName::Smc3];
     let runs: Vec<Option<&RunResult>> = schemes
         .iter()
-        .map(|s| campaign.table_run(table, *s).map(|i| &results[i]))
+        .map(|s| {
+            campaign
+                .table_run(table, *s)
+                .and_then(|i| kept.runs.get(&i))
+        })
         .collect();
     let mut html = format!(
         "<table><caption>{}</caption><tr><th class=\"l\"></th>",
@@ -347,192 +469,17 @@ fn reference_table(
     format!("<div>{html}</div>")
 }
 
-fn point_label(run: &RunResult) -> String {
-    let parts: Vec<String> = run
-        .spec
-        .point
-        .iter()
-        .filter(|(k, _)| k != "controller.scheme")
-        .map(|(k, v)| {
-            let name = k.split('.').nth(1).unwrap_or(k);
-            let value = match v {
-                toml::Value::String(s) => s.clone(),
-                other => other.to_string(),
-            };
-            format!("{name} = {value}")
-        })
-        .collect();
-    parts.join(", ")
-}
-
-fn series(runs: &[&RunResult], f: impl Fn(&pneubench_sim::TraceRow) -> (f64, f64)) -> Vec<Series> {
-    runs.iter()
-        .map(|r| Series {
-            label: scheme_title(r.spec.scheme()),
-            points: r.outcome.trace.rows.iter().map(&f).collect(),
-            color: scheme_color(r.spec.scheme()),
-            dashed: false,
-        })
-        .collect()
-}
-
-fn figures(runs: &[&RunResult], kind: Figures) -> String {
-    let mut groups: Vec<(String, Vec<&RunResult>)> = Vec::new();
-    for run in runs {
-        let label = point_label(run);
-        match groups.iter_mut().find(|(l, _)| *l == label) {
-            Some((_, list)) => list.push(run),
-            None => groups.push((label, vec![run])),
-        }
-    }
-    let (w, h) = (430.0, 270.0);
-    let mut html = String::new();
-    for (label, group) in groups {
-        let Some(first) = group.first() else { continue };
-        let sine = first.outcome.metrics.trajectory == "sine";
-        let band_mm = first.outcome.metrics.band_mm;
-        let suffix = if label.is_empty() {
-            String::new()
-        } else {
-            format!(" ({label})")
-        };
-        let mut position = Plot {
-            title: format!("Position{suffix}"),
-            x_label: "t (s)".into(),
-            y_label: "x (mm)".into(),
-            series: series(&group, |r| (r.t_s, r.x_encoder_m * 1000.0)),
-            ..Plot::default()
-        };
-        position.series.push(Series {
-            label: "reference".into(),
-            points: first
-                .outcome
-                .trace
-                .rows
-                .iter()
-                .map(|r| (r.t_s, r.x_ref_m * 1000.0))
-                .collect(),
-            color: "#000",
-            dashed: true,
-        });
-        let error_limit = if sine { 1.0 } else { 0.5 };
-        let error = Plot {
-            title: format!("Error near the target, 0.1 mm band{suffix}"),
-            x_label: "t (s)".into(),
-            y_label: "x_ref - x (mm)".into(),
-            series: series(&group, |r| (r.t_s, r.error_m * 1000.0)),
-            bands: vec![Band {
-                low: -band_mm,
-                high: band_mm,
-            }],
-            y_range: Some((-error_limit, error_limit)),
-            ..Plot::default()
-        };
-        html.push_str("<div class=\"figs\">");
-        html.push_str(&position.to_svg(w, h));
-        html.push_str(&error.to_svg(w, h));
-        if kind == Figures::Full || sine {
-            let sliding = Plot {
-                title: format!("Sliding variable s{suffix}"),
-                x_label: "t (s)".into(),
-                y_label: "s (m/s)".into(),
-                series: series(&group, |r| (r.t_s, r.s)),
-                ..Plot::default()
-            };
-            html.push_str(&sliding.to_svg(w, h));
-        }
-        if kind == Figures::Full {
-            let mut phase = Plot {
-                title: format!("Phase plane, with s = 0{suffix}"),
-                x_label: "e (mm)".into(),
-                y_label: "de/dt (mm/s)".into(),
-                series: series(&group, |r| {
-                    (r.error_m * 1000.0, (r.v_ref_mps - r.v_est_mps) * 1000.0)
-                }),
-                keep_order: true,
-                ..Plot::default()
-            };
-            let e_max = group
-                .iter()
-                .flat_map(|r| {
-                    r.outcome
-                        .trace
-                        .rows
-                        .iter()
-                        .map(|row| row.error_m.abs() * 1000.0)
-                })
-                .fold(0.0, f64::max);
-            for run in &group {
-                let lambda = run.spec.experiment.law.gains.lambda;
-                phase.series.push(Series {
-                    label: format!("s = 0, {}", scheme_title(run.spec.scheme())),
-                    points: vec![(0.0, 0.0), (e_max, -lambda * e_max)],
-                    color: scheme_color(run.spec.scheme()),
-                    dashed: true,
-                });
-            }
-            html.push_str(&phase.to_svg(w, h));
-            for run in &group {
-                let rows = &run.outcome.trace.rows;
-                let pressures = Plot {
-                    title: format!(
-                        "Chamber pressures, {}{suffix}",
-                        scheme_title(run.spec.scheme())
-                    ),
-                    x_label: "t (s)".into(),
-                    y_label: "kPa".into(),
-                    series: vec![
-                        Series {
-                            label: "p1 (bore)".into(),
-                            points: rows.iter().map(|r| (r.t_s, r.p1_pa / 1000.0)).collect(),
-                            color: PALETTE[3],
-                            dashed: false,
-                        },
-                        Series {
-                            label: "p2 (rod)".into(),
-                            points: rows.iter().map(|r| (r.t_s, r.p2_pa / 1000.0)).collect(),
-                            color: PALETTE[4],
-                            dashed: false,
-                        },
-                    ],
-                    ..Plot::default()
-                };
-                let volts = Plot {
-                    title: format!(
-                        "Valve voltages, {}{suffix}",
-                        scheme_title(run.spec.scheme())
-                    ),
-                    x_label: "t (s)".into(),
-                    y_label: "V".into(),
-                    series: vec![
-                        Series {
-                            label: "valve 1".into(),
-                            points: rows.iter().map(|r| (r.t_s, r.valve1_v)).collect(),
-                            color: PALETTE[3],
-                            dashed: false,
-                        },
-                        Series {
-                            label: "valve 2".into(),
-                            points: rows.iter().map(|r| (r.t_s, r.valve2_v)).collect(),
-                            color: PALETTE[4],
-                            dashed: false,
-                        },
-                    ],
-                    y_range: Some((0.0, 10.5)),
-                    ..Plot::default()
-                };
-                html.push_str(&pressures.to_svg(w, h));
-                html.push_str(&volts.to_svg(w, h));
-            }
-        }
-        html.push_str("</div>");
-    }
-    html
-}
-
-fn runs_table(runs: &[&RunResult]) -> String {
-    let mut html = String::from(
-        "<details><summary>All runs of this case</summary><table><tr><th class=\"l\">run</th><th>seed</th>\
+fn runs_table(runs: &[&RunResult], in_case: usize) -> String {
+    let summary = if in_case > runs.len() {
+        format!(
+            "The first {} of this case's {in_case} runs (every run is in <code>results.csv</code>)",
+            runs.len()
+        )
+    } else {
+        "All runs of this case".to_string()
+    };
+    let mut html = format!(
+        "<details><summary>{summary}</summary><table><tr><th class=\"l\">run</th><th>seed</th>\
          <th>time to band (s)</th><th>overshoot (mm)</th><th>SS (mm)</th><th>SSE (mm)</th><th>RMS (mm)</th>\
          <th>rise 10-90 (s)</th><th>max p (kPa)</th></tr>",
     );

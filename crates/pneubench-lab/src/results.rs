@@ -1,7 +1,7 @@
 //! Campaign results: `results.csv` (one row per run), `results.json`, and the comparisons of
 //! the reference tables (ours against the thesis's).
 
-use crate::campaign::{Campaign, RunResult, TableSpec};
+use crate::campaign::{Campaign, CampaignError, RunResult, RunSpec, TableSpec};
 use pneubench_sim::Metrics;
 use pneubench_sim::config::{SchemeName, name_of};
 use serde::Serialize;
@@ -46,10 +46,13 @@ fn cell(value: Option<f64>) -> String {
 
 /// One row of `results.csv` for a run.
 pub fn csv_row(result: &RunResult) -> Vec<String> {
-    let spec = &result.spec;
+    csv_row_of(&result.spec, &result.outcome.metrics)
+}
+
+/// One row of `results.csv` from a run's spec and metrics.
+pub fn csv_row_of(spec: &RunSpec, m: &Metrics) -> Vec<String> {
     let c = &spec.config;
     let e = &spec.experiment;
-    let m = &result.outcome.metrics;
     let target = match c.trajectory.kind {
         pneubench_sim::config::TrajectoryKind::Step => Some(c.trajectory.target_mm),
         _ => None,
@@ -115,28 +118,75 @@ struct JsonResults<'a> {
     comparisons: Vec<Comparison>,
 }
 
+fn json_run<'a>(spec: &'a RunSpec, metrics: &'a Metrics) -> Result<JsonRun<'a>, serde_json::Error> {
+    let point = spec
+        .point
+        .iter()
+        .map(|(k, v)| (k.clone(), serde_json::to_value(v).unwrap_or_default()))
+        .collect();
+    Ok(JsonRun {
+        run: &spec.id,
+        case: spec.case_name.clone(),
+        scheme: name_of(&spec.scheme()),
+        seed: spec.seed(),
+        point,
+        config: serde_json::to_value(&spec.config)?,
+        metrics,
+    })
+}
+
+/// One run of `results.json`, pretty-printed and indented as an element of its `runs` list.
+pub fn json_run_text(spec: &RunSpec, metrics: &Metrics) -> Result<String, serde_json::Error> {
+    Ok(indent(&serde_json::to_string_pretty(&json_run(
+        spec, metrics,
+    )?)?))
+}
+
+/// The text of `results.json` before its first run.
+pub fn json_head(campaign: &Campaign) -> Result<String, serde_json::Error> {
+    Ok(format!(
+        "{{\n  \"campaign\": {},\n  \"title\": {},\n  \"pneubench_version\": {},\n  \"runs\": [",
+        serde_json::to_string(&campaign.name)?,
+        serde_json::to_string(&campaign.title)?,
+        serde_json::to_string(env!("CARGO_PKG_VERSION"))?
+    ))
+}
+
+/// The text of `results.json` after its last run (`any_runs`: whether runs were written).
+pub fn json_tail(comparisons: &[Comparison], any_runs: bool) -> Result<String, serde_json::Error> {
+    let mut text = String::from(if any_runs { "\n  ],\n" } else { "],\n" });
+    text.push_str("  \"comparisons\": [");
+    for (i, c) in comparisons.iter().enumerate() {
+        text.push_str(if i == 0 { "\n" } else { ",\n" });
+        text.push_str(&indent(&serde_json::to_string_pretty(c)?));
+    }
+    text.push_str(if comparisons.is_empty() {
+        "]\n}"
+    } else {
+        "\n  ]\n}"
+    });
+    Ok(text)
+}
+
+/// Indents a pretty-printed JSON value by two levels (four spaces) on every line.
+fn indent(text: &str) -> String {
+    let mut out = String::with_capacity(text.len() + text.len() / 8);
+    for (i, line) in text.lines().enumerate() {
+        if i > 0 {
+            out.push('\n');
+        }
+        out.push_str("    ");
+        out.push_str(line);
+    }
+    out
+}
+
 /// `results.json` as text: every run with its matrix point, effective config and metrics,
 /// and every comparison with a reference value.
 pub fn to_json(campaign: &Campaign, results: &[RunResult]) -> Result<String, serde_json::Error> {
     let runs = results
         .iter()
-        .map(|r| {
-            let point = r
-                .spec
-                .point
-                .iter()
-                .map(|(k, v)| (k.clone(), serde_json::to_value(v).unwrap_or_default()))
-                .collect();
-            Ok(JsonRun {
-                run: &r.spec.id,
-                case: r.spec.case_name.clone(),
-                scheme: name_of(&r.spec.scheme()),
-                seed: r.spec.seed(),
-                point,
-                config: serde_json::to_value(&r.spec.config)?,
-                metrics: &r.outcome.metrics,
-            })
-        })
+        .map(|r| json_run(&r.spec, &r.outcome.metrics))
         .collect::<Result<Vec<_>, serde_json::Error>>()?;
     serde_json::to_string_pretty(&JsonResults {
         campaign: &campaign.name,
@@ -233,23 +283,117 @@ impl Comparison {
 
 /// Every reference value of every table with our value beside it.
 pub fn comparisons(campaign: &Campaign, results: &[RunResult]) -> Vec<Comparison> {
+    comparisons_with(campaign, &|i| results.get(i).map(|r| &r.outcome.metrics))
+}
+
+/// [`comparisons`] from a lookup of run index to metrics (the runs the tables pick).
+pub fn comparisons_with<'m>(
+    campaign: &Campaign,
+    metrics_of: &dyn Fn(usize) -> Option<&'m Metrics>,
+) -> Vec<Comparison> {
     let mut out = Vec::new();
     for table in &campaign.tables {
         for quantity in Quantity::ALL {
             for (&scheme, &thesis) in quantity.reference(table) {
                 if let Some(index) = campaign.table_run(table, scheme) {
-                    let result = &results[index];
+                    let Some(metrics) = metrics_of(index) else {
+                        continue;
+                    };
                     out.push(Comparison {
                         table: table.id.clone(),
-                        run: result.spec.id.clone(),
+                        run: campaign.runs[index].id.clone(),
                         scheme,
                         quantity,
                         thesis,
-                        ours: quantity.ours(&result.outcome.metrics),
+                        ours: quantity.ours(metrics),
                     });
                 }
             }
         }
     }
     out
+}
+
+/// `results.csv` and `results.json` written as runs finish (in run order), so that a
+/// campaign never holds every run's results: the same bytes as [`to_csv`] (or
+/// [`crate::faults::to_csv`]) and [`to_json`].
+pub struct ResultsWriter {
+    csv: csv::Writer<std::io::BufWriter<std::fs::File>>,
+    json: std::io::BufWriter<std::fs::File>,
+    dir: std::path::PathBuf,
+    runs: usize,
+}
+
+impl ResultsWriter {
+    /// Creates `dir/results.csv` and `dir/results.json` and writes their heads.
+    pub fn create(dir: &std::path::Path, campaign: &Campaign) -> Result<Self, CampaignError> {
+        let open = |name: &str| {
+            let path = dir.join(name);
+            std::fs::File::create(&path)
+                .map(std::io::BufWriter::new)
+                .map_err(|e| write_error(&path, e))
+        };
+        let mut csv = csv::Writer::from_writer(open("results.csv")?);
+        let columns = match campaign.results {
+            crate::campaign::ResultsKind::Faults => crate::faults::CSV_COLUMNS,
+            crate::campaign::ResultsKind::Metrics => CSV_COLUMNS,
+        };
+        csv.write_record(columns)
+            .map_err(|e| write_error(&dir.join("results.csv"), e))?;
+        let mut json = open("results.json")?;
+        let head = json_head(campaign).map_err(|e| write_error(&dir.join("results.json"), e))?;
+        std::io::Write::write_all(&mut json, head.as_bytes())
+            .map_err(|e| write_error(&dir.join("results.json"), e))?;
+        Ok(Self {
+            csv,
+            json,
+            dir: dir.to_path_buf(),
+            runs: 0,
+        })
+    }
+
+    /// Appends one run (the next in run order): its `results.csv` row (the fault row for a
+    /// faults campaign) and its `results.json` entry.
+    pub fn push(
+        &mut self,
+        spec: &RunSpec,
+        metrics: &Metrics,
+        fault: Option<&crate::faults::FaultOutcome>,
+    ) -> Result<(), CampaignError> {
+        let csv_path = self.dir.join("results.csv");
+        let row = match fault {
+            Some(o) => crate::faults::csv_row(o),
+            None => csv_row_of(spec, metrics),
+        };
+        self.csv
+            .write_record(row)
+            .map_err(|e| write_error(&csv_path, e))?;
+        let json_path = self.dir.join("results.json");
+        let text = json_run_text(spec, metrics).map_err(|e| write_error(&json_path, e))?;
+        let sep = if self.runs == 0 { "\n" } else { ",\n" };
+        std::io::Write::write_all(&mut self.json, sep.as_bytes())
+            .and_then(|()| std::io::Write::write_all(&mut self.json, text.as_bytes()))
+            .map_err(|e| write_error(&json_path, e))?;
+        self.runs += 1;
+        Ok(())
+    }
+
+    /// Writes `results.json`'s comparisons and closes both files.
+    pub fn finish(mut self, comparisons: &[Comparison]) -> Result<(), CampaignError> {
+        let json_path = self.dir.join("results.json");
+        let tail = json_tail(comparisons, self.runs > 0).map_err(|e| write_error(&json_path, e))?;
+        std::io::Write::write_all(&mut self.json, tail.as_bytes())
+            .and_then(|()| std::io::Write::flush(&mut self.json))
+            .map_err(|e| write_error(&json_path, e))?;
+        self.csv
+            .flush()
+            .map_err(|e| write_error(&self.dir.join("results.csv"), e))
+    }
+}
+
+fn write_error(path: &std::path::Path, cause: impl std::fmt::Display) -> CampaignError {
+    CampaignError::Write {
+        path: path.display().to_string(),
+        cause: cause.to_string(),
+    }
 }

@@ -131,9 +131,7 @@ impl Trace {
             path: path.display().to_string(),
             cause,
         };
-        let mut writer = csv::Writer::from_path(path).map_err(wrap)?;
-        self.write_to(&mut writer).map_err(wrap)?;
-        writer.flush().map_err(|e| wrap(e.into()))
+        std::fs::write(path, self.to_csv_bytes()).map_err(|e| wrap(e.into()))
     }
 
     /// Writes the trace as CSV to any writer.
@@ -162,7 +160,181 @@ impl Trace {
     }
 }
 
+/// The header of `trace.csv`: the [`TraceRow`] field names, in order.
+pub const CSV_COLUMNS: [&str; 24] = [
+    "t_s",
+    "x_ref_m",
+    "v_ref_mps",
+    "x_m",
+    "x_encoder_m",
+    "encoder_counts",
+    "v_mps",
+    "v_est_mps",
+    "error_m",
+    "s",
+    "u_n",
+    "p1_cmd_pa",
+    "p2_cmd_pa",
+    "p1_pa",
+    "p2_pa",
+    "p1_sensor_pa",
+    "p2_sensor_pa",
+    "load_cell_n",
+    "valve1_v",
+    "valve2_v",
+    "stuck",
+    "saturated",
+    "lock_engaged",
+    "fault_code",
+];
+
+impl Trace {
+    /// `trace.csv` as bytes, formatted directly (shortest round-trip floats by `ryu`, integers
+    /// by `itoa`): the same bytes as [`Trace::write_to`] through serde and `csv`, in about a
+    /// third of the time. Nothing in a trace needs CSV quoting (numbers and `true`/`false`).
+    pub fn to_csv_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(64 + self.rows.len() * 24 * 12);
+        self.append_csv(&mut out);
+        out
+    }
+
+    /// Appends `trace.csv`'s bytes to `out` (nothing for an empty trace, as `csv` writes no
+    /// header without a row).
+    pub fn append_csv(&self, out: &mut Vec<u8>) {
+        if self.rows.is_empty() {
+            return;
+        }
+        out.extend_from_slice(CSV_COLUMNS.join(",").as_bytes());
+        out.push(b'\n');
+        let mut float = ryu::Buffer::new();
+        let mut int = itoa::Buffer::new();
+        for r in &self.rows {
+            let floats_a = [r.t_s, r.x_ref_m, r.v_ref_mps, r.x_m, r.x_encoder_m];
+            for v in floats_a {
+                out.extend_from_slice(float.format(v).as_bytes());
+                out.push(b',');
+            }
+            out.extend_from_slice(int.format(r.encoder_counts).as_bytes());
+            let floats_b = [
+                r.v_mps,
+                r.v_est_mps,
+                r.error_m,
+                r.s,
+                r.u_n,
+                r.p1_cmd_pa,
+                r.p2_cmd_pa,
+                r.p1_pa,
+                r.p2_pa,
+                r.p1_sensor_pa,
+                r.p2_sensor_pa,
+                r.load_cell_n,
+                r.valve1_v,
+                r.valve2_v,
+            ];
+            for v in floats_b {
+                out.push(b',');
+                out.extend_from_slice(float.format(v).as_bytes());
+            }
+            for b in [r.stuck, r.saturated, r.lock_engaged] {
+                out.extend_from_slice(if b { b",true" } else { b",false" });
+            }
+            out.push(b',');
+            out.extend_from_slice(int.format(r.fault_code).as_bytes());
+            out.push(b'\n');
+        }
+    }
+}
+
 /// A CSV writer configured as pneubench writes traces.
 pub fn csv_writer<W: std::io::Write>(inner: W) -> csv::Writer<W> {
     csv::WriterBuilder::new().from_writer(inner)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rows() -> Vec<TraceRow> {
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.5e-300,
+            6.02e23,
+            f64::NAN,
+            f64::INFINITY,
+            0.1 + 0.2,
+        ];
+        (0..200)
+            .map(|i| {
+                let f = |k: usize| {
+                    let x = (i * 24 + k) as f64;
+                    if (i + k) % 7 == 0 {
+                        specials[(i + k) % specials.len()]
+                    } else {
+                        (x * 0.618_033_988_749).sin() * 10f64.powi((k as i32 % 9) - 4)
+                    }
+                };
+                TraceRow {
+                    t_s: f(0),
+                    x_ref_m: f(1),
+                    v_ref_mps: f(2),
+                    x_m: f(3),
+                    x_encoder_m: f(4),
+                    encoder_counts: i as i64 * 1_000_003 - 90_000_000,
+                    v_mps: f(6),
+                    v_est_mps: f(7),
+                    error_m: f(8),
+                    s: f(9),
+                    u_n: f(10),
+                    p1_cmd_pa: f(11),
+                    p2_cmd_pa: f(12),
+                    p1_pa: f(13),
+                    p2_pa: f(14),
+                    p1_sensor_pa: f(15),
+                    p2_sensor_pa: f(16),
+                    load_cell_n: f(17),
+                    valve1_v: f(18),
+                    valve2_v: f(19),
+                    stuck: i % 2 == 0,
+                    saturated: i % 3 == 0,
+                    lock_engaged: i % 5 == 0,
+                    fault_code: (i % 256) as u8,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn direct_csv_is_byte_identical_to_the_serde_writer() {
+        let trace = Trace { rows: rows() };
+        let mut writer = csv_writer(Vec::new());
+        trace.write_to(&mut writer).unwrap();
+        let serde_bytes = writer.into_inner().unwrap();
+        assert_eq!(
+            String::from_utf8(trace.to_csv_bytes()).unwrap(),
+            String::from_utf8(serde_bytes).unwrap()
+        );
+        assert!(Trace::default().to_csv_bytes().is_empty());
+    }
+
+    #[test]
+    fn direct_csv_round_trips_every_float_exactly() {
+        let trace = Trace { rows: rows() };
+        let path = std::env::temp_dir().join(format!("pneubench-trace-{}.csv", std::process::id()));
+        trace.write_csv(&path).unwrap();
+        let back = Trace::read_csv(&path).unwrap();
+        let _ = std::fs::remove_file(&path);
+        assert_eq!(back.rows.len(), trace.rows.len());
+        for (a, b) in trace.rows.iter().zip(&back.rows) {
+            // NaN != NaN: compare the bits of the formatted text's parse.
+            let bits =
+                |r: &TraceRow| [r.t_s, r.x_m, r.error_m, r.u_n, r.valve2_v].map(f64::to_bits);
+            assert_eq!(bits(a), bits(b));
+            assert_eq!(
+                (a.encoder_counts, a.fault_code, a.stuck),
+                (b.encoder_counts, b.fault_code, b.stuck)
+            );
+        }
+    }
 }

@@ -1,0 +1,184 @@
+//! The campaign run loop in bounded memory.
+//!
+//! Worker threads take runs in run order from a shared counter, simulate them, write each
+//! trace (when asked) and hand the finished runs to the caller's thread, which receives them
+//! strictly in run order whatever order they finish in (a reorder buffer). A worker does not
+//! start run `i` until run `i - window` has been handed over, so the buffer never holds more
+//! than `window` runs, and a run's trace is dropped as soon as it is written unless the caller
+//! keeps it (the runs a report draws). Memory is then independent of the number of runs, apart
+//! from the run specs themselves.
+
+use crate::campaign::{Campaign, CampaignError, ResultsKind, RunSpec};
+use crate::faults::FaultOutcome;
+use pneubench_sim::Outcome;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Condvar, Mutex, mpsc};
+
+/// Which per-run trace files a campaign writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TraceOutput {
+    /// No trace files: no trace is formatted (the report still draws the runs it keeps).
+    None,
+    /// `runs/<id>.csv` for every run.
+    #[default]
+    Csv,
+}
+
+/// How to run a campaign.
+pub struct RunOptions<'a> {
+    /// Where the trace files go (`runs/`), and whether they are written.
+    pub traces: Option<(&'a Path, TraceOutput)>,
+    /// Whether run `index` keeps its trace in memory for the caller.
+    pub keep_trace: &'a (dyn Fn(usize) -> bool + Sync),
+    /// Set it to stop: no new run starts.
+    pub cancel: &'a AtomicBool,
+    /// Worker threads (at least 1).
+    pub threads: usize,
+    /// Called after each run.
+    pub progress: &'a (dyn Fn() + Sync),
+}
+
+/// A finished run, handed over in run order.
+#[derive(Debug)]
+pub struct Finished<'c> {
+    /// Its index in [`Campaign::runs`].
+    pub index: usize,
+    /// What was run.
+    pub spec: &'c RunSpec,
+    /// Its metrics, and its trace when kept (empty otherwise).
+    pub outcome: Outcome,
+    /// For a faults campaign: detection, safe state and excursion (computed from the trace).
+    pub fault: Option<FaultOutcome>,
+}
+
+struct Window {
+    next: usize,
+    handed: usize,
+    stop: bool,
+}
+
+type Message = (
+    usize,
+    Result<(Outcome, Option<FaultOutcome>), CampaignError>,
+);
+
+impl Campaign {
+    /// Runs every run on `options.threads` workers and calls `consume` for each, in run order,
+    /// on the calling thread. Stops at the first error (of a run or of `consume`), or when
+    /// `options.cancel` is set (then an error says how many runs were done).
+    pub fn run_streaming<'c>(
+        &'c self,
+        options: &RunOptions<'_>,
+        mut consume: impl FnMut(Finished<'c>) -> Result<(), CampaignError>,
+    ) -> Result<(), CampaignError> {
+        let total = self.runs.len();
+        let threads = options.threads.max(1);
+        let window = 4 * threads + 16;
+        let shared = Mutex::new(Window {
+            next: 0,
+            handed: 0,
+            stop: false,
+        });
+        let wake = Condvar::new();
+        let (sender, receiver) = mpsc::channel::<Message>();
+        let faults = self.results == ResultsKind::Faults;
+        std::thread::scope(|scope| {
+            for _ in 0..threads {
+                let sender = sender.clone();
+                let (shared, wake) = (&shared, &wake);
+                scope.spawn(move || {
+                    loop {
+                        let index = {
+                            let mut w = shared.lock().unwrap_or_else(|p| p.into_inner());
+                            while !w.stop && w.next < total && w.next >= w.handed + window {
+                                w = wake.wait(w).unwrap_or_else(|p| p.into_inner());
+                            }
+                            if w.stop || w.next >= total || options.cancel.load(Ordering::Relaxed) {
+                                break;
+                            }
+                            w.next += 1;
+                            w.next - 1
+                        };
+                        let result = self.run_one(index, options, faults);
+                        (options.progress)();
+                        if sender.send((index, result)).is_err() {
+                            break;
+                        }
+                    }
+                });
+            }
+            drop(sender);
+            let mut pending: BTreeMap<
+                usize,
+                Result<(Outcome, Option<FaultOutcome>), CampaignError>,
+            > = BTreeMap::new();
+            let mut handed = 0;
+            let mut failure = None;
+            let stop = |failure: Option<CampaignError>| {
+                shared.lock().unwrap_or_else(|p| p.into_inner()).stop = true;
+                wake.notify_all();
+                failure
+            };
+            for (index, result) in receiver.iter() {
+                if failure.is_some() {
+                    continue;
+                }
+                pending.insert(index, result);
+                while let Some(result) = pending.remove(&handed) {
+                    let step = result.and_then(|(outcome, fault)| {
+                        consume(Finished {
+                            index: handed,
+                            spec: &self.runs[handed],
+                            outcome,
+                            fault,
+                        })
+                    });
+                    if let Err(e) = step {
+                        failure = stop(Some(e));
+                        break;
+                    }
+                    handed += 1;
+                    shared.lock().unwrap_or_else(|p| p.into_inner()).handed = handed;
+                    wake.notify_all();
+                }
+            }
+            if let Some(e) = failure {
+                return Err(e);
+            }
+            if handed < total {
+                let _ = stop(None);
+                return Err(CampaignError::Write {
+                    path: "<campaign>".into(),
+                    cause: format!("interrupted after {handed} of {total} runs"),
+                });
+            }
+            Ok(())
+        })
+    }
+
+    fn run_one(
+        &self,
+        index: usize,
+        options: &RunOptions<'_>,
+        faults: bool,
+    ) -> Result<(Outcome, Option<FaultOutcome>), CampaignError> {
+        let spec = &self.runs[index];
+        let mut outcome = spec.experiment.simulate();
+        if let Some((dir, TraceOutput::Csv)) = options.traces {
+            let path = dir.join(format!("{}.csv", spec.id));
+            std::fs::write(&path, outcome.trace.to_csv_bytes()).map_err(|e| {
+                CampaignError::Write {
+                    path: path.display().to_string(),
+                    cause: e.to_string(),
+                }
+            })?;
+        }
+        let fault = faults.then(|| crate::faults::outcome_of(spec, &outcome.trace.rows));
+        if !(options.keep_trace)(index) {
+            outcome.trace = pneubench_sim::Trace::default();
+        }
+        Ok((outcome, fault))
+    }
+}
