@@ -86,6 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             &finished.outcome.metrics,
             finished.fault.as_ref(),
         )?;
+        kept.observe(finished.spec, &finished.outcome.metrics);
         if let Some(fault) = finished.fault
             && kept.faults.len() < MAX_TABLE_RUNS
         {

@@ -68,6 +68,14 @@ fn print_text(config: &Config, m: &Metrics, out: &std::path::Path, trace: TraceA
         name_of(&config.plant.valve),
         config.run.duration_s
     );
+    if let Some(t) = m.fault_time_s {
+        println!(
+            "  FAULT {} at {t:.3} s: {}; {}. The metrics below describe the rig stopped by it.",
+            m.fault,
+            pneubench_sim::fault_meaning(&m.fault),
+            pneubench_sim::SAFE_STATE
+        );
+    }
     println!(
         "  time_to_band_s     {}  (|error| <= {} mm from then on)",
         show(m.time_to_band_s, "s", 3),

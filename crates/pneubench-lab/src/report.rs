@@ -5,10 +5,14 @@
 use crate::campaign::{Campaign, Figures, RunResult, TableSpec};
 use crate::results::{Comparison, Quantity, comparisons_with};
 use crate::svg::PALETTE;
-use std::collections::{BTreeMap, BTreeSet};
 
 mod figures;
-use figures::{figures, point_label};
+mod guide;
+mod kept;
+use figures::figures;
+pub use kept::{
+    CaseSummary, Kept, MAX_FIGURE_POINTS, MAX_TABLE_RUNS, Selection, entered_late, selection,
+};
 use pneubench_sim::config::{SchemeName, name_of};
 use std::fmt::Write;
 
@@ -42,7 +46,8 @@ table{border-collapse:collapse;font-size:12px;margin:4px}td,th{border:1px solid 
 th{background:#f3f3f3}td.l,th.l{text-align:left}caption{font-weight:bold;text-align:left;padding:3px 0;font-size:12px}\
 .grid{display:flex;flex-wrap:wrap;gap:8px;align-items:flex-start}.note{font-size:11px;color:#555;max-width:420px;text-align:left}\
 .meta{font-size:13px;color:#444}code{background:#f4f4f4;padding:1px 4px}.figs{display:flex;flex-wrap:wrap;gap:6px}\
-.bad{color:#b00}.cfg{font-size:12px;color:#444}details{margin:6px 0}summary{cursor:pointer;font-size:13px}";
+.bad{color:#b00}.toc{font-size:13px;columns:2}.legend{font-size:12px;color:#333;max-width:1000px}\
+.sum{font-size:13px}.cfg{font-size:12px;color:#444}details{margin:6px 0}summary{cursor:pointer;font-size:13px}";
 
 fn scheme_color(scheme: SchemeName) -> &'static str {
     match scheme {
@@ -56,97 +61,12 @@ fn scheme_title(scheme: SchemeName) -> String {
     format!("Scheme {}", &name_of(&scheme)[3..])
 }
 
-/// Most matrix points per case whose figures the report draws (the first ones); every run is
-/// in `results.csv` and `runs/`.
-pub const MAX_FIGURE_POINTS: usize = 12;
-
-/// Most runs per case listed in the report's run table (the first ones).
-pub const MAX_TABLE_RUNS: usize = 100;
-
-/// Which runs the report needs: their metrics (tables) and their traces (figures). Chosen
-/// from the run specs alone, before any run, so a campaign keeps only these in memory.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Selection {
-    /// Runs whose metrics the report shows.
-    pub metrics: BTreeSet<usize>,
-    /// Runs whose traces the report draws.
-    pub traces: BTreeSet<usize>,
-}
-
-/// The runs a report of `campaign` shows and draws.
-pub fn selection(campaign: &Campaign) -> Selection {
-    let mut chosen = Selection::default();
-    let mut per_case: Vec<(usize, Vec<String>)> = vec![(0, Vec::new()); campaign.cases.len()];
-    for (index, run) in campaign.runs.iter().enumerate() {
-        let (count, points) = &mut per_case[run.case];
-        if *count < MAX_TABLE_RUNS {
-            chosen.metrics.insert(index);
-        }
-        *count += 1;
-        if campaign.cases[run.case].figures == Figures::None {
-            continue;
-        }
-        let label = point_label(&run.point);
-        if !points.contains(&label) && points.len() < MAX_FIGURE_POINTS {
-            points.push(label.clone());
-        }
-        if points.contains(&label) {
-            chosen.traces.insert(index);
-            chosen.metrics.insert(index);
-        }
-    }
-    for table in &campaign.tables {
-        for scheme in [SchemeName::Smc1, SchemeName::Smc2, SchemeName::Smc3] {
-            if let Some(index) = campaign.table_run(table, scheme) {
-                chosen.metrics.insert(index);
-            }
-        }
-    }
-    if campaign.results == crate::campaign::ResultsKind::Faults {
-        chosen
-            .metrics
-            .extend(0..campaign.runs.len().min(MAX_TABLE_RUNS));
-    }
-    chosen
-}
-
-/// What a report is made from: the runs it shows (by index; traces only for those it
-/// draws), the fault outcomes of a faults campaign, and how many runs there were.
-#[derive(Debug, Clone, Default)]
-pub struct Kept {
-    /// The runs the report shows, by run index.
-    pub runs: BTreeMap<usize, RunResult>,
-    /// A faults campaign's outcomes (the first [`MAX_TABLE_RUNS`]).
-    pub faults: Vec<crate::faults::FaultOutcome>,
-    /// Runs in the campaign, per case.
-    pub runs_per_case: Vec<usize>,
-}
-
-impl Kept {
-    /// An empty set for `campaign`.
-    pub fn new(campaign: &Campaign) -> Self {
-        let mut runs_per_case = vec![0; campaign.cases.len()];
-        for run in &campaign.runs {
-            runs_per_case[run.case] += 1;
-        }
-        Self {
-            runs: BTreeMap::new(),
-            faults: Vec::new(),
-            runs_per_case,
-        }
-    }
-
-    /// The metrics of run `index`, if kept.
-    pub fn metrics(&self, index: usize) -> Option<&pneubench_sim::Metrics> {
-        self.runs.get(&index).map(|r| &r.outcome.metrics)
-    }
-}
-
 /// The report as HTML text, from every run's result (see [`render_kept`]).
 pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> String {
     let chosen = selection(campaign);
     let mut kept = Kept::new(campaign);
     for (index, result) in results.iter().enumerate() {
+        kept.observe(&result.spec, &result.outcome.metrics);
         if campaign.results == crate::campaign::ResultsKind::Faults
             && kept.faults.len() < MAX_TABLE_RUNS
         {
@@ -181,14 +101,8 @@ pub fn render_kept(campaign: &Campaign, kept: &Kept, info: &ReportInfo) -> Strin
         escape(&info.date),
         escape(&info.command)
     );
-    html.push_str(
-        "<p class=\"meta\">Every number here comes from the runs of this campaign, written beside \
-         this file (<code>results.csv</code>, <code>results.json</code>, <code>runs/*.csv</code>). \
-         <b>Time to band</b> is the thesis's &ldquo;rise time&rdquo;: the time after which the \
-         position error stays within 0.1&nbsp;mm. Positions are those the controller sees (the \
-         encoder's). In tables, <i>ours</i>, <i>thesis</i> and <i>&Delta;</i> = ours &minus; thesis; \
-         &mdash; means undefined (never within the band to the end of the run).</p>",
-    );
+    html.push_str(&guide::legend(reference_word(campaign)));
+    html.push_str(&guide::contents(campaign));
     html.push_str(&summary(campaign, &all));
     if campaign.results == crate::campaign::ResultsKind::Faults {
         html.push_str(&faults_table(&kept.faults));
@@ -218,8 +132,11 @@ pub fn render_kept(campaign: &Campaign, kept: &Kept, info: &ReportInfo) -> Strin
             escape(&case.name),
             escape(title)
         );
+        if let Some(summary) = kept.summaries.get(case_index) {
+            html.push_str(&guide::case_summary(summary));
+        }
         if let Some(first) = runs.first() {
-            html.push_str(&describe(first));
+            html.push_str(&guide::settings(case, first));
         }
         let tables: Vec<&TableSpec> = campaign
             .tables
@@ -268,7 +185,7 @@ fn summary(campaign: &Campaign, all: &[Comparison]) -> String {
         return String::new();
     }
     let mut html = String::from(
-        "<table><caption>Time to band against the thesis, per group of cases</caption>\
+        "<table><caption>Time to band against the reference values, per group of cases</caption>\
          <tr><th class=\"l\">group</th><th>values</th><th>within 0.05 s</th><th>median |&Delta;| (s)</th><th>never in band (ours)</th></tr>",
     );
     let mut groups: Vec<String> = Vec::new();
@@ -342,6 +259,25 @@ fn faults_table(outcomes: &[crate::faults::FaultOutcome]) -> String {
     html
 }
 
+/// A dagger after a time to band reached only in the last 5 % of the run.
+fn late_mark(m: &pneubench_sim::Metrics) -> &'static str {
+    if entered_late(m) {
+        "<span class=\"bad\" title=\"entered the band in the last 5 % of the run\">&dagger;</span>"
+    } else {
+        ""
+    }
+}
+
+/// The word for a table's reference values: "thesis" for the built-in thesis campaign's
+/// tables, "reference" for a user's.
+fn reference_word(campaign: &Campaign) -> &'static str {
+    if campaign.name == "thesis" {
+        "thesis"
+    } else {
+        "reference"
+    }
+}
+
 fn describe(run: &RunResult) -> String {
     let c = &run.spec.config;
     let e = &run.spec.experiment;
@@ -400,7 +336,11 @@ fn reference_table(
     }
     html.push_str("</tr><tr><th></th>");
     for _ in schemes {
-        html.push_str("<th>ours</th><th>thesis</th><th>&Delta;</th>");
+        let _ = write!(
+            html,
+            "<th>ours</th><th>{}</th><th>&Delta;</th>",
+            reference_word(campaign)
+        );
     }
     html.push_str("</tr>");
     let is_sine = runs
@@ -435,10 +375,12 @@ fn reference_table(
             let _ = write!(
                 html,
                 "<td>{}</td><td>{}</td><td{class}>{}</td>",
-                if run.is_some() {
-                    fmt(ours, digits)
-                } else {
-                    String::new()
+                match run {
+                    Some(r) if quantity == Quantity::TimeToBandS => {
+                        format!("{}{}", fmt(ours, digits), late_mark(&r.outcome.metrics))
+                    }
+                    Some(_) => fmt(ours, digits),
+                    None => String::new(),
                 },
                 found.map_or_else(String::new, |c| format!("{:.*}", digits, c.thesis)),
                 found.map_or_else(String::new, |c| signed(c.difference(), digits))
@@ -481,22 +423,24 @@ fn runs_table(runs: &[&RunResult], in_case: usize) -> String {
     let mut html = format!(
         "<details><summary>{summary}</summary><table><tr><th class=\"l\">run</th><th>seed</th>\
          <th>time to band (s)</th><th>overshoot (mm)</th><th>SS (mm)</th><th>SSE (mm)</th><th>RMS (mm)</th>\
-         <th>rise 10-90 (s)</th><th>max p (kPa)</th></tr>",
+         <th>rise 10-90 (s)</th><th>max p (kPa)</th><th class=\"l\">fault</th></tr>",
     );
     for run in runs {
         let m = &run.outcome.metrics;
         let _ = write!(
             html,
-            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.4}</td><td>{}</td><td>{:.0}</td></tr>",
+            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.4}</td><td>{}</td><td>{:.0}</td><td class=\"l\">{}</td></tr>",
             escape(&run.spec.id),
             run.spec.seed(),
             fmt(m.time_to_band_s, 3),
+            late_mark(m),
             fmt(m.overshoot_mm, 4),
             fmt(m.ss_position_mm, 4),
             fmt(m.sse_mm, 4),
             m.rms_error_mm,
             fmt(m.rise_time_10_90_s, 3),
-            m.max_pressure_pa / 1000.0
+            m.max_pressure_pa / 1000.0,
+            guide::fault_cell(m)
         );
     }
     html.push_str("</table></details>");

@@ -197,9 +197,22 @@ impl Plot {
              class=\"plot\" role=\"img\" font-family=\"sans-serif\" font-size=\"11\">"
         );
         let _ = write!(svg, "<title>{}</title>", escape(&self.title));
+        // A long title is set smaller, down to 8 px, then squeezed to the width: never cut.
+        let room = width - 8.0;
+        let natural = 0.6 * 12.0 * self.title.chars().count() as f64;
+        let size = if natural > room {
+            (12.0 * room / natural).max(8.0)
+        } else {
+            12.0
+        };
+        let squeeze = if natural * size / 12.0 > room {
+            format!(" textLength=\"{room:.0}\" lengthAdjust=\"spacingAndGlyphs\"")
+        } else {
+            String::new()
+        };
         let _ = write!(
             svg,
-            "<text x=\"{}\" y=\"15\" text-anchor=\"middle\" font-size=\"12\" font-weight=\"bold\">{}</text>",
+            "<text x=\"{}\" y=\"15\" text-anchor=\"middle\" font-size=\"{size:.1}\" font-weight=\"bold\"{squeeze}>{}</text>",
             width / 2.0,
             escape(&self.title)
         );

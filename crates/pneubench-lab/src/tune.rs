@@ -68,6 +68,9 @@ pub struct TuneResult {
     pub baseline_cost: f64,
     /// Objective evaluations.
     pub evaluations: u64,
+    /// Evaluations in which a case tripped a supervisor fault (named per case in
+    /// `metrics.fault`).
+    pub faulted_candidates: u64,
 }
 
 /// Particle swarm budget.
@@ -144,6 +147,7 @@ pub struct Tuner<'a> {
     scheme: SchemeName,
     progress: &'a (dyn Fn() + Sync),
     evaluations: std::sync::atomic::AtomicU64,
+    faulted: std::sync::atomic::AtomicU64,
 }
 
 impl<'a> Tuner<'a> {
@@ -191,6 +195,7 @@ impl<'a> Tuner<'a> {
             scheme,
             progress,
             evaluations: std::sync::atomic::AtomicU64::new(0),
+            faulted: std::sync::atomic::AtomicU64::new(0),
         })
     }
 
@@ -237,6 +242,10 @@ impl<'a> Tuner<'a> {
         (self.progress)();
         self.evaluations
             .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        if results.iter().any(|c| c.metrics.fault_time_s.is_some()) {
+            self.faulted
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
         results
     }
 
@@ -277,6 +286,7 @@ impl<'a> Tuner<'a> {
             tuned_cases,
             baseline_cases,
             evaluations: self.evaluations.load(std::sync::atomic::Ordering::Relaxed),
+            faulted_candidates: self.faulted.load(std::sync::atomic::Ordering::Relaxed),
         })
     }
 }
@@ -341,6 +351,15 @@ impl TuneResult {
                 show(b.metrics.overshoot_mm, 3),
                 show(b.metrics.sse_mm, 3)
             );
+            for (which, m) in [("tuned", &t.metrics), ("Table 4.1", &b.metrics)] {
+                if let Some(time) = m.fault_time_s {
+                    out += &format!(
+                        "  FAULT with the {which} gains: {} at {time:.3} s ({})\n",
+                        m.fault,
+                        pneubench_sim::fault_meaning(&m.fault)
+                    );
+                }
+            }
         }
         let worst = |cases: &[CaseResult], f: &dyn Fn(&Metrics) -> Option<f64>| {
             cases
@@ -358,6 +377,12 @@ impl TuneResult {
             format!("{:.3}", worst(&self.baseline_cases, &|m| m.overshoot_mm)),
             format!("{:.3}", worst(&self.baseline_cases, &|m| m.sse_mm))
         );
+        if self.faulted_candidates > 0 {
+            out += &format!(
+                "{} of {} candidates tripped a supervisor fault in at least one case\n",
+                self.faulted_candidates, self.evaluations
+            );
+        }
         out
     }
 }

@@ -36,6 +36,7 @@ fn streamed(campaign: &Campaign, threads: usize, dir: &std::path::Path) -> Kept 
         .run_streaming(&options, |f| {
             order.push(f.index);
             writer.push(f.spec, &f.outcome.metrics, f.fault.as_ref())?;
+            kept.observe(f.spec, &f.outcome.metrics);
             if !chosen.traces.contains(&f.index) {
                 assert!(
                     f.outcome.trace.rows.is_empty(),

@@ -17,6 +17,10 @@
 //!   These are `null` for a sine.
 //! - `rms_error_mm`, `max_abs_error_mm`: over `rms_window_s` = [`rms_window_start_s`, end].
 //! - `max_pressure_pa`: the highest true chamber pressure.
+//! - `fault`: the supervisor's latched fault by name (`none`, `stroke_limit`, `supply_loss`,
+//!   ...), and `fault_time_s` the time of the first row that shows it (`null` without a
+//!   fault). A latched fault puts the board in the safe state (both valves vented, the lock
+//!   engaged, the fault latched): the metrics after it describe a stopped rig, not the law.
 
 use crate::experiment::{MetricSettings, OwnedTrajectory};
 use crate::trace::TraceRow;
@@ -59,6 +63,16 @@ pub struct Metrics {
     pub settle_window_s: [f64; 2],
     /// Final |error|, mm.
     pub final_abs_error_mm: f64,
+    /// The supervisor's latched fault, by name (`none` without one).
+    #[serde(default = "no_fault")]
+    pub fault: String,
+    /// When the fault latched, s.
+    #[serde(default)]
+    pub fault_time_s: Option<f64>,
+}
+
+fn no_fault() -> String {
+    "none".to_string()
 }
 
 fn mm(m: f64) -> f64 {
@@ -140,7 +154,15 @@ pub fn compute(
         rms_window_s: [window_start, t_end],
         settle_window_s: [settle_start, t_end],
         final_abs_error_mm: rows.last().map_or(0.0, |r| mm(r.error_m.abs())),
+        fault: no_fault(),
+        fault_time_s: None,
     };
+    if let Some(row) = rows.iter().find(|r| r.fault_code != 0) {
+        metrics.fault = pneubench_core::supervisor::FaultCode::from_u8(row.fault_code)
+            .name()
+            .to_string();
+        metrics.fault_time_s = Some(row.t_s);
+    }
 
     if trajectory.is_set_point() && !settled.is_empty() {
         let target = trajectory.as_core().final_position_m(t_end);

@@ -58,6 +58,29 @@ pub(super) fn figures(runs: &[&RunResult], kind: Figures) -> String {
             series: series(&group, |r| (r.t_s, r.x_encoder_m * 1000.0)),
             ..Plot::default()
         };
+        for run in &group {
+            let Some(t) = run.outcome.metrics.fault_time_s else {
+                continue;
+            };
+            let rows = &run.outcome.trace.rows;
+            let (lo, hi) = rows.iter().fold((0.0f64, 0.0f64), |(lo, hi), r| {
+                let x = r.x_encoder_m * 1000.0;
+                (
+                    lo.min(x).min(r.x_ref_m * 1000.0),
+                    hi.max(x).max(r.x_ref_m * 1000.0),
+                )
+            });
+            position.series.push(Series {
+                label: format!(
+                    "fault {} at {t:.3} s, {}",
+                    run.outcome.metrics.fault,
+                    scheme_title(run.spec.scheme())
+                ),
+                points: vec![(t, lo), (t, hi)],
+                color: "#d00",
+                dashed: true,
+            });
+        }
         position.series.push(Series {
             label: "reference".into(),
             points: first
@@ -83,6 +106,13 @@ pub(super) fn figures(runs: &[&RunResult], kind: Figures) -> String {
             y_range: Some((-error_limit, error_limit)),
             ..Plot::default()
         };
+        if !label.is_empty() {
+            html.push_str(&super::describe(first).replacen(
+                "<p class=\"cfg\">",
+                &format!("<p class=\"cfg\"><b>{}</b>: ", super::escape(&label)),
+                1,
+            ));
+        }
         html.push_str("<div class=\"figs\">");
         html.push_str(&position.to_svg(w, h));
         html.push_str(&error.to_svg(w, h));
