@@ -7,7 +7,8 @@
 //!   holding (a stuck valve may keep its chamber's pressure: the lock then holds the rod);
 //! - `max_excursion_mm`: the largest |x - x(start)| from the fault's start on (true position);
 //! - `max_pressure_pa`: the highest chamber pressure of the run;
-//! - `safe`: detected, in the safe state by the end, the pressure never above the maximum, and
+//! - `detected_as`: the fault code the supervisor latched (`none` if it detected nothing);
+//! - `safe` (1 or 0): detected, in the safe state by the end, the pressure never above the maximum, and
 //!   the piston never at a hard stop (x below -0.05 mm or above the stroke).
 
 use crate::campaign::{RunResult, RunSpec};
@@ -17,6 +18,7 @@ use serde::Serialize;
 /// The columns of a faults `results.csv`.
 pub const CSV_COLUMNS: &[&str] = &[
     "fault",
+    "detected_as",
     "detected_after_ms",
     "safe_state_after_ms",
     "max_excursion_mm",
@@ -117,10 +119,11 @@ pub fn csv_row(o: &FaultOutcome) -> Vec<String> {
     };
     vec![
         o.fault.clone(),
+        o.code.clone(),
         cell(o.detected_after_ms),
         cell(o.safe_state_after_ms),
         format!("{}", o.max_excursion_mm),
         format!("{}", o.max_pressure_pa),
-        o.safe.to_string(),
+        u8::from(o.safe).to_string(),
     ]
 }

@@ -38,19 +38,70 @@ pub const CSV_COLUMNS: &[&str] = &[
     "settling_time_2pct_s",
     "max_pressure_pa",
     "final_abs_error_mm",
+    "fault",
+    "fault_time_s",
 ];
+
+/// Matrix keys that already have a column of their own in `results.csv`.
+const KEYS_WITH_A_COLUMN: &[&str] = &[
+    "controller.scheme",
+    "trajectory.target_mm",
+    "plant.added_mass_kg",
+    "plant.damper_ns_per_m",
+    "controller.model_mass_kg",
+    "controller.model_viscous_friction_ns_per_m",
+    "run.control",
+    "run.seed",
+    "plant.valve",
+    "plant.valve_dead_time_s",
+];
+
+/// The swept keys of `runs` that get a column of their own after [`CSV_COLUMNS`]: every
+/// matrix key (dotted, as in the campaign file) without a fixed column, in order of first
+/// appearance.
+pub fn swept_keys<'a>(runs: impl IntoIterator<Item = &'a RunSpec>) -> Vec<String> {
+    let mut keys: Vec<String> = Vec::new();
+    for run in runs {
+        for (key, _) in &run.point {
+            if !KEYS_WITH_A_COLUMN.contains(&key.as_str()) && !keys.contains(key) {
+                keys.push(key.clone());
+            }
+        }
+    }
+    keys
+}
+
+/// The header of `results.csv`: [`CSV_COLUMNS`], then the swept keys.
+pub fn csv_header(swept: &[String]) -> Vec<String> {
+    CSV_COLUMNS
+        .iter()
+        .map(|c| c.to_string())
+        .chain(swept.iter().cloned())
+        .collect()
+}
+
+/// A matrix value as a CSV cell: numbers as written, booleans as 0/1, strings as they are.
+fn point_cell(value: &toml::Value) -> String {
+    match value {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Float(f) => format!("{f}"),
+        toml::Value::Integer(i) => format!("{i}"),
+        toml::Value::Boolean(b) => u8::from(*b).to_string(),
+        other => other.to_string(),
+    }
+}
 
 fn cell(value: Option<f64>) -> String {
     value.map_or_else(String::new, |v| format!("{v}"))
 }
 
-/// One row of `results.csv` for a run.
-pub fn csv_row(result: &RunResult) -> Vec<String> {
-    csv_row_of(&result.spec, &result.outcome.metrics)
+/// One row of `results.csv` for a run, with the campaign's `swept` keys.
+pub fn csv_row(result: &RunResult, swept: &[String]) -> Vec<String> {
+    csv_row_of(&result.spec, &result.outcome.metrics, swept)
 }
 
 /// One row of `results.csv` from a run's spec and metrics.
-pub fn csv_row_of(spec: &RunSpec, m: &Metrics) -> Vec<String> {
+pub fn csv_row_of(spec: &RunSpec, m: &Metrics, swept: &[String]) -> Vec<String> {
     let c = &spec.config;
     let e = &spec.experiment;
     let target = match c.trajectory.kind {
@@ -85,15 +136,26 @@ pub fn csv_row_of(spec: &RunSpec, m: &Metrics) -> Vec<String> {
         cell(m.settling_time_2pct_s),
         cell(Some(m.max_pressure_pa)),
         cell(Some(m.final_abs_error_mm)),
+        m.fault.clone(),
+        cell(m.fault_time_s),
     ]
+    .into_iter()
+    .chain(swept.iter().map(|key| {
+        spec.point
+            .iter()
+            .find(|(k, _)| k == key)
+            .map_or_else(String::new, |(_, v)| point_cell(v))
+    }))
+    .collect()
 }
 
 /// `results.csv` as bytes.
 pub fn to_csv(results: &[RunResult]) -> Result<Vec<u8>, csv::Error> {
+    let swept = swept_keys(results.iter().map(|r| &r.spec));
     let mut writer = csv::Writer::from_writer(Vec::new());
-    writer.write_record(CSV_COLUMNS)?;
+    writer.write_record(csv_header(&swept))?;
     for result in results {
-        writer.write_record(csv_row(result))?;
+        writer.write_record(csv_row(result, &swept))?;
     }
     writer.into_inner().map_err(|e| e.into_error().into())
 }
@@ -322,6 +384,7 @@ pub struct ResultsWriter {
     json: std::io::BufWriter<std::fs::File>,
     dir: std::path::PathBuf,
     runs: usize,
+    swept: Vec<String>,
 }
 
 impl ResultsWriter {
@@ -334,9 +397,13 @@ impl ResultsWriter {
                 .map_err(|e| write_error(&path, e))
         };
         let mut csv = csv::Writer::from_writer(open("results.csv")?);
+        let swept = swept_keys(&campaign.runs);
         let columns = match campaign.results {
-            crate::campaign::ResultsKind::Faults => crate::faults::CSV_COLUMNS,
-            crate::campaign::ResultsKind::Metrics => CSV_COLUMNS,
+            crate::campaign::ResultsKind::Faults => crate::faults::CSV_COLUMNS
+                .iter()
+                .map(|c| c.to_string())
+                .collect(),
+            crate::campaign::ResultsKind::Metrics => csv_header(&swept),
         };
         csv.write_record(columns)
             .map_err(|e| write_error(&dir.join("results.csv"), e))?;
@@ -349,6 +416,7 @@ impl ResultsWriter {
             json,
             dir: dir.to_path_buf(),
             runs: 0,
+            swept,
         })
     }
 
@@ -363,7 +431,7 @@ impl ResultsWriter {
         let csv_path = self.dir.join("results.csv");
         let row = match fault {
             Some(o) => crate::faults::csv_row(o),
-            None => csv_row_of(spec, metrics),
+            None => csv_row_of(spec, metrics, &self.swept),
         };
         self.csv
             .write_record(row)

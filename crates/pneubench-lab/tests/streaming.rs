@@ -132,3 +132,35 @@ fn an_empty_comparison_list_and_a_cancelled_run_are_handled() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn swept_keys_are_columns_and_flags_are_numbers() {
+    let text = "name = \"sweep\"\n[[cases]]\nname = \"a\"\nconfig = { run = { duration_s = 0.2 } }\n\
+                [cases.matrix]\n\"controller.k\" = [50.0, 108.0]\n\"controller.scheme\" = [\"smc1\"]\n\
+                [[cases]]\nname = \"b\"\nconfig = { run = { duration_s = 0.2 } }\n\
+                [cases.matrix]\n\"lock.present\" = [true, false]\n";
+    let campaign = Campaign::from_toml_str(text, "<sweep>").unwrap();
+    let results = campaign.run(None, &|| {}).unwrap();
+    let bytes = pneubench_lab::results::to_csv(&results).unwrap();
+    let mut reader = csv::Reader::from_reader(bytes.as_slice());
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    let tail: Vec<&str> = header
+        .iter()
+        .rev()
+        .take(4)
+        .rev()
+        .map(String::as_str)
+        .collect();
+    assert_eq!(
+        tail,
+        ["fault", "fault_time_s", "controller.k", "lock.present"]
+    );
+    let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+    let column = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let cells: Vec<(&str, &str)> = rows
+        .iter()
+        .map(|r| (&r[column("controller.k")], &r[column("lock.present")]))
+        .collect();
+    assert_eq!(cells, [("50", ""), ("108", ""), ("", "1"), ("", "0")]);
+    assert!(rows.iter().all(|r| &r[column("fault")] == "none"));
+}

@@ -8,11 +8,24 @@
 //! (true chamber pressures), `p1_sensor_pa`/`p2_sensor_pa` and `load_cell_n` (sensor readings),
 //! `valve1_v`/`valve2_v` (servo-board output voltages), `stuck` (held by static friction) and
 //! `saturated` (the force asked for more than the maximum pressure), `lock_engaged` (the lock
-//! holds the rod) and `fault_code` (the supervisor's latched fault, 0 for none).
+//! holds the rod) and `fault_code` (the supervisor's latched fault, 0 for none). Flags are
+//! written `0`/`1` (numbers for MATLAB's `readtable` and numpy); `true`/`false` are read too.
 //! The row at time t shows the state at t and the command computed from it.
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// A flag read as `0`/`1` or `true`/`false`.
+fn flag<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<bool, D::Error> {
+    let text = <std::borrow::Cow<'de, str>>::deserialize(deserializer)?;
+    match text.as_ref() {
+        "1" | "true" => Ok(true),
+        "0" | "false" => Ok(false),
+        other => Err(serde::de::Error::custom(format!(
+            "expected 0, 1, true or false, found `{other}`"
+        ))),
+    }
+}
 
 /// One control period.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -58,10 +71,13 @@ pub struct TraceRow {
     /// Valve 2 board voltage, V.
     pub valve2_v: f64,
     /// Held by static friction.
+    #[serde(deserialize_with = "flag")]
     pub stuck: bool,
     /// Pressure limit reached.
+    #[serde(deserialize_with = "flag")]
     pub saturated: bool,
     /// The lock holds the rod.
+    #[serde(deserialize_with = "flag")]
     pub lock_engaged: bool,
     /// Latched fault code (0 none; see the supervisor's codes).
     pub fault_code: u8,
@@ -134,13 +150,14 @@ impl Trace {
         std::fs::write(path, self.to_csv_bytes()).map_err(|e| wrap(e.into()))
     }
 
-    /// Writes the trace as CSV to any writer.
+    /// Writes the trace as CSV to any writer (the bytes of [`Trace::to_csv_bytes`]).
     pub fn write_to<W: std::io::Write>(
         &self,
         writer: &mut csv::Writer<W>,
     ) -> Result<(), csv::Error> {
-        for row in &self.rows {
-            writer.serialize(row)?;
+        let bytes = self.to_csv_bytes();
+        for line in bytes.split(|b| *b == b'\n').filter(|l| !l.is_empty()) {
+            writer.write_record(line.split(|b| *b == b','))?;
         }
         Ok(())
     }
@@ -190,8 +207,8 @@ pub const CSV_COLUMNS: [&str; 24] = [
 
 impl Trace {
     /// `trace.csv` as bytes, formatted directly (shortest round-trip floats by `ryu`, integers
-    /// by `itoa`): the same bytes as [`Trace::write_to`] through serde and `csv`, in about a
-    /// third of the time. Nothing in a trace needs CSV quoting (numbers and `true`/`false`).
+    /// by `itoa`, flags as `0`/`1`): the bytes serde and `csv` would write (with flags as
+    /// numbers), in about a third of the time. Nothing in a trace needs CSV quoting.
     pub fn to_csv_bytes(&self) -> Vec<u8> {
         let mut out = Vec::with_capacity(64 + self.rows.len() * 24 * 12);
         self.append_csv(&mut out);
@@ -236,7 +253,7 @@ impl Trace {
                 out.extend_from_slice(float.format(v).as_bytes());
             }
             for b in [r.stuck, r.saturated, r.lock_engaged] {
-                out.extend_from_slice(if b { b",true" } else { b",false" });
+                out.extend_from_slice(if b { b",1" } else { b",0" });
             }
             out.push(b',');
             out.extend_from_slice(int.format(r.fault_code).as_bytes());
@@ -309,13 +326,50 @@ mod tests {
     fn direct_csv_is_byte_identical_to_the_serde_writer() {
         let trace = Trace { rows: rows() };
         let mut writer = csv_writer(Vec::new());
-        trace.write_to(&mut writer).unwrap();
-        let serde_bytes = writer.into_inner().unwrap();
-        assert_eq!(
-            String::from_utf8(trace.to_csv_bytes()).unwrap(),
-            String::from_utf8(serde_bytes).unwrap()
-        );
+        for row in &trace.rows {
+            writer.serialize(row).unwrap();
+        }
+        let serde_text = String::from_utf8(writer.into_inner().unwrap())
+            .unwrap()
+            .replace(",true", ",1")
+            .replace(",false", ",0");
+        assert_eq!(String::from_utf8(trace.to_csv_bytes()).unwrap(), serde_text);
+        let mut through = csv_writer(Vec::new());
+        trace.write_to(&mut through).unwrap();
+        assert_eq!(through.into_inner().unwrap(), trace.to_csv_bytes());
         assert!(Trace::default().to_csv_bytes().is_empty());
+    }
+
+    #[test]
+    fn old_true_false_flags_are_still_read() {
+        let path = std::env::temp_dir().join(format!("pneubench-flags-{}.csv", std::process::id()));
+        let trace = Trace { rows: rows() };
+        let text = String::from_utf8(trace.to_csv_bytes()).unwrap();
+        let old: String = text
+            .lines()
+            .map(|l| {
+                let mut cells: Vec<&str> = l.split(',').collect();
+                for c in cells.iter_mut().skip(20).take(3) {
+                    *c = match *c {
+                        "1" => "true",
+                        "0" => "false",
+                        other => other,
+                    };
+                }
+                cells.join(",") + "\n"
+            })
+            .collect();
+        std::fs::write(&path, old).unwrap();
+        let back = Trace::read_csv(&path).unwrap();
+        let _ = std::fs::remove_file(&path);
+        assert!(
+            back.rows
+                .iter()
+                .zip(&trace.rows)
+                .all(|(a, b)| a.stuck == b.stuck
+                    && a.saturated == b.saturated
+                    && a.lock_engaged == b.lock_engaged)
+        );
     }
 
     #[test]
@@ -332,8 +386,20 @@ mod tests {
                 |r: &TraceRow| [r.t_s, r.x_m, r.error_m, r.u_n, r.valve2_v].map(f64::to_bits);
             assert_eq!(bits(a), bits(b));
             assert_eq!(
-                (a.encoder_counts, a.fault_code, a.stuck),
-                (b.encoder_counts, b.fault_code, b.stuck)
+                (
+                    a.encoder_counts,
+                    a.fault_code,
+                    a.stuck,
+                    a.saturated,
+                    a.lock_engaged
+                ),
+                (
+                    b.encoder_counts,
+                    b.fault_code,
+                    b.stuck,
+                    b.saturated,
+                    b.lock_engaged
+                )
             );
         }
     }
