@@ -1,5 +1,5 @@
 //! `cargo bench -p pneubench-bench`: one law step per scheme, one plant step per fidelity,
-//! whole runs, and the thesis campaign.
+//! whole runs, trace formatting, and the thesis campaign.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use pneubench_bench::{NOMINAL_CONTINUOUS_2S, REALISTIC_2S, experiment};
@@ -66,6 +66,24 @@ fn runs(c: &mut Criterion) {
     group.bench_function("continuous_ideal", |b| {
         b.iter(|| black_box(nominal.simulate()))
     });
+    group.finish();
+}
+
+/// Formatting one realistic 2 s trace (2001 rows x 24 columns) as CSV: through serde and
+/// `csv` (the writer before), and directly with `ryu`/`itoa` (`Trace::to_csv_bytes`).
+fn trace_csv(c: &mut Criterion) {
+    let mut group = c.benchmark_group("trace_csv_2001_rows");
+    let trace = experiment(REALISTIC_2S).simulate().trace;
+    group.bench_function("serde_csv", |b| {
+        b.iter(|| {
+            let mut writer = csv::Writer::from_writer(Vec::with_capacity(600_000));
+            for row in &trace.rows {
+                writer.serialize(row).unwrap();
+            }
+            black_box(writer.into_inner().unwrap())
+        })
+    });
+    group.bench_function("direct_ryu", |b| b.iter(|| black_box(trace.to_csv_bytes())));
     group.finish();
 }
 
@@ -165,5 +183,5 @@ fn protocol(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, law_step, plant_step, runs, campaign, protocol);
+criterion_group!(benches, law_step, plant_step, runs, trace_csv, campaign, protocol);
 criterion_main!(benches);
