@@ -183,5 +183,7 @@ fn protocol(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, law_step, plant_step, runs, trace_csv, campaign, protocol);
+criterion_group!(
+    benches, law_step, plant_step, runs, trace_csv, campaign, protocol
+);
 criterion_main!(benches);
