@@ -147,8 +147,9 @@ fn an_interrupted_campaign_never_reads_as_complete() {
         });
         let child = campaign_command(file, &out).spawn().unwrap();
         std::thread::sleep(Duration::from_millis(delay));
-        let _ = Command::new("kill")
-            .args(["-INT", &child.id().to_string()])
+        // The shell's own `kill`: no procps needed.
+        let _ = Command::new("sh")
+            .args(["-c", &format!("kill -INT {}", child.id())])
             .status();
         let output = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&output.stderr);
