@@ -38,9 +38,17 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if !matches!(cli.command, Command::Board(_))
-        && let Err(error) = output::install_signal_handler()
-    {
+    // The commands that write output sets stop cleanly on SIGINT/SIGTERM; the others (the
+    // board, servers) install their own handler.
+    let writes_output = matches!(
+        cli.command,
+        Command::Simulate(_)
+            | Command::Campaign(_)
+            | Command::Host(_)
+            | Command::Identify(_)
+            | Command::Tune(_)
+    );
+    if writes_output && let Err(error) = output::install_signal_handler() {
         eprintln!("error: {error:#}");
         return ExitCode::FAILURE;
     }

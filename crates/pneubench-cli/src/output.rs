@@ -119,6 +119,20 @@ fn remove_with_retries(path: &Path) {
     }
 }
 
+/// Writes one file that is not part of an output set through a unique temporary name and a
+/// rename, so a failure never leaves a half-written file in place of a good one.
+#[allow(dead_code)] // for subcommands that write a single file outside a set
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let (parent, name) = split(path)?;
+    let temporary = parent.join(format!(".{name}.pneubench-{}.partial", nonce()));
+    std::fs::write(&temporary, bytes)
+        .with_context(|| format!("cannot write {}", temporary.display()))?;
+    std::fs::rename(&temporary, path).with_context(|| {
+        let _ = std::fs::remove_file(&temporary);
+        format!("cannot move {} to {}", temporary.display(), path.display())
+    })
+}
+
 /// Creates a directory and its parents.
 pub fn create_dir(dir: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(dir)
