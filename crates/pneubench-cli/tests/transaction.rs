@@ -362,3 +362,47 @@ fn a_campaign_without_traces_writes_no_trace_and_the_same_results() {
     assert!(html.contains("<svg"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_run_that_trips_a_fault_names_it_on_the_terminal_and_in_metrics() {
+    let dir = scratch("fault");
+    let config = dir.join("f.toml");
+    std::fs::write(
+        &config,
+        "[plant]\nvalve = \"fopdt\"\nvalve_dead_time_s = 0.03\n[trajectory]\ntarget_mm = 100.0\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let output = pneubench(&[
+        "simulate",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(output.status.success());
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        stdout.contains("FAULT stroke_limit at ") && stdout.contains("vented both valves"),
+        "{stdout}"
+    );
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(metrics["fault"], "stroke_limit");
+    let t = metrics["fault_time_s"].as_f64().expect("a fault time");
+    assert!(t > 0.0 && t < 2.0, "{t}");
+    // Without a fault: named `none`, no time.
+    std::fs::write(&config, "[run]\nduration_s = 0.3\n").unwrap();
+    let output = pneubench(&[
+        "simulate",
+        config.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--format",
+        "json",
+    ]);
+    let metrics: serde_json::Value =
+        serde_json::from_str(String::from_utf8_lossy(&output.stdout).trim()).unwrap();
+    assert_eq!(metrics["fault"], "none");
+    assert!(metrics["fault_time_s"].is_null());
+    let _ = std::fs::remove_dir_all(&dir);
+}
