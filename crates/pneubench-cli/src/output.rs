@@ -262,6 +262,36 @@ fn same_file(_file: &File, path: &Path) -> bool {
     path.exists()
 }
 
+/// Whether `target` holds a previous output that the new one may replace; an error if it holds
+/// anything else.
+fn previous(target: &Path, kind: Kind) -> anyhow::Result<bool> {
+    Ok(match (kind, std::fs::symlink_metadata(target)) {
+        (_, Err(_)) => false,
+        (Kind::Dir, Ok(meta)) if meta.is_dir() => {
+            let empty = std::fs::read_dir(target)
+                .with_context(|| format!("--out {}: cannot read it", target.display()))?
+                .next()
+                .is_none();
+            if !empty && !is_pneubench_output(target) {
+                anyhow::bail!(
+                    "--out {}: the directory exists and holds files that are not a complete \
+                         pneubench output (no {MANIFEST}); choose a new directory, or empty or \
+                         remove it",
+                    target.display()
+                );
+            }
+            !empty
+        }
+        (Kind::Dir, Ok(_)) => {
+            anyhow::bail!("--out {}: exists and is not a directory", target.display())
+        }
+        (Kind::File, Ok(meta)) if meta.is_file() => true,
+        (Kind::File, Ok(_)) => {
+            anyhow::bail!("--out {}: exists and is not a file", target.display())
+        }
+    })
+}
+
 fn nonce() -> String {
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -294,54 +324,40 @@ impl Transaction {
                 parent.display()
             )
         })?;
+        // Held from the lock to the registration, so a signal never misses a lock file.
+        let mut active = ACTIVE.lock().unwrap_or_else(|p| p.into_inner());
         let lock = take_lock(&parent, &name, target)?;
-        let had_previous = match (kind, std::fs::symlink_metadata(target)) {
-            (_, Err(_)) => false,
-            (Kind::Dir, Ok(meta)) if meta.is_dir() => {
-                let empty = std::fs::read_dir(target)
-                    .with_context(|| format!("--out {}: cannot read it", target.display()))?
-                    .next()
-                    .is_none();
-                if !empty && !is_pneubench_output(target) {
-                    anyhow::bail!(
-                        "--out {}: the directory exists and holds files that are not a complete \
-                         pneubench output (no {MANIFEST}); choose a new directory, or empty or \
-                         remove it",
-                        target.display()
-                    );
-                }
-                !empty
-            }
-            (Kind::Dir, Ok(_)) => {
-                anyhow::bail!("--out {}: exists and is not a directory", target.display())
-            }
-            (Kind::File, Ok(meta)) if meta.is_file() => true,
-            (Kind::File, Ok(_)) => {
-                anyhow::bail!("--out {}: exists and is not a file", target.display())
+        let had_previous = match previous(target, kind) {
+            Ok(had) => had,
+            Err(e) => {
+                // Refused: take the lock file away again (we hold it, so no one else uses it).
+                let _ = std::fs::remove_file(&lock.1);
+                return Err(e);
             }
         };
         let staging = parent.join(format!(".{name}.pneubench-{}.partial", nonce()));
         let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
+        if kind == Kind::Dir
+            && let Err(e) = std::fs::create_dir(&staging)
         {
-            let mut active = ACTIVE.lock().unwrap_or_else(|p| p.into_inner());
-            if kind == Kind::Dir {
-                std::fs::create_dir(&staging).with_context(|| {
-                    format!(
-                        "--out {}: cannot create {}",
-                        target.display(),
-                        staging.display()
-                    )
-                })?;
-            }
-            active.push(Registered {
-                id,
-                target: target.to_path_buf(),
-                staging: staging.clone(),
-                lock_path: lock.1.clone(),
-                had_previous,
-                committed: false,
+            let _ = std::fs::remove_file(&lock.1);
+            return Err(e).with_context(|| {
+                format!(
+                    "--out {}: cannot create {}",
+                    target.display(),
+                    staging.display()
+                )
             });
         }
+        active.push(Registered {
+            id,
+            target: target.to_path_buf(),
+            staging: staging.clone(),
+            lock_path: lock.1.clone(),
+            had_previous,
+            committed: false,
+        });
+        drop(active);
         Ok(Self {
             id,
             kind,

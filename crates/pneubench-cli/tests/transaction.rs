@@ -1,5 +1,5 @@
-//! Output sets as transactions, end to end on the built binary: an interrupted campaign never
-//! leaves a directory that reads as complete, two writers to one `--out` never both succeed,
+//! Output sets as transactions, end to end on the built binary: an interrupted campaign (SIGINT,
+//! and SIGTERM on every fourth try) never leaves a directory that reads as complete, two writers to one `--out` never both succeed,
 //! `--out` is checked before any run, and `--trace none` writes no trace.
 
 mod common;
@@ -147,9 +147,10 @@ fn an_interrupted_campaign_never_reads_as_complete() {
         });
         let child = campaign_command(file, &out).spawn().unwrap();
         std::thread::sleep(Duration::from_millis(delay));
-        // The shell's own `kill`: no procps needed.
+        // The shell's own `kill`: no procps needed. Every fourth try is a SIGTERM.
+        let signal = if i % 4 == 3 { "TERM" } else { "INT" };
         let _ = Command::new("sh")
-            .args(["-c", &format!("kill -INT {}", child.id())])
+            .args(["-c", &format!("kill -{signal} {}", child.id())])
             .status();
         let output = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&output.stderr);
@@ -173,8 +174,12 @@ fn an_interrupted_campaign_never_reads_as_complete() {
                     old_manifest.as_ref(),
                     "try {i}: a mixed set"
                 );
+                // Said what was kept, unless the signal came before the handler (then the
+                // default action ended the process) or before the new set was started.
                 assert!(
-                    stderr.contains("previous complete output"),
+                    output.status.code().is_none()
+                        || stderr.contains("previous complete output")
+                        || stderr.contains("before any output was started"),
                     "try {i}: {stderr}"
                 );
                 outcomes[1] += 1;
@@ -208,13 +213,28 @@ fn an_interrupted_campaign_never_reads_as_complete() {
 #[test]
 fn two_writers_to_one_out_never_both_succeed() {
     let dir = scratch("concurrent");
+    // 300 runs of 2 s, long enough (tenths of a second) that the second writer starts while
+    // the first still writes.
     let file = dir.join("c.toml");
-    std::fs::write(&file, CAMPAIGN).unwrap();
+    std::fs::write(
+        &file,
+        "name = \"long\"\n[[cases]]\nname = \"steps\"\n[cases.matrix]\n\
+         \"plant.added_mass_kg\" = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]\n\
+         \"trajectory.target_mm\" = [5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0]\n\
+         \"controller.scheme\" = [\"smc1\", \"smc2\", \"smc3\"]\n",
+    )
+    .unwrap();
     let file = file.to_str().unwrap();
-    for i in 0..4 {
+    for i in 0..3 {
         let out = dir.join(format!("out{i}"));
-        let a = campaign_command(file, &out).spawn().unwrap();
-        let b = campaign_command(file, &out).spawn().unwrap();
+        let spawn = || {
+            campaign_command(file, &out)
+                .args(["--trace", "none"])
+                .spawn()
+                .unwrap()
+        };
+        let a = spawn();
+        let b = spawn();
         let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
         let ok = [a.status.success(), b.status.success()];
         assert!(
@@ -253,6 +273,10 @@ fn out_is_checked_before_anything_runs() {
     assert_eq!(
         std::fs::read_to_string(theirs.join("notes.txt")).unwrap(),
         "mine"
+    );
+    assert!(
+        !dir.join(".theirs.lock").exists(),
+        "a refused --out leaves no lock file"
     );
     // A file where a directory should be.
     let output = pneubench(&[
