@@ -167,19 +167,33 @@ fn print_summary(campaign: &Campaign, kept: &Kept) {
     let all = comparisons_with(campaign, &|i| kept.metrics(i));
     if campaign.tables.is_empty() {
         println!(
-            "{:<44} {:>10} {:>10} {:>9} {:>9}",
+            "{:<44} {:>10} {:>10} {:>9} {:>9}  fault",
             "run", "t_band_s", "over_mm", "sse_mm", "rms_mm"
         );
         for r in kept.runs.values() {
             let m = &r.outcome.metrics;
+            let late = if pneubench_lab::report::entered_late(m) {
+                "+"
+            } else {
+                ""
+            };
             println!(
-                "{:<44} {:>10} {:>10} {:>9} {:>9.4}",
+                "{:<44} {:>10} {:>10} {:>9} {:>9.4}  {}",
                 r.spec.id,
-                show(m.time_to_band_s),
+                format!("{}{late}", show(m.time_to_band_s)),
                 m.overshoot_mm.map_or("-".into(), |v| format!("{v:.4}")),
                 m.sse_mm.map_or("-".into(), |v| format!("{v:.4}")),
-                m.rms_error_mm
+                m.rms_error_mm,
+                m.fault_time_s
+                    .map_or(String::new(), |t| format!("{} at {t:.3} s", m.fault))
             );
+        }
+        if kept
+            .runs
+            .values()
+            .any(|r| pneubench_lab::report::entered_late(&r.outcome.metrics))
+        {
+            println!("(+: entered the band only in the last 5 % of the run)");
         }
         if kept.runs.len() < campaign.runs.len() {
             println!(

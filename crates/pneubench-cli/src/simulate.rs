@@ -77,9 +77,14 @@ fn print_text(config: &Config, m: &Metrics, out: &std::path::Path, trace: TraceA
         );
     }
     println!(
-        "  time_to_band_s     {}  (|error| <= {} mm from then on)",
+        "  time_to_band_s     {}  (|error| <= {} mm from then on){}",
         show(m.time_to_band_s, "s", 3),
-        m.band_mm
+        m.band_mm,
+        if pneubench_lab::report::entered_late(m) {
+            "; entered the band only in the last 5 % of the run: a longer run would tell"
+        } else {
+            ""
+        }
     );
     println!("  overshoot_mm       {}", show(m.overshoot_mm, "mm", 4));
     println!("  ss_position_mm     {}", show(m.ss_position_mm, "mm", 4));
