@@ -1,11 +1,13 @@
 //! `pneubench campaign NAME|FILE.toml --out DIR`, or `pneubench campaign NAME --dump [FILE]`
 //! to write a built-in campaign as a file to start from.
 
-use crate::output::{create_dir, write_atomically};
+use crate::output::{CANCELLED, Transaction, create_dir};
 use anyhow::Context;
 use pneubench_lab::campaign::ResultsKind;
-use pneubench_lab::report::{ReportInfo, render, utc_now};
-use pneubench_lab::results::{Quantity, comparisons, to_csv, to_json};
+use pneubench_lab::faults::FaultOutcome;
+use pneubench_lab::report::{Kept, MAX_TABLE_RUNS, ReportInfo, render_kept, selection, utc_now};
+use pneubench_lab::results::{Quantity, ResultsWriter, comparisons_with};
+use pneubench_lab::runner::{RunOptions, TraceOutput};
 use pneubench_lab::{Campaign, RunResult};
 use pneubench_sim::config::SchemeName;
 use std::io::IsTerminal;
@@ -17,7 +19,7 @@ use std::time::Instant;
 pub struct Args {
     /// A built-in campaign (`thesis`, `faults`, `tune_chapter_5`) or a campaign file (TOML).
     campaign: String,
-    /// Output directory: results.csv, results.json, report.html, runs/*.csv.
+    /// Output directory: results.csv, results.json, report.html, runs/*.csv, manifest.json.
     #[arg(long, required_unless_present = "dump")]
     out: Option<PathBuf>,
     /// Write the built-in campaign's file to FILE [default: NAME.toml] instead of running it
@@ -27,6 +29,19 @@ pub struct Args {
     /// Worker threads [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
+    /// Per-run traces: `csv` writes runs/<id>.csv for every run; `none` writes none (the
+    /// report still draws the runs it shows).
+    #[arg(long, value_enum, default_value = "csv")]
+    trace: TraceArg,
+}
+
+/// Whether to write traces.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TraceArg {
+    /// No trace file.
+    None,
+    /// CSV trace files.
+    Csv,
 }
 
 /// Runs `campaign`.
@@ -41,13 +56,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let campaign = Campaign::load(&args.campaign)?;
     if let Some(threads) = args.threads {
         anyhow::ensure!(threads > 0, "--threads must be at least 1");
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build_global()
-            .context("cannot start the worker threads")?;
     }
-    let runs_dir = out.join("runs");
-    create_dir(&runs_dir)?;
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let transaction = Transaction::dir(&out)?;
+    let staging = transaction.path().to_path_buf();
+    let trace = match args.trace {
+        TraceArg::None => TraceOutput::None,
+        TraceArg::Csv => {
+            create_dir(&staging.join("runs"))?;
+            TraceOutput::Csv
+        }
+    };
+    let runs_dir = staging.join("runs");
 
     let bar = if std::io::stdout().is_terminal() {
         let bar = indicatif::ProgressBar::new(campaign.runs.len() as u64);
@@ -59,20 +81,42 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let results = campaign.run(Some(&runs_dir), &|| bar.inc(1))?;
-    bar.finish_and_clear();
-
-    let faults = campaign.results == ResultsKind::Faults;
-    let csv = if faults {
-        pneubench_lab::faults::to_csv(&results)?
-    } else {
-        to_csv(&results)?
+    let chosen = selection(&campaign);
+    let mut kept = Kept::new(&campaign);
+    let mut writer = ResultsWriter::create(&staging, &campaign)?;
+    let keep_trace = |i: usize| chosen.traces.contains(&i);
+    let options = RunOptions {
+        traces: Some((&runs_dir, trace)),
+        keep_trace: &keep_trace,
+        cancel: &CANCELLED,
+        threads,
+        progress: &|| bar.inc(1),
     };
-    write_atomically(&out.join("results.csv"), &csv)?;
-    write_atomically(
-        &out.join("results.json"),
-        (to_json(&campaign, &results)? + "\n").as_bytes(),
-    )?;
+    campaign.run_streaming(&options, |finished| {
+        writer.push(
+            finished.spec,
+            &finished.outcome.metrics,
+            finished.fault.as_ref(),
+        )?;
+        kept.observe(finished.spec, &finished.outcome.metrics);
+        if let Some(fault) = finished.fault
+            && kept.faults.len() < MAX_TABLE_RUNS
+        {
+            kept.faults.push(fault);
+        }
+        if chosen.metrics.contains(&finished.index) {
+            kept.runs.insert(
+                finished.index,
+                RunResult {
+                    spec: finished.spec.clone(),
+                    outcome: finished.outcome,
+                },
+            );
+        }
+        Ok(())
+    })?;
+    bar.finish_and_clear();
+    writer.finish(&comparisons_with(&campaign, &|i| kept.metrics(i)))?;
     let info = ReportInfo {
         command: format!(
             "pneubench campaign {} --out {}",
@@ -81,21 +125,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ),
         date: utc_now(),
     };
-    write_atomically(
-        &out.join("report.html"),
-        render(&campaign, &results, &info).as_bytes(),
+    transaction.write(
+        "report.html",
+        render_kept(&campaign, &kept, &info).as_bytes(),
     )?;
+    transaction.commit()?;
 
-    if faults {
-        print_faults(&results);
+    if campaign.results == ResultsKind::Faults {
+        print_faults(&kept.faults);
     } else {
-        print_summary(&campaign, &results);
+        print_summary(&campaign, &kept);
     }
     println!(
-        "{} runs in {:.2} s; wrote {}/results.csv, results.json, report.html, runs/",
-        results.len(),
+        "{} runs in {:.2} s; wrote {}/results.csv, results.json, report.html, {}manifest.json",
+        campaign.runs.len(),
         started.elapsed().as_secs_f64(),
-        out.display()
+        out.display(),
+        if trace == TraceOutput::Csv {
+            "runs/, "
+        } else {
+            ""
+        }
     );
     Ok(())
 }
@@ -138,13 +188,12 @@ fn dump_builtin(name: &str, path: &std::path::Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn print_faults(results: &[RunResult]) {
+fn print_faults(outcomes: &[FaultOutcome]) {
     println!(
         "{:<30} {:<20} {:>12} {:>14} {:>14} {:>12} {:>5}",
         "fault", "detected as", "detected ms", "safe state ms", "excursion mm", "max kPa", "safe"
     );
-    for result in results {
-        let o = pneubench_lab::faults::outcome(result);
+    for o in outcomes {
         let ms = |v: Option<f64>| v.map_or("never".to_string(), |v| format!("{v:.0}"));
         println!(
             "{:<30} {:<20} {:>12} {:>14} {:>14.3} {:>12.0} {:>5}",
@@ -163,23 +212,43 @@ fn show(value: Option<f64>) -> String {
     value.map_or_else(|| "none".to_string(), |v| format!("{v:.3}"))
 }
 
-fn print_summary(campaign: &Campaign, results: &[RunResult]) {
+fn print_summary(campaign: &Campaign, kept: &Kept) {
     let schemes = [SchemeName::Smc1, SchemeName::Smc2, SchemeName::Smc3];
-    let all = comparisons(campaign, results);
+    let all = comparisons_with(campaign, &|i| kept.metrics(i));
     if campaign.tables.is_empty() {
         println!(
-            "{:<44} {:>10} {:>10} {:>9} {:>9}",
+            "{:<44} {:>10} {:>10} {:>9} {:>9}  fault",
             "run", "t_band_s", "over_mm", "sse_mm", "rms_mm"
         );
-        for r in results {
+        for r in kept.runs.values() {
             let m = &r.outcome.metrics;
+            let late = if pneubench_lab::report::entered_late(m) {
+                "+"
+            } else {
+                ""
+            };
             println!(
-                "{:<44} {:>10} {:>10} {:>9} {:>9.4}",
+                "{:<44} {:>10} {:>10} {:>9} {:>9.4}  {}",
                 r.spec.id,
-                show(m.time_to_band_s),
+                format!("{}{late}", show(m.time_to_band_s)),
                 m.overshoot_mm.map_or("-".into(), |v| format!("{v:.4}")),
                 m.sse_mm.map_or("-".into(), |v| format!("{v:.4}")),
-                m.rms_error_mm
+                m.rms_error_mm,
+                m.fault_time_s
+                    .map_or(String::new(), |t| format!("{} at {t:.3} s", m.fault))
+            );
+        }
+        if kept
+            .runs
+            .values()
+            .any(|r| pneubench_lab::report::entered_late(&r.outcome.metrics))
+        {
+            println!("(+: entered the band only in the last 5 % of the run)");
+        }
+        if kept.runs.len() < campaign.runs.len() {
+            println!(
+                "(the first runs of each case; all {} are in results.csv)",
+                campaign.runs.len()
             );
         }
         return;
@@ -200,7 +269,8 @@ fn print_summary(campaign: &Campaign, results: &[RunResult]) {
             .map(|s| {
                 let ours = campaign
                     .table_run(table, *s)
-                    .and_then(|i| quantity.ours(&results[i].outcome.metrics));
+                    .and_then(|i| kept.metrics(i))
+                    .and_then(|m| quantity.ours(m));
                 let thesis = all
                     .iter()
                     .find(|c| c.table == table.id && c.scheme == *s && c.quantity == quantity)

@@ -2,7 +2,7 @@
 //! clear | stop | abort | reset)`.
 
 use crate::board::FramingArg;
-use crate::output::{Format, create_dir, write_atomically};
+use crate::output::{Format, Transaction};
 use anyhow::Context;
 use pneubench_core::supervisor::FaultCode;
 use pneubench_host::{Client, HostRun, ModelSource, RunOptions, Streaming};
@@ -149,6 +149,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             decimation,
         } => {
             anyhow::ensure!(decimation > 0, "--decimation must be at least 1");
+            // --out is checked and locked before the run, so a bad one loses no run's data.
+            let transaction = Transaction::dir(&out)?;
             let streaming = match stream {
                 StreamArg::Async => Streaming::Asynchronous { decimation },
                 StreamArg::Sync => Streaming::Synchronous,
@@ -160,7 +162,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             };
             let result = pneubench_host::run_with(&mut client, &experiment, &options)
                 .with_context(|| format!("running {} on {url}", config.display()))?;
-            write(&result, &out)?;
+            transaction.write("trace.csv", &result.trace.to_csv_bytes())?;
+            transaction.write(
+                "metrics.json",
+                (serde_json::to_string_pretty(&result.metrics)? + "\n").as_bytes(),
+            )?;
+            transaction.commit()?;
             report(&result, format, url, &out)?;
         }
     }
@@ -192,24 +199,6 @@ fn load(config: &Path) -> anyhow::Result<(Experiment, ModelSource)> {
         ModelSource::Experiment
     };
     Ok((experiment, model))
-}
-
-fn write(result: &HostRun, out: &Path) -> anyhow::Result<()> {
-    create_dir(out)?;
-    let mut csv = Vec::new();
-    {
-        let mut writer = pneubench_sim::trace::csv_writer(&mut csv);
-        result
-            .trace
-            .write_to(&mut writer)
-            .context("cannot format the trace")?;
-        writer.flush()?;
-    }
-    write_atomically(&out.join("trace.csv"), &csv)?;
-    write_atomically(
-        &out.join("metrics.json"),
-        (serde_json::to_string_pretty(&result.metrics)? + "\n").as_bytes(),
-    )
 }
 
 fn report(result: &HostRun, format: Format, url: &str, out: &Path) -> anyhow::Result<()> {
@@ -255,7 +244,10 @@ fn report(result: &HostRun, format: Format, url: &str, out: &Path) -> anyhow::Re
                 m.overshoot_mm.map_or("-".into(), |v| format!("{v:.4}")),
                 m.sse_mm.map_or("-".into(), |v| format!("{v:.4}"))
             );
-            println!("wrote {}/trace.csv, metrics.json", out.display());
+            println!(
+                "wrote {}/trace.csv, metrics.json, manifest.json",
+                out.display()
+            );
         }
     }
     Ok(())

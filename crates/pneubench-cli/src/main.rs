@@ -26,7 +26,8 @@ struct Cli {
 enum Command {
     /// Run one experiment on the simulated rig.
     Simulate(simulate::Args),
-    /// Run a test matrix (built-in `thesis`, or a campaign file) and write its report.
+    /// Run a test matrix (built-in `thesis`, `faults`, `tune_chapter_5`, or a campaign file) and
+    /// write its results and report.
     Campaign(campaign::Args),
     /// Run the emulated servo board over Bowler (TCP or a pseudo-terminal).
     Board(board::Args),
@@ -44,6 +45,20 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // The commands that write output sets stop cleanly on SIGINT/SIGTERM; the others (the
+    // board, servers) install their own handler.
+    let writes_output = matches!(
+        cli.command,
+        Command::Simulate(_)
+            | Command::Campaign(_)
+            | Command::Host(_)
+            | Command::Identify(_)
+            | Command::Tune(_)
+    );
+    if writes_output && let Err(error) = output::install_signal_handler() {
+        eprintln!("error: {error:#}");
+        return ExitCode::FAILURE;
+    }
     let result = match cli.command {
         Command::Simulate(args) => simulate::run(args),
         Command::Campaign(args) => campaign::run(args),

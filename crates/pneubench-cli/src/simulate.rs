@@ -1,8 +1,8 @@
 //! `pneubench simulate CONFIG.toml [MORE.toml ...] [--out DIR] [--format text|json]`: later
 //! files override earlier ones key by key.
 
-use crate::output::{Format, create_dir, write_atomically};
-use anyhow::Context;
+use crate::campaign::TraceArg;
+use crate::output::{Format, Transaction};
 use pneubench_sim::config::name_of;
 use pneubench_sim::{Config, Experiment, Metrics};
 use std::path::PathBuf;
@@ -21,6 +21,9 @@ pub struct Args {
     /// What to print on stdout.
     #[arg(long, value_enum, default_value = "text")]
     format: Format,
+    /// `csv` writes trace.csv; `none` writes no trace (nothing is formatted).
+    #[arg(long, value_enum, default_value = "csv")]
+    trace: TraceArg,
 }
 
 /// Runs `simulate`.
@@ -36,29 +39,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map_or_else(|| "simulate".into(), |s| s.to_string_lossy().into_owned());
         PathBuf::from("out").join(stem)
     });
-    create_dir(&out)?;
+    let transaction = Transaction::dir(&out)?;
     let outcome = experiment.simulate();
 
-    let mut csv = Vec::new();
-    {
-        let mut writer = pneubench_sim::trace::csv_writer(&mut csv);
-        outcome
-            .trace
-            .write_to(&mut writer)
-            .context("cannot format the trace")?;
-        writer.flush().context("cannot format the trace")?;
+    if args.trace == TraceArg::Csv {
+        transaction.write("trace.csv", &outcome.trace.to_csv_bytes())?;
     }
-    write_atomically(&out.join("trace.csv"), &csv)?;
     let metrics_json = serde_json::to_string_pretty(&outcome.metrics)? + "\n";
-    write_atomically(&out.join("metrics.json"), metrics_json.as_bytes())?;
+    transaction.write("metrics.json", metrics_json.as_bytes())?;
     // Every resolved value (gains, the law's model, windows): running it again gives the same
     // trace, byte for byte.
     let effective = config.effective().to_toml_string();
-    write_atomically(&out.join("config.toml"), effective.as_bytes())?;
+    transaction.write("config.toml", effective.as_bytes())?;
+    transaction.commit()?;
 
     match args.format {
         Format::Json => println!("{}", serde_json::to_string(&outcome.metrics)?),
-        Format::Text => print_text(&config, &experiment, &outcome.metrics, &out),
+        Format::Text => print_text(&config, &experiment, &outcome.metrics, &out, args.trace),
     }
     Ok(())
 }
@@ -67,7 +64,13 @@ fn show(value: Option<f64>, unit: &str, digits: usize) -> String {
     value.map_or_else(|| "none".to_string(), |v| format!("{v:.digits$} {unit}"))
 }
 
-fn print_text(config: &Config, experiment: &Experiment, m: &Metrics, out: &std::path::Path) {
+fn print_text(
+    config: &Config,
+    experiment: &Experiment,
+    m: &Metrics,
+    out: &std::path::Path,
+    trace: TraceArg,
+) {
     let c = &config.controller;
     println!(
         "{} {} ({} gains), {} mode at {} Hz, {} valve, {} s",
@@ -88,10 +91,23 @@ fn print_text(config: &Config, experiment: &Experiment, m: &Metrics, out: &std::
         "  law's model        mass {} kg, viscous {} N s/m, Coulomb {} N",
         model.mass_kg, model.viscous_friction_ns_per_m, model.coulomb_friction_n
     );
+    if let Some(t) = m.fault_time_s {
+        println!(
+            "  FAULT {} at {t:.3} s: {}; {}. The metrics below describe the rig stopped by it.",
+            m.fault,
+            pneubench_sim::fault_meaning(&m.fault),
+            pneubench_sim::SAFE_STATE
+        );
+    }
     println!(
-        "  time_to_band_s     {}  (|error| <= {} mm from then on)",
+        "  time_to_band_s     {}  (|error| <= {} mm from then on){}",
         show(m.time_to_band_s, "s", 3),
-        m.band_mm
+        m.band_mm,
+        if pneubench_lab::report::entered_late(m) {
+            "; entered the band only in the last 5 % of the run: a longer run would tell"
+        } else {
+            ""
+        }
     );
     println!("  overshoot_mm       {}", show(m.overshoot_mm, "mm", 4));
     println!("  ss_position_mm     {}", show(m.ss_position_mm, "mm", 4));
@@ -108,7 +124,12 @@ fn print_text(config: &Config, experiment: &Experiment, m: &Metrics, out: &std::
         );
     }
     println!(
-        "  wrote {}/trace.csv, metrics.json, config.toml",
-        out.display()
+        "  wrote {}/{}metrics.json, config.toml, manifest.json",
+        out.display(),
+        if trace == TraceArg::Csv {
+            "trace.csv, "
+        } else {
+            ""
+        }
     );
 }

@@ -3,8 +3,16 @@
 //! and figures like the thesis's.
 
 use crate::campaign::{Campaign, Figures, RunResult, TableSpec};
-use crate::results::{Comparison, Quantity, comparisons};
-use crate::svg::{Band, PALETTE, Plot, Series};
+use crate::results::{Comparison, Quantity, comparisons_with};
+use crate::svg::PALETTE;
+
+mod figures;
+mod guide;
+mod kept;
+use figures::figures;
+pub use kept::{
+    CaseSummary, Kept, MAX_FIGURE_POINTS, MAX_TABLE_RUNS, Selection, entered_late, selection,
+};
 use pneubench_sim::config::{SchemeName, name_of};
 use std::fmt::Write;
 
@@ -38,7 +46,8 @@ table{border-collapse:collapse;font-size:12px;margin:4px}td,th{border:1px solid 
 th{background:#f3f3f3}td.l,th.l{text-align:left}caption{font-weight:bold;text-align:left;padding:3px 0;font-size:12px}\
 .grid{display:flex;flex-wrap:wrap;gap:8px;align-items:flex-start}.note{font-size:11px;color:#555;max-width:420px;text-align:left}\
 .meta{font-size:13px;color:#444}code{background:#f4f4f4;padding:1px 4px}.figs{display:flex;flex-wrap:wrap;gap:6px}\
-.bad{color:#b00}.cfg{font-size:12px;color:#444}details{margin:6px 0}summary{cursor:pointer;font-size:13px}";
+.bad{color:#b00}.toc{font-size:13px;columns:2}.legend{font-size:12px;color:#333;max-width:1000px}\
+.sum{font-size:13px}.cfg{font-size:12px;color:#444}details{margin:6px 0}summary{cursor:pointer;font-size:13px}";
 
 fn scheme_color(scheme: SchemeName) -> &'static str {
     match scheme {
@@ -52,9 +61,32 @@ fn scheme_title(scheme: SchemeName) -> String {
     format!("Scheme {}", &name_of(&scheme)[3..])
 }
 
-/// The report as HTML text.
+/// The report as HTML text, from every run's result (see [`render_kept`]).
 pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> String {
-    let all = comparisons(campaign, results);
+    let chosen = selection(campaign);
+    let mut kept = Kept::new(campaign);
+    for (index, result) in results.iter().enumerate() {
+        kept.observe(&result.spec, &result.outcome.metrics);
+        if campaign.results == crate::campaign::ResultsKind::Faults
+            && kept.faults.len() < MAX_TABLE_RUNS
+        {
+            kept.faults.push(crate::faults::outcome(result));
+        }
+        if chosen.metrics.contains(&index) {
+            let mut result = result.clone();
+            if !chosen.traces.contains(&index) {
+                result.outcome.trace = pneubench_sim::Trace::default();
+            }
+            kept.runs.insert(index, result);
+        }
+    }
+    render_kept(campaign, &kept, info)
+}
+
+/// The report as HTML text, from the runs that [`selection`] picked.
+pub fn render_kept(campaign: &Campaign, kept: &Kept, info: &ReportInfo) -> String {
+    let all = comparisons_with(campaign, &|i| kept.metrics(i));
+    let total: usize = kept.runs_per_case.iter().sum();
     let mut html = String::new();
     let _ = write!(
         html,
@@ -64,23 +96,16 @@ pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> 
     let _ = write!(html, "<h1>{}</h1>", escape(&campaign.title_or_name()));
     let _ = write!(
         html,
-        "<p class=\"meta\">pneubench {} &middot; {} &middot; {} runs &middot; regenerate with <code>{}</code></p>",
+        "<p class=\"meta\">pneubench {} &middot; {} &middot; {total} runs &middot; regenerate with <code>{}</code></p>",
         env!("CARGO_PKG_VERSION"),
         escape(&info.date),
-        results.len(),
         escape(&info.command)
     );
-    html.push_str(
-        "<p class=\"meta\">Every number here comes from the runs of this campaign, written beside \
-         this file (<code>results.csv</code>, <code>results.json</code>, <code>runs/*.csv</code>). \
-         <b>Time to band</b> is the thesis's &ldquo;rise time&rdquo;: the time after which the \
-         position error stays within 0.1&nbsp;mm. Positions are those the controller sees (the \
-         encoder's). In tables, <i>ours</i>, <i>thesis</i> and <i>&Delta;</i> = ours &minus; thesis; \
-         &mdash; means undefined (never within the band to the end of the run).</p>",
-    );
+    html.push_str(&guide::legend(reference_word(campaign)));
+    html.push_str(&guide::contents(campaign));
     html.push_str(&summary(campaign, &all));
     if campaign.results == crate::campaign::ResultsKind::Faults {
-        html.push_str(&faults_table(results));
+        html.push_str(&faults_table(&kept.faults));
     }
 
     let mut group = None;
@@ -91,8 +116,9 @@ pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> 
                 let _ = write!(html, "<h2>{}</h2>", escape(&case.group));
             }
         }
-        let runs: Vec<&RunResult> = results
-            .iter()
+        let runs: Vec<&RunResult> = kept
+            .runs
+            .values()
             .filter(|r| r.spec.case == case_index)
             .collect();
         let title = if case.title.is_empty() {
@@ -106,8 +132,11 @@ pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> 
             escape(&case.name),
             escape(title)
         );
+        if let Some(summary) = kept.summaries.get(case_index) {
+            html.push_str(&guide::case_summary(summary));
+        }
         if let Some(first) = runs.first() {
-            html.push_str(&describe(first));
+            html.push_str(&guide::settings(case, first));
         }
         let tables: Vec<&TableSpec> = campaign
             .tables
@@ -117,14 +146,21 @@ pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> 
         if !tables.is_empty() {
             html.push_str("<div class=\"grid\">");
             for table in tables {
-                html.push_str(&reference_table(campaign, results, table, &all));
+                html.push_str(&reference_table(campaign, kept, table, &all));
             }
             html.push_str("</div>");
         }
         if case.figures != Figures::None {
-            html.push_str(&figures(&runs, case.figures));
+            let drawn: Vec<&RunResult> = runs
+                .iter()
+                .copied()
+                .filter(|r| !r.outcome.trace.rows.is_empty())
+                .collect();
+            html.push_str(&figures(&drawn, case.figures));
         }
-        html.push_str(&runs_table(&runs));
+        let in_case = kept.runs_per_case.get(case_index).copied().unwrap_or(0);
+        let listed: Vec<&RunResult> = runs.into_iter().take(MAX_TABLE_RUNS).collect();
+        html.push_str(&runs_table(&listed, in_case));
     }
     html.push_str("</body></html>\n");
     html
@@ -149,7 +185,7 @@ fn summary(campaign: &Campaign, all: &[Comparison]) -> String {
         return String::new();
     }
     let mut html = String::from(
-        "<table><caption>Time to band against the thesis, per group of cases</caption>\
+        "<table><caption>Time to band against the reference values, per group of cases</caption>\
          <tr><th class=\"l\">group</th><th>values</th><th>within 0.05 s</th><th>median |&Delta;| (s)</th><th>never in band (ours)</th></tr>",
     );
     let mut groups: Vec<String> = Vec::new();
@@ -198,15 +234,14 @@ fn summary(campaign: &Campaign, all: &[Comparison]) -> String {
     html
 }
 
-fn faults_table(results: &[RunResult]) -> String {
+fn faults_table(outcomes: &[crate::faults::FaultOutcome]) -> String {
     let mut html = String::from(
         "<table><caption>Faults: detection and the safe state (valves vented, lock engaged, fault latched), \
          times from the fault's start</caption><tr><th class=\"l\">fault</th><th class=\"l\">detected as</th>\
          <th>detected after (ms)</th><th>safe state after (ms)</th><th>max excursion (mm)</th>\
          <th>max pressure (kPa)</th><th>safe</th></tr>",
     );
-    for result in results {
-        let o = crate::faults::outcome(result);
+    for o in outcomes {
         let _ = write!(
             html,
             "<tr><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.0}</td><td{}>{}</td></tr>",
@@ -222,6 +257,25 @@ fn faults_table(results: &[RunResult]) -> String {
     }
     html.push_str("</table>");
     html
+}
+
+/// A dagger after a time to band reached only in the last 5 % of the run.
+fn late_mark(m: &pneubench_sim::Metrics) -> &'static str {
+    if entered_late(m) {
+        "<span class=\"bad\" title=\"entered the band in the last 5 % of the run\">&dagger;</span>"
+    } else {
+        ""
+    }
+}
+
+/// The word for a table's reference values: "thesis" for the built-in thesis campaign's
+/// tables, "reference" for a user's.
+fn reference_word(campaign: &Campaign) -> &'static str {
+    if campaign.name == "thesis" {
+        "thesis"
+    } else {
+        "reference"
+    }
 }
 
 fn describe(run: &RunResult) -> String {
@@ -260,14 +314,18 @@ fn describe(run: &RunResult) -> String {
 
 fn reference_table(
     campaign: &Campaign,
-    results: &[RunResult],
+    kept: &Kept,
     table: &TableSpec,
     all: &[Comparison],
 ) -> String {
     let schemes = [SchemeName::Smc1, SchemeName::Smc2, SchemeName::Smc3];
     let runs: Vec<Option<&RunResult>> = schemes
         .iter()
-        .map(|s| campaign.table_run(table, *s).map(|i| &results[i]))
+        .map(|s| {
+            campaign
+                .table_run(table, *s)
+                .and_then(|i| kept.runs.get(&i))
+        })
         .collect();
     let mut html = format!(
         "<table><caption>{}</caption><tr><th class=\"l\"></th>",
@@ -278,7 +336,11 @@ fn reference_table(
     }
     html.push_str("</tr><tr><th></th>");
     for _ in schemes {
-        html.push_str("<th>ours</th><th>thesis</th><th>&Delta;</th>");
+        let _ = write!(
+            html,
+            "<th>ours</th><th>{}</th><th>&Delta;</th>",
+            reference_word(campaign)
+        );
     }
     html.push_str("</tr>");
     let is_sine = runs
@@ -313,10 +375,12 @@ fn reference_table(
             let _ = write!(
                 html,
                 "<td>{}</td><td>{}</td><td{class}>{}</td>",
-                if run.is_some() {
-                    fmt(ours, digits)
-                } else {
-                    String::new()
+                match run {
+                    Some(r) if quantity == Quantity::TimeToBandS => {
+                        format!("{}{}", fmt(ours, digits), late_mark(&r.outcome.metrics))
+                    }
+                    Some(_) => fmt(ours, digits),
+                    None => String::new(),
                 },
                 found.map_or_else(String::new, |c| format!("{:.*}", digits, c.thesis)),
                 found.map_or_else(String::new, |c| signed(c.difference(), digits))
@@ -347,209 +411,36 @@ fn reference_table(
     format!("<div>{html}</div>")
 }
 
-fn point_label(run: &RunResult) -> String {
-    let parts: Vec<String> = run
-        .spec
-        .point
-        .iter()
-        .filter(|(k, _)| k != "controller.scheme")
-        .map(|(k, v)| {
-            let name = k.split('.').nth(1).unwrap_or(k);
-            let value = match v {
-                toml::Value::String(s) => s.clone(),
-                other => other.to_string(),
-            };
-            format!("{name} = {value}")
-        })
-        .collect();
-    parts.join(", ")
-}
-
-fn series(runs: &[&RunResult], f: impl Fn(&pneubench_sim::TraceRow) -> (f64, f64)) -> Vec<Series> {
-    runs.iter()
-        .map(|r| Series {
-            label: scheme_title(r.spec.scheme()),
-            points: r.outcome.trace.rows.iter().map(&f).collect(),
-            color: scheme_color(r.spec.scheme()),
-            dashed: false,
-        })
-        .collect()
-}
-
-fn figures(runs: &[&RunResult], kind: Figures) -> String {
-    let mut groups: Vec<(String, Vec<&RunResult>)> = Vec::new();
-    for run in runs {
-        let label = point_label(run);
-        match groups.iter_mut().find(|(l, _)| *l == label) {
-            Some((_, list)) => list.push(run),
-            None => groups.push((label, vec![run])),
-        }
-    }
-    let (w, h) = (430.0, 270.0);
-    let mut html = String::new();
-    for (label, group) in groups {
-        let Some(first) = group.first() else { continue };
-        let sine = first.outcome.metrics.trajectory == "sine";
-        let band_mm = first.outcome.metrics.band_mm;
-        let suffix = if label.is_empty() {
-            String::new()
-        } else {
-            format!(" ({label})")
-        };
-        let mut position = Plot {
-            title: format!("Position{suffix}"),
-            x_label: "t (s)".into(),
-            y_label: "x (mm)".into(),
-            series: series(&group, |r| (r.t_s, r.x_encoder_m * 1000.0)),
-            ..Plot::default()
-        };
-        position.series.push(Series {
-            label: "reference".into(),
-            points: first
-                .outcome
-                .trace
-                .rows
-                .iter()
-                .map(|r| (r.t_s, r.x_ref_m * 1000.0))
-                .collect(),
-            color: "#000",
-            dashed: true,
-        });
-        let error_limit = if sine { 1.0 } else { 0.5 };
-        let error = Plot {
-            title: format!("Error near the target, 0.1 mm band{suffix}"),
-            x_label: "t (s)".into(),
-            y_label: "x_ref - x (mm)".into(),
-            series: series(&group, |r| (r.t_s, r.error_m * 1000.0)),
-            bands: vec![Band {
-                low: -band_mm,
-                high: band_mm,
-            }],
-            y_range: Some((-error_limit, error_limit)),
-            ..Plot::default()
-        };
-        html.push_str("<div class=\"figs\">");
-        html.push_str(&position.to_svg(w, h));
-        html.push_str(&error.to_svg(w, h));
-        if kind == Figures::Full || sine {
-            let sliding = Plot {
-                title: format!("Sliding variable s{suffix}"),
-                x_label: "t (s)".into(),
-                y_label: "s (m/s)".into(),
-                series: series(&group, |r| (r.t_s, r.s)),
-                ..Plot::default()
-            };
-            html.push_str(&sliding.to_svg(w, h));
-        }
-        if kind == Figures::Full {
-            let mut phase = Plot {
-                title: format!("Phase plane, with s = 0{suffix}"),
-                x_label: "e (mm)".into(),
-                y_label: "de/dt (mm/s)".into(),
-                series: series(&group, |r| {
-                    (r.error_m * 1000.0, (r.v_ref_mps - r.v_est_mps) * 1000.0)
-                }),
-                keep_order: true,
-                ..Plot::default()
-            };
-            let e_max = group
-                .iter()
-                .flat_map(|r| {
-                    r.outcome
-                        .trace
-                        .rows
-                        .iter()
-                        .map(|row| row.error_m.abs() * 1000.0)
-                })
-                .fold(0.0, f64::max);
-            for run in &group {
-                let lambda = run.spec.experiment.law.gains.lambda;
-                phase.series.push(Series {
-                    label: format!("s = 0, {}", scheme_title(run.spec.scheme())),
-                    points: vec![(0.0, 0.0), (e_max, -lambda * e_max)],
-                    color: scheme_color(run.spec.scheme()),
-                    dashed: true,
-                });
-            }
-            html.push_str(&phase.to_svg(w, h));
-            for run in &group {
-                let rows = &run.outcome.trace.rows;
-                let pressures = Plot {
-                    title: format!(
-                        "Chamber pressures, {}{suffix}",
-                        scheme_title(run.spec.scheme())
-                    ),
-                    x_label: "t (s)".into(),
-                    y_label: "kPa".into(),
-                    series: vec![
-                        Series {
-                            label: "p1 (bore)".into(),
-                            points: rows.iter().map(|r| (r.t_s, r.p1_pa / 1000.0)).collect(),
-                            color: PALETTE[3],
-                            dashed: false,
-                        },
-                        Series {
-                            label: "p2 (rod)".into(),
-                            points: rows.iter().map(|r| (r.t_s, r.p2_pa / 1000.0)).collect(),
-                            color: PALETTE[4],
-                            dashed: false,
-                        },
-                    ],
-                    ..Plot::default()
-                };
-                let volts = Plot {
-                    title: format!(
-                        "Valve voltages, {}{suffix}",
-                        scheme_title(run.spec.scheme())
-                    ),
-                    x_label: "t (s)".into(),
-                    y_label: "V".into(),
-                    series: vec![
-                        Series {
-                            label: "valve 1".into(),
-                            points: rows.iter().map(|r| (r.t_s, r.valve1_v)).collect(),
-                            color: PALETTE[3],
-                            dashed: false,
-                        },
-                        Series {
-                            label: "valve 2".into(),
-                            points: rows.iter().map(|r| (r.t_s, r.valve2_v)).collect(),
-                            color: PALETTE[4],
-                            dashed: false,
-                        },
-                    ],
-                    y_range: Some((0.0, 10.5)),
-                    ..Plot::default()
-                };
-                html.push_str(&pressures.to_svg(w, h));
-                html.push_str(&volts.to_svg(w, h));
-            }
-        }
-        html.push_str("</div>");
-    }
-    html
-}
-
-fn runs_table(runs: &[&RunResult]) -> String {
-    let mut html = String::from(
-        "<details><summary>All runs of this case</summary><table><tr><th class=\"l\">run</th><th>seed</th>\
+fn runs_table(runs: &[&RunResult], in_case: usize) -> String {
+    let summary = if in_case > runs.len() {
+        format!(
+            "The first {} of this case's {in_case} runs (every run is in <code>results.csv</code>)",
+            runs.len()
+        )
+    } else {
+        "All runs of this case".to_string()
+    };
+    let mut html = format!(
+        "<details><summary>{summary}</summary><table><tr><th class=\"l\">run</th><th>seed</th>\
          <th>time to band (s)</th><th>overshoot (mm)</th><th>SS (mm)</th><th>SSE (mm)</th><th>RMS (mm)</th>\
-         <th>rise 10-90 (s)</th><th>max p (kPa)</th></tr>",
+         <th>rise 10-90 (s)</th><th>max p (kPa)</th><th class=\"l\">fault</th></tr>",
     );
     for run in runs {
         let m = &run.outcome.metrics;
         let _ = write!(
             html,
-            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.4}</td><td>{}</td><td>{:.0}</td></tr>",
+            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.4}</td><td>{}</td><td>{:.0}</td><td class=\"l\">{}</td></tr>",
             escape(&run.spec.id),
             run.spec.seed(),
             fmt(m.time_to_band_s, 3),
+            late_mark(m),
             fmt(m.overshoot_mm, 4),
             fmt(m.ss_position_mm, 4),
             fmt(m.sse_mm, 4),
             m.rms_error_mm,
             fmt(m.rise_time_10_90_s, 3),
-            m.max_pressure_pa / 1000.0
+            m.max_pressure_pa / 1000.0,
+            guide::fault_cell(m)
         );
     }
     html.push_str("</table></details>");
