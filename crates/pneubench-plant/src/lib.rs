@@ -1,8 +1,20 @@
 //! # pneubench-plant
 //!
 //! The physics of the simulated rig: the cylinder, friction with true sticking, loads,
-//! cushioned end stops, the two pressure-regulating valves and the sensors, advanced by a
-//! fixed-step integrator. Deterministic for given parameters and seed.
+//! cushioned end stops, the two pressure-regulating valves and the sensors. Deterministic for
+//! given parameters and seed.
+//!
+//! Two ways to advance it:
+//!
+//! - [`Plant::advance_exact`] (module [`exact`]), one call per control period with the valve
+//!   commands held: the exact solution of the piecewise-linear dynamics, in closed form where
+//!   the segment is linear with distinct rates (stuck, sliding on the free stroke), with stops
+//!   and breakaways located as zeros of exponential sums ([`expsum`]), and an adaptive,
+//!   event-aware Dormand-Prince integrator ([`adaptive`]) for the segments that are not
+//!   (inside the end-stop cushions, inside the back-cap zone, no viscous friction). The
+//!   simulated rig ([`SimulatedRig`]) uses it by default ([`PlantIntegrator::Exact`]).
+//! - [`Plant::step`], the fixed-step integrator below (continuous control, where the law
+//!   changes the command at every step, and [`PlantIntegrator::FixedStep`] as a reference).
 //!
 //! ## Equations (thesis chapter 3)
 //!
@@ -45,12 +57,16 @@
 //! model); the vented chamber follows the same valve dynamics to 0 Pa gauge; temperature is
 //! constant.
 
+pub mod adaptive;
+pub mod exact;
+pub mod expsum;
 pub mod faults;
 pub mod friction;
 pub mod rig;
 pub mod sensors;
 pub mod valve;
 
+pub use exact::PlantIntegrator;
 pub use faults::{Fault, FaultKind};
 pub use friction::FrictionParameters;
 pub use rig::SimulatedRig;
@@ -167,6 +183,7 @@ pub struct Plant {
     external_force_n: f64,
     lock_command: bool,
     lock_timer_s: f64,
+    tick: Option<exact::TickState>,
 }
 
 /// Constant force `force_n` against viscous `c` on mass `m` for `h` seconds from `(x0, v0)`.
@@ -212,6 +229,7 @@ impl Plant {
             external_force_n: 0.0,
             lock_command: false,
             lock_timer_s: 0.0,
+            tick: None,
         };
         plant.state.end_stop_force_n = plant.end_stop_force_n(initial_position_m, 0.0);
         plant

@@ -6,11 +6,14 @@
 //! the same tick return. The valve voltages written are held (zero-order hold) while
 //! [`SimulatedRig::advance`] steps the plant through one control period; each valve regulates
 //! to the pressure its voltage stands for (voltage, converter current, valve current, pressure).
+//! The period is advanced by the plant's integrator ([`PlantIntegrator`]): exact by default;
+//! `substeps` only matters for [`PlantIntegrator::FixedStep`] and for continuous control, which
+//! steps the plant itself.
 //!
 //! A perfect encoder (`encoder_counts_per_m = 0`) reports nanometre counts:
 //! [`SimulatedRig::counts_per_m`] says which resolution the board must use.
 
-use crate::{Fault, FaultKind, Plant, PlantParameters, SensorReading, Sensors};
+use crate::{Fault, FaultKind, Plant, PlantIntegrator, PlantParameters, SensorReading, Sensors};
 use pneubench_core::board::{Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs};
 use pneubench_core::signal_chain::SignalChain;
 
@@ -24,6 +27,7 @@ pub struct SimulatedRig {
     sensors: Sensors,
     chain: SignalChain,
     substeps: usize,
+    integrator: PlantIntegrator,
     reading: SensorReading,
     volts: [f64; 2],
     lock_engaged: bool,
@@ -50,6 +54,7 @@ impl SimulatedRig {
             sensors: Sensors::new(parameters.sensors, seed),
             chain,
             substeps,
+            integrator: PlantIntegrator::DEFAULT,
             reading: SensorReading::default(),
             volts: [chain.pressure_to_voltage_v(0.0); 2],
             lock_engaged: false,
@@ -64,6 +69,35 @@ impl SimulatedRig {
     pub fn with_faults(mut self, faults: Vec<Fault>) -> Self {
         self.faults = faults;
         self
+    }
+
+    /// Chooses how the plant is advanced between ticks ([`PlantIntegrator::FixedStep`] uses
+    /// its own sub-step count, not the one given to [`SimulatedRig::new`]).
+    pub fn with_integrator(mut self, integrator: PlantIntegrator) -> Self {
+        if let PlantIntegrator::FixedStep { substeps } = integrator {
+            let substeps = (substeps as usize).max(1);
+            let (x, parameters) = (self.plant.state().position_m, *self.plant.parameters());
+            self.plant = Plant::new(parameters, self.period_s / substeps as f64, x);
+            self.substeps = substeps;
+        }
+        self.integrator = integrator;
+        self
+    }
+
+    /// How the plant is advanced between ticks.
+    pub fn integrator(&self) -> PlantIntegrator {
+        self.integrator
+    }
+
+    /// Which integrator ran so far, for `metrics.json`: `exact` (closed form throughout),
+    /// `exact+adaptive` (some segments adaptive), `adaptive`, or `fixed_step`.
+    pub fn integrator_used(&self) -> &'static str {
+        match self.integrator {
+            PlantIntegrator::Exact { .. } if self.plant.adaptive_segments() > 0 => "exact+adaptive",
+            PlantIntegrator::Exact { .. } => "exact",
+            PlantIntegrator::Adaptive { .. } => "adaptive",
+            PlantIntegrator::FixedStep { .. } => "fixed_step",
+        }
     }
 
     /// Simulated time: control periods advanced times the period, s.
@@ -191,8 +225,20 @@ impl SimulatedRig {
         }
         self.plant.set_lock_command(self.lock_engaged);
         let command = self.regulated_pa();
-        for _ in 0..self.substeps {
-            self.plant.step(command);
+        match self.integrator {
+            PlantIntegrator::Exact { tolerance } => {
+                self.plant
+                    .advance_exact(command, self.period_s, tolerance, true)
+            }
+            PlantIntegrator::Adaptive { tolerance } => {
+                self.plant
+                    .advance_exact(command, self.period_s, tolerance, false)
+            }
+            PlantIntegrator::FixedStep { .. } => {
+                for _ in 0..self.substeps {
+                    self.plant.step(command);
+                }
+            }
         }
         self.ticks += 1;
     }

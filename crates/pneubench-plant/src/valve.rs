@@ -64,9 +64,13 @@ pub struct ValveStep {
 /// One valve with its state.
 #[derive(Debug, Clone)]
 pub struct Valve {
-    kind: ValveKind,
-    gain: f64,
-    max_pressure_pa: f64,
+    pub(crate) kind: ValveKind,
+    pub(crate) gain: f64,
+    pub(crate) max_pressure_pa: f64,
+    /// Time constant of the first lag, s.
+    pub(crate) lag_s: f64,
+    /// Dead time (fopdt) or time constant of the second lag (second order), s.
+    pub(crate) second_s: f64,
     /// Per-step retention of the first lag, exp(-dt/tau).
     retain_lag: f64,
     /// Per-step retention of the second lag (second order), exp(-dt/t0).
@@ -75,10 +79,10 @@ pub struct Valve {
     mean_lag: f64,
     delay: Vec<f64>,
     head: usize,
-    first_stage_pa: f64,
-    output_pa: f64,
-    supply_pa: f64,
-    stuck: bool,
+    pub(crate) first_stage_pa: f64,
+    pub(crate) output_pa: f64,
+    pub(crate) supply_pa: f64,
+    pub(crate) stuck: bool,
 }
 
 fn retention(dt_s: f64, time_constant_s: f64) -> f64 {
@@ -100,6 +104,8 @@ impl Valve {
             kind: parameters.kind,
             gain: parameters.gain,
             max_pressure_pa: parameters.max_pressure_pa,
+            lag_s: parameters.time_constant_s,
+            second_s: parameters.dead_time_s,
             retain_lag: retention(dt_s, parameters.time_constant_s),
             retain_second: retention(dt_s, parameters.dead_time_s),
             mean_lag: if parameters.time_constant_s > 0.0 {
@@ -135,6 +141,11 @@ impl Valve {
     /// The chamber pressure now, Pa.
     pub fn output_pa(&self) -> f64 {
         self.output_pa
+    }
+
+    /// The highest pressure the valve can deliver now (its limit or a lost supply), Pa.
+    pub fn ceiling_pa(&self) -> f64 {
+        self.max_pressure_pa.min(self.supply_pa).max(0.0)
     }
 
     /// Advances one integrator step with `command_pa` held over it; returns the pressure at

@@ -122,6 +122,18 @@ pub enum ControlMode {
     Continuous,
 }
 
+/// How the plant is advanced between control ticks in sampled mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlantIntegratorName {
+    /// The exact per-tick solution (closed form, adaptive segments where not linear).
+    Exact,
+    /// Every sliding segment adaptive at `integrator_tolerance` (a reference).
+    Adaptive,
+    /// The former fixed-step integrator, `integrator_substeps` steps per period (a reference).
+    FixedStep,
+}
+
 /// `[plant]`: the simulated rig.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -343,8 +355,13 @@ pub struct RunConfig {
     pub control: ControlMode,
     /// Control rate, Hz (also the trace's row rate).
     pub control_rate_hz: f64,
-    /// Integrator steps per control period.
+    /// Integrator steps per control period: continuous mode, and sampled mode with
+    /// `plant_integrator = "fixed_step"` (the exact step ignores it).
     pub integrator_substeps: u32,
+    /// Sampled mode's plant integrator.
+    pub plant_integrator: PlantIntegratorName,
+    /// Relative tolerance of the adaptive integration.
+    pub integrator_tolerance: f64,
     /// Seed of the sensor noise.
     pub seed: u64,
 }
@@ -356,6 +373,8 @@ impl Default for RunConfig {
             control: ControlMode::Sampled,
             control_rate_hz: 1000.0,
             integrator_substeps: 20,
+            plant_integrator: PlantIntegratorName::Exact,
+            integrator_tolerance: 1e-10,
             seed: 1,
         }
     }

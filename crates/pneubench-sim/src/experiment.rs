@@ -24,7 +24,8 @@ use pneubench_core::supervisor::{Supervisor, SupervisorConfig};
 use pneubench_core::{
     MeasuredState, RigParameters, Trajectory, TrajectoryPoint, VelocityEstimator,
 };
-use pneubench_plant::{Fault, FaultKind, LockParameters};
+use crate::config::PlantIntegratorName;
+use pneubench_plant::{Fault, FaultKind, LockParameters, PlantIntegrator};
 use pneubench_plant::{
     FrictionParameters, Plant, PlantParameters, SensorParameters, SimulatedRig, ValveKind,
     ValveParameters,
@@ -130,8 +131,10 @@ pub struct Experiment {
     pub period_s: f64,
     /// Number of control periods.
     pub periods: u64,
-    /// Integrator steps per period.
+    /// Integrator steps per period (continuous mode, and the fixed-step plant integrator).
     pub substeps: u32,
+    /// How the plant is advanced between ticks in sampled mode.
+    pub plant_integrator: PlantIntegrator,
     /// Sensor-noise seed.
     pub seed: u64,
     /// Metric settings.
@@ -451,6 +454,22 @@ impl Experiment {
                 "an integer from 1 to 10000",
             ));
         }
+        let tolerance = r.integrator_tolerance;
+        if !(tolerance.is_finite() && tolerance >= 1e-14 && tolerance <= 1e-3) {
+            return Err(check.fail(
+                RUN,
+                "integrator_tolerance",
+                tolerance,
+                "a relative tolerance from 1e-14 to 1e-3",
+            ));
+        }
+        let plant_integrator = match r.plant_integrator {
+            PlantIntegratorName::Exact => PlantIntegrator::Exact { tolerance },
+            PlantIntegratorName::Adaptive => PlantIntegrator::Adaptive { tolerance },
+            PlantIntegratorName::FixedStep => PlantIntegrator::FixedStep {
+                substeps: r.integrator_substeps,
+            },
+        };
         let rows = duration_s * rate;
         if rows > MAX_ROWS {
             return Err(check.fail(
@@ -751,6 +770,7 @@ impl Experiment {
             period_s,
             periods: rows.round() as u64,
             substeps: r.integrator_substeps,
+            plant_integrator,
             seed: r.seed,
             metrics,
         })
@@ -776,6 +796,7 @@ impl Experiment {
             self.initial_position_m,
             self.seed,
         )
+        .with_integrator(self.plant_integrator)
         .with_faults(self.faults.clone())
     }
 
@@ -798,6 +819,13 @@ impl Experiment {
     /// In `sampled` mode this is the board's own loop ([`BoardLoop`]) ticking on the simulated
     /// rig, exactly as the emulated board runs it.
     pub fn run(&self) -> Trace {
+        self.run_reporting().0
+    }
+
+    /// [`Self::run`], and which plant integrator ran (the `plant_integrator` of
+    /// `metrics.json`: `exact`, `exact+adaptive`, `adaptive`, `fixed_step`, or
+    /// `fixed_step_continuous` in continuous mode).
+    pub fn run_reporting(&self) -> (Trace, &'static str) {
         let mut rig = self.rig();
         let trajectory = self.trajectory.as_core();
         let mut rows = Vec::with_capacity(self.periods as usize + 1);
@@ -819,7 +847,11 @@ impl Experiment {
             }
             ControlMode::Continuous => self.run_continuous(&mut rig, &trajectory, &mut rows),
         }
-        Trace { rows }
+        let integrator = match self.mode {
+            ControlMode::Sampled => rig.integrator_used(),
+            ControlMode::Continuous => "fixed_step_continuous",
+        };
+        (Trace { rows }, integrator)
     }
 
     fn run_continuous(

@@ -40,13 +40,14 @@ pub struct Outcome {
 impl Experiment {
     /// Runs the experiment and computes its metrics.
     pub fn simulate(&self) -> Outcome {
-        let trace = self.run();
-        let metrics = metrics::compute(
+        let (trace, integrator) = self.run_reporting();
+        let mut metrics = metrics::compute(
             &trace.rows,
             &self.trajectory,
             self.initial_position_m,
             &self.metrics,
         );
+        metrics.plant_integrator = integrator.to_string();
         Outcome { trace, metrics }
     }
 }

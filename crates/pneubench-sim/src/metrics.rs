@@ -59,6 +59,10 @@ pub struct Metrics {
     pub settle_window_s: [f64; 2],
     /// Final |error|, mm.
     pub final_abs_error_mm: f64,
+    /// Which plant integrator ran: `exact`, `exact+adaptive`, `adaptive`, `fixed_step`,
+    /// `fixed_step_continuous`.
+    #[serde(default)]
+    pub plant_integrator: String,
 }
 
 fn mm(m: f64) -> f64 {
@@ -140,6 +144,7 @@ pub fn compute(
         rms_window_s: [window_start, t_end],
         settle_window_s: [settle_start, t_end],
         final_abs_error_mm: rows.last().map_or(0.0, |r| mm(r.error_m.abs())),
+        plant_integrator: String::new(),
     };
 
     if trajectory.is_set_point() && !settled.is_empty() {

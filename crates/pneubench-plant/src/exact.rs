@@ -1,0 +1,562 @@
+//! The exact plant step over one control period (the path every sampled run takes).
+//!
+//! Between two ticks the valve commands are held (zero-order hold), so everything the
+//! realistic rig uses is linear with constant coefficients, piece by piece:
+//!
+//! - valves (section 3.2), each chamber from its state at the piece's start, with the target
+//!   `u = clamp(K r, 0, ceiling)` (`ceiling` the valve's limit or a lost supply):
+//!   - ideal: `p = u`;
+//!   - fopdt (eq. 3.9): `p(t) = u + (p0 - u) exp(-t / tau)`; the dead time `t0 = (n + f) T` is a
+//!     line of past targets in ticks: the tick's input is the target of `n + 1` ticks ago up to
+//!     `f T`, and that of `n` ticks ago after it (one breakpoint inside the tick when `f > 0`);
+//!   - second order (eqs. 3.10 to 3.12): `q(t) = u + (q0 - u) exp(-t/tau)`, `p' = (q - p)/t0`,
+//!     `p(t) = u + C exp(-t/tau) + (p0 - u - C) exp(-t/t0)`, `C = (q0 - u) tau / (tau - t0)`
+//!     (where `tau` and `t0` agree within 1e-6 relative, `t0` is taken 1e-6 apart to keep the
+//!     two rates distinct; the pressure then differs by under 1e-6 relative);
+//!   - a stuck valve holds its pressure.
+//!
+//!   The piston force `P(t) = A1 p1(t) - A2 p2(t)` is a sum of at most three exponentials
+//!   (rates 0, 1/tau, 1/t0), N.
+//! - stuck (section 3.1, eq. 3.4 with static friction): `x, v` constant while the driving force
+//!   `D(t) = P(t) - F_spring + F_ext + F_stop(x, 0)` stays within `[-mu_s(-, x) - F_lock,
+//!   mu_s(+, x) + F_lock]`; breakaway is the first zero of a sum of exponentials, located in
+//!   closed form (fopdt: `t = tau ln((D(0) - D_inf) / (mu_s - D_inf))`) or, for three terms,
+//!   between the closed-form critical points by a safeguarded Newton iteration
+//!   ([`crate::expsum`]);
+//! - sliding in direction `s` outside the end stops and the back-cap zone (eq. 3.5),
+//!   `m v' = P(t) + F_o - c v`, `F_o = -F_spring + F_ext - s (mu_c(s) + F_lock)`,
+//!   `c = mu_v(s) + c_damper`, has the closed form
+//!   `v(t) = sum_j F_j / (c - m l_j) exp(-l_j t) + (v0 - sum_j F_j / (c - m l_j)) exp(-c t / m)`
+//!   for `P + F_o = sum_j F_j exp(-l_j t)`, and `x(t)` its integral. The stop (`v = 0`) is the
+//!   first zero of `s v(t)`, found without sampling ([`crate::expsum`]); reaching the stroke's
+//!   ends or the edge of the back-cap zone is the zero of the monotone `x(t) - edge`
+//!   (safeguarded Newton). After a stop the piston sticks or moves off the other way (true
+//!   sticking: no creep);
+//! - the lock (chapter 6) switches its holding force on or off exactly `engage_delay_s` or
+//!   `release_delay_s` after the command (a breakpoint inside the tick).
+//!
+//! Which path each segment takes:
+//!
+//! | segment | path |
+//! | --- | --- |
+//! | stuck (any valve, in or out of contact, lock or not) | closed form |
+//! | sliding, free stroke, viscous friction > 0, `c/m` apart from `1/tau`, `1/t0` by 1e-6 relative | closed form |
+//! | sliding inside the end-stop cushions (spring-damper, only pushing) | adaptive |
+//! | sliding inside the back-cap zone (`back_cap_extra_friction_n` > 0: friction linear in `x`) | adaptive |
+//! | sliding with no viscous friction, or `c/m` equal to a valve rate | adaptive |
+//!
+//! The adaptive path ([`crate::adaptive`]) is Dormand-Prince 5(4) with error control and the
+//! same events (stop, stroke ends, zone edge, the cushion's kink where its damper would pull);
+//! [`Plant::adaptive_segments`] counts the segments it took.
+//!
+//! Units SI: m, m/s, N, Pa, s. Assumptions as the module [`crate`] states (pressures are what
+//! the valves deliver; constant temperature), and the valve target is limited to
+//! `[0, ceiling]` before its lag (the fixed-step integrator clips the output instead; the two
+//! agree while `K r` stays within the limit, as with the thesis's unit gain).
+
+use crate::adaptive::{self, MAX_EVENTS};
+use crate::expsum::{ExpSum, bracketed_root};
+use crate::valve::{ValveKind, ValveParameters};
+use crate::{Plant, PlantState};
+use pneubench_core::control::sign;
+
+/// How the plant is advanced between control ticks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlantIntegrator {
+    /// The exact per-tick step: closed form where linear with distinct rates, adaptive
+    /// segments at `tolerance` elsewhere (the default).
+    Exact {
+        /// Relative tolerance of the adaptive segments.
+        tolerance: f64,
+    },
+    /// Every sliding segment adaptive at `tolerance` (a reference for the closed form).
+    Adaptive {
+        /// Relative tolerance.
+        tolerance: f64,
+    },
+    /// The fixed-step integrator with `substeps` steps per period (the former default; a
+    /// reference, first order in its event times).
+    FixedStep {
+        /// Steps per control period.
+        substeps: u32,
+    },
+}
+
+impl PlantIntegrator {
+    /// The default: exact, adaptive segments at [`adaptive::DEFAULT_TOLERANCE`].
+    pub const DEFAULT: Self = Self::Exact {
+        tolerance: adaptive::DEFAULT_TOLERANCE,
+    };
+}
+
+/// The dead-time line in ticks and the segment counter of the exact step.
+#[derive(Debug, Clone)]
+pub(crate) struct TickState {
+    period_s: f64,
+    /// Past targets per valve: `history[i][(head + j) % len]` is the target of `j` ticks ago.
+    history: [Vec<f64>; 2],
+    head: usize,
+    whole_ticks: usize,
+    fraction: f64,
+    pub(crate) adaptive_segments: u64,
+    last_stop_s: Option<f64>,
+    last_breakaway_s: Option<f64>,
+}
+
+impl TickState {
+    fn new(valve: &ValveParameters, period_s: f64) -> Self {
+        let (whole_ticks, fraction) = if valve.kind == ValveKind::Fopdt {
+            let ticks = valve.dead_time_s / period_s;
+            let whole = (ticks + 1e-9).floor();
+            let fraction = ticks - whole;
+            (whole as usize, if fraction < 1e-9 { 0.0 } else { fraction })
+        } else {
+            (0, 0.0)
+        };
+        let len = whole_ticks + 2;
+        Self {
+            period_s,
+            history: [vec![0.0; len], vec![0.0; len]],
+            head: 0,
+            whole_ticks,
+            fraction,
+            adaptive_segments: 0,
+            last_stop_s: None,
+            last_breakaway_s: None,
+        }
+    }
+
+    /// Records this tick's targets and returns each valve's input before and after the
+    /// breakpoint `fraction * T`.
+    fn push(&mut self, targets: [f64; 2]) -> [[f64; 2]; 2] {
+        let len = self.history[0].len();
+        self.head = (self.head + len - 1) % len;
+        let mut out = [[0.0; 2]; 2];
+        for i in 0..2 {
+            self.history[i][self.head] = targets[i];
+            let now = self.history[i][(self.head + self.whole_ticks) % len];
+            let before = self.history[i][(self.head + self.whole_ticks + 1) % len];
+            out[i] = [if self.fraction > 0.0 { before } else { now }, now];
+        }
+        out
+    }
+}
+
+/// Whether two rates are apart enough for the closed form (1e-6 relative).
+fn distinct(a: f64, b: f64) -> bool {
+    (a - b).abs() > 1e-6 * a.abs().max(b.abs())
+}
+
+/// `integral_0^t exp(-l s) ds`.
+fn integral(l: f64, t: f64) -> f64 {
+    if l == 0.0 { t } else { -(-l * t).exp_m1() / l }
+}
+
+/// One chamber's pressure law over a piece: `(p(t), q(t))` from `(p0, q0)` toward `u`.
+fn chamber_law(valve: &crate::Valve, u: f64) -> (ExpSum, ExpSum) {
+    let (p0, q0) = (valve.output_pa, valve.first_stage_pa);
+    if valve.stuck {
+        return (ExpSum::constant(p0), ExpSum::constant(q0));
+    }
+    let lag = |from: f64, tc: f64| {
+        let mut s = ExpSum::constant(u);
+        if tc > 0.0 {
+            s.add(from - u, 1.0 / tc);
+        }
+        s
+    };
+    match valve.kind {
+        ValveKind::Ideal => (ExpSum::constant(u), ExpSum::constant(u)),
+        ValveKind::Fopdt => {
+            let p = lag(p0, valve.lag_s);
+            (p, p)
+        }
+        ValveKind::SecondOrder => {
+            let (tau, second) = (valve.lag_s, valve.second_s);
+            let q = lag(q0, tau);
+            if second <= 0.0 {
+                return (q, q);
+            }
+            if tau <= 0.0 {
+                return (lag(p0, second), q);
+            }
+            let second = if distinct(tau, second) {
+                second
+            } else {
+                tau * (1.0 + 2e-6)
+            };
+            let c = (q0 - u) * tau / (tau - second);
+            let mut p = ExpSum::constant(u);
+            p.add(c, 1.0 / tau);
+            p.add(p0 - u - c, 1.0 / second);
+            (p, q)
+        }
+    }
+}
+
+/// The inputs held over one piece of a tick.
+#[derive(Clone, Copy)]
+struct Piece {
+    start_s: f64,
+    length_s: f64,
+    targets: [f64; 2],
+    clamp_n: f64,
+}
+
+impl Plant {
+    /// Segments the exact step has handed to the adaptive integrator so far.
+    pub fn adaptive_segments(&self) -> u64 {
+        self.tick.as_ref().map_or(0, |t| t.adaptive_segments)
+    }
+
+    /// The simulated times of the latest stop (velocity reaching 0 while sliding) and the
+    /// latest breakaway the exact step located, s.
+    pub fn last_events_s(&self) -> (Option<f64>, Option<f64>) {
+        self.tick
+            .as_ref()
+            .map_or((None, None), |t| (t.last_stop_s, t.last_breakaway_s))
+    }
+
+    fn record(&mut self, stop: bool, at_s: f64) {
+        if let Some(tick) = self.tick.as_mut() {
+            if stop {
+                tick.last_stop_s = Some(at_s);
+            } else {
+                tick.last_breakaway_s = Some(at_s);
+            }
+        }
+    }
+
+    /// Advances one control period of `period_s` with the valve commands (Pa) held, exactly
+    /// (see the module docs); `closed_form = false` sends every sliding segment to the
+    /// adaptive integrator at `tolerance` (a reference).
+    pub fn advance_exact(
+        &mut self,
+        command_pa: [f64; 2],
+        period_s: f64,
+        tolerance: f64,
+        closed_form: bool,
+    ) {
+        let valve_parameters = self.parameters.valve;
+        let tick = self
+            .tick
+            .get_or_insert_with(|| TickState::new(&valve_parameters, period_s));
+        let period_s = tick.period_s;
+        let fraction = tick.fraction;
+        let mut targets = [0.0; 2];
+        for (i, valve) in self.valves.iter_mut().enumerate() {
+            let ceiling = valve.ceiling_pa();
+            valve.output_pa = valve.output_pa.min(ceiling);
+            valve.first_stage_pa = valve.first_stage_pa.min(ceiling);
+            targets[i] = (valve.gain * command_pa[i]).clamp(0.0, ceiling);
+        }
+        let inputs = if valve_parameters.kind == ValveKind::Fopdt {
+            tick.push(targets)
+        } else {
+            [[targets[0]; 2], [targets[1]; 2]]
+        };
+        let ceilings = [self.valves[0].ceiling_pa(), self.valves[1].ceiling_pa()];
+        let input = |after: usize| {
+            [
+                inputs[0][after].min(ceilings[0]),
+                inputs[1][after].min(ceilings[1]),
+            ]
+        };
+        let lock_switch = self.lock_switch_s(period_s);
+        let holding = self.parameters.lock.map_or(0.0, |l| l.holding_force_n);
+        let clamp_before = if self.state.lock_engaged { holding } else { 0.0 };
+        let clamp_after = if self.lock_command { holding } else { 0.0 };
+        let valve_break = fraction * period_s;
+        let mut breaks = [period_s; 3];
+        let mut n = 0;
+        for b in [Some(valve_break), lock_switch].into_iter().flatten() {
+            if b > 0.0 && b < period_s {
+                breaks[n] = b;
+                n += 1;
+            }
+        }
+        breaks[..n].sort_by(f64::total_cmp);
+        breaks[n] = period_s;
+        let PlantState {
+            position_m: x0,
+            velocity_mps: v0,
+            ..
+        } = self.state;
+        let mut start = 0.0;
+        for &end in &breaks[..=n] {
+            let engaged = lock_switch.is_some_and(|s| s <= start);
+            let piece = Piece {
+                start_s: self.state.t_s + start,
+                length_s: end - start,
+                targets: input(usize::from(fraction > 0.0 && start >= valve_break)),
+                clamp_n: if engaged { clamp_after } else { clamp_before },
+            };
+            if piece.length_s > 0.0 {
+                self.exact_piece(piece, tolerance, closed_form);
+            }
+            start = end;
+        }
+        if lock_switch.is_some() {
+            self.state.lock_engaged = self.lock_command;
+        }
+        let (x, v) = (self.state.position_m, self.state.velocity_mps);
+        let (p1, p2) = (self.valves[0].output_pa, self.valves[1].output_pa);
+        self.state.t_s += period_s;
+        self.state.acceleration_mps2 = (v - v0) / period_s;
+        self.state.chamber1_pa = p1;
+        self.state.chamber2_pa = p2;
+        self.state.piston_force_n = p1 * self.bore_area_m2 - p2 * self.rod_side_area_m2;
+        self.state.end_stop_force_n = self.end_stop_force_n(x, v);
+        let _ = x0;
+    }
+
+    /// When in this tick the lock's state changes (s from its start), updating the delay timer.
+    fn lock_switch_s(&mut self, period_s: f64) -> Option<f64> {
+        let lock = self.parameters.lock?;
+        if self.lock_command == self.state.lock_engaged {
+            self.lock_timer_s = 0.0;
+            return None;
+        }
+        let delay = if self.lock_command {
+            lock.engage_delay_s
+        } else {
+            lock.release_delay_s
+        };
+        let remaining = (delay - self.lock_timer_s).max(0.0);
+        if remaining < period_s {
+            self.lock_timer_s = 0.0;
+            Some(remaining)
+        } else {
+            self.lock_timer_s += period_s;
+            None
+        }
+    }
+
+    /// Whether `(x, moving in s)` is on the free stroke: outside the cushions and the zone.
+    fn is_free(&self, x: f64, s: f64) -> bool {
+        let p = &self.parameters;
+        let stroke = p.rig.stroke_m;
+        let in_contact = x < 0.0 || x > stroke || (x == 0.0 && s < 0.0) || (x == stroke && s > 0.0);
+        let f = &p.friction;
+        let zone = f.back_cap_extra_n > 0.0 && f.back_cap_zone_m > 0.0;
+        let in_zone = zone && (x < f.back_cap_zone_m || (x == f.back_cap_zone_m && s < 0.0));
+        !(in_contact || in_zone)
+    }
+
+    /// The nearest edge ahead of `x` moving in `s`: a stroke end or the zone's edge.
+    fn edge_ahead(&self, x: f64, s: f64) -> Option<f64> {
+        let p = &self.parameters;
+        let f = &p.friction;
+        let zone = f.back_cap_extra_n > 0.0 && f.back_cap_zone_m > 0.0;
+        let edges = [0.0, if zone { f.back_cap_zone_m } else { 0.0 }, p.rig.stroke_m];
+        edges
+            .into_iter()
+            .filter(|&e| s * (e - x) > 0.0)
+            .min_by(|a, b| (s * (a - x)).total_cmp(&(s * (b - x))))
+    }
+
+    fn exact_piece(&mut self, piece: Piece, tolerance: f64, closed_form: bool) {
+        let laws = [
+            chamber_law(&self.valves[0], piece.targets[0]),
+            chamber_law(&self.valves[1], piece.targets[1]),
+        ];
+        let piston = ExpSum::new()
+            .plus_scaled(self.bore_area_m2, &laws[0].0)
+            .plus_scaled(-self.rod_side_area_m2, &laws[1].0);
+        let h = piece.length_s;
+        let mut t = 0.0;
+        let mut dir = sign(self.state.velocity_mps);
+        let mut segments = 0;
+        while t < h {
+            segments += 1;
+            if segments > 10_000 {
+                // Zeno guard: never reached by the models here; hold the rest of the piece.
+                self.state.velocity_mps = 0.0;
+                self.state.stuck = true;
+                break;
+            }
+            if self.state.stuck {
+                match self.breakaway(&piston, t, h, piece.clamp_n) {
+                    Some((tau, s)) if t + tau < h => {
+                        t += tau;
+                        self.record(false, piece.start_s + t);
+                        dir = s;
+                        self.state.stuck = false;
+                        self.state.velocity_mps = 0.0;
+                    }
+                    _ => {
+                        self.state.velocity_mps = 0.0;
+                        t = h;
+                    }
+                }
+                continue;
+            }
+            if self.state.velocity_mps != 0.0 {
+                dir = sign(self.state.velocity_mps);
+            } else if dir == 0.0 {
+                // Moving with no velocity and no breakaway direction (set from outside): rest.
+                self.state.stuck = true;
+                continue;
+            }
+            let x = self.state.position_m;
+            let c = self.parameters.friction.viscous_ns_per_m(dir) + self.parameters.damper_ns_per_m;
+            let beta = c / self.parameters.total_mass_kg();
+            let linear = closed_form
+                && self.is_free(x, dir)
+                && beta > 0.0
+                && piston.terms().all(|(_, l)| distinct(l, beta));
+            let used = if linear {
+                self.slide_closed_form(&piston, t, h, dir, piece.clamp_n)
+            } else {
+                if let Some(tick) = self.tick.as_mut() {
+                    tick.adaptive_segments += 1;
+                }
+                self.slide_adaptive(&piston, t, h, dir, piece.clamp_n, tolerance)
+            };
+            t += used;
+            if self.state.stuck {
+                self.record(true, piece.start_s + t);
+            }
+        }
+        for (valve, law) in self.valves.iter_mut().zip(&laws) {
+            if !valve.stuck {
+                let ceiling = valve.ceiling_pa();
+                valve.output_pa = law.0.eval(h).clamp(0.0, ceiling);
+                valve.first_stage_pa = law.1.eval(h).clamp(0.0, ceiling);
+            }
+        }
+    }
+
+    /// The first breakaway in `(t, h]` of the piston at rest: the time from `t` and the
+    /// direction, or `None` if it holds.
+    fn breakaway(&self, piston: &ExpSum, t: f64, h: f64, clamp_n: f64) -> Option<(f64, f64)> {
+        let p = &self.parameters;
+        let x = self.state.position_m;
+        let rest = -p.spring_force_n + self.external_force_n + self.end_stop_force_n(x, 0.0);
+        let drive = piston.shifted(t).plus_scaled(1.0, &ExpSum::constant(rest));
+        let forward = ExpSum::constant(p.friction.static_n(1.0, x) + clamp_n).plus_scaled(-1.0, &drive);
+        let backward =
+            ExpSum::constant(p.friction.static_n(-1.0, x) + clamp_n).plus_scaled(1.0, &drive);
+        let rem = h - t;
+        match (forward.first_negative(0.0, rem), backward.first_negative(0.0, rem)) {
+            (None, None) => None,
+            (Some(f), None) => Some((f, 1.0)),
+            (None, Some(b)) => Some((b, -1.0)),
+            (Some(f), Some(b)) => Some(if f <= b { (f, 1.0) } else { (b, -1.0) }),
+        }
+    }
+
+    /// Slides in `s` from piece time `t` on the free stroke, in closed form, to the first of:
+    /// a stop, an edge, the piece's end. Returns the time used.
+    fn slide_closed_form(&mut self, piston: &ExpSum, t: f64, h: f64, s: f64, clamp_n: f64) -> f64 {
+        let p = &self.parameters;
+        let (x0, v0) = (self.state.position_m, self.state.velocity_mps);
+        let m = p.total_mass_kg();
+        let c = p.friction.viscous_ns_per_m(s) + p.damper_ns_per_m;
+        let f_o = -p.spring_force_n + self.external_force_n
+            - s * (p.friction.coulomb_n(s, x0) + clamp_n);
+        let forcing = piston.shifted(t).plus_scaled(1.0, &ExpSum::constant(f_o));
+        let mut velocity = ExpSum::new();
+        let mut particular = 0.0;
+        for (f, l) in forcing.terms() {
+            let vj = f / (c - m * l);
+            velocity.add(vj, l);
+            particular += vj;
+        }
+        velocity.add(v0 - particular, c / m);
+        let position = |tau: f64| {
+            x0 + velocity
+                .terms()
+                .map(|(vj, l)| vj * integral(l, tau))
+                .sum::<f64>()
+        };
+        let rem = h - t;
+        let stop = ExpSum::new().plus_scaled(s, &velocity).first_negative(0.0, rem);
+        let until = stop.unwrap_or(rem);
+        if let Some(edge) = self.edge_ahead(x0, s) {
+            let x_end = position(until);
+            if s * (x_end - edge) >= 0.0 {
+                let tau = bracketed_root(
+                    |tau| (position(tau) - edge, velocity.eval(tau)),
+                    0.0,
+                    until,
+                    x0 - edge,
+                );
+                self.state.position_m = edge;
+                self.state.velocity_mps = velocity.eval(tau);
+                if self.state.velocity_mps * s <= 0.0 {
+                    self.state.velocity_mps = 0.0;
+                    self.state.stuck = true;
+                }
+                return tau.max(f64::MIN_POSITIVE);
+            }
+        }
+        self.state.position_m = position(until);
+        if stop.is_some() {
+            self.state.velocity_mps = 0.0;
+            self.state.stuck = true;
+        } else {
+            self.state.velocity_mps = velocity.eval(until);
+        }
+        until
+    }
+
+    /// The same as [`Self::slide_closed_form`] for any sliding segment, adaptively.
+    fn slide_adaptive(
+        &mut self,
+        piston: &ExpSum,
+        t: f64,
+        h: f64,
+        s: f64,
+        clamp_n: f64,
+        tolerance: f64,
+    ) -> f64 {
+        let p = self.parameters;
+        let (x0, v0) = (self.state.position_m, self.state.velocity_mps);
+        let m = p.total_mass_kg();
+        let c = p.friction.viscous_ns_per_m(s) + p.damper_ns_per_m;
+        let constant = -p.spring_force_n + self.external_force_n;
+        let this = &*self;
+        let accel = |tt: f64, x: f64, v: f64| {
+            (piston.eval(tt) + constant + this.end_stop_force_n(x, v)
+                - s * (p.friction.coulomb_n(s, x) + clamp_n)
+                - c * v)
+                / m
+        };
+        let stroke = p.rig.stroke_m;
+        let edge = self.edge_ahead(x0, s);
+        let (k, cs) = (p.end_stop_stiffness_n_per_m, p.end_stop_damping_ns_per_m);
+        let events = |_: f64, x: f64, v: f64| {
+            let mut g = [1.0; MAX_EVENTS];
+            g[0] = s * v;
+            if let Some(e) = edge {
+                g[1] = s * (e - x);
+            }
+            // The cushion's kink: where its damper would pull, its force is 0.
+            g[2] = if x < 0.0 {
+                -k * x - cs * v
+            } else if x > stroke {
+                k * (x - stroke) + cs * v
+            } else {
+                1.0
+            };
+            g
+        };
+        let end = adaptive::integrate(accel, events, 3, (t, x0, v0), h, tolerance);
+        self.state.position_m = end.x_m;
+        self.state.velocity_mps = end.v_mps;
+        match end.event {
+            Some(0) => {
+                self.state.velocity_mps = 0.0;
+                self.state.stuck = true;
+            }
+            Some(1) => {
+                if let Some(e) = edge {
+                    self.state.position_m = e;
+                }
+            }
+            _ => {}
+        }
+        (end.t_s - t).max(f64::MIN_POSITIVE)
+    }
+}
