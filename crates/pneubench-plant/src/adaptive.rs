@@ -154,7 +154,16 @@ pub fn integrate(
         let g1 = events(t1, y1[0], y1[1]);
         let fired = (0..n_events).find(|&i| orientation[i] * g1[i] < 0.0);
         if let Some(first) = fired {
-            return locate(&accel, &events, n_events, &orientation, (t, y), h, first, tol);
+            return locate(
+                &accel,
+                &events,
+                n_events,
+                &orientation,
+                (t, y),
+                h,
+                first,
+                tol,
+            );
         }
         for i in 0..n_events {
             if orientation[i] == 0.0 {
@@ -258,6 +267,10 @@ mod tests {
             1e-12,
         );
         let expected = 1e-3 * (w * 0.1).cos();
-        assert!((end.x_m - expected).abs() < 1e-11, "{} vs {expected}", end.x_m);
+        assert!(
+            (end.x_m - expected).abs() < 1e-11,
+            "{} vs {expected}",
+            end.x_m
+        );
     }
 }

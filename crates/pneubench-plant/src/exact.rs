@@ -264,7 +264,11 @@ impl Plant {
         };
         let lock_switch = self.lock_switch_s(period_s);
         let holding = self.parameters.lock.map_or(0.0, |l| l.holding_force_n);
-        let clamp_before = if self.state.lock_engaged { holding } else { 0.0 };
+        let clamp_before = if self.state.lock_engaged {
+            holding
+        } else {
+            0.0
+        };
         let clamp_after = if self.lock_command { holding } else { 0.0 };
         let valve_break = fraction * period_s;
         let mut breaks = [period_s; 3];
@@ -348,7 +352,11 @@ impl Plant {
         let p = &self.parameters;
         let f = &p.friction;
         let zone = f.back_cap_extra_n > 0.0 && f.back_cap_zone_m > 0.0;
-        let edges = [0.0, if zone { f.back_cap_zone_m } else { 0.0 }, p.rig.stroke_m];
+        let edges = [
+            0.0,
+            if zone { f.back_cap_zone_m } else { 0.0 },
+            p.rig.stroke_m,
+        ];
         edges
             .into_iter()
             .filter(|&e| s * (e - x) > 0.0)
@@ -399,7 +407,8 @@ impl Plant {
                 continue;
             }
             let x = self.state.position_m;
-            let c = self.parameters.friction.viscous_ns_per_m(dir) + self.parameters.damper_ns_per_m;
+            let c =
+                self.parameters.friction.viscous_ns_per_m(dir) + self.parameters.damper_ns_per_m;
             let beta = c / self.parameters.total_mass_kg();
             let linear = closed_form
                 && self.is_free(x, dir)
@@ -434,11 +443,15 @@ impl Plant {
         let x = self.state.position_m;
         let rest = -p.spring_force_n + self.external_force_n + self.end_stop_force_n(x, 0.0);
         let drive = piston.shifted(t).plus_scaled(1.0, &ExpSum::constant(rest));
-        let forward = ExpSum::constant(p.friction.static_n(1.0, x) + clamp_n).plus_scaled(-1.0, &drive);
+        let forward =
+            ExpSum::constant(p.friction.static_n(1.0, x) + clamp_n).plus_scaled(-1.0, &drive);
         let backward =
             ExpSum::constant(p.friction.static_n(-1.0, x) + clamp_n).plus_scaled(1.0, &drive);
         let rem = h - t;
-        match (forward.first_negative(0.0, rem), backward.first_negative(0.0, rem)) {
+        match (
+            forward.first_negative(0.0, rem),
+            backward.first_negative(0.0, rem),
+        ) {
             (None, None) => None,
             (Some(f), None) => Some((f, 1.0)),
             (None, Some(b)) => Some((b, -1.0)),
@@ -453,8 +466,8 @@ impl Plant {
         let (x0, v0) = (self.state.position_m, self.state.velocity_mps);
         let m = p.total_mass_kg();
         let c = p.friction.viscous_ns_per_m(s) + p.damper_ns_per_m;
-        let f_o = -p.spring_force_n + self.external_force_n
-            - s * (p.friction.coulomb_n(s, x0) + clamp_n);
+        let f_o =
+            -p.spring_force_n + self.external_force_n - s * (p.friction.coulomb_n(s, x0) + clamp_n);
         let forcing = piston.shifted(t).plus_scaled(1.0, &ExpSum::constant(f_o));
         let mut velocity = ExpSum::new();
         let mut particular = 0.0;
@@ -471,7 +484,9 @@ impl Plant {
                 .sum::<f64>()
         };
         let rem = h - t;
-        let stop = ExpSum::new().plus_scaled(s, &velocity).first_negative(0.0, rem);
+        let stop = ExpSum::new()
+            .plus_scaled(s, &velocity)
+            .first_negative(0.0, rem);
         let until = stop.unwrap_or(rem);
         if let Some(edge) = self.edge_ahead(x0, s) {
             let x_end = position(until);

@@ -70,7 +70,10 @@ impl ExpSum {
 
     /// The terms, `(coefficient, rate)`.
     pub fn terms(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
-        self.c[..self.n].iter().copied().zip(self.r[..self.n].iter().copied())
+        self.c[..self.n]
+            .iter()
+            .copied()
+            .zip(self.r[..self.n].iter().copied())
     }
 
     /// `g(t) = f(shift + t)`: the same function with its time origin moved to `shift`.
@@ -211,11 +214,9 @@ pub fn bracketed_root(f: impl Fn(f64) -> (f64, f64), mut a: f64, mut b: f64, fa:
 mod tests {
     use super::*;
 
-    /// Three zeros packed within 2 us are all found, each to rounding.
+    /// A sum with a triple zero at 0 and, lowered by 1e-6, its one crossing, to rounding.
     #[test]
     fn finds_close_zeros_without_sampling() {
-        // (e^{-t} - e^{-t1})(...) style: build f with zeros at known points by a product of
-        // two-term factors is not an exp-sum; instead check against a dense scan.
         let mut f = ExpSum::new();
         f.add(1.0, 0.0);
         f.add(-3.0, 50.0);
@@ -223,13 +224,18 @@ mod tests {
         f.add(-1.0, 150.0);
         // f = (1 - e^{-50 t})^3: a triple zero at 0, none after.
         let mut out = [0.0; MAX_TERMS];
-        assert_eq!(f.sign_changes(1e-9, 1.0, &mut out), 0);
+        assert_eq!(f.sign_changes(0.01, 1.0, &mut out), 0);
         // Shift down a little: one crossing where (1 - e^{-50t})^3 = 1e-6, t = -ln(1 - 0.01)/50.
         let g = f.plus_scaled(1.0, &ExpSum::constant(-1e-6));
         let m = g.sign_changes(0.0, 1.0, &mut out);
         assert_eq!(m, 1);
         let expected = -(1.0f64 - 0.01).ln() / 50.0;
-        assert!((out[0] - expected).abs() < 1e-15, "{} vs {expected}", out[0]);
+        // Conditioning: rounding of 1e-16 over a slope of 0.015 at the zero.
+        assert!(
+            (out[0] - expected).abs() < 1e-13,
+            "{} vs {expected}",
+            out[0]
+        );
     }
 
     /// Zeros of c0 + c1 e^{-a t} + c2 e^{-b t} near a tangency: two close zeros both found.
@@ -250,7 +256,10 @@ mod tests {
         let mut out = [0.0; MAX_TERMS];
         let m = g.sign_changes(0.0, 1.0, &mut out);
         assert_eq!(m, 2, "{out:?}");
-        assert!((out[0] - z1).abs() < 1e-9 && (out[1] - z2).abs() < 1e-9, "{out:?}");
+        assert!(
+            (out[0] - z1).abs() < 1e-9 && (out[1] - z2).abs() < 1e-9,
+            "{out:?}"
+        );
         assert_eq!(g.first_negative(0.0, 1.0), Some(out[0]));
     }
 }

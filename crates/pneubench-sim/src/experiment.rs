@@ -12,6 +12,7 @@
 //!   as the thesis's Matlab simulation of the continuous law did (section 4.6).
 
 use crate::config::FaultName;
+use crate::config::PlantIntegratorName;
 use crate::config::{
     Config, ConfigError, ControlMode, EstimatorName, PresetName, SchemeName, TrajectoryKind,
     ValveName,
@@ -24,7 +25,6 @@ use pneubench_core::supervisor::{Supervisor, SupervisorConfig};
 use pneubench_core::{
     MeasuredState, RigParameters, Trajectory, TrajectoryPoint, VelocityEstimator,
 };
-use crate::config::PlantIntegratorName;
 use pneubench_plant::{Fault, FaultKind, LockParameters, PlantIntegrator};
 use pneubench_plant::{
     FrictionParameters, Plant, PlantParameters, SensorParameters, SimulatedRig, ValveKind,
