@@ -141,7 +141,8 @@ pub fn integrate(
         let (y1, err) = dp_step(&accel, t, y, h);
         let norm = error_norm(y1, err, tol);
         steps += 1;
-        if !(norm <= 1.0) && h > 1e-14 && steps < 1_000_000 {
+        let rejected = norm.is_nan() || norm > 1.0;
+        if rejected && h > 1e-14 && steps < 1_000_000 {
             let factor = if norm.is_finite() {
                 (0.9 * norm.powf(-0.2)).clamp(0.1, 0.9)
             } else {
@@ -152,18 +153,8 @@ pub fn integrate(
         }
         let t1 = if h == t_end - t { t_end } else { t + h };
         let g1 = events(t1, y1[0], y1[1]);
-        let fired = (0..n_events).find(|&i| orientation[i] * g1[i] < 0.0);
-        if let Some(first) = fired {
-            return locate(
-                &accel,
-                &events,
-                n_events,
-                &orientation,
-                (t, y),
-                h,
-                first,
-                tol,
-            );
+        if (0..n_events).any(|i| orientation[i] * g1[i] < 0.0) {
+            return locate(&accel, &events, n_events, &orientation, (t, y), h);
         }
         for i in 0..n_events {
             if orientation[i] == 0.0 {
@@ -188,7 +179,6 @@ pub fn integrate(
 }
 
 /// The first event inside the step of length `h` from `(t, y)`: bisection on the step length.
-#[allow(clippy::too_many_arguments)]
 fn locate(
     accel: &impl Fn(f64, f64, f64) -> f64,
     events: &impl Fn(f64, f64, f64) -> [f64; MAX_EVENTS],
@@ -196,8 +186,6 @@ fn locate(
     orientation: &[f64; MAX_EVENTS],
     (t, y): (f64, [f64; 2]),
     h: f64,
-    _first: usize,
-    tol: f64,
 ) -> SegmentEnd {
     let fired_at = |hh: f64| {
         let (yy, _) = dp_step(accel, t, y, hh);
@@ -220,7 +208,6 @@ fn locate(
             lo = mid;
         }
     }
-    let _ = tol;
     SegmentEnd {
         t_s: t + hi,
         x_m: y_hi[0],

@@ -143,8 +143,7 @@ impl ExpSum {
         let mut count = 0;
         let mut a = lo;
         let mut fa = self.eval(lo);
-        for k in 0..=m {
-            let b = if k < m { critical[k] } else { hi };
+        for &b in critical[..m].iter().chain(core::iter::once(&hi)) {
             let fb = self.eval(b);
             if (fa > 0.0 && fb < 0.0) || (fa < 0.0 && fb > 0.0) {
                 out[count] = bracketed_root(|t| (self.eval(t), self.slope(t)), a, b, fa);
@@ -169,8 +168,7 @@ impl ExpSum {
         let scale: f64 = self.c[..self.n].iter().map(|c| c.abs()).sum();
         let negative = |t: f64| self.eval(t) < -1e-13 * scale;
         let mut start = lo;
-        for k in 0..=m {
-            let end = if k < m { roots[k] } else { hi };
+        for (k, &end) in roots[..m].iter().chain(core::iter::once(&hi)).enumerate() {
             if negative(0.5 * (start + end)) || (k == m && negative(end)) {
                 return Some(start);
             }

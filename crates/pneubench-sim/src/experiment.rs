@@ -455,7 +455,7 @@ impl Experiment {
             ));
         }
         let tolerance = r.integrator_tolerance;
-        if !(tolerance.is_finite() && tolerance >= 1e-14 && tolerance <= 1e-3) {
+        if !(1e-14..=1e-3).contains(&tolerance) {
             return Err(check.fail(
                 RUN,
                 "integrator_tolerance",
