@@ -204,6 +204,12 @@ struct Piece {
 }
 
 impl Plant {
+    /// Sets up the exact step for control periods of `period_s` (its dead-time line), so that
+    /// no tick allocates; [`Plant::advance_exact`] does it on its first call otherwise.
+    pub fn prepare_exact(&mut self, period_s: f64) {
+        self.tick = Some(TickState::new(&self.parameters.valve, period_s));
+    }
+
     /// Segments the exact step has handed to the adaptive integrator so far.
     pub fn adaptive_segments(&self) -> u64 {
         self.tick.as_ref().map_or(0, |t| t.adaptive_segments)

@@ -49,8 +49,10 @@ impl SimulatedRig {
     ) -> Self {
         let substeps = substeps.max(1);
         let chain = SignalChain::new(&parameters.rig);
+        let mut plant = Plant::new(parameters, period_s / substeps as f64, initial_position_m);
+        plant.prepare_exact(period_s);
         Self {
-            plant: Plant::new(parameters, period_s / substeps as f64, initial_position_m),
+            plant,
             sensors: Sensors::new(parameters.sensors, seed),
             chain,
             substeps,
