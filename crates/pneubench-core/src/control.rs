@@ -341,7 +341,7 @@ impl SlidingModeLaw {
             + mu_c * sign(x_dot);
         let switching_force_n = match self.scheme {
             Scheme::Smc1 => k * saturated, // eq. 4.9
-            Scheme::Smc2 => m * k * libm::pow(libm::fabs(s), exponent) * saturated, // eq. 4.14
+            Scheme::Smc2 => m * k * crate::math::pow(libm::fabs(s), exponent) * saturated, // eq. 4.14
             Scheme::Smc3 => m * (k * s + zeta * saturated), // eq. 4.18
         };
         let force_n = equivalent_force_n + switching_force_n;

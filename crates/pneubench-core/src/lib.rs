@@ -12,18 +12,24 @@
 //! - [`estimator`]: velocity from encoder counts;
 //! - [`rng`]: the portable seeded random number generator everything seeded uses;
 //! - [`signal_chain`]: force to chamber pressure, to valve current, to board voltage, and the
-//!   sensors' volts back to SI.
+//!   sensors' volts back to SI;
+//! - [`math`]: `pow`, `exp`, `ln` of the hot path, from the platform with the `std` feature,
+//!   from `libm` without it (the default: the core stays `no_std`).
 //!
 //! Everything here is plain `f64` arithmetic on values passed in: time enters as an argument,
 //! so a run is reproducible from its inputs alone.
 #![no_std]
 #![forbid(unsafe_code)]
 
+#[cfg(feature = "std")]
+extern crate std;
+
 pub mod board;
 pub mod bowler;
 pub mod control;
 pub mod estimator;
 pub mod firmware;
+pub mod math;
 pub mod rig;
 pub mod rng;
 pub mod signal_chain;

@@ -449,6 +449,15 @@ impl Plant {
         let x = self.state.position_m;
         let rest = -p.spring_force_n + self.external_force_n + self.end_stop_force_n(x, 0.0);
         let drive = piston.shifted(t).plus_scaled(1.0, &ExpSum::constant(rest));
+        let (s_forward, s_backward) = (
+            p.friction.static_n(1.0, x) + clamp_n,
+            p.friction.static_n(-1.0, x) + clamp_n,
+        );
+        // Most ticks: the force cannot leave the static band at all (a cheap bound).
+        let (low, high) = drive.bounds();
+        if high <= s_forward && low >= -s_backward {
+            return None;
+        }
         let forward =
             ExpSum::constant(p.friction.static_n(1.0, x) + clamp_n).plus_scaled(-1.0, &drive);
         let backward =

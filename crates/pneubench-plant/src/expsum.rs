@@ -78,11 +78,28 @@ impl ExpSum {
 
     /// `g(t) = f(shift + t)`: the same function with its time origin moved to `shift`.
     pub fn shifted(&self, shift: f64) -> Self {
+        if shift == 0.0 {
+            return *self;
+        }
         let mut s = *self;
         for i in 0..s.n {
             s.c[i] *= (-s.r[i] * shift).exp();
         }
         s
+    }
+
+    /// Bounds of `f` over `t >= 0`: the constant term plus or minus the other terms' sizes
+    /// (each `exp(-r t)` lies in (0, 1]), `(low, high)`.
+    pub fn bounds(&self) -> (f64, f64) {
+        let (mut constant, mut spread) = (0.0, 0.0);
+        for i in 0..self.n {
+            if self.r[i] == 0.0 {
+                constant += self.c[i];
+            } else {
+                spread += self.c[i].abs();
+            }
+        }
+        (constant - spread, constant + spread)
     }
 
     /// `f(t)`.

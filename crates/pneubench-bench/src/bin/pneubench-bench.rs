@@ -2,6 +2,9 @@
 //!
 //! - `pneubench-bench time-run nominal|realistic N`: runs the 2 s experiment N times in this
 //!   process; prints `seconds_per_run=` (median) and `time_to_band_s=`.
+//! - `pneubench-bench realistic-ratio N`: the realistic 2 s run with the exact plant step and
+//!   with the former 20 fixed sub-steps, interleaved run by run in this process, N each;
+//!   prints each median `seconds_per_run_*=` and `ratio_fixed20_over_exact=`.
 //! - `pneubench-bench scale RUNS THREADS`: a campaign of RUNS realistic 2 s runs (one seed
 //!   each) on THREADS worker threads; prints `runs_per_s=`, `wall_s=` and the process's peak
 //!   resident memory `peak_rss_mib=` (VmHWM).
@@ -10,7 +13,10 @@ use pneubench_bench::{NOMINAL_CONTINUOUS_2S, REALISTIC_2S, experiment};
 use std::time::Instant;
 
 fn usage() -> ! {
-    eprintln!("usage: pneubench-bench time-run nominal|realistic N | scale RUNS THREADS");
+    eprintln!(
+        "usage: pneubench-bench time-run nominal|realistic N | realistic-ratio N | \
+         scale RUNS THREADS"
+    );
     std::process::exit(2)
 }
 
@@ -60,6 +66,36 @@ fn main() {
             println!(
                 "time_to_band_s={}",
                 time_to_band.map_or("null".into(), |t| format!("{t:.6}"))
+            );
+        }
+        Some("realistic-ratio") => {
+            let n = number(args.next());
+            let exact = experiment(REALISTIC_2S);
+            let fixed = experiment(&format!(
+                "{REALISTIC_2S}plant_integrator = \"fixed_step\"\nintegrator_substeps = 20\n"
+            ));
+            let (mut a, mut b) = (Vec::with_capacity(n), Vec::with_capacity(n));
+            let mut bands = (None, None);
+            for _ in 0..n {
+                let start = Instant::now();
+                bands.0 = std::hint::black_box(exact.simulate())
+                    .metrics
+                    .time_to_band_s;
+                a.push(start.elapsed().as_secs_f64());
+                let start = Instant::now();
+                bands.1 = std::hint::black_box(fixed.simulate())
+                    .metrics
+                    .time_to_band_s;
+                b.push(start.elapsed().as_secs_f64());
+            }
+            a.sort_by(f64::total_cmp);
+            b.sort_by(f64::total_cmp);
+            println!("seconds_per_run_exact={:.6e}", a[n / 2]);
+            println!("seconds_per_run_fixed20={:.6e}", b[n / 2]);
+            println!("ratio_fixed20_over_exact={:.2}", b[n / 2] / a[n / 2]);
+            println!(
+                "time_to_band_s_exact={:?} time_to_band_s_fixed20={:?}",
+                bands.0, bands.1
             );
         }
         Some("scale") => {
