@@ -101,6 +101,8 @@ pub(crate) struct TickState {
     pub(crate) adaptive_segments: u64,
     last_stop_s: Option<f64>,
     last_breakaway_s: Option<f64>,
+    /// `(rate, exp(-rate T))` of the valve's rates.
+    decays: [(f64, f64); 3],
 }
 
 impl TickState {
@@ -123,6 +125,18 @@ impl TickState {
             adaptive_segments: 0,
             last_stop_s: None,
             last_breakaway_s: None,
+            decays: [
+                valve.time_constant_s,
+                valve.dead_time_s,
+                valve.time_constant_s * (1.0 + 2e-6),
+            ]
+            .map(|tc| {
+                if tc > 0.0 {
+                    (1.0 / tc, (-(1.0 / tc) * period_s).exp())
+                } else {
+                    (f64::INFINITY, 0.0)
+                }
+            }),
         }
     }
 
@@ -130,15 +144,47 @@ impl TickState {
     /// breakpoint `fraction * T`.
     fn push(&mut self, targets: [f64; 2]) -> [[f64; 2]; 2] {
         let len = self.history[0].len();
-        self.head = (self.head + len - 1) % len;
+        self.head = if self.head == 0 {
+            len - 1
+        } else {
+            self.head - 1
+        };
+        let wrap = |i: usize| if i >= len { i - len } else { i };
+        let (now_at, before_at) = (
+            wrap(self.head + self.whole_ticks),
+            wrap(self.head + self.whole_ticks + 1),
+        );
         let mut out = [[0.0; 2]; 2];
         for i in 0..2 {
             self.history[i][self.head] = targets[i];
-            let now = self.history[i][(self.head + self.whole_ticks) % len];
-            let before = self.history[i][(self.head + self.whole_ticks + 1) % len];
+            let now = self.history[i][now_at];
+            let before = self.history[i][before_at];
             out[i] = [if self.fraction > 0.0 { before } else { now }, now];
         }
         out
+    }
+
+    /// `exp(-r h)`, from the cache when `h` is a whole period and `r` a valve rate.
+    fn decay(&self, r: f64, h: f64) -> f64 {
+        if h == self.period_s {
+            for &(rate, factor) in &self.decays {
+                if rate == r {
+                    return factor;
+                }
+            }
+        }
+        (-r * h).exp()
+    }
+}
+
+/// `f(h)` with the tick's cached decays.
+fn end_value(tick: Option<&TickState>, f: &ExpSum, h: f64) -> f64 {
+    match tick {
+        Some(tick) => f
+            .terms()
+            .map(|(c, r)| if r == 0.0 { c } else { c * tick.decay(r, h) })
+            .fold(0.0, |sum, term| sum + term),
+        None => f.eval(h),
     }
 }
 
@@ -433,11 +479,16 @@ impl Plant {
                 self.record(true, piece.start_s + t);
             }
         }
+        let tick = self.tick.as_ref();
         for (valve, law) in self.valves.iter_mut().zip(&laws) {
             if !valve.stuck {
                 let ceiling = valve.ceiling_pa();
-                valve.output_pa = law.0.eval(h).clamp(0.0, ceiling);
-                valve.first_stage_pa = law.1.eval(h).clamp(0.0, ceiling);
+                valve.output_pa = end_value(tick, &law.0, h).clamp(0.0, ceiling);
+                valve.first_stage_pa = if law.1 == law.0 {
+                    valve.output_pa
+                } else {
+                    end_value(tick, &law.1, h).clamp(0.0, ceiling)
+                };
             }
         }
     }

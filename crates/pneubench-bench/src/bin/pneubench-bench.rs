@@ -5,11 +5,15 @@
 //! - `pneubench-bench realistic-ratio N`: the realistic 2 s run with the exact plant step and
 //!   with the former 20 fixed sub-steps, interleaved run by run in this process, N each;
 //!   prints each median `seconds_per_run_*=` and `ratio_fixed20_over_exact=`.
+//! - `pneubench-bench plant-ratio N`: the plant alone, replaying the realistic run's held
+//!   valve commands (2000 ticks) into the exact step and into 20 fixed sub-steps per tick,
+//!   interleaved, N each; prints the medians and `plant_ratio_fixed20_over_exact=`.
 //! - `pneubench-bench scale RUNS THREADS`: a campaign of RUNS realistic 2 s runs (one seed
 //!   each) on THREADS worker threads; prints `runs_per_s=`, `wall_s=` and the process's peak
 //!   resident memory `peak_rss_mib=` (VmHWM).
 
 use pneubench_bench::{NOMINAL_CONTINUOUS_2S, REALISTIC_2S, experiment};
+use pneubench_plant::PlantIntegrator;
 use std::time::Instant;
 
 fn usage() -> ! {
@@ -97,6 +101,49 @@ fn main() {
                 "time_to_band_s_exact={:?} time_to_band_s_fixed20={:?}",
                 bands.0, bands.1
             );
+        }
+        Some("plant-ratio") => {
+            let n = number(args.next());
+            let e = experiment(REALISTIC_2S);
+            // The commands the realistic run held, tick by tick.
+            let mut rig = e.rig();
+            let mut board = e.board_loop(rig.counts_per_m());
+            board.start();
+            let trajectory = e.trajectory.as_core();
+            let mut commands = Vec::with_capacity(e.periods as usize);
+            for _ in 0..e.periods {
+                board.supervisor.heartbeat();
+                board.tick(&trajectory, &mut rig);
+                commands.push(rig.regulated_pa());
+                rig.advance();
+            }
+            let replay = |integrator: PlantIntegrator| {
+                let start = Instant::now();
+                let mut plant = e.rig().with_integrator(integrator);
+                for &c in &commands {
+                    let p = plant.plant_mut();
+                    match integrator {
+                        PlantIntegrator::FixedStep { substeps } => {
+                            for _ in 0..substeps {
+                                p.step(c);
+                            }
+                        }
+                        _ => p.advance_exact(c, e.period_s, 1e-10, true),
+                    }
+                }
+                std::hint::black_box(plant.plant().state());
+                start.elapsed().as_secs_f64()
+            };
+            let (mut a, mut b) = (Vec::with_capacity(n), Vec::with_capacity(n));
+            for _ in 0..n {
+                a.push(replay(PlantIntegrator::DEFAULT));
+                b.push(replay(PlantIntegrator::FixedStep { substeps: 20 }));
+            }
+            a.sort_by(f64::total_cmp);
+            b.sort_by(f64::total_cmp);
+            println!("plant_seconds_per_run_exact={:.6e}", a[n / 2]);
+            println!("plant_seconds_per_run_fixed20={:.6e}", b[n / 2]);
+            println!("plant_ratio_fixed20_over_exact={:.2}", b[n / 2] / a[n / 2]);
         }
         Some("scale") => {
             let (runs, threads) = (number(args.next()), number(args.next()));
