@@ -51,6 +51,21 @@ fn plant_step(c: &mut Criterion) {
                 black_box(plant.state().position_m)
             })
         });
+        // One whole 1 ms control period with the exact step (20 of the steps above), pushed
+        // toward 50 mm from either side (stick-slip on the free stroke, no cushion).
+        let mut plant = Plant::new(parameters, 1e-3, 0.05);
+        plant.prepare_exact(1e-3);
+        group.bench_function(format!("{name}_exact_tick_1ms"), |b| {
+            b.iter(|| {
+                let command = if plant.state().position_m < 0.05 {
+                    [1.5e5, 0.0]
+                } else {
+                    [0.0, 1.5e5]
+                };
+                plant.advance_exact(black_box(command), 1e-3, 1e-10, true);
+                black_box(plant.state().position_m)
+            })
+        });
     }
     group.finish();
 }
@@ -61,6 +76,12 @@ fn runs(c: &mut Criterion) {
     let realistic = experiment(REALISTIC_2S);
     group.bench_function("sampled_fopdt_quantized", |b| {
         b.iter(|| black_box(realistic.simulate()))
+    });
+    let fixed20 = experiment(&format!(
+        "{REALISTIC_2S}plant_integrator = \"fixed_step\"\nintegrator_substeps = 20\n"
+    ));
+    group.bench_function("sampled_fopdt_quantized_fixed_20_substeps", |b| {
+        b.iter(|| black_box(fixed20.simulate()))
     });
     let nominal = experiment(NOMINAL_CONTINUOUS_2S);
     group.bench_function("continuous_ideal", |b| {

@@ -64,6 +64,7 @@ pub mod faults;
 pub mod friction;
 pub mod rig;
 pub mod sensors;
+mod slide;
 pub mod valve;
 
 pub use exact::PlantIntegrator;
