@@ -54,9 +54,10 @@
 //! `[0, ceiling]` before its lag (the fixed-step integrator clips the output instead; the two
 //! agree while `K r` stays within the limit, as with the thesis's unit gain).
 
+use crate::PlantParameters;
 use crate::adaptive;
 use crate::expsum::ExpSum;
-use crate::valve::{ValveKind, ValveParameters};
+use crate::valve::ValveKind;
 use crate::{Plant, PlantState};
 use pneubench_core::control::sign;
 
@@ -102,11 +103,12 @@ pub(crate) struct TickState {
     last_stop_s: Option<f64>,
     last_breakaway_s: Option<f64>,
     /// `(rate, exp(-rate T))` of the valve's rates.
-    decays: [(f64, f64); 3],
+    decays: [(f64, f64); 5],
 }
 
 impl TickState {
-    fn new(valve: &ValveParameters, period_s: f64) -> Self {
+    fn new(parameters: &PlantParameters, period_s: f64) -> Self {
+        let valve = &parameters.valve;
         let (whole_ticks, fraction) = if valve.kind == ValveKind::Fopdt {
             let ticks = valve.dead_time_s / period_s;
             let whole = (ticks + 1e-9).floor();
@@ -125,18 +127,26 @@ impl TickState {
             adaptive_segments: 0,
             last_stop_s: None,
             last_breakaway_s: None,
-            decays: [
-                valve.time_constant_s,
-                valve.dead_time_s,
-                valve.time_constant_s * (1.0 + 2e-6),
-            ]
-            .map(|tc| {
-                if tc > 0.0 {
-                    (1.0 / tc, (-(1.0 / tc) * period_s).exp())
-                } else {
-                    (f64::INFINITY, 0.0)
-                }
-            }),
+            decays: {
+                let decay = |r: f64| (r, (-r * period_s).exp());
+                let lag = |tc: f64| {
+                    if tc > 0.0 {
+                        decay(1.0 / tc)
+                    } else {
+                        (f64::INFINITY, 0.0)
+                    }
+                };
+                let m = parameters.total_mass_kg();
+                let f = &parameters.friction;
+                let c = |s: f64| f.viscous_ns_per_m(s) + parameters.damper_ns_per_m;
+                [
+                    lag(valve.time_constant_s),
+                    lag(valve.dead_time_s),
+                    lag(valve.time_constant_s * (1.0 + 2e-6)),
+                    decay(c(1.0) / m),
+                    decay(c(-1.0) / m),
+                ]
+            },
         }
     }
 
@@ -165,7 +175,7 @@ impl TickState {
     }
 
     /// `exp(-r h)`, from the cache when `h` is a whole period and `r` a valve rate.
-    fn decay(&self, r: f64, h: f64) -> f64 {
+    pub(crate) fn decay(&self, r: f64, h: f64) -> f64 {
         if h == self.period_s {
             for &(rate, factor) in &self.decays {
                 if rate == r {
@@ -253,7 +263,7 @@ impl Plant {
     /// Sets up the exact step for control periods of `period_s` (its dead-time line), so that
     /// no tick allocates; [`Plant::advance_exact`] does it on its first call otherwise.
     pub fn prepare_exact(&mut self, period_s: f64) {
-        self.tick = Some(TickState::new(&self.parameters.valve, period_s));
+        self.tick = Some(TickState::new(&self.parameters, period_s));
     }
 
     /// Segments the exact step has handed to the adaptive integrator so far.
@@ -289,10 +299,11 @@ impl Plant {
         tolerance: f64,
         closed_form: bool,
     ) {
-        let valve_parameters = self.parameters.valve;
+        let parameters = self.parameters;
+        let valve_parameters = parameters.valve;
         let tick = self
             .tick
-            .get_or_insert_with(|| TickState::new(&valve_parameters, period_s));
+            .get_or_insert_with(|| TickState::new(&parameters, period_s));
         let period_s = tick.period_s;
         let fraction = tick.fraction;
         let mut targets = [0.0; 2];

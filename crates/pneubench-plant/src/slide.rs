@@ -41,9 +41,26 @@ impl Plant {
                 .sum::<f64>()
         };
         let rem = h - t;
-        let stop = ExpSum::new()
-            .plus_scaled(s, &velocity)
-            .first_negative(0.0, rem);
+        // The stop: s v(t) reaching 0. Most sliding ticks cannot: a lower bound over the
+        // piece (each term at its smaller end) settles it without a zero search.
+        let forward = ExpSum::new().plus_scaled(s, &velocity);
+        let (mut lower, mut size) = (0.0, 0.0);
+        for (c, r) in forward.terms() {
+            size += c.abs();
+            lower += if r == 0.0 || c < 0.0 {
+                c
+            } else {
+                c * self
+                    .tick
+                    .as_ref()
+                    .map_or((-r * rem).exp(), |k| k.decay(r, rem))
+            };
+        }
+        let stop = if lower > 1e-12 * size {
+            None
+        } else {
+            forward.first_negative(0.0, rem)
+        };
         let until = stop.unwrap_or(rem);
         if let Some(edge) = self.edge_ahead(x0, s) {
             let x_end = position(until);
