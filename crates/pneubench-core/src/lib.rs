@@ -18,12 +18,17 @@
 //! - [`board`], [`supervisor`], [`braking`]: the servo board's loop, its safety supervisor and
 //!   stopping-distance bound (the RPC server is the `pneubench-firmware` crate);
 //! - [`signal_chain`]: force to chamber pressure, to valve current, to board voltage, and the
-//!   sensors' volts back to SI.
+//!   sensors' volts back to SI;
+//! - [`math`]: `pow`, `exp`, `ln` of the hot path, from the platform with the `std` feature,
+//!   from `libm` without it (the default: the core stays `no_std`).
 //!
 //! Everything here is plain `f64` arithmetic on values passed in: time enters as an argument,
 //! so a run is reproducible from its inputs alone.
 #![no_std]
 #![forbid(unsafe_code)]
+
+#[cfg(feature = "std")]
+extern crate std;
 
 pub mod board;
 pub mod braking;
@@ -31,6 +36,7 @@ pub mod code;
 pub mod control;
 pub mod estimator;
 pub mod law_parameters;
+pub mod math;
 pub mod program;
 pub mod rig;
 pub mod rng;

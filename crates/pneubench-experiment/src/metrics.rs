@@ -80,6 +80,10 @@ pub struct Metrics {
     /// When the fault latched, s.
     #[serde(default)]
     pub fault_time_s: Option<f64>,
+    /// Which plant integrator ran: `exact`, `exact+adaptive`, `adaptive`, `fixed_step`,
+    /// `fixed_step_continuous`.
+    #[serde(default)]
+    pub plant_integrator: String,
 }
 
 fn no_fault() -> String {
@@ -167,6 +171,7 @@ pub fn compute(
         final_abs_error_mm: rows.last().map_or(0.0, |r| mm(r.error_m.abs())),
         fault: no_fault(),
         fault_time_s: None,
+        plant_integrator: String::new(),
     };
     if let Some(row) = rows.iter().find(|r| r.fault_code != 0) {
         metrics.fault = pneubench_core::supervisor::FaultCode::from_u8(row.fault_code)

@@ -22,7 +22,7 @@ use pneubench_experiment::Resolved;
 pub use pneubench_experiment::config::MAX_ROWS;
 pub use pneubench_experiment::metrics::MetricSettings;
 pub use pneubench_experiment::trajectory::OwnedTrajectory;
-use pneubench_plant::{Fault, FaultKind, LockParameters};
+use pneubench_plant::{Fault, FaultKind, LockParameters, PlantIntegrator};
 use pneubench_plant::{
     FrictionParameters, Plant, PlantParameters, SensorParameters, SimulatedRig, ValveParameters,
 };
@@ -48,6 +48,8 @@ pub struct Experiment {
     pub periods: u64,
     /// Integrator steps per period.
     pub substeps: u32,
+    /// How the plant is advanced between ticks in sampled mode.
+    pub plant_integrator: PlantIntegrator,
     /// Sensor-noise seed.
     pub seed: u64,
     /// Metric settings.
@@ -148,6 +150,19 @@ pub fn fault(f: &FaultConfig) -> Fault {
     }
 }
 
+/// The plant integrator of `[run]` (of a validated config).
+fn plant_integrator(r: &pneubench_experiment::config::RunConfig) -> PlantIntegrator {
+    use pneubench_experiment::config::PlantIntegratorName;
+    let tolerance = r.integrator_tolerance;
+    match r.plant_integrator {
+        PlantIntegratorName::Exact => PlantIntegrator::Exact { tolerance },
+        PlantIntegratorName::Adaptive => PlantIntegrator::Adaptive { tolerance },
+        PlantIntegratorName::FixedStep => PlantIntegrator::FixedStep {
+            substeps: r.integrator_substeps,
+        },
+    }
+}
+
 impl Experiment {
     /// Validates a config (every key, [`Config::validate`]), resolves it and builds the
     /// simulated rig's parameters; `origin` names it in errors.
@@ -169,6 +184,7 @@ impl Experiment {
             period_s: r.period_s,
             periods: r.periods,
             substeps: r.substeps,
+            plant_integrator: plant_integrator(&config.run),
             seed: r.seed,
             metrics: r.metrics,
             supervisor: r.supervisor,
@@ -195,6 +211,7 @@ impl Experiment {
             self.initial_position_m,
             self.seed,
         )
+        .with_integrator(self.plant_integrator)
         .with_faults(self.faults.clone())
     }
 
@@ -217,6 +234,13 @@ impl Experiment {
     /// In `sampled` mode this is the board's own loop ([`BoardLoop`]) ticking on the simulated
     /// rig, exactly as the emulated board runs it.
     pub fn run(&self) -> Trace {
+        self.run_reporting().0
+    }
+
+    /// [`Self::run`], and which plant integrator ran (the `plant_integrator` of
+    /// `metrics.json`: `exact`, `exact+adaptive`, `adaptive`, `fixed_step`, or
+    /// `fixed_step_continuous` in continuous mode).
+    pub fn run_reporting(&self) -> (Trace, &'static str) {
         let mut rig = self.rig();
         let trajectory = self.trajectory.as_core();
         let mut rows = Vec::with_capacity(self.periods as usize + 1);
@@ -238,7 +262,11 @@ impl Experiment {
             }
             ControlMode::Continuous => self.run_continuous(&mut rig, &trajectory, &mut rows),
         }
-        Trace { rows }
+        let integrator = match self.mode {
+            ControlMode::Sampled => rig.integrator_used(),
+            ControlMode::Continuous => "fixed_step_continuous",
+        };
+        (Trace { rows }, integrator)
     }
 
     fn run_continuous(
