@@ -200,8 +200,8 @@ fn pil_faults_end_in_the_safe_state_as_in_simulate() {
             assert_same_tick(p, s);
         }
         let last = &pil[detected];
-        assert_eq!(last["lock_engaged"], "true", "{name}: lock not commanded");
-        let engaged = sim[detected..].iter().any(|r| r["lock_engaged"] == "true");
+        assert_eq!(last["lock_engaged"], "1", "{name}: lock not commanded");
+        let engaged = sim[detected..].iter().any(|r| r["lock_engaged"] == "1");
         assert!(engaged, "{name}: the rig's lock never engages in simulate");
         for key in ["valve1_v", "valve2_v"] {
             assert!(

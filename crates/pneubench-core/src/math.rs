@@ -5,6 +5,12 @@
 //! Both are accurate to under one unit in the last place; they may round a rare argument
 //! differently, so a run is reproducible bit for bit within one build, and across builds with
 //! the same feature set.
+//!
+//! No crate of the workspace turns `std` on: the simulator, the emulated board and the
+//! firmware on the microcontroller then compute the laws with the same `libm` code, bit for
+//! bit, on every platform (the platform's `powf` differs between C libraries), which the
+//! processor-in-the-loop test and the golden digests rely on. The feature stays for a user
+//! who wants the platform's speed and accepts that.
 
 /// `x` to the power `y`.
 #[inline]

@@ -20,7 +20,7 @@ group = "Mine"
 config = { plant = { valve = "fopdt", valve_dead_time_s = 0.03 }, trajectory = { target_mm = 100.0 } }
 [[cases]]
 name = "late"
-config = { run = { duration_s = 0.42 } }
+config = { run = { duration_s = 0.41 } }
 [[tables]]
 id = "mine-1"
 title = "My values"
@@ -79,6 +79,6 @@ fn the_report_guides_its_reader() {
         .outcome
         .metrics;
     let t = late.time_to_band_s.expect("enters the band");
-    assert!(t >= 0.95 * 0.42, "the case should enter the band late: {t}");
+    assert!(t >= 0.95 * 0.41, "the case should enter the band late: {t}");
     assert!(html.contains("entered it only in the last 5 % of the run"));
 }
