@@ -5,9 +5,9 @@
 use pneubench_board::{BUSY_MESSAGE, Emulator, LinkSource, Pace, REQUEST_BUDGET, ResetError};
 use pneubench_core::rng::PortableRng;
 use pneubench_core::supervisor::FaultCode;
-use pneubench_host::{Client, Streaming};
+use pneubench_host::{Client, RunOptions, Streaming};
 use pneubench_link::{Link, MemoryLink, memory_pair};
-use pneubench_protocol::{Frame, Framing, Method, Parser};
+use pneubench_protocol::{Framing, Method, Parser, Request, StreamMode, WireTrajectory};
 use pneubench_sim::{Config, Experiment};
 use std::io::{Read, Write};
 use std::sync::Arc;
@@ -15,6 +15,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+
+/// The axis the tests drive (the board has one).
+const AXIS: u8 = 0;
 
 fn experiment(text: &str) -> Experiment {
     Experiment::from_config(&Config::from_toml_str(text, "<test>").unwrap(), "<test>").unwrap()
@@ -89,15 +92,16 @@ fn link_dropped_at_a_random_tick_fifty_times() {
         let board = Board::start(Emulator::new(&e, Framing::WithDataChecksum, Pace::Lockstep));
         {
             let mut client = board.client();
-            client.call(Method::Post, b"strm", &[1, 0, 1]).unwrap();
-            let mut step = vec![1u8];
-            for v in [0i32, 38_100, 0] {
-                step.extend(v.to_be_bytes());
-            }
-            client.call(Method::Post, b"traj", &step).unwrap();
-            client.call(Method::Post, b"strt", &[]).unwrap();
+            client.set_stream(StreamMode::Synchronous, 1).unwrap();
+            let step = WireTrajectory::Step {
+                initial_um: 0,
+                target_um: 38_100,
+                start_us: 0,
+            };
+            client.set_trajectory(AXIS, step).unwrap();
+            client.start(AXIS).unwrap();
             for _ in 0..drop_at {
-                client.call(Method::Get, b"smpl", &[]).unwrap();
+                client.sample(AXIS).unwrap();
             }
         } // the link drops here
         // No request now (one would feed the watchdog): look at the board between stretches.
@@ -158,7 +162,7 @@ fn realtime_board_ticks_without_a_client() {
     std::thread::sleep(Duration::from_millis(100));
     {
         let mut client = board.client();
-        client.call(Method::Post, b"strt", &[]).unwrap();
+        client.start(AXIS).unwrap();
     }
     // 50 periods of watchdog, with room for a loaded machine (lateness delays ticks, the
     // count of ticks is what the watchdog goes by).
@@ -180,18 +184,20 @@ fn request_flood_is_served_within_the_budget() {
     let e = experiment("[run]\nduration_s = 5.0\n");
     let board = Board::start(Emulator::new(&e, Framing::WithDataChecksum, Pace::Lockstep));
     let mut link = board.raw();
-    let frame = |method, rpc: &[u8; 4], args: &[u8]| {
-        let mut f = Frame::new(pneubench_board::DEFAULT_MAC, method, *rpc);
-        f.set_args(args).unwrap();
+    let frame = |request: Request| {
+        let f = request.encode(pneubench_board::DEFAULT_MAC).unwrap();
         let mut bytes = [0u8; 64];
         let n = f.encode(Framing::WithDataChecksum, &mut bytes).unwrap();
         bytes[..n].to_vec()
     };
-    let mut burst = frame(Method::Post, b"strm", &[2, 0, 1]);
-    burst.extend(frame(Method::Post, b"strt", &[]));
+    let mut burst = frame(Request::SetStream {
+        mode: StreamMode::Asynchronous,
+        decimation: 1,
+    });
+    burst.extend(frame(Request::Start { axis: AXIS }));
     const FLOOD: usize = 400;
     for _ in 0..FLOOD {
-        burst.extend(frame(Method::Get, b"_png", &[]));
+        burst.extend(frame(Request::Ping));
     }
     link.write_all(&burst).unwrap();
     let mut parser = Parser::new(Framing::WithDataChecksum);
@@ -256,7 +262,8 @@ fn the_physics_follows_the_rate() {
         Framing::WithDataChecksum,
         Pace::Lockstep,
     ));
-    let run = pneubench_host::run(&mut board.client(), &e, Streaming::Synchronous).unwrap();
+    let run =
+        pneubench_host::run(&mut board.client(), &e.resolved(), Streaming::Synchronous).unwrap();
     board.stop();
     let simulated = e.simulate();
     assert!(simulated.trace.rows.iter().all(|r| r.fault_code == 0));
@@ -280,7 +287,12 @@ fn runs_after_a_reset_repeat() {
             emulator.reset_rig(None).unwrap();
         }
         let board = Board::start(emulator);
-        let run = pneubench_host::run(&mut board.client(), &e, Streaming::Synchronous).unwrap();
+        // The host's own reset (`rset`) off: the emulator's reset is what is tested.
+        let options = RunOptions {
+            reset: false,
+            ..RunOptions::new(Streaming::Synchronous)
+        };
+        let run = pneubench_host::run_with(&mut board.client(), &e.resolved(), &options).unwrap();
         emulator = board.stop();
         traces.push(run.trace);
     }

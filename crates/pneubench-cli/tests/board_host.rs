@@ -231,7 +231,7 @@ fn dropped_tcp_host_trips_the_watchdog() {
         .unwrap();
     let status = String::from_utf8_lossy(&output.stdout);
     assert!(
-        status.contains("state fault") && status.contains("fault code 4"),
+        status.contains("state fault") && status.contains("fault watchdog (4)"),
         "{status} {}",
         String::from_utf8_lossy(&output.stderr)
     );
