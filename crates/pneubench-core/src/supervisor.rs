@@ -98,14 +98,6 @@ impl FaultCode {
             FaultCode::LockSlip => "lock_slip",
         }
     }
-
-    /// The code of a byte.
-    pub fn from_u8(byte: u8) -> Self {
-        Self::ALL
-            .into_iter()
-            .find(|c| *c as u8 == byte)
-            .unwrap_or(FaultCode::None)
-    }
 }
 
 /// Supervisor settings, in ticks of the control period where they are durations.

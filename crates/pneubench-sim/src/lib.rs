@@ -23,8 +23,13 @@ pub use metrics::Metrics;
 pub use trace::{Trace, TraceRow};
 
 /// The name of a latched fault code of the trace (`none`, `stroke_limit`, ...).
+///
+/// The trace keeps the code as the byte the supervisor latched; it is named through the core's
+/// `TryFrom<u8>`. A byte that is no fault code (not one the supervisor writes: a trace edited or
+/// written elsewhere) is named `unknown`, never taken for `none`.
 pub fn fault_name(code: u8) -> &'static str {
-    pneubench_core::supervisor::FaultCode::from_u8(code).name()
+    pneubench_core::supervisor::FaultCode::try_from(code)
+        .map_or("unknown", pneubench_core::supervisor::FaultCode::name)
 }
 
 /// A run's trace and metrics.
@@ -47,5 +52,24 @@ impl Experiment {
             &self.metrics,
         );
         Outcome { trace, metrics }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::fault_name;
+    use pneubench_core::supervisor::FaultCode;
+
+    #[test]
+    fn every_fault_code_has_its_name_and_an_unknown_byte_is_not_none() {
+        assert_eq!(fault_name(0), "none");
+        for code in FaultCode::ALL {
+            assert_eq!(fault_name(code as u8), code.name());
+            assert_ne!(fault_name(code as u8), "unknown");
+        }
+        let known: Vec<u8> = FaultCode::ALL.iter().map(|c| *c as u8).collect();
+        for byte in (1..=u8::MAX).filter(|b| !known.contains(b)) {
+            assert_eq!(fault_name(byte), "unknown", "byte {byte}");
+        }
     }
 }
