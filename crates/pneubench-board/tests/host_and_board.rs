@@ -52,7 +52,7 @@ fn lockstep_run_equals_simulate() {
         (Streaming::Synchronous, Framing::Legacy),
     ] {
         let run = with_board("", Pace::Lockstep, framing, |client| {
-            pneubench_host::run(client, &e, streaming).unwrap()
+            pneubench_host::run(client, &e.resolved(), streaming).unwrap()
         });
         assert_eq!(
             (run.lost, run.duplicated, run.reordered),
@@ -75,7 +75,12 @@ fn lockstep_run_equals_simulate() {
 fn decimated_stream() {
     let e = experiment(STEP);
     let run = with_board("", Pace::Lockstep, Framing::WithDataChecksum, |client| {
-        pneubench_host::run(client, &e, Streaming::Asynchronous { decimation: 5 }).unwrap()
+        pneubench_host::run(
+            client,
+            &e.resolved(),
+            Streaming::Asynchronous { decimation: 5 },
+        )
+        .unwrap()
     });
     assert_eq!(run.trace.rows.len(), 201);
     assert_eq!(run.lost, 0);
@@ -186,7 +191,12 @@ fn point_list_in_chunks() {
     text += "[run]\nduration_s = 1.5\n";
     let e = experiment(&text);
     let run = with_board("", Pace::Lockstep, Framing::WithDataChecksum, |client| {
-        pneubench_host::run(client, &e, Streaming::Asynchronous { decimation: 1 }).unwrap()
+        pneubench_host::run(
+            client,
+            &e.resolved(),
+            Streaming::Asynchronous { decimation: 1 },
+        )
+        .unwrap()
     });
     let simulated = e.simulate();
     assert_eq!(run.lost, 0);

@@ -5,10 +5,10 @@ use crate::board::FramingArg;
 use crate::output::{Format, create_dir, write_atomically};
 use anyhow::Context;
 use pneubench_core::supervisor::FaultCode;
+use pneubench_experiment::{Config, Resolved};
 use pneubench_host::{Client, HostRun, ModelSource, RunOptions, Streaming};
 use pneubench_protocol::AxisState;
 use pneubench_protocol::fault::Described;
-use pneubench_sim::{Config, Experiment};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -169,9 +169,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// The experiment of CONFIG, and where the law's model comes from. Warns about what the board
 /// does not take from CONFIG.
-fn load(config: &Path) -> anyhow::Result<(Experiment, ModelSource)> {
+fn load(config: &Path) -> anyhow::Result<(Resolved, ModelSource)> {
     let parsed = Config::from_path(config)?;
-    let experiment = Experiment::from_config(&parsed, &config.display().to_string())?;
+    let experiment = Resolved::from_config(&parsed, &config.display().to_string())?;
     let table: Option<toml::Table> = std::fs::read_to_string(config)
         .ok()
         .and_then(|text| text.parse().ok());

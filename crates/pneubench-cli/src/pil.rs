@@ -429,8 +429,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let mut client = Client::new(link, Framing::WithDataChecksum);
     client.timeout = Duration::from_secs(5);
-    let result = pneubench_host::run(&mut client, &experiment, Streaming::Synchronous)
-        .with_context(|| format!("running {} on the firmware in QEMU", args.config.display()))?;
+    let result = pneubench_host::run(&mut client, &experiment.resolved(), Streaming::Synchronous)
+        .with_context(|| {
+        format!("running {} on the firmware in QEMU", args.config.display())
+    })?;
     drop(client);
     let mut plant = plant
         .lock()

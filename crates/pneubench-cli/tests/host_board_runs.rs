@@ -47,13 +47,13 @@ fn board_runs_repeat() {
     let e = experiment(STEP);
     let streaming = Streaming::Asynchronous { decimation: 1 };
     let (first, second, unreset) = with_board("", |client| {
-        let first = pneubench_host::run(client, &e, streaming).unwrap();
-        let second = pneubench_host::run(client, &e, streaming).unwrap();
+        let first = pneubench_host::run(client, &e.resolved(), streaming).unwrap();
+        let second = pneubench_host::run(client, &e.resolved(), streaming).unwrap();
         let options = RunOptions {
             reset: false,
             ..RunOptions::new(streaming)
         };
-        let unreset = pneubench_host::run_with(client, &e, &options).unwrap();
+        let unreset = pneubench_host::run_with(client, &e.resolved(), &options).unwrap();
         (first, second, unreset)
     });
     assert_eq!(first.trace, second.trace);
@@ -72,8 +72,12 @@ fn a_fault_is_named_and_nothing_after_it_is_lost() {
     let board = "[plant]\nencoder_counts_per_inch = 2000\n[[faults]]\nkind = \"encoder_jump\"\nstart_s = 0.1\ncounts = 500\n";
     let e = experiment(STEP);
     let run = with_board(board, |client| {
-        let run =
-            pneubench_host::run(client, &e, Streaming::Asynchronous { decimation: 1 }).unwrap();
+        let run = pneubench_host::run(
+            client,
+            &e.resolved(),
+            Streaming::Asynchronous { decimation: 1 },
+        )
+        .unwrap();
         let status = client.status(0).unwrap();
         assert_eq!(
             (status.state, status.fault),
@@ -81,7 +85,7 @@ fn a_fault_is_named_and_nothing_after_it_is_lost() {
         );
         assert_eq!(status.fault_tick, run.fault.map(|f| f.tick));
         // A latched fault: a clear error before anything runs, and `rset` refused.
-        let message = pneubench_host::run(client, &e, Streaming::Synchronous)
+        let message = pneubench_host::run(client, &e.resolved(), Streaming::Synchronous)
             .unwrap_err()
             .to_string();
         assert!(
@@ -121,7 +125,7 @@ fn the_model_from_the_board() {
         };
         (
             default,
-            pneubench_host::run_with(client, &e, &options).unwrap(),
+            pneubench_host::run_with(client, &e.resolved(), &options).unwrap(),
         )
     });
     assert_eq!(

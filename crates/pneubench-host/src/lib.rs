@@ -4,9 +4,14 @@
 //! over `pneubench-protocol` and a byte link (synchronous calls with a timeout and retries, one
 //! request in flight, replies matched as the next synchronous upstream frame, asynchronous
 //! frames set aside in a bounded queue), and [`run`], which configures a board from an
-//! experiment, sends the trajectory, runs it, receives the stream, and returns the same trace
+//! experiment (a [`pneubench_experiment::Resolved`] config: law, estimator, trajectory, run
+//! settings), sends the trajectory, runs it, receives the stream, and returns the same trace
 //! and metrics as `simulate`, with counts of lost, duplicated and reordered samples and the
 //! fault, if one ended the run.
+//!
+//! The host depends on the core, the protocol, the link and `pneubench-experiment` only: a host
+//! for a real board links neither the plant model nor the simulator (`scripts/test.sh` checks
+//! `cargo tree -p pneubench-host -e normal`).
 //!
 //! A board knows only what it measures: in the host's trace `x_m` is the encoder position,
 //! `v_mps` the board's velocity estimate, `p1_pa`/`p2_pa` the pressure sensors, `p1_cmd_pa`/

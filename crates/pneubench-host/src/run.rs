@@ -6,11 +6,10 @@ use pneubench_core::board::status;
 use pneubench_core::control::LawModel;
 use pneubench_core::supervisor::FaultCode;
 use pneubench_core::{RigParameters, SignalChain, TrajectoryPoint};
+use pneubench_experiment::{Metrics, OwnedTrajectory, Resolved, Trace, TraceRow};
 use pneubench_link::Link;
 use pneubench_protocol::units::{from_micro, micro_rounded};
 use pneubench_protocol::{StreamMode, WireSample, WireTrajectory};
-use pneubench_sim::experiment::OwnedTrajectory;
-use pneubench_sim::{Experiment, Metrics, Trace, TraceRow};
 use std::time::Duration;
 
 /// The axis the run drives (today's board has one).
@@ -135,7 +134,7 @@ pub fn wire_trajectory(trajectory: &OwnedTrajectory) -> OwnedTrajectory {
 /// [`run_with`] the experiment's model, a reset first.
 pub fn run<L: Link>(
     client: &mut Client<L>,
-    experiment: &Experiment,
+    experiment: &Resolved,
     streaming: Streaming,
 ) -> Result<HostRun, HostError> {
     run_with(client, experiment, &RunOptions::new(streaming))
@@ -166,11 +165,12 @@ fn check_board<L: Link>(
     Ok(info)
 }
 
-/// Configures the board from `experiment`, runs it for the experiment's duration and collects
-/// the samples. A fault ends the run at the first sample that carries it.
+/// Configures the board from `experiment` (a resolved config: the law, estimator, trajectory
+/// and run settings; the rig is the board's own), runs it for the experiment's duration and
+/// collects the samples. A fault ends the run at the first sample that carries it.
 pub fn run_with<L: Link>(
     client: &mut Client<L>,
-    experiment: &Experiment,
+    experiment: &Resolved,
     options: &RunOptions,
 ) -> Result<HostRun, HostError> {
     let info = check_board(client)?;
@@ -230,7 +230,7 @@ pub fn run_with<L: Link>(
         .map(|s| row(s, period_s, counts_per_m, &chain, &core_trajectory))
         .collect();
     let trace = Trace { rows };
-    let metrics = pneubench_sim::metrics::compute(
+    let metrics = pneubench_experiment::metrics::compute(
         &trace.rows,
         &trajectory,
         experiment.initial_position_m,

@@ -175,6 +175,24 @@ impl Experiment {
         }
     }
 
+    /// What a board run needs of this experiment (everything but the simulated rig's
+    /// parameters and its injected faults), as `pneubench_host::run` takes it.
+    pub fn resolved(&self) -> Resolved {
+        Resolved {
+            law: self.law,
+            estimator: self.estimator,
+            trajectory: self.trajectory.clone(),
+            initial_position_m: self.initial_position_m,
+            mode: self.mode,
+            period_s: self.period_s,
+            periods: self.periods,
+            substeps: self.substeps,
+            seed: self.seed,
+            metrics: self.metrics,
+            supervisor: self.supervisor,
+        }
+    }
+
     /// Parses, validates and returns the experiment of a TOML file.
     pub fn from_path(path: &std::path::Path) -> Result<Self, ConfigError> {
         let config = Config::from_path(path)?;
