@@ -31,6 +31,8 @@
 //! simulated rig's integrator for the new period ([`SimulatedRig::set_period_s`]) and converts
 //! the supervisor's durations ([`BoardLoop::sync_period`]). [`Emulator::reset_rig`] puts the
 //! rig back in its config's initial state, for runs that repeat.
+//!
+//! [`BoardLoop::sync_period`]: pneubench_core::board::BoardLoop::sync_period
 
 use pneubench_core::supervisor::{FaultCode, Supervisor};
 use pneubench_firmware::{Firmware, StreamMode, TimingReport};

@@ -42,7 +42,7 @@ impl FramingArg {
 /// Arguments of `board`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The rig ([plant]), control rate, integrator and seed ([run]) and default law.
+    /// The rig (`[plant]`), control rate, integrator and seed (`[run]`) and default law.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Serve Bowler on this TCP address (e.g. 127.0.0.1:1965; port 0 picks a free one).

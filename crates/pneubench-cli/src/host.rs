@@ -38,11 +38,11 @@ pub struct Args {
 #[derive(Debug, clap::Subcommand)]
 enum Action {
     /// Reset the board's axis (its rig back to the initial state), configure it from CONFIG,
-    /// run the trajectory, write trace.csv and metrics.json. CONFIG's [plant] is not the
-    /// board's rig (a warning says so); the law's model comes from CONFIG's [controller]
+    /// run the trajectory, write trace.csv and metrics.json. CONFIG's `[plant]` is not the
+    /// board's rig (a warning says so); the law's model comes from CONFIG's `[controller]`
     /// model_* keys, or else from the board's default model.
     Run {
-        /// The experiment ([controller], [trajectory], [run], [metrics]).
+        /// The experiment (`[controller]`, `[trajectory]`, `[run]`, `[metrics]`).
         config: PathBuf,
         /// Output directory.
         #[arg(long)]

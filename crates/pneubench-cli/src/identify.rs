@@ -17,7 +17,7 @@ enum Action {
     /// Run the identification experiments on the simulated rig of CONFIG (or on a board with
     /// --connect) and write their logs.
     Run {
-        /// The rig ([plant]: its geometry and maximum pressure for a board) and control rate.
+        /// The rig (`[plant]`: its geometry and maximum pressure for a board) and control rate.
         config: PathBuf,
         /// Where the logs and experiments.toml go.
         #[arg(long)]
@@ -33,7 +33,7 @@ enum Action {
     Fit {
         /// A directory written by `identify run`.
         dir: PathBuf,
-        /// What to print: the estimates as a [plant] TOML section, or JSON with intervals.
+        /// What to print: the estimates as a `[plant]` TOML section, or JSON with intervals.
         #[arg(long, value_enum, default_value = "text")]
         format: Format,
     },

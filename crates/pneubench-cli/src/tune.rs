@@ -18,7 +18,7 @@ const MAX_CANDIDATES: u64 = 1_000_000;
 /// Arguments of `tune`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The rig to tune on ([plant], [run], [metrics] of this config).
+    /// The rig to tune on (`[plant]`, `[run]`, `[metrics]` of this config).
     config: PathBuf,
     /// The scheme whose gains to tune.
     #[arg(long, value_enum)]
@@ -26,7 +26,7 @@ pub struct Args {
     /// A campaign file whose runs are the cases [default: the chapter 5 steps and loads].
     #[arg(long)]
     cases: Option<PathBuf>,
-    /// Where to write the tuned [controller] gains.
+    /// Where to write the tuned `[controller]` gains.
     #[arg(long)]
     out: PathBuf,
     /// What to print: the table of tuned against Table 4.1, or everything as JSON.
