@@ -261,7 +261,8 @@ fn the_physics_follows_the_rate() {
         Framing::WithDataChecksum,
         Pace::Lockstep,
     ));
-    let run = pneubench_host::run(&mut board.client(), &e, Streaming::Synchronous).unwrap();
+    let run =
+        pneubench_host::run(&mut board.client(), &e.resolved(), Streaming::Synchronous).unwrap();
     board.stop();
     let simulated = e.simulate();
     assert!(simulated.trace.rows.iter().all(|r| r.fault_code == 0));
@@ -287,7 +288,7 @@ fn runs_after_a_reset_repeat() {
             reset,
             ..RunOptions::new(Streaming::Synchronous)
         };
-        let run = pneubench_host::run_with(&mut board.client(), &e, &options).unwrap();
+        let run = pneubench_host::run_with(&mut board.client(), &e.resolved(), &options).unwrap();
         emulator = board.stop();
         traces.push(run.trace);
     }

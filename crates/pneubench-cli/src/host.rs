@@ -5,10 +5,10 @@ use crate::board::FramingArg;
 use crate::output::{Format, Transaction};
 use anyhow::Context;
 use pneubench_core::supervisor::FaultCode;
+use pneubench_experiment::{Config, Resolved};
 use pneubench_host::{Client, HostRun, ModelSource, RunOptions, Streaming};
 use pneubench_protocol::AxisState;
 use pneubench_protocol::fault::Described;
-use pneubench_sim::{Config, Experiment};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -38,11 +38,11 @@ pub struct Args {
 #[derive(Debug, clap::Subcommand)]
 enum Action {
     /// Reset the board's axis (its rig back to the initial state), configure it from CONFIG,
-    /// run the trajectory, write trace.csv and metrics.json. CONFIG's [plant] is not the
-    /// board's rig (a warning says so); the law's model comes from CONFIG's [controller]
+    /// run the trajectory, write trace.csv and metrics.json. CONFIG's `[plant]` is not the
+    /// board's rig (a warning says so); the law's model comes from CONFIG's `[controller]`
     /// model_* keys, or else from the board's default model.
     Run {
-        /// The experiment ([controller], [trajectory], [run], [metrics]).
+        /// The experiment (`[controller]`, `[trajectory]`, `[run]`, `[metrics]`).
         config: PathBuf,
         /// Output directory.
         #[arg(long)]
@@ -176,9 +176,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// The experiment of CONFIG, and where the law's model comes from. Warns about what the board
 /// does not take from CONFIG.
-fn load(config: &Path) -> anyhow::Result<(Experiment, ModelSource)> {
+fn load(config: &Path) -> anyhow::Result<(Resolved, ModelSource)> {
     let parsed = Config::from_path(config)?;
-    let experiment = Experiment::from_config(&parsed, &config.display().to_string())?;
+    let experiment = Resolved::from_config(&parsed, &config.display().to_string())?;
     let table: Option<toml::Table> = std::fs::read_to_string(config)
         .ok()
         .and_then(|text| text.parse().ok());

@@ -107,10 +107,10 @@ impl Plant {
             match self.stream.read(&mut byte) {
                 Ok(0) => return Err(io::ErrorKind::UnexpectedEof.into()),
                 Ok(_) => {
-                    if let Some((got, payload)) = self.parser.push(byte[0]) {
-                        if got == kind {
-                            return Ok(payload.to_vec());
-                        }
+                    if let Some((got, payload)) = self.parser.push(byte[0])
+                        && got == kind
+                    {
+                        return Ok(payload.to_vec());
                     }
                 }
                 Err(e) if pneubench_link::is_timeout(&e) => {}
@@ -163,10 +163,11 @@ impl Read for PilLink {
     fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
         let n = self.host.read(buf)?;
         for &byte in &buf[..n] {
-            if let Some(frame) = self.up.push(byte) {
-                if &frame.rpc == b"strt" && frame.method == Method::Post {
-                    self.running = true;
-                }
+            if let Some(frame) = self.up.push(byte)
+                && &frame.rpc == b"strt"
+                && frame.method == Method::Post
+            {
+                self.running = true;
             }
         }
         Ok(n)
@@ -429,8 +430,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let mut client = Client::new(link, Framing::WithDataChecksum);
     client.timeout = Duration::from_secs(5);
-    let result = pneubench_host::run(&mut client, &experiment, Streaming::Synchronous)
-        .with_context(|| format!("running {} on the firmware in QEMU", args.config.display()))?;
+    let result = pneubench_host::run(&mut client, &experiment.resolved(), Streaming::Synchronous)
+        .with_context(|| {
+        format!("running {} on the firmware in QEMU", args.config.display())
+    })?;
     drop(client);
     let mut plant = plant
         .lock()

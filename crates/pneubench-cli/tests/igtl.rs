@@ -219,10 +219,10 @@ impl Peer {
                     name: n,
                     text,
                 } = got
+                    && d == device
+                    && (name.is_empty() || n == name)
                 {
-                    if d == device && (name.is_empty() || n == name) {
-                        return (code, text);
-                    }
+                    return (code, text);
                 }
             }
             assert!(

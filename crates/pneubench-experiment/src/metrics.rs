@@ -174,8 +174,10 @@ pub fn compute(
         plant_integrator: String::new(),
     };
     if let Some(row) = rows.iter().find(|r| r.fault_code != 0) {
-        metrics.fault = pneubench_core::supervisor::FaultCode::from_u8(row.fault_code)
-            .name()
+        // A byte that is no fault code (it cannot come from the supervisor) reads as
+        // `unknown`, never as `none`.
+        metrics.fault = pneubench_core::supervisor::FaultCode::try_from(row.fault_code)
+            .map_or("unknown", pneubench_core::supervisor::FaultCode::name)
             .to_string();
         metrics.fault_time_s = Some(row.t_s);
     }
