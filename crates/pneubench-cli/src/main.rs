@@ -9,6 +9,7 @@ mod output;
 mod pil;
 mod simulate;
 mod tune;
+mod view;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -37,6 +38,8 @@ enum Command {
     Tune(tune::Args),
     /// Run the firmware in QEMU processor-in-the-loop against the simulated plant.
     Pil(pil::Args),
+    /// The bench, live in a browser (or a finished run for review).
+    View(view::Args),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +52,7 @@ fn main() -> ExitCode {
         Command::Identify(args) => identify::run(args),
         Command::Tune(args) => tune::run(args),
         Command::Pil(args) => pil::run(args),
+        Command::View(args) => view::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,464 @@
+//! The board thread: the one owner of the host's [`Client`]. It takes controls from a bounded
+//! queue, receives every sample of a run at full rate (kept for `trace.csv`), and hands the
+//! page a display-decimated batch every [`BATCH`] through a broadcast channel that never
+//! blocks it (a slow browser loses batches; the server counts them).
+
+use crate::snapshot::{Gains, Lateness, LivePoint, Snapshot};
+use pneubench_core::board::status;
+use pneubench_core::supervisor::FaultCode;
+use pneubench_core::{RigParameters, SignalChain, SlidingModeGains};
+use pneubench_host::{Client, FaultEvent, HostError, wire_trajectory};
+use pneubench_link::Link;
+use pneubench_protocol::fault::Described;
+use pneubench_protocol::units::from_micro;
+use pneubench_protocol::{AxisState, StreamMode, WireSample, WireTrajectory};
+use pneubench_sim::{Experiment, OwnedTrajectory, Trace, TraceRow};
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::sync::{broadcast, oneshot};
+
+/// The axis the view drives (today's board has one).
+const AXIS: u8 = 0;
+/// How often the page gets a batch (40 per second).
+pub const BATCH: Duration = Duration::from_millis(25);
+/// How often the board's status (lateness, fault) is asked.
+const STATUS_EVERY: Duration = Duration::from_millis(250);
+/// Points per second of run time sent to the page (the log keeps every sample).
+pub const DISPLAY_RATE_HZ: f64 = 200.0;
+
+/// A control, validated by the server before it gets here.
+#[derive(Debug)]
+pub enum Command {
+    /// Configure the board from the experiment and start it.
+    Start(Box<Experiment>),
+    /// Stop the run (the valves vent) and write its trace.
+    Stop,
+    /// Abort: valves vented, rod lock engaged, fault `aborted` latched.
+    Abort,
+    /// Clear a latched fault.
+    Clear,
+    /// Send new gains (already validated as the config is).
+    Gains(SlidingModeGains),
+    /// Engage (`true`) or release the rod lock.
+    Lock(bool),
+}
+
+/// A control and where its answer goes.
+#[derive(Debug)]
+pub struct Job {
+    /// The control.
+    pub command: Command,
+    /// The answer: what was done, or why not.
+    pub reply: oneshot::Sender<Result<String, String>>,
+}
+
+/// A run in progress.
+struct Active {
+    experiment: Experiment,
+    trajectory: OwnedTrajectory,
+    samples: Vec<WireSample>,
+    seen: Vec<bool>,
+    newest: Option<u32>,
+    duplicated: u64,
+    reordered: u64,
+    fault: Option<FaultEvent>,
+    counts_per_m: f64,
+    period_s: f64,
+    chain: SignalChain,
+    dropped_before: u64,
+    display_every: u32,
+    pending: Vec<LivePoint>,
+}
+
+/// The board thread's state.
+pub struct Worker<L: Link> {
+    client: Client<L>,
+    snapshot: Arc<Mutex<Snapshot>>,
+    batches: broadcast::Sender<Arc<str>>,
+    out: PathBuf,
+    runs_written: u32,
+    active: Option<Active>,
+}
+
+impl<L: Link> Worker<L> {
+    /// A worker over `client`; traces go under `out`.
+    pub fn new(
+        client: Client<L>,
+        snapshot: Arc<Mutex<Snapshot>>,
+        batches: broadcast::Sender<Arc<str>>,
+        out: PathBuf,
+    ) -> Self {
+        Self {
+            client,
+            snapshot,
+            batches,
+            out,
+            runs_written: 0,
+            active: None,
+        }
+    }
+
+    /// Serves `jobs` until every sender is gone.
+    pub fn run(mut self, jobs: Receiver<Job>) {
+        let mut last_batch = Instant::now();
+        let mut last_status = Instant::now() - STATUS_EVERY;
+        loop {
+            // Controls first, without waiting while a run streams.
+            let job = if self.active.is_some() {
+                match jobs.try_recv() {
+                    Ok(job) => Some(job),
+                    Err(TryRecvError::Empty) => None,
+                    Err(TryRecvError::Disconnected) => return,
+                }
+            } else {
+                match jobs.recv_timeout(BATCH) {
+                    Ok(job) => Some(job),
+                    Err(RecvTimeoutError::Timeout) => None,
+                    Err(RecvTimeoutError::Disconnected) => return,
+                }
+            };
+            if let Some(job) = job {
+                let answer = self.handle(job.command);
+                if let Err(why) = &answer {
+                    self.snapshot.lock().expect("snapshot").last_error = Some(why.clone());
+                }
+                let _ = job.reply.send(answer);
+            }
+            if self.active.is_some() {
+                self.receive();
+            }
+            if last_batch.elapsed() >= BATCH {
+                last_batch = Instant::now();
+                self.flush();
+            }
+            if last_status.elapsed() >= STATUS_EVERY {
+                last_status = Instant::now();
+                self.poll_status();
+            }
+        }
+    }
+
+    fn handle(&mut self, command: Command) -> Result<String, String> {
+        let text = |e: HostError| e.to_string();
+        match command {
+            Command::Start(experiment) => {
+                if self.active.is_some() {
+                    return Err("a run is in progress; stop it first".into());
+                }
+                self.start(*experiment).map_err(text)
+            }
+            Command::Stop => {
+                self.client.stop(AXIS).map_err(text)?;
+                Ok(self.finish("stopped; the valves vent"))
+            }
+            Command::Abort => {
+                self.client.abort().map_err(text)?;
+                Ok(
+                    self.finish(
+                        "aborted: valves vented, rod lock engaged, fault `aborted` latched",
+                    ),
+                )
+            }
+            Command::Clear => match self.client.clear_latched_fault(AXIS).map_err(text)? {
+                Some(code) => Ok(format!("cleared fault {}", Described(code))),
+                None => Ok("no fault was latched".into()),
+            },
+            Command::Gains(gains) => {
+                self.client.set_gains(AXIS, &gains).map_err(text)?;
+                self.snapshot.lock().expect("snapshot").gains = Gains::of(&gains);
+                Ok("gains set".into())
+            }
+            Command::Lock(engaged) => {
+                self.client.set_lock(AXIS, engaged).map_err(text)?;
+                Ok(if engaged {
+                    "rod lock engaged"
+                } else {
+                    "rod lock released"
+                }
+                .into())
+            }
+        }
+    }
+
+    /// Configures the board as `pneubench host run` does (the board's own model) and starts.
+    fn start(&mut self, experiment: Experiment) -> Result<String, HostError> {
+        let client = &mut self.client;
+        let info = client.info(AXIS)?;
+        client.stop(AXIS)?;
+        let board = client.status(AXIS)?;
+        if board.fault != FaultCode::None {
+            return Err(HostError::Unsupported(format!(
+                "a fault is latched on the board: {}; clear it first",
+                Described(board.fault)
+            )));
+        }
+        client.reset(AXIS)?;
+        let period_s = client.set_rate_hz(1.0 / experiment.period_s)?;
+        let law = &experiment.law;
+        let model = client.default_model(AXIS)?;
+        client.set_scheme(AXIS, law.scheme)?;
+        client.set_gains(AXIS, &law.gains)?;
+        client.set_model(AXIS, &model)?;
+        client.set_estimator(AXIS, &experiment.estimator)?;
+        let trajectory = wire_trajectory(&experiment.trajectory);
+        match &trajectory {
+            OwnedTrajectory::Points(points) => client.load_point_list(AXIS, points)?,
+            other => {
+                let wire = WireTrajectory::from_core(&other.as_core())
+                    .ok_or_else(|| HostError::Unsupported("trajectory not sendable".into()))?;
+                client.set_trajectory(AXIS, wire)?;
+            }
+        }
+        client.set_stream(StreamMode::Asynchronous, 1)?;
+        client.clear_async();
+        let dropped_before = client.dropped_async();
+        client.start(AXIS)?;
+        let rig = RigParameters {
+            max_pressure_pa: f64::from(info.max_pressure_pa),
+            ..RigParameters::THESIS
+        };
+        let display_every = ((1.0 / period_s) / DISPLAY_RATE_HZ).round().max(1.0) as u32;
+        {
+            let mut snap = self.snapshot.lock().expect("snapshot");
+            snap.begin_run(&experiment, trajectory.kind_name());
+        }
+        self.active = Some(Active {
+            seen: vec![false; experiment.periods as usize + 1],
+            samples: Vec::with_capacity(experiment.periods as usize + 1),
+            experiment,
+            trajectory,
+            newest: None,
+            duplicated: 0,
+            reordered: 0,
+            fault: None,
+            counts_per_m: info.counts_per_m().unwrap_or(1e6),
+            period_s,
+            chain: SignalChain::new(&rig),
+            dropped_before,
+            display_every,
+            pending: Vec::new(),
+        });
+        Ok("started".into())
+    }
+
+    /// Takes every sample waiting (up to one batch's time), keeps it, marks the display ones.
+    fn receive(&mut self) {
+        let deadline = Instant::now() + BATCH;
+        while Instant::now() < deadline {
+            let sample = match self.client.next_sample(Duration::from_millis(5)) {
+                Ok(Some(sample)) => sample,
+                Ok(None) => return,
+                Err(e) => {
+                    self.snapshot.lock().expect("snapshot").last_error = Some(e.to_string());
+                    self.finish("the link failed");
+                    return;
+                }
+            };
+            let Some(run) = self.active.as_mut() else {
+                return;
+            };
+            if sample.axis != AXIS || (!sample.is_running() && !sample.is_faulted()) {
+                continue;
+            }
+            let tick = sample.tick;
+            if u64::from(tick) > run.experiment.periods {
+                self.finish("the run reached its duration");
+                return;
+            }
+            if run.seen[tick as usize] {
+                run.duplicated += 1;
+                continue;
+            }
+            run.seen[tick as usize] = true;
+            if run.newest.is_some_and(|n| tick < n) {
+                run.reordered += 1;
+            } else {
+                run.newest = Some(tick);
+            }
+            run.samples.push(sample);
+            let faulted = sample.is_faulted();
+            if tick % run.display_every == 0 || faulted {
+                let row = row(&sample, run);
+                run.pending.push(LivePoint::of(&row, tick));
+            }
+            if faulted {
+                run.fault = Some(FaultEvent {
+                    code: sample.fault,
+                    tick,
+                });
+                let _ = self.client.stop(AXIS);
+                self.finish("a fault ended the run");
+                return;
+            }
+            if u64::from(tick) >= run.experiment.periods {
+                let _ = self.client.stop(AXIS);
+                self.finish("the run reached its duration");
+                return;
+            }
+        }
+    }
+
+    /// Sends the pending display points and the counters to the page.
+    fn flush(&mut self) {
+        let Some(run) = self.active.as_mut() else {
+            return;
+        };
+        let points = std::mem::take(&mut run.pending);
+        let mut snap = self.snapshot.lock().expect("snapshot");
+        snap.update_counts(
+            run.samples.len() as u64,
+            lost(run),
+            run.duplicated,
+            run.reordered,
+            self.client.dropped_async() - run.dropped_before,
+        );
+        if let Some(last) = points.last() {
+            snap.last = Some(last.clone());
+        }
+        drop(snap);
+        if !points.is_empty() {
+            let json = serde_json::json!({ "points": crate::snapshot::columns(&points) });
+            // No receiver is not an error: nobody is watching.
+            let _ = self.batches.send(Arc::from(json.to_string()));
+        }
+    }
+
+    fn poll_status(&mut self) {
+        match self.client.status(AXIS) {
+            Ok(s) => {
+                let mut snap = self.snapshot.lock().expect("snapshot");
+                snap.board_state = match s.state {
+                    AxisState::Idle => "idle",
+                    AxisState::Running => "running",
+                    AxisState::Fault => "fault",
+                }
+                .into();
+                snap.board_tick = s.tick;
+                snap.fault_code = s.fault as u8;
+                snap.fault = match s.fault {
+                    FaultCode::None => "no fault".into(),
+                    code => Described(code).to_string(),
+                };
+                snap.lateness = Lateness {
+                    p50_us: s.lateness_p50_us,
+                    p99_us: s.lateness_p99_us,
+                    max_us: s.lateness_max_us,
+                    overruns: s.overruns,
+                };
+                snap.link_ok = true;
+            }
+            Err(e) => {
+                let mut snap = self.snapshot.lock().expect("snapshot");
+                snap.link_ok = false;
+                snap.last_error = Some(e.to_string());
+            }
+        }
+    }
+
+    /// Ends the run in progress (if any): writes its trace and metrics; returns `what`.
+    fn finish(&mut self, what: &str) -> String {
+        let _ = self.client.set_stream(StreamMode::Off, 1);
+        self.flush();
+        let Some(mut run) = self.active.take() else {
+            return what.to_string();
+        };
+        run.samples.sort_by_key(|s| s.tick);
+        let rows: Vec<TraceRow> = run.samples.iter().map(|s| row(s, &run)).collect();
+        let trace = Trace { rows };
+        let metrics = pneubench_sim::metrics::compute(
+            &trace.rows,
+            &run.trajectory,
+            run.experiment.initial_position_m,
+            &run.experiment.metrics,
+        );
+        self.runs_written += 1;
+        let dir = self.out.join(format!("run-{:03}", self.runs_written));
+        let written = write_run(&dir, &trace, &metrics);
+        let mut snap = self.snapshot.lock().expect("snapshot");
+        snap.update_counts(
+            run.samples.len() as u64,
+            lost(&run),
+            run.duplicated,
+            run.reordered,
+            self.client.dropped_async() - run.dropped_before,
+        );
+        snap.running = false;
+        snap.ended = Some(what.to_string());
+        match written {
+            Ok(()) => {
+                snap.trace = Some(dir.join("trace.csv").display().to_string());
+                format!("{what}; wrote {}", dir.join("trace.csv").display())
+            }
+            Err(e) => {
+                let why = format!("{what}; cannot write {}: {e}", dir.display());
+                snap.last_error = Some(why.clone());
+                why
+            }
+        }
+    }
+}
+
+/// Samples expected up to the newest (or the fault) but not received.
+fn lost(run: &Active) -> u64 {
+    let last = run
+        .fault
+        .map(|f| f.tick)
+        .or(run.newest)
+        .map_or(0, |t| u64::from(t) + 1);
+    last.saturating_sub(run.samples.len() as u64)
+}
+
+fn write_run(
+    dir: &std::path::Path,
+    trace: &Trace,
+    metrics: &pneubench_sim::Metrics,
+) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let mut csv = Vec::new();
+    {
+        let mut writer = pneubench_sim::trace::csv_writer(&mut csv);
+        trace.write_to(&mut writer).map_err(std::io::Error::other)?;
+        writer.flush()?;
+    }
+    std::fs::write(dir.join("trace.csv"), csv)?;
+    let json = serde_json::to_string_pretty(metrics).map_err(std::io::Error::other)? + "\n";
+    std::fs::write(dir.join("metrics.json"), json)
+}
+
+/// One trace row of a sample, as `pneubench host run` logs it (a board knows only what it
+/// measures: `x_m` is the encoder position, `stuck` is false).
+fn row(s: &WireSample, run: &Active) -> TraceRow {
+    let t_s = f64::from(s.tick) * run.period_s;
+    let reference = run.trajectory.as_core().sample(t_s);
+    let x = f64::from(s.encoder_counts) / run.counts_per_m;
+    let volts = s.valve_uv.map(from_micro);
+    let pressures = s.pressures_pa.map(f64::from);
+    TraceRow {
+        t_s,
+        x_ref_m: reference.position_m,
+        v_ref_mps: reference.velocity_mps,
+        x_m: x,
+        x_encoder_m: x,
+        encoder_counts: i64::from(s.encoder_counts),
+        v_mps: from_micro(s.velocity_micro),
+        v_est_mps: from_micro(s.velocity_micro),
+        error_m: reference.position_m - x,
+        s: from_micro(s.s_micro),
+        u_n: from_micro(s.force_micro),
+        p1_cmd_pa: run.chain.voltage_to_pressure_pa(volts[0]),
+        p2_cmd_pa: run.chain.voltage_to_pressure_pa(volts[1]),
+        p1_pa: pressures[0],
+        p2_pa: pressures[1],
+        p1_sensor_pa: pressures[0],
+        p2_sensor_pa: pressures[1],
+        load_cell_n: f64::from(s.load_cell_mn) * 1e-3,
+        valve1_v: volts[0],
+        valve2_v: volts[1],
+        stuck: false,
+        saturated: s.status & status::SATURATED != 0,
+        lock_engaged: s.status & status::LOCKED != 0,
+        fault_code: s.fault as u8,
+    }
+}
