@@ -22,7 +22,7 @@ const band = { hooks: { draw: [(u) => {
   c.fillRect(u.bbox.left, Math.min(y1, y2), u.bbox.width, Math.abs(y2 - y1)); c.restore();
 }] } };
 const plots = [
-  [plot("p_pos", "position and reference (mm)", [["x", "#1f5fbf"], ["reference", "#d04010"]]), ["x_mm", "ref_mm"]],
+  [plot("p_pos", "position and reference (mm)", [["reference", "#d04010"], ["x", "#1f5fbf"]]), ["ref_mm", "x_mm"]],
   [plot("p_err", "error (mm), 0.1 mm band", [["error", "#a02080"]], { plugins: [band] }), ["error_mm"]],
   [plot("p_s", "sliding variable s (m/s)", [["s", "#2a8a5a"]]), ["s"]],
   [plot("p_p", "chamber pressures (kPa)", [["p1", "#1f5fbf"], ["p2", "#d04010"]]), ["p1_kpa", "p2_kpa"]],
