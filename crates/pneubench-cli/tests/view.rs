@@ -218,6 +218,34 @@ fn controls_need_the_token_and_a_run_round_trips() {
     assert_eq!(s["running"], false);
     assert!(s["trace"].as_str().unwrap().contains("run-002"), "{s}");
 
+    // Lock, release, abort (a fault latched, in words; a start refused), clear.
+    let tok = Some(v.token.as_str());
+    let (code, body) = request(&v.addr, "POST", "/api/lock", tok, "");
+    assert!(code == 200 && body.contains("engaged"), "{code} {body}");
+    let (code, body) = request(&v.addr, "POST", "/api/release", tok, "");
+    assert!(code == 200 && body.contains("released"), "{code} {body}");
+    let (code, _) = request(&v.addr, "POST", "/api/abort", tok, "");
+    assert_eq!(code, 200);
+    let s = wait_for(&v, "the fault", |s| s["fault_code"] == 1);
+    assert!(s["fault"].as_str().unwrap().contains("aborted"), "{s}");
+    let (code, body) = request(
+        &v.addr,
+        "POST",
+        "/api/start",
+        tok,
+        &STEP.replace("DUR", "1"),
+    );
+    assert!(
+        code == 409 && body.contains("fault is latched"),
+        "{code} {body}"
+    );
+    let (code, body) = request(&v.addr, "POST", "/api/clear", tok, "");
+    assert!(
+        code == 200 && body.contains("cleared fault aborted"),
+        "{code} {body}"
+    );
+    wait_for(&v, "no fault", |s| s["fault"] == "no fault");
+
     // Review the first run.
     let (_review, lines) = spawn(
         &[

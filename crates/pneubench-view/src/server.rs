@@ -92,9 +92,9 @@ fn same(a: &[u8], b: &[u8]) -> bool {
     a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
-/// 401 without a token, 403 with a wrong one.
-fn authorize(state: &AppState, headers: &HeaderMap) -> Result<(), Response> {
-    let given = headers
+/// The token a request bears: header `x-pneubench-token`, or `Authorization: Bearer`.
+fn given_token(headers: &HeaderMap) -> Option<&str> {
+    headers
         .get("x-pneubench-token")
         .and_then(|v| v.to_str().ok())
         .or_else(|| {
@@ -102,24 +102,25 @@ fn authorize(state: &AppState, headers: &HeaderMap) -> Result<(), Response> {
                 .get(header::AUTHORIZATION)
                 .and_then(|v| v.to_str().ok())
                 .and_then(|v| v.strip_prefix("Bearer "))
-        });
+        })
+        .map(str::trim)
+}
+
+/// 401 without a token, 403 with a wrong one.
+fn authorize(state: &AppState, headers: &HeaderMap) -> Result<(), Response> {
     let refuse = |code: StatusCode, why: &str| {
         state.refused.fetch_add(1, Ordering::Relaxed);
         Err((code, axum::Json(json!({ "error": why }))).into_response())
     };
-    match given {
+    match given_token(headers) {
         None => refuse(StatusCode::UNAUTHORIZED, "this control needs the token"),
-        Some(t) if same(t.trim().as_bytes(), state.token.as_bytes()) => Ok(()),
+        Some(t) if same(t.as_bytes(), state.token.as_bytes()) => Ok(()),
         Some(_) => refuse(StatusCode::FORBIDDEN, "wrong token"),
     }
 }
 
 fn is_authorized(state: &AppState, headers: &HeaderMap) -> bool {
-    let given = headers
-        .get("x-pneubench-token")
-        .and_then(|v| v.to_str().ok())
-        .unwrap_or("");
-    same(given.as_bytes(), state.token.as_bytes())
+    given_token(headers).is_some_and(|t| same(t.as_bytes(), state.token.as_bytes()))
 }
 
 fn bad(state: &AppState, code: StatusCode, why: String) -> Response {
