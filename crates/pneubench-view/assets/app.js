@@ -67,7 +67,7 @@ async function poll() {
       $("now_t").dataset.tick = p.tick; }
     $("controls").classList.toggle("hidden", !s.control);
     if (s.control && !filledGains && s.gains) { ["lambda", "k", "boundary", "exponent", "zeta"].forEach((k) => ($("g_" + k).value = g[k])); filledGains = s.scheme !== ""; }
-    if (s.mode === "review") review();
+    if (s.mode === "review") review(); else stream();
   } catch (e) { $("conn").textContent = "no answer: " + e; }
   setTimeout(poll, 200);
 }
@@ -77,6 +77,7 @@ let reviewing = false;
 async function review() {
   if (reviewing) return; reviewing = true;
   $("reviewbox").classList.remove("hidden");
+  document.querySelectorAll(".live").forEach((e) => e.classList.add("hidden"));
   const runs = (await (await fetch("/api/runs")).json()).runs;
   runs.forEach((n) => { const o = document.createElement("option"); o.textContent = n; $("runsel").appendChild(o); });
   const show = async () => {
@@ -87,7 +88,9 @@ async function review() {
   $("runsel").onchange = show; show();
 }
 
-if (!params.has("review")) {
+let streaming = false;
+function stream() {
+  if (streaming) return; streaming = true;
   const es = new EventSource("/api/stream");
   es.onmessage = (ev) => { batches++; append(JSON.parse(ev.data).points); };
 }
