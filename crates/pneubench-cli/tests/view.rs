@@ -198,19 +198,24 @@ fn controls_need_the_token_and_a_run_round_trips() {
         &STEP.replace("DUR", "60"),
     );
     assert_eq!(code, 200, "{body}");
-    let mut sse = TcpStream::connect(&v.addr).unwrap();
-    sse.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-    write!(sse, "GET /api/stream HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
-    let mut reader = BufReader::new(sse);
-    let mut line = String::new();
-    while !line.starts_with("data: ") {
-        line.clear();
-        reader.read_line(&mut line).unwrap();
+    // Three browsers at once, each gets batches.
+    let mut readers = Vec::new();
+    for _ in 0..3 {
+        let mut sse = TcpStream::connect(&v.addr).unwrap();
+        sse.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+        write!(sse, "GET /api/stream HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+        let mut reader = BufReader::new(sse);
+        let mut line = String::new();
+        while !line.starts_with("data: ") {
+            line.clear();
+            reader.read_line(&mut line).unwrap();
+        }
+        let batch: Value = serde_json::from_str(line.trim_start_matches("data: ")).unwrap();
+        assert!(!batch["points"]["x_mm"].as_array().unwrap().is_empty());
+        readers.push(reader);
     }
-    let batch: Value = serde_json::from_str(line.trim_start_matches("data: ")).unwrap();
-    assert!(!batch["points"]["x_mm"].as_array().unwrap().is_empty());
     wait_for(&v, "the board running", |s| {
-        s["board_state"] == "running" && s["viewers"] == 1
+        s["board_state"] == "running" && s["viewers"] == 3
     });
     let (code, body) = request(&v.addr, "POST", "/api/stop", Some(&v.token), "");
     assert!(code == 200 && body.contains("stopped"), "{code} {body}");
