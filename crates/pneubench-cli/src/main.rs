@@ -10,6 +10,7 @@ mod output;
 mod pil;
 mod simulate;
 mod tune;
+mod view;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -41,6 +42,8 @@ enum Command {
     Pil(pil::Args),
     /// Serve OpenIGTLink (3D Slicer) in front of a servo board: targets in, pose and state out.
     Igtl(igtl::Args),
+    /// The bench, live in a browser (or a finished run for review).
+    View(view::Args),
 }
 
 fn main() -> ExitCode {
@@ -68,6 +71,7 @@ fn main() -> ExitCode {
         Command::Tune(args) => tune::run(args),
         Command::Pil(args) => pil::run(args),
         Command::Igtl(args) => igtl::run(args),
+        Command::View(args) => view::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
