@@ -1,0 +1,217 @@
+//! # pneubench-py
+//!
+//! The native module `pneubench._native` of the Python package `pneubench` (built by maturin
+//! from the repository's `pyproject.toml`; the package itself is `python/pneubench`). A thin
+//! layer over `pneubench-sim` and `pneubench-lab`: it converts configs from Python objects,
+//! results to numpy arrays and errors to Python exceptions, and has no logic of its own.
+//!
+//! - Errors: a bad config raises `ConfigError` (a `ValueError`) with the message the CLI prints
+//!   after `error: `; other failures raise `RunError` (a `RuntimeError`); a panic anywhere below
+//!   is caught here and raised as `InternalError` (a `RuntimeError`), never unwinding into
+//!   the interpreter.
+//! - Long calls release the GIL while they compute and check for signals between batches of
+//!   runs, so Ctrl-C raises `KeyboardInterrupt`.
+
+mod campaign;
+mod convert;
+
+use pneubench_sim::{Experiment, Outcome};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use rayon::prelude::*;
+use std::time::Instant;
+
+pyo3::create_exception!(
+    _native,
+    ConfigError,
+    pyo3::exceptions::PyValueError,
+    "A config (or campaign) could not be used: the message is the CLI's, naming the file or \
+     origin, the key and what is accepted."
+);
+pyo3::create_exception!(
+    _native,
+    RunError,
+    pyo3::exceptions::PyRuntimeError,
+    "A run, a campaign or a fit failed for another reason than its config (I/O, bad logs)."
+);
+pyo3::create_exception!(
+    _native,
+    InternalError,
+    pyo3::exceptions::PyRuntimeError,
+    "pneubench itself failed (a panic caught at the boundary): a bug to report."
+);
+
+/// Runs `f`, turning a panic into `InternalError`.
+fn guarded<T>(f: impl FnOnce() -> T) -> PyResult<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).map_err(|cause| {
+        let why = cause
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| cause.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown cause".into());
+        InternalError::new_err(format!("pneubench panicked: {why}"))
+    })
+}
+
+/// A validated config, kept so the effective config is written only when asked for.
+#[pyclass(module = "pneubench._native", frozen)]
+struct EffectiveConfig {
+    config: pneubench_sim::Config,
+}
+
+#[pymethods]
+impl EffectiveConfig {
+    /// The effective config as TOML (every resolved value), as `simulate` writes config.toml.
+    fn toml(&self) -> PyResult<String> {
+        guarded(|| self.config.effective().to_toml_string())
+    }
+}
+
+fn experiment_of(
+    value: &Bound<'_, PyAny>,
+    seed: Option<u64>,
+    inline: Option<&str>,
+) -> PyResult<(pneubench_sim::Config, Experiment)> {
+    let mut loaded = convert::load(value, inline)?;
+    if let Some(seed) = seed {
+        loaded.config.run.seed = seed;
+    }
+    let experiment = guarded(|| Experiment::from_config(&loaded.config, &loaded.origin))?
+        .map_err(|e| ConfigError::new_err(e.to_string()))?;
+    Ok((loaded.config, experiment))
+}
+
+fn metrics_value(outcome: &Outcome) -> PyResult<serde_json::Value> {
+    serde_json::to_value(&outcome.metrics).map_err(|e| RunError::new_err(e.to_string()))
+}
+
+/// simulate(config, seed=None) -> (trace, metrics, effective_config, run_time_s)
+///
+/// One run on the simulated rig. `config` is a dict (sections as dicts), a TOML string, a path
+/// or a list of paths (merged key by key, later over earlier); `seed` replaces `[run] seed`.
+/// Returns the trace (column name to numpy array), the metrics (a dict, the keys of
+/// metrics.json), the effective config and the run's own time in seconds (without the
+/// conversions).
+#[pyfunction]
+#[pyo3(signature = (config, seed=None))]
+fn simulate<'py>(
+    py: Python<'py>,
+    config: &Bound<'py, PyAny>,
+    seed: Option<u64>,
+) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyAny>, EffectiveConfig, f64)> {
+    let (config, experiment) = experiment_of(config, seed, None)?;
+    let (outcome, seconds) = py.detach(|| {
+        guarded(|| {
+            let started = Instant::now();
+            let outcome = experiment.simulate();
+            (outcome, started.elapsed().as_secs_f64())
+        })
+    })?;
+    let trace = convert::trace_dict(py, &outcome.trace)?;
+    let metrics = convert::to_py(py, &metrics_value(&outcome)?)?;
+    Ok((trace, metrics, EffectiveConfig { config }, seconds))
+}
+
+/// A pool of `threads` workers (all cores when `None`).
+fn pool(threads: Option<usize>) -> PyResult<rayon::ThreadPool> {
+    if threads == Some(0) {
+        return Err(pyo3::exceptions::PyValueError::new_err(
+            "threads must be at least 1",
+        ));
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| RunError::new_err(format!("cannot start the worker threads: {e}")))
+}
+
+/// Runs `items` on `pool` in batches, the GIL released, checking for signals between batches.
+fn run_batches<T: Sync, R: Send>(
+    py: Python<'_>,
+    pool: &rayon::ThreadPool,
+    items: &[T],
+    work: impl Fn(&T) -> R + Sync,
+) -> PyResult<Vec<R>> {
+    let batch = 32 * pool.current_num_threads().max(1);
+    let mut results = Vec::with_capacity(items.len());
+    for chunk in items.chunks(batch) {
+        let done = py.detach(|| {
+            guarded(|| pool.install(|| chunk.par_iter().map(&work).collect::<Vec<R>>()))
+        })?;
+        results.extend(done);
+        py.check_signals()?;
+    }
+    Ok(results)
+}
+
+/// simulate_many(configs, threads=None, traces=False) -> (metrics, traces or None)
+///
+/// Many runs in parallel (each config as for `simulate`; errors name `configs[i]` for a dict
+/// or TOML string). Returns the metrics as a dict of arrays by key, in the order of
+/// `configs`, and the traces (a list of dicts of arrays) only when `traces` is true.
+#[pyfunction]
+#[pyo3(signature = (configs, threads=None, traces=false))]
+fn simulate_many<'py>(
+    py: Python<'py>,
+    configs: &Bound<'py, PyAny>,
+    threads: Option<usize>,
+    traces: bool,
+) -> PyResult<(Bound<'py, PyDict>, Option<Bound<'py, PyList>>)> {
+    let experiments = configs
+        .try_iter()?
+        .enumerate()
+        .map(|(i, item)| Ok(experiment_of(&item?, None, Some(&format!("configs[{i}]")))?.1))
+        .collect::<PyResult<Vec<_>>>()?;
+    let pool = pool(threads)?;
+    let outcomes = run_batches(py, &pool, &experiments, |experiment| {
+        let mut outcome = experiment.simulate();
+        if !traces {
+            outcome.trace.rows = Vec::new();
+        }
+        let metrics = serde_json::to_value(&outcome.metrics);
+        (outcome.trace, metrics)
+    })?;
+    let mut values = Vec::with_capacity(outcomes.len());
+    for (_, metrics) in &outcomes {
+        values.push(
+            metrics
+                .as_ref()
+                .map_err(|e| RunError::new_err(e.to_string()))?,
+        );
+    }
+    let columns = PyDict::new(py);
+    if let Some(serde_json::Value::Object(first)) = values.first() {
+        for key in first.keys() {
+            let column: Vec<&serde_json::Value> = values
+                .iter()
+                .map(|v| v.get(key).unwrap_or(&serde_json::Value::Null))
+                .collect();
+            columns.set_item(key, convert::column(py, &column)?)?;
+        }
+    }
+    let traces = if traces {
+        let list = PyList::empty(py);
+        for (trace, _) in &outcomes {
+            list.append(convert::trace_dict(py, trace)?)?;
+        }
+        Some(list)
+    } else {
+        None
+    };
+    Ok((columns, traces))
+}
+
+/// The native module of the `pneubench` package.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("ConfigError", py.get_type::<ConfigError>())?;
+    m.add("RunError", py.get_type::<RunError>())?;
+    m.add("InternalError", py.get_type::<InternalError>())?;
+    m.add_class::<EffectiveConfig>()?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
+    m.add_function(wrap_pyfunction!(campaign::campaign, m)?)?;
+    m.add_function(wrap_pyfunction!(campaign::identify_fit, m)?)?;
+    Ok(())
+}
