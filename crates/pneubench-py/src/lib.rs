@@ -22,20 +22,20 @@ use rayon::prelude::*;
 use std::time::Instant;
 
 pyo3::create_exception!(
-    _native,
+    pneubench,
     ConfigError,
     pyo3::exceptions::PyValueError,
     "A config (or campaign) could not be used: the message is the CLI's, naming the file or \
      origin, the key and what is accepted."
 );
 pyo3::create_exception!(
-    _native,
+    pneubench,
     RunError,
     pyo3::exceptions::PyRuntimeError,
     "A run, a campaign or a fit failed for another reason than its config (I/O, bad logs)."
 );
 pyo3::create_exception!(
-    _native,
+    pneubench,
     InternalError,
     pyo3::exceptions::PyRuntimeError,
     "pneubench itself failed (a panic caught at the boundary): a bug to report."
