@@ -11,4 +11,6 @@ cargo clippy --workspace --all-targets --release -- -D warnings
 cargo test --workspace --release
 # pneubench-core must build with no std and no alloc (see ci/nostd-check).
 cargo build --release --manifest-path ci/nostd-check/Cargo.toml
+# The Python package (pip install ., pytest in a fresh venv; see scripts/python-test.sh).
+scripts/python-test.sh
 echo "all checks passed"

@@ -129,3 +129,14 @@ def test_other_failures_are_runtime_errors(tmp_path):
     with pytest.raises(pneubench.RunError) as info:
         pneubench.identify_fit(tmp_path / "nothing_here")
     assert "nothing_here" in str(info.value)
+
+
+def test_identify_fit_matches_the_cli(cli, tmp_path):
+    import json
+
+    rig = tmp_path / "rig.toml"
+    rig.write_text('[plant]\nrig = "thesis_chapter_5"\n')
+    cli("identify", "run", rig, "--out", tmp_path / "logs")
+    printed = json.loads(cli("identify", "fit", tmp_path / "logs", "--format", "json").stdout)
+    assert pneubench.identify_fit(tmp_path / "logs") == printed
+    assert abs(printed["valve_time_constant_s"]["value"] - 0.02) < 1e-3
