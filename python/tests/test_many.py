@@ -81,3 +81,16 @@ def test_ctrl_c_interrupts_simulate_many():
     output, _ = child.communicate(timeout=120)
     assert child.returncode == 3, output
     assert "interrupted" in output and "finished" not in output
+
+
+def test_the_example_runs(tmp_path):
+    """examples/python/thesis_step.py runs (with plots where matplotlib is installed)."""
+    import pathlib
+
+    script = pathlib.Path(__file__).resolve().parents[2] / "examples" / "python" / "thesis_step.py"
+    result = subprocess.run(
+        [sys.executable, str(script), "--out", str(tmp_path), "--runs", "20"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "time to band" in result.stdout and "20 runs" in result.stdout
