@@ -3,7 +3,7 @@
 //! serde values as Python objects; CSV results as arrays by column.
 
 use crate::ConfigError;
-use numpy::PyArray1;
+use numpy::{PyArray1, PyArrayMethods};
 use pneubench_sim::{Config, Trace};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -151,29 +151,32 @@ fn value_of(value: &Bound<'_, PyAny>, origin: &str, path: &str) -> PyResult<toml
 }
 
 /// The trace's columns (the columns of `trace.csv`, in order) as numpy arrays: float64 for
-/// quantities, int64 for `encoder_counts`, bool for the flags, uint8 for `fault_code`.
+/// quantities, int64 for `encoder_counts`, bool for the flags, uint8 for `fault_code`. One pass
+/// over the rows fills every column; the float64 columns are rows of one 2-D block (each column
+/// a contiguous view of it), so a trace costs a handful of allocations.
 pub fn trace_dict<'py>(py: Python<'py>, trace: &Trace) -> PyResult<Bound<'py, PyDict>> {
     let rows = &trace.rows;
-    let dict = PyDict::new(py);
-    macro_rules! column {
-        ($($name:ident),*) => {
-            $(dict.set_item(
-                stringify!($name),
-                PyArray1::from_iter(py, rows.iter().map(|r| r.$name)),
-            )?;)*
-        };
+    let n = rows.len();
+    macro_rules! floats {
+        ($($name:ident),*) => {{
+            const NAMES: &[&str] = &[$(stringify!($name)),*];
+            let mut block = vec![0.0f64; NAMES.len() * n];
+            for (i, row) in rows.iter().enumerate() {
+                let mut c = 0;
+                $(block[c * n + i] = row.$name; c += 1;)*
+                let _ = c;
+            }
+            (NAMES, block)
+        }};
     }
-    column!(
+    let (names, block) = floats!(
         t_s,
         x_ref_m,
         v_ref_mps,
         x_m,
         x_encoder_m,
-        encoder_counts,
         v_mps,
-        v_est_mps
-    );
-    column!(
+        v_est_mps,
         error_m,
         s,
         u_n,
@@ -182,19 +185,71 @@ pub fn trace_dict<'py>(py: Python<'py>, trace: &Trace) -> PyResult<Bound<'py, Py
         p1_pa,
         p2_pa,
         p1_sensor_pa,
-        p2_sensor_pa
-    );
-    column!(
+        p2_sensor_pa,
         load_cell_n,
         valve1_v,
-        valve2_v,
-        stuck,
-        saturated,
-        lock_engaged,
-        fault_code
+        valve2_v
     );
+    let block = PyArray1::from_vec(py, block).reshape([names.len(), n])?;
+    let views: Vec<Bound<'py, PyAny>> = block.try_iter()?.collect::<PyResult<_>>()?;
+    let columns: std::collections::HashMap<&str, Bound<'py, PyAny>> =
+        names.iter().copied().zip(views).collect();
+    let dict = PyDict::new(py);
+    for name in COLUMNS {
+        match *name {
+            "encoder_counts" => dict.set_item(
+                name,
+                PyArray1::from_vec(py, rows.iter().map(|r| r.encoder_counts).collect()),
+            )?,
+            "stuck" => dict.set_item(
+                name,
+                PyArray1::from_vec(py, rows.iter().map(|r| r.stuck).collect()),
+            )?,
+            "saturated" => dict.set_item(
+                name,
+                PyArray1::from_vec(py, rows.iter().map(|r| r.saturated).collect()),
+            )?,
+            "lock_engaged" => dict.set_item(
+                name,
+                PyArray1::from_vec(py, rows.iter().map(|r| r.lock_engaged).collect()),
+            )?,
+            "fault_code" => dict.set_item(
+                name,
+                PyArray1::from_vec(py, rows.iter().map(|r| r.fault_code).collect()),
+            )?,
+            float => dict.set_item(name, &columns[float])?,
+        }
+    }
     Ok(dict)
 }
+
+/// The columns of `trace.csv`, in order.
+const COLUMNS: &[&str] = &[
+    "t_s",
+    "x_ref_m",
+    "v_ref_mps",
+    "x_m",
+    "x_encoder_m",
+    "encoder_counts",
+    "v_mps",
+    "v_est_mps",
+    "error_m",
+    "s",
+    "u_n",
+    "p1_cmd_pa",
+    "p2_cmd_pa",
+    "p1_pa",
+    "p2_pa",
+    "p1_sensor_pa",
+    "p2_sensor_pa",
+    "load_cell_n",
+    "valve1_v",
+    "valve2_v",
+    "stuck",
+    "saturated",
+    "lock_engaged",
+    "fault_code",
+];
 
 /// A serde value (metrics, estimates) as Python objects: objects as dicts, arrays as lists,
 /// numbers as float or int as serde wrote them, `null` as `None`.
