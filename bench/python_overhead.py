@@ -15,6 +15,7 @@ does that):
 """
 
 import argparse
+import csv
 import os
 import pathlib
 import statistics
@@ -81,9 +82,6 @@ with tempfile.TemporaryDirectory() as tmp:
                           capture_output=True, text=True, check=True)
     cli_s = time.perf_counter() - started
     printed = done.stdout.strip().splitlines()[-1]
-    results = pneubench.campaign  # noqa: the same runs, checked below from the CLI's file
-    import csv
-
     with open(tmp / "cli" / "results.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     cli_band = np.array([float(r["time_to_band_s"]) if r["time_to_band_s"] else np.nan for r in rows])
