@@ -15,6 +15,8 @@
 //! - [`program`]: open-loop pressure programs for identification;
 //! - [`code`]: the wire codes of the core's enums (`TryFrom<u8>`);
 //! - [`rng`]: the portable seeded random number generator everything seeded uses;
+//! - [`bound`]: the time-optimal bound of a set-point move (rest to rest, bang-bang, friction,
+//!   valve lag and dead time);
 //! - [`board`], [`supervisor`], [`braking`]: the servo board's loop, its safety supervisor and
 //!   stopping-distance bound (the RPC server is the `pneubench-firmware` crate);
 //! - [`signal_chain`]: force to chamber pressure, to valve current, to board voltage, and the
@@ -26,6 +28,7 @@
 #![forbid(unsafe_code)]
 
 pub mod board;
+pub mod bound;
 pub mod braking;
 pub mod code;
 pub mod control;

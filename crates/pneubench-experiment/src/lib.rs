@@ -4,7 +4,8 @@
 //! of `pneubench-sim`, or a real board driven by a host): the config format ([`config`]), the
 //! tracking function ([`trajectory`]), the resolution of a config into what a run needs
 //! ([`resolve`]: the law, the trajectory, the run and supervisor settings), the per-period trace ([`trace`], written as
-//! `trace.csv`) and the metrics ([`metrics`], written as `metrics.json`).
+//! `trace.csv`), the metrics ([`metrics`], written as `metrics.json`) and the air a run used and
+//! the time-optimal bound of its move ([`effort`]).
 //!
 //! It depends on `pneubench-core` only, so a host talking to a real board can use it without
 //! linking the simulator.
@@ -24,6 +25,7 @@
 //! ```
 
 pub mod config;
+pub mod effort;
 pub mod metrics;
 pub mod resolve;
 pub mod trace;

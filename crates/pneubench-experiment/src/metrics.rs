@@ -17,6 +17,9 @@
 //!   These are `null` for a sine.
 //! - `rms_error_mm`, `max_abs_error_mm`: over `rms_window_s` = [`rms_window_start_s`, end].
 //! - `max_pressure_pa`: the highest true chamber pressure.
+//! - `time_optimal_bound_s`, `air_used_l`: the time-optimal bound of the move and the free air
+//!   let into the chambers ([`crate::effort`]); [`compute`] leaves them `null`, the run that
+//!   knows the plant fills them in.
 
 use crate::trace::TraceRow;
 use crate::trajectory::OwnedTrajectory;
@@ -70,6 +73,13 @@ pub struct Metrics {
     pub settle_window_s: [f64; 2],
     /// Final |error|, mm.
     pub final_abs_error_mm: f64,
+    /// Time-optimal bound of the move, s ([`crate::effort`]; `null` for a sine or when not
+    /// known).
+    #[serde(default)]
+    pub time_optimal_bound_s: Option<f64>,
+    /// Free air let into the chambers, litres at 101.325 kPa and 20 °C ([`crate::effort`]).
+    #[serde(default)]
+    pub air_used_l: Option<f64>,
 }
 
 fn mm(m: f64) -> f64 {
@@ -151,6 +161,8 @@ pub fn compute(
         rms_window_s: [window_start, t_end],
         settle_window_s: [settle_start, t_end],
         final_abs_error_mm: rows.last().map_or(0.0, |r| mm(r.error_m.abs())),
+        time_optimal_bound_s: None,
+        air_used_l: None,
     };
 
     if trajectory.is_set_point() && !settled.is_empty() {
