@@ -7,9 +7,15 @@
 //! wake-up changes when the outputs are written, never what they are.
 //!
 //! A tick does no allocation and cannot fail: bad inputs give a zero force and a status flag.
+//!
+//! A scheme that predicts ([`crate::control::Scheme::predicts`]) is fed the state its
+//! [`Predictor`] predicts one dead time ahead, against the reference one dead time ahead; every
+//! tick the force the board actually commanded (the pressures written, `P1 A1 - P2 A2`) goes
+//! into the predictor's queue, whatever the scheme.
 
 use crate::control::{LawOutput, MeasuredState, SlidingModeLaw};
 use crate::estimator::VelocityEstimator;
+use crate::predictor::Predictor;
 use crate::signal_chain::SignalChain;
 use crate::supervisor::{FaultCode, Inputs, Supervisor, SupervisorConfig};
 use crate::trajectory::Trajectory;
@@ -163,6 +169,9 @@ pub struct BoardLoop {
     pub band_m: f64,
     /// The safety supervisor.
     pub supervisor: Supervisor,
+    /// The predictor of a scheme that predicts (reset at start). Default: the thesis's valve
+    /// (20 ms lag, 30 ms dead time) at the loop's period.
+    pub predictor: Predictor,
     running: bool,
     starting: bool,
     lock_engaged: bool,
@@ -193,6 +202,7 @@ impl BoardLoop {
             counts_per_m,
             band_m: 1e-4,
             supervisor,
+            predictor: Predictor::new(0.02, 0.03, period_s),
             running: false,
             starting: false,
             lock_engaged: false,
@@ -228,6 +238,7 @@ impl BoardLoop {
     /// Starts the law from tick 0 with a fresh velocity estimate.
     pub fn start(&mut self) {
         self.estimator.reset();
+        self.predictor.reset();
         self.tick = 0;
         self.running = true;
         self.starting = true;
@@ -249,6 +260,7 @@ impl BoardLoop {
         self.stop();
         self.supervisor = Supervisor::new(self.supervisor.config);
         self.estimator.reset();
+        self.predictor.reset();
         self.tick = 0;
         self.starting = false;
         self.lock_engaged = false;
@@ -326,13 +338,19 @@ impl BoardLoop {
         }
         let mut status = 0;
         let law = if self.running && self.open_loop_pa.is_none() {
-            self.law.update(
-                &reference,
-                &MeasuredState {
-                    position_m,
-                    velocity_mps,
-                },
-            )
+            if self.law.scheme.predicts() {
+                let predicted = self.predictor.predict(position_m, &self.law.model);
+                let ahead = trajectory.sample(t_s + self.predictor.dead_time_s());
+                self.law.update(&ahead, &predicted)
+            } else {
+                self.law.update(
+                    &reference,
+                    &MeasuredState {
+                        position_m,
+                        velocity_mps,
+                    },
+                )
+            }
         } else {
             LawOutput::default()
         };
@@ -400,6 +418,11 @@ impl BoardLoop {
             self.supervisor.clamp_pa(wanted.chamber2_pa),
         ];
         self.supervisor.commanded(commanded_pa);
+        self.predictor.push(
+            self.chain
+                .pressure_force_n(commanded_pa[0], commanded_pa[1]),
+            &self.law.model,
+        );
         let valve_volts = [
             self.chain.pressure_to_voltage_v(commanded_pa[0]),
             self.chain.pressure_to_voltage_v(commanded_pa[1]),

@@ -82,7 +82,7 @@ impl BoundModel {
         if values.iter().any(|v| !v.is_finite() || *v < 0.0)
             || !self.constant_force_n.is_finite()
             || !distance_m.is_finite()
-            || !(self.mass_kg > 0.0)
+            || self.mass_kg <= 0.0
         {
             return None;
         }

@@ -31,9 +31,10 @@ impl core::error::Error for UnknownCode {}
 impl TryFrom<u8> for Scheme {
     type Error = UnknownCode;
 
-    /// The scheme of its thesis number (1, 2, 3; [`Scheme::number`]).
+    /// The scheme of its number (the thesis's 1, 2, 3; 4 the predictor scheme;
+    /// [`Scheme::number`]).
     fn try_from(code: u8) -> Result<Self, UnknownCode> {
-        Scheme::ALL
+        Scheme::EVERY
             .into_iter()
             .find(|s| s.number() == code)
             .ok_or(UnknownCode::new("scheme", code))
@@ -64,7 +65,7 @@ mod tests {
         for byte in 0..=255u8 {
             match Scheme::try_from(byte) {
                 Ok(s) => assert_eq!(s.number(), byte),
-                Err(e) => assert!(!(1..=3).contains(&byte) && e.code == byte),
+                Err(e) => assert!(!(1..=4).contains(&byte) && e.code == byte),
             }
             match FaultCode::try_from(byte) {
                 Ok(c) => assert_eq!(c as u8, byte),

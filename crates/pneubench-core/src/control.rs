@@ -19,6 +19,12 @@
 //! - Scheme 3, eq. 4.18 (reaching law eq. 4.17):
 //!   `u = m [x_d'' + lambda x_d' - lambda x' + k s + zeta sat(s / d)] + mu_v x' + mu_c sign(x')`
 //!
+//! - Predictor scheme (`psmc`, not in the thesis): scheme 1's law evaluated on the state
+//!   predicted one valve dead time ahead ([`crate::predictor`]) against the reference one dead
+//!   time ahead, for a dead time always in the loop (SPEC-NOTES section 3: the thesis's laws
+//!   cannot tolerate even 2 ms of it). The law itself is stateless; the board loop keeps the
+//!   predictor and hands the law the predicted state.
+//!
 //! `sign(0) = 0` and `sign(s) = +1` for `s > 0` (eq. 4.8 says 0 there: a typo).
 //! `sat(y) = y` for `|y| < 1`, else `sign(y)` (eq. 4.9). Scheme 1's `k` is a force (N);
 //! schemes 2 and 3 multiply their reaching law by `m`, so their `k` and `zeta` are
@@ -42,33 +48,46 @@ pub enum Scheme {
     Smc2,
     /// Scheme 3: exponential plus constant-rate reaching law, eqs. 4.15 to 4.18.
     Smc3,
+    /// Predictor scheme (not in the thesis): scheme 1 on the state predicted one dead time
+    /// ahead ([`crate::predictor`]).
+    Psmc,
 }
 
 impl Scheme {
-    /// All schemes, in the thesis's order.
+    /// The thesis's three schemes, in its order.
     pub const ALL: [Scheme; 3] = [Scheme::Smc1, Scheme::Smc2, Scheme::Smc3];
 
-    /// The config name: `smc1`, `smc2`, `smc3`.
+    /// Every scheme: the thesis's three, then the ones added here.
+    pub const EVERY: [Scheme; 4] = [Scheme::Smc1, Scheme::Smc2, Scheme::Smc3, Scheme::Psmc];
+
+    /// The config name: `smc1`, `smc2`, `smc3`, `psmc`.
     pub fn name(self) -> &'static str {
         match self {
             Scheme::Smc1 => "smc1",
             Scheme::Smc2 => "smc2",
             Scheme::Smc3 => "smc3",
+            Scheme::Psmc => "psmc",
         }
     }
 
     /// The scheme of a config name.
     pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|s| s.name() == name)
+        Self::EVERY.into_iter().find(|s| s.name() == name)
     }
 
-    /// The thesis's number for it (1, 2, 3).
+    /// The wire number: the thesis's 1, 2, 3; 4 for the predictor scheme.
     pub fn number(self) -> u8 {
         match self {
             Scheme::Smc1 => 1,
             Scheme::Smc2 => 2,
             Scheme::Smc3 => 3,
+            Scheme::Psmc => 4,
         }
+    }
+
+    /// Whether the board loop feeds the law the predicted state ([`crate::predictor`]).
+    pub fn predicts(self) -> bool {
+        self == Scheme::Psmc
     }
 }
 
@@ -142,6 +161,11 @@ impl GainPreset {
             (GainPreset::Table5_13, Scheme::Smc2) => gains(16.0, 112.0, 0.01, 0.1, 75.0),
             (GainPreset::Table5_13, Scheme::Smc3) => gains(12.0, 95.0, 0.01, 0.1, 75.0),
             (GainPreset::Chapter5Weights, Scheme::Smc3) => gains(12.0, 100.0, 0.015, 0.1, 88.0),
+            // Not in the thesis: scheme 1's k on a predicted state with a slower sliding line
+            // and a narrower boundary layer (stiction dead band 0.9 d / (k lambda) = 0.04 mm),
+            // chosen on the always-on 30 ms dead-time rig so that loads up to 1 kg the law
+            // does not know end without overshoot (tests/dead_time_laws.rs of pneubench-sim).
+            (_, Scheme::Psmc) => gains(6.0, 32.0, 0.008, 0.1, 88.0),
             (GainPreset::Chapter5Weights, other) => GainPreset::Table4_1.gains(other),
         }
     }
@@ -283,7 +307,7 @@ impl SlidingModeLaw {
             + mu_v * x_dot
             + mu_c * sign(x_dot);
         let switching_force_n = match self.scheme {
-            Scheme::Smc1 => k * saturated, // eq. 4.9
+            Scheme::Smc1 | Scheme::Psmc => k * saturated, // eq. 4.9
             Scheme::Smc2 => m * k * libm::pow(libm::fabs(s), exponent) * saturated, // eq. 4.14
             Scheme::Smc3 => m * (k * s + zeta * saturated), // eq. 4.18
         };
@@ -383,7 +407,7 @@ mod tests {
                 let s_rate = lambda * (reference_velocity - velocity) + reference_acceleration
                     - acceleration;
                 let reaching = match scheme {
-                    Scheme::Smc1 => -(k / m) * sat(s / boundary),
+                    Scheme::Smc1 | Scheme::Psmc => -(k / m) * sat(s / boundary),
                     Scheme::Smc2 => -k * libm::pow(libm::fabs(s), exponent) * sat(s / boundary),
                     Scheme::Smc3 => -k * s - zeta * sat(s / boundary),
                 };
@@ -481,7 +505,7 @@ mod tests {
         for preset in GainPreset::ALL {
             assert_eq!(GainPreset::from_name(preset.name()), Some(preset));
         }
-        for scheme in Scheme::ALL {
+        for scheme in Scheme::EVERY {
             assert_eq!(Scheme::from_name(scheme.name()), Some(scheme));
         }
         assert_eq!(GainPreset::Chapter5Weights.gains(Scheme::Smc3).k, 100.0);

@@ -12,6 +12,8 @@
 //! - [`law_parameters`]: the one validation of the laws' gains and model (accepted ranges,
 //!   typed errors);
 //! - [`estimator`]: velocity from encoder counts;
+//! - [`predictor`]: the observer and state predictor of the predictor scheme (a dead time
+//!   always in the loop);
 //! - [`program`]: open-loop pressure programs for identification;
 //! - [`code`]: the wire codes of the core's enums (`TryFrom<u8>`);
 //! - [`rng`]: the portable seeded random number generator everything seeded uses;
@@ -34,6 +36,7 @@ pub mod code;
 pub mod control;
 pub mod estimator;
 pub mod law_parameters;
+pub mod predictor;
 pub mod program;
 pub mod rig;
 pub mod rng;

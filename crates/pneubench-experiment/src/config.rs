@@ -236,6 +236,22 @@ impl Config {
 
     /// Rules that join sections.
     fn validate_across(&self, check: &Check<'_>) -> Result<(), ConfigError> {
+        let (_, model_dead_s) = self.controller.model_valve(&self.plant);
+        let ticks = (model_dead_s * self.run.control_rate_hz).round();
+        if self.controller.scheme.predicts()
+            && ticks > (pneubench_core::predictor::MAX_DELAY_TICKS - 1) as f64
+        {
+            return Err(check.fail(
+                "controller",
+                "model_valve_dead_time_s",
+                model_dead_s,
+                &format!(
+                    "a dead time of at most {} control periods for the predictor scheme \
+                     (model_valve_dead_time_s * [run] control_rate_hz; got {ticks})",
+                    pneubench_core::predictor::MAX_DELAY_TICKS - 1
+                ),
+            ));
+        }
         let steps = self.plant.valve_dead_time_s
             * self.run.control_rate_hz
             * f64::from(self.run.integrator_substeps);

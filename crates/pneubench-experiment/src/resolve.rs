@@ -19,6 +19,8 @@ pub struct Resolved {
     pub law: SlidingModeLaw,
     /// Velocity estimator (sampled mode).
     pub estimator: VelocityEstimator,
+    /// The predictor scheme's observer and state predictor (sampled mode).
+    pub predictor: pneubench_core::predictor::Predictor,
     /// The tracking function.
     pub trajectory: OwnedTrajectory,
     /// Start position, m.
@@ -56,6 +58,7 @@ impl Resolved {
         Ok(Self {
             law,
             estimator: c.estimator(period_s),
+            predictor: c.predictor(&config.plant, period_s),
             trajectory: config.trajectory.trajectory(),
             initial_position_m: config.trajectory.initial_position_mm / 1000.0,
             mode: r.control,

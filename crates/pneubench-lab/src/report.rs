@@ -45,10 +45,14 @@ fn scheme_color(scheme: SchemeName) -> &'static str {
         SchemeName::Smc1 => PALETTE[0],
         SchemeName::Smc2 => PALETTE[1],
         SchemeName::Smc3 => PALETTE[2],
+        SchemeName::Psmc => PALETTE[3],
     }
 }
 
 fn scheme_title(scheme: SchemeName) -> String {
+    if scheme == SchemeName::Psmc {
+        return "Predictor scheme".to_string();
+    }
     format!("Scheme {}", &name_of(&scheme)[3..])
 }
 

@@ -90,6 +90,7 @@ fn core_scheme(scheme: SchemeName) -> Scheme {
         SchemeName::Smc1 => Scheme::Smc1,
         SchemeName::Smc2 => Scheme::Smc2,
         SchemeName::Smc3 => Scheme::Smc3,
+        SchemeName::Psmc => Scheme::Psmc,
     }
 }
 
@@ -98,7 +99,7 @@ fn core_scheme(scheme: SchemeName) -> Scheme {
 /// the law accepts ([`LawParameter::accepted`]; a test checks it).
 fn linear_bounds(scheme: SchemeName) -> Vec<(LawParameter, ParameterRange)> {
     let k = match scheme {
-        SchemeName::Smc1 => ParameterRange::closed(2.0, 46.0),
+        SchemeName::Smc1 | SchemeName::Psmc => ParameterRange::closed(2.0, 46.0),
         _ => ParameterRange::closed(10.0, 1000.0),
     };
     let mut bounds = vec![
@@ -107,7 +108,7 @@ fn linear_bounds(scheme: SchemeName) -> Vec<(LawParameter, ParameterRange)> {
         (LawParameter::Boundary, ParameterRange::closed(0.002, 0.1)),
     ];
     match scheme {
-        SchemeName::Smc1 => {}
+        SchemeName::Smc1 | SchemeName::Psmc => {}
         SchemeName::Smc2 => {
             bounds.push((LawParameter::Exponent, ParameterRange::closed(0.02, 0.9)))
         }
@@ -361,7 +362,7 @@ impl TuneResult {
             g.boundary
         );
         match self.scheme {
-            SchemeName::Smc1 => {}
+            SchemeName::Smc1 | SchemeName::Psmc => {}
             SchemeName::Smc2 => out += &format!("exponent = {:.4}\n", g.exponent),
             SchemeName::Smc3 => out += &format!("zeta = {:.4}\n", g.zeta),
         }

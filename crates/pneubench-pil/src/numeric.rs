@@ -172,7 +172,8 @@ impl<R: Real> Tick<R> {
             + self.viscous * velocity
             + self.coulomb * sign(velocity);
         let switching = match self.scheme {
-            Scheme::Smc1 => self.k * saturated,
+            // The predictor scheme is scheme 1 on the predicted state the caller passes.
+            Scheme::Smc1 | Scheme::Psmc => self.k * saturated,
             Scheme::Smc2 => m * self.k * s.abs().pow(self.exponent) * saturated,
             Scheme::Smc3 => m * (self.k * s + self.zeta * saturated),
         };

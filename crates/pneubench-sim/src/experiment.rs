@@ -36,6 +36,8 @@ pub struct Experiment {
     pub law: SlidingModeLaw,
     /// Velocity estimator (sampled mode).
     pub estimator: VelocityEstimator,
+    /// The predictor scheme's observer and state predictor (sampled mode).
+    pub predictor: pneubench_core::predictor::Predictor,
     /// The tracking function.
     pub trajectory: OwnedTrajectory,
     /// Start position, m.
@@ -163,6 +165,7 @@ impl Experiment {
             faults: config.faults.iter().map(fault).collect(),
             law: r.law,
             estimator: r.estimator,
+            predictor: r.predictor,
             trajectory: r.trajectory,
             initial_position_m: r.initial_position_m,
             mode: r.mode,
@@ -208,6 +211,7 @@ impl Experiment {
             counts_per_m,
         );
         board.band_m = self.metrics.band_m;
+        board.predictor = self.predictor;
         board.supervisor = Supervisor::new(self.supervisor);
         board
     }

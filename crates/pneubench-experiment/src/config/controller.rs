@@ -7,6 +7,8 @@ use super::plant::PlantConfig;
 use super::{ConfigError, GainPreset, Scheme};
 use pneubench_core::VelocityEstimator;
 use pneubench_core::control::{LawModel, SlidingModeGains, SlidingModeLaw};
+use pneubench_core::predictor::Predictor;
+use pneubench_core::rig::ValveKind;
 use serde::{Deserialize, Serialize};
 
 /// Velocity estimator names.
@@ -51,6 +53,16 @@ pub struct ControllerConfig {
     /// Coulomb friction the law believes, N (default: the plant's).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub model_coulomb_friction_n: Option<f64>,
+    /// Valve lag the predictor scheme assumes, s (default: the plant's `valve_time_constant_s`,
+    /// 0 for an ideal valve).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_valve_time_constant_s: Option<f64>,
+    /// Valve dead time the predictor scheme assumes, s (default: the plant's
+    /// `valve_dead_time_s` for an fopdt valve, 0 otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_valve_dead_time_s: Option<f64>,
+    /// Bandwidth of the predictor scheme's observer, rad/s.
+    pub observer_bandwidth_rad_s: f64,
     /// Velocity estimator (sampled mode).
     pub velocity_estimator: EstimatorName,
     /// Cut-off of the filtered estimator, Hz.
@@ -70,6 +82,9 @@ impl Default for ControllerConfig {
             model_mass_kg: None,
             model_viscous_friction_ns_per_m: None,
             model_coulomb_friction_n: None,
+            model_valve_time_constant_s: None,
+            model_valve_dead_time_s: None,
+            observer_bandwidth_rad_s: pneubench_core::predictor::OBSERVER_BANDWIDTH_RAD_S,
             velocity_estimator: EstimatorName::Difference,
             velocity_filter_cutoff_hz: 100.0,
         }
@@ -111,6 +126,27 @@ impl ControllerConfig {
         SlidingModeLaw::new(self.scheme, self.gains(), self.model(plant))
     }
 
+    /// The valve the predictor scheme assumes: lag and dead time, s.
+    pub fn model_valve(&self, plant: &PlantConfig) -> (f64, f64) {
+        let (lag, dead) = match plant.valve {
+            ValveKind::Ideal => (0.0, 0.0),
+            ValveKind::Fopdt => (plant.valve_time_constant_s, plant.valve_dead_time_s),
+            ValveKind::SecondOrder => (plant.valve_time_constant_s, 0.0),
+        };
+        (
+            self.model_valve_time_constant_s.unwrap_or(lag),
+            self.model_valve_dead_time_s.unwrap_or(dead),
+        )
+    }
+
+    /// The predictor of the predictor scheme at a control period.
+    pub fn predictor(&self, plant: &PlantConfig, period_s: f64) -> Predictor {
+        let (lag, dead) = self.model_valve(plant);
+        let mut predictor = Predictor::new(lag, dead, period_s);
+        predictor.observer_bandwidth_rad_s = self.observer_bandwidth_rad_s;
+        predictor
+    }
+
     /// The velocity estimator at a control period.
     pub fn estimator(&self, period_s: f64) -> VelocityEstimator {
         match self.velocity_estimator {
@@ -147,6 +183,15 @@ impl ControllerConfig {
             "model_coulomb_friction_n",
             m.coulomb_friction_n,
             1.0e6,
+        )?;
+        let (lag, dead) = self.model_valve(plant);
+        check.non_negative(CONTROLLER, "model_valve_time_constant_s", lag, 10.0)?;
+        check.non_negative(CONTROLLER, "model_valve_dead_time_s", dead, 1.0)?;
+        check.positive(
+            CONTROLLER,
+            "observer_bandwidth_rad_s",
+            self.observer_bandwidth_rad_s,
+            1.0e4,
         )?;
         check.positive(
             CONTROLLER,

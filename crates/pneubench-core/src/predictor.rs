@@ -1,0 +1,306 @@
+//! A state predictor for a valve dead time always in the loop (the predictor scheme,
+//! [`crate::control::Scheme::Psmc`]).
+//!
+//! The law's model of the plant (eq. 3.8 with the valve of eq. 3.9, SI):
+//!
+//! ```text
+//! m x'' = f - mu_v x' - mu_c sign(x')          (piston; stuck while x' = 0 and |f| <= mu_c)
+//! tau f' = u(t - t0) - f                       (valve: first-order lag after a dead time t0)
+//! ```
+//!
+//! `u` is the force the board commanded (the pressures it wrote, as `P1 A1 - P2 A2`), held over
+//! each period `T`; `t0 = d T`. Each tick `k`, in order:
+//!
+//! 1. **Observer** (model-based, on the encoder): the estimate `(x^, v^)` propagated over the
+//!    last period with the model is corrected by the innovation `r = x_k - x^`:
+//!    `x^ += T l1 r`, `v^ += T l2 r`, with `l1 = 2 w`, `l2 = w^2` (a critically damped
+//!    second-order error dynamics of bandwidth `w`, [`Predictor::observer_bandwidth_rad_s`]).
+//!    It replaces the one-period difference (12.7 mm/s quantum), whose noise a prediction over
+//!    30 ms would turn into 0.14 mm per count.
+//! 2. **Prediction** (the state predictor of Manitius and Olbrot, 1979, in discrete form): from
+//!    `(x^, v^, f_k)` the model is rolled forward over the `d` commands already sent and not yet
+//!    acting, `u_{k-d} .. u_{k-1}`, to `(x_p, v_p)` at `t_k + t0`: the state the command computed
+//!    now will meet when it arrives. The law closes its sliding surface on that state, against
+//!    the reference at `t_k + t0`.
+//! 3. After the command `u_k` is written ([`Predictor::push`]): `(x^, v^, f)` are advanced over
+//!    `[t_k, t_k + T)` with the command acting then (`u_{k-d}`), and `u_k` joins the queue.
+//!
+//! Per period the lag is exact for a held input, `f_{k+1} = u + (f_k - u) rho`,
+//! `rho = exp(-T / tau)`, with the mean force over the period `u + (f_k - u)(tau/T)(1 - rho)`
+//! driving the piston, exact for a constant force against viscous friction. Up to
+//! [`MAX_DELAY_TICKS`] periods of dead time; no allocation; non-finite inputs leave the state
+//! as it was and return the measured position.
+
+use crate::control::{LawModel, MeasuredState, sign};
+
+/// The longest dead time the predictor holds, in control periods.
+pub const MAX_DELAY_TICKS: usize = 128;
+
+/// The predictor's valve model, observer and state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Predictor {
+    /// The valve's lag the law assumes, tau, s.
+    pub valve_time_constant_s: f64,
+    /// Dead time the law assumes, in control periods (at most [`MAX_DELAY_TICKS`] - 1).
+    pub dead_time_ticks: usize,
+    /// Control period T, s.
+    pub period_s: f64,
+    /// Observer bandwidth w, rad/s.
+    pub observer_bandwidth_rad_s: f64,
+    history: [f64; MAX_DELAY_TICKS],
+    head: usize,
+    force_n: f64,
+    position_m: f64,
+    velocity_mps: f64,
+    initialised: bool,
+}
+
+/// Default observer bandwidth, rad/s.
+pub const OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
+
+impl Predictor {
+    /// A predictor for a valve with lag `valve_time_constant_s` and dead time `dead_time_s`
+    /// (rounded to periods, at most [`MAX_DELAY_TICKS`] - 1) at a control period `period_s`.
+    pub fn new(valve_time_constant_s: f64, dead_time_s: f64, period_s: f64) -> Self {
+        let ticks = if period_s > 0.0 && dead_time_s.is_finite() && dead_time_s > 0.0 {
+            libm::round(dead_time_s / period_s).min((MAX_DELAY_TICKS - 1) as f64) as usize
+        } else {
+            0
+        };
+        Self {
+            valve_time_constant_s: if valve_time_constant_s.is_finite() {
+                valve_time_constant_s.max(0.0)
+            } else {
+                0.0
+            },
+            dead_time_ticks: ticks,
+            period_s,
+            observer_bandwidth_rad_s: OBSERVER_BANDWIDTH_RAD_S,
+            history: [0.0; MAX_DELAY_TICKS],
+            head: 0,
+            force_n: 0.0,
+            position_m: 0.0,
+            velocity_mps: 0.0,
+            initialised: false,
+        }
+    }
+
+    /// The dead time the law assumes, s.
+    pub fn dead_time_s(&self) -> f64 {
+        self.dead_time_ticks.min(MAX_DELAY_TICKS - 1) as f64 * self.period_s
+    }
+
+    /// Forgets the state (valves vented, piston at rest where it will next be read).
+    pub fn reset(&mut self) {
+        *self = Self {
+            observer_bandwidth_rad_s: self.observer_bandwidth_rad_s,
+            ..Self::new(
+                self.valve_time_constant_s,
+                self.dead_time_s(),
+                self.period_s,
+            )
+        };
+    }
+
+    /// The observer's estimate now: position, m, and velocity, m/s.
+    pub fn estimate(&self) -> MeasuredState {
+        MeasuredState {
+            position_m: self.position_m,
+            velocity_mps: self.velocity_mps,
+        }
+    }
+
+    fn delay(&self) -> usize {
+        self.dead_time_ticks.min(MAX_DELAY_TICKS - 1)
+    }
+
+    /// The command acting `j` periods from now (`j < d`): `u_{k + j - d}`.
+    fn queued(&self, j: usize) -> f64 {
+        let index = (self.head + MAX_DELAY_TICKS + j - self.delay()) % MAX_DELAY_TICKS;
+        self.history.get(index).copied().unwrap_or(0.0)
+    }
+
+    /// One period of the model from `(x, v, f)` with `u` acting: the new `(x, v, f)`.
+    fn advance(&self, model: &LawModel, state: (f64, f64, f64), u: f64) -> (f64, f64, f64) {
+        let (x, v, f) = state;
+        let t = self.period_s;
+        let tau = self.valve_time_constant_s;
+        let (f_next, f_mean) = if tau > 0.0 {
+            let rho = libm::exp(-t / tau);
+            (u + (f - u) * rho, u + (f - u) * (tau / t) * (1.0 - rho))
+        } else {
+            (u, u)
+        };
+        let LawModel {
+            mass_kg: m,
+            viscous_friction_ns_per_m: c,
+            coulomb_friction_n: mu_c,
+        } = *model;
+        let push = f_mean;
+        if v == 0.0 && libm::fabs(push) <= mu_c {
+            return (x, 0.0, f_next);
+        }
+        let dir = if v != 0.0 { sign(v) } else { sign(push) };
+        let net = push - dir * mu_c;
+        let (x_next, v_next) = if c > 0.0 {
+            let beta = c / m;
+            let terminal = net / c;
+            let decay = libm::exp(-beta * t);
+            (
+                x + terminal * t + (v - terminal) * (1.0 - decay) / beta,
+                terminal + (v - terminal) * decay,
+            )
+        } else {
+            (x + v * t + 0.5 * net / m * t * t, v + net / m * t)
+        };
+        // Friction stops the piston, it does not reverse it.
+        if sign(v_next) == -dir {
+            (x_next, 0.0, f_next)
+        } else {
+            (x_next, v_next, f_next)
+        }
+    }
+
+    /// Steps 1 and 2 of the module documentation: corrects the observer with the encoder's
+    /// `position_m` and returns the state predicted one dead time ahead.
+    pub fn predict(&mut self, position_m: f64, model: &LawModel) -> MeasuredState {
+        if !position_m.is_finite() {
+            return MeasuredState {
+                position_m,
+                velocity_mps: 0.0,
+            };
+        }
+        let w = self.observer_bandwidth_rad_s;
+        if !self.initialised {
+            self.position_m = position_m;
+            self.velocity_mps = 0.0;
+            self.initialised = true;
+        } else {
+            let r = position_m - self.position_m;
+            self.position_m += self.period_s * 2.0 * w * r;
+            self.velocity_mps += self.period_s * w * w * r;
+        }
+        let mut state = (self.position_m, self.velocity_mps, self.force_n);
+        for j in 0..self.delay() {
+            state = self.advance(model, state, self.queued(j));
+        }
+        MeasuredState {
+            position_m: state.0,
+            velocity_mps: state.1,
+        }
+    }
+
+    /// Step 3: the force `u_k` the board commanded this tick, N (0 while the valves vent).
+    pub fn push(&mut self, force_n: f64, model: &LawModel) {
+        let u = if force_n.is_finite() { force_n } else { 0.0 };
+        let index = self.head % MAX_DELAY_TICKS;
+        if let Some(slot) = self.history.get_mut(index) {
+            *slot = u;
+        }
+        // With the new command stored, the one acting now is d entries back.
+        let acting = {
+            let back = (self.head + MAX_DELAY_TICKS - self.delay()) % MAX_DELAY_TICKS;
+            self.history.get(back).copied().unwrap_or(0.0)
+        };
+        if self.initialised {
+            let (x, v, f) = self.advance(
+                model,
+                (self.position_m, self.velocity_mps, self.force_n),
+                acting,
+            );
+            self.position_m = x;
+            self.velocity_mps = v;
+            self.force_n = f;
+        } else {
+            let (.., f) = self.advance(model, (0.0, 0.0, self.force_n), acting);
+            self.force_n = f;
+        }
+        self.head = (self.head + 1) % MAX_DELAY_TICKS;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MODEL: LawModel = LawModel::THESIS;
+
+    /// On a plant that is the law's model (the same lag, dead time, mass and friction, a
+    /// perfect encoder), the prediction made at tick k is the state the plant reaches at
+    /// k + d: the predictor removes the dead time exactly.
+    #[test]
+    fn prediction_on_the_model_is_the_future() {
+        let period = 0.001;
+        let mut predictor = Predictor::new(0.02, 0.03, period);
+        let d = predictor.dead_time_ticks;
+        assert_eq!(d, 30);
+        // The plant: the predictor's own model, run apart with the same command queue.
+        let plant = Predictor::new(0.02, 0.03, period);
+        let mut state = (0.0, 0.0, 0.0);
+        let mut queue = [0.0; 300];
+        let mut positions = [0.0; 300];
+        let mut predicted = [0.0; 300];
+        for k in 0..250 {
+            positions[k] = state.0;
+            let p = predictor.predict(state.0, &MODEL);
+            predicted[k] = p.position_m;
+            // A push, a hold and a brake, well above friction.
+            let u = match k {
+                0..=59 => 20.0,
+                60..=99 => 5.0,
+                _ => -10.0,
+            };
+            if k < queue.len() {
+                queue[k] = u;
+            }
+            predictor.push(u, &MODEL);
+            let acting = if k >= d { queue[k - d] } else { 0.0 };
+            state = plant.advance(&MODEL, state, acting);
+        }
+        for k in 1..200 {
+            let error = (predicted[k] - positions[k + d]).abs();
+            assert!(
+                error < 1e-9,
+                "tick {k}: predicted {} actual {}",
+                predicted[k],
+                positions[k + d]
+            );
+        }
+        assert!(
+            positions[230] > 0.01,
+            "the piston moved: {}",
+            positions[230]
+        );
+    }
+
+    /// The observer follows a piston moving at constant speed from the encoder alone.
+    #[test]
+    fn observer_tracks_a_constant_speed() {
+        let mut predictor = Predictor::new(0.0, 0.0, 0.001);
+        let no_friction = LawModel {
+            mass_kg: 1.0,
+            viscous_friction_ns_per_m: 0.0,
+            coulomb_friction_n: 0.0,
+        };
+        for k in 0..2000 {
+            predictor.predict(0.05 * k as f64 * 0.001, &no_friction);
+            predictor.push(0.0, &no_friction);
+        }
+        let estimate = predictor.estimate();
+        assert!((estimate.velocity_mps - 0.05).abs() < 1e-6, "{estimate:?}");
+    }
+
+    #[test]
+    fn bad_inputs_and_limits() {
+        let mut predictor = Predictor::new(f64::NAN, 10.0, 0.001);
+        assert_eq!(predictor.dead_time_ticks, MAX_DELAY_TICKS - 1);
+        assert_eq!(predictor.valve_time_constant_s, 0.0);
+        predictor.push(f64::INFINITY, &MODEL);
+        let p = predictor.predict(f64::NAN, &MODEL);
+        assert!(p.position_m.is_nan() && p.velocity_mps == 0.0);
+        let p = predictor.predict(0.01, &MODEL);
+        assert!(p.position_m.is_finite() && p.velocity_mps.is_finite());
+        predictor.reset();
+        assert_eq!(predictor.estimate(), MeasuredState::default());
+    }
+}
