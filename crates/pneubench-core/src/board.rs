@@ -233,6 +233,11 @@ impl BoardLoop {
         let fault = self.supervisor.fault();
         self.supervisor = Supervisor::new(rescaled(&config, self.period_s));
         self.supervisor.latch(fault);
+        // The predictor keeps its valve model in seconds and its queue in periods.
+        let old = self.predictor;
+        self.predictor =
+            Predictor::new(old.valve_time_constant_s, old.dead_time_s(), self.period_s);
+        self.predictor.observer_bandwidth_rad_s = old.observer_bandwidth_rad_s;
     }
 
     /// Starts the law from tick 0 with a fresh velocity estimate.
