@@ -13,7 +13,7 @@ fn framing() -> impl Strategy<Value = Framing> {
 }
 
 fn scheme() -> impl Strategy<Value = Scheme> {
-    prop::sample::select(Scheme::ALL.to_vec())
+    prop::sample::select(Scheme::EVERY.to_vec())
 }
 
 fn fault() -> impl Strategy<Value = FaultCode> {
