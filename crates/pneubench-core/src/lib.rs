@@ -12,9 +12,13 @@
 //! - [`law_parameters`]: the one validation of the laws' gains and model (accepted ranges,
 //!   typed errors);
 //! - [`estimator`]: velocity from encoder counts;
+//! - [`predictor`]: the observer and state predictor of the predictor scheme (a dead time
+//!   always in the loop);
 //! - [`program`]: open-loop pressure programs for identification;
 //! - [`code`]: the wire codes of the core's enums (`TryFrom<u8>`);
 //! - [`rng`]: the portable seeded random number generator everything seeded uses;
+//! - [`bound`]: the time-optimal bound of a set-point move (rest to rest, bang-bang, friction,
+//!   valve lag and dead time);
 //! - [`board`], [`supervisor`], [`braking`]: the servo board's loop, its safety supervisor and
 //!   stopping-distance bound (the RPC server is the `pneubench-firmware` crate);
 //! - [`signal_chain`]: force to chamber pressure, to valve current, to board voltage, and the
@@ -31,12 +35,14 @@
 extern crate std;
 
 pub mod board;
+pub mod bound;
 pub mod braking;
 pub mod code;
 pub mod control;
 pub mod estimator;
 pub mod law_parameters;
 pub mod math;
+pub mod predictor;
 pub mod program;
 pub mod rig;
 pub mod rng;

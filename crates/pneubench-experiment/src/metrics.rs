@@ -21,6 +21,9 @@
 //!   ...), and `fault_time_s` the time of the first row that shows it (`null` without a
 //!   fault). A latched fault puts the board in the safe state (both valves vented, the lock
 //!   engaged, the fault latched): the metrics after it describe a stopped rig, not the law.
+//! - `time_optimal_bound_s`, `air_used_l`: the time-optimal bound of the move and the free air
+//!   let into the chambers ([`crate::effort`]); [`compute`] leaves them `null`, the run that
+//!   knows the plant fills them in.
 
 use crate::trace::TraceRow;
 use crate::trajectory::OwnedTrajectory;
@@ -84,6 +87,13 @@ pub struct Metrics {
     /// `fixed_step_continuous`.
     #[serde(default)]
     pub plant_integrator: String,
+    /// Time-optimal bound of the move, s ([`crate::effort`]; `null` for a sine or when not
+    /// known).
+    #[serde(default)]
+    pub time_optimal_bound_s: Option<f64>,
+    /// Free air let into the chambers, litres at 101.325 kPa and 20 °C ([`crate::effort`]).
+    #[serde(default)]
+    pub air_used_l: Option<f64>,
 }
 
 fn no_fault() -> String {
@@ -172,6 +182,8 @@ pub fn compute(
         fault: no_fault(),
         fault_time_s: None,
         plant_integrator: String::new(),
+        time_optimal_bound_s: None,
+        air_used_l: None,
     };
     if let Some(row) = rows.iter().find(|r| r.fault_code != 0) {
         // A byte that is no fault code (it cannot come from the supervisor) reads as
