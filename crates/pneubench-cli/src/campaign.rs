@@ -24,8 +24,8 @@ pub struct Args {
     out: Option<PathBuf>,
     /// Write the built-in campaign's file to FILE [default: NAME.toml] instead of running it
     /// (an existing file is not overwritten).
-    #[arg(long, value_name = "FILE", num_args = 0..=1, default_missing_value = "", conflicts_with = "out")]
-    dump: Option<PathBuf>,
+    #[arg(long, value_name = "FILE", num_args = 0..=1, conflicts_with = "out")]
+    dump: Option<Option<PathBuf>>,
     /// Worker threads [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
@@ -47,7 +47,7 @@ pub enum TraceArg {
 /// Runs `campaign`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(dump) = &args.dump {
-        return dump_builtin(&args.campaign, dump);
+        return dump_builtin(&args.campaign, dump.as_deref());
     }
     let Some(out) = args.out.clone() else {
         anyhow::bail!("--out DIR is needed to run a campaign");
@@ -150,9 +150,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Writes the text of a built-in campaign to `path` (`NAME.toml` when empty), refusing to
-/// overwrite a file.
-fn dump_builtin(name: &str, path: &std::path::Path) -> anyhow::Result<()> {
+/// Writes the text of a built-in campaign to `path` (`NAME.toml` when none is given), refusing
+/// to overwrite a file.
+fn dump_builtin(name: &str, path: Option<&std::path::Path>) -> anyhow::Result<()> {
     let Some(text) = pneubench_lab::campaign::builtin(name) else {
         let names: Vec<&str> = pneubench_lab::campaign::BUILTIN
             .iter()
@@ -163,10 +163,9 @@ fn dump_builtin(name: &str, path: &std::path::Path) -> anyhow::Result<()> {
             names.join(", ")
         );
     };
-    let path = if path.as_os_str().is_empty() {
-        PathBuf::from(format!("{name}.toml"))
-    } else {
-        path.to_path_buf()
+    let path = match path {
+        Some(path) => path.to_path_buf(),
+        None => PathBuf::from(format!("{name}.toml")),
     };
     let mut file = std::fs::OpenOptions::new()
         .write(true)
