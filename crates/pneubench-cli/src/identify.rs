@@ -33,7 +33,9 @@ enum Action {
     Fit {
         /// A directory written by `identify run`.
         dir: PathBuf,
-        /// What to print: the estimates as a [plant] TOML section, or JSON with intervals.
+        /// What to print: the estimates as a [plant] TOML section with their 95 % intervals in
+        /// comments (text), or one JSON object keyed by the [plant] names, each estimate with
+        /// value, ci95_low and ci95_high, and the fit's residuals (json).
         #[arg(long, value_enum, default_value = "text")]
         format: Format,
     },
