@@ -35,7 +35,9 @@ pub use controller::{ControllerConfig, EstimatorName};
 pub use plant::PlantConfig;
 pub use pneubench_core::control::{GainPreset, Scheme};
 pub use pneubench_core::rig::ValveKind;
-pub use run::{ControlMode, MAX_ROWS, MetricsConfig, PlantIntegratorName, RunConfig};
+pub use run::{
+    ContinuousIntegratorName, ControlMode, MAX_ROWS, MetricsConfig, PlantIntegratorName, RunConfig,
+};
 pub use safety::{FaultConfig, FaultName, LockConfig, SupervisorSection};
 pub use trajectory::{PointConfig, TrajectoryConfig, TrajectoryKind};
 

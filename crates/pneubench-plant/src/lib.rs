@@ -272,6 +272,18 @@ impl Plant {
         &self.state
     }
 
+    /// Replaces the state: for integrators of the closed loop outside the plant (continuous
+    /// mode's Rosenbrock integrator, which advances position and velocity itself).
+    pub fn set_state(&mut self, state: PlantState) {
+        self.state = state;
+    }
+
+    /// The force of the end-stop cushions at a position and velocity, N (a linear
+    /// spring-damper that only pushes, outside `[0, stroke]`).
+    pub fn end_stop_force_at_n(&self, position_m: f64, velocity_mps: f64) -> f64 {
+        self.end_stop_force_n(position_m, velocity_mps)
+    }
+
     fn end_stop_force_n(&self, position_m: f64, velocity_mps: f64) -> f64 {
         let p = &self.parameters;
         let (k, c) = (p.end_stop_stiffness_n_per_m, p.end_stop_damping_ns_per_m);

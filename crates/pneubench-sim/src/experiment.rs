@@ -11,7 +11,10 @@
 //! - `continuous`: the law runs at every integrator step on the true position and velocity,
 //!   as the thesis's Matlab simulation of the continuous law did (section 4.6).
 
-use crate::config::{Config, ConfigError, ControlMode, FaultConfig, FaultName, PlantConfig};
+use crate::config::{
+    Config, ConfigError, ContinuousIntegratorName, ControlMode, FaultConfig, FaultName,
+    PlantConfig, ValveKind,
+};
 use crate::trace::{Trace, TraceRow};
 use pneubench_core::board::BoardLoop;
 use pneubench_core::control::{SlidingModeGains, SlidingModeLaw};
@@ -50,6 +53,8 @@ pub struct Experiment {
     pub substeps: u32,
     /// How the plant is advanced between ticks in sampled mode.
     pub plant_integrator: PlantIntegrator,
+    /// Continuous mode's integrator and its tolerance ([`crate::rosenbrock`]).
+    pub continuous: (ContinuousIntegratorName, f64),
     /// Sensor-noise seed.
     pub seed: u64,
     /// Metric settings.
@@ -185,6 +190,10 @@ impl Experiment {
             periods: r.periods,
             substeps: r.substeps,
             plant_integrator: plant_integrator(&config.run),
+            continuous: (
+                config.run.continuous_integrator,
+                config.run.continuous_tolerance,
+            ),
             seed: r.seed,
             metrics: r.metrics,
             supervisor: r.supervisor,
@@ -238,8 +247,8 @@ impl Experiment {
     }
 
     /// [`Self::run`], and which plant integrator ran (the `plant_integrator` of
-    /// `metrics.json`: `exact`, `exact+adaptive`, `adaptive`, `fixed_step`, or
-    /// `fixed_step_continuous` in continuous mode).
+    /// `metrics.json`: `exact`, `exact+adaptive`, `adaptive`, `fixed_step`, or in continuous
+    /// mode `rosenbrock` or `fixed_step_continuous`).
     pub fn run_reporting(&self) -> (Trace, &'static str) {
         let mut rig = self.rig();
         let trajectory = self.trajectory.as_core();
@@ -264,9 +273,19 @@ impl Experiment {
         }
         let integrator = match self.mode {
             ControlMode::Sampled => rig.integrator_used(),
+            ControlMode::Continuous if self.uses_rosenbrock() => "rosenbrock",
             ControlMode::Continuous => "fixed_step_continuous",
         };
         (Trace { rows }, integrator)
+    }
+
+    /// Whether continuous mode takes the Rosenbrock integrator: asked for, with ideal valves,
+    /// no faults and no lock (other rigs keep the fixed step).
+    pub fn uses_rosenbrock(&self) -> bool {
+        self.continuous.0 == ContinuousIntegratorName::Rosenbrock
+            && self.plant.valve.kind == ValveKind::Ideal
+            && self.faults.is_empty()
+            && self.plant.lock.is_none()
     }
 
     fn run_continuous(
@@ -279,6 +298,17 @@ impl Experiment {
         let substeps = self.substeps as usize;
         let dt_s = self.period_s / substeps as f64;
         let mut estimator = self.estimator;
+        let reference_plant = rig.plant().clone();
+        let mut integrator = self.uses_rosenbrock().then(|| {
+            crate::rosenbrock::ClosedLoop::new(
+                self.law,
+                trajectory,
+                &reference_plant,
+                self.continuous.1,
+            )
+        });
+        let mut loop_state =
+            crate::rosenbrock::LoopState::at_rest(self.initial_position_m, self.period_s / 20.0);
         // The law on the true state; force to the pressure each valve regulates to.
         let evaluate = |plant: &Plant, t_s: f64| {
             let state = plant.state();
@@ -335,6 +365,11 @@ impl Experiment {
                 break;
             }
             let plant = rig.plant_mut();
+            if let Some(integrator) = integrator.as_mut() {
+                integrator.advance_to(&mut loop_state, (k + 1) as f64 * self.period_s);
+                plant.set_state(integrator.plant_state(&loop_state, &state, self.period_s));
+                continue;
+            }
             plant.step(regulated);
             for j in 1..substeps {
                 let (.., regulated) = evaluate(plant, t_s + j as f64 * dt_s);

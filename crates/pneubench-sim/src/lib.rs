@@ -15,6 +15,7 @@
 //! ```
 
 pub mod experiment;
+pub mod rosenbrock;
 pub use pneubench_experiment::{config, metrics, trace};
 
 pub use config::{Config, ConfigError};

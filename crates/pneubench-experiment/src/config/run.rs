@@ -37,6 +37,22 @@ pub enum PlantIntegratorName {
     FixedStep,
 }
 
+/// How continuous mode integrates the closed loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContinuousIntegratorName {
+    /// Adaptive linearly implicit Rosenbrock (ROS2) with the analytic Jacobian, error control
+    /// at `continuous_tolerance` and event location at every kink of the right-hand side
+    /// (ideal valves without faults or lock; other rigs take the fixed step).
+    Rosenbrock,
+    /// The former explicit fixed step, `integrator_substeps` steps per period (a reference).
+    FixedStep,
+}
+
+/// Tightest and loosest `continuous_tolerance` accepted (the second-order Rosenbrock step
+/// needs about `sqrt(tol)`-sized steps: below 1e-10 a run would take millions of steps).
+pub const CONTINUOUS_TOLERANCE: (f64, f64) = (1e-10, 1e-3);
+
 /// Tightest and loosest `integrator_tolerance` accepted.
 pub const INTEGRATOR_TOLERANCE: (f64, f64) = (1e-14, 1e-3);
 
@@ -57,6 +73,11 @@ pub struct RunConfig {
     pub plant_integrator: PlantIntegratorName,
     /// Relative tolerance of the adaptive integration.
     pub integrator_tolerance: f64,
+    /// Continuous mode's integrator.
+    pub continuous_integrator: ContinuousIntegratorName,
+    /// Relative local-error tolerance of continuous mode's Rosenbrock integrator (error
+    /// weights `tol * (|x| + 0.01 m)` and `tol * (|v| + 0.1 m/s)`).
+    pub continuous_tolerance: f64,
     /// Seed of the sensor noise.
     pub seed: u64,
 }
@@ -70,6 +91,8 @@ impl Default for RunConfig {
             integrator_substeps: 20,
             plant_integrator: PlantIntegratorName::Exact,
             integrator_tolerance: 1e-10,
+            continuous_integrator: ContinuousIntegratorName::Rosenbrock,
+            continuous_tolerance: 1e-6,
             seed: 1,
         }
     }
@@ -111,6 +134,16 @@ impl RunConfig {
             return Err(check.fail(
                 RUN,
                 "integrator_tolerance",
+                tolerance,
+                &format!("a relative tolerance from {tightest:e} to {loosest:e}"),
+            ));
+        }
+        let (tightest, loosest) = CONTINUOUS_TOLERANCE;
+        let tolerance = self.continuous_tolerance;
+        if !(tolerance.is_finite() && (tightest..=loosest).contains(&tolerance)) {
+            return Err(check.fail(
+                RUN,
+                "continuous_tolerance",
                 tolerance,
                 &format!("a relative tolerance from {tightest:e} to {loosest:e}"),
             ));

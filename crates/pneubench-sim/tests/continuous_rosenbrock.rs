@@ -1,0 +1,144 @@
+//! Continuous mode's Rosenbrock integrator against a tight-tolerance reference and the former
+//! fixed step at many sub-steps: the whole trajectory, `time_to_band_s`, the boundary layer
+//! without chatter, and determinism.
+
+use pneubench_sim::{Config, Experiment, Outcome};
+
+fn experiment(text: &str) -> Experiment {
+    let config = Config::from_toml_str(text, "<test>").expect("config parses");
+    Experiment::from_config(&config, "<test>").expect("config is valid")
+}
+
+fn nominal(scheme: &str, target_mm: f64, static_n: f64, run: &str) -> String {
+    format!(
+        "[plant]\nvalve = \"ideal\"\nencoder_counts_per_inch = 0\nstatic_friction_n = {static_n}\n\
+         adc_bits = 0\n[controller]\nscheme = \"{scheme}\"\n[trajectory]\ntarget_mm = {target_mm}\n\
+         [run]\ncontrol = \"continuous\"\nduration_s = 2.0\n{run}\n"
+    )
+}
+
+fn max_position_gap(a: &Outcome, b: &Outcome) -> f64 {
+    assert_eq!(a.trace.rows.len(), b.trace.rows.len());
+    a.trace
+        .rows
+        .iter()
+        .zip(&b.trace.rows)
+        .map(|(p, q)| (p.x_m - q.x_m).abs())
+        .fold(0.0, f64::max)
+}
+
+/// The chapter 4 cases of the closed-loop tests: each scheme, short, nominal and long steps.
+const CASES: [(f64, f64); 3] = [(6.35, 0.9), (38.1, 0.8), (69.85, 0.9)];
+
+/// At the default tolerance (1e-6) the whole trajectory is within 5e-8 m of the Rosenbrock
+/// solution at 1e-10 (measured: at most 2.2e-8 m) and `time_to_band_s` within 0.1 ms of it
+/// (measured: at most 6.1 us); the 1e-10 solution itself agrees with the former explicit
+/// fixed step at 2000 sub-steps per period within 1e-7 m (measured: at most 7.8e-8 m, the
+/// fixed step's own first-order error) and to 0.1 ms.
+#[test]
+fn whole_trajectory_agrees_with_tight_references() {
+    for scheme in ["smc1", "smc2", "smc3"] {
+        for (target, static_n) in CASES {
+            let reference = experiment(&nominal(
+                scheme,
+                target,
+                static_n,
+                "continuous_tolerance = 1e-10",
+            ))
+            .simulate();
+            let ours = experiment(&nominal(scheme, target, static_n, "")).simulate();
+            assert_eq!(ours.metrics.plant_integrator, "rosenbrock");
+            let gap = max_position_gap(&ours, &reference);
+            assert!(gap < 5e-8, "{scheme} {target}: position gap {gap:e} m");
+            let ttb = |o: &Outcome| o.metrics.time_to_band_s.expect("reaches the band");
+            let dt = (ttb(&ours) - ttb(&reference)).abs();
+            assert!(
+                dt < 1e-4,
+                "{scheme} {target}: time_to_band differs by {dt} s"
+            );
+            if target == 38.1 {
+                let fixed = experiment(&nominal(
+                    scheme,
+                    target,
+                    static_n,
+                    "continuous_integrator = \"fixed_step\"\nintegrator_substeps = 2000",
+                ))
+                .simulate();
+                assert_eq!(fixed.metrics.plant_integrator, "fixed_step_continuous");
+                let gap = max_position_gap(&fixed, &reference);
+                assert!(gap < 1e-7, "{scheme} {target}: fixed step gap {gap:e} m");
+                let dt = (ttb(&fixed) - ttb(&reference)).abs();
+                assert!(
+                    dt < 1e-4,
+                    "{scheme} {target}: fixed step time_to_band {dt} s"
+                );
+            }
+        }
+    }
+}
+
+/// Inside the boundary layer the stiff reaching law (`s' = -(k/d)|s|^a s` for scheme 2) is
+/// resolved: once the loop enters the layer, `s` changes sign at most twice on the trace
+/// rows (an explicit step too long for the layer's rate would flip it every step).
+/// Sign changes of `s` on the trace rows inside the boundary layer after it is first
+/// entered, ignoring those where `|s|` stays under `floor` (round-off once `s` has converged).
+fn flips_in_layer(text: &str, floor: f64) -> usize {
+    let e = experiment(text);
+    let d = e.law.gains.boundary;
+    let rows = e.simulate().trace.rows;
+    let entry = rows
+        .iter()
+        .position(|r| r.s.abs() < d)
+        .expect("enters the boundary layer");
+    let inside: Vec<f64> = rows[entry..]
+        .iter()
+        .map(|r| r.s)
+        .filter(|s| s.abs() < d)
+        .collect();
+    inside
+        .windows(2)
+        .filter(|w| w[0] * w[1] < 0.0 && w[0].abs().max(w[1].abs()) > floor)
+        .count()
+}
+
+/// Inside the boundary layer the stiff reaching law (`s' = -(k/d)|s|^a s` for scheme 2) is
+/// resolved: once the loop enters the layer, `s` changes sign at most twice on the trace rows
+/// with `|s|` above 1e-12 m/s (it converges to round-off, about 1e-16 m/s, where its sign
+/// is noise).
+#[test]
+fn boundary_layer_is_resolved_without_chatter() {
+    for scheme in ["smc1", "smc2", "smc3"] {
+        for (target, static_n) in CASES {
+            let flips = flips_in_layer(&nominal(scheme, target, static_n, ""), 1e-12);
+            assert!(
+                flips <= 2,
+                "{scheme} {target}: s changed sign {flips} times"
+            );
+        }
+    }
+}
+
+#[test]
+fn same_config_gives_the_same_run_bit_for_bit() {
+    let text = nominal("smc2", 38.1, 0.9, "");
+    assert_eq!(experiment(&text).simulate(), experiment(&text).simulate());
+}
+
+#[test]
+fn rigs_outside_the_ideal_valve_keep_the_fixed_step() {
+    let fopdt = nominal("smc2", 38.1, 0.9, "").replace("\"ideal\"", "\"fopdt\"");
+    let o = experiment(&fopdt).simulate();
+    assert_eq!(o.metrics.plant_integrator, "fixed_step_continuous");
+}
+
+#[test]
+fn continuous_tolerance_is_validated() {
+    for bad in ["1e-12", "0.1", "-1e-6", "nan"] {
+        let text = nominal("smc2", 38.1, 0.9, &format!("continuous_tolerance = {bad}"));
+        let err = Config::from_toml_str(&text, "<test>")
+            .map_err(|e| e.to_string())
+            .and_then(|c| Experiment::from_config(&c, "<test>").map_err(|e| e.to_string()))
+            .expect_err("rejected");
+        assert!(err.contains("continuous_tolerance"), "{bad}: {err}");
+    }
+}
