@@ -5,6 +5,10 @@
 //! - `pneubench-bench realistic-ratio N`: the realistic 2 s run with the exact plant step and
 //!   with the former 20 fixed sub-steps, interleaved run by run in this process, N each;
 //!   prints each median `seconds_per_run_*=` and `ratio_fixed20_over_exact=`.
+//! - `pneubench-bench continuous-ratio N`: the nominal continuous 2 s run with the Rosenbrock
+//!   integrator (default tolerance) and with the former 20 explicit fixed sub-steps,
+//!   interleaved run by run in this process, N each; prints each median
+//!   `seconds_per_run_*=`, `ratio_fixed20_over_rosenbrock=` and both `time_to_band_s`.
 //! - `pneubench-bench plant-ratio N`: the plant alone, replaying the realistic run's held
 //!   valve commands (2000 ticks) into the exact step and into 20 fixed sub-steps per tick,
 //!   interleaved, N each; prints the medians and `plant_ratio_fixed20_over_exact=`.
@@ -18,7 +22,7 @@ use std::time::Instant;
 
 fn usage() -> ! {
     eprintln!(
-        "usage: pneubench-bench time-run nominal|realistic N | realistic-ratio N | \
+        "usage: pneubench-bench time-run nominal|realistic N | continuous-ratio N | realistic-ratio N | \
          scale RUNS THREADS"
     );
     std::process::exit(2)
@@ -70,6 +74,37 @@ fn main() {
             println!(
                 "time_to_band_s={}",
                 time_to_band.map_or("null".into(), |t| format!("{t:.6}"))
+            );
+        }
+        Some("continuous-ratio") => {
+            let n = number(args.next());
+            let rosenbrock = experiment(NOMINAL_CONTINUOUS_2S);
+            let fixed = experiment(&format!(
+                "{NOMINAL_CONTINUOUS_2S}continuous_integrator = \"fixed_step\"\n\
+                 integrator_substeps = 20\n"
+            ));
+            let (mut a, mut b) = (Vec::with_capacity(n), Vec::with_capacity(n));
+            let mut bands = (None, None);
+            for _ in 0..n {
+                let start = Instant::now();
+                bands.0 = std::hint::black_box(rosenbrock.simulate())
+                    .metrics
+                    .time_to_band_s;
+                a.push(start.elapsed().as_secs_f64());
+                let start = Instant::now();
+                bands.1 = std::hint::black_box(fixed.simulate())
+                    .metrics
+                    .time_to_band_s;
+                b.push(start.elapsed().as_secs_f64());
+            }
+            a.sort_by(f64::total_cmp);
+            b.sort_by(f64::total_cmp);
+            println!("seconds_per_run_rosenbrock={:.6e}", a[n / 2]);
+            println!("seconds_per_run_fixed20={:.6e}", b[n / 2]);
+            println!("ratio_fixed20_over_rosenbrock={:.2}", b[n / 2] / a[n / 2]);
+            println!(
+                "time_to_band_s_rosenbrock={:?} time_to_band_s_fixed20={:?}",
+                bands.0, bands.1
             );
         }
         Some("realistic-ratio") => {
