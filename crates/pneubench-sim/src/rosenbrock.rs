@@ -379,7 +379,7 @@ impl<'a> ClosedLoop<'a> {
         let mut h = proposal.min(t_end - t).max(1e-14);
         loop {
             let (y1, err) = self.step(t, y, &p0, h, d);
-            if !(err <= 1.0) && h > 1e-13 {
+            if (err.is_nan() || err > 1.0) && h > 1e-13 {
                 self.counts[1] += 1;
                 let shrink = if err.is_finite() {
                     (0.9 / err.sqrt()).clamp(0.2, 0.9)
