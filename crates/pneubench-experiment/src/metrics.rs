@@ -80,8 +80,8 @@ pub struct Metrics {
     /// When the fault latched, s.
     #[serde(default)]
     pub fault_time_s: Option<f64>,
-    /// Which plant integrator ran: `exact`, `exact+adaptive`, `adaptive`, `fixed_step`,
-    /// `fixed_step_continuous`.
+    /// Which plant integrator ran: `exact`, `exact+adaptive`, `adaptive`, `fixed_step`;
+    /// in continuous mode `rosenbrock` or `fixed_step_continuous`.
     #[serde(default)]
     pub plant_integrator: String,
 }
