@@ -311,7 +311,9 @@ impl<'a> ClosedLoop<'a> {
         (out, err)
     }
 
-    /// Advances the loop to `t_end` (a sample point).
+    /// Advances the loop to `t_end` (a sample point), in at most a million steps (a bound
+    /// against a runaway, far above need: the nominal run takes about 270 steps per 1 ms
+    /// period at the tightest accepted tolerance, 1e-10, and 3.5 at the default 1e-6).
     pub fn advance_to(&mut self, state: &mut LoopState, t_end: f64) {
         let mut guard = 0u32;
         while state.t_s < t_end && guard < 1_000_000 {
