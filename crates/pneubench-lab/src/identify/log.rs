@@ -114,60 +114,147 @@ pub fn read(dir: &Path) -> Result<(Manifest, Vec<Log>), IdentifyError> {
     let path = dir.join("experiments.toml");
     let io = io_error;
     let text = std::fs::read_to_string(&path).map_err(|e| io(&path, &e))?;
-    let manifest: Manifest = toml::from_str(&text).map_err(|e| io(&path, &e))?;
+    let manifest = manifest_from_str(&text, &path.display().to_string())?;
     let mut logs = Vec::new();
     for spec in &manifest.logs {
         let path = dir.join(&spec.file);
-        let bad = |why: String| IdentifyError::BadLog {
-            file: path.display().to_string(),
-            why,
-        };
-        let mut reader = csv::Reader::from_path(&path).map_err(|e| io(&path, &e))?;
-        let headers = reader.headers().map_err(|e| io(&path, &e))?.clone();
-        let needed = [
-            "t_s",
-            "command1_pa",
-            "command2_pa",
-            "p1_sensor_pa",
-            "p2_sensor_pa",
-            "encoder_counts",
-            "x_m",
-        ];
-        let missing: Vec<&str> = needed
-            .iter()
-            .copied()
-            .filter(|c| !headers.iter().any(|h| h == *c))
-            .collect();
-        if !missing.is_empty() {
-            return Err(bad(format!(
-                "missing column(s) {}; a log needs {}",
-                missing.join(", "),
-                needed.join(", ")
-            )));
-        }
-        let mut rows = Vec::new();
-        for (line, row) in reader.deserialize::<LogRow>().enumerate() {
-            let row = row.map_err(|e| bad(format!("row {}: {e}", line + 2)))?;
-            let values = [
-                row.t_s,
-                row.command1_pa,
-                row.command2_pa,
-                row.p1_sensor_pa,
-                row.p2_sensor_pa,
-                row.x_m,
-            ];
-            if values.iter().any(|v| !v.is_finite()) {
-                return Err(bad(format!(
-                    "row {}: a value is not a finite number (NaN or infinite); the fit needs finite samples",
-                    line + 2
-                )));
-            }
-            rows.push(row);
-        }
-        logs.push(Log {
-            spec: spec.clone(),
-            rows,
-        });
+        let file = std::fs::File::open(&path).map_err(|e| io(&path, &e))?;
+        logs.push(log_from_reader(spec, file, &path.display().to_string())?);
     }
     Ok((manifest, logs))
+}
+
+/// Parses the text of an `experiments.toml`; `origin` (a path) names it in errors.
+///
+/// The geometry is checked: a finite bore diameter over 0 and a finite rod diameter of 0 or more
+/// and under the bore (the fits divide by both chambers' areas).
+pub fn manifest_from_str(text: &str, origin: &str) -> Result<Manifest, IdentifyError> {
+    let manifest: Manifest = toml::from_str(text).map_err(|e| IdentifyError::Io {
+        path: origin.to_string(),
+        cause: e.to_string(),
+    })?;
+    let (bore, rod) = (manifest.bore_diameter_m, manifest.rod_diameter_m);
+    let why = if !(bore.is_finite() && bore > 0.0) {
+        Some(format!(
+            "bore_diameter_m = {bore}: must be a finite number over 0 (m)"
+        ))
+    } else if !(rod.is_finite() && rod >= 0.0 && rod < bore) {
+        Some(format!(
+            "rod_diameter_m = {rod}: must be a finite number from 0 up to under bore_diameter_m = {bore} (m)"
+        ))
+    } else {
+        None
+    };
+    match why {
+        Some(why) => Err(IdentifyError::BadLog {
+            file: origin.to_string(),
+            why,
+        }),
+        None => Ok(manifest),
+    }
+}
+
+/// Reads one log's CSV from `reader`, described by `spec`; `origin` (a path) names it in
+/// errors. Checks the columns by name and every value finite.
+pub fn log_from_reader<R: std::io::Read>(
+    spec: &LogSpec,
+    reader: R,
+    origin: &str,
+) -> Result<Log, IdentifyError> {
+    let bad = |why: String| IdentifyError::BadLog {
+        file: origin.to_string(),
+        why,
+    };
+    let io = |e: &dyn std::fmt::Display| IdentifyError::Io {
+        path: origin.to_string(),
+        cause: e.to_string(),
+    };
+    let mut reader = csv::Reader::from_reader(reader);
+    let headers = reader.headers().map_err(|e| io(&e))?.clone();
+    let needed = [
+        "t_s",
+        "command1_pa",
+        "command2_pa",
+        "p1_sensor_pa",
+        "p2_sensor_pa",
+        "encoder_counts",
+        "x_m",
+    ];
+    let missing: Vec<&str> = needed
+        .iter()
+        .copied()
+        .filter(|c| !headers.iter().any(|h| h == *c))
+        .collect();
+    if !missing.is_empty() {
+        return Err(bad(format!(
+            "missing column(s) {}; a log needs {}",
+            missing.join(", "),
+            needed.join(", ")
+        )));
+    }
+    let mut rows = Vec::new();
+    for (line, row) in reader.deserialize::<LogRow>().enumerate() {
+        let row = row.map_err(|e| bad(format!("row {}: {e}", line + 2)))?;
+        let values = [
+            row.t_s,
+            row.command1_pa,
+            row.command2_pa,
+            row.p1_sensor_pa,
+            row.p2_sensor_pa,
+            row.x_m,
+        ];
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(bad(format!(
+                "row {}: a value is not a finite number (NaN or infinite); the fit needs finite samples",
+                line + 2
+            )));
+        }
+        rows.push(row);
+    }
+    Ok(Log {
+        spec: spec.clone(),
+        rows,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MANIFEST: &str = "bore_diameter_m = 0.0093\nrod_diameter_m = 0.003175\n\n[[logs]]\nfile = \"a.csv\"\nkind = \"ramp\"\nchamber = 1\n";
+
+    #[test]
+    fn manifest_geometry_must_be_finite_and_positive() {
+        assert!(manifest_from_str(MANIFEST, "experiments.toml").is_ok());
+        for (key, bad) in [
+            ("bore_diameter_m = 0.0093", "bore_diameter_m = nan"),
+            ("bore_diameter_m = 0.0093", "bore_diameter_m = -0.0093"),
+            ("bore_diameter_m = 0.0093", "bore_diameter_m = 0.0"),
+            ("rod_diameter_m = 0.003175", "rod_diameter_m = inf"),
+            ("rod_diameter_m = 0.003175", "rod_diameter_m = -0.001"),
+            ("rod_diameter_m = 0.003175", "rod_diameter_m = 0.01"),
+        ] {
+            let text = MANIFEST.replace(key, bad);
+            match manifest_from_str(&text, "experiments.toml") {
+                Err(IdentifyError::BadLog { file, why }) => {
+                    assert_eq!(file, "experiments.toml");
+                    assert!(why.contains(bad.split(' ').next().unwrap()), "{why}");
+                }
+                other => panic!("{bad}: {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn a_log_reads_from_bytes_and_names_a_missing_column() {
+        let spec = manifest_from_str(MANIFEST, "m").unwrap().logs[0].clone();
+        let csv = "t_s,command1_pa,command2_pa,p1_sensor_pa,p2_sensor_pa,encoder_counts,x_m\n0.0,1,2,3,4,5,0.001\n";
+        let log = log_from_reader(&spec, csv.as_bytes(), "a.csv").unwrap();
+        assert_eq!(log.rows.len(), 1);
+        assert_eq!(log.rows[0].encoder_counts, 5);
+        let err = log_from_reader(&spec, "t_s,x_m\n0,0\n".as_bytes(), "a.csv").unwrap_err();
+        assert!(format!("{err:?}").contains("command1_pa"), "{err:?}");
+        let nan = csv.replace("0.001", "NaN");
+        assert!(log_from_reader(&spec, nan.as_bytes(), "a.csv").is_err());
+    }
 }

@@ -50,7 +50,9 @@ mod valve;
 
 pub use board::run_on_board;
 pub use fit::{Estimate, Estimates, fit};
-pub use log::{Log, LogKind, LogRow, LogSpec, Manifest, read, write};
+pub use log::{
+    Log, LogKind, LogRow, LogSpec, Manifest, log_from_reader, manifest_from_str, read, write,
+};
 pub use plan::{CONSTANT_PRESSURES_PSI, Plan, STOP_BEFORE_END_M, Start, plans};
 pub use sim::run_experiments;
 
