@@ -8,7 +8,7 @@ use libfuzzer_sys::fuzz_target;
 use pneubench_lab::identify::{fit, log_from_reader, manifest_from_str};
 
 /// Largest input, bytes (keeps the fits of one input short).
-const MAX_BYTES: usize = 64 << 10;
+const MAX_BYTES: usize = 256 << 10;
 
 fuzz_target!(|data: &[u8]| {
     if data.len() > MAX_BYTES {
