@@ -114,8 +114,17 @@ fn host_drives_board_over_tcp() {
         .output()
         .unwrap();
     let status = String::from_utf8(status.stdout).unwrap();
+    // The host logged every one of the run's 2001 samples (compare_with_simulate); the board
+    // streamed those and, in real time, may stream one or two more before the host's stop
+    // reaches it: how many is wall-clock timing, which no test asserts on.
+    let streamed: u64 = status
+        .trim()
+        .split(", ")
+        .find_map(|part| part.strip_suffix(" samples streamed"))
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no sample count in {status}"));
     assert!(
-        status.contains("state idle") && status.contains("2001 samples streamed"),
+        status.contains("state idle") && streamed >= 2001,
         "{status}"
     );
 }
