@@ -63,7 +63,7 @@ pub struct BridgeConfig {
     /// The board's supervisor settings (stroke, margins, stopping distance), from the same
     /// config as the board's.
     pub supervisor: SupervisorConfig,
-    /// Band within which a target counts as reached, m ([metrics] band_mm).
+    /// Band within which a target counts as reached, m (`[metrics] band_mm`).
     pub band_m: f64,
 }
 

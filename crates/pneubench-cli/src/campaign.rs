@@ -29,7 +29,7 @@ pub struct Args {
     /// Worker threads [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
-    /// Per-run traces: `csv` writes runs/<id>.csv for every run; `none` writes none (the
+    /// Per-run traces: `csv` writes `runs/<id>.csv` for every run; `none` writes none (the
     /// report still draws the runs it shows).
     #[arg(long, value_enum, default_value = "csv")]
     trace: TraceArg,

@@ -20,7 +20,7 @@ pub struct Args {
     /// The board: tcp://HOST:PORT or serial:///dev/ttyX?baud=N.
     #[arg(long)]
     connect: String,
-    /// The config: [igtl] (registration, workspace, pose rate) and the rig's sections, as the
+    /// The config: `[igtl]` (registration, workspace, pose rate) and the rig's sections, as the
     /// board was given them (stroke, braking margin, band).
     config: Option<PathBuf>,
     /// Frame format of the board link.

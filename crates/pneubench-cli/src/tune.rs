@@ -29,7 +29,7 @@ pub struct Args {
     /// Where to write the tuned `[controller]` gains.
     #[arg(long)]
     out: PathBuf,
-    /// What to print: the tuned [controller] section and its table against Table 4.1 case by
+    /// What to print: the tuned `[controller]` section and its table against Table 4.1 case by
     /// case (text), or one JSON object: scheme, tuned and baseline gains, their cases and
     /// costs, evaluations and faulted_candidates (json).
     #[arg(long, value_enum, default_value = "text")]

@@ -11,7 +11,7 @@
 //!   whole number of such items (never a size the documented forms use), reading the first
 //!   item's XYZ and quaternion; it is never written (POSITION encodes as the 28 bytes).
 //! - STRING: u16 encoding (IANA MIBenum, 3 = US-ASCII), u16 length, the bytes.
-//! - STATUS: u16 code, i64 sub-code, char[20] error name, then a message to the end of the
+//! - STATUS: u16 code, i64 sub-code, `char[20]` error name, then a message to the end of the
 //!   content (the reference library sends it NUL terminated; a trailing NUL is dropped on
 //!   decoding and added on encoding).
 //! - GET_x, STT_x, STP_x, RTS_x: queries about data type `x` (`GET_TRANS`, `STT_TDATA`, ...);

@@ -136,57 +136,12 @@ impl Plot {
     /// The plot as an `<svg>` element of the given size in pixels.
     pub fn to_svg(&self, width: f64, height: f64) -> String {
         let (left, right, top, bottom) = (62.0, 12.0, 26.0, 42.0);
-        // Legend entries left to right, wrapping onto more rows as needed.
-        let mut legend = Vec::new();
-        if self.series.len() > 1 {
-            let (mut x, mut row) = (left, 0.0);
-            for series in &self.series {
-                let item = 30.0 + 6.5 * series.label.len() as f64;
-                if x > left && x + item > width - right {
-                    x = left;
-                    row += 1.0;
-                }
-                legend.push((x, row));
-                x += item;
-            }
-        }
+        let legend = self.legend_layout(width, left, right);
         let legend_rows = legend.last().map_or(0.0, |(_, row)| row + 1.0);
         let top = top + 16.0 * legend_rows;
         let (plot_w, plot_h) = (width - left - right, height - top - bottom);
 
-        let finite = |v: &f64| v.is_finite();
-        let xs = self
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.0))
-            .filter(finite);
-        let ys = self
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.1))
-            .filter(finite);
-        let (x0, x1) = self.x_range.unwrap_or_else(|| {
-            let (lo, hi) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                (a.min(x), b.max(x))
-            });
-            if self.keep_order {
-                padded(lo, hi)
-            } else if lo < hi {
-                (lo, hi)
-            } else {
-                padded(lo, hi)
-            }
-        });
-        let (y0, y1) = self.y_range.unwrap_or_else(|| {
-            let (mut lo, mut hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
-                (a.min(y), b.max(y))
-            });
-            for band in &self.bands {
-                lo = lo.min(band.low);
-                hi = hi.max(band.high);
-            }
-            padded(lo, hi)
-        });
+        let ((x0, x1), (y0, y1)) = self.ranges();
         let px = |x: f64| left + (x - x0) / (x1 - x0) * plot_w;
         let py = |y: f64| top + (1.0 - (y - y0) / (y1 - y0)) * plot_h;
 
@@ -197,32 +152,8 @@ impl Plot {
              class=\"plot\" role=\"img\" font-family=\"sans-serif\" font-size=\"11\">"
         );
         let _ = write!(svg, "<title>{}</title>", escape(&self.title));
-        // A long title is set smaller, down to 8 px, then squeezed to the width: never cut.
-        let room = width - 8.0;
-        let natural = 0.6 * 12.0 * self.title.chars().count() as f64;
-        let size = if natural > room {
-            (12.0 * room / natural).max(8.0)
-        } else {
-            12.0
-        };
-        let squeeze = if natural * size / 12.0 > room {
-            format!(" textLength=\"{room:.0}\" lengthAdjust=\"spacingAndGlyphs\"")
-        } else {
-            String::new()
-        };
-        let _ = write!(
-            svg,
-            "<text x=\"{}\" y=\"15\" text-anchor=\"middle\" font-size=\"{size:.1}\" font-weight=\"bold\"{squeeze}>{}</text>",
-            width / 2.0,
-            escape(&self.title)
-        );
-        let clip = format!("c{:x}", {
-            let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-            for b in self.title.bytes().chain(self.y_label.bytes()) {
-                h = (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3);
-            }
-            h ^ (self.series.len() as u64) ^ ((width as u64) << 32)
-        });
+        self.write_title(&mut svg, width);
+        let clip = self.clip_id(width);
         let _ = write!(
             svg,
             "<defs><clipPath id=\"{clip}\"><rect x=\"{left}\" y=\"{top}\" width=\"{plot_w}\" height=\"{plot_h}\"/></clipPath></defs>"
@@ -351,6 +282,97 @@ impl Plot {
         }
         svg.push_str("</svg>");
         svg
+    }
+
+    /// Legend entries left to right, wrapping onto more rows as needed: (x, row) per series
+    /// (none for a single series).
+    fn legend_layout(&self, width: f64, left: f64, right: f64) -> Vec<(f64, f64)> {
+        let mut legend = Vec::new();
+        if self.series.len() > 1 {
+            let (mut x, mut row) = (left, 0.0);
+            for series in &self.series {
+                let item = 30.0 + 6.5 * series.label.len() as f64;
+                if x > left && x + item > width - right {
+                    x = left;
+                    row += 1.0;
+                }
+                legend.push((x, row));
+                x += item;
+            }
+        }
+        legend
+    }
+
+    /// The axes' ranges: the set ones, else the data's (bands included in y), padded.
+    fn ranges(&self) -> ((f64, f64), (f64, f64)) {
+        let finite = |v: &f64| v.is_finite();
+        let xs = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.0))
+            .filter(finite);
+        let ys = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1))
+            .filter(finite);
+        let (x0, x1) = self.x_range.unwrap_or_else(|| {
+            let (lo, hi) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(x), b.max(x))
+            });
+            if self.keep_order {
+                padded(lo, hi)
+            } else if lo < hi {
+                (lo, hi)
+            } else {
+                padded(lo, hi)
+            }
+        });
+        let (y0, y1) = self.y_range.unwrap_or_else(|| {
+            let (mut lo, mut hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+                (a.min(y), b.max(y))
+            });
+            for band in &self.bands {
+                lo = lo.min(band.low);
+                hi = hi.max(band.high);
+            }
+            padded(lo, hi)
+        });
+        ((x0, x1), (y0, y1))
+    }
+
+    /// The title, set smaller for a long one (down to 8 px), then squeezed to the width: never
+    /// cut.
+    fn write_title(&self, svg: &mut String, width: f64) {
+        let room = width - 8.0;
+        let natural = 0.6 * 12.0 * self.title.chars().count() as f64;
+        let size = if natural > room {
+            (12.0 * room / natural).max(8.0)
+        } else {
+            12.0
+        };
+        let squeeze = if natural * size / 12.0 > room {
+            format!(" textLength=\"{room:.0}\" lengthAdjust=\"spacingAndGlyphs\"")
+        } else {
+            String::new()
+        };
+        let _ = write!(
+            svg,
+            "<text x=\"{}\" y=\"15\" text-anchor=\"middle\" font-size=\"{size:.1}\" font-weight=\"bold\"{squeeze}>{}</text>",
+            width / 2.0,
+            escape(&self.title)
+        );
+    }
+
+    /// An id for the plot's clip path, unique enough among the plots of one report.
+    fn clip_id(&self, width: f64) -> String {
+        format!("c{:x}", {
+            let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+            for b in self.title.bytes().chain(self.y_label.bytes()) {
+                h = (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3);
+            }
+            h ^ (self.series.len() as u64) ^ ((width as u64) << 32)
+        })
     }
 }
 

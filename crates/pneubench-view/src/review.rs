@@ -73,7 +73,7 @@ impl Review {
     }
 
     /// The run `name` (or the first, if empty) as display columns, decimated to
-    /// [`MAX_POINTS`].
+    /// `MAX_POINTS`.
     pub fn load(&self, name: &str) -> Result<Value, String> {
         let (name, path) = if name.is_empty() {
             &self.runs[0]
