@@ -252,7 +252,10 @@ fn print_summary(campaign: &Campaign, kept: &Kept) {
         }
         return;
     }
-    println!("time to band in s (sine: RMS error in mm), ours (thesis)");
+    println!(
+        "time to band in s (sine: RMS error in mm), ours ({})",
+        pneubench_lab::report::reference_word(campaign)
+    );
     println!(
         "{:<12} {:>18} {:>18} {:>18}",
         "table", "scheme 1", "scheme 2", "scheme 3"

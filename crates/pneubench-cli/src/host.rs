@@ -223,7 +223,9 @@ fn report(result: &HostRun, format: Format, url: &str, out: &Path) -> anyhow::Re
             let model = &result.model;
             println!(
                 "law model: mass {} kg, viscous friction {} N s/m, Coulomb friction {} N",
-                model.mass_kg, model.viscous_friction_ns_per_m, model.coulomb_friction_n
+                nine_digits(model.mass_kg),
+                nine_digits(model.viscous_friction_ns_per_m),
+                nine_digits(model.coulomb_friction_n)
             );
             let ended = match result.fault {
                 Some(f) => format!(
@@ -251,4 +253,15 @@ fn report(result: &HostRun, format: Format, url: &str, out: &Path) -> anyhow::Re
         }
     }
     Ok(())
+}
+
+/// A value as printed for a person: rounded to nine significant digits, so that the
+/// fixed-point round trip of the wire (0.268 kg comes back as 0.26799999999999996) reads as
+/// what was set.
+fn nine_digits(value: f64) -> f64 {
+    if value == 0.0 || !value.is_finite() {
+        return value;
+    }
+    let scale = 10f64.powi(8 - value.abs().log10().floor() as i32);
+    (value * scale).round() / scale
 }

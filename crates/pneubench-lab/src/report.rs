@@ -274,7 +274,7 @@ fn late_mark(m: &pneubench_sim::Metrics) -> &'static str {
 
 /// The word for a table's reference values: "thesis" for the built-in thesis campaign's
 /// tables, "reference" for a user's.
-fn reference_word(campaign: &Campaign) -> &'static str {
+pub fn reference_word(campaign: &Campaign) -> &'static str {
     if campaign.name == "thesis" {
         "thesis"
     } else {

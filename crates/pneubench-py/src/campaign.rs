@@ -77,7 +77,8 @@ pub fn campaign<'py>(
         write_atomically(&out.join("results.csv"), &csv)?;
         let json = guarded(|| pneubench_lab::results::to_json(&campaign, &results))?
             .map_err(|e| RunError::new_err(format!("cannot format the results: {e}")))?;
-        write_atomically(&out.join("results.json"), (json + "\n").as_bytes())?;
+        // As the CLI's streamed results.json: no newline after the closing brace.
+        write_atomically(&out.join("results.json"), json.as_bytes())?;
         let info = ReportInfo {
             command: format!("pneubench.campaign({name:?}, out={:?})", out.display()),
             date: utc_now(),
