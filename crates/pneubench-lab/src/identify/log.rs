@@ -209,6 +209,16 @@ pub fn log_from_reader<R: std::io::Read>(
                 line + 2
             )));
         }
+        if let Some(last) = rows.last().map(|r: &LogRow| r.t_s)
+            && row.t_s <= last
+        {
+            return Err(bad(format!(
+                "row {}: t_s = {} does not follow the previous row's {last}; the fit needs \
+                 time increasing from row to row",
+                line + 2,
+                row.t_s
+            )));
+        }
         rows.push(row);
     }
     Ok(Log {
@@ -222,6 +232,25 @@ mod tests {
     use super::*;
 
     const MANIFEST: &str = "bore_diameter_m = 0.0093\nrod_diameter_m = 0.003175\n\n[[logs]]\nfile = \"a.csv\"\nkind = \"ramp\"\nchamber = 1\n";
+
+    #[test]
+    fn time_must_increase_from_row_to_row() {
+        let spec = manifest_from_str(MANIFEST, "experiments.toml")
+            .unwrap()
+            .logs[0]
+            .clone();
+        let header = "t_s,command1_pa,command2_pa,p1_sensor_pa,p2_sensor_pa,encoder_counts,x_m\n";
+        let good = format!("{header}0.0,0,0,0,0,0,0.0\n0.001,0,0,0,0,0,0.0\n");
+        assert!(log_from_reader(&spec, good.as_bytes(), "a.csv").is_ok());
+        let constant = format!("{header}0.5,0,0,0,0,0,0.0\n0.5,0,0,0,0,0,0.0\n");
+        let message = log_from_reader(&spec, constant.as_bytes(), "a.csv")
+            .expect_err("a constant time column is refused")
+            .to_string();
+        assert!(
+            message.contains("a.csv") && message.contains("row 3"),
+            "{message}"
+        );
+    }
 
     #[test]
     fn manifest_geometry_must_be_finite_and_positive() {
