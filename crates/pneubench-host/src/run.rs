@@ -227,7 +227,7 @@ pub fn run_with<L: Link>(
     let core_trajectory = trajectory.as_core();
     let rows = samples
         .iter()
-        .map(|s| row(s, period_s, counts_per_m, &chain, &core_trajectory))
+        .map(|s| trace_row(s, period_s, counts_per_m, &chain, &core_trajectory))
         .collect();
     let trace = Trace { rows };
     let metrics = pneubench_experiment::metrics::compute(
@@ -316,8 +316,10 @@ fn receive<L: Link>(
     })
 }
 
-/// One trace row of a sample.
-fn row(
+/// One trace row of a sample, as `host run` logs it: a board knows only what it measures, so
+/// `x_m` is the encoder position, the commanded pressures come from the valve volts through
+/// the signal chain, and `stuck` is false.
+pub fn trace_row(
     s: &WireSample,
     period_s: f64,
     counts_per_m: f64,

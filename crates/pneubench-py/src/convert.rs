@@ -195,8 +195,8 @@ pub fn trace_dict<'py>(py: Python<'py>, trace: &Trace) -> PyResult<Bound<'py, Py
     let columns: std::collections::HashMap<&str, Bound<'py, PyAny>> =
         names.iter().copied().zip(views).collect();
     let dict = PyDict::new(py);
-    for name in COLUMNS {
-        match *name {
+    for name in pneubench_sim::trace::CSV_COLUMNS {
+        match name {
             "encoder_counts" => dict.set_item(
                 name,
                 PyArray1::from_vec(py, rows.iter().map(|r| r.encoder_counts).collect()),
@@ -222,34 +222,6 @@ pub fn trace_dict<'py>(py: Python<'py>, trace: &Trace) -> PyResult<Bound<'py, Py
     }
     Ok(dict)
 }
-
-/// The columns of `trace.csv`, in order.
-const COLUMNS: &[&str] = &[
-    "t_s",
-    "x_ref_m",
-    "v_ref_mps",
-    "x_m",
-    "x_encoder_m",
-    "encoder_counts",
-    "v_mps",
-    "v_est_mps",
-    "error_m",
-    "s",
-    "u_n",
-    "p1_cmd_pa",
-    "p2_cmd_pa",
-    "p1_pa",
-    "p2_pa",
-    "p1_sensor_pa",
-    "p2_sensor_pa",
-    "load_cell_n",
-    "valve1_v",
-    "valve2_v",
-    "stuck",
-    "saturated",
-    "lock_engaged",
-    "fault_code",
-];
 
 /// A serde value (metrics, estimates) as Python objects: objects as dicts, arrays as lists,
 /// numbers as float or int as serde wrote them, `null` as `None`.

@@ -4,13 +4,11 @@
 //! blocks it (a slow browser loses batches; the server counts them).
 
 use crate::snapshot::{Gains, Lateness, LivePoint, Snapshot};
-use pneubench_core::board::status;
 use pneubench_core::supervisor::FaultCode;
 use pneubench_core::{RigParameters, SignalChain, SlidingModeGains};
 use pneubench_host::{Client, FaultEvent, HostError, wire_trajectory};
 use pneubench_link::Link;
 use pneubench_protocol::fault::Described;
-use pneubench_protocol::units::from_micro;
 use pneubench_protocol::{AxisState, StreamMode, WireSample, WireTrajectory};
 use pneubench_sim::{Experiment, OwnedTrajectory, Trace, TraceRow};
 use std::path::PathBuf;
@@ -416,49 +414,18 @@ fn write_run(
     metrics: &pneubench_sim::Metrics,
 ) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
-    let mut csv = Vec::new();
-    {
-        let mut writer = pneubench_sim::trace::csv_writer(&mut csv);
-        trace.write_to(&mut writer).map_err(std::io::Error::other)?;
-        writer.flush()?;
-    }
-    std::fs::write(dir.join("trace.csv"), csv)?;
+    std::fs::write(dir.join("trace.csv"), trace.to_csv_bytes())?;
     let json = serde_json::to_string_pretty(metrics).map_err(std::io::Error::other)? + "\n";
     std::fs::write(dir.join("metrics.json"), json)
 }
 
-/// One trace row of a sample, as `pneubench host run` logs it (a board knows only what it
-/// measures: `x_m` is the encoder position, `stuck` is false).
+/// One trace row of a sample, as `pneubench host run` logs it.
 fn row(s: &WireSample, run: &Active) -> TraceRow {
-    let t_s = f64::from(s.tick) * run.period_s;
-    let reference = run.trajectory.as_core().sample(t_s);
-    let x = f64::from(s.encoder_counts) / run.counts_per_m;
-    let volts = s.valve_uv.map(from_micro);
-    let pressures = s.pressures_pa.map(f64::from);
-    TraceRow {
-        t_s,
-        x_ref_m: reference.position_m,
-        v_ref_mps: reference.velocity_mps,
-        x_m: x,
-        x_encoder_m: x,
-        encoder_counts: i64::from(s.encoder_counts),
-        v_mps: from_micro(s.velocity_micro),
-        v_est_mps: from_micro(s.velocity_micro),
-        error_m: reference.position_m - x,
-        s: from_micro(s.s_micro),
-        u_n: from_micro(s.force_micro),
-        p1_cmd_pa: run.chain.voltage_to_pressure_pa(volts[0]),
-        p2_cmd_pa: run.chain.voltage_to_pressure_pa(volts[1]),
-        p1_pa: pressures[0],
-        p2_pa: pressures[1],
-        p1_sensor_pa: pressures[0],
-        p2_sensor_pa: pressures[1],
-        load_cell_n: f64::from(s.load_cell_mn) * 1e-3,
-        valve1_v: volts[0],
-        valve2_v: volts[1],
-        stuck: false,
-        saturated: s.status & status::SATURATED != 0,
-        lock_engaged: s.status & status::LOCKED != 0,
-        fault_code: s.fault as u8,
-    }
+    pneubench_host::trace_row(
+        s,
+        run.period_s,
+        run.counts_per_m,
+        &run.chain,
+        &run.trajectory.as_core(),
+    )
 }
