@@ -1,7 +1,7 @@
 //! `pneubench campaign NAME|FILE.toml --out DIR`, or `pneubench campaign NAME --dump [FILE]`
 //! to write a built-in campaign as a file to start from.
 
-use crate::output::{CANCELLED, Transaction, create_dir};
+use crate::output::{CANCELLED, Transaction};
 use anyhow::Context;
 use pneubench_lab::campaign::ResultsKind;
 use pneubench_lab::faults::FaultOutcome;
@@ -65,7 +65,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let trace = match args.trace {
         TraceArg::None => TraceOutput::None,
         TraceArg::Csv => {
-            create_dir(&staging.join("runs"))?;
+            transaction.create_subdir("runs")?;
             TraceOutput::Csv
         }
     };

@@ -374,6 +374,19 @@ impl Transaction {
         &self.staging
     }
 
+    /// Creates one directory of a directory set, `relative` to it. Not recursive on purpose: a
+    /// signal's handler may have removed the temporary directory, and it must stay removed.
+    pub fn create_subdir(&self, relative: &str) -> anyhow::Result<()> {
+        let path = self.staging.join(relative);
+        std::fs::create_dir(&path).with_context(|| {
+            format!(
+                "cannot create {} (for {})",
+                path.display(),
+                self.target.join(relative).display()
+            )
+        })
+    }
+
     /// Writes one file of a directory set, `relative` to it.
     pub fn write(&self, relative: &str, bytes: &[u8]) -> anyhow::Result<()> {
         let path = self.staging.join(relative);

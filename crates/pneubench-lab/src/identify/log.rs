@@ -92,10 +92,10 @@ fn io_error(path: &Path, cause: &dyn std::fmt::Display) -> IdentifyError {
     }
 }
 
-/// Writes the manifest and the logs into `dir`.
+/// Writes the manifest and the logs into `dir`, which must exist: it is not created here, so a
+/// directory that an interrupted writer removed stays removed.
 pub fn write(dir: &Path, manifest: &Manifest, logs: &[Log]) -> Result<(), IdentifyError> {
     let io = io_error;
-    std::fs::create_dir_all(dir).map_err(|e| io(dir, &e))?;
     for log in logs {
         let path = dir.join(&log.spec.file);
         let mut writer = csv::Writer::from_path(&path).map_err(|e| io(&path, &e))?;
