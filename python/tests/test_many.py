@@ -63,8 +63,8 @@ def test_simulate_many_names_a_bad_config():
 SCRIPT = """
 import sys, pneubench
 configs = [{"run": {"duration_s": 2.0, "seed": i}} for i in range(20000)]
-print("started", flush=True)
 try:
+    print("started", flush=True)
     pneubench.simulate_many(configs, threads=1)
 except KeyboardInterrupt:
     print("interrupted", flush=True)

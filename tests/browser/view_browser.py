@@ -72,8 +72,12 @@ def main():
                  lambda: page.evaluate("window.pneubench.frames() > 30 && window.pneubench.data().t_s.length > 300"))
             wait("a second of run time", lambda: status(base)["received"] > 1500)
             page.wait_for_timeout(500)
-            shown_tick = int(page.get_attribute("#now_t", "data-tick"))
-            shown_x = page.inner_text("#now_x")
+            # Both read in one evaluation: the page rewrites them every 200 ms, and two round
+            # trips could straddle an update.
+            shown_tick, shown_x = page.evaluate(
+                "() => [+document.getElementById('now_t').dataset.tick,"
+                " document.getElementById('now_x').textContent]")
+            shown_tick = int(shown_tick)
             data = page.evaluate("window.pneubench.data()")
             frames_before = page.evaluate("window.pneubench.frames()")
             page.wait_for_timeout(1000)

@@ -28,6 +28,9 @@ fn with_board<T>(
         std::thread::spawn(move || emulator.serve(&mut board_end, &stop))
     };
     let mut client = Client::new(host_end, framing);
+    // An in-memory link loses nothing: a resend would only come from a stalled machine, and a
+    // resent `smpl` in lockstep shifts the trace by a tick. Wait long instead.
+    client.timeout = std::time::Duration::from_secs(10);
     let out = f(&mut client);
     stop.store(true, Ordering::Relaxed);
     drop(client);

@@ -59,7 +59,10 @@ impl Board {
     fn client(&self) -> Client<MemoryLink> {
         let (host, board) = memory_pair();
         self.connect.send(board).unwrap();
-        Client::new(host, Framing::WithDataChecksum)
+        let mut client = Client::new(host, Framing::WithDataChecksum);
+        // An in-memory link loses nothing: wait long rather than resend on a stalled machine.
+        client.timeout = Duration::from_secs(10);
+        client
     }
 
     fn raw(&self) -> MemoryLink {
@@ -163,10 +166,24 @@ fn realtime_board_ticks_without_a_client() {
         let mut client = board.client();
         client.start(0).unwrap();
     }
-    // 50 periods of watchdog, with room for a loaded machine (lateness delays ticks, the
+    // 50 periods of watchdog, then more: the board is looked at between stretches until the
+    // fault and a tick after it are there (lateness on a loaded machine delays ticks; the
     // count of ticks is what the watchdog goes by).
-    std::thread::sleep(Duration::from_millis(800));
-    let emulator = board.stop();
+    let mut board = board;
+    let start = Instant::now();
+    let emulator = loop {
+        std::thread::sleep(Duration::from_millis(100));
+        let emulator = board.stop();
+        let events = emulator.events();
+        if events.fault.is_some_and(|(_, at)| events.ticks > at) {
+            break emulator;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(20),
+            "no watchdog fault: {events:?}"
+        );
+        board = Board::start(emulator);
+    };
     let events = emulator.events();
     let (code, at) = events.fault.expect("the watchdog fired");
     assert_eq!(code, FaultCode::Watchdog);

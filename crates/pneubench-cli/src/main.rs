@@ -76,6 +76,8 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
+            // An error that a signal caused: the handler exits with 130 and says what was kept.
+            output::wait_for_signal_exit();
             eprintln!("error: {error:#}");
             ExitCode::FAILURE
         }

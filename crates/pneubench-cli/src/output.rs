@@ -56,7 +56,8 @@ struct Registered {
     id: u64,
     target: PathBuf,
     staging: PathBuf,
-    lock_path: PathBuf,
+    /// The lock file, until the set's drop has removed and released it.
+    lock_path: Option<PathBuf>,
     had_previous: bool,
     committed: bool,
 }
@@ -69,42 +70,75 @@ pub fn install_signal_handler() -> anyhow::Result<()> {
 }
 
 fn on_signal() {
-    CANCELLED.store(true, Ordering::SeqCst);
+    // The lock first, then the flag: whoever sees CANCELLED knows that the handler holds the
+    // lock until the process exits, so no commit, drop or error path can end the process
+    // before this handler says what was kept and exits with 130.
     let active = ACTIVE.lock().unwrap_or_else(|p| p.into_inner());
+    CANCELLED.store(true, Ordering::SeqCst);
+    // Never `eprintln!` here: a closed stderr would panic, and the exit below must happen.
+    let mut stderr = std::io::stderr();
     let mut said = false;
     for set in active.iter() {
         said = true;
-        let _ = std::fs::remove_file(&set.lock_path);
+        if let Some(lock_path) = &set.lock_path {
+            let _ = std::fs::remove_file(lock_path);
+        }
         if set.committed {
-            eprintln!(
+            let _ = writeln!(
+                stderr,
                 "interrupted after {} was complete: it is kept, with its {MANIFEST}",
                 set.target.display()
             );
             continue;
         }
-        remove_with_retries(&set.staging);
-        if set.had_previous {
-            eprintln!(
-                "interrupted: nothing new written; {} still holds its previous complete output",
-                set.target.display()
-            );
-        } else {
-            eprintln!(
-                "interrupted: nothing written to {}; its partial files were removed",
-                set.target.display()
+        if !remove_with_retries(&set.staging) {
+            let _ = writeln!(
+                stderr,
+                "interrupted: could not remove the partial files at {}; remove them by hand",
+                set.staging.display()
             );
         }
+        let _ = if set.had_previous {
+            writeln!(
+                stderr,
+                "interrupted: nothing new written; {} still holds its previous complete output",
+                set.target.display()
+            )
+        } else {
+            writeln!(
+                stderr,
+                "interrupted: nothing written to {}; its partial files were removed",
+                set.target.display()
+            )
+        };
     }
     if !said {
-        eprintln!("interrupted before any output was started: nothing written");
+        let _ = writeln!(
+            stderr,
+            "interrupted before any output was started: nothing written"
+        );
     }
     // Exit while holding the lock: no commit can start now.
     std::process::exit(130);
 }
 
-/// Removes a file or a directory tree that workers may still be writing into.
-fn remove_with_retries(path: &Path) {
-    for _ in 0..50 {
+/// Called on a command's error: when a signal caused it (the workers saw [`CANCELLED`]), the
+/// handler owns the exit (status 130 and its message), so this thread waits for it instead
+/// of ending the process with another status.
+pub fn wait_for_signal_exit() {
+    if CANCELLED.load(Ordering::SeqCst) {
+        // The handler took the lock before it set the flag and holds it until it exits.
+        let _held = ACTIVE.lock();
+        loop {
+            std::thread::park();
+        }
+    }
+}
+
+/// Removes a file or a directory tree that workers may still be writing into; false if it
+/// is still there after about 5 s of retries.
+fn remove_with_retries(path: &Path) -> bool {
+    for _ in 0..500 {
         let result = if path.is_dir() {
             std::fs::remove_dir_all(path)
         } else {
@@ -114,9 +148,10 @@ fn remove_with_retries(path: &Path) {
             Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
                 std::thread::sleep(std::time::Duration::from_millis(10))
             }
-            _ => return,
+            _ => return true,
         }
     }
+    false
 }
 
 /// Writes one file that is not part of an output set through a unique temporary name and a
@@ -353,7 +388,7 @@ impl Transaction {
             id,
             target: target.to_path_buf(),
             staging: staging.clone(),
-            lock_path: lock.1.clone(),
+            lock_path: Some(lock.1.clone()),
             had_previous,
             committed: false,
         });
@@ -385,6 +420,20 @@ impl Transaction {
                 self.target.join(relative).display()
             )
         })
+    }
+
+    /// Writes the whole content of a single-file set (`tune --out GAINS.toml`). Under the lock
+    /// the signal handler holds until it exits, so the temporary file is never created after
+    /// the handler looked for it.
+    pub fn write_file(&self, bytes: &[u8]) -> anyhow::Result<()> {
+        let _active = ACTIVE.lock().unwrap_or_else(|p| p.into_inner());
+        anyhow::ensure!(
+            !CANCELLED.load(Ordering::SeqCst),
+            "interrupted: nothing written to {}",
+            self.target.display()
+        );
+        std::fs::write(&self.staging, bytes)
+            .with_context(|| format!("cannot write {}", self.staging.display()))
     }
 
     /// Writes one file of a directory set, `relative` to it.
@@ -474,6 +523,10 @@ impl Drop for Transaction {
         if !self.committed {
             remove_with_retries(&self.staging);
             active.retain(|s| s.id != self.id);
+        } else if let Some(set) = active.iter_mut().find(|s| s.id == self.id) {
+            // Released below: the handler must not remove a lock file that a later writer
+            // of the same target may have created by then.
+            set.lock_path = None;
         }
         if let Some((file, path)) = self.lock.take() {
             // Remove while holding the lock; a waiter that opened the old file sees that the

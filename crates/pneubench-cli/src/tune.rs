@@ -119,8 +119,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
     })?;
     bar.finish_and_clear();
-    std::fs::write(transaction.path(), result.to_controller_toml())
-        .with_context(|| format!("cannot write {}", transaction.path().display()))?;
+    transaction.write_file(result.to_controller_toml().as_bytes())?;
     transaction.commit()?;
     match args.format {
         Format::Json => println!("{}", serde_json::to_string(&result)?),

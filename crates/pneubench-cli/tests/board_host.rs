@@ -6,7 +6,9 @@ mod common;
 use common::scratch;
 
 use std::io::{BufRead, BufReader};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
 
 struct Board(Child);
 
@@ -54,10 +56,13 @@ fn compare_with_simulate(url: &str, dir: &std::path::Path) {
     std::fs::write(&config, CONFIG).unwrap();
     let config = config.to_str().unwrap();
     let out = dir.join("host");
+    // A long reply timeout: a resend after a stall on a loaded machine would shift the trace.
     let (host, _) = metrics(&[
         "host",
         "--connect",
         url,
+        "--timeout-ms",
+        "5000",
         "run",
         config,
         "--out",
@@ -159,6 +164,52 @@ fn host_without_a_board_fails_clearly() {
     assert!(String::from_utf8_lossy(&output.stderr).contains("cannot open"));
 }
 
+/// Starts `host run CONFIG` against the board at `url`, kills the host once its run is under
+/// way, and returns the board's `host status` line once `settled` holds for it. The host's
+/// start-up (process, connection, a dozen set-up requests) has no fixed duration on a loaded
+/// machine: a kill that came before the run started (the board still idle) is tried again
+/// with a longer wait, and the status is polled, not read after a fixed sleep.
+fn kill_host_mid_run(
+    url: &str,
+    config: &Path,
+    dir: &Path,
+    extra: &[&str],
+    settled: impl Fn(&str) -> bool,
+) -> String {
+    let mut last = String::new();
+    for (attempt, wait_ms) in [1500u64, 4000, 10_000].into_iter().enumerate() {
+        let mut host = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+            .args(["host", "--connect", url, "run", config.to_str().unwrap()])
+            .args(extra)
+            .arg("--out")
+            .arg(dir.join(format!("host{attempt}")))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(wait_ms));
+        host.kill().unwrap();
+        host.wait().unwrap();
+        // Polled every 300 ms (more than a 0.1 s watchdog, so the polling never feeds it).
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while Instant::now() < deadline {
+            let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+                .args(["host", "--connect", url, "--timeout-ms", "5000", "status"])
+                .output()
+                .unwrap();
+            last = String::from_utf8_lossy(&output.stdout).into_owned();
+            if settled(&last) {
+                return last;
+            }
+            if last.contains("state idle") {
+                break; // killed before its run started: try again, waiting longer
+            }
+            std::thread::sleep(Duration::from_millis(300));
+        }
+    }
+    last
+}
+
 /// A `--pty` board outlives its host: the host killed in the middle of a streaming run, the
 /// board still runs and answers the next host on the same pseudo-terminal.
 #[test]
@@ -172,29 +223,11 @@ fn pty_board_survives_its_host() {
         "[trajectory]\nkind = \"sine\"\n[run]\ncontrol = \"sampled\"\nduration_s = 30.0\n",
     )
     .unwrap();
-    let mut host = Command::new(env!("CARGO_BIN_EXE_pneubench"))
-        .args(["host", "--connect", &url, "run", config.to_str().unwrap()])
-        .args(["--out", dir.join("host").to_str().unwrap()])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    // Let it start streaming, then kill it (nothing reads the samples from here on).
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    host.kill().unwrap();
-    host.wait().unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let status = kill_host_mid_run(&url, &config, &dir, &[], |status| {
+        status.contains("state running")
+    });
     assert!(board.0.try_wait().unwrap().is_none(), "the board exited");
-    let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
-        .args(["host", "--connect", &url, "status"])
-        .output()
-        .unwrap();
-    let status = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success() && status.contains("state running"),
-        "{status} {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
+    assert!(status.contains("state running"), "{status}");
     assert!(board.0.try_wait().unwrap().is_none(), "the board exited");
 }
 
@@ -218,31 +251,12 @@ fn dropped_tcp_host_trips_the_watchdog() {
         "[trajectory]\nkind = \"sine\"\n[run]\ncontrol = \"sampled\"\nduration_s = 30.0\n",
     )
     .unwrap();
-    let mut host = Command::new(env!("CARGO_BIN_EXE_pneubench"))
-        .args(["host", "--connect", &url, "run", config.to_str().unwrap()])
-        .args([
-            "--stream",
-            "sync",
-            "--out",
-            dir.join("host").to_str().unwrap(),
-        ])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    host.kill().unwrap();
-    host.wait().unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
-        .args(["host", "--connect", &url, "status"])
-        .output()
-        .unwrap();
-    let status = String::from_utf8_lossy(&output.stdout);
+    let status = kill_host_mid_run(&url, &config, &dir, &["--stream", "sync"], |status| {
+        status.contains("state fault,")
+    });
     assert!(
         status.contains("state fault,") && status.contains("fault watchdog (4): "),
-        "{status} {}",
-        String::from_utf8_lossy(&output.stderr)
+        "{status}"
     );
     assert!(board.0.try_wait().unwrap().is_none(), "the board exited");
 }

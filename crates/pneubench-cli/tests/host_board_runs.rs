@@ -30,6 +30,8 @@ fn with_board<T>(
         std::thread::spawn(move || emulator.serve(&mut board_end, &stop))
     };
     let mut client = Client::new(host_end, Framing::WithDataChecksum);
+    // An in-memory link loses nothing: wait long rather than resend on a stalled machine.
+    client.timeout = std::time::Duration::from_secs(10);
     let out = f(&mut client);
     stop.store(true, Ordering::Relaxed);
     drop(client);
@@ -202,7 +204,7 @@ mod cli {
 
     fn host(url: &str, args: &[&str]) -> (bool, String, String) {
         let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
-            .args(["host", "--connect", url])
+            .args(["host", "--connect", url, "--timeout-ms", "5000"])
             .args(args)
             .output()
             .unwrap();

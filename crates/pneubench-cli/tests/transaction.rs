@@ -225,31 +225,76 @@ fn two_writers_to_one_out_never_both_succeed() {
     )
     .unwrap();
     let file = file.to_str().unwrap();
-    for i in 0..3 {
+    // The second writer starts once the first holds the lock (its pid in the lock file),
+    // not merely after it was spawned: on a loaded machine the first may not have reached its
+    // lock yet, or may already be done. A first writer that finished before the lock was seen
+    // makes the try inconclusive, and so does a second writer that started after the first
+    // had finished; it is repeated.
+    let mut conclusive = 0;
+    for i in 0..20 {
+        if conclusive == 3 {
+            break;
+        }
         let out = dir.join(format!("out{i}"));
+        let lock = dir.join(format!(".out{i}.lock"));
         let spawn = || {
             campaign_command(file, &out)
                 .args(["--trace", "none"])
                 .spawn()
                 .unwrap()
         };
-        let a = spawn();
-        let b = spawn();
-        let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
-        let ok = [a.status.success(), b.status.success()];
+        let mut a = spawn();
+        let holder = format!("pid {} ", a.id());
+        let deadline = Instant::now() + Duration::from_secs(60);
+        let mut held = false;
+        while Instant::now() < deadline && a.try_wait().unwrap().is_none() {
+            if std::fs::read_to_string(&lock).is_ok_and(|t| t.starts_with(&holder)) {
+                held = true;
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        let b = spawn().wait_with_output().unwrap();
+        let a = a.wait_with_output().unwrap();
+        assert!(a.status.success(), "the first writer failed");
         assert!(
-            !(ok[0] && ok[1]),
-            "both writers reported success on one --out"
+            complete(&out).is_some(),
+            "the first writer's output is complete"
         );
-        assert!(ok[0] || ok[1], "neither writer succeeded");
-        let loser = if ok[0] { &b } else { &a };
-        let stderr = String::from_utf8_lossy(&loser.stderr);
+        if !held || b.status.success() {
+            // The first was done before the second took its lock (or before the lock was
+            // seen): nothing to conclude. With a broken lock every try ends here, and the
+            // count below fails.
+            continue;
+        }
+        let stderr = String::from_utf8_lossy(&b.stderr);
         assert!(
             stderr.contains("another pneubench is writing it"),
             "unclear error: {stderr}"
         );
-        assert!(complete(&out).is_some(), "the winner's output is complete");
+        conclusive += 1;
     }
+    assert_eq!(
+        conclusive, 3,
+        "the first writer never held its lock long enough"
+    );
+
+    // Deterministic: the lock held here, a writer is refused and writes nothing.
+    let out = dir.join("held");
+    let lock = std::fs::File::create(dir.join(".held.lock")).unwrap();
+    lock.try_lock().unwrap();
+    let refused = campaign_command(file, &out)
+        .args(["--trace", "none"])
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    assert!(
+        String::from_utf8_lossy(&refused.stderr).contains("another pneubench is writing it"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    assert!(!out.exists(), "a refused writer created its --out");
+    drop(lock);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -22,6 +22,8 @@ fn identification_through_the_host() {
         std::thread::spawn(move || emulator.serve(&mut board_end, &stop))
     };
     let mut client = pneubench_host::Client::new(host_end, Framing::WithDataChecksum);
+    // An in-memory link loses nothing: wait long rather than resend on a stalled machine.
+    client.timeout = std::time::Duration::from_secs(10);
     let (manifest, logs) =
         run_on_board(&mut client, &experiment.plant.rig, experiment.period_s).unwrap();
     stop.store(true, Ordering::Relaxed);
