@@ -29,16 +29,17 @@
 //! section 4.
 //!
 //! The integration is exact for a constant force over each step of [`STEP_S`] (the piston part,
-//! as the plant does it) and exact for a held input through each lag; the switch time is found
-//! by bisection (the stopping point grows with `t1`). Everything is bounded: at most
-//! [`MAX_STEPS`] steps a trial, a fixed number of bisections, no allocation, no panic.
+//! as the plant does it) and exact for a held input through each lag; the switch falls on a
+//! step boundary, found by bisection on the number of accelerating steps (the stopping point
+//! grows with it), each trial going on from the accelerating steps that all later trials
+//! share. Everything is bounded: at most [`MAX_STEPS`] steps a trial, about 30 trials, no
+//! allocation, no panic.
 
 /// Integration step of the bound, s.
 pub const STEP_S: f64 = 1.0e-5;
 /// Most steps of one trial (10 s at [`STEP_S`]): a trial that has not stopped by then counts
 /// as having gone past the target.
 pub const MAX_STEPS: u32 = 1_000_000;
-const BISECTIONS: u32 = 48;
 
 /// What the bound needs to know about the rig, for one direction of motion.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,73 +93,164 @@ impl BoundModel {
         if self.accelerate_force_n + self.constant_force_n <= self.static_n {
             return None;
         }
-        // Grow t1 until the move reaches the target, then bisect.
-        let mut hi = 1.0e-3;
+        // The command switches at a step boundary, so a trial is fixed by the number of
+        // accelerating steps k, and the stopping point grows with k: the bound is the trial of
+        // the least k that reaches the target. Grow k until a trial reaches it, then bisect on
+        // k. Every trial with k >= lo shares the first lo accelerating steps: they are
+        // integrated once (the prefix), and each trial goes on from there.
+        let setup = Setup::new(self);
+        let mut prefix = State::REST;
+        let (mut lo, mut hi) = (0u32, 100u32);
         loop {
-            match self.trial(hi) {
+            match setup.run(prefix, lo, hi, distance_m) {
                 Some((x, _)) if x < distance_m => {}
                 _ => break,
             }
-            hi *= 2.0;
-            if hi > 10.0 {
+            prefix = setup.accelerate(prefix, lo, hi);
+            lo = hi;
+            hi = hi.saturating_mul(2);
+            if f64::from(hi) * STEP_S > 10.0 {
                 return None;
             }
         }
-        let mut lo = 0.0;
-        for _ in 0..BISECTIONS {
-            let mid = 0.5 * (lo + hi);
-            match self.trial(mid) {
-                Some((x, _)) if x < distance_m => lo = mid,
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            match setup.run(prefix, lo, mid, distance_m) {
+                Some((x, _)) if x < distance_m => {
+                    prefix = setup.accelerate(prefix, lo, mid);
+                    lo = mid;
+                }
                 _ => hi = mid,
             }
         }
-        self.trial(hi).map(|(_, t)| t + self.dead_time_s)
+        setup
+            .run(prefix, lo, hi, f64::INFINITY)
+            .map(|(_, t)| t + self.dead_time_s)
     }
+}
 
-    /// Runs the bang-bang command switching at `t1`: where and when the piston stops (`None`
-    /// if it does not stop within [`MAX_STEPS`]).
-    fn trial(&self, t1_s: f64) -> Option<(f64, f64)> {
+/// The integration state of a trial.
+#[derive(Debug, Clone, Copy)]
+struct State {
+    f1: f64,
+    f2: f64,
+    x: f64,
+    v: f64,
+    moving: bool,
+}
+
+impl State {
+    const REST: Self = Self {
+        f1: 0.0,
+        f2: 0.0,
+        x: 0.0,
+        v: 0.0,
+        moving: false,
+    };
+}
+
+/// What every step of every trial uses: the model and its per-step constants.
+struct Setup<'a> {
+    model: &'a BoundModel,
+    /// Per-step retention of each lag, exp(-h / tau).
+    retain: [f64; 2],
+    /// Per-step viscous decay, exp(-c h / m).
+    decay: f64,
+}
+
+/// What one step did.
+enum Step {
+    Moved,
+    /// Stopped within the step: the place and the instant.
+    Stopped(f64, f64),
+}
+
+impl<'a> Setup<'a> {
+    fn new(model: &'a BoundModel) -> Self {
         let h = STEP_S;
         let retain = |tau: f64| if tau > 0.0 { libm::exp(-h / tau) } else { 0.0 };
-        let (r1, r2) = (retain(self.lags_s[0]), retain(self.lags_s[1]));
-        let (m, c) = (self.mass_kg, self.viscous_ns_per_m);
-        let (mut f1, mut f2, mut x, mut v) = (0.0, 0.0, 0.0, 0.0);
-        let mut moving = false;
-        for step in 0..MAX_STEPS {
-            let t = f64::from(step) * h;
-            let u = if t < t1_s {
-                self.accelerate_force_n
-            } else {
-                -self.brake_force_n
-            };
-            f1 = u + (f1 - u) * r1;
-            f2 = f1 + (f2 - f1) * r2;
-            let push = f2 + self.constant_force_n;
-            if !moving {
-                if push <= self.static_n {
-                    continue;
-                }
-                moving = true;
+        let beta = if model.viscous_ns_per_m > 0.0 {
+            model.viscous_ns_per_m / model.mass_kg
+        } else {
+            0.0
+        };
+        Self {
+            model,
+            retain: [retain(model.lags_s[0]), retain(model.lags_s[1])],
+            decay: libm::exp(-beta * h),
+        }
+    }
+
+    /// Step `step` (from `t = step h`) under the command `u`: exact for the input held
+    /// through each lag, and for the force at the step's start over the piston's step.
+    fn step(&self, state: &mut State, step: u32, u: f64) -> Step {
+        let h = STEP_S;
+        let m = self.model;
+        state.f1 = u + (state.f1 - u) * self.retain[0];
+        state.f2 = state.f1 + (state.f2 - state.f1) * self.retain[1];
+        let push = state.f2 + m.constant_force_n;
+        if !state.moving {
+            if push <= m.static_n {
+                return Step::Moved;
             }
-            let net = push - self.coulomb_n;
-            let (x_next, v_next) = if c > 0.0 {
-                let beta = c / m;
-                let terminal = net / c;
-                let decay = libm::exp(-beta * h);
-                (
-                    x + terminal * h + (v - terminal) * (1.0 - decay) / beta,
-                    terminal + (v - terminal) * decay,
-                )
+            state.moving = true;
+        }
+        let net = push - m.coulomb_n;
+        let c = m.viscous_ns_per_m;
+        let (x, v) = (state.x, state.v);
+        let (x_next, v_next) = if c > 0.0 {
+            let beta = c / m.mass_kg;
+            let terminal = net / c;
+            (
+                x + terminal * h + (v - terminal) * (1.0 - self.decay) / beta,
+                terminal + (v - terminal) * self.decay,
+            )
+        } else {
+            (
+                x + v * h + 0.5 * net / m.mass_kg * h * h,
+                v + net / m.mass_kg * h,
+            )
+        };
+        if v_next <= 0.0 {
+            // Stopped within this step: interpolate the instant and the place.
+            let fraction = if v > v_next { v / (v - v_next) } else { 0.0 };
+            return Step::Stopped(
+                x + 0.5 * v * fraction * h,
+                f64::from(step) * h + fraction * h,
+            );
+        }
+        state.x = x_next;
+        state.v = v_next;
+        Step::Moved
+    }
+
+    /// The state after accelerating steps `from..to`, from `state` after `from` steps. Only
+    /// called where a trial with `to` accelerating steps was seen not to stop before then.
+    fn accelerate(&self, mut state: State, from: u32, to: u32) -> State {
+        for step in from..to {
+            let _ = self.step(&mut state, step, self.model.accelerate_force_n);
+        }
+        state
+    }
+
+    /// The trial with `k` accelerating steps, going on from `state` after `from` of them:
+    /// where and when the piston stops (`None` if it does not within [`MAX_STEPS`]). A trial
+    /// whose piston passes `past_m` while still moving ends there (the position only grows
+    /// while moving, so it stops beyond it): the place it returns is then not a stop, only
+    /// a place at or past `past_m`.
+    fn run(&self, mut state: State, from: u32, k: u32, past_m: f64) -> Option<(f64, f64)> {
+        for step in from..MAX_STEPS {
+            let u = if step < k {
+                self.model.accelerate_force_n
             } else {
-                (x + v * h + 0.5 * net / m * h * h, v + net / m * h)
+                -self.model.brake_force_n
             };
-            if v_next <= 0.0 {
-                // Stopped within this step: interpolate the instant and the place.
-                let fraction = if v > v_next { v / (v - v_next) } else { 0.0 };
-                return Some((x + 0.5 * v * fraction * h, t + fraction * h));
+            if let Step::Stopped(x, t) = self.step(&mut state, step, u) {
+                return Some((x, t));
             }
-            x = x_next;
-            v = v_next;
+            if state.x >= past_m {
+                return Some((state.x, f64::from(step) * STEP_S));
+            }
         }
         None
     }
