@@ -64,6 +64,7 @@ fn estimates_within_five_percent_on_unseen_rigs() {
         // Through the files, as `identify run` and `identify fit` do.
         let dir =
             std::env::temp_dir().join(format!("pneubench-identify-{}-{seed}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap(); // `write` takes a directory that exists
         write(&dir, &manifest, &logs).unwrap();
         let (manifest, logs) = read(&dir).unwrap();
         let e = fit(&manifest, &logs).unwrap();
@@ -143,6 +144,7 @@ fn bad_logs_are_explained() {
     let dir = std::env::temp_dir().join(format!("pneubench-identify-bad-{}", std::process::id()));
     let fresh = || {
         let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
         write(&dir, &manifest, &logs).unwrap();
     };
     let error = || match read(&dir).and_then(|(m, l)| fit(&m, &l)) {
