@@ -1,34 +1,61 @@
-//! The `[igtl]` section of a config, beside the experiment sections the board shares:
+//! The stage config: `[igtl]` (the link and the registration), the experiment sections the
+//! boards share, and for a stage of several axes one `[[axes]]` table per axis.
 //!
 //! ```toml
 //! [igtl]
 //! # Image (RAS, mm) to stage (mm), row by row; the last row is 0 0 0 1. Default: identity.
 //! registration = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
-//! # Reachable targets per axis, stage mm. Default: the stroke less the braking margin at
-//! # each end ([plant] stroke_m, [supervisor] braking_margin_mm).
-//! workspace_min_mm = [2.0]
-//! workspace_max_mm = [112.0]
-//! # Where STRING "home" goes, stage mm. Default: workspace_min_mm.
-//! home_mm = [2.0]
-//! # TRANSFORM pose messages per second (STATUS on every change and once a second).
+//! # TRANSFORM pose messages per second (STATUS on every change and once a second); the
+//! # bridge polls every axis at this rate.
 //! pose_rate_hz = 20.0
-//! # Fastest planned speed of a move, mm/s.
+//! # Fastest planned speed of a move on each axis, mm/s (an axis may set its own).
 //! max_speed_mm_s = 40.0
 //! # Largest body accepted, bytes (larger: a STATUS error and the link closed).
 //! max_body_bytes = 4096
+//! # One-axis stage only (without [[axes]]): its workspace and home, one value each.
+//! workspace_min_mm = [2.0]
+//! workspace_max_mm = [112.0]
+//! home_mm = [2.0]
+//!
+//! [[axes]]                     # one table per axis, 1 to 3 of them
+//! name = "x"                   # in STATUS texts; default "axis N"
+//! board = "sim"                # "sim" (simulated here), a board URL; default: --connect
+//! direction = [1, 0, 0]        # in the stage frame; default the N-th unit vector
+//! workspace_min_mm = 2.0       # default: the stroke less the braking margin at each end
+//! workspace_max_mm = 112.0
+//! home_mm = 2.0                # STRING "home"; default workspace_min_mm
+//! max_speed_mm_s = 40.0        # default [igtl] max_speed_mm_s
+//! [axes.plant]                 # this axis's experiment sections, over the shared ones
+//! added_mass_kg = 0.2
 //! ```
 //!
-//! One axis today: the arrays have one element, the stage's axis 1 is stage x, and only the
-//! first component of a mapped target moves it.
+//! Without `[[axes]]` the stage has one axis along stage x whose experiment is the file's own
+//! sections (every config written before the stage had several axes means what it meant).
+//! With `[[axes]]`, each axis's experiment is the shared sections merged key by key with its
+//! own (`[axes.plant]`, `[axes.supervisor]`, ...): its rig, law and supervisor, and, for a
+//! simulated board, the board itself; for a board URL they must be what that board was given
+//! (stroke, braking margin, band), as for the one-axis stage.
 
+use crate::frame::StageFrame;
 use pneubench_core::supervisor::SupervisorConfig;
 use pneubench_sim::Experiment;
-use pneubench_sim::config::{Config, ConfigError};
+use pneubench_sim::config::{Config, ConfigError, merge_tables};
 use serde::Deserialize;
 use std::path::Path;
 
-/// Axes of the stage this bridge drives.
-pub const AXES: usize = 1;
+/// Most axes of a stage: three translations (see [`crate::frame`]).
+pub const MAX_AXES: usize = 3;
+
+/// The keys of an `[[axes]]` table besides its experiment sections.
+const AXIS_KEYS: [&str; 7] = [
+    "name",
+    "board",
+    "direction",
+    "workspace_min_mm",
+    "workspace_max_mm",
+    "home_mm",
+    "max_speed_mm_s",
+];
 
 /// `[igtl]` as written.
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
@@ -43,39 +70,182 @@ struct IgtlSection {
     max_body_bytes: Option<u64>,
 }
 
+/// An `[[axes]]` table's own keys, as written.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AxisSection {
+    name: Option<String>,
+    board: Option<String>,
+    direction: Option<[f64; 3]>,
+    workspace_min_mm: Option<f64>,
+    workspace_max_mm: Option<f64>,
+    home_mm: Option<f64>,
+    max_speed_mm_s: Option<f64>,
+}
+
+/// Where an axis's board is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum BoardSpec {
+    /// Simulated in this process from the axis's experiment ([`crate::SimStage`]).
+    Simulated,
+    /// A board at a URL (`tcp://HOST:PORT`, `serial:///dev/ttyX?baud=N`).
+    Url(String),
+}
+
+/// One validated axis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxisConfig {
+    /// Its name in STATUS texts.
+    pub name: String,
+    /// Its board; `None`: the `--connect` URL.
+    pub board: Option<BoardSpec>,
+    /// Its unit direction in the stage frame.
+    pub direction: [f64; 3],
+    /// Lowest reachable target, axis mm.
+    pub workspace_min_mm: f64,
+    /// Highest reachable target, axis mm.
+    pub workspace_max_mm: f64,
+    /// STRING "home" target, axis mm.
+    pub home_mm: f64,
+    /// Fastest planned speed, mm/s.
+    pub max_speed_mm_s: f64,
+    /// Its supervisor's settings (stroke, margins, stopping distance).
+    pub supervisor: SupervisorConfig,
+    /// Band within which its target counts as reached, m (`[metrics] band_mm`).
+    pub band_m: f64,
+    /// Its experiment (rig, law, supervisor), which a simulated board runs.
+    pub experiment: Experiment,
+}
+
 /// A validated bridge config.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BridgeConfig {
     /// Image to stage, mm.
     pub registration: crate::Registration,
-    /// Lowest reachable target per axis, stage mm.
-    pub workspace_min_mm: [f64; AXES],
-    /// Highest reachable target per axis, stage mm.
-    pub workspace_max_mm: [f64; AXES],
-    /// STRING "home" target, stage mm.
-    pub home_mm: [f64; AXES],
+    /// The axes' directions and the map of stage points to them.
+    pub frame: StageFrame,
+    /// The axes, axis 1 first.
+    pub axes: Vec<AxisConfig>,
     /// Pose messages per second.
     pub pose_rate_hz: f64,
-    /// Fastest planned speed, mm/s.
-    pub max_speed_mm_s: f64,
     /// Largest body accepted, bytes.
     pub max_body_bytes: usize,
-    /// The board's supervisor settings (stroke, margins, stopping distance), from the same
-    /// config as the board's.
-    pub supervisor: SupervisorConfig,
-    /// Band within which a target counts as reached, m (`[metrics] band_mm`).
-    pub band_m: f64,
 }
 
 const SECTION: &str = "igtl";
 
-fn invalid(origin: &str, key: &str, value: impl std::fmt::Debug, accepted: &str) -> ConfigError {
+fn invalid(
+    origin: &str,
+    section: &'static str,
+    key: &str,
+    value: impl std::fmt::Debug,
+    accepted: &str,
+) -> ConfigError {
     ConfigError::Invalid {
         origin: origin.to_string(),
-        section: SECTION,
+        section,
         key: key.to_string(),
         value: format!("{value:?}"),
         accepted: accepted.to_string(),
+    }
+}
+
+fn parse_error(origin: &str, message: String) -> ConfigError {
+    ConfigError::Parse {
+        origin: origin.to_string(),
+        message,
+    }
+}
+
+fn positive(
+    origin: &str,
+    section: &'static str,
+    key: &str,
+    value: f64,
+    max: f64,
+) -> Result<f64, ConfigError> {
+    if value.is_finite() && value > 0.0 && value <= max {
+        Ok(value)
+    } else {
+        Err(invalid(
+            origin,
+            section,
+            key,
+            value,
+            &format!("a number > 0 and at most {max}"),
+        ))
+    }
+}
+
+/// The reachable range of an axis by default: the stroke less the braking margin at each end, mm.
+fn stroke_range_mm(s: &SupervisorConfig) -> (f64, f64) {
+    let margin = s.braking_margin_m.max(0.0);
+    (margin * 1e3, (s.stroke_m - margin) * 1e3)
+}
+
+/// An axis's workspace (min, max, home) from the values given, checked against its stroke.
+fn workspace(
+    given: [Option<f64>; 3],
+    supervisor: &SupervisorConfig,
+    origin: &str,
+    section: &'static str,
+    keys: [&str; 3],
+    count: usize,
+) -> Result<(f64, f64, f64), ConfigError> {
+    let (low, high) = stroke_range_mm(supervisor);
+    let limits =
+        format!("{count} value(s) within the stroke less the braking margin, {low} to {high} mm");
+    let within = |key: &str, v: Option<f64>, default: f64| match v {
+        None => Ok(default),
+        Some(x) if x.is_finite() && (low..=high).contains(&x) => Ok(x),
+        Some(x) => Err(invalid(origin, section, key, x, &limits)),
+    };
+    let min = within(keys[0], given[0], low)?;
+    let max = within(keys[1], given[1], high)?;
+    if min > max {
+        return Err(invalid(
+            origin,
+            section,
+            keys[1],
+            max,
+            "a value at or above workspace_min_mm",
+        ));
+    }
+    let home = within(keys[2], given[2], min)?;
+    if !(min..=max).contains(&home) {
+        return Err(invalid(
+            origin,
+            section,
+            keys[2],
+            home,
+            "a point within the workspace",
+        ));
+    }
+    Ok((min, max, home))
+}
+
+/// One `[igtl]` per-axis array of the one-axis stage: absent or one value.
+fn one_value(
+    origin: &str,
+    key: &str,
+    v: Option<Vec<f64>>,
+    supervisor: &SupervisorConfig,
+) -> Result<Option<f64>, ConfigError> {
+    match v {
+        None => Ok(None),
+        Some(v) if v.len() == 1 => Ok(Some(v[0])),
+        Some(v) => {
+            let (low, high) = stroke_range_mm(supervisor);
+            Err(invalid(
+                origin,
+                SECTION,
+                key,
+                v,
+                &format!(
+                    "1 value(s) within the stroke less the braking margin, {low} to {high} mm (a stage of several axes sets them in [[axes]])"
+                ),
+            ))
+        }
     }
 }
 
@@ -85,141 +255,270 @@ impl BridgeConfig {
         Self::from_toml_str("", "<defaults>").map(|(config, _)| config)
     }
 
-    /// Reads a config file: `[igtl]` and the experiment sections.
+    /// Reads a config file: `[igtl]`, the experiment sections, `[[axes]]`.
     pub fn from_path(path: &Path) -> Result<(Self, Experiment), ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read {
-            path: path.to_path_buf(),
-            cause,
-        })?;
+        let text =
+            pneubench_sim::config::read_bounded(path, pneubench_sim::config::MAX_CONFIG_BYTES)
+                .map_err(|cause| ConfigError::Read {
+                    path: path.to_path_buf(),
+                    cause,
+                })?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
-    /// Parses config text; `origin` names it in errors.
+    /// Parses config text; `origin` names it in errors. Returns axis 1's experiment beside
+    /// the config.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<(Self, Experiment), ConfigError> {
-        let parse = |message: String| ConfigError::Parse {
-            origin: origin.to_string(),
-            message,
-        };
         let mut table: toml::Table = text
             .parse()
-            .map_err(|e: toml::de::Error| parse(e.to_string()))?;
+            .map_err(|e: toml::de::Error| parse_error(origin, e.to_string()))?;
         let section: IgtlSection = match table.remove(SECTION) {
             Some(value) => value
                 .try_into()
-                .map_err(|e: toml::de::Error| parse(format!("[igtl]: {e}")))?,
+                .map_err(|e: toml::de::Error| parse_error(origin, format!("[igtl]: {e}")))?,
             None => IgtlSection::default(),
         };
-        let config: Config = if table.is_empty() {
-            Config::default()
-        } else {
-            // The other sections, as the board reads them (no line numbers past this point).
-            toml::Value::Table(table)
-                .try_into()
-                .map_err(|e: toml::de::Error| parse(e.to_string()))?
-        };
-        let experiment = Experiment::from_config(&config, origin)?;
-        Ok((Self::validate(section, &experiment, origin)?, experiment))
-    }
-
-    fn validate(
-        s: IgtlSection,
-        experiment: &Experiment,
-        origin: &str,
-    ) -> Result<Self, ConfigError> {
-        let supervisor = experiment.supervisor;
-        let (low_mm, high_mm) = (
-            supervisor.braking_margin_m.max(0.0) * 1e3,
-            (supervisor.stroke_m - supervisor.braking_margin_m.max(0.0)) * 1e3,
-        );
-        let limits = format!(
-            "{AXES} value(s) within the stroke less the braking margin, {low_mm} to {high_mm} mm"
-        );
-        let axes = |key: &str,
-                    value: Option<Vec<f64>>,
-                    default: f64|
-         -> Result<[f64; AXES], ConfigError> {
-            match value {
-                None => Ok([default; AXES]),
-                Some(v)
-                    if v.len() == AXES
-                        && v.iter()
-                            .all(|x| x.is_finite() && (low_mm..=high_mm).contains(x)) =>
-                {
-                    let mut out = [0.0; AXES];
-                    out.copy_from_slice(&v);
-                    Ok(out)
-                }
-                Some(v) => Err(invalid(origin, key, v, &limits)),
+        let axes = match table.remove("axes") {
+            None => None,
+            Some(toml::Value::Array(list)) => Some(list),
+            Some(other) => {
+                return Err(parse_error(
+                    origin,
+                    format!(
+                        "`axes` must be an array of tables ([[axes]]), not a {}",
+                        other.type_str()
+                    ),
+                ));
             }
         };
-        let workspace_min_mm = axes("workspace_min_mm", s.workspace_min_mm, low_mm)?;
-        let workspace_max_mm = axes("workspace_max_mm", s.workspace_max_mm, high_mm)?;
-        if workspace_min_mm
-            .iter()
-            .zip(&workspace_max_mm)
-            .any(|(a, b)| a > b)
-        {
-            return Err(invalid(
+        let max_speed = section.max_speed_mm_s.unwrap_or(40.0);
+        positive(origin, SECTION, "max_speed_mm_s", max_speed, 1000.0)?;
+        let axes = match axes {
+            None => vec![Self::single_axis(&section, table, origin, max_speed)?],
+            Some(list) => Self::several_axes(&section, &table, list, origin, max_speed)?,
+        };
+        let config = Self::finish(section, axes, origin)?;
+        let experiment = config.axes[0].experiment.clone();
+        Ok((config, experiment))
+    }
+
+    /// The stage without `[[axes]]`: one axis along x, the file's own experiment.
+    fn single_axis(
+        s: &IgtlSection,
+        table: toml::Table,
+        origin: &str,
+        max_speed: f64,
+    ) -> Result<AxisConfig, ConfigError> {
+        let config = Config::from_table(table, origin)?;
+        let experiment = Experiment::from_config(&config, origin)?;
+        let supervisor = experiment.supervisor;
+        let given = [
+            one_value(
+                origin,
+                "workspace_min_mm",
+                s.workspace_min_mm.clone(),
+                &supervisor,
+            )?,
+            one_value(
                 origin,
                 "workspace_max_mm",
-                workspace_max_mm,
-                "values at or above workspace_min_mm",
-            ));
+                s.workspace_max_mm.clone(),
+                &supervisor,
+            )?,
+            one_value(origin, "home_mm", s.home_mm.clone(), &supervisor)?,
+        ];
+        let (min, max, home) = workspace(
+            given,
+            &supervisor,
+            origin,
+            SECTION,
+            ["workspace_min_mm", "workspace_max_mm", "home_mm"],
+            1,
+        )?;
+        Ok(AxisConfig {
+            name: "axis 1".into(),
+            board: None,
+            direction: [1.0, 0.0, 0.0],
+            workspace_min_mm: min,
+            workspace_max_mm: max,
+            home_mm: home,
+            max_speed_mm_s: max_speed,
+            supervisor,
+            band_m: experiment.metrics.band_m,
+            experiment,
+        })
+    }
+
+    /// The axes of `[[axes]]`, each over the shared sections `base`.
+    fn several_axes(
+        s: &IgtlSection,
+        base: &toml::Table,
+        list: Vec<toml::Value>,
+        origin: &str,
+        max_speed: f64,
+    ) -> Result<Vec<AxisConfig>, ConfigError> {
+        for (key, value) in [
+            ("workspace_min_mm", &s.workspace_min_mm),
+            ("workspace_max_mm", &s.workspace_max_mm),
+            ("home_mm", &s.home_mm),
+        ] {
+            if let Some(v) = value {
+                return Err(invalid(
+                    origin,
+                    SECTION,
+                    key,
+                    v,
+                    "no value here with [[axes]]: each axis sets its own",
+                ));
+            }
         }
-        let home_mm = axes("home_mm", s.home_mm, workspace_min_mm[0])?;
-        if home_mm
-            .iter()
-            .zip(workspace_min_mm.iter().zip(&workspace_max_mm))
-            .any(|(h, (a, b))| h < a || h > b)
-        {
-            return Err(invalid(
+        if list.is_empty() || list.len() > MAX_AXES {
+            return Err(parse_error(
                 origin,
-                "home_mm",
-                home_mm,
-                "a point within the workspace",
+                format!(
+                    "[[axes]]: {} tables; a stage has 1 to {MAX_AXES} axes",
+                    list.len()
+                ),
             ));
         }
+        let mut axes = Vec::with_capacity(list.len());
+        for (i, value) in list.into_iter().enumerate() {
+            let n = i + 1;
+            let here = format!("{origin}, axis {n}");
+            let toml::Value::Table(mut entry) = value else {
+                return Err(parse_error(&here, "[[axes]] entries must be tables".into()));
+            };
+            let mut own = toml::Table::new();
+            for key in AXIS_KEYS {
+                if let Some(v) = entry.remove(key) {
+                    own.insert(key.to_string(), v);
+                }
+            }
+            if let Some((key, _)) = entry
+                .iter()
+                .find(|(k, v)| !v.is_table() && k.as_str() != "faults")
+            {
+                return Err(parse_error(
+                    &here,
+                    format!(
+                        "[[axes]]: unknown key `{key}` (accepted: {}, or an experiment section such as [axes.plant])",
+                        AXIS_KEYS.join(", ")
+                    ),
+                ));
+            }
+            let a: AxisSection =
+                toml::Value::Table(own)
+                    .try_into()
+                    .map_err(|e: toml::de::Error| {
+                        parse_error(&here, format!("[[axes]]: {}", e.message()))
+                    })?;
+            let mut merged = base.clone();
+            merge_tables(&mut merged, &entry);
+            let config = Config::from_table(merged, &here)?;
+            let experiment = Experiment::from_config(&config, &here)?;
+            let supervisor = experiment.supervisor;
+            let (min, max, home) = workspace(
+                [a.workspace_min_mm, a.workspace_max_mm, a.home_mm],
+                &supervisor,
+                &here,
+                "axes",
+                ["workspace_min_mm", "workspace_max_mm", "home_mm"],
+                1,
+            )?;
+            let board = match a.board.as_deref() {
+                None => None,
+                Some("sim") => Some(BoardSpec::Simulated),
+                Some(url) if url.starts_with("tcp://") || url.starts_with("serial://") => {
+                    Some(BoardSpec::Url(url.to_string()))
+                }
+                Some(other) => {
+                    return Err(invalid(
+                        &here,
+                        "axes",
+                        "board",
+                        other,
+                        "\"sim\", tcp://HOST:PORT or serial:///dev/ttyX?baud=N",
+                    ));
+                }
+            };
+            let mut direction = [0.0; 3];
+            direction[i] = 1.0;
+            let max_speed_mm_s = positive(
+                &here,
+                "axes",
+                "max_speed_mm_s",
+                a.max_speed_mm_s.unwrap_or(max_speed),
+                1000.0,
+            )?;
+            axes.push(AxisConfig {
+                name: a.name.unwrap_or_else(|| format!("axis {n}")),
+                board,
+                direction: a.direction.unwrap_or(direction),
+                workspace_min_mm: min,
+                workspace_max_mm: max,
+                home_mm: home,
+                max_speed_mm_s,
+                supervisor,
+                band_m: experiment.metrics.band_m,
+                experiment,
+            });
+        }
+        Ok(axes)
+    }
+
+    /// The checks over the whole stage.
+    fn finish(s: IgtlSection, axes: Vec<AxisConfig>, origin: &str) -> Result<Self, ConfigError> {
+        let directions: Vec<[f64; 3]> = axes.iter().map(|a| a.direction).collect();
+        let frame = StageFrame::new(&directions).map_err(|why| {
+            invalid(
+                origin,
+                "axes",
+                "direction",
+                &directions,
+                &format!("finite, linearly independent directions ({why})"),
+            )
+        })?;
         let registration = match s.registration {
             None => crate::Registration::IDENTITY,
             Some(m) => crate::Registration::new(m).map_err(|why| {
                 invalid(
                     origin,
+                    SECTION,
                     "registration",
                     m,
                     &format!("a 4x4 rigid or affine transform, rows, last row 0 0 0 1 ({why})"),
                 )
             })?,
         };
-        let positive = |key: &str, value: f64, max: f64| {
-            if value.is_finite() && value > 0.0 && value <= max {
-                Ok(value)
-            } else {
-                Err(invalid(
+        let pose_rate_hz = positive(
+            origin,
+            SECTION,
+            "pose_rate_hz",
+            s.pose_rate_hz.unwrap_or(20.0),
+            1000.0,
+        )?;
+        for axis in &axes {
+            let supervisor = &axis.supervisor;
+            let watchdog_s = f64::from(supervisor.watchdog_ticks) * supervisor.period_s;
+            if supervisor.watchdog_ticks > 0 && 2.0 / pose_rate_hz > watchdog_s {
+                return Err(invalid(
                     origin,
-                    key,
-                    value,
-                    &format!("a number > 0 and at most {max}"),
-                ))
+                    SECTION,
+                    "pose_rate_hz",
+                    pose_rate_hz,
+                    &format!(
+                        "at least {} Hz: the bridge polls the board at this rate, twice within [supervisor] watchdog_s = {watchdog_s} ({})",
+                        2.0 / watchdog_s,
+                        axis.name
+                    ),
+                ));
             }
-        };
-        let pose_rate_hz = positive("pose_rate_hz", s.pose_rate_hz.unwrap_or(20.0), 1000.0)?;
-        let watchdog_s = f64::from(supervisor.watchdog_ticks) * supervisor.period_s;
-        if supervisor.watchdog_ticks > 0 && 2.0 / pose_rate_hz > watchdog_s {
-            return Err(invalid(
-                origin,
-                "pose_rate_hz",
-                pose_rate_hz,
-                &format!(
-                    "at least {} Hz: the bridge polls the board at this rate, twice within [supervisor] watchdog_s = {watchdog_s}",
-                    2.0 / watchdog_s
-                ),
-            ));
         }
-        let max_speed_mm_s = positive("max_speed_mm_s", s.max_speed_mm_s.unwrap_or(40.0), 1000.0)?;
         let max_body = s.max_body_bytes.unwrap_or(4096);
         if !(64..=1 << 20).contains(&max_body) {
             return Err(invalid(
                 origin,
+                SECTION,
                 "max_body_bytes",
                 max_body,
                 "64 to 1048576 bytes",
@@ -227,15 +526,26 @@ impl BridgeConfig {
         }
         Ok(Self {
             registration,
-            workspace_min_mm,
-            workspace_max_mm,
-            home_mm,
+            frame,
+            axes,
             pose_rate_hz,
-            max_speed_mm_s,
             max_body_bytes: max_body as usize,
-            supervisor,
-            band_m: experiment.metrics.band_m,
         })
+    }
+
+    /// Lowest reachable target per axis, axis mm.
+    pub fn workspace_min_mm(&self) -> Vec<f64> {
+        self.axes.iter().map(|a| a.workspace_min_mm).collect()
+    }
+
+    /// Highest reachable target per axis, axis mm.
+    pub fn workspace_max_mm(&self) -> Vec<f64> {
+        self.axes.iter().map(|a| a.workspace_max_mm).collect()
+    }
+
+    /// The STRING "home" target per axis, axis mm.
+    pub fn home_mm(&self) -> Vec<f64> {
+        self.axes.iter().map(|a| a.home_mm).collect()
     }
 }
 
@@ -247,9 +557,9 @@ mod tests {
     fn defaults_follow_the_stroke_and_the_braking_margin() {
         let c = BridgeConfig::default_config().unwrap();
         assert_eq!(c.registration, crate::Registration::IDENTITY);
-        assert!((c.workspace_min_mm[0] - 2.0).abs() < 1e-9);
-        assert!((c.workspace_max_mm[0] - 112.0).abs() < 1e-9);
-        assert_eq!(c.home_mm, c.workspace_min_mm);
+        assert!((c.workspace_min_mm()[0] - 2.0).abs() < 1e-9);
+        assert!((c.workspace_max_mm()[0] - 112.0).abs() < 1e-9);
+        assert_eq!(c.home_mm(), c.workspace_min_mm());
     }
 
     #[test]
@@ -284,7 +594,75 @@ mod tests {
             BridgeConfig::from_toml_str("[plant]\nstroke_m = 0.2\n[igtl]\nhome_mm = [50]\n", "t")
                 .unwrap();
         assert!((experiment.plant.rig.stroke_m - 0.2).abs() < 1e-12);
-        assert!((c.workspace_max_mm[0] - 198.0).abs() < 1e-9);
-        assert_eq!(c.home_mm, [50.0]);
+        assert!((c.workspace_max_mm()[0] - 198.0).abs() < 1e-9);
+        assert_eq!(c.home_mm(), [50.0]);
+    }
+
+    #[test]
+    fn several_axes_each_over_the_shared_sections() {
+        let text = "[plant]\nstroke_m = 0.2\n[igtl]\nmax_speed_mm_s = 30\n\
+            [[axes]]\nname = \"x\"\nboard = \"sim\"\n\
+            [[axes]]\nboard = \"tcp://127.0.0.1:1965\"\nmax_speed_mm_s = 10\nhome_mm = 20\n[axes.plant]\nadded_mass_kg = 0.3\n\
+            [[axes]]\ndirection = [0, 0, -2]\n[axes.plant]\nstroke_m = 0.1\n";
+        let (c, first) = BridgeConfig::from_toml_str(text, "t").unwrap();
+        assert_eq!(c.axes.len(), 3);
+        assert_eq!(first, c.axes[0].experiment);
+        assert_eq!(c.axes[0].name, "x");
+        assert_eq!(c.axes[1].name, "axis 2");
+        assert_eq!(c.axes[0].board, Some(BoardSpec::Simulated));
+        assert_eq!(
+            c.axes[1].board,
+            Some(BoardSpec::Url("tcp://127.0.0.1:1965".into()))
+        );
+        assert_eq!(c.axes[2].board, None);
+        assert_eq!(
+            [c.axes[0].max_speed_mm_s, c.axes[1].max_speed_mm_s],
+            [30.0, 10.0]
+        );
+        assert!((c.axes[1].experiment.plant.rig.stroke_m - 0.2).abs() < 1e-12);
+        assert!((c.axes[2].workspace_max_mm - 98.0).abs() < 1e-9);
+        assert!((c.axes[1].workspace_max_mm - 198.0).abs() < 1e-9);
+        assert_eq!(c.home_mm(), [2.0, 20.0, 2.0]);
+        assert_eq!(c.frame.direction(2), [0.0, 0.0, -1.0]);
+        assert_eq!(c.frame.direction(1), [0.0, 1.0, 0.0]);
+    }
+
+    #[test]
+    fn bad_axes_are_named() {
+        let error = |text: &str| {
+            BridgeConfig::from_toml_str(text, "t.toml")
+                .unwrap_err()
+                .to_string()
+        };
+        let e = error("[[axes]]\n[[axes]]\nworkspace_max_mm = 500\n");
+        assert!(
+            e.contains("axis 2") && e.contains("workspace_max_mm") && e.contains("112"),
+            "{e}"
+        );
+        let e = error("[[axes]]\n[[axes]]\ndirection = [2, 0, 0]\n");
+        assert!(
+            e.contains("direction") && e.contains("linearly independent"),
+            "{e}"
+        );
+        let e = error("[[axes]]\nspeed = 3\n");
+        assert!(
+            e.contains("axis 1") && e.contains("unknown key `speed`"),
+            "{e}"
+        );
+        let e = error("[[axes]]\n[axes.plant]\nstroke = 3\n");
+        assert!(e.contains("axis 1") && e.contains("stroke"), "{e}");
+        let e = error("[[axes]]\nboard = \"udp://x\"\n");
+        assert!(e.contains("board") && e.contains("sim"), "{e}");
+        let e = error("[igtl]\nhome_mm = [3]\n[[axes]]\n");
+        assert!(e.contains("home_mm") && e.contains("each axis"), "{e}");
+        let e = error("[[axes]]\n[[axes]]\n[[axes]]\n[[axes]]\n");
+        assert!(e.contains("1 to 3 axes"), "{e}");
+        let e = error("axes = 3\n");
+        assert!(e.contains("array of tables"), "{e}");
+        let e = error("[igtl]\nworkspace_min_mm = [3, 4]\n");
+        assert!(
+            e.contains("workspace_min_mm") && e.contains("[[axes]]"),
+            "{e}"
+        );
     }
 }

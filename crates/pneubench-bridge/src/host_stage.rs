@@ -1,7 +1,10 @@
 //! The stage over the typed Bowler host client (`pneubench-host`): every board call the bridge
 //! makes is in this file. A move is `stop`, the plan's points and a point-list trajectory
 //! (`tpts`, `traj`), `strt`; the pose is a `smpl` GET, which also keeps the board's watchdog
-//! fed. Axis 0 is the one-axis stage.
+//! fed. Each board drives one axis (its axis 0); a stage of several axes has one board, and
+//! one `HostStage`, per axis. A coordinated move loads every axis first and then starts them
+//! one after the other (`load_move`, `start_loaded`): the start of the last axis trails the
+//! first by the `strt` round trips of the others.
 
 use crate::stage::{MOVE_POINTS, MovePlan, Stage, StageError, StageSample};
 use pneubench_host::{Client, HostError};
@@ -51,6 +54,13 @@ impl<L: Link> HostStage<L> {
     }
 }
 
+impl<L: Link> HostStage<L> {
+    /// The board's encoder resolution, counts per metre (`info`).
+    pub fn counts_per_m(&self) -> f64 {
+        self.counts_per_m
+    }
+}
+
 impl<L: Link> Stage for HostStage<L> {
     fn poll(&mut self) -> Result<StageSample, StageError> {
         let s = self.client.sample(AXIS).map_err(stage_error)?;
@@ -64,11 +74,19 @@ impl<L: Link> Stage for HostStage<L> {
     }
 
     fn start_move(&mut self, plan: &MovePlan) -> Result<(), StageError> {
+        self.load_move(plan)?;
+        self.start_loaded(plan)
+    }
+
+    fn load_move(&mut self, plan: &MovePlan) -> Result<(), StageError> {
         let points = &plan.points[..plan.points.len().min(MOVE_POINTS)];
         self.client.stop(AXIS).map_err(stage_error)?;
         self.client
             .load_point_list(AXIS, points)
-            .map_err(stage_error)?;
+            .map_err(stage_error)
+    }
+
+    fn start_loaded(&mut self, _plan: &MovePlan) -> Result<(), StageError> {
         self.client.start(AXIS).map_err(stage_error)
     }
 

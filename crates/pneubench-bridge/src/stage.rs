@@ -45,12 +45,24 @@ pub struct StageSample {
 #[error("{0}")]
 pub struct StageError(pub String);
 
-/// A stage the bridge can drive. Every call blocks until the stage answered.
+/// One axis of a stage, as the bridge drives it (a board). Every call blocks until the board
+/// answered.
 pub trait Stage {
     /// The latest sample.
     fn poll(&mut self) -> Result<StageSample, StageError>;
     /// Starts `plan` (the law stopped, the points loaded, the law started).
     fn start_move(&mut self, plan: &MovePlan) -> Result<(), StageError>;
+    /// Loads `plan` without starting it (the law stopped, the points loaded), so that the
+    /// axes of a coordinated move start as close together as the links allow. Default:
+    /// nothing, and [`Stage::start_loaded`] does all of [`Stage::start_move`].
+    fn load_move(&mut self, plan: &MovePlan) -> Result<(), StageError> {
+        let _ = plan;
+        Ok(())
+    }
+    /// Starts the plan that [`Stage::load_move`] loaded. Default: [`Stage::start_move`].
+    fn start_loaded(&mut self, plan: &MovePlan) -> Result<(), StageError> {
+        self.start_move(plan)
+    }
     /// Stops the law (valves vented).
     fn stop(&mut self) -> Result<(), StageError>;
     /// Stops the law and engages the lock (`true`), or releases it (`false`).
@@ -59,7 +71,7 @@ pub trait Stage {
     fn clear_fault(&mut self) -> Result<(), StageError>;
 }
 
-/// A planned move of axis 1.
+/// A planned move of one axis.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MovePlan {
     /// The points, from t = 0 at the start position to the target at `duration_s`.
@@ -190,6 +202,47 @@ pub fn plan_move(
     })
 }
 
+/// Plans a coordinated move of every axis from `from_m` to `to_m` (axis positions, m), axis
+/// `i` at up to `limits[i].0` m/s under the supervisor `limits[i].1`: each axis is first
+/// planned alone ([`plan_move`], slowed until its own stroke-limit rule holds), the longest of
+/// those durations becomes the move's, and every axis is planned again on it with the same
+/// normalised time `s = t / T`. All axes then start together, arrive together, and their
+/// planned point stays on the straight line between the start and the target (the map from
+/// axis positions to the stage frame is linear). Each re-planned axis is only slower than it
+/// was alone, and is checked again all the same. An error names the axis (0-based).
+pub fn plan_coordinated(
+    from_m: &[f64],
+    to_m: &[f64],
+    limits: &[(f64, &SupervisorConfig)],
+) -> Result<Vec<MovePlan>, (usize, PlanError)> {
+    let mut duration_s: f64 = 0.0;
+    for (i, ((&from, &to), (speed, supervisor))) in from_m.iter().zip(to_m).zip(limits).enumerate()
+    {
+        let alone = plan_move(from, to, *speed, supervisor).map_err(|e| (i, e))?;
+        duration_s = duration_s.max(alone.duration_s);
+    }
+    let mut plans = Vec::with_capacity(from_m.len());
+    for (i, ((&from, &to), (_, supervisor))) in from_m.iter().zip(to_m).zip(limits).enumerate() {
+        let points = min_jerk(from, to, duration_s);
+        if let Some((x, v)) = stroke_violation(&points, supervisor) {
+            return Err((
+                i,
+                PlanError {
+                    position_mm: x * 1e3,
+                    speed_mm_s: v * 1e3,
+                    slowdown: 1,
+                },
+            ));
+        }
+        plans.push(MovePlan {
+            points,
+            target_m: to,
+            duration_s,
+        });
+    }
+    Ok(plans)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -234,5 +287,40 @@ mod tests {
         tight.braking_min_speed_mps = 0.0;
         let error = plan_move(0.01, 0.1139, 0.04, &tight).unwrap_err();
         assert!(error.to_string().contains("stroke limit"), "{error}");
+    }
+
+    #[test]
+    fn a_coordinated_plan_shares_its_duration_and_keeps_to_the_line() {
+        let c = supervisor();
+        let (from, to) = ([0.02, 0.05, 0.03], [0.06, 0.05, 0.01]);
+        let slow = 0.01;
+        let plans = plan_coordinated(&from, &to, &[(0.04, &c), (0.04, &c), (slow, &c)]).unwrap();
+        // The slowest axis (20 mm at 10 mm/s) sets the duration for all.
+        let expected = 1.875 * 0.02 / slow;
+        for plan in &plans {
+            assert!(
+                (plan.duration_s - expected).abs() < 1e-12,
+                "{}",
+                plan.duration_s
+            );
+        }
+        // Every point lies on the segment at the same fraction of each axis's way.
+        for k in 0..MOVE_POINTS {
+            let f0 = (plans[0].points[k].position_m - from[0]) / (to[0] - from[0]);
+            let f2 = (plans[2].points[k].position_m - from[2]) / (to[2] - from[2]);
+            assert!((f0 - f2).abs() < 1e-12, "point {k}: {f0} vs {f2}");
+            assert_eq!(plans[1].points[k].position_m, 0.05);
+            assert_eq!(plans[0].points[k].t_s, plans[2].points[k].t_s);
+        }
+        // One axis that cannot move refuses the whole move, naming it.
+        let mut tight = c;
+        tight.braking_min_speed_mps = 0.0;
+        let (axis, _) = plan_coordinated(
+            &[0.01, 0.01],
+            &[0.05, 0.1139],
+            &[(0.04, &c), (0.04, &tight)],
+        )
+        .unwrap_err();
+        assert_eq!(axis, 1);
     }
 }

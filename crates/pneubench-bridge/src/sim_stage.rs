@@ -1,0 +1,239 @@
+//! Simulated boards in this process: one emulated board ([`pneubench_board::Emulator`]: the
+//! firmware over the simulated rig of the axis's experiment) per axis, all advanced by one
+//! loop, one control period for every board in the same step, as one stage controller with
+//! several axes would run them in its 1 kHz tick. The bridge speaks Bowler to each through a
+//! [`SimLink`] (the same host client and the same frames as for a board on TCP: each request
+//! is answered by that board's firmware when it is written).
+//!
+//! The stage's own supervisor runs in that step: when any board has latched a fault, every
+//! other board's law is stopped (valves vented) and its lock engaged in the same period; the
+//! bridge then reports which axis faulted (and, for boards on links, does the same from its
+//! poll).
+//!
+//! The loop runs either in real time ([`SimStage::spawn_realtime`]: absolute deadlines `start +
+//! k T`, as the board's emulator) or stepped by the caller ([`SimStage::tick`], for tests that
+//! want the run to be the same at every try).
+
+use pneubench_board::{Emulator, Pace};
+use pneubench_core::supervisor::FaultCode;
+use pneubench_link::Link;
+use pneubench_protocol::{Framing, MAX_FRAME_LEN, Parser};
+use pneubench_sim::Experiment;
+use std::io::{self, Read, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
+use std::time::{Duration, Instant};
+
+/// The framing the simulated boards speak.
+pub const SIM_FRAMING: Framing = Framing::WithDataChecksum;
+
+struct Boards {
+    boards: Vec<Emulator>,
+    ticks: u64,
+}
+
+/// Several simulated boards advanced together.
+#[derive(Clone)]
+pub struct SimStage {
+    shared: Arc<Mutex<Boards>>,
+    period_s: f64,
+}
+
+/// Why the simulated boards cannot run together.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "simulated axes must share one control period: axis 1 runs at {first_s} s, axis {axis} at {other_s} s ([run] rate_hz)"
+)]
+pub struct PeriodMismatch {
+    /// Axis 1's period, s.
+    pub first_s: f64,
+    /// The first axis (1-based) that differs.
+    pub axis: usize,
+    /// Its period, s.
+    pub other_s: f64,
+}
+
+fn lock(shared: &Mutex<Boards>) -> MutexGuard<'_, Boards> {
+    // A panic elsewhere leaves the boards as they were after their last whole step.
+    shared.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// One period of one board, as the emulator runs it.
+fn tick_board(board: &mut Emulator) {
+    if board.rig.period_s() != board.firmware.board.period_s {
+        board.rig.set_period_s(board.firmware.board.period_s);
+    }
+    board.firmware.board.sync_period();
+    let _ = board.firmware.tick(&mut board.rig);
+    board.rig.advance();
+}
+
+impl SimStage {
+    /// One simulated board per experiment, axis 1 first.
+    pub fn new(experiments: &[&Experiment]) -> Result<Self, PeriodMismatch> {
+        let boards: Vec<Emulator> = experiments
+            .iter()
+            .map(|e| Emulator::new(e, SIM_FRAMING, Pace::Lockstep))
+            .collect();
+        let first_s = boards.first().map_or(1e-3, |b| b.firmware.board.period_s);
+        if let Some((i, b)) = boards
+            .iter()
+            .enumerate()
+            .find(|(_, b)| b.firmware.board.period_s != first_s)
+        {
+            return Err(PeriodMismatch {
+                first_s,
+                axis: i + 1,
+                other_s: b.firmware.board.period_s,
+            });
+        }
+        Ok(Self {
+            shared: Arc::new(Mutex::new(Boards { boards, ticks: 0 })),
+            period_s: first_s,
+        })
+    }
+
+    /// The link to axis `axis`'s board (0-based).
+    pub fn link(&self, axis: usize) -> SimLink {
+        SimLink {
+            shared: Arc::clone(&self.shared),
+            axis,
+            parser: Parser::new(SIM_FRAMING),
+            out: Vec::new(),
+        }
+    }
+
+    /// The control period, s.
+    pub fn period_s(&self) -> f64 {
+        self.period_s
+    }
+
+    /// Periods run so far.
+    pub fn ticks(&self) -> u64 {
+        lock(&self.shared).ticks
+    }
+
+    /// One control period of every board, then the stage's supervisor: a fault on any board
+    /// stops every other board's law and engages its lock.
+    pub fn tick(&self) {
+        let mut boards = lock(&self.shared);
+        for board in &mut boards.boards {
+            tick_board(board);
+        }
+        let faulted = boards
+            .boards
+            .iter()
+            .any(|b| b.firmware.board.supervisor.fault() != FaultCode::None);
+        if faulted {
+            for board in &mut boards.boards {
+                if board.firmware.board.is_running() {
+                    board.firmware.board.stop();
+                    board.firmware.board.set_lock(true);
+                }
+            }
+        }
+        boards.ticks += 1;
+    }
+
+    /// Runs `f` on axis `axis`'s board (to look at its rig, or to act on it in a test).
+    pub fn with_board<R>(&self, axis: usize, f: impl FnOnce(&mut Emulator) -> R) -> R {
+        f(&mut lock(&self.shared).boards[axis])
+    }
+
+    /// Runs the boards in real time on a thread of their own until the returned handle is
+    /// dropped.
+    pub fn spawn_realtime(&self) -> RealtimeLoop {
+        let stop = Arc::new(AtomicBool::new(false));
+        let stage = self.clone();
+        let flag = Arc::clone(&stop);
+        let thread = std::thread::spawn(move || {
+            let period = Duration::from_secs_f64(stage.period_s);
+            let mut deadline = Instant::now() + period;
+            while !flag.load(Ordering::Relaxed) {
+                let now = Instant::now();
+                if now < deadline {
+                    std::thread::sleep(deadline - now);
+                }
+                stage.tick();
+                deadline += period;
+            }
+        });
+        RealtimeLoop {
+            stop,
+            thread: Some(thread),
+        }
+    }
+}
+
+/// The real-time loop of a [`SimStage`]; dropping it stops the loop.
+pub struct RealtimeLoop {
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for RealtimeLoop {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+    }
+}
+
+/// A Bowler link to one simulated board: what is written is parsed, each complete request is
+/// answered by the board's firmware at once, and the replies wait to be read.
+pub struct SimLink {
+    shared: Arc<Mutex<Boards>>,
+    axis: usize,
+    parser: Parser,
+    out: Vec<u8>,
+}
+
+impl Write for SimLink {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        for &byte in buf {
+            let Some(request) = self.parser.push(byte) else {
+                continue;
+            };
+            let mut boards = lock(&self.shared);
+            let board = &mut boards.boards[self.axis];
+            if let Some(reply) = board.firmware.handle(&request) {
+                let mut bytes = [0u8; MAX_FRAME_LEN];
+                if let Ok(n) = reply.encode(SIM_FRAMING, &mut bytes) {
+                    self.out.extend_from_slice(&bytes[..n]);
+                }
+            }
+            if board.firmware.take_reset_request() {
+                // The emulator's homing step, as `pneubench board` does it.
+                let _ = board.reset_rig(None);
+            }
+        }
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Read for SimLink {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        if self.out.is_empty() {
+            return Err(io::ErrorKind::WouldBlock.into());
+        }
+        let n = buf.len().min(self.out.len());
+        buf[..n].copy_from_slice(&self.out[..n]);
+        self.out.drain(..n);
+        Ok(n)
+    }
+}
+
+impl Link for SimLink {
+    fn set_read_timeout(&mut self, _timeout: Duration) -> io::Result<()> {
+        Ok(())
+    }
+
+    fn set_nonblocking(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
