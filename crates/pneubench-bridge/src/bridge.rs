@@ -88,6 +88,7 @@ pub struct Bridge<S: Stage> {
     arrived_s: Vec<Option<f64>>,
     fault_axis: Option<usize>,
     stopped_axis: Option<usize>,
+    moves: u64,
     /// Whether pose TRANSFORMs are streamed (STT_/STP_TRANS).
     pub streaming: bool,
 }
@@ -136,6 +137,7 @@ impl<S: Stage> Bridge<S> {
             arrived_s: vec![None; n],
             fault_axis: None,
             stopped_axis: None,
+            moves: 0,
             streaming: true,
         }
     }
@@ -179,6 +181,11 @@ impl<S: Stage> Bridge<S> {
     /// stayed within its band, s.
     pub fn arrivals_s(&self) -> &[Option<f64>] {
         &self.arrived_s
+    }
+
+    /// Moves started so far.
+    pub fn moves(&self) -> u64 {
+        self.moves
     }
 
     /// The latest sample of each axis.
@@ -534,6 +541,7 @@ impl<S: Stage> Bridge<S> {
         self.duration_s = duration_s;
         self.arrived_s = vec![None; self.axes.len()];
         self.stopped_axis = None;
+        self.moves += 1;
         self.state = StageState::Moving;
         let from_mm: Vec<f64> = from_m.iter().map(|x| x * 1e3).collect();
         ok(

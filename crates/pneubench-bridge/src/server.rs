@@ -1,7 +1,8 @@
 //! The bridge on TCP: the side a robot plays for 3D Slicer's OpenIGTLinkIF (Slicer connects
 //! as a client). One peer at a time; a second is told it is busy and closed.
 //!
-//! The loop polls the stage at the pose rate whether or not a peer is connected (the board's
+//! The loop polls the stage at the pose rate (and, after a move starts, not before every board
+//! has had three control periods to run it) whether or not a peer is connected (the board's
 //! watchdog stays fed and its supervisor keeps the stage safe; a move in progress finishes),
 //! streams the pose to a connected peer, and sends the state STATUS on every change and once
 //! a second (while the board does not answer, STATUS 7 instead). Replies use the header version the peer last spoke (1 until it sends version 2).
@@ -49,6 +50,13 @@ pub fn serve<S: Stage>(
     listener.set_nonblocking(true)?;
     let pose_period = Duration::from_secs_f64(1.0 / bridge.config().pose_rate_hz);
     let limit = bridge.config().max_body_bytes;
+    let slowest_period_s = bridge
+        .config()
+        .axes
+        .iter()
+        .map(|a| a.supervisor.period_s)
+        .fold(0.0, f64::max);
+    let settle = Duration::from_secs_f64(3.0 * slowest_period_s);
     let mut peer: Option<Peer> = None;
     let mut next_pose = Instant::now();
     let mut next_state = Instant::now();
@@ -84,12 +92,19 @@ pub fn serve<S: Stage>(
         }
         let mut idle = true;
         if let Some(p) = peer.as_mut() {
+            let moves = bridge.moves();
             match read_peer(p, bridge, &mut buf, limit, log) {
                 Ok(read) => idle = !read,
                 Err(why) => {
                     log(&format!("peer {} dropped: {why}", p.address));
                     peer = None;
                 }
+            }
+            if bridge.moves() != moves {
+                // A board's sample is that of its last period: the first poll after a start
+                // waits until every board has run a few periods since `strt`, or a sample from
+                // before it would read as a law that stopped.
+                next_pose = next_pose.max(Instant::now() + settle);
             }
         }
         let now_instant = Instant::now();

@@ -92,21 +92,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let mut stdout = std::io::stdout();
     writeln!(stdout, "listening on tcp://{}", listener.local_addr()?)?;
+    stdout.flush()?;
+    // The axes go to the log (stderr): stdout's first line is the address, and a caller may
+    // read only that one.
     if config.axes.len() > 1 {
-        for axis in &config.axes {
+        for (i, axis) in config.axes.iter().enumerate() {
             let board = match &axis.board {
                 Some(BoardSpec::Simulated) => "simulated".to_string(),
                 Some(BoardSpec::Url(url)) => url.clone(),
                 None => args.connect.clone().unwrap_or_default(),
             };
-            writeln!(
-                stdout,
-                "{}: direction {:?}, workspace {} to {} mm, board {board}",
-                axis.name, axis.direction, axis.workspace_min_mm, axis.workspace_max_mm
-            )?;
+            eprintln!(
+                "igtl: {}: direction {:?}, workspace {} to {} mm, board {board}",
+                axis.name,
+                config.frame.direction(i),
+                axis.workspace_min_mm,
+                axis.workspace_max_mm
+            );
         }
     }
-    stdout.flush()?;
     let mut bridge = Bridge::with_axes(stages, config)?;
     let mut log = |line: &str| eprintln!("igtl: {line}");
     pneubench_bridge::server::serve(&listener, &mut bridge, &stop, &mut log)

@@ -7,7 +7,11 @@
 //!   huge body size) get STATUS errors and leave the stage untouched; a dropped connection
 //!   stops the streams but not the stage, which finishes its move.
 //!
-//! No assertion here is about wall-clock time; waits are generous bounds.
+//! - pyigtl drives the three-axis stage of `examples/stage_three_axis.toml` (simulated boards)
+//!   to a diagonal target (`tests/igtl/pyigtl_stage.py`).
+//!
+//! No assertion here is about wall-clock time; waits are generous bounds. (The three-axis
+//! test's arrival spread is the simulated boards' time, read at the bridge's polls.)
 
 use pneubench_igtl::{
     Envelope, Message, Name, Parser, Position, Status, Text, Transform, crc::crc64, encode,
@@ -64,7 +68,8 @@ fn pyigtl_python() -> Result<PathBuf, String> {
         Command::new(python)
             .args([
                 "-c",
-                "import pyigtl, sys; sys.exit(pyigtl.__version__ != '0.3.4')",
+                // The distribution's version: pyigtl 0.3.4's own `__version__` still says 0.3.2.
+                "import importlib.metadata as m, pyigtl, sys; sys.exit(m.version('pyigtl') != '0.3.4')",
             ])
             .status()
             .is_ok_and(|s| s.success())
@@ -127,6 +132,40 @@ fn pyigtl_sends_targets_and_the_stage_reaches_each_within_a_tenth_of_a_millimetr
         String::from_utf8_lossy(&output.stderr)
     );
     assert_eq!(stdout.matches("reached ").count(), 3, "{stdout}");
+}
+
+/// The three-axis stage of `examples/stage_three_axis.toml` (simulated boards, real time), as
+/// its header starts it (on a free port), driven by pyigtl: a diagonal target 40 mm away
+/// reached within 0.1 mm on every axis, the axes arriving together (20 ms plus the bridge's
+/// 10 ms poll period, at which it sees arrivals; the lockstep test in pneubench-bridge holds
+/// them to 20 ms at 1 ms resolution), the combined pose, a refusal naming the axis.
+#[test]
+fn pyigtl_drives_the_three_axis_stage_to_a_diagonal_target() {
+    let python = match pyigtl_python() {
+        Ok(python) => python,
+        Err(why) => {
+            eprintln!("SKIPPED: pyigtl 0.3.4 cannot be installed here ({why})");
+            return;
+        }
+    };
+    let example =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/stage_three_axis.toml");
+    let (_bridge, address) = start(&["igtl", "--listen", "127.0.0.1:0", example.to_str().unwrap()]);
+    let (host, port) = address.rsplit_once(':').unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/igtl/pyigtl_stage.py");
+    let output = Command::new(&python)
+        .arg(&script)
+        .args([host, port])
+        .output()
+        .expect("python runs");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    println!("{stdout}");
+    assert!(
+        output.status.success(),
+        "pyigtl stage client failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert_eq!(stdout.matches("reached ").count(), 2, "{stdout}");
 }
 
 /// A test peer: a socket and a parser, with owned copies of what arrives.
