@@ -41,6 +41,53 @@ fn is_campaign(text: &str) -> bool {
     table.contains_key("cases")
 }
 
+/// A stage config (`pneubench igtl`) has `[igtl]` or `[[axes]]`.
+fn is_stage(text: &str) -> bool {
+    let table: toml::Table = toml::from_str(text).unwrap();
+    table.contains_key("igtl") || table.contains_key("axes")
+}
+
+/// A stage config runs: `pneubench igtl --listen 127.0.0.1:0 FILE` listens, and a peer that
+/// connects gets the stage's state STATUS.
+fn stage_runs(path: &Path) {
+    use std::io::{BufRead, Read};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(["igtl", "--listen", "127.0.0.1:0", path.to_str().unwrap()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    let address = first
+        .trim()
+        .strip_prefix("listening on tcp://")
+        .map(str::to_string);
+    let mut got = Vec::new();
+    if let Some(address) = &address {
+        let mut peer = std::net::TcpStream::connect(address).unwrap();
+        peer.set_read_timeout(Some(std::time::Duration::from_secs(5)))
+            .unwrap();
+        let mut buf = [0u8; 4096];
+        while !got.windows(10).any(|w| w == b"StageState") {
+            match peer.read(&mut buf) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => got.extend_from_slice(&buf[..n]),
+            }
+        }
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(address.is_some(), "{}: printed {first:?}", path.display());
+    assert!(
+        got.windows(10).any(|w| w == b"StageState"),
+        "{}: no state STATUS",
+        path.display()
+    );
+}
+
 /// A directory that looks like the repository's root to the commands: `examples/` linked in.
 fn sandbox(label: &str) -> PathBuf {
     let dir = scratch(&format!("examples-{label}"));
@@ -127,7 +174,11 @@ fn every_example_parses_and_runs() {
         let target = out.join(file.trim_end_matches(".toml"));
         let target = target.to_str().unwrap();
         let path = path.to_str().unwrap();
-        if is_campaign(&text) {
+        if is_stage(&text) {
+            pneubench_bridge::BridgeConfig::from_path(Path::new(path))
+                .unwrap_or_else(|e| panic!("{file} does not load: {e}"));
+            stage_runs(Path::new(path));
+        } else if is_campaign(&text) {
             let campaign = pneubench_lab::Campaign::load(path)
                 .unwrap_or_else(|e| panic!("{file} does not load: {e}"));
             assert!(!campaign.runs.is_empty(), "{file}: no runs");
@@ -154,11 +205,13 @@ fn every_example_parses_and_runs() {
 }
 
 /// Commands left to other tests: those that need a board running (the board test below runs
-/// the TCP ones) and the whole thesis campaign (3 s and 120 MB of traces; pneubench-lab's
-/// tests run it).
+/// the TCP ones), servers that run until stopped (`igtl`: a stage example is started and
+/// answered above, and driven by pyigtl in tests/igtl.rs), and the whole thesis campaign (3 s
+/// and 120 MB of traces; pneubench-lab's tests run it).
 fn runs_alone(command: &str) -> bool {
     !(command.starts_with("board ")
         || command.starts_with("host ")
+        || command.starts_with("igtl ")
         || command.starts_with("campaign thesis --out"))
 }
 
