@@ -38,44 +38,13 @@ use crate::stage::{Stage, StageError, StageSample, plan_coordinated};
 use pneubench_core::supervisor::FaultCode;
 use pneubench_igtl::{DeviceName, Error, Event, Message, QueryKind, Transform, status_code};
 
-pub use crate::reply::Reply;
+pub use crate::reply::{Reply, StageState};
 pub(crate) use crate::reply::{busy_status, link_lost_status};
 
 /// Device name of the pose TRANSFORM.
 pub const POSE_DEVICE: &str = "StagePose";
 /// Device name of the state STATUS.
 pub const STATE_DEVICE: &str = "StageState";
-
-/// What the stage is doing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum StageState {
-    /// Not driven, no target yet.
-    Idle,
-    /// Moving to a target.
-    Moving,
-    /// At the target, every axis within its band, held by its law.
-    Reached,
-    /// Stopped by command (valves vented), or an axis's law stopped during a move.
-    Stopped,
-    /// Locked by command.
-    Locked,
-    /// A supervisor latched a fault ([`Bridge::fault_axis`] says which axis): its valves
-    /// vented, its lock engaged; every other axis stopped and locked.
-    Fault(FaultCode),
-}
-
-impl StageState {
-    fn word(self) -> &'static str {
-        match self {
-            StageState::Idle => "idle",
-            StageState::Moving => "moving",
-            StageState::Reached => "reached",
-            StageState::Stopped => "stopped",
-            StageState::Locked => "locked",
-            StageState::Fault(_) => "fault",
-        }
-    }
-}
 
 /// The bridge: the stage's axes, its config, and what it was told.
 pub struct Bridge<S: Stage> {

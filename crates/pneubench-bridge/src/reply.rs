@@ -5,6 +5,39 @@ use pneubench_igtl::{
     status_code,
 };
 
+use pneubench_core::supervisor::FaultCode;
+
+/// What the stage is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StageState {
+    /// Not driven, no target yet.
+    Idle,
+    /// Moving to a target.
+    Moving,
+    /// At the target, every axis within its band, held by its law.
+    Reached,
+    /// Stopped by command (valves vented), or an axis's law stopped during a move.
+    Stopped,
+    /// Locked by command.
+    Locked,
+    /// A supervisor latched a fault ([`crate::Bridge::fault_axis`] says which axis): its valves
+    /// vented, its lock engaged; every other axis stopped and locked.
+    Fault(FaultCode),
+}
+
+impl StageState {
+    pub(crate) fn word(self) -> &'static str {
+        match self {
+            StageState::Idle => "idle",
+            StageState::Moving => "moving",
+            StageState::Reached => "reached",
+            StageState::Stopped => "stopped",
+            StageState::Locked => "locked",
+            StageState::Fault(_) => "fault",
+        }
+    }
+}
+
 /// An outgoing message.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Reply {
