@@ -409,6 +409,58 @@ fn hostile_messages_get_status_errors_and_leave_the_stage_untouched() {
     assert!((reached - 30.0).abs() <= 0.1, "pose {reached} mm");
 }
 
+/// A stage of two axes: x a `pneubench board` on TCP, y simulated in the bridge. A target
+/// moves both; the `reached` STATUS gives both errors within the band. An axis with no board
+/// and no `--connect` is explained.
+#[test]
+fn a_board_on_tcp_and_a_simulated_axis_make_one_stage() {
+    let (_board, board_address) = start(&["board", "--listen", "127.0.0.1:0"]);
+    let dir = std::env::temp_dir().join(format!("pneubench-igtl-mixed-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("mixed.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[igtl]\npose_rate_hz = 50\n[[axes]]\nname = \"x\"\nboard = \"tcp://{board_address}\"\n\
+             [[axes]]\nname = \"y\"\nboard = \"sim\"\n"
+        ),
+    )
+    .unwrap();
+    let (_bridge, address) = start(&["igtl", "--listen", "127.0.0.1:0", config.to_str().unwrap()]);
+    let mut peer = Peer::connect(&address);
+    peer.status("StageState", "idle", Duration::from_secs(5));
+    peer.send(&message(
+        1,
+        "Target",
+        &Message::Transform(Transform::translation([40.0, 30.0, 0.0])),
+    ));
+    let (code, text) = peer.status("Target", "", Duration::from_secs(5));
+    assert_eq!(code, status_code::OK, "{text}");
+    let (_, text) = peer.status("StageState", "reached", Duration::from_secs(20));
+    let errors: Vec<f64> = text
+        .split_once("errors (")
+        .and_then(|(_, rest)| rest.split_once(')'))
+        .map(|(list, _)| list.split(", ").map(|v| v.parse().unwrap()).collect())
+        .unwrap_or_else(|| panic!("{text}"));
+    assert_eq!(errors.len(), 2, "{text}");
+    assert!(errors.iter().all(|e| *e <= 0.1), "{text}");
+    assert!(peer.pose() > 39.9, "{text}");
+    drop(peer);
+
+    std::fs::write(&config, "[[axes]]\n[[axes]]\nboard = \"sim\"\n").unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(["igtl", "--listen", "127.0.0.1:0", config.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let error = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        error.contains("axis 1 names no board") && error.contains("--connect"),
+        "{error}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn bad_configs_and_a_missing_board_are_explained() {
     let dir = std::env::temp_dir().join(format!("pneubench-igtl-{}", std::process::id()));
