@@ -7,7 +7,11 @@
 //!   huge body size) get STATUS errors and leave the stage untouched; a dropped connection
 //!   stops the streams but not the stage, which finishes its move.
 //!
-//! No assertion here is about wall-clock time; waits are generous bounds.
+//! - pyigtl drives the three-axis stage of `examples/stage_three_axis.toml` (simulated boards)
+//!   to a diagonal target (`tests/igtl/pyigtl_stage.py`).
+//!
+//! No assertion here is about wall-clock time; waits are generous bounds. (The three-axis
+//! test's arrival spread is the simulated boards' time, read at the bridge's polls.)
 
 use pneubench_igtl::{
     Envelope, Message, Name, Parser, Position, Status, Text, Transform, crc::crc64, encode,
@@ -64,7 +68,8 @@ fn pyigtl_python() -> Result<PathBuf, String> {
         Command::new(python)
             .args([
                 "-c",
-                "import pyigtl, sys; sys.exit(pyigtl.__version__ != '0.3.4')",
+                // The distribution's version: pyigtl 0.3.4's own `__version__` still says 0.3.2.
+                "import importlib.metadata as m, pyigtl, sys; sys.exit(m.version('pyigtl') != '0.3.4')",
             ])
             .status()
             .is_ok_and(|s| s.success())
@@ -127,6 +132,40 @@ fn pyigtl_sends_targets_and_the_stage_reaches_each_within_a_tenth_of_a_millimetr
         String::from_utf8_lossy(&output.stderr)
     );
     assert_eq!(stdout.matches("reached ").count(), 3, "{stdout}");
+}
+
+/// The three-axis stage of `examples/stage_three_axis.toml` (simulated boards, real time), as
+/// its header starts it (on a free port), driven by pyigtl: a diagonal target 40 mm away
+/// reached within 0.1 mm on every axis, the axes arriving together (20 ms plus the bridge's
+/// 10 ms poll period, at which it sees arrivals; the lockstep test in pneubench-bridge holds
+/// them to 20 ms at 1 ms resolution), the combined pose, a refusal naming the axis.
+#[test]
+fn pyigtl_drives_the_three_axis_stage_to_a_diagonal_target() {
+    let python = match pyigtl_python() {
+        Ok(python) => python,
+        Err(why) => {
+            eprintln!("SKIPPED: pyigtl 0.3.4 cannot be installed here ({why})");
+            return;
+        }
+    };
+    let example =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/stage_three_axis.toml");
+    let (_bridge, address) = start(&["igtl", "--listen", "127.0.0.1:0", example.to_str().unwrap()]);
+    let (host, port) = address.rsplit_once(':').unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/igtl/pyigtl_stage.py");
+    let output = Command::new(&python)
+        .arg(&script)
+        .args([host, port])
+        .output()
+        .expect("python runs");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    println!("{stdout}");
+    assert!(
+        output.status.success(),
+        "pyigtl stage client failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert_eq!(stdout.matches("reached ").count(), 2, "{stdout}");
 }
 
 /// A test peer: a socket and a parser, with owned copies of what arrives.
@@ -368,6 +407,58 @@ fn hostile_messages_get_status_errors_and_leave_the_stage_untouched() {
     peer.status("StageState", "reached", Duration::from_secs(20));
     let reached = peer.pose();
     assert!((reached - 30.0).abs() <= 0.1, "pose {reached} mm");
+}
+
+/// A stage of two axes: x a `pneubench board` on TCP, y simulated in the bridge. A target
+/// moves both; the `reached` STATUS gives both errors within the band. An axis with no board
+/// and no `--connect` is explained.
+#[test]
+fn a_board_on_tcp_and_a_simulated_axis_make_one_stage() {
+    let (_board, board_address) = start(&["board", "--listen", "127.0.0.1:0"]);
+    let dir = std::env::temp_dir().join(format!("pneubench-igtl-mixed-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("mixed.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[igtl]\npose_rate_hz = 50\n[[axes]]\nname = \"x\"\nboard = \"tcp://{board_address}\"\n\
+             [[axes]]\nname = \"y\"\nboard = \"sim\"\n"
+        ),
+    )
+    .unwrap();
+    let (_bridge, address) = start(&["igtl", "--listen", "127.0.0.1:0", config.to_str().unwrap()]);
+    let mut peer = Peer::connect(&address);
+    peer.status("StageState", "idle", Duration::from_secs(5));
+    peer.send(&message(
+        1,
+        "Target",
+        &Message::Transform(Transform::translation([40.0, 30.0, 0.0])),
+    ));
+    let (code, text) = peer.status("Target", "", Duration::from_secs(5));
+    assert_eq!(code, status_code::OK, "{text}");
+    let (_, text) = peer.status("StageState", "reached", Duration::from_secs(20));
+    let errors: Vec<f64> = text
+        .split_once("errors (")
+        .and_then(|(_, rest)| rest.split_once(')'))
+        .map(|(list, _)| list.split(", ").map(|v| v.parse().unwrap()).collect())
+        .unwrap_or_else(|| panic!("{text}"));
+    assert_eq!(errors.len(), 2, "{text}");
+    assert!(errors.iter().all(|e| *e <= 0.1), "{text}");
+    assert!(peer.pose() > 39.9, "{text}");
+    drop(peer);
+
+    std::fs::write(&config, "[[axes]]\n[[axes]]\nboard = \"sim\"\n").unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(["igtl", "--listen", "127.0.0.1:0", config.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    let error = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        error.contains("axis 1 names no board") && error.contains("--connect"),
+        "{error}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
