@@ -63,6 +63,25 @@ pub fn serve<S: Stage>(
     let mut buf = vec![0u8; 64 * 1024];
     let mut stage_error: Option<String> = None;
     while !stop.load(Ordering::Relaxed) {
+        // The peer is read before a new connection is accepted: a peer that closed is seen
+        // gone first, so a client that reconnects right after closing is not told busy.
+        let mut idle = true;
+        if let Some(p) = peer.as_mut() {
+            let moves = bridge.moves();
+            match read_peer(p, bridge, &mut buf, limit, log) {
+                Ok(read) => idle = !read,
+                Err(why) => {
+                    log(&format!("peer {} dropped: {why}", p.address));
+                    peer = None;
+                }
+            }
+            if bridge.moves() != moves {
+                // A board's sample is that of its last period: the first poll after a start
+                // waits until every board has run a few periods since `strt`, or a sample from
+                // before it would read as a law that stopped.
+                next_pose = next_pose.max(Instant::now() + settle);
+            }
+        }
         match listener.accept() {
             Ok((stream, address)) => {
                 if peer.is_some() {
@@ -89,23 +108,6 @@ pub fn serve<S: Stage>(
             }
             Err(e) if e.kind() == io::ErrorKind::WouldBlock => {}
             Err(e) => log(&format!("accept: {e}")),
-        }
-        let mut idle = true;
-        if let Some(p) = peer.as_mut() {
-            let moves = bridge.moves();
-            match read_peer(p, bridge, &mut buf, limit, log) {
-                Ok(read) => idle = !read,
-                Err(why) => {
-                    log(&format!("peer {} dropped: {why}", p.address));
-                    peer = None;
-                }
-            }
-            if bridge.moves() != moves {
-                // A board's sample is that of its last period: the first poll after a start
-                // waits until every board has run a few periods since `strt`, or a sample from
-                // before it would read as a law that stopped.
-                next_pose = next_pose.max(Instant::now() + settle);
-            }
         }
         let now_instant = Instant::now();
         if now_instant >= next_pose {
