@@ -63,12 +63,26 @@ struct Registered {
 
 static NEXT_ID: AtomicU64 = AtomicU64::new(1);
 
+/// What a command does first when a signal arrives, before the sets still being written are
+/// removed (the view finishes its run in progress into a complete set here).
+static BEFORE_CLEANUP: std::sync::OnceLock<Box<dyn Fn() + Send + Sync>> =
+    std::sync::OnceLock::new();
+
+/// Sets what the signal handler does first, before it removes the sets not yet committed; a
+/// set the hook commits is kept. Only the first call counts.
+pub fn on_interrupt(hook: impl Fn() + Send + Sync + 'static) {
+    let _ = BEFORE_CLEANUP.set(Box::new(hook));
+}
+
 /// Installs the SIGINT/SIGTERM handler of the output-writing commands.
 pub fn install_signal_handler() -> anyhow::Result<()> {
     ctrlc::set_handler(on_signal).context("cannot install the SIGINT/SIGTERM handler")
 }
 
 fn on_signal() {
+    if let Some(hook) = BEFORE_CLEANUP.get() {
+        hook();
+    }
     CANCELLED.store(true, Ordering::SeqCst);
     let active = ACTIVE.lock().unwrap_or_else(|p| p.into_inner());
     let mut said = false;

@@ -60,6 +60,29 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The gains' origin as the header names it: the preset, and which of its gains the config
+/// overrides (`table_4_1 gains, lambda and k overridden`), or that none of the preset's gains
+/// is used.
+pub fn gains_label(c: &pneubench_sim::config::ControllerConfig) -> String {
+    let preset = name_of(&c.gains);
+    let overridden: Vec<&str> = [
+        ("lambda", c.lambda),
+        ("k", c.k),
+        ("boundary", c.boundary),
+        ("exponent", c.exponent),
+        ("zeta", c.zeta),
+    ]
+    .into_iter()
+    .filter_map(|(name, value)| value.map(|_| name))
+    .collect();
+    match overridden.as_slice() {
+        [] => format!("{preset} gains"),
+        [_, _, _, _, _] => format!("gains set in the config; every {preset} gain overridden"),
+        [one] => format!("{preset} gains, {one} overridden"),
+        [rest @ .., last] => format!("{preset} gains, {} and {last} overridden", rest.join(", ")),
+    }
+}
+
 fn show(value: Option<f64>, unit: &str, digits: usize) -> String {
     value.map_or_else(|| "none".to_string(), |v| format!("{v:.digits$} {unit}"))
 }
@@ -73,10 +96,10 @@ fn print_text(
 ) {
     let c = &config.controller;
     println!(
-        "{} {} ({} gains), {} mode at {} Hz, {} valve, {} s",
+        "{} {} ({}), {} mode at {} Hz, {} valve, {} s",
         name_of(&c.scheme),
         m.trajectory,
-        name_of(&c.gains),
+        gains_label(c),
         name_of(&config.run.control),
         config.run.control_rate_hz,
         name_of(&config.plant.valve),
@@ -132,4 +155,36 @@ fn print_text(
             ""
         }
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::gains_label;
+    use pneubench_sim::Config;
+
+    fn controller(toml: &str) -> pneubench_sim::config::ControllerConfig {
+        let config: Config = toml::from_str(toml).expect("a config");
+        config.controller
+    }
+
+    #[test]
+    fn the_header_says_which_gains_a_config_overrides() {
+        assert_eq!(gains_label(&controller("")), "table_4_1 gains");
+        assert_eq!(
+            gains_label(&controller("[controller]\nlambda = 24.8\n")),
+            "table_4_1 gains, lambda overridden"
+        );
+        assert_eq!(
+            gains_label(&controller(
+                "[controller]\ngains = \"table_5_13\"\nk = 46.0\nlambda = 24.8\nzeta = 3.0\n"
+            )),
+            "table_5_13 gains, lambda, k and zeta overridden"
+        );
+        assert_eq!(
+            gains_label(&controller(
+                "[controller]\nlambda = 1.0\nk = 2.0\nboundary = 0.01\nexponent = 0.5\nzeta = 1.0\n"
+            )),
+            "gains set in the config; every table_4_1 gain overridden"
+        );
+    }
 }

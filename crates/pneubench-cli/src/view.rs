@@ -2,13 +2,18 @@
 //! CONFIG.toml] [--out DIR]`, or `pneubench view --open DIR_OR_TRACE`: the bench in a browser.
 
 use crate::board::FramingArg;
+use crate::output::Transaction;
 use anyhow::Context;
 use pneubench_host::Client;
 use pneubench_sim::Config;
 use std::io::Write;
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Duration;
+
+/// How long an interrupted view waits for its run in progress to be stopped and written.
+const SHUTDOWN_WAIT: Duration = Duration::from_secs(10);
 
 /// Arguments of `view`.
 #[derive(Debug, clap::Args)]
@@ -28,7 +33,9 @@ pub struct Args {
     /// Base experiment for the page's controls: scheme, gains, estimator, rate, metrics.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Where each run's trace.csv and metrics.json go (DIR/run-NNN/).
+    /// Where each run's trace.csv, metrics.json and manifest.json go (DIR/run-NNN/, the
+    /// first number not yet there; each run is one output set, written as `host run` writes
+    /// its --out).
     #[arg(long, default_value = "view-runs")]
     out: PathBuf,
     /// Frame format.
@@ -66,7 +73,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let mut client = Client::new(link, args.framing.framing());
         client.timeout = timeout;
         client.ping().with_context(|| format!("pinging {url}"))?;
-        pneubench_view::live(client, base, url, args.out.clone(), token.clone())
+        let writer = Box::new(Runs::new(&args.out));
+        let state = pneubench_view::live(client, base, url, writer, token.clone());
+        interrupt_finishes_the_run(Arc::clone(&state))?;
+        state
     };
     pneubench_view::serve_blocking(&address.to_string(), state, |bound| {
         let mut out = std::io::stdout();
@@ -76,4 +86,59 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let _ = out.flush();
     })
     .with_context(|| format!("serving on {address}"))
+}
+
+/// On SIGINT/SIGTERM: the run in progress is stopped on the board and written as a complete
+/// set (or, if that cannot be done in time, its partial files are removed), the terminal is
+/// told which, and the process exits with status 130.
+fn interrupt_finishes_the_run(state: Arc<pneubench_view::AppState>) -> anyhow::Result<()> {
+    crate::output::on_interrupt(move || {
+        let what = pneubench_view::shut_down(&state, SHUTDOWN_WAIT);
+        eprintln!("view interrupted: {what}");
+    });
+    crate::output::install_signal_handler()
+}
+
+/// The view's runs: `DIR/run-NNN/`, each one output transaction.
+struct Runs {
+    out: PathBuf,
+    next: u32,
+}
+
+impl Runs {
+    fn new(out: &Path) -> Self {
+        Self {
+            out: out.to_path_buf(),
+            next: 1,
+        }
+    }
+
+    /// The next `run-NNN` not yet in `out` (a run of an earlier view is never replaced).
+    fn next_name(&mut self) -> String {
+        loop {
+            let name = format!("run-{:03}", self.next);
+            self.next += 1;
+            let taken = std::fs::symlink_metadata(self.out.join(&name)).is_ok()
+                || std::fs::symlink_metadata(self.out.join(format!(".{name}.lock"))).is_ok();
+            if !taken {
+                return name;
+            }
+        }
+    }
+}
+
+impl pneubench_view::RunWriter for Runs {
+    fn write_run(&mut self, files: &[(&str, Vec<u8>)]) -> Result<PathBuf, String> {
+        let name = self.next_name();
+        let target = self.out.join(name);
+        let write = || -> anyhow::Result<()> {
+            let transaction = Transaction::dir(&target)?;
+            for (name, bytes) in files {
+                transaction.write(name, bytes)?;
+            }
+            transaction.commit()
+        };
+        write().map_err(|e| format!("{e:#}"))?;
+        Ok(target)
+    }
 }

@@ -8,8 +8,10 @@
 //! duplicated, the board's lateness).
 //!
 //! One thread owns the client (the [`worker`]): it receives every sample at full rate and
-//! writes each run's `trace.csv` and `metrics.json` when it ends, as `pneubench host run`
-//! does, and sends the page a display-decimated batch every 25 ms through a broadcast channel
+//! hands each run's `trace.csv` and `metrics.json`, when it ends, to a [`RunWriter`] (the
+//! CLI's writes each run as one output transaction with its `manifest.json`, as `pneubench
+//! host run` does; [`shut_down`] ends a run in progress into a complete set when the process
+//! is interrupted), and sends the page a display-decimated batch every 25 ms through a broadcast channel
 //! that never blocks it: a browser that cannot keep up misses batches (counted in
 //! `view_dropped_batches`). Any number of browsers watch at once.
 //!
@@ -28,14 +30,16 @@ pub mod worker;
 pub use review::Review;
 pub use server::{AppState, patched, router};
 pub use snapshot::{Gains, Lateness, LivePoint, Snapshot};
+pub use worker::RunWriter;
 
 use pneubench_host::Client;
 use pneubench_link::Link;
 use pneubench_sim::Config;
-use std::path::PathBuf;
 use std::sync::atomic::AtomicU64;
+use std::sync::mpsc::TrySendError;
 use std::sync::{Arc, Mutex};
-use tokio::sync::broadcast;
+use std::time::{Duration, Instant};
+use tokio::sync::{broadcast, oneshot};
 
 /// Batches a stream client may fall behind before it misses some.
 pub const CLIENT_QUEUE: usize = 64;
@@ -49,13 +53,13 @@ pub fn new_token() -> Result<String, getrandom::Error> {
     Ok(bytes.iter().map(|b| format!("{b:02x}")).collect())
 }
 
-/// Starts the board thread over `client` and returns the server's state. Traces go to
-/// `out/run-NNN/`.
+/// Starts the board thread over `client` and returns the server's state. Each run, when it
+/// ends, goes to `writer`.
 pub fn live<L: Link + Send + 'static>(
     client: Client<L>,
     base: Config,
     connect: &str,
-    out: PathBuf,
+    writer: Box<dyn RunWriter>,
     token: String,
 ) -> Arc<AppState> {
     let snapshot = Arc::new(Mutex::new(Snapshot {
@@ -67,7 +71,7 @@ pub fn live<L: Link + Send + 'static>(
     }));
     let (batches, _) = broadcast::channel(CLIENT_QUEUE);
     let (jobs, receiver) = std::sync::mpsc::sync_channel(CONTROL_QUEUE);
-    let worker = worker::Worker::new(client, Arc::clone(&snapshot), batches.clone(), out);
+    let worker = worker::Worker::new(client, Arc::clone(&snapshot), batches.clone(), writer);
     std::thread::Builder::new()
         .name("pneubench-view-board".into())
         .spawn(move || worker.run(receiver))
@@ -83,6 +87,47 @@ pub fn live<L: Link + Send + 'static>(
         refused: AtomicU64::new(0),
         review: None,
     })
+}
+
+/// For a process that is ending (SIGINT, SIGTERM): asks the board thread to stop the run in
+/// progress and write what it received as a complete set, waits for it up to `timeout`, and
+/// says what was done. The board thread serves no control after it. Blocking: call it from a
+/// signal handler's thread, not from the server's runtime.
+pub fn shut_down(state: &AppState, timeout: Duration) -> String {
+    let Some(jobs) = &state.jobs else {
+        return "no board, no run".into();
+    };
+    let deadline = Instant::now() + timeout;
+    let (reply, mut answer) = oneshot::channel();
+    let mut job = worker::Job {
+        command: worker::Command::Shutdown,
+        reply,
+    };
+    loop {
+        match jobs.try_send(job) {
+            Ok(()) => break,
+            Err(TrySendError::Disconnected(_)) => return "the board thread had ended".into(),
+            Err(TrySendError::Full(back)) if Instant::now() < deadline => {
+                job = back;
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            Err(TrySendError::Full(_)) => return "the board thread did not answer".into(),
+        }
+    }
+    loop {
+        match answer.try_recv() {
+            Ok(Ok(what) | Err(what)) => return what,
+            Err(oneshot::error::TryRecvError::Closed) => {
+                return "the board thread ended without an answer".into();
+            }
+            Err(oneshot::error::TryRecvError::Empty) if Instant::now() < deadline => {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            Err(oneshot::error::TryRecvError::Empty) => {
+                return "the board thread did not answer in time".into();
+            }
+        }
+    }
 }
 
 /// The server's state for reviewing finished runs (no board, no controls).

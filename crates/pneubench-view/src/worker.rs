@@ -41,6 +41,18 @@ pub enum Command {
     Gains(SlidingModeGains),
     /// Engage (`true`) or release the rod lock.
     Lock(bool),
+    /// The process is ending (a signal): stop the run in progress, if any, write it as a
+    /// complete set, answer what was done, and serve nothing more.
+    Shutdown,
+}
+
+/// Where the view's runs go: each run is handed over whole, once, to become one complete
+/// output set (the CLI writes it through its output transaction, with a `manifest.json`).
+pub trait RunWriter: Send + 'static {
+    /// Writes one run's files (`trace.csv`, `metrics.json`: a name and its bytes) as one
+    /// set; returns the set's directory, or why it could not be written (then nothing of it
+    /// may be left behind).
+    fn write_run(&mut self, files: &[(&str, Vec<u8>)]) -> Result<PathBuf, String>;
 }
 
 /// A control and where its answer goes.
@@ -75,25 +87,23 @@ pub struct Worker<L: Link> {
     client: Client<L>,
     snapshot: Arc<Mutex<Snapshot>>,
     batches: broadcast::Sender<Arc<str>>,
-    out: PathBuf,
-    runs_written: u32,
+    writer: Box<dyn RunWriter>,
     active: Option<Active>,
 }
 
 impl<L: Link> Worker<L> {
-    /// A worker over `client`; traces go under `out`.
+    /// A worker over `client`; each run goes to `writer` when it ends.
     pub fn new(
         client: Client<L>,
         snapshot: Arc<Mutex<Snapshot>>,
         batches: broadcast::Sender<Arc<str>>,
-        out: PathBuf,
+        writer: Box<dyn RunWriter>,
     ) -> Self {
         Self {
             client,
             snapshot,
             batches,
-            out,
-            runs_written: 0,
+            writer,
             active: None,
         }
     }
@@ -118,6 +128,10 @@ impl<L: Link> Worker<L> {
                 }
             };
             if let Some(job) = job {
+                if matches!(job.command, Command::Shutdown) {
+                    let _ = job.reply.send(Ok(self.shut_down()));
+                    return;
+                }
                 let answer = self.handle(job.command);
                 if let Err(why) = &answer {
                     self.snapshot.lock().expect("snapshot").last_error = Some(why.clone());
@@ -138,9 +152,23 @@ impl<L: Link> Worker<L> {
         }
     }
 
+    /// Ends the run in progress for a process that is ending: the board stopped (the valves
+    /// vent), every sample received so far written as a complete set.
+    fn shut_down(&mut self) -> String {
+        if self.active.is_none() {
+            return "no run was in progress".into();
+        }
+        let stopped = match self.client.stop(AXIS) {
+            Ok(()) => "the board stopped",
+            Err(_) => "the board did not answer `stop`",
+        };
+        self.finish(&format!("the run in progress was interrupted ({stopped})"))
+    }
+
     fn handle(&mut self, command: Command) -> Result<String, String> {
         let text = |e: HostError| e.to_string();
         match command {
+            Command::Shutdown => Ok(self.shut_down()),
             Command::Start(experiment) => {
                 if self.active.is_some() {
                     return Err("a run is in progress; stop it first".into());
@@ -371,9 +399,15 @@ impl<L: Link> Worker<L> {
             run.experiment.initial_position_m,
             &run.experiment.metrics,
         );
-        self.runs_written += 1;
-        let dir = self.out.join(format!("run-{:03}", self.runs_written));
-        let written = write_run(&dir, &trace, &metrics);
+        let written = serde_json::to_string_pretty(&metrics)
+            .map_err(|e| e.to_string())
+            .and_then(|json| {
+                let files = [
+                    ("trace.csv", trace.to_csv_bytes()),
+                    ("metrics.json", (json + "\n").into_bytes()),
+                ];
+                self.writer.write_run(&files)
+            });
         let mut snap = self.snapshot.lock().expect("snapshot");
         snap.update_counts(
             run.samples.len() as u64,
@@ -384,13 +418,17 @@ impl<L: Link> Worker<L> {
         );
         snap.running = false;
         snap.ended = Some(what.to_string());
+        let received = run.samples.len();
         match written {
-            Ok(()) => {
+            Ok(dir) => {
                 snap.trace = Some(dir.join("trace.csv").display().to_string());
-                format!("{what}; wrote {}", dir.join("trace.csv").display())
+                format!(
+                    "{what}; wrote {} ({received} samples)",
+                    dir.join("trace.csv").display()
+                )
             }
             Err(e) => {
-                let why = format!("{what}; cannot write {}: {e}", dir.display());
+                let why = format!("{what}; its {received} samples were not written: {e}");
                 snap.last_error = Some(why.clone());
                 why
             }
@@ -406,17 +444,6 @@ fn lost(run: &Active) -> u64 {
         .or(run.newest)
         .map_or(0, |t| u64::from(t) + 1);
     last.saturating_sub(run.samples.len() as u64)
-}
-
-fn write_run(
-    dir: &std::path::Path,
-    trace: &Trace,
-    metrics: &pneubench_sim::Metrics,
-) -> std::io::Result<()> {
-    std::fs::create_dir_all(dir)?;
-    std::fs::write(dir.join("trace.csv"), trace.to_csv_bytes())?;
-    let json = serde_json::to_string_pretty(metrics).map_err(std::io::Error::other)? + "\n";
-    std::fs::write(dir.join("metrics.json"), json)
 }
 
 /// One trace row of a sample, as `pneubench host run` logs it.
