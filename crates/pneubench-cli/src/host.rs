@@ -1,5 +1,5 @@
-//! `pneubench host --connect URL (run CONFIG.toml --out DIR [--format json] | ping | status |
-//! clear | stop | abort | reset)`.
+//! `pneubench host --connect URL (run CONFIG.toml --out DIR [--format json] [--view [--listen
+//! ADDR]] | ping | status | clear | stop | abort | reset)`.
 
 use crate::board::FramingArg;
 use crate::output::{Format, Transaction};
@@ -56,6 +56,16 @@ enum Action {
         /// Asynchronous streaming: one sample every N ticks.
         #[arg(long, default_value_t = 1)]
         decimation: u16,
+        /// Serve a live, read-only view of the run in a browser (the page of `pneubench
+        /// view`); its address goes to stderr. The run's output is the same without it.
+        #[arg(long)]
+        view: bool,
+        /// The view's address (port 0 picks a free one).
+        #[arg(long, default_value = "127.0.0.1:8350", requires = "view")]
+        listen: String,
+        /// Allow a view address other than loopback.
+        #[arg(long, requires = "view")]
+        allow_remote: bool,
     },
     /// Ping the board and list its namespaces.
     Ping,
@@ -147,10 +157,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             format,
             stream,
             decimation,
+            view,
+            listen,
+            allow_remote,
         } => {
             anyhow::ensure!(decimation > 0, "--decimation must be at least 1");
             // --out is checked and locked before the run, so a bad one loses no run's data.
             let transaction = Transaction::dir(&out)?;
+            let mut feed = if view {
+                Some(start_view(&listen, allow_remote, url)?)
+            } else {
+                None
+            };
             let streaming = match stream {
                 StreamArg::Async => Streaming::Asynchronous { decimation },
                 StreamArg::Sync => Streaming::Synchronous,
@@ -160,18 +178,76 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 model,
                 ..RunOptions::new(streaming)
             };
-            let result = pneubench_host::run_with(&mut client, &experiment, &options)
-                .with_context(|| format!("running {} on {url}", config.display()))?;
+            let result = match feed.as_mut() {
+                Some(feed) => {
+                    pneubench_host::run_observed(&mut client, &experiment, &options, feed)
+                }
+                None => pneubench_host::run_with(&mut client, &experiment, &options),
+            };
+            let result = match result {
+                Ok(result) => result,
+                Err(e) => {
+                    if let Some(feed) = feed.as_mut() {
+                        feed.end(&format!("the run failed: {e}"), None, None);
+                    }
+                    return Err(e)
+                        .with_context(|| format!("running {} on {url}", config.display()));
+                }
+            };
             transaction.write("trace.csv", &result.trace.to_csv_bytes())?;
             transaction.write(
                 "metrics.json",
                 (serde_json::to_string_pretty(&result.metrics)? + "\n").as_bytes(),
             )?;
             transaction.commit()?;
+            if let Some(feed) = feed.as_mut() {
+                let what = match result.fault {
+                    Some(f) => format!("ended by fault {}", Described(f.code)),
+                    None => "the run reached its duration".into(),
+                };
+                let board = client.status(AXIS).ok();
+                let trace = out.join("trace.csv").display().to_string();
+                feed.end(&what, Some(trace), board.as_ref());
+            }
             report(&result, format, url, &out)?;
         }
     }
     Ok(())
+}
+
+/// Serves a read-only view of the run on `listen` from a thread of its own; says its address
+/// on stderr (stdout is the run's report) once it is bound.
+fn start_view(listen: &str, allow_remote: bool, url: &str) -> anyhow::Result<pneubench_view::Feed> {
+    let address: std::net::SocketAddr = listen
+        .parse()
+        .with_context(|| format!("--listen {listen}: not an IP address and port"))?;
+    anyhow::ensure!(
+        address.ip().is_loopback() || allow_remote,
+        "--listen {address} is not a loopback address; add --allow-remote to serve other machines"
+    );
+    let token = pneubench_view::new_token().context("cannot read the OS's randomness")?;
+    let (state, feed) = pneubench_view::watching(url, token);
+    let (bound, at) = std::sync::mpsc::channel();
+    std::thread::Builder::new()
+        .name("pneubench-host-view".into())
+        .spawn(move || {
+            let told = bound.clone();
+            let served = pneubench_view::serve_blocking(&address.to_string(), state, move |a| {
+                let _ = told.send(Ok(a));
+            });
+            if let Err(e) = served {
+                let _ = bound.send(Err(e));
+            }
+        })
+        .context("cannot start the view's thread")?;
+    match at.recv() {
+        Ok(Ok(bound)) => {
+            eprintln!("view of the run on http://{bound}/ (read-only)");
+            Ok(feed)
+        }
+        Ok(Err(e)) => Err(e).with_context(|| format!("serving the view on {address}")),
+        Err(_) => anyhow::bail!("the view on {address} did not start"),
+    }
 }
 
 /// The experiment of CONFIG, and where the law's model comes from. Warns about what the board

@@ -23,8 +23,8 @@ mod run;
 
 pub use client::{Client, DEFAULT_ASYNC_CAPACITY};
 pub use run::{
-    FaultEvent, HostRun, ModelSource, RunOptions, Streaming, run, run_with, trace_row,
-    wire_trajectory,
+    FaultEvent, HostRun, ModelSource, Observer, Progress, RunOptions, Streaming, run, run_observed,
+    run_with, trace_row, wire_trajectory,
 };
 
 use pneubench_protocol::WireError;

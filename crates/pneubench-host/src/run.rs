@@ -58,6 +58,33 @@ impl RunOptions {
     }
 }
 
+/// A run's counters so far, as [`Observer::sample`] sees them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Progress {
+    /// Samples received and kept.
+    pub received: u64,
+    /// Samples expected up to the newest received but not (yet) received.
+    pub lost: u64,
+    /// Samples received twice.
+    pub duplicated: u64,
+    /// Samples that arrived after a later one.
+    pub reordered: u64,
+}
+
+/// Watches a run while it streams (`pneubench host run --view`, the Python client's chunks).
+/// Called on the run's own thread, between two samples: an observer must be quick and must
+/// not block (hand the data on, don't wait for anyone). It sees the data; it cannot change the
+/// run, so a run's trace and metrics are the same with or without one.
+pub trait Observer {
+    /// The board is configured and started: the experiment and the control period it runs.
+    fn started(&mut self, _experiment: &Resolved, _period_s: f64) {}
+    /// One sample kept, in arrival order, with its trace row and the counters so far.
+    fn sample(&mut self, _sample: &WireSample, _row: &TraceRow, _progress: &Progress) {}
+}
+
+/// Watches nothing.
+impl Observer for () {}
+
 /// A fault that ended a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FaultEvent {
@@ -173,6 +200,16 @@ pub fn run_with<L: Link>(
     experiment: &Resolved,
     options: &RunOptions,
 ) -> Result<HostRun, HostError> {
+    run_observed(client, experiment, options, &mut ())
+}
+
+/// [`run_with`], telling `observer` each sample as it is kept.
+pub fn run_observed<L: Link>(
+    client: &mut Client<L>,
+    experiment: &Resolved,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<HostRun, HostError> {
     let info = check_board(client)?;
     let counts_per_m = info.counts_per_m().unwrap_or(1e6);
     if options.reset {
@@ -203,8 +240,25 @@ pub fn run_with<L: Link>(
     client.set_stream(mode, decimation)?;
     client.clear_async();
     let dropped_before = client.dropped_async();
+    let rig = RigParameters {
+        max_pressure_pa: f64::from(info.max_pressure_pa),
+        ..RigParameters::THESIS
+    };
+    let chain = SignalChain::new(&rig);
+    let core_trajectory = trajectory.as_core();
     client.start(AXIS)?;
-    let received = receive(client, options.streaming, experiment.periods, decimation)?;
+    observer.started(experiment, period_s);
+    let mut watch = |sample: &WireSample, progress: &Progress| {
+        let row = trace_row(sample, period_s, counts_per_m, &chain, &core_trajectory);
+        observer.sample(sample, &row, progress);
+    };
+    let received = receive(
+        client,
+        options.streaming,
+        experiment.periods,
+        decimation,
+        &mut watch,
+    )?;
     client.stop(AXIS)?;
     client.set_stream(StreamMode::Off, 1)?;
     let Received {
@@ -219,12 +273,6 @@ pub fn run_with<L: Link>(
     let last = fault.map_or(experiment.periods, |f| u64::from(f.tick));
     let expected = (0..=last).step_by(usize::from(decimation)).count() as u64;
     let lost = expected.saturating_sub(samples.len() as u64);
-    let rig = RigParameters {
-        max_pressure_pa: f64::from(info.max_pressure_pa),
-        ..RigParameters::THESIS
-    };
-    let chain = SignalChain::new(&rig);
-    let core_trajectory = trajectory.as_core();
     let rows = samples
         .iter()
         .map(|s| trace_row(s, period_s, counts_per_m, &chain, &core_trajectory))
@@ -262,6 +310,7 @@ fn receive<L: Link>(
     streaming: Streaming,
     last_tick: u64,
     decimation: u16,
+    watch: &mut dyn FnMut(&WireSample, &Progress),
 ) -> Result<Received, HostError> {
     let mut samples: Vec<WireSample> = Vec::with_capacity(last_tick as usize + 1);
     let mut newest: Option<u32> = None;
@@ -299,6 +348,17 @@ fn receive<L: Link>(
             newest = Some(tick);
         }
         samples.push(sample);
+        let received = samples.len() as u64;
+        let expected = u64::from(newest.unwrap_or(tick)) / u64::from(decimation.max(1)) + 1;
+        watch(
+            &sample,
+            &Progress {
+                received,
+                lost: expected.saturating_sub(received),
+                duplicated,
+                reordered,
+            },
+        );
         if sample.is_faulted() {
             // The board is in its safe state: the run ends here, the fault in the trace.
             fault = Some(FaultEvent {

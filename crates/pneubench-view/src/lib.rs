@@ -25,11 +25,13 @@
 mod review;
 mod server;
 mod snapshot;
+mod watch;
 pub mod worker;
 
 pub use review::Review;
 pub use server::{AppState, patched, router};
 pub use snapshot::{Gains, Lateness, LivePoint, Snapshot};
+pub use watch::{Feed, watching};
 pub use worker::RunWriter;
 
 use pneubench_host::Client;

@@ -286,7 +286,7 @@ async fn submit(state: &AppState, command: Command) -> Response {
         return bad(
             state,
             StatusCode::NOT_FOUND,
-            "review mode has no board".into(),
+            "this view has no controls (a review, or a watched `host run`)".into(),
         );
     };
     let (reply, answer) = oneshot::channel();

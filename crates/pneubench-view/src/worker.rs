@@ -9,7 +9,7 @@ use pneubench_core::{RigParameters, SignalChain, SlidingModeGains};
 use pneubench_host::{Client, FaultEvent, HostError, wire_trajectory};
 use pneubench_link::Link;
 use pneubench_protocol::fault::Described;
-use pneubench_protocol::{AxisState, StreamMode, WireSample, WireTrajectory};
+use pneubench_protocol::{AxisState, BoardStatus, StreamMode, WireSample, WireTrajectory};
 use pneubench_sim::{Experiment, OwnedTrajectory, Trace, TraceRow};
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError};
@@ -353,28 +353,7 @@ impl<L: Link> Worker<L> {
 
     fn poll_status(&mut self) {
         match self.client.status(AXIS) {
-            Ok(s) => {
-                let mut snap = self.snapshot.lock().expect("snapshot");
-                snap.board_state = match s.state {
-                    AxisState::Idle => "idle",
-                    AxisState::Running => "running",
-                    AxisState::Fault => "fault",
-                }
-                .into();
-                snap.board_tick = s.tick;
-                snap.fault_code = s.fault as u8;
-                snap.fault = match s.fault {
-                    FaultCode::None => "no fault".into(),
-                    code => Described(code).to_string(),
-                };
-                snap.lateness = Lateness {
-                    p50_us: s.lateness_p50_us,
-                    p99_us: s.lateness_p99_us,
-                    max_us: s.lateness_max_us,
-                    overruns: s.overruns,
-                };
-                snap.link_ok = true;
-            }
+            Ok(s) => show_status(&mut self.snapshot.lock().expect("snapshot"), &s),
             Err(e) => {
                 let mut snap = self.snapshot.lock().expect("snapshot");
                 snap.link_ok = false;
@@ -434,6 +413,29 @@ impl<L: Link> Worker<L> {
             }
         }
     }
+}
+
+/// The board's `stat` answer into the page's status.
+pub(crate) fn show_status(snap: &mut Snapshot, s: &BoardStatus) {
+    snap.board_state = match s.state {
+        AxisState::Idle => "idle",
+        AxisState::Running => "running",
+        AxisState::Fault => "fault",
+    }
+    .into();
+    snap.board_tick = s.tick;
+    snap.fault_code = s.fault as u8;
+    snap.fault = match s.fault {
+        FaultCode::None => "no fault".into(),
+        code => Described(code).to_string(),
+    };
+    snap.lateness = Lateness {
+        p50_us: s.lateness_p50_us,
+        p99_us: s.lateness_p99_us,
+        max_us: s.lateness_max_us,
+        overruns: s.overruns,
+    };
+    snap.link_ok = true;
 }
 
 /// Samples expected up to the newest (or the fault) but not received.
