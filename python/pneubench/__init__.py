@@ -27,15 +27,20 @@ from . import _native
 from ._native import ConfigError, InternalError, RunError
 
 __all__ = [
+    "Board",
     "ConfigError",
+    "HostRun",
     "InternalError",
     "Run",
     "Runs",
     "RunError",
+    "Tuned",
     "campaign",
+    "connect",
     "identify_fit",
     "simulate",
     "simulate_many",
+    "tune",
 ]
 
 ConfigLike = Union[Dict[str, Any], str, "os.PathLike[str]", List[Union[str, "os.PathLike[str]"]]]
@@ -150,3 +155,164 @@ def identify_fit(dir: Union[str, "os.PathLike[str]"]) -> Dict[str, Any]:
     """Fits the logs of a directory written by ``pneubench identify run`` and returns the
     estimates as ``pneubench identify fit DIR --format json`` prints them."""
     return _native.identify_fit(os.fspath(dir))
+
+
+class Tuned:
+    """The result of :func:`tune`: ``gains`` (the tuned gains as ``[controller]`` keys),
+    ``result`` (the whole search as ``pneubench tune --format json`` prints it: scheme, tuned
+    and baseline gains, their cases with metrics and costs, evaluations, faulted_candidates),
+    ``controller_toml`` (what the CLI writes to GAINS.toml) and ``table`` (the CLI's table
+    against Table 4.1)."""
+
+    __slots__ = ("result", "controller_toml", "table")
+
+    def __init__(self, result, controller_toml, table):
+        self.result: Dict[str, Any] = result
+        self.controller_toml: str = controller_toml
+        self.table: str = table
+
+    @property
+    def gains(self) -> Dict[str, float]:
+        """The tuned gains, as ``[controller]`` keys."""
+        return dict(self.result["tuned"])
+
+    @property
+    def scheme(self) -> str:
+        return self.result["scheme"]
+
+    def __repr__(self) -> str:
+        gains = ", ".join(f"{k}={v:.4g}" for k, v in self.gains.items())
+        return f"<pneubench.Tuned {self.scheme}: {gains}>"
+
+
+def tune(
+    config: Union[Dict[str, Any], str, "os.PathLike[str]"],
+    scheme: str,
+    cases: Union[str, "os.PathLike[str]", None] = None,
+    particles: int = 24,
+    iterations: int = 25,
+    seed: int = 1,
+    out: Union[str, "os.PathLike[str]", None] = None,
+) -> Tuned:
+    """Tunes ``scheme``'s gains (``"smc1"``, ``"smc2"``, ``"smc3"``) on the rig of ``config``
+    (a dict, a TOML string or a path) over ``cases`` (a campaign file or a built-in's name;
+    default ``tune_chapter_5``), as ``pneubench tune CONFIG --scheme S`` does: the same seeded
+    particle swarm and the same result. With ``out``, also writes the ``[controller]`` section
+    there (through a temporary file and a rename). Ctrl-C stops it (``KeyboardInterrupt``)."""
+    result, controller_toml, table = _native.tune(
+        config, scheme, None if cases is None else os.fspath(cases), particles, iterations, seed
+    )
+    tuned = Tuned(result, controller_toml, table)
+    if out is not None:
+        path = os.fspath(out)
+        temporary = f"{path}.partial"
+        with open(temporary, "w", encoding="utf-8") as f:
+            f.write(controller_toml)
+        os.replace(temporary, path)
+    return tuned
+
+
+class HostRun:
+    """A run on a board, as ``pneubench host run`` writes it: ``trace`` (the columns of
+    trace.csv as numpy arrays, sorted by tick), ``metrics`` (metrics.json as a dict), and the
+    counts ``lost``, ``duplicated``, ``reordered``, ``dropped``, the ``fault`` that ended it (its
+    name, or ``None``) with ``fault_time_s``, the board's ``period_s`` and the law's ``model``."""
+
+    def __init__(self, trace, metrics, counts):
+        self.trace: Dict[str, Any] = trace
+        self.metrics: Dict[str, Any] = metrics
+        self.lost: int = counts["lost"]
+        self.duplicated: int = counts["duplicated"]
+        self.reordered: int = counts["reordered"]
+        self.dropped: int = counts["dropped"]
+        self.fault: Optional[str] = counts["fault"]
+        self.fault_time_s: Optional[float] = counts["fault_time_s"]
+        self.period_s: float = counts["period_s"]
+        self.model: Dict[str, float] = counts["model"]
+
+    def to_pandas(self):
+        """The trace as a ``pandas.DataFrame`` (needs pandas)."""
+        import pandas
+
+        return pandas.DataFrame(self.trace)
+
+    def __repr__(self) -> str:
+        rows = len(self.trace.get("t_s", ()))
+        return f"<pneubench.HostRun {rows} rows, {self.lost} lost, fault={self.fault}>"
+
+
+class Board:
+    """A board (emulated by ``pneubench board``, or real) driven through the CLI's host
+    client; made by :func:`connect`. ``run(config)`` runs an experiment as ``pneubench host
+    run`` does; ``stream(config)`` yields its trace in chunks (dicts of numpy arrays, the
+    columns of trace.csv) while the board streams, and leaves the finished run in
+    ``last_run``. ``status()``, ``clear()``, ``stop()``, ``abort()``, ``reset()`` and ``ping()``
+    are those of ``pneubench host``."""
+
+    def __init__(self, native):
+        self._native = native
+        self.last_run: Optional[HostRun] = None
+
+    @property
+    def url(self) -> str:
+        return self._native.url
+
+    def ping(self) -> List[str]:
+        """Pings the board; returns its namespaces."""
+        return self._native.ping()
+
+    def status(self) -> Dict[str, Any]:
+        """The board's state, latched fault (``fault`` by name, ``fault_text`` in words) and
+        loop timing (lateness p50/p99/max in us, overruns)."""
+        return self._native.status()
+
+    def clear(self) -> Optional[str]:
+        """Clears a latched fault; returns its name (``None`` if none was latched)."""
+        return self._native.clear()
+
+    def stop(self) -> None:
+        """Stops a run; the valves vent."""
+        self._native.stop()
+
+    def abort(self) -> None:
+        """Aborts: valves vented, rod lock engaged, fault ``aborted`` latched."""
+        self._native.abort()
+
+    def reset(self) -> None:
+        """Resets the axis: the rig back to its initial state (refused while a fault is latched)."""
+        self._native.reset()
+
+    def stream(
+        self, config: ConfigLike, chunk_rows: int = 1000, decimation: int = 1, sync: bool = False
+    ):
+        """Runs ``config`` (as :func:`simulate` takes it; its ``[plant]`` is not the board's rig)
+        and yields the trace as it streams, in chunks of at most ``chunk_rows`` rows (dicts of
+        numpy arrays). When the generator ends, ``last_run`` holds the finished
+        :class:`HostRun`. Ctrl-C stops the waiting (``KeyboardInterrupt``); the board then
+        finishes its run, and the next call waits for it."""
+        self.last_run = None
+        self._native.start(config, decimation, sync)
+        while True:
+            chunk, running = self._native.next_rows(chunk_rows, 0.1)
+            if chunk is not None:
+                yield chunk
+            elif not running:
+                break
+        self.last_run = HostRun(*self._native.finish())
+
+    def run(self, config: ConfigLike, decimation: int = 1, sync: bool = False) -> HostRun:
+        """Runs ``config`` on the board as ``pneubench host run`` does and returns the run
+        (the same trace and metrics as the CLI writes)."""
+        for _ in self.stream(config, chunk_rows=1 << 20, decimation=decimation, sync=sync):
+            pass
+        assert self.last_run is not None
+        return self.last_run
+
+    def __repr__(self) -> str:
+        return f"<pneubench.Board {self.url}>"
+
+
+def connect(url: str, timeout_ms: int = 500, legacy_framing: bool = False) -> Board:
+    """Connects to a board (``tcp://HOST:PORT`` or ``serial:///dev/ttyX?baud=N``) and pings it.
+    Raises :class:`RunError` if it does not answer."""
+    return Board(_native.connect(url, timeout_ms, legacy_framing))

@@ -1,7 +1,7 @@
 """Type stubs of the pneubench package (see its docstrings)."""
 
 import os
-from typing import Any, Dict, Iterable, List, Optional, Union
+from typing import Any, Dict, Iterable, Iterator, List, Optional, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -44,3 +44,55 @@ def campaign(
     name_or_path: PathLike, out: Optional[PathLike] = None, threads: Optional[int] = None
 ) -> Dict[str, Union[npt.NDArray[np.float64], npt.NDArray[np.bool_], List[str]]]: ...
 def identify_fit(dir: PathLike) -> Dict[str, Any]: ...
+
+class Tuned:
+    result: Dict[str, Any]
+    """The search as `pneubench tune --format json` prints it."""
+    controller_toml: str
+    """The `[controller]` section the CLI writes to GAINS.toml."""
+    table: str
+    """The CLI's table against Table 4.1."""
+    @property
+    def gains(self) -> Dict[str, float]: ...
+    @property
+    def scheme(self) -> str: ...
+
+def tune(
+    config: Union[Dict[str, Any], str, "os.PathLike[str]"],
+    scheme: str,
+    cases: Optional[PathLike] = None,
+    particles: int = 24,
+    iterations: int = 25,
+    seed: int = 1,
+    out: Optional[PathLike] = None,
+) -> Tuned: ...
+
+class HostRun:
+    trace: Dict[str, npt.NDArray[Any]]
+    metrics: Dict[str, Any]
+    lost: int
+    duplicated: int
+    reordered: int
+    dropped: int
+    fault: Optional[str]
+    fault_time_s: Optional[float]
+    period_s: float
+    model: Dict[str, float]
+    def to_pandas(self) -> Any: ...
+
+class Board:
+    last_run: Optional[HostRun]
+    @property
+    def url(self) -> str: ...
+    def ping(self) -> List[str]: ...
+    def status(self) -> Dict[str, Any]: ...
+    def clear(self) -> Optional[str]: ...
+    def stop(self) -> None: ...
+    def abort(self) -> None: ...
+    def reset(self) -> None: ...
+    def stream(
+        self, config: ConfigLike, chunk_rows: int = 1000, decimation: int = 1, sync: bool = False
+    ) -> Iterator[Dict[str, npt.NDArray[Any]]]: ...
+    def run(self, config: ConfigLike, decimation: int = 1, sync: bool = False) -> HostRun: ...
+
+def connect(url: str, timeout_ms: int = 500, legacy_framing: bool = False) -> Board: ...

@@ -73,7 +73,7 @@ fn from_paths(paths: Vec<PathBuf>) -> PyResult<Loaded> {
 
 /// A dict as a TOML table: str keys; bool, int, float, str, list and dict values; `None`
 /// leaves the key out (its default applies).
-fn table_of(dict: &Bound<'_, PyDict>, origin: &str, path: &str) -> PyResult<toml::Table> {
+pub fn table_of(dict: &Bound<'_, PyDict>, origin: &str, path: &str) -> PyResult<toml::Table> {
     let mut table = toml::Table::new();
     for (key, value) in dict.iter() {
         let Ok(key) = key.cast::<PyString>() else {

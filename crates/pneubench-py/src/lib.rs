@@ -14,6 +14,8 @@
 
 mod campaign;
 mod convert;
+mod host;
+mod tune;
 
 use pneubench_sim::{Experiment, Outcome};
 use pyo3::prelude::*;
@@ -213,5 +215,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
     m.add_function(wrap_pyfunction!(campaign::campaign, m)?)?;
     m.add_function(wrap_pyfunction!(campaign::identify_fit, m)?)?;
+    m.add_function(wrap_pyfunction!(tune::tune, m)?)?;
+    m.add_function(wrap_pyfunction!(host::connect, m)?)?;
+    m.add_class::<host::Board>()?;
     Ok(())
 }

@@ -1,0 +1,138 @@
+"""tune() gives what `pneubench tune` gives; connect() drives an emulated board (a `pneubench
+board` process, as the CLI's own tests start one) as `pneubench host run` does, the trace
+coming back in numpy chunks while it streams."""
+
+import json
+import os
+import pathlib
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+import pneubench
+from test_parity import cells_equal, read_csv_columns
+
+RIG = "[run]\nduration_s = 2.0\n"
+
+# A small case set: two steps of 1.5 s, so a few candidates run in a second.
+CASES = """
+name = "py_tune"
+[[cases]]
+name = "steps"
+config = { run = { duration_s = 1.5 } }
+[cases.matrix]
+"trajectory.target_mm" = [10.0, 38.1]
+"""
+
+
+def test_tune_matches_the_cli(cli, tmp_path):
+    rig = tmp_path / "rig.toml"
+    rig.write_text(RIG)
+    cases = tmp_path / "cases.toml"
+    cases.write_text(CASES)
+    out = tmp_path / "gains.toml"
+    budget = ("--particles", "4", "--iterations", "2", "--seed", "3")
+    printed = cli("tune", rig, "--scheme", "smc3", "--cases", cases, *budget, "--out", out,
+                  "--format", "json").stdout
+    expected = json.loads(printed)
+    for given in (rig, str(rig), RIG, {"run": {"duration_s": 2.0}}):
+        tuned = pneubench.tune(given, "smc3", cases=cases, particles=4, iterations=2, seed=3)
+        assert tuned.result == expected
+        assert tuned.controller_toml == out.read_text()
+        assert tuned.scheme == "smc3"
+        assert set(tuned.gains) >= {"lambda", "k", "boundary", "zeta"}
+        assert tuned.gains["k"] == expected["tuned"]["k"]
+        assert "Table 4.1" in tuned.table or "4.1" in tuned.table
+    written = tmp_path / "py_gains.toml"
+    pneubench.tune(rig, "smc3", cases=cases, particles=4, iterations=2, seed=3, out=written)
+    assert written.read_text() == out.read_text()
+    assert not list(tmp_path.glob("*.partial"))
+
+
+def test_tune_refuses_what_the_cli_refuses(cli, tmp_path):
+    with pytest.raises(ValueError, match="expected smc1, smc2 or smc3"):
+        pneubench.tune(RIG, "pid")
+    with pytest.raises(ValueError, match="particles 1: expected 2 to 10000"):
+        pneubench.tune(RIG, "smc1", particles=1)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[plant]\nstroke_m = -3\n")
+    message = cli("tune", bad, "--scheme", "smc1", "--out", tmp_path / "g.toml",
+                  check=False).stderr.strip()
+    assert message.startswith("error: ")
+    with pytest.raises(pneubench.ConfigError) as caught:
+        pneubench.tune(bad, "smc1")
+    assert str(caught.value) == message[len("error: "):]
+
+
+@pytest.fixture()
+def board(cli):
+    """A real-time emulated board on a free port; its URL."""
+    root = pathlib.Path(__file__).resolve().parents[2]
+    target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", root / "target"))
+    path = os.environ.get("PNEUBENCH_CLI", str(target / "release" / "pneubench"))
+    process = subprocess.Popen([path, "board", "--listen", "127.0.0.1:0", "--pace", "realtime"],
+                               stdout=subprocess.PIPE, text=True)
+    try:
+        line = process.stdout.readline().strip()
+        assert line.startswith("listening on "), line
+        yield line[len("listening on "):]
+    finally:
+        process.kill()
+        process.wait()
+
+
+STEP = '[controller]\nscheme = "smc2"\n[trajectory]\ntarget_mm = 20.0\n[run]\ncontrol = "sampled"\nduration_s = 0.8\n'
+
+
+def test_a_board_run_streams_in_chunks_and_equals_host_run(cli, tmp_path, board):
+    config = tmp_path / "step.toml"
+    config.write_text(STEP)
+    out = tmp_path / "host"
+    cli("host", "--connect", board, "run", config, "--out", out)
+    header, columns = read_csv_columns(out / "trace.csv")
+    metrics = json.loads((out / "metrics.json").read_text())
+
+    b = pneubench.connect(board)
+    assert "pnb.bench" in " ".join(b.ping())
+    assert b.status()["state"] == "idle"
+    chunks = []
+    arrived = []
+    for chunk in b.stream(config, chunk_rows=200):
+        assert list(chunk) == header
+        assert len(chunk["t_s"]) <= 200
+        chunks.append(chunk)
+        arrived.append(time.monotonic())
+    run = b.last_run
+    assert run is not None and run.lost == 0 and run.fault is None
+    assert len(chunks) >= 3, "the trace came back in chunks while it streamed"
+    assert arrived[-1] - arrived[0] > 0.3, "chunks came during the run, not at its end"
+    streamed = {c: np.concatenate([chunk[c] for chunk in chunks]) for c in header}
+    for column in header:
+        assert np.array_equal(streamed[column], run.trace[column]), column
+        assert cells_equal(columns[column], run.trace[column]), column
+    assert run.metrics == metrics
+    assert run.model["mass_kg"] > 0
+
+    # A second run of the same config on the same board (reset first) is the same run.
+    again = b.run(STEP)
+    assert all(np.array_equal(again.trace[c], run.trace[c]) for c in header)
+    assert again.metrics == metrics
+    b.abort()
+    assert b.status()["fault"] == "aborted"
+    assert b.clear() == "aborted"
+    assert b.status()["fault"] == "none"
+
+
+def test_connect_errors_are_exceptions(board):
+    with pytest.raises(pneubench.RunError):
+        pneubench.connect("tcp://127.0.0.1:1", timeout_ms=100)
+    with pytest.raises(pneubench.RunError, match="url|URL|tcp"):
+        pneubench.connect("carrier-pigeon://x")
+    b = pneubench.connect(board)
+    with pytest.raises(pneubench.ConfigError):
+        b.run("[plant]\nstroke_m = -3\n")
+    with pytest.raises(ValueError):
+        b.run(STEP, decimation=0)
+    assert b.status()["state"] == "idle"
