@@ -136,3 +136,29 @@ def test_connect_errors_are_exceptions(board):
     with pytest.raises(ValueError):
         b.run(STEP, decimation=0)
     assert b.status()["state"] == "idle"
+
+
+def test_ctrl_c_stops_a_tuning(tmp_path):
+    """A real SIGINT to a Python process inside a long tune(): KeyboardInterrupt, promptly."""
+    import signal
+    import sys
+
+    script = tmp_path / "long_tune.py"
+    script.write_text(
+        "import pneubench, sys\n"
+        "print('tuning', flush=True)\n"
+        "try:\n"
+        "    pneubench.tune('[run]\\nduration_s = 2.0\\n', 'smc2', particles=200, iterations=200)\n"
+        "except KeyboardInterrupt:\n"
+        "    print('interrupted', flush=True)\n"
+        "    sys.exit(3)\n"
+    )
+    process = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    assert process.stdout.readline().strip() == "tuning"
+    time.sleep(1.0)
+    sent = time.monotonic()
+    process.send_signal(signal.SIGINT)
+    out, _ = process.communicate(timeout=60)
+    assert process.returncode == 3, out
+    assert "interrupted" in out
+    assert time.monotonic() - sent < 20, "the search went on after Ctrl-C"
