@@ -160,12 +160,10 @@ pub fn trace_dict<'py>(py: Python<'py>, trace: &Trace) -> PyResult<Bound<'py, Py
     macro_rules! floats {
         ($($name:ident),*) => {{
             const NAMES: &[&str] = &[$(stringify!($name)),*];
-            let mut block = vec![0.0f64; NAMES.len() * n];
-            for (i, row) in rows.iter().enumerate() {
-                let mut c = 0;
-                $(block[c * n + i] = row.$name; c += 1;)*
-                let _ = c;
-            }
+            // Column by column: each column is one contiguous run of stores (no index
+            // arithmetic or bounds check per value).
+            let mut block: Vec<f64> = Vec::with_capacity(NAMES.len() * n);
+            $(block.extend(rows.iter().map(|row| row.$name));)*
             (NAMES, block)
         }};
     }
