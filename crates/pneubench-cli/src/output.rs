@@ -80,6 +80,7 @@ pub fn install_signal_handler() -> anyhow::Result<()> {
 }
 
 fn on_signal() {
+    // Before the output lock: the hook may still commit a set (the view's run in progress).
     if let Some(hook) = BEFORE_CLEANUP.get() {
         hook();
     }

@@ -94,7 +94,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 fn interrupt_finishes_the_run(state: Arc<pneubench_view::AppState>) -> anyhow::Result<()> {
     crate::output::on_interrupt(move || {
         let what = pneubench_view::shut_down(&state, SHUTDOWN_WAIT);
-        eprintln!("view interrupted: {what}");
+        // Not `eprintln!`: a closed stderr must not panic the signal handler.
+        let _ = writeln!(std::io::stderr(), "view interrupted: {what}");
     });
     crate::output::install_signal_handler()
 }
