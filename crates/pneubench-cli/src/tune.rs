@@ -1,8 +1,9 @@
-//! `pneubench tune CONFIG.toml --scheme smc1|smc2|smc3 [--cases FILE.toml] --out GAINS.toml
-//! [--format json]`.
+//! `pneubench tune CONFIG.toml --scheme smc1|smc2|smc3 [--cases FILE.toml] [--held-out
+//! FILE.toml|none] [--bound GAIN=LOW:HIGH ...] --out GAINS.toml [--format json]`.
 
 use crate::output::{Format, Transaction};
 use anyhow::Context;
+use pneubench_lab::tune::bounds::parse_bound_arg;
 use pneubench_lab::tune::{Budget, Tuner};
 use pneubench_sim::config::{MAX_CONFIG_BYTES, SchemeName, read_bounded};
 use std::io::IsTerminal;
@@ -26,12 +27,22 @@ pub struct Args {
     /// A campaign file whose runs are the cases [default: the chapter 5 steps and loads].
     #[arg(long)]
     cases: Option<PathBuf>,
+    /// A campaign file of held-out cases, run with the tuned gains and Table 4.1 after the
+    /// search (never seen by it), or `none` [default: the built-in held-out set: other targets,
+    /// loads and frictions than the default cases].
+    #[arg(long, value_name = "FILE|none")]
+    held_out: Option<PathBuf>,
+    /// A gain's search range, `GAIN=LOW:HIGH` (e.g. `k=5:200`; repeat for several gains), over
+    /// the defaults and the case set's `[bounds]` table.
+    #[arg(long = "bound", value_name = "GAIN=LOW:HIGH")]
+    bounds: Vec<String>,
     /// Where to write the tuned `[controller]` gains.
     #[arg(long)]
     out: PathBuf,
     /// What to print: the tuned `[controller]` section and its table against Table 4.1 case by
     /// case (text), or one JSON object: scheme, tuned and baseline gains, their cases and
-    /// costs, evaluations and faulted_candidates (json).
+    /// costs, evaluations, faulted_candidates, bounds, on_bounds and the held-out cases and
+    /// costs (json).
     #[arg(long, value_enum, default_value = "text")]
     format: Format,
     /// Particles of the swarm.
@@ -92,6 +103,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "tune_chapter_5".to_string(),
         ),
     };
+    let held_out = match &args.held_out {
+        Some(path) if path.as_os_str() == "none" => None,
+        Some(path) => Some((
+            read_bounded(path, pneubench_lab::campaign::MAX_CAMPAIGN_BYTES)
+                .with_context(|| format!("cannot read held-out cases {}", path.display()))?,
+            path.display().to_string(),
+        )),
+        None => Some((
+            pneubench_lab::tune::HELD_OUT.to_string(),
+            "tune_held_out".to_string(),
+        )),
+    };
+    let bounds = args
+        .bounds
+        .iter()
+        .map(|b| parse_bound_arg(b).map_err(anyhow::Error::msg))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     let transaction = Transaction::file(&args.out)?;
     let total = args.particles as u64 * (args.iterations + 1) + 2;
     let bar = if std::io::stdout().is_terminal() {
@@ -105,7 +133,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         indicatif::ProgressBar::hidden()
     };
     let progress = || bar.inc(1);
-    let tuner = Tuner::new(
+    let mut tuner = Tuner::new(
         &config_text,
         &args.config.display().to_string(),
         &cases_text,
@@ -113,12 +141,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         scheme,
         &progress,
     )?;
+    if let Some((text, origin)) = &held_out {
+        tuner = tuner.with_held_out(text, origin)?;
+    }
+    for (gain, low, high) in &bounds {
+        tuner.set_bound(gain, *low, *high)?;
+    }
     let result = tuner.tune(Budget {
         particles: args.particles,
         iterations: args.iterations,
         seed: args.seed,
     })?;
     bar.finish_and_clear();
+    for warning in result.warnings() {
+        eprintln!("warning: {warning}");
+    }
     std::fs::write(transaction.path(), result.to_controller_toml())
         .with_context(|| format!("cannot write {}", transaction.path().display()))?;
     transaction.commit()?;

@@ -90,3 +90,96 @@ fn tune_writes_gains() {
     );
     assert!(parsed.controller.lambda.is_some() && parsed.controller.exponent.is_some());
 }
+
+/// Search bounds from the case set's `[bounds]` and `--bound`, a warning on standard error and
+/// in the JSON when a gain ends on one, and a held-out set the search never ran, reported apart.
+#[test]
+fn tune_bounds_warnings_and_held_out() {
+    let dir = scratch("tune_bounds");
+    let config = dir.join("rig.toml");
+    std::fs::write(&config, "[run]\nduration_s = 1.0\n").unwrap();
+    let cases = dir.join("cases.toml");
+    std::fs::write(
+        &cases,
+        "name = \"c\"\n[bounds]\nlambda = [10.0, 10.001]\n[[cases]]\nname = \"step\"\nconfig = { trajectory = { target_mm = 20.0 } }\n",
+    )
+    .unwrap();
+    let held_out = dir.join("held_out.toml");
+    std::fs::write(
+        &held_out,
+        "name = \"h\"\n[[cases]]\nname = \"other\"\n[cases.matrix]\n\"trajectory.target_mm\" = [30.0, 40.0]\n",
+    )
+    .unwrap();
+    let gains = dir.join("gains.toml");
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "tune",
+            config.to_str().unwrap(),
+            "--scheme",
+            "smc1",
+            "--cases",
+            cases.to_str().unwrap(),
+            "--held-out",
+            held_out.to_str().unwrap(),
+            "--out",
+            gains.to_str().unwrap(),
+            "--particles",
+            "2",
+            "--iterations",
+            "1",
+            "--format",
+            "json",
+        ];
+        args.extend_from_slice(extra);
+        pneubench(&args)
+    };
+    let output = run(&["--bound", "k=30:30.01"]);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    for gain in ["lambda", "k"] {
+        assert!(
+            stderr.contains(&format!("warning: {gain} = ")) && stderr.contains("search bound"),
+            "{stderr}"
+        );
+    }
+    let json: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let on: Vec<&str> = json["on_bounds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| o["gain"].as_str().unwrap())
+        .collect();
+    assert!(on.contains(&"lambda") && on.contains(&"k"), "{on:?}");
+    let origins: Vec<&str> = json["bounds"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b["origin"].as_str().unwrap())
+        .collect();
+    assert_eq!(origins, ["[bounds]", "--bound", "default"]);
+    let held: Vec<&str> = json["held_out_cases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["case"].as_str().unwrap())
+        .collect();
+    assert_eq!(held, ["other__30", "other__40"]);
+    assert_eq!(json["tuned_cases"].as_array().unwrap().len(), 1);
+    assert!(json["held_out_cost"].as_f64().unwrap() > 0.0);
+    let text = std::fs::read_to_string(&gains).unwrap();
+    assert!(
+        text.contains("# WARNING: k = ") && text.contains("# Held-out cases (2"),
+        "{text}"
+    );
+    // Bad bounds name the gain and are refused before anything runs.
+    for (bound, expected) in [
+        ("zeta=1:2", "`zeta`: not a gain this scheme tunes"),
+        ("k=5:2", "`k` = [5, 2]"),
+        ("k=5", "expected GAIN=LOW:HIGH"),
+    ] {
+        let output = run(&["--bound", bound]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(!output.status.success(), "{bound} accepted");
+        assert!(stderr.contains(expected), "{bound}: {stderr}");
+    }
+}

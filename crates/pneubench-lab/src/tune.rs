@@ -1,9 +1,9 @@
 //! Automatic tuning of a scheme's gains (the thesis tuned by hand, sections 4.6 and 5.3).
 //!
 //! Particle swarm optimisation (argmin's `ParticleSwarm`, seeded) over the logarithms of the
-//! scheme's gains within bounds: `lambda` 2 to 60 1/s; `k` 2 to 46 N (scheme 1) or 10 to 1000
-//! (schemes 2 and 3); `boundary` 0.002 to 0.1 m/s; `exponent` 0.02 to 0.9 (scheme 2); `zeta` 5 to
-//! 1000 (scheme 3). The objective is the worst case over the case set of
+//! scheme's gains within search bounds ([`bounds`]: defaults, a case set's `[bounds]` table,
+//! `--bound GAIN=LOW:HIGH`; a tuned gain left on a bound is flagged in the result). The
+//! objective is the worst case over the case set of
 //!
 //! ```text
 //! time_to_band_s (the run's duration + 1 s if it never settles)
@@ -13,14 +13,28 @@
 //!
 //! so that no overshoot and an SSE within 0.1 mm come first, then speed. Each candidate's cases
 //! run in parallel. Non-finite costs are mapped to a large value (argmin issue 601). The search
-//! ranges are [`ParameterRange`]s inside those the law accepts (`pneubench_core::law_parameters`),
-//! and every candidate passes the law's own validation before it runs.
+//! ranges lie inside those the law accepts (`pneubench_core::law_parameters`), and every
+//! candidate passes the law's own validation before it runs.
+//!
+//! After the search, the tuned gains and Table 4.1 also run a held-out case set the swarm never
+//! saw (by default `campaigns/tune_held_out.toml`: other targets, loads and frictions), so the
+//! output shows whether the tuned gains generalise beyond the cases they were fitted on.
+
+pub mod bounds;
+mod report;
+
+pub use bounds::{OnBound, SearchBound};
+
+/// The default held-out case set (`campaigns/tune_held_out.toml`): targets 12.7, 50.8 and
+/// 88.9 mm, known loads 0.2 and 0.7 kg, unknown loads 0.3 and 0.8 kg, friction 38 % below and above
+/// nominal (Coulomb 0.5 and 1.1 N against 0.8), none of them in the default tuning set.
+pub const HELD_OUT: &str = include_str!("../campaigns/tune_held_out.toml");
 
 use crate::campaign::{Campaign, CampaignError};
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::particleswarm::ParticleSwarm;
 use pneubench_core::rng::PortableRng;
-use pneubench_core::{LawParameter, ParameterError, ParameterRange, Scheme, SlidingModeGains};
+use pneubench_core::{LawParameter, ParameterError, Scheme, SlidingModeGains};
 use pneubench_sim::config::{SchemeName, name_of};
 use pneubench_sim::{Config, Metrics};
 use rayon::prelude::*;
@@ -74,6 +88,19 @@ pub struct TuneResult {
     /// Evaluations in which a case tripped a supervisor fault (named per case in
     /// `metrics.fault`).
     pub faulted_candidates: u64,
+    /// The search bounds used, gain by gain.
+    pub bounds: Vec<SearchBound>,
+    /// Tuned gains that ended on a search bound (each also a warning on the terminal).
+    pub on_bounds: Vec<OnBound>,
+    /// The held-out cases (never seen by the swarm) with the tuned gains; empty without a
+    /// held-out set.
+    pub held_out_cases: Vec<CaseResult>,
+    /// The held-out cases with Table 4.1.
+    pub held_out_baseline_cases: Vec<CaseResult>,
+    /// Worst held-out case, tuned (`None` without a held-out set).
+    pub held_out_cost: Option<f64>,
+    /// Worst held-out case, Table 4.1.
+    pub held_out_baseline_cost: Option<f64>,
 }
 
 /// Particle swarm budget.
@@ -97,45 +124,18 @@ fn core_scheme(scheme: SchemeName) -> Scheme {
     }
 }
 
-/// The search range of each gain the scheme uses, in the gain's own units (lambda 1/s, k,
-/// boundary m/s, then scheme 2's exponent or scheme 3's zeta): closed ranges inside the ranges
-/// the law accepts ([`LawParameter::accepted`]; a test checks it).
-fn linear_bounds(scheme: SchemeName) -> Vec<(LawParameter, ParameterRange)> {
-    let k = match scheme {
-        SchemeName::Smc1 | SchemeName::Psmc => ParameterRange::closed(2.0, 46.0),
-        _ => ParameterRange::closed(10.0, 1000.0),
-    };
-    let mut bounds = vec![
-        (LawParameter::Lambda, ParameterRange::closed(2.0, 60.0)),
-        (LawParameter::K, k),
-        (LawParameter::Boundary, ParameterRange::closed(0.002, 0.1)),
-    ];
-    match scheme {
-        SchemeName::Smc1 | SchemeName::Psmc => {}
-        SchemeName::Smc2 => {
-            bounds.push((LawParameter::Exponent, ParameterRange::closed(0.02, 0.9)))
-        }
-        SchemeName::Smc3 => bounds.push((LawParameter::Zeta, ParameterRange::closed(5.0, 1000.0))),
-    }
-    bounds
-}
-
-/// The swarm searches the logarithms of the gains.
-fn bounds(scheme: SchemeName) -> (Vec<f64>, Vec<f64>) {
-    linear_bounds(scheme)
-        .into_iter()
-        .filter_map(|(_, range)| range.finite_ends())
-        .map(|(low, high)| (low.ln(), high.ln()))
-        .unzip()
+/// The swarm's box: the logarithms of the search bounds.
+fn log_box(bounds: &[SearchBound]) -> (Vec<f64>, Vec<f64>) {
+    bounds.iter().map(|b| (b.low.ln(), b.high.ln())).unzip()
 }
 
 /// The gains at a point of the swarm, clamped to their bounds in their own units, so that the
 /// rounding of `exp(ln(x))` (0.1 comes back as 0.10000000000000002) never leaves a bound.
-fn gains_of(scheme: SchemeName, p: &[f64], base: Gains) -> Gains {
+fn gains_of(bounds: &[SearchBound], p: &[f64], base: Gains) -> Gains {
     let mut g = base;
-    for ((parameter, range), x) in linear_bounds(scheme).into_iter().zip(p) {
-        let value = range.clamp(x.exp()).unwrap_or(f64::NAN);
-        match parameter {
+    for (bound, x) in bounds.iter().zip(p) {
+        let value = x.exp().clamp(bound.low, bound.high);
+        match bound.parameter {
             LawParameter::Lambda => g.lambda = value,
             LawParameter::K => g.k = value,
             LawParameter::Boundary => g.boundary = value,
@@ -183,6 +183,9 @@ pub fn case_cost(metrics: &Metrics, duration_s: f64) -> f64 {
 /// The cases of a tuning run: the case set's runs on the rig of `config`.
 pub struct Tuner<'a> {
     cases: Campaign,
+    held_out: Option<Campaign>,
+    defaults: toml::Table,
+    bounds: Vec<SearchBound>,
     scheme: SchemeName,
     progress: &'a (dyn Fn() + Sync),
     evaluations: std::sync::atomic::AtomicU64,
@@ -191,7 +194,9 @@ pub struct Tuner<'a> {
 
 impl<'a> Tuner<'a> {
     /// A tuner for `scheme` on the rig of `config` (as TOML text) over the case set (a campaign
-    /// file's text; its runs are the cases, their controller replaced by the candidate).
+    /// file's text; its runs are the cases, their controller replaced by the candidate). The
+    /// case set may hold a `[bounds]` table (`gain = [LOW, HIGH]`) over the default bounds; no
+    /// held-out set until [`Tuner::with_held_out`].
     pub fn new(
         config_toml: &str,
         config_origin: &str,
@@ -200,10 +205,6 @@ impl<'a> Tuner<'a> {
         scheme: SchemeName,
         progress: &'a (dyn Fn() + Sync),
     ) -> Result<Self, CampaignError> {
-        let invalid = |origin: &str, message: String| CampaignError::Invalid {
-            origin: origin.to_string(),
-            message,
-        };
         let mut defaults: toml::Table = toml::from_str(config_toml)
             .map_err(|e: toml::de::Error| invalid(config_origin, e.to_string()))?;
         // The rig's own config is checked whole first.
@@ -215,27 +216,46 @@ impl<'a> Tuner<'a> {
         if let toml::Value::Table(c) = controller {
             c.insert("scheme".into(), toml::Value::String(name_of(&scheme)));
         }
-        let mut set: toml::Table = toml::from_str(case_set_toml)
-            .map_err(|e: toml::de::Error| invalid(case_set_origin, e.to_string()))?;
-        let merged = match set.remove("defaults") {
-            Some(toml::Value::Table(mut own)) => {
-                for (key, value) in defaults {
-                    own.insert(key, value);
-                }
-                own
-            }
-            _ => defaults,
-        };
-        set.insert("defaults".into(), toml::Value::Table(merged));
-        let text = toml::to_string(&set).map_err(|e| invalid(case_set_origin, e.to_string()))?;
-        let cases = Campaign::from_toml_str(&text, case_set_origin)?;
+        let mut bounds = bounds::default_bounds(scheme);
+        let (cases, table) = case_set(&defaults, case_set_toml, case_set_origin)?;
+        if let Some(table) = table {
+            bounds::apply_table(&mut bounds, &table, case_set_origin)?;
+        }
         Ok(Self {
             cases,
+            held_out: None,
+            defaults,
+            bounds,
             scheme,
             progress,
             evaluations: std::sync::atomic::AtomicU64::new(0),
             faulted: std::sync::atomic::AtomicU64::new(0),
         })
+    }
+
+    /// Adds a held-out case set (a campaign file's text, on the same rig and scheme), run after
+    /// the search with the tuned gains and Table 4.1. A `[bounds]` table there is refused.
+    pub fn with_held_out(mut self, toml_text: &str, origin: &str) -> Result<Self, CampaignError> {
+        let (cases, table) = case_set(&self.defaults, toml_text, origin)?;
+        if table.is_some() {
+            return Err(invalid(
+                origin,
+                "[bounds] belongs in the tuning case set, not the held-out set".into(),
+            ));
+        }
+        self.held_out = Some(cases);
+        Ok(self)
+    }
+
+    /// Sets one gain's search range (a `--bound`, over the defaults and the case set's
+    /// `[bounds]`); refused, naming the gain, as [`bounds::set_bound`] says.
+    pub fn set_bound(&mut self, gain: &str, low: f64, high: f64) -> Result<(), CampaignError> {
+        bounds::set_bound(&mut self.bounds, gain, low, high, "--bound", "--bound")
+    }
+
+    /// The search bounds in use.
+    pub fn bounds(&self) -> &[SearchBound] {
+        &self.bounds
     }
 
     /// The Table 4.1 gains of the scheme.
@@ -252,29 +272,7 @@ impl<'a> Tuner<'a> {
 
     /// Every case with `gains`.
     pub fn evaluate(&self, gains: &Gains) -> Vec<CaseResult> {
-        let results: Vec<CaseResult> = self
-            .cases
-            .runs
-            .par_iter()
-            .map(|run| {
-                let mut experiment = run.experiment.clone();
-                let g = &mut experiment.law.gains;
-                (g.lambda, g.k, g.boundary, g.exponent, g.zeta) = (
-                    gains.lambda,
-                    gains.k,
-                    gains.boundary,
-                    gains.exponent,
-                    gains.zeta,
-                );
-                let metrics = experiment.simulate().metrics;
-                let cost = case_cost(&metrics, experiment.duration_s());
-                CaseResult {
-                    case: run.id.clone(),
-                    metrics,
-                    cost,
-                }
-            })
-            .collect();
+        let results = run_cases(&self.cases, gains);
         (self.progress)();
         self.evaluations
             .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -292,12 +290,9 @@ impl<'a> Tuner<'a> {
             tuner: self,
             base: baseline,
         };
-        let solver = ParticleSwarm::new(bounds(self.scheme), budget.particles.max(2))
+        let solver = ParticleSwarm::new(log_box(&self.bounds), budget.particles.max(2))
             .with_rng_generator(SwarmRng(PortableRng::seed_from_u64(budget.seed)));
-        let fail = |e: argmin::core::Error| CampaignError::Invalid {
-            origin: "tune".into(),
-            message: e.to_string(),
-        };
+        let fail = |e: argmin::core::Error| invalid("tune", e.to_string());
         let result = Executor::new(problem, solver)
             .configure(|state| state.max_iters(budget.iterations))
             .run()
@@ -305,20 +300,23 @@ impl<'a> Tuner<'a> {
         let state = result.state();
         let best = state
             .get_best_param()
-            .ok_or_else(|| CampaignError::Invalid {
-                origin: "tune".into(),
-                message: "the swarm found no candidate".into(),
-            })?;
-        let tuned = gains_of(self.scheme, &best.position, baseline);
-        tuned
-            .validate(self.scheme)
-            .map_err(|e| CampaignError::Invalid {
-                origin: "tune".into(),
-                message: format!("the swarm's best gains are not usable: {e}"),
-            })?;
+            .ok_or_else(|| invalid("tune", "the swarm found no candidate".into()))?;
+        let tuned = gains_of(&self.bounds, &best.position, baseline);
+        tuned.validate(self.scheme).map_err(|e| {
+            invalid(
+                "tune",
+                format!("the swarm's best gains are not usable: {e}"),
+            )
+        })?;
         let tuned_cases = self.evaluate(&tuned);
         let baseline_cases = self.evaluate(&baseline);
         let worst = |cases: &[CaseResult]| cases.iter().map(|c| c.cost).fold(0.0, f64::max);
+        let (held_out_cases, held_out_baseline_cases) = match &self.held_out {
+            Some(set) => (run_cases(set, &tuned), run_cases(set, &baseline)),
+            None => (Vec::new(), Vec::new()),
+        };
+        let core = tuned.to_core();
+        let on_bounds = bounds::on_bounds(&self.bounds, |p| p.of_gains(&core).unwrap_or(f64::NAN));
         Ok(TuneResult {
             scheme: self.scheme,
             tuned,
@@ -329,8 +327,79 @@ impl<'a> Tuner<'a> {
             baseline_cases,
             evaluations: self.evaluations.load(std::sync::atomic::Ordering::Relaxed),
             faulted_candidates: self.faulted.load(std::sync::atomic::Ordering::Relaxed),
+            bounds: self.bounds.clone(),
+            on_bounds,
+            held_out_cost: self.held_out.as_ref().map(|_| worst(&held_out_cases)),
+            held_out_baseline_cost: self
+                .held_out
+                .as_ref()
+                .map(|_| worst(&held_out_baseline_cases)),
+            held_out_cases,
+            held_out_baseline_cases,
         })
     }
+}
+
+/// An error of the tuner naming `origin`.
+fn invalid(origin: &str, message: String) -> CampaignError {
+    CampaignError::Invalid {
+        origin: origin.to_string(),
+        message,
+    }
+}
+
+/// A case set's campaign on the rig and scheme of `defaults` (the set's own `[defaults]` under
+/// them), and its `[bounds]` table if it has one.
+fn case_set(
+    defaults: &toml::Table,
+    text: &str,
+    origin: &str,
+) -> Result<(Campaign, Option<toml::Table>), CampaignError> {
+    let mut set: toml::Table =
+        toml::from_str(text).map_err(|e: toml::de::Error| invalid(origin, e.to_string()))?;
+    let table = match set.remove("bounds") {
+        None => None,
+        Some(toml::Value::Table(t)) => Some(t),
+        Some(_) => return Err(invalid(origin, "`bounds` must be a table".into())),
+    };
+    let merged = match set.remove("defaults") {
+        Some(toml::Value::Table(mut own)) => {
+            for (key, value) in defaults.clone() {
+                own.insert(key, value);
+            }
+            own
+        }
+        _ => defaults.clone(),
+    };
+    set.insert("defaults".into(), toml::Value::Table(merged));
+    let text = toml::to_string(&set).map_err(|e| invalid(origin, e.to_string()))?;
+    Ok((Campaign::from_toml_str(&text, origin)?, table))
+}
+
+/// Every run of `cases` with `gains`, in parallel.
+fn run_cases(cases: &Campaign, gains: &Gains) -> Vec<CaseResult> {
+    cases
+        .runs
+        .par_iter()
+        .map(|run| {
+            let mut experiment = run.experiment.clone();
+            let g = &mut experiment.law.gains;
+            (g.lambda, g.k, g.boundary, g.exponent, g.zeta) = (
+                gains.lambda,
+                gains.k,
+                gains.boundary,
+                gains.exponent,
+                gains.zeta,
+            );
+            let metrics = experiment.simulate().metrics;
+            let cost = case_cost(&metrics, experiment.duration_s());
+            CaseResult {
+                case: run.id.clone(),
+                metrics,
+                cost,
+            }
+        })
+        .collect()
 }
 
 struct Objective<'a, 'b> {
@@ -343,7 +412,7 @@ impl CostFunction for Objective<'_, '_> {
     type Output = f64;
 
     fn cost(&self, p: &Self::Param) -> Result<f64, argmin::core::Error> {
-        let gains = gains_of(self.tuner.scheme, p, self.base);
+        let gains = gains_of(&self.tuner.bounds, p, self.base);
         // A candidate the law refuses is never simulated, and costs as a non-finite one.
         if gains.validate(self.tuner.scheme).is_err() {
             return Ok(1e6);
@@ -355,81 +424,6 @@ impl CostFunction for Objective<'_, '_> {
             .map(|c| c.cost)
             .fold(0.0, f64::max);
         Ok(if worst.is_finite() { worst } else { 1e6 })
-    }
-}
-
-impl TuneResult {
-    /// The tuned gains as a `[controller]` section.
-    pub fn to_controller_toml(&self) -> String {
-        let g = &self.tuned;
-        let mut out = format!(
-            "# Tuned by pneubench tune: worst-case objective {:.4} (Table 4.1: {:.4}).\n[controller]\nscheme = \"{}\"\nlambda = {:.4}\nk = {:.4}\nboundary = {:.6}\n",
-            self.tuned_cost,
-            self.baseline_cost,
-            name_of(&self.scheme),
-            g.lambda,
-            g.k,
-            g.boundary
-        );
-        match self.scheme {
-            SchemeName::Smc1 | SchemeName::Psmc => {}
-            SchemeName::Smc2 => out += &format!("exponent = {:.4}\n", g.exponent),
-            SchemeName::Smc3 => out += &format!("zeta = {:.4}\n", g.zeta),
-        }
-        out
-    }
-
-    /// A plain-text table, tuned against Table 4.1, case by case.
-    pub fn table(&self) -> String {
-        let show = |v: Option<f64>, d: usize| v.map_or("none".to_string(), |v| format!("{v:.d$}"));
-        let mut out = format!(
-            "{:<28} {:>22} {:>22}\n{:<28} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6}\n",
-            "case", "tuned", "Table 4.1", "", "t_band", "over", "sse", "t_band", "over", "sse"
-        );
-        for (t, b) in self.tuned_cases.iter().zip(&self.baseline_cases) {
-            out += &format!(
-                "{:<28} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6}\n",
-                t.case,
-                show(t.metrics.time_to_band_s, 3),
-                show(t.metrics.overshoot_mm, 3),
-                show(t.metrics.sse_mm, 3),
-                show(b.metrics.time_to_band_s, 3),
-                show(b.metrics.overshoot_mm, 3),
-                show(b.metrics.sse_mm, 3)
-            );
-            for (which, m) in [("tuned", &t.metrics), ("Table 4.1", &b.metrics)] {
-                if let Some(time) = m.fault_time_s {
-                    out += &format!(
-                        "  FAULT with the {which} gains: {} at {time:.3} s ({})\n",
-                        m.fault,
-                        pneubench_sim::fault_meaning(&m.fault)
-                    );
-                }
-            }
-        }
-        let worst = |cases: &[CaseResult], f: &dyn Fn(&Metrics) -> Option<f64>| {
-            cases
-                .iter()
-                .map(|c| f(&c.metrics).unwrap_or(f64::INFINITY))
-                .fold(0.0, f64::max)
-        };
-        out += &format!(
-            "{:<28} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6}\n",
-            "worst case",
-            format!("{:.3}", worst(&self.tuned_cases, &|m| m.time_to_band_s)),
-            format!("{:.3}", worst(&self.tuned_cases, &|m| m.overshoot_mm)),
-            format!("{:.3}", worst(&self.tuned_cases, &|m| m.sse_mm)),
-            format!("{:.3}", worst(&self.baseline_cases, &|m| m.time_to_band_s)),
-            format!("{:.3}", worst(&self.baseline_cases, &|m| m.overshoot_mm)),
-            format!("{:.3}", worst(&self.baseline_cases, &|m| m.sse_mm))
-        );
-        if self.faulted_candidates > 0 {
-            out += &format!(
-                "{} of {} candidates tripped a supervisor fault in at least one case\n",
-                self.faulted_candidates, self.evaluations
-            );
-        }
-        out
     }
 }
 
@@ -461,8 +455,10 @@ mod tests {
     #[test]
     fn search_ranges_are_within_the_accepted_ranges() {
         for scheme in [SchemeName::Smc1, SchemeName::Smc2, SchemeName::Smc3] {
-            let ranges = linear_bounds(scheme);
-            for (parameter, range) in &ranges {
+            let ranges = bounds::default_bounds(scheme);
+            for b in &ranges {
+                let range = pneubench_core::ParameterRange::closed(b.low, b.high);
+                let parameter = b.parameter;
                 assert!(
                     range.is_within(&parameter.accepted()),
                     "{scheme:?} {parameter}: {range} not within {}",
@@ -471,7 +467,7 @@ mod tests {
                 assert!(parameter.used_by(core_scheme(scheme)));
             }
             // The corners of the log-space box give gains inside the ranges and accepted.
-            let (low, high) = bounds(scheme);
+            let (low, high) = log_box(&ranges);
             let base = Gains {
                 lambda: 1.0,
                 k: 1.0,
@@ -480,12 +476,16 @@ mod tests {
                 zeta: 1.0,
             };
             for corner in [&low, &high] {
-                let g = gains_of(scheme, corner, base);
+                let g = gains_of(&ranges, corner, base);
                 assert_eq!(g.validate(scheme), Ok(()), "{scheme:?} {g:?}");
                 let core = g.to_core();
-                for (parameter, range) in &ranges {
-                    let value = parameter.of_gains(&core).unwrap();
-                    assert!(range.contains(value), "{scheme:?} {parameter} = {value}");
+                for b in &ranges {
+                    let value = b.parameter.of_gains(&core).unwrap();
+                    assert!(
+                        (b.low..=b.high).contains(&value),
+                        "{scheme:?} {} = {value}",
+                        b.gain
+                    );
                 }
             }
         }
