@@ -16,6 +16,10 @@
 //!
 //!   These are `null` for a sine.
 //! - `rms_error_mm`, `max_abs_error_mm`: over `rms_window_s` = [`rms_window_start_s`, end].
+//! - `tracking_rms_mm`, `tracking_max_mm`: the RMS and the largest |error| over the rows in
+//!   which the reference moves (its velocity `x_d'` at the row's time is not zero: a ramp's or a
+//!   point list's moving segments, the whole of a sine); `motion_window_s` the first and last
+//!   such row. All three `null` when the reference never moves (a step).
 //! - `max_pressure_pa`: the highest true chamber pressure.
 //! - `fault`: the supervisor's latched fault by name (`none`, `stroke_limit`, `supply_loss`,
 //!   ...), and `fault_time_s` the time of the first row that shows it (`null` without a
@@ -94,6 +98,33 @@ pub struct Metrics {
     /// Free air let into the chambers, litres at 101.325 kPa and 20 °C ([`crate::effort`]).
     #[serde(default)]
     pub air_used_l: Option<f64>,
+    /// RMS |error| while the reference moves, mm (`null` if it never moves).
+    #[serde(default)]
+    pub tracking_rms_mm: Option<f64>,
+    /// Largest |error| while the reference moves, mm.
+    #[serde(default)]
+    pub tracking_max_mm: Option<f64>,
+    /// First and last row in which the reference moves, [start, end] s.
+    #[serde(default)]
+    pub motion_window_s: Option<[f64; 2]>,
+}
+
+/// The tracking error while the reference moves: (RMS mm, max mm, [first, last] s), or `None`
+/// when it never moves.
+fn tracking(rows: &[TraceRow], trajectory: &OwnedTrajectory) -> Option<(f64, f64, [f64; 2])> {
+    let core = trajectory.as_core();
+    let moving: Vec<&TraceRow> = rows
+        .iter()
+        .filter(|r| core.sample(r.t_s).velocity_mps != 0.0)
+        .collect();
+    let (first, last) = (moving.first()?, moving.last()?);
+    let sum: f64 = moving.iter().map(|r| r.error_m * r.error_m).sum();
+    let max = moving.iter().map(|r| r.error_m.abs()).fold(0.0, f64::max);
+    Some((
+        mm((sum / moving.len() as f64).sqrt()),
+        mm(max),
+        [first.t_s, last.t_s],
+    ))
 }
 
 fn no_fault() -> String {
@@ -184,7 +215,15 @@ pub fn compute(
         plant_integrator: String::new(),
         time_optimal_bound_s: None,
         air_used_l: None,
+        tracking_rms_mm: None,
+        tracking_max_mm: None,
+        motion_window_s: None,
     };
+    if let Some((rms, max, window)) = tracking(rows, trajectory) {
+        metrics.tracking_rms_mm = Some(rms);
+        metrics.tracking_max_mm = Some(max);
+        metrics.motion_window_s = Some(window);
+    }
     if let Some(row) = rows.iter().find(|r| r.fault_code != 0) {
         // A byte that is no fault code (it cannot come from the supervisor) reads as
         // `unknown`, never as `none`.

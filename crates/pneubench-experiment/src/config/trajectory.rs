@@ -26,6 +26,11 @@ pub enum TrajectoryKind {
     Sine,
     /// Piecewise linear through `[[trajectory.points]]`.
     Points,
+    /// A constant-velocity move (an insertion, thesis section 2.3.1) from
+    /// `initial_position_mm` to `target_mm` at `ramp_velocity_mm_per_s`, starting at
+    /// `step_time_s`; run as the two-point list `(step_time_s, initial)`, `(step_time_s +
+    /// |target - initial| / velocity, target)`.
+    Ramp,
 }
 
 /// One point of a point-list trajectory.
@@ -44,10 +49,12 @@ pub struct PointConfig {
 pub struct TrajectoryConfig {
     /// Kind.
     pub kind: TrajectoryKind,
-    /// Step target, mm.
+    /// Step or ramp target, mm.
     pub target_mm: f64,
-    /// Step time, s.
+    /// Step time, or the time the ramp starts, s.
     pub step_time_s: f64,
+    /// Ramp speed, mm/s (> 0; the thesis's insertion speeds are 1 to 50 mm/s).
+    pub ramp_velocity_mm_per_s: f64,
     /// Sine amplitude, mm.
     pub amplitude_mm: f64,
     /// Sine frequency, Hz.
@@ -67,6 +74,7 @@ impl Default for TrajectoryConfig {
             kind: TrajectoryKind::Step,
             target_mm: 38.1,
             step_time_s: 0.0,
+            ramp_velocity_mm_per_s: 10.0,
             amplitude_mm: 25.4,
             frequency_hz: 0.05,
             offset_mm: 29.21,
@@ -81,6 +89,8 @@ const TRAJECTORY: &str = "trajectory";
 const LENGTH_MM: f64 = 1.0e4;
 /// Latest time, s.
 const TIME_S: f64 = 1.0e6;
+/// Fastest ramp, mm/s (the rig's cylinder moves at most about 1 m/s).
+pub const MAX_RAMP_VELOCITY_MM_PER_S: f64 = 1000.0;
 
 impl TrajectoryConfig {
     /// Checks every key for a rig of `stroke_m` run at `control_rate_hz`.
@@ -100,8 +110,17 @@ impl TrajectoryConfig {
         check.non_negative(TRAJECTORY, "amplitude_mm", self.amplitude_mm, LENGTH_MM)?;
         check.non_negative(TRAJECTORY, "frequency_hz", self.frequency_hz, 1.0e6)?;
         check.finite(TRAJECTORY, "offset_mm", self.offset_mm, LENGTH_MM)?;
+        let velocity = self.ramp_velocity_mm_per_s;
+        if !(velocity.is_finite() && velocity > 0.0 && velocity <= MAX_RAMP_VELOCITY_MM_PER_S) {
+            return Err(check.fail(
+                TRAJECTORY,
+                "ramp_velocity_mm_per_s",
+                velocity,
+                &format!("a finite speed > 0 and at most {MAX_RAMP_VELOCITY_MM_PER_S} mm/s"),
+            ));
+        }
         match self.kind {
-            TrajectoryKind::Step => {
+            TrajectoryKind::Step | TrajectoryKind::Ramp => {
                 check.in_stroke(TRAJECTORY, "target_mm", self.target_mm, stroke_m)?;
             }
             TrajectoryKind::Sine => {
@@ -204,6 +223,20 @@ impl TrajectoryConfig {
                 frequency_hz: self.frequency_hz,
                 offset_m: self.offset_mm / 1000.0,
             },
+            TrajectoryKind::Ramp => {
+                let (from, to) = (self.initial_position_mm / 1000.0, self.target_mm / 1000.0);
+                let duration_s = (to - from).abs() / (self.ramp_velocity_mm_per_s / 1000.0);
+                OwnedTrajectory::Points(vec![
+                    TrajectoryPoint {
+                        t_s: self.step_time_s,
+                        position_m: from,
+                    },
+                    TrajectoryPoint {
+                        t_s: self.step_time_s + duration_s,
+                        position_m: to,
+                    },
+                ])
+            }
             TrajectoryKind::Points => OwnedTrajectory::Points(
                 self.points
                     .iter()
