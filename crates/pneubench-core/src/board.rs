@@ -11,10 +11,13 @@
 //! A scheme that predicts ([`crate::control::Scheme::predicts`]) is fed the state its
 //! [`Predictor`] predicts one dead time ahead, against the reference one dead time ahead; every
 //! tick the force the board actually commanded (the pressures written, `P1 A1 - P2 A2`) goes
-//! into the predictor's queue, whatever the scheme.
+//! into the predictor's queue, whatever the scheme. A linear baseline
+//! ([`crate::control::Scheme::is_linear`]) is evaluated by the loop's [`LinearController`],
+//! which keeps its integral and acceleration estimate across ticks.
 
 use crate::control::{LawOutput, MeasuredState, SlidingModeLaw};
 use crate::estimator::VelocityEstimator;
+use crate::linear::{LinearController, LinearGains};
 use crate::predictor::Predictor;
 use crate::signal_chain::SignalChain;
 use crate::supervisor::{FaultCode, Inputs, Supervisor, SupervisorConfig};
@@ -172,6 +175,9 @@ pub struct BoardLoop {
     /// The predictor of a scheme that predicts (reset at start). Default: the thesis's valve
     /// (20 ms lag, 30 ms dead time) at the loop's period.
     pub predictor: Predictor,
+    /// The linear baselines' gains and state (PID, PVA; reset at start). Default:
+    /// [`LinearGains::DEFAULT`] at the loop's period.
+    pub linear: LinearController,
     running: bool,
     starting: bool,
     lock_engaged: bool,
@@ -203,6 +209,7 @@ impl BoardLoop {
             band_m: 1e-4,
             supervisor,
             predictor: Predictor::new(0.02, 0.03, period_s),
+            linear: LinearController::new(LinearGains::DEFAULT, period_s),
             running: false,
             starting: false,
             lock_engaged: false,
@@ -238,12 +245,14 @@ impl BoardLoop {
         self.predictor =
             Predictor::new(old.valve_time_constant_s, old.dead_time_s(), self.period_s);
         self.predictor.observer_bandwidth_rad_s = old.observer_bandwidth_rad_s;
+        self.linear = LinearController::new(self.linear.gains, self.period_s);
     }
 
     /// Starts the law from tick 0 with a fresh velocity estimate.
     pub fn start(&mut self) {
         self.estimator.reset();
         self.predictor.reset();
+        self.linear.reset();
         self.tick = 0;
         self.running = true;
         self.starting = true;
@@ -266,6 +275,7 @@ impl BoardLoop {
         self.supervisor = Supervisor::new(self.supervisor.config);
         self.estimator.reset();
         self.predictor.reset();
+        self.linear.reset();
         self.tick = 0;
         self.starting = false;
         self.lock_engaged = false;
@@ -347,6 +357,17 @@ impl BoardLoop {
                 let predicted = self.predictor.predict(position_m, &self.law.model);
                 let ahead = trajectory.sample(t_s + self.predictor.dead_time_s());
                 self.law.update(&ahead, &predicted)
+            } else if self.law.scheme.is_linear() {
+                self.linear.update(
+                    self.law.scheme,
+                    &self.law.model,
+                    self.law.gains.lambda,
+                    &reference,
+                    &MeasuredState {
+                        position_m,
+                        velocity_mps,
+                    },
+                )
             } else {
                 self.law.update(
                     &reference,

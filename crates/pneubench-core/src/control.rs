@@ -25,6 +25,11 @@
 //!   cannot tolerate even 2 ms of it). The law itself is stateless; the board loop keeps the
 //!   predictor and hands the law the predicted state.
 //!
+//! - Linear baselines (`pid`, `pva`, not in the thesis): PID and PVA with model feedforward,
+//!   stateful, evaluated by [`crate::linear::LinearController`] in the board loop (sampled
+//!   mode only). [`SlidingModeLaw::update`] does not evaluate them: it returns `u = 0` with
+//!   [`LawOutput::invalid_input`] set.
+//!
 //! `sign(0) = 0` and `sign(s) = +1` for `s > 0` (eq. 4.8 says 0 there: a typo).
 //! `sat(y) = y` for `|y| < 1`, else `sign(y)` (eq. 4.9). Scheme 1's `k` is a force (N);
 //! schemes 2 and 3 multiply their reaching law by `m`, so their `k` and `zeta` are
@@ -51,6 +56,11 @@ pub enum Scheme {
     /// Predictor scheme (not in the thesis): scheme 1 on the state predicted one dead time
     /// ahead ([`crate::predictor`]).
     Psmc,
+    /// Baseline PID with model feedforward ([`crate::linear`]).
+    Pid,
+    /// Baseline PVA (position, velocity, acceleration feedback) with model feedforward
+    /// ([`crate::linear`]).
+    Pva,
 }
 
 impl Scheme {
@@ -58,15 +68,24 @@ impl Scheme {
     pub const ALL: [Scheme; 3] = [Scheme::Smc1, Scheme::Smc2, Scheme::Smc3];
 
     /// Every scheme: the thesis's three, then the ones added here.
-    pub const EVERY: [Scheme; 4] = [Scheme::Smc1, Scheme::Smc2, Scheme::Smc3, Scheme::Psmc];
+    pub const EVERY: [Scheme; 6] = [
+        Scheme::Smc1,
+        Scheme::Smc2,
+        Scheme::Smc3,
+        Scheme::Psmc,
+        Scheme::Pid,
+        Scheme::Pva,
+    ];
 
-    /// The config name: `smc1`, `smc2`, `smc3`, `psmc`.
+    /// The config name: `smc1`, `smc2`, `smc3`, `psmc`, `pid`, `pva`.
     pub fn name(self) -> &'static str {
         match self {
             Scheme::Smc1 => "smc1",
             Scheme::Smc2 => "smc2",
             Scheme::Smc3 => "smc3",
             Scheme::Psmc => "psmc",
+            Scheme::Pid => "pid",
+            Scheme::Pva => "pva",
         }
     }
 
@@ -75,14 +94,21 @@ impl Scheme {
         Self::EVERY.into_iter().find(|s| s.name() == name)
     }
 
-    /// The wire number: the thesis's 1, 2, 3; 4 for the predictor scheme.
+    /// The wire number: the thesis's 1, 2, 3; 4 for the predictor scheme; 5 PID, 6 PVA.
     pub fn number(self) -> u8 {
         match self {
             Scheme::Smc1 => 1,
             Scheme::Smc2 => 2,
             Scheme::Smc3 => 3,
             Scheme::Psmc => 4,
+            Scheme::Pid => 5,
+            Scheme::Pva => 6,
         }
+    }
+
+    /// Whether it is a linear baseline, run by [`crate::linear::LinearController`].
+    pub fn is_linear(self) -> bool {
+        matches!(self, Scheme::Pid | Scheme::Pva)
     }
 
     /// Whether the board loop feeds the law the predicted state ([`crate::predictor`]).
@@ -166,6 +192,9 @@ impl GainPreset {
             // chosen on the always-on 30 ms dead-time rig so that loads up to 1 kg the law
             // does not know end without overshoot (tests/dead_time_laws.rs of pneubench-sim).
             (_, Scheme::Psmc) => gains(6.0, 32.0, 0.008, 0.1, 88.0),
+            // The linear baselines take their gains from `crate::linear::LinearGains`; `lambda`
+            // only scales the sliding variable they report (scheme 1's Table 4.1 values).
+            (_, Scheme::Pid | Scheme::Pva) => gains(12.0, 32.0, 0.02, 0.1, 88.0),
             (GainPreset::Chapter5Weights, other) => GainPreset::Table4_1.gains(other),
         }
     }
@@ -307,6 +336,15 @@ impl SlidingModeLaw {
             + mu_v * x_dot
             + mu_c * sign(x_dot);
         let switching_force_n = match self.scheme {
+            // Stateful: evaluated by the board loop's LinearController, never here.
+            Scheme::Pid | Scheme::Pva => {
+                return LawOutput {
+                    sliding_variable: s,
+                    error_m,
+                    invalid_input: true,
+                    ..LawOutput::default()
+                };
+            }
             Scheme::Smc1 | Scheme::Psmc => k * saturated, // eq. 4.9
             Scheme::Smc2 => m * k * crate::math::pow(libm::fabs(s), exponent) * saturated, // eq. 4.14
             Scheme::Smc3 => m * (k * s + zeta * saturated), // eq. 4.18
@@ -407,7 +445,9 @@ mod tests {
                 let s_rate = lambda * (reference_velocity - velocity) + reference_acceleration
                     - acceleration;
                 let reaching = match scheme {
-                    Scheme::Smc1 | Scheme::Psmc => -(k / m) * sat(s / boundary),
+                    Scheme::Smc1 | Scheme::Psmc | Scheme::Pid | Scheme::Pva => {
+                        -(k / m) * sat(s / boundary)
+                    }
                     Scheme::Smc2 => -k * libm::pow(libm::fabs(s), exponent) * sat(s / boundary),
                     Scheme::Smc3 => -k * s - zeta * sat(s / boundary),
                 };

@@ -83,7 +83,7 @@ impl LawParameter {
     pub fn unit(self, scheme: Scheme) -> &'static str {
         match (self, scheme) {
             (Self::Lambda, _) => "1/s",
-            (Self::K, Scheme::Smc1 | Scheme::Psmc) => "N",
+            (Self::K, Scheme::Smc1 | Scheme::Psmc | Scheme::Pid | Scheme::Pva) => "N",
             (Self::K, Scheme::Smc2) => "(m/s^2)/(m/s)^a",
             (Self::K, Scheme::Smc3) => "1/s",
             (Self::Boundary, _) => "m/s",

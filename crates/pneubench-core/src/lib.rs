@@ -9,6 +9,7 @@
 //! - [`trajectory`]: tracking functions (step, sine, point list) with analytic derivatives;
 //! - [`control`]: the three sliding-mode schemes of chapter 4 (eqs. 4.7 to 4.18) and their gain
 //!   presets (Tables 4.1 and 5.13);
+//! - [`linear`]: the linear baselines (PID, PVA with feedforward) and their state;
 //! - [`law_parameters`]: the one validation of the laws' gains and model (accepted ranges,
 //!   typed errors);
 //! - [`estimator`]: velocity from encoder counts;
@@ -41,6 +42,7 @@ pub mod code;
 pub mod control;
 pub mod estimator;
 pub mod law_parameters;
+pub mod linear;
 pub mod math;
 pub mod predictor;
 pub mod program;

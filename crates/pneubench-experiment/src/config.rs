@@ -269,6 +269,15 @@ impl Config {
                 ),
             ));
         }
+        if self.run.control == ControlMode::Continuous && self.controller.scheme.is_linear() {
+            return Err(check.fail(
+                "controller",
+                "scheme",
+                format!("\"{}\"", self.controller.scheme.name()),
+                "a sliding-mode scheme in [run] control = \"continuous\" (the linear baselines \
+                 pid and pva keep state from period to period: they run in \"sampled\" mode)",
+            ));
+        }
         if self.run.control == ControlMode::Continuous
             && (!self.faults.is_empty() || self.lock.present)
         {
@@ -298,6 +307,16 @@ impl Config {
         ctl.model_mass_kg = Some(model.mass_kg);
         ctl.model_viscous_friction_ns_per_m = Some(model.viscous_friction_ns_per_m);
         ctl.model_coulomb_friction_n = Some(model.coulomb_friction_n);
+        if ctl.scheme.is_linear() {
+            let g = ctl.linear_gains();
+            ctl.kp = Some(g.kp);
+            ctl.ki = Some(g.ki);
+            ctl.kd = Some(g.kd);
+            ctl.ka = Some(g.ka);
+            ctl.integral_limit_n = Some(g.integral_limit_n);
+            ctl.integral_zone_mm = Some(g.integral_zone_m * 1000.0);
+            ctl.acceleration_cutoff_hz = Some(g.acceleration_cutoff_hz);
+        }
         let p = &mut c.plant;
         p.viscous_friction_backward_ns_per_m = Some(p.viscous_backward_ns_per_m());
         p.coulomb_friction_backward_n = Some(p.coulomb_backward_n());

@@ -21,6 +21,8 @@ pub struct Resolved {
     pub estimator: VelocityEstimator,
     /// The predictor scheme's observer and state predictor (sampled mode).
     pub predictor: pneubench_core::predictor::Predictor,
+    /// The linear baselines' gains and state (sampled mode).
+    pub linear: pneubench_core::linear::LinearController,
     /// The tracking function.
     pub trajectory: OwnedTrajectory,
     /// Start position, m.
@@ -59,6 +61,7 @@ impl Resolved {
             law,
             estimator: c.estimator(period_s),
             predictor: c.predictor(&config.plant, period_s),
+            linear: pneubench_core::linear::LinearController::new(c.linear_gains(), period_s),
             trajectory: config.trajectory.trajectory(),
             initial_position_m: config.trajectory.initial_position_mm / 1000.0,
             mode: r.control,

@@ -313,6 +313,12 @@ impl Firmware {
             Request::SetScheme { axis, scheme } => {
                 self.idle()?;
                 self.board.law.scheme = scheme;
+                // The linear baselines' gains do not travel over the wire: each scheme starts
+                // from its defaults (pneubench_core::linear::LinearGains::default_for).
+                self.board.linear = pneubench_core::linear::LinearController::new(
+                    pneubench_core::linear::LinearGains::default_for(scheme),
+                    self.board.period_s,
+                );
                 Ok(echo(axis))
             }
             Request::SetGains { axis, gains } => {

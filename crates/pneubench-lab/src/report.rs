@@ -55,12 +55,17 @@ fn scheme_color(scheme: SchemeName) -> &'static str {
         SchemeName::Smc2 => PALETTE[1],
         SchemeName::Smc3 => PALETTE[2],
         SchemeName::Psmc => PALETTE[3],
+        SchemeName::Pid => PALETTE[4],
+        SchemeName::Pva => PALETTE[5],
     }
 }
 
 fn scheme_title(scheme: SchemeName) -> String {
-    if scheme == SchemeName::Psmc {
-        return "Predictor scheme".to_string();
+    match scheme {
+        SchemeName::Psmc => return "Predictor scheme".to_string(),
+        SchemeName::Pid => return "PID baseline".to_string(),
+        SchemeName::Pva => return "PVA baseline".to_string(),
+        _ => {}
     }
     format!("Scheme {}", &name_of(&scheme)[3..])
 }

@@ -116,12 +116,7 @@ pub struct Budget {
 
 /// The core's scheme of a config scheme name.
 fn core_scheme(scheme: SchemeName) -> Scheme {
-    match scheme {
-        SchemeName::Smc1 => Scheme::Smc1,
-        SchemeName::Smc2 => Scheme::Smc2,
-        SchemeName::Smc3 => Scheme::Smc3,
-        SchemeName::Psmc => Scheme::Psmc,
-    }
+    scheme
 }
 
 /// The swarm's box: the logarithms of the search bounds.

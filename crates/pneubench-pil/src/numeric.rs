@@ -176,6 +176,9 @@ impl<R: Real> Tick<R> {
             Scheme::Smc1 | Scheme::Psmc => self.k * saturated,
             Scheme::Smc2 => m * self.k * s.abs().pow(self.exponent) * saturated,
             Scheme::Smc3 => m * (self.k * s + self.zeta * saturated),
+            // The stateful linear baselines are outside this f32 study (as in the core's
+            // `SlidingModeLaw::update`, no force).
+            Scheme::Pid | Scheme::Pva => return R::ZERO,
         };
         let force = equivalent + switching;
         if force.finite() { force } else { R::ZERO }

@@ -41,6 +41,8 @@ pub struct Experiment {
     pub estimator: VelocityEstimator,
     /// The predictor scheme's observer and state predictor (sampled mode).
     pub predictor: pneubench_core::predictor::Predictor,
+    /// The linear baselines' gains and state (sampled mode).
+    pub linear: pneubench_core::linear::LinearController,
     /// The tracking function.
     pub trajectory: OwnedTrajectory,
     /// Start position, m.
@@ -186,6 +188,7 @@ impl Experiment {
             law: r.law,
             estimator: r.estimator,
             predictor: r.predictor,
+            linear: r.linear,
             trajectory: r.trajectory,
             initial_position_m: r.initial_position_m,
             mode: r.mode,
@@ -209,6 +212,7 @@ impl Experiment {
         Resolved {
             law: self.law,
             predictor: self.predictor,
+            linear: self.linear,
             estimator: self.estimator,
             trajectory: self.trajectory.clone(),
             initial_position_m: self.initial_position_m,
@@ -257,6 +261,7 @@ impl Experiment {
         );
         board.band_m = self.metrics.band_m;
         board.predictor = self.predictor;
+        board.linear = self.linear;
         board.supervisor = Supervisor::new(self.supervisor);
         board
     }

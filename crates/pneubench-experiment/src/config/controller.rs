@@ -7,6 +7,7 @@ use super::plant::PlantConfig;
 use super::{ConfigError, GainPreset, Scheme};
 use pneubench_core::VelocityEstimator;
 use pneubench_core::control::{LawModel, SlidingModeGains, SlidingModeLaw};
+use pneubench_core::linear::LinearGains;
 use pneubench_core::predictor::Predictor;
 use pneubench_core::rig::ValveKind;
 use serde::{Deserialize, Serialize};
@@ -61,6 +62,27 @@ pub struct ControllerConfig {
     /// `valve_dead_time_s` for an fopdt valve, 0 otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub model_valve_dead_time_s: Option<f64>,
+    /// Linear baselines (`pid`, `pva`): position gain, N/m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kp: Option<f64>,
+    /// PID: integral gain, N/(m s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ki: Option<f64>,
+    /// PID and PVA: velocity gain, N s/m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kd: Option<f64>,
+    /// PVA: acceleration gain, N s^2/m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ka: Option<f64>,
+    /// PID: the largest integral force, N.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub integral_limit_n: Option<f64>,
+    /// PID: the integral acts only within this error, mm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub integral_zone_mm: Option<f64>,
+    /// PVA: cut-off of the acceleration estimate's low-pass, Hz.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub acceleration_cutoff_hz: Option<f64>,
     /// Bandwidth of the predictor scheme's observer, rad/s.
     pub observer_bandwidth_rad_s: f64,
     /// Velocity estimator (sampled mode).
@@ -84,6 +106,13 @@ impl Default for ControllerConfig {
             model_coulomb_friction_n: None,
             model_valve_time_constant_s: None,
             model_valve_dead_time_s: None,
+            kp: None,
+            ki: None,
+            kd: None,
+            ka: None,
+            integral_limit_n: None,
+            integral_zone_mm: None,
+            acceleration_cutoff_hz: None,
             observer_bandwidth_rad_s: pneubench_core::predictor::OBSERVER_BANDWIDTH_RAD_S,
             velocity_estimator: EstimatorName::Difference,
             velocity_filter_cutoff_hz: 100.0,
@@ -147,6 +176,25 @@ impl ControllerConfig {
         predictor
     }
 
+    /// The linear baselines' gains: each key set, or the scheme's default
+    /// ([`LinearGains::default_for`]).
+    pub fn linear_gains(&self) -> LinearGains {
+        let d = LinearGains::default_for(self.scheme);
+        LinearGains {
+            kp: self.kp.unwrap_or(d.kp),
+            ki: self.ki.unwrap_or(d.ki),
+            kd: self.kd.unwrap_or(d.kd),
+            ka: self.ka.unwrap_or(d.ka),
+            integral_limit_n: self.integral_limit_n.unwrap_or(d.integral_limit_n),
+            integral_zone_m: self
+                .integral_zone_mm
+                .map_or(d.integral_zone_m, |mm| mm / 1000.0),
+            acceleration_cutoff_hz: self
+                .acceleration_cutoff_hz
+                .unwrap_or(d.acceleration_cutoff_hz),
+        }
+    }
+
     /// The velocity estimator at a control period.
     pub fn estimator(&self, period_s: f64) -> VelocityEstimator {
         match self.velocity_estimator {
@@ -199,6 +247,17 @@ impl ControllerConfig {
             self.velocity_filter_cutoff_hz,
             1.0e6,
         )?;
+        for (key, value) in self.linear_gains().entries() {
+            let (key, value) = match key {
+                "integral_zone_m" => ("integral_zone_mm", value * 1000.0),
+                other => (other, value),
+            };
+            if key == "acceleration_cutoff_hz" {
+                check.positive(CONTROLLER, key, value, 1.0e6)?;
+            } else {
+                check.non_negative(CONTROLLER, key, value, GAIN)?;
+            }
+        }
         self.law(plant).validate().map_err(|e| {
             check.fail(
                 CONTROLLER,
