@@ -44,6 +44,7 @@ use expand::{CaseContext, axes_of, point_of, run_counts, safe_name};
 pub const BUILTIN: &[(&str, &str)] = &[
     ("thesis", include_str!("../campaigns/thesis.toml")),
     ("faults", include_str!("../campaigns/faults.toml")),
+    ("control", include_str!("../campaigns/control.toml")),
     (
         "tune_chapter_5",
         include_str!("../campaigns/tune_chapter_5.toml"),

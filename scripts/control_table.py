@@ -1,0 +1,74 @@
+#!/usr/bin/env python3
+"""The table of the control campaign (`pneubench campaign control`): per case group and law,
+for the steps the runs that end in the 0.1 mm band, the worst time to band, overshoot and
+steady-state error, the worst ratio of time to band to the time-optimal bound and the mean air
+used; for the ramps and the sine the worst tracking RMS and maximum while the reference moves,
+the RMS over the metrics window and the final error. A value in parentheses is the worst over
+the runs that settled only, where some did not.
+
+    pneubench campaign control --out out/control --trace none
+    python3 scripts/control_table.py out/control/results.json
+"""
+import json
+import sys
+
+LAWS = ["smc1", "smc2", "smc3", "psmc", "pid", "pva"]
+
+
+def worst(values):
+    return max(values) if values else float("nan")
+
+
+def steps(case, by_law):
+    print(f"\n{case}\n")
+    print("| law | settled | worst time to band (s) | worst overshoot (mm) | worst sse (mm) | "
+          "worst ratio to bound | mean air (l) |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for law in LAWS:
+        ms = by_law.get(law)
+        if not ms:
+            continue
+        settled = [m for m in ms if m["time_to_band_s"] is not None and m["fault"] == "none"]
+        times = [m["time_to_band_s"] for m in settled]
+        ratios = [m["time_to_band_s"] / m["time_optimal_bound_s"] for m in settled]
+        every = len(settled) == len(ms)
+        fmt = (lambda v, d: f"{v:.{d}f}") if every else (lambda v, d: f"({v:.{d}f})")
+        print(f"| {law} | {len(settled)}/{len(ms)} | "
+              f"{fmt(worst(times), 3) if times else 'none'} | "
+              f"{worst([m['overshoot_mm'] for m in ms]):.3f} | "
+              f"{worst([m['sse_mm'] for m in ms]):.3f} | "
+              f"{fmt(worst(ratios), 1) if ratios else 'none'} | "
+              f"{sum(m['air_used_l'] for m in ms) / len(ms):.3f} |")
+
+
+def tracking(case, by_law):
+    print(f"\n{case}\n")
+    print("| law | runs | faults | worst tracking RMS (mm) | worst tracking max (mm) | "
+          "worst RMS over the window (mm) | worst final error (mm) |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for law in LAWS:
+        ms = by_law.get(law)
+        if not ms:
+            continue
+        faults = sum(1 for m in ms if m["fault"] != "none")
+        print(f"| {law} | {len(ms)} | {faults} | "
+              f"{worst([m['tracking_rms_mm'] for m in ms]):.3f} | "
+              f"{worst([m['tracking_max_mm'] for m in ms]):.3f} | "
+              f"{worst([m['rms_error_mm'] for m in ms]):.3f} | "
+              f"{worst([m['final_abs_error_mm'] for m in ms]):.3f} |")
+
+
+def main(path):
+    runs = json.load(open(path))["runs"]
+    groups = {}
+    for r in runs:
+        groups.setdefault(r["case"], {}).setdefault(r["scheme"], []).append(r["metrics"])
+    for case, by_law in groups.items():
+        if case.startswith("ramp") or case.startswith("sine"):
+            tracking(case, by_law)
+        else:
+            steps(case, by_law)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1] if len(sys.argv) > 1 else "out/control/results.json")
