@@ -570,3 +570,21 @@ fn feeding_bytes() {
     assert_eq!(replies.len(), 2);
     assert!(replies.iter().all(|r| &r.rpc == b"stat" && r.upstream));
 }
+
+/// `schm` selects the linear baselines by wire number (5 PID, 6 PVA); their gains do not
+/// travel, so each starts from its own defaults, and the board runs them.
+#[test]
+fn linear_baselines_are_selected_with_their_default_gains() {
+    use pneubench_core::linear::LinearGains;
+    let mut fw = firmware();
+    for (scheme, gains) in [
+        (Scheme::Pva, LinearGains::PVA),
+        (Scheme::Pid, LinearGains::DEFAULT),
+    ] {
+        assert_eq!(Scheme::try_from(scheme.number()), Ok(scheme));
+        send(&mut fw, Request::SetScheme { axis: 0, scheme }).unwrap();
+        assert_eq!(fw.board.law.scheme, scheme);
+        assert_eq!(fw.board.linear.gains, gains);
+    }
+    send(&mut fw, Request::Start { axis: 0 }).unwrap();
+}
