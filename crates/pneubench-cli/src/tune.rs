@@ -153,9 +153,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
     })?;
     bar.finish_and_clear();
-    for warning in result.warnings() {
-        eprintln!("warning: {warning}");
-    }
     std::fs::write(transaction.path(), result.to_controller_toml())
         .with_context(|| format!("cannot write {}", transaction.path().display()))?;
     transaction.commit()?;
@@ -170,6 +167,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 args.out.display()
             );
         }
+    }
+    // A gain on a search bound, on the terminal (GAINS.toml and the JSON have it too).
+    for warning in result.warnings() {
+        eprintln!("warning: {warning}");
     }
     Ok(())
 }
