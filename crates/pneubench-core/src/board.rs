@@ -146,6 +146,7 @@ pub fn rescaled(config: &SupervisorConfig, period_s: f64) -> SupervisorConfig {
     c.sensor_window_ticks = ticks(config.sensor_window_ticks);
     c.pressure_residual_ticks = ticks(config.pressure_residual_ticks);
     c.valve_dead_time_ticks = ticks(config.valve_dead_time_ticks).min(127);
+    c.valve_vent_dead_time_ticks = ticks(config.valve_vent_dead_time_ticks);
     c.settle_window_ticks = ticks(config.settle_window_ticks);
     c.lock_engage_ticks = ticks(config.lock_engage_ticks);
     c.lock_release_ticks = ticks(config.lock_release_ticks);

@@ -159,6 +159,17 @@ fn step(v0: f64, force_n: f64, c: f64, m: f64, h: f64) -> (f64, f64, bool) {
     (d, v, false)
 }
 
+/// The lag with which the safe state's vent empties a pressurised chamber, s: the exhaust lag
+/// of the vent model (whose dead time from vent never delays a vent: only the line,
+/// `valve_dead_time_ticks`, does), the valve's lag otherwise.
+pub fn venting_time_constant_s(c: &SupervisorConfig) -> f64 {
+    if c.valve_vent_model {
+        c.valve_exhaust_time_constant_s
+    } else {
+        c.valve_time_constant_s
+    }
+}
+
 /// The reaction-and-coast estimate: the reaction distance `v t_r` (the lock closing, the
 /// chambers venting: `t_r = t_lock + tau + t_d`, the speed held, the external force adding
 /// `F_ext t_r^2 / (2 m)`) plus the coast-down against the lock and friction less the external
@@ -168,7 +179,7 @@ fn step(v0: f64, force_n: f64, c: f64, m: f64, h: f64) -> (f64, f64, bool) {
 /// [`stopping_distance_m`]).
 pub fn reaction_and_coast_m(c: &SupervisorConfig, speed_mps: f64) -> f64 {
     let reaction_s = (c.lock_engage_ticks + c.valve_dead_time_ticks) as f64 * c.period_s
-        + c.valve_time_constant_s;
+        + venting_time_constant_s(c);
     let (m, viscous) = (c.model_mass_kg, c.model_viscous_ns_per_m);
     let brake = c.lock_holding_force_n + c.model_coulomb_n - c.external_force_n;
     if c.external_force_n > 0.0 && brake <= 0.0 {
@@ -197,7 +208,7 @@ pub fn stopping_distance_m(c: &SupervisorConfig, start: &BrakingStart, limit_m: 
     let viscous = c.model_viscous_ns_per_m.max(0.0);
     let t_dead = c.valve_dead_time_ticks as f64 * c.period_s;
     let t_lock = c.lock_engage_ticks as f64 * c.period_s;
-    let tau = c.valve_time_constant_s;
+    let tau = venting_time_constant_s(c);
     let pressure_at = |t: f64| {
         if t < t_dead {
             start.dead_time_force_n

@@ -40,6 +40,7 @@ pub mod braking;
 pub mod code;
 pub mod control;
 pub mod estimator;
+pub mod expected_pressure;
 pub mod law_parameters;
 pub mod math;
 pub mod predictor;

@@ -26,6 +26,10 @@ pub enum ValveKind {
     Fopdt,
     /// Two first-order lags, eq. 3.11.
     SecondOrder,
+    /// A dead time only on reopening from vent: a vented chamber needs the dead time of
+    /// sustained command before it fills; a pressurised one follows its command with a
+    /// first-order lag (fill and exhaust time constants apart), behind an always-on line delay.
+    VentDeadTime,
 }
 
 impl ValveKind {
@@ -35,6 +39,7 @@ impl ValveKind {
             ValveKind::Ideal => "ideal",
             ValveKind::Fopdt => "fopdt",
             ValveKind::SecondOrder => "second_order",
+            ValveKind::VentDeadTime => "vent_dead_time",
         }
     }
 }

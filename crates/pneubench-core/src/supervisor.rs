@@ -34,6 +34,7 @@
 
 use crate::braking::stroke_limit_reached;
 use crate::control::sign;
+use crate::expected_pressure::ExpectedPressure;
 
 /// Why the board went to the safe state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -147,8 +148,17 @@ pub struct SupervisorConfig {
     pub pressure_residual_ticks: u32,
     /// Valve model: first-order lag, s.
     pub valve_time_constant_s: f64,
-    /// Valve model: dead time, ticks (at most 127).
+    /// Valve model: dead time, ticks (at most 127): the delay always in the loop.
     pub valve_dead_time_ticks: u32,
+    /// Valve model: the dead time applies only on reopening from vent (the plant's
+    /// `vent_dead_time` valve; see [`crate::expected_pressure`]).
+    pub valve_vent_model: bool,
+    /// Vent model: its exhausting lag, s (venting in the safe state too).
+    pub valve_exhaust_time_constant_s: f64,
+    /// Vent model: the dead time from vent, ticks.
+    pub valve_vent_dead_time_ticks: u32,
+    /// Vent model: a command at or below it vents; a chamber below it is vented, Pa.
+    pub valve_vent_pressure_pa: f64,
     /// Control period, s.
     pub period_s: f64,
     /// Engage the lock once settled.
@@ -196,6 +206,10 @@ impl SupervisorConfig {
             pressure_residual_ticks: 0,
             valve_time_constant_s: 0.02,
             valve_dead_time_ticks: 0,
+            valve_vent_model: false,
+            valve_exhaust_time_constant_s: 0.02,
+            valve_vent_dead_time_ticks: 0,
+            valve_vent_pressure_pa: 2000.0,
             period_s,
             engage_on_settle: false,
             lock_present: false,
@@ -251,14 +265,14 @@ pub struct Supervisor {
     load_cell_ticks: u32,
     low_ticks: [u32; 2],
     high_ticks: [u32; 2],
-    expected_pa: [f64; 2],
+    expected: [ExpectedPressure; 2],
     delay: [[f64; DELAY_LEN]; 2],
     delay_head: usize,
     silent_ticks: u32,
     move_origin_m: f64,
     open_loop: bool,
-    /// Per-tick gain of the valve model, 1 - exp(-T / tau).
-    valve_alpha: f64,
+    /// Per-tick gains of the valve model's fill and exhaust lags, 1 - exp(-T / tau).
+    valve_alphas: (f64, f64),
 }
 
 /// How far below `expected_pa` a chamber must read to be starved: `pressure_residual_pa`, or
@@ -304,17 +318,13 @@ impl Supervisor {
             load_cell_ticks: 0,
             low_ticks: [0; 2],
             high_ticks: [0; 2],
-            expected_pa: [0.0; 2],
+            expected: [ExpectedPressure::default(); 2],
             delay: [[0.0; DELAY_LEN]; 2],
             delay_head: 0,
             silent_ticks: 0,
             move_origin_m: 0.0,
             open_loop: false,
-            valve_alpha: if config.valve_time_constant_s > 0.0 {
-                1.0 - libm::exp(-config.period_s / config.valve_time_constant_s)
-            } else {
-                1.0
-            },
+            valve_alphas: crate::expected_pressure::alphas(&config),
         }
     }
 
@@ -396,7 +406,7 @@ impl Supervisor {
         for chamber in 0..2 {
             let at_rail = input.pressures_pa[chamber] >= 0.999 * c.pressure_sensor_range_pa
                 || input.pressures_pa[chamber] < -0.02 * c.pressure_sensor_range_pa;
-            if at_rail && self.expected_pa[chamber] < 0.9 * c.pressure_sensor_range_pa {
+            if at_rail && self.expected[chamber].pa < 0.9 * c.pressure_sensor_range_pa {
                 self.rail_ticks[chamber] += 1;
                 if self.rail_ticks[chamber] >= c.sensor_window_ticks {
                     self.latch(FaultCode::PressureSensor);
@@ -415,7 +425,7 @@ impl Supervisor {
         }
         if c.pressure_residual_ticks > 0 {
             for chamber in 0..2 {
-                let residual = input.pressures_pa[chamber] - self.expected_pa[chamber];
+                let residual = input.pressures_pa[chamber] - self.expected[chamber].pa;
                 let count = |ticks: &mut u32, outside: bool| {
                     *ticks = if outside { *ticks + 1 } else { 0 };
                     *ticks >= c.pressure_residual_ticks
@@ -423,7 +433,7 @@ impl Supervisor {
                 if count(
                     &mut self.low_ticks[chamber],
                     residual
-                        < -starved_margin_pa(c.pressure_residual_pa, self.expected_pa[chamber]),
+                        < -starved_margin_pa(c.pressure_residual_pa, self.expected[chamber].pa),
                 ) {
                     self.latch(FaultCode::SupplyLoss);
                 }
@@ -499,19 +509,19 @@ impl Supervisor {
     /// Feeds the valve model with this tick's commanded pressures (after the verdict).
     pub fn commanded(&mut self, commanded_pa: [f64; 2]) {
         let c = self.config;
-        let alpha = self.valve_alpha;
+        let alphas = self.valve_alphas;
         let delay = (c.valve_dead_time_ticks as usize).min(DELAY_LEN - 1);
         let head = self.delay_head;
         for ((line, expected), command) in self
             .delay
             .iter_mut()
-            .zip(&mut self.expected_pa)
+            .zip(&mut self.expected)
             .zip(commanded_pa)
         {
             line[head] = command;
             let delayed = line[(head + DELAY_LEN - delay) % DELAY_LEN];
             // The pressure read next tick is the valve's after one more period.
-            *expected += alpha * (delayed - *expected);
+            expected.step(&c, alphas, delayed);
         }
         self.delay_head = (self.delay_head + 1) % DELAY_LEN;
     }

@@ -25,6 +25,7 @@
 pub mod check;
 pub mod controller;
 pub mod plant;
+pub mod plant_models;
 pub mod rigs;
 pub mod run;
 pub mod safety;
@@ -254,20 +255,24 @@ impl Config {
                 ),
             ));
         }
-        let steps = self.plant.valve_dead_time_s
-            * self.run.control_rate_hz
-            * f64::from(self.run.integrator_substeps);
-        if steps > plant::MAX_DEAD_TIME_STEPS {
-            return Err(check.fail(
-                "plant",
-                "valve_dead_time_s",
-                self.plant.valve_dead_time_s,
-                &format!(
-                    "a dead time of at most {} integrator steps (valve_dead_time_s * [run] \
-                     control_rate_hz * integrator_substeps; got {steps})",
-                    plant::MAX_DEAD_TIME_STEPS
-                ),
-            ));
+        for (key, delay_s) in [
+            ("valve_dead_time_s", self.plant.valve_dead_time_s),
+            ("valve_line_delay_s", self.plant.line_delay_s()),
+        ] {
+            let steps =
+                delay_s * self.run.control_rate_hz * f64::from(self.run.integrator_substeps);
+            if steps > plant::MAX_DEAD_TIME_STEPS {
+                return Err(check.fail(
+                    "plant",
+                    key,
+                    delay_s,
+                    &format!(
+                        "a dead time of at most {} integrator steps ({key} * [run] \
+                         control_rate_hz * integrator_substeps; got {steps})",
+                        plant::MAX_DEAD_TIME_STEPS
+                    ),
+                ));
+            }
         }
         if self.run.control == ControlMode::Continuous
             && (!self.faults.is_empty() || self.lock.present)

@@ -85,8 +85,13 @@ pub struct BoundPlant {
     pub valve_gain: f64,
     /// Valve time constant, s.
     pub valve_time_constant_s: f64,
-    /// Valve dead time, s (a second lag for the second-order model).
+    /// Valve dead time, s (a second lag for the second-order model; the delay from vent for
+    /// `vent_dead_time`).
     pub valve_dead_time_s: f64,
+    /// `vent_dead_time`: the exhausting time constant, s.
+    pub valve_exhaust_time_constant_s: f64,
+    /// `vent_dead_time`: the line delay always in the loop, s.
+    pub valve_line_delay_s: f64,
 }
 
 impl BoundPlant {
@@ -102,6 +107,17 @@ impl BoundPlant {
             ValveKind::Ideal => ([0.0, 0.0], 0.0),
             ValveKind::Fopdt => ([self.valve_time_constant_s, 0.0], self.valve_dead_time_s),
             ValveKind::SecondOrder => ([self.valve_time_constant_s, self.valve_dead_time_s], 0.0),
+            // From rest both chambers are vented: the first force waits for the line and the
+            // reopening; the braking chamber's can be commanded early (hidden), so only the
+            // shorter lag is kept (a lower bound stays one).
+            ValveKind::VentDeadTime => (
+                [
+                    self.valve_time_constant_s
+                        .min(self.valve_exhaust_time_constant_s),
+                    0.0,
+                ],
+                self.valve_dead_time_s + self.valve_line_delay_s,
+            ),
         };
         let (accelerate_force_n, brake_force_n) = if side == 0 {
             (extend, retract)
@@ -176,6 +192,8 @@ mod tests {
             valve_gain: 1.0,
             valve_time_constant_s: 0.02,
             valve_dead_time_s: 0.03,
+            valve_exhaust_time_constant_s: 0.02,
+            valve_line_delay_s: 0.0,
         };
         let forward = plant.time_optimal_s(0.0, 0.0381).unwrap();
         assert!((forward - 0.0872).abs() < 3e-4, "{forward}");

@@ -164,7 +164,11 @@ fn write_supervisor(w: &mut Writer<'_>, s: &SupervisorConfig) {
         .u32(s.lock_engage_ticks)
         .u32(s.lock_release_ticks)
         .f64(s.count_m)
-        .f64(s.band_m);
+        .f64(s.band_m)
+        .bool(s.valve_vent_model)
+        .f64(s.valve_exhaust_time_constant_s)
+        .u32(s.valve_vent_dead_time_ticks)
+        .f64(s.valve_vent_pressure_pa);
 }
 
 fn read_supervisor(r: &mut Reader<'_>) -> Option<SupervisorConfig> {
@@ -201,6 +205,10 @@ fn read_supervisor(r: &mut Reader<'_>) -> Option<SupervisorConfig> {
         lock_release_ticks: r.u32()?,
         count_m: r.f64()?,
         band_m: r.f64()?,
+        valve_vent_model: r.bool()?,
+        valve_exhaust_time_constant_s: r.f64()?,
+        valve_vent_dead_time_ticks: r.u32()?,
+        valve_vent_pressure_pa: r.f64()?,
     })
 }
 

@@ -13,6 +13,10 @@
 //!     `p(t) = u + C exp(-t/tau) + (p0 - u - C) exp(-t/t0)`, `C = (q0 - u) tau / (tau - t0)`
 //!     (where `tau` and `t0` agree within 1e-6 relative, `t0` is taken 1e-6 apart to keep the
 //!     two rates distinct; the pressure then differs by under 1e-6 relative);
+//!   - vent dead time ([`crate::valve`]): one exponential per chamber toward its target (0
+//!     while vented or told to vent) with the fill or exhaust lag; the line delay a line of
+//!     past targets as for eq. 3.9, and each reopening from vent a breakpoint where the
+//!     sustained demand reaches the dead time ([`crate::vent`]);
 //!   - a stuck valve holds its pressure.
 //!
 //!   The piston force `P(t) = A1 p1(t) - A2 p2(t)` is a sum of at most three exponentials
@@ -103,14 +107,14 @@ pub(crate) struct TickState {
     last_stop_s: Option<f64>,
     last_breakaway_s: Option<f64>,
     /// `(rate, exp(-rate T))` of the valve's rates.
-    decays: [(f64, f64); 5],
+    decays: [(f64, f64); 6],
 }
 
 impl TickState {
     fn new(parameters: &PlantParameters, period_s: f64) -> Self {
         let valve = &parameters.valve;
-        let (whole_ticks, fraction) = if valve.kind == ValveKind::Fopdt {
-            let ticks = valve.dead_time_s / period_s;
+        let (whole_ticks, fraction) = if has_line(valve.kind) {
+            let ticks = valve.loop_delay_s() / period_s;
             let whole = (ticks + 1e-9).floor();
             let fraction = ticks - whole;
             (whole as usize, if fraction < 1e-9 { 0.0 } else { fraction })
@@ -143,6 +147,7 @@ impl TickState {
                     lag(valve.time_constant_s),
                     lag(valve.dead_time_s),
                     lag(valve.time_constant_s * (1.0 + 2e-6)),
+                    lag(valve.exhaust_time_constant_s),
                     decay(c(1.0) / m),
                     decay(c(-1.0) / m),
                 ]
@@ -187,6 +192,11 @@ impl TickState {
     }
 }
 
+/// Whether the valve model has a line of past targets (a delay always in the loop).
+fn has_line(kind: ValveKind) -> bool {
+    matches!(kind, ValveKind::Fopdt | ValveKind::VentDeadTime)
+}
+
 /// `f(h)` with the tick's cached decays.
 fn end_value(tick: Option<&TickState>, f: &ExpSum, h: f64) -> f64 {
     match tick {
@@ -227,6 +237,23 @@ fn chamber_law(valve: &crate::Valve, u: f64) -> (ExpSum, ExpSum) {
             let p = lag(p0, valve.lag_s);
             (p, p)
         }
+        ValveKind::VentDeadTime => {
+            // Vented or told to vent: toward 0 with the exhaust lag; else the fill or exhaust
+            // lag by the sign of the error (see crate::valve).
+            let demand = u > valve.vent_pa;
+            let (goal, tc) = if valve.vented || !demand {
+                (0.0, valve.exhaust_s)
+            } else if u > p0 {
+                (u, valve.lag_s)
+            } else {
+                (u, valve.exhaust_s)
+            };
+            let mut p = ExpSum::constant(goal);
+            if tc > 0.0 {
+                p.add(p0 - goal, 1.0 / tc);
+            }
+            (p, p)
+        }
         ValveKind::SecondOrder => {
             let (tau, second) = (valve.lag_s, valve.second_s);
             let q = lag(q0, tau);
@@ -252,11 +279,11 @@ fn chamber_law(valve: &crate::Valve, u: f64) -> (ExpSum, ExpSum) {
 
 /// The inputs held over one piece of a tick.
 #[derive(Clone, Copy)]
-struct Piece {
-    start_s: f64,
-    length_s: f64,
-    targets: [f64; 2],
-    clamp_n: f64,
+pub(crate) struct Piece {
+    pub(crate) start_s: f64,
+    pub(crate) length_s: f64,
+    pub(crate) targets: [f64; 2],
+    pub(crate) clamp_n: f64,
 }
 
 impl Plant {
@@ -313,7 +340,7 @@ impl Plant {
             valve.first_stage_pa = valve.first_stage_pa.min(ceiling);
             targets[i] = (valve.gain * command_pa[i]).clamp(0.0, ceiling);
         }
-        let inputs = if valve_parameters.kind == ValveKind::Fopdt {
+        let inputs = if has_line(valve_parameters.kind) {
             tick.push(targets)
         } else {
             [[targets[0]; 2], [targets[1]; 2]]
@@ -359,7 +386,11 @@ impl Plant {
                 clamp_n: if engaged { clamp_after } else { clamp_before },
             };
             if piece.length_s > 0.0 {
-                self.exact_piece(piece, tolerance, closed_form);
+                if valve_parameters.kind == ValveKind::VentDeadTime {
+                    self.vent_piece(piece, tolerance, closed_form);
+                } else {
+                    self.exact_piece(piece, tolerance, closed_form);
+                }
             }
             start = end;
         }
@@ -426,7 +457,7 @@ impl Plant {
             .min_by(|a, b| (s * (a - x)).total_cmp(&(s * (b - x))))
     }
 
-    fn exact_piece(&mut self, piece: Piece, tolerance: f64, closed_form: bool) {
+    pub(crate) fn exact_piece(&mut self, piece: Piece, tolerance: f64, closed_form: bool) {
         let laws = [
             chamber_law(&self.valves[0], piece.targets[0]),
             chamber_law(&self.valves[1], piece.targets[1]),

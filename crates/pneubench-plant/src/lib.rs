@@ -66,6 +66,7 @@ pub mod rig;
 pub mod sensors;
 mod slide;
 pub mod valve;
+mod vent;
 
 pub use exact::PlantIntegrator;
 pub use faults::{Fault, FaultKind};
@@ -135,6 +136,9 @@ impl PlantParameters {
                 time_constant_s: 0.02,
                 dead_time_s: 0.0,
                 max_pressure_pa: RigParameters::THESIS.max_pressure_pa,
+                exhaust_time_constant_s: 0.02,
+                vent_pressure_pa: 2000.0,
+                line_delay_s: 0.0,
             },
             sensors: SensorParameters::default(),
             lock: None,

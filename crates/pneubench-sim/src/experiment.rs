@@ -107,6 +107,9 @@ pub fn plant_parameters(p: &PlantConfig, lock: &crate::config::LockConfig) -> Pl
             time_constant_s: p.valve_time_constant_s,
             dead_time_s: p.valve_dead_time_s,
             max_pressure_pa: p.max_pressure_pa,
+            exhaust_time_constant_s: p.exhaust_time_constant_s(),
+            vent_pressure_pa: p.vent_pressure_pa(),
+            line_delay_s: p.line_delay_s(),
         },
         sensors: SensorParameters {
             encoder_counts_per_m: p.encoder_counts_per_inch / 0.0254,

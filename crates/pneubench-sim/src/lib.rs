@@ -117,6 +117,8 @@ impl Experiment {
             valve_gain: p.valve.gain,
             valve_time_constant_s: p.valve.time_constant_s,
             valve_dead_time_s: p.valve.dead_time_s,
+            valve_exhaust_time_constant_s: p.valve.exhaust_time_constant_s,
+            valve_line_delay_s: p.valve.line_delay_s,
         }
     }
 }

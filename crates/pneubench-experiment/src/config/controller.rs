@@ -58,7 +58,8 @@ pub struct ControllerConfig {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub model_valve_time_constant_s: Option<f64>,
     /// Valve dead time the predictor scheme assumes, s (default: the plant's
-    /// `valve_dead_time_s` for an fopdt valve, 0 otherwise).
+    /// `valve_dead_time_s` for an fopdt valve, `valve_line_delay_s` for vent_dead_time, 0
+    /// otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub model_valve_dead_time_s: Option<f64>,
     /// Bandwidth of the predictor scheme's observer, rad/s.
@@ -132,6 +133,8 @@ impl ControllerConfig {
             ValveKind::Ideal => (0.0, 0.0),
             ValveKind::Fopdt => (plant.valve_time_constant_s, plant.valve_dead_time_s),
             ValveKind::SecondOrder => (plant.valve_time_constant_s, 0.0),
+            // The delay always in the loop is the line's; the one from vent is not.
+            ValveKind::VentDeadTime => (plant.valve_time_constant_s, plant.line_delay_s()),
         };
         (
             self.model_valve_time_constant_s.unwrap_or(lag),

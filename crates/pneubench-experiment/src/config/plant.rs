@@ -65,8 +65,19 @@ pub struct PlantConfig {
     pub valve_gain: f64,
     /// Valve time constant, s.
     pub valve_time_constant_s: f64,
-    /// Valve dead time, s (fopdt) or second time constant (second_order).
+    /// Valve dead time, s (fopdt; for vent_dead_time the delay from vent) or second time
+    /// constant (second_order).
     pub valve_dead_time_s: f64,
+    /// vent_dead_time: exhausting time constant, s (default: `valve_time_constant_s`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub valve_exhaust_time_constant_s: Option<f64>,
+    /// vent_dead_time: below it a chamber counts as vented, and a target at or below it vents,
+    /// Pa (default 2000).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub valve_vent_pressure_pa: Option<f64>,
+    /// vent_dead_time: the delay always in the loop, s (default 0).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub valve_line_delay_s: Option<f64>,
     /// Encoder resolution, counts per inch (0 = perfect).
     pub encoder_counts_per_inch: f64,
     /// End-stop cushion stiffness, N/m.
@@ -113,6 +124,9 @@ impl Default for PlantConfig {
             valve_gain: 1.0,
             valve_time_constant_s: 0.02,
             valve_dead_time_s: 0.0,
+            valve_exhaust_time_constant_s: None,
+            valve_vent_pressure_pa: None,
+            valve_line_delay_s: None,
             encoder_counts_per_inch: 2000.0,
             end_stop_stiffness_n_per_m: 1.0e5,
             end_stop_damping_ns_per_m: 50.0,
@@ -127,7 +141,7 @@ impl Default for PlantConfig {
     }
 }
 
-const PLANT: &str = "plant";
+pub(crate) const PLANT: &str = "plant";
 /// Largest mass, kg.
 const MASS: f64 = 1.0e3;
 /// Largest friction, damping, spring or cushion damping, N or N s/m.
@@ -137,7 +151,7 @@ const PRESSURE: f64 = 1.0e8;
 /// Largest length, m.
 const LENGTH: f64 = 10.0;
 /// Largest time constant, s.
-const TIME: f64 = 10.0;
+pub(crate) const TIME: f64 = 10.0;
 
 impl PlantConfig {
     /// Viscous friction moving backward, N s/m.
@@ -220,6 +234,7 @@ impl PlantConfig {
             self.valve_dead_time_s,
             MAX_DEAD_TIME_S,
         )?;
+        self.validate_models(check)?;
         check.non_negative(
             PLANT,
             "encoder_counts_per_inch",

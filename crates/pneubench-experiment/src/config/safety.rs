@@ -247,10 +247,14 @@ impl SupervisorSection {
                 pneubench_core::rig::ValveKind::Ideal => 0.0,
                 _ => p.valve_time_constant_s,
             },
-            valve_dead_time_ticks: match p.valve {
-                pneubench_core::rig::ValveKind::Fopdt => ticks(p.valve_dead_time_s).min(127),
+            valve_dead_time_ticks: ticks(p.loop_delay_s()).min(127),
+            valve_vent_model: p.valve == pneubench_core::rig::ValveKind::VentDeadTime,
+            valve_exhaust_time_constant_s: p.exhaust_time_constant_s(),
+            valve_vent_dead_time_ticks: match p.valve {
+                pneubench_core::rig::ValveKind::VentDeadTime => ticks(p.valve_dead_time_s),
                 _ => 0,
             },
+            valve_vent_pressure_pa: p.vent_pressure_pa(),
             period_s,
             engage_on_settle: l.engage_on_settle,
             lock_present: l.present,

@@ -1,0 +1,118 @@
+//! The candidate plant models through the config, in the sampled board loop and in continuous
+//! mode: their keys refused with the key and the accepted range, the exact step against the
+//! fixed-step reference at 1000 sub-steps, and the supervisor's valve model keeping up with
+//! them (no false supply-loss or stuck-valve trip).
+
+use pneubench_sim::{Config, Experiment, Outcome};
+
+fn experiment(text: &str) -> Result<Experiment, String> {
+    let config = Config::from_toml_str(text, "m.toml").map_err(|e| e.to_string())?;
+    Experiment::from_config(&config, "m.toml").map_err(|e| e.to_string())
+}
+
+fn simulate(text: &str) -> Outcome {
+    experiment(text).expect("valid").simulate()
+}
+
+fn assert_refused(text: &str, expected: &[&str]) {
+    let message = match experiment(text) {
+        Ok(_) => panic!("accepted: {text:?}"),
+        Err(e) => e,
+    };
+    for part in expected {
+        assert!(
+            message.contains(part),
+            "{text:?} gave {message:?}, wanted {part:?}"
+        );
+    }
+}
+
+const VENT: &str = "[plant]\nrig = \"thesis_chapter_5\"\nvalve = \"vent_dead_time\"\n\
+    valve_dead_time_s = 0.03\nvalve_time_constant_s = 0.02\n";
+
+#[test]
+fn vent_valve_keys_are_checked() {
+    assert_refused(
+        "[plant]\nvalve_exhaust_time_constant_s = -1\n",
+        &[
+            "[plant] valve_exhaust_time_constant_s = -1",
+            ">= 0 and at most 10",
+        ],
+    );
+    assert_refused(
+        "[plant]\nvalve = \"ideal\"\nvalve_vent_pressure_pa = 1e7\n",
+        &[
+            "[plant] valve_vent_pressure_pa",
+            "below max_pressure_pa (689476)",
+        ],
+    );
+    assert_refused(
+        "[plant]\nvalve_vent_pressure_pa = nan\n",
+        &["[plant] valve_vent_pressure_pa = NaN"],
+    );
+    assert_refused(
+        "[plant]\nvalve_line_delay_s = 2\n",
+        &["[plant] valve_line_delay_s = 2", "at most 1"],
+    );
+    assert_refused(
+        "[plant]\nvalve_line_delay_s = 0.5\n[run]\ncontrol_rate_hz = 100000\n\
+         integrator_substeps = 10000\nduration_s = 0.01\n",
+        &["[plant] valve_line_delay_s = 0.5", "integrator steps"],
+    );
+    assert_refused("[plant]\nvalve = \"vent\"\n", &["vent_dead_time"]);
+}
+
+/// The chapter 5 step with the Table 4.1 gains, a 0.5 ms line (half a tick: a breakpoint) and
+/// a 30 ms exhaust lag: the
+/// exact step against the fixed-step valve and plant at 1000 sub-steps, count for count, with
+/// the supervisor on and nothing tripped.
+#[test]
+fn vent_valve_exact_step_matches_the_fixed_step_reference() {
+    for scheme in ["smc1", "smc2", "smc3"] {
+        let base = format!(
+            "{VENT}valve_exhaust_time_constant_s = 0.03\nvalve_line_delay_s = 0.0005\n\
+             [controller]\nscheme = \"{scheme}\"\n[trajectory]\ntarget_mm = 38.1\n"
+        );
+        let exact = simulate(&format!("{base}[run]\nplant_integrator = \"exact\"\n"));
+        let fixed = simulate(&format!(
+            "{base}[run]\nplant_integrator = \"fixed_step\"\nintegrator_substeps = 1000\n"
+        ));
+        assert_eq!(exact.metrics.fault, "none", "{scheme}");
+        assert_eq!(fixed.metrics.fault, "none", "{scheme}");
+        let mut max_dx: f64 = 0.0;
+        for (a, b) in exact.trace.rows.iter().zip(&fixed.trace.rows) {
+            assert_eq!(
+                a.encoder_counts, b.encoder_counts,
+                "{scheme} at {} s",
+                a.t_s
+            );
+            max_dx = max_dx.max((a.x_m - b.x_m).abs());
+        }
+        assert!(max_dx < 1e-7, "{scheme}: {max_dx:e} m");
+    }
+}
+
+/// From vent, the first 30 ms of the step move nothing: both chambers read 0 Pa (to the
+/// sensors' noise) though the law commands full pressure; a pressurised chamber then follows.
+#[test]
+fn vent_valve_holds_off_the_first_fill_in_the_loop() {
+    let out = simulate(&format!(
+        "{VENT}pressure_sensor_noise_pa = 0\n[trajectory]\ntarget_mm = 38.1\n[run]\nduration_s = 0.1\n"
+    ));
+    for row in &out.trace.rows {
+        if row.t_s < 0.03 - 1e-9 {
+            assert_eq!(row.p1_pa, 0.0, "t = {}", row.t_s);
+        }
+    }
+    assert!(out.trace.rows.iter().any(|r| r.p1_pa > 1e5));
+}
+
+/// Continuous mode steps the same valve with the fixed-step integrator; the step settles.
+#[test]
+fn vent_valve_runs_in_continuous_mode() {
+    let out = simulate(&format!(
+        "{VENT}[trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"continuous\"\nduration_s = 2\n"
+    ));
+    assert_eq!(out.metrics.plant_integrator, "fixed_step_continuous");
+    assert!(out.metrics.first_time_in_band_s.is_some());
+}
