@@ -12,6 +12,10 @@
 //!   the command with `alpha_f` while filling and `alpha_e` while exhausting, and toward 0 with
 //!   `alpha_e` under a vent command, vented again once below the threshold. Without it a
 //!   step from vent would be expected a dead time too early and trip the supply-loss check.
+//! - `idle_trapped` (the plant's trapped idle chamber): a shut valve (command at or below
+//!   `valve_vent_pressure_pa`, or the vent model's valve not yet reopened) holds its chamber's
+//!   air, whose pressure follows the piston; the model marks it `shut` and holds its value, and
+//!   the supervisor, which skips the residual checks of a shut chamber, sets it to the reading.
 
 use crate::supervisor::SupervisorConfig;
 
@@ -24,6 +28,8 @@ pub struct ExpectedPressure {
     pub vented: bool,
     /// Ticks of sustained demand while vented (vent model only).
     pub demand_ticks: u32,
+    /// The valve is shut on a trapped chamber (`idle_trapped` only).
+    pub shut: bool,
 }
 
 impl Default for ExpectedPressure {
@@ -32,6 +38,7 @@ impl Default for ExpectedPressure {
             pa: 0.0,
             vented: true,
             demand_ticks: 0,
+            shut: false,
         }
     }
 }
@@ -57,11 +64,14 @@ impl ExpectedPressure {
     /// Advances one tick with the command `delayed` (out of the line), the gains of
     /// [`alphas`].
     pub fn step(&mut self, c: &SupervisorConfig, (fill, exhaust): (f64, f64), delayed: f64) {
+        let demand = delayed > c.valve_vent_pressure_pa;
         if !c.valve_vent_model {
-            self.pa += fill * (delayed - self.pa);
+            self.shut = c.idle_trapped && !demand;
+            if !self.shut {
+                self.pa += fill * (delayed - self.pa);
+            }
             return;
         }
-        let demand = delayed > c.valve_vent_pressure_pa;
         if self.vented {
             if !demand {
                 self.demand_ticks = 0;
@@ -69,7 +79,10 @@ impl ExpectedPressure {
                 self.vented = false;
             }
         }
-        let (goal, alpha) = if self.vented || !demand {
+        self.shut = c.idle_trapped && (self.vented || !demand);
+        let (goal, alpha) = if self.shut {
+            (self.pa, 0.0)
+        } else if self.vented || !demand {
             (0.0, exhaust)
         } else if delayed > self.pa {
             (delayed, fill)

@@ -159,6 +159,10 @@ pub struct SupervisorConfig {
     pub valve_vent_dead_time_ticks: u32,
     /// Vent model: a command at or below it vents; a chamber below it is vented, Pa.
     pub valve_vent_pressure_pa: f64,
+    /// A shut valve's chamber holds its air (the plant's `idle_chamber = "trapped"`): its
+    /// pressure follows the piston, which the valve model does not know, so the residual
+    /// checks skip it and the model takes the reading while it is shut.
+    pub idle_trapped: bool,
     /// Control period, s.
     pub period_s: f64,
     /// Engage the lock once settled.
@@ -210,6 +214,7 @@ impl SupervisorConfig {
             valve_exhaust_time_constant_s: 0.02,
             valve_vent_dead_time_ticks: 0,
             valve_vent_pressure_pa: 2000.0,
+            idle_trapped: false,
             period_s,
             engage_on_settle: false,
             lock_present: false,
@@ -425,6 +430,12 @@ impl Supervisor {
         }
         if c.pressure_residual_ticks > 0 {
             for chamber in 0..2 {
+                if self.expected[chamber].shut {
+                    self.expected[chamber].pa = input.pressures_pa[chamber];
+                    self.low_ticks[chamber] = 0;
+                    self.high_ticks[chamber] = 0;
+                    continue;
+                }
                 let residual = input.pressures_pa[chamber] - self.expected[chamber].pa;
                 let count = |ticks: &mut u32, outside: bool| {
                     *ticks = if outside { *ticks + 1 } else { 0 };

@@ -168,7 +168,8 @@ fn write_supervisor(w: &mut Writer<'_>, s: &SupervisorConfig) {
         .bool(s.valve_vent_model)
         .f64(s.valve_exhaust_time_constant_s)
         .u32(s.valve_vent_dead_time_ticks)
-        .f64(s.valve_vent_pressure_pa);
+        .f64(s.valve_vent_pressure_pa)
+        .bool(s.idle_trapped);
 }
 
 fn read_supervisor(r: &mut Reader<'_>) -> Option<SupervisorConfig> {
@@ -209,6 +210,7 @@ fn read_supervisor(r: &mut Reader<'_>) -> Option<SupervisorConfig> {
         valve_exhaust_time_constant_s: r.f64()?,
         valve_vent_dead_time_ticks: r.u32()?,
         valve_vent_pressure_pa: r.f64()?,
+        idle_trapped: r.bool()?,
     })
 }
 

@@ -458,13 +458,20 @@ impl Plant {
     }
 
     pub(crate) fn exact_piece(&mut self, piece: Piece, tolerance: f64, closed_form: bool) {
+        self.update_trapped(
+            piece.targets,
+            [self.valves[0].output_pa, self.valves[1].output_pa],
+        );
         let laws = [
             chamber_law(&self.valves[0], piece.targets[0]),
             chamber_law(&self.valves[1], piece.targets[1]),
         ];
+        // A trapped chamber's force depends on the position: it is added where the position
+        // is known (at rest: constant; sliding: adaptive), not in the sum over time.
+        let open = |i: usize| if self.trapped[i].is_some() { 0.0 } else { 1.0 };
         let piston = ExpSum::new()
-            .plus_scaled(self.bore_area_m2, &laws[0].0)
-            .plus_scaled(-self.rod_side_area_m2, &laws[1].0);
+            .plus_scaled(open(0) * self.bore_area_m2, &laws[0].0)
+            .plus_scaled(-open(1) * self.rod_side_area_m2, &laws[1].0);
         let h = piece.length_s;
         let mut t = 0.0;
         let mut dir = sign(self.state.velocity_mps);
@@ -505,6 +512,7 @@ impl Plant {
                 self.parameters.friction.viscous_ns_per_m(dir) + self.parameters.damper_ns_per_m;
             let beta = c / self.parameters.total_mass_kg();
             let linear = closed_form
+                && !self.any_trapped()
                 && self.is_free(x, dir)
                 && beta > 0.0
                 && piston.terms().all(|(_, l)| distinct(l, beta));
@@ -522,8 +530,13 @@ impl Plant {
             }
         }
         let tick = self.tick.as_ref();
-        for (valve, law) in self.valves.iter_mut().zip(&laws) {
-            if !valve.stuck {
+        let x_end = self.state.position_m;
+        let held = [self.trapped_pa(0, x_end), self.trapped_pa(1, x_end)];
+        for ((valve, law), held) in self.valves.iter_mut().zip(&laws).zip(held) {
+            if let Some(pa) = held {
+                valve.output_pa = pa;
+                valve.first_stage_pa = pa;
+            } else if !valve.stuck {
                 let ceiling = valve.ceiling_pa();
                 valve.output_pa = end_value(tick, &law.0, h).clamp(0.0, ceiling);
                 valve.first_stage_pa = if law.1 == law.0 {
@@ -540,7 +553,10 @@ impl Plant {
     fn breakaway(&self, piston: &ExpSum, t: f64, h: f64, clamp_n: f64) -> Option<(f64, f64)> {
         let p = &self.parameters;
         let x = self.state.position_m;
-        let rest = -p.spring_force_n + self.external_force_n + self.end_stop_force_n(x, 0.0);
+        let rest = -p.spring_force_n
+            + self.external_force_n
+            + self.end_stop_force_n(x, 0.0)
+            + self.trapped_force_n(x);
         let drive = piston.shifted(t).plus_scaled(1.0, &ExpSum::constant(rest));
         let (s_forward, s_backward) = (
             p.friction.static_n(1.0, x) + clamp_n,

@@ -65,6 +65,7 @@ pub mod friction;
 pub mod rig;
 pub mod sensors;
 mod slide;
+pub mod trapped;
 pub mod valve;
 mod vent;
 
@@ -73,6 +74,7 @@ pub use faults::{Fault, FaultKind};
 pub use friction::FrictionParameters;
 pub use rig::SimulatedRig;
 pub use sensors::{SensorParameters, SensorReading, Sensors};
+pub use trapped::{ChamberParameters, IdleChamber};
 pub use valve::{Valve, ValveKind, ValveParameters, ValveStep};
 
 use pneubench_core::RigParameters;
@@ -99,6 +101,8 @@ pub struct PlantParameters {
     pub end_stop_damping_ns_per_m: f64,
     /// Valve model (both valves alike).
     pub valve: ValveParameters,
+    /// The chambers' air: vented or trapped behind a shut valve ([`trapped`]).
+    pub chambers: ChamberParameters,
     /// Sensors.
     pub sensors: SensorParameters,
     /// The rod lock, if fitted.
@@ -140,6 +144,7 @@ impl PlantParameters {
                 vent_pressure_pa: 2000.0,
                 line_delay_s: 0.0,
             },
+            chambers: ChamberParameters::DEFAULT,
             sensors: SensorParameters::default(),
             lock: None,
         }
@@ -189,6 +194,8 @@ pub struct Plant {
     lock_command: bool,
     lock_timer_s: f64,
     tick: Option<exact::TickState>,
+    /// Trapped chambers' invariant `(P + P_atm) V^n`, Pa m^(3n) ([`trapped`]).
+    trapped: [Option<f64>; 2],
 }
 
 /// Constant force `force_n` against viscous `c` on mass `m` for `h` seconds from `(x0, v0)`.
@@ -235,6 +242,7 @@ impl Plant {
             lock_command: false,
             lock_timer_s: 0.0,
             tick: None,
+            trapped: [None; 2],
         };
         plant.state.end_stop_force_n = plant.end_stop_force_n(initial_position_m, 0.0);
         plant
@@ -302,8 +310,33 @@ impl Plant {
 
     /// Advances one integrator step with the valve commands (Pa) held over it.
     pub fn step(&mut self, command_pa: [f64; 2]) {
-        let valve1 = self.valves[0].step_with_mean(command_pa[0]);
-        let valve2 = self.valves[1].step_with_mean(command_pa[1]);
+        let starts = [self.valves[0].output_pa, self.valves[1].output_pa];
+        let mut valve1 = self.valves[0].step_with_mean(command_pa[0]);
+        let mut valve2 = self.valves[1].step_with_mean(command_pa[1]);
+        if self.parameters.chambers.idle == IdleChamber::Trapped {
+            // A shut valve's chamber holds its air: its pressure at the step's start position,
+            // held over the step (first order; the exact step integrates it adaptively).
+            let targets = [
+                self.valves[0].last_delayed_pa,
+                self.valves[1].last_delayed_pa,
+            ];
+            self.update_trapped(targets, starts);
+            let x0 = self.state.position_m;
+            for (i, step) in [&mut valve1, &mut valve2].into_iter().enumerate() {
+                if let Some(pa) = self.trapped_pa(i, x0) {
+                    *step = ValveStep {
+                        end_pa: pa,
+                        mean_pa: pa,
+                    };
+                    let valve = &mut self.valves[i];
+                    valve.output_pa = pa;
+                    if valve.kind == ValveKind::VentDeadTime && !valve.vented && pa < valve.vent_pa
+                    {
+                        valve.mark_vented();
+                    }
+                }
+            }
+        }
         let (chamber1_pa, chamber2_pa) = (valve1.end_pa, valve2.end_pa);
         let p = &self.parameters;
         let h = self.dt_s;

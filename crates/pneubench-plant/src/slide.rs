@@ -107,7 +107,7 @@ impl Plant {
         let constant = -p.spring_force_n + self.external_force_n;
         let this = &*self;
         let accel = |tt: f64, x: f64, v: f64| {
-            (piston.eval(tt) + constant + this.end_stop_force_n(x, v)
+            (piston.eval(tt) + constant + this.end_stop_force_n(x, v) + this.trapped_force_n(x)
                 - s * (p.friction.coulomb_n(s, x) + clamp_n)
                 - c * v)
                 / m

@@ -132,7 +132,7 @@ pub struct Valve {
     /// ... and in steps (fixed step), with the dead time in steps.
     vent_timer_steps: usize,
     vent_delay_steps: usize,
-    /// `vent_dead_time`: the latest target out of the line, Pa.
+    /// The latest target out of the line (fixed step; ideal, fopdt, vent_dead_time), Pa.
     pub(crate) last_delayed_pa: f64,
     pub(crate) first_stage_pa: f64,
     pub(crate) output_pa: f64,
@@ -241,9 +241,13 @@ impl Valve {
         let start = self.output_pa;
         let ceiling = self.max_pressure_pa.min(self.supply_pa).max(0.0);
         let (end, mean) = match self.kind {
-            ValveKind::Ideal => (target, target),
+            ValveKind::Ideal => {
+                self.last_delayed_pa = target.min(ceiling);
+                (target, target)
+            }
             ValveKind::Fopdt => {
                 let delayed = self.delayed(target);
+                self.last_delayed_pa = delayed.min(ceiling);
                 (
                     delayed + (start - delayed) * self.retain_lag,
                     delayed + (start - delayed) * self.mean_lag,
@@ -275,6 +279,13 @@ impl Valve {
             end_pa: self.output_pa,
             mean_pa: clip(mean),
         }
+    }
+
+    /// Puts the vent valve in its vent position, its reopening count at 0.
+    pub(crate) fn mark_vented(&mut self) {
+        self.vented = true;
+        self.vent_timer_steps = 0;
+        self.vent_timer_s = 0.0;
     }
 
     /// The target `delay_steps` steps ago (the line), recording this one.

@@ -25,10 +25,11 @@ use pneubench_experiment::Resolved;
 pub use pneubench_experiment::config::MAX_ROWS;
 pub use pneubench_experiment::metrics::MetricSettings;
 pub use pneubench_experiment::trajectory::OwnedTrajectory;
-use pneubench_plant::{Fault, FaultKind, LockParameters, PlantIntegrator};
 use pneubench_plant::{
-    FrictionParameters, Plant, PlantParameters, SensorParameters, SimulatedRig, ValveParameters,
+    ChamberParameters, FrictionParameters, IdleChamber, Plant, PlantParameters, SensorParameters,
+    SimulatedRig, ValveParameters,
 };
+use pneubench_plant::{Fault, FaultKind, LockParameters, PlantIntegrator};
 
 /// A validated experiment, ready to run.
 #[derive(Debug, Clone, PartialEq)]
@@ -110,6 +111,15 @@ pub fn plant_parameters(p: &PlantConfig, lock: &crate::config::LockConfig) -> Pl
             exhaust_time_constant_s: p.exhaust_time_constant_s(),
             vent_pressure_pa: p.vent_pressure_pa(),
             line_delay_s: p.line_delay_s(),
+        },
+        chambers: ChamberParameters {
+            idle: if p.trapped() {
+                IdleChamber::Trapped
+            } else {
+                IdleChamber::Vented
+            },
+            dead_volume_m3: p.dead_volume_m3(),
+            polytropic_index: p.polytropic(),
         },
         sensors: SensorParameters {
             encoder_counts_per_m: p.encoder_counts_per_inch / 0.0254,
@@ -310,6 +320,7 @@ impl Experiment {
     pub fn uses_rosenbrock(&self) -> bool {
         self.continuous.0 == ContinuousIntegratorName::Rosenbrock
             && self.plant.valve.kind == ValveKind::Ideal
+            && self.plant.chambers.idle == IdleChamber::Vented
             && self.faults.is_empty()
             && self.plant.lock.is_none()
     }

@@ -116,3 +116,87 @@ fn vent_valve_runs_in_continuous_mode() {
     assert_eq!(out.metrics.plant_integrator, "fixed_step_continuous");
     assert!(out.metrics.first_time_in_band_s.is_some());
 }
+
+const TRAPPED: &str = "[plant]\nrig = \"thesis_chapter_5\"\nidle_chamber = \"trapped\"\n";
+
+#[test]
+fn trapped_chamber_keys_are_checked() {
+    assert_refused(
+        "[plant]\npolytropic_index = 1.5\n",
+        &[
+            "[plant] polytropic_index = 1.5",
+            "from 1 (isothermal) to 1.4",
+        ],
+    );
+    assert_refused(
+        "[plant]\nchamber_dead_volume_m3 = 0\n",
+        &["[plant] chamber_dead_volume_m3 = 0", "> 0 and at most 0.01"],
+    );
+    assert_refused(
+        "[plant]\nvalve = \"second_order\"\nidle_chamber = \"trapped\"\n",
+        &["[plant] idle_chamber", "second_order"],
+    );
+    assert_refused(
+        "[plant]\nidle_chamber = \"closed\"\n",
+        &["vented", "trapped"],
+    );
+}
+
+/// The chapter 5 step with a trapped idle chamber (fopdt and vent_dead_time valves): the
+/// supervisor (which skips the residual checks of a shut chamber) trips nothing, and the
+/// trapped segments go adaptive. (The closed loop with trapped air is sensitive: a shut
+/// chamber keeps whatever it held, so nm-sized integrator differences grow; the integrators
+/// are compared open loop in the plant's tests/trapped.rs.)
+#[test]
+fn trapped_chamber_runs_in_the_sampled_loop() {
+    for valve in [
+        "valve = \"fopdt\"",
+        "valve = \"vent_dead_time\"\nvalve_dead_time_s = 0.03",
+    ] {
+        for scheme in ["smc1", "smc2", "smc3"] {
+            let out = simulate(&format!(
+                "{TRAPPED}{valve}\npolytropic_index = 1.4\n[controller]\nscheme = \"{scheme}\"\n\
+                 [trajectory]\ntarget_mm = 38.1\n"
+            ));
+            assert_eq!(out.metrics.fault, "none", "{valve} {scheme}");
+            assert_eq!(out.metrics.plant_integrator, "exact+adaptive");
+        }
+    }
+}
+
+/// The idle chamber's pressure rises as the piston compresses it (isothermal: P2 + P_atm =
+/// P_atm V2(x0) / V2(x)); in continuous mode the ideal valve with a trapped chamber keeps the
+/// fixed step (the Rosenbrock loop knows no trapped air).
+#[test]
+fn trapped_idle_chamber_in_the_loop() {
+    let out = simulate(&format!(
+        "{TRAPPED}pressure_sensor_noise_pa = 0\n[trajectory]\ntarget_mm = 38.1\n[run]\nduration_s = 0.2\n"
+    ));
+    let (a2, v0, stroke) = (
+        std::f64::consts::FRAC_PI_4 * (0.0093f64.powi(2) - 0.003175f64.powi(2)),
+        1e-6,
+        0.114,
+    );
+    let v2 = |x: f64| v0 + a2 * (stroke - x);
+    let x0 = out.trace.rows[0].x_m;
+    // Until chamber 2 is first commanded above the vent threshold, it holds its first air.
+    let shut = out.trace.rows.iter().take_while(|r| r.p2_cmd_pa <= 2000.0);
+    let mut checked = 0;
+    for row in shut {
+        if row.x_m > x0 + 1e-3 {
+            checked += 1;
+            let expected = 101_325.0 * v2(x0) / v2(row.x_m) - 101_325.0;
+            assert!(
+                (row.p2_pa - expected).abs() < 1e-6 * 101_325.0,
+                "t = {}",
+                row.t_s
+            );
+        }
+    }
+    assert!(checked > 5, "{checked} rows checked");
+    let continuous = simulate(&format!(
+        "{TRAPPED}valve = \"ideal\"\n[trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"continuous\"\n\
+         duration_s = 1\n"
+    ));
+    assert_eq!(continuous.metrics.plant_integrator, "fixed_step_continuous");
+}

@@ -78,6 +78,15 @@ pub struct PlantConfig {
     /// vent_dead_time: the delay always in the loop, s (default 0).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub valve_line_delay_s: Option<f64>,
+    /// What a shut valve's chamber does: `vented` (default) or `trapped` (holds its air).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub idle_chamber: Option<super::plant_models::IdleChamberName>,
+    /// Dead volume at each end of the cylinder, m³ (default 1e-6).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub chamber_dead_volume_m3: Option<f64>,
+    /// Polytropic index of the trapped air, 1 (isothermal) to 1.4 (adiabatic) (default 1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub polytropic_index: Option<f64>,
     /// Encoder resolution, counts per inch (0 = perfect).
     pub encoder_counts_per_inch: f64,
     /// End-stop cushion stiffness, N/m.
@@ -127,6 +136,9 @@ impl Default for PlantConfig {
             valve_exhaust_time_constant_s: None,
             valve_vent_pressure_pa: None,
             valve_line_delay_s: None,
+            idle_chamber: None,
+            chamber_dead_volume_m3: None,
+            polytropic_index: None,
             encoder_counts_per_inch: 2000.0,
             end_stop_stiffness_n_per_m: 1.0e5,
             end_stop_damping_ns_per_m: 50.0,

@@ -255,6 +255,7 @@ impl SupervisorSection {
                 _ => 0,
             },
             valve_vent_pressure_pa: p.vent_pressure_pa(),
+            idle_trapped: p.trapped(),
             period_s,
             engage_on_settle: l.engage_on_settle,
             lock_present: l.present,
