@@ -239,7 +239,9 @@ impl Config {
 
     /// Rules that join sections.
     fn validate_across(&self, check: &Check<'_>) -> Result<(), ConfigError> {
-        let (_, model_dead_s) = self.controller.model_valve(&self.plant);
+        // The lines (line_length_m) add to the delays: checked as the plant will use them.
+        let plant = self.plant.with_lines_folded();
+        let (_, model_dead_s) = self.controller.model_valve(&plant);
         let ticks = (model_dead_s * self.run.control_rate_hz).round();
         if self.controller.scheme.predicts()
             && ticks > (pneubench_core::predictor::MAX_DELAY_TICKS - 1) as f64
@@ -256,8 +258,8 @@ impl Config {
             ));
         }
         for (key, delay_s) in [
-            ("valve_dead_time_s", self.plant.valve_dead_time_s),
-            ("valve_line_delay_s", self.plant.line_delay_s()),
+            ("valve_dead_time_s", plant.valve_dead_time_s),
+            ("valve_line_delay_s", plant.line_delay_s()),
         ] {
             let steps =
                 delay_s * self.run.control_rate_hz * f64::from(self.run.integrator_substeps);

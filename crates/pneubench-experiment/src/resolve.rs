@@ -47,9 +47,11 @@ impl Resolved {
         config.validate(origin)?;
         let (c, r) = (&config.controller, &config.run);
         let period_s = r.period_s();
-        let law = c.law(&config.plant);
+        // The lines folded into the valve's keys: what the supervisor and predictor model.
+        let plant = config.plant.with_lines_folded();
+        let law = c.law(&plant);
         let supervisor = config.supervisor.supervisor(&SupervisorContext {
-            plant: &config.plant,
+            plant: &plant,
             lock: &config.lock,
             model: law.model,
             period_s,
@@ -58,7 +60,7 @@ impl Resolved {
         Ok(Self {
             law,
             estimator: c.estimator(period_s),
-            predictor: c.predictor(&config.plant, period_s),
+            predictor: c.predictor(&plant, period_s),
             trajectory: config.trajectory.trajectory(),
             initial_position_m: config.trajectory.initial_position_mm / 1000.0,
             mode: r.control,

@@ -77,7 +77,11 @@ pub fn preset_gains(
 }
 
 /// The simulated rig's parameters of a validated `[plant]` and `[lock]`.
+/// (the lines, `line_length_m`, folded into the valve and chamber values:
+/// [`PlantConfig::with_lines_folded`]).
 pub fn plant_parameters(p: &PlantConfig, lock: &crate::config::LockConfig) -> PlantParameters {
+    let folded = p.with_lines_folded();
+    let p = &folded;
     let rig = RigParameters {
         bore_diameter_m: p.bore_diameter_m,
         rod_diameter_m: p.rod_diameter_m,

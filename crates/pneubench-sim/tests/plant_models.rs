@@ -200,3 +200,93 @@ fn trapped_idle_chamber_in_the_loop() {
     ));
     assert_eq!(continuous.metrics.plant_integrator, "fixed_step_continuous");
 }
+
+#[test]
+fn line_keys_are_checked() {
+    assert_refused(
+        "[plant]\nline_length_m = -1\n",
+        &["[plant] line_length_m = -1", ">= 0 and at most 100"],
+    );
+    assert_refused(
+        "[plant]\nline_length_m = 1e3\n",
+        &["[plant] line_length_m", "at most 100"],
+    );
+    assert_refused(
+        "[plant]\nline_inner_diameter_m = 0\n",
+        &["[plant] line_inner_diameter_m = 0", "> 0 and at most 0.05"],
+    );
+    assert_refused(
+        "[plant]\nvalve = \"ideal\"\nline_length_m = 3\n",
+        &[
+            "[plant] line_length_m = 3",
+            "\"fopdt\" or \"vent_dead_time\"",
+        ],
+    );
+}
+
+/// A 3.43 m line of 4 mm bore: a transport delay of L / c = 10 ms (ten ticks, exact to one
+/// step), an added lag of 32 mu L^2 / (d^2 P_m) (P_m the mean absolute working pressure) and
+/// the line's volume in the dead volume; the step response of the chamber behind it is 0 for
+/// the delay, then the first-order rise with the summed time constant.
+#[test]
+fn a_line_delays_and_attenuates_as_its_formula_says() {
+    let (l, d, tau) = (3.43, 0.004, 0.02);
+    let lag = 32.0 * 1.81e-5 * l * l / (d * d * (101_325.0 + 0.5 * 689_476.0));
+    for (valve, dead) in [("fopdt", 0.0), ("vent_dead_time", 0.03)] {
+        let text = format!(
+            "[plant]\nvalve = \"{valve}\"\nvalve_dead_time_s = {dead}\nvalve_time_constant_s = {tau}\n\
+             line_length_m = {l}\nidle_chamber = \"trapped\"\n"
+        );
+        let config = pneubench_sim::Config::from_toml_str(&text, "m.toml").unwrap();
+        let e = Experiment::from_config(&config, "m.toml").unwrap();
+        let v = e.plant.valve;
+        assert!((v.time_constant_s - (tau + lag)).abs() < 1e-15, "{valve}");
+        assert!(
+            (v.exhaust_time_constant_s - (tau + lag)).abs() < 1e-15,
+            "{valve}"
+        );
+        assert!(
+            (v.loop_delay_s() - 0.01).abs() < 1e-15,
+            "{valve}: {}",
+            v.loop_delay_s()
+        );
+        let volume = std::f64::consts::FRAC_PI_4 * d * d * l;
+        assert!((e.plant.chambers.dead_volume_m3 - (1e-6 + volume)).abs() < 1e-18);
+        // The supervisor models the same line: ten ticks always in the loop.
+        assert_eq!(e.supervisor.valve_dead_time_ticks, 10, "{valve}");
+        let mut params = e.plant;
+        params.chambers.idle = pneubench_plant::IdleChamber::Vented;
+        params.friction.static_forward_n = 1e3;
+        let mut plant = pneubench_plant::Plant::new(params, 1e-3, 0.05);
+        let u = 2.0e5;
+        for n in 1..=200 {
+            plant.advance_exact([u, 0.0], 1e-3, 1e-10, true);
+            let t = n as f64 * 1e-3;
+            let start = 0.01 + dead;
+            let expected = if t <= start + 1e-12 {
+                0.0
+            } else {
+                u * (1.0 - (-(t - start) / (tau + lag)).exp())
+            };
+            let got = plant.state().chamber1_pa;
+            assert!(
+                (got - expected).abs() < 1e-6,
+                "{valve} t = {t}: {got} vs {expected}"
+            );
+        }
+    }
+    // Without a line nothing changes.
+    let plain = experiment("[plant]\nvalve = \"fopdt\"\n").unwrap();
+    assert_eq!(plain.plant.valve.dead_time_s, 0.0);
+    assert_eq!(plain.plant.valve.time_constant_s, 0.02);
+}
+
+/// The chapter 5 step through 5 m lines (vent_dead_time valve): runs in the sampled loop with
+/// the supervisor on, tripping nothing.
+#[test]
+fn long_lines_run_in_the_loop() {
+    let out = simulate(&format!(
+        "{VENT}line_length_m = 5\n[trajectory]\ntarget_mm = 38.1\n"
+    ));
+    assert_eq!(out.metrics.fault, "none");
+}

@@ -87,6 +87,12 @@ pub struct PlantConfig {
     /// Polytropic index of the trapped air, 1 (isothermal) to 1.4 (adiabatic) (default 1).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub polytropic_index: Option<f64>,
+    /// Length of each tube from valve to chamber, m (default 0: none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub line_length_m: Option<f64>,
+    /// Inner diameter of the tubes, m (default 0.004).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub line_inner_diameter_m: Option<f64>,
     /// Encoder resolution, counts per inch (0 = perfect).
     pub encoder_counts_per_inch: f64,
     /// End-stop cushion stiffness, N/m.
@@ -139,6 +145,8 @@ impl Default for PlantConfig {
             idle_chamber: None,
             chamber_dead_volume_m3: None,
             polytropic_index: None,
+            line_length_m: None,
+            line_inner_diameter_m: None,
             encoder_counts_per_inch: 2000.0,
             end_stop_stiffness_n_per_m: 1.0e5,
             end_stop_damping_ns_per_m: 50.0,
