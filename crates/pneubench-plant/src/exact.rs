@@ -47,6 +47,7 @@
 //! | sliding, free stroke, viscous friction > 0, `c/m` apart from `1/tau`, `1/t0` by 1e-6 relative | closed form |
 //! | sliding inside the end-stop cushions (spring-damper, only pushing) | adaptive |
 //! | sliding inside the back-cap zone (`back_cap_extra_friction_n` > 0: friction linear in `x`) | adaptive |
+//! | sliding with a friction grade along the stroke (`position_slope_n_per_m` != 0) | adaptive |
 //! | sliding with no viscous friction, or `c/m` equal to a valve rate | adaptive |
 //!
 //! The adaptive path ([`crate::adaptive`]) is Dormand-Prince 5(4) with error control and the
@@ -438,7 +439,7 @@ impl Plant {
         let f = &p.friction;
         let zone = f.back_cap_extra_n > 0.0 && f.back_cap_zone_m > 0.0;
         let in_zone = zone && (x < f.back_cap_zone_m || (x == f.back_cap_zone_m && s < 0.0));
-        !(in_contact || in_zone)
+        !(in_contact || in_zone || f.graded())
     }
 
     /// The nearest edge ahead of `x` moving in `s`: a stroke end or the zone's edge.

@@ -10,6 +10,17 @@
 //! ```text
 //! extra(x) = back_cap_extra_n * max(0, 1 - x / back_cap_zone_m)
 //! ```
+//!
+//! and, along the whole stroke, by `position_slope_n_per_m` per metre from the back cap (a
+//! linear grade, e.g. a seal that tightens or a bore that narrows toward one end; N/m, either
+//! sign, the config keeps the friction at or above 0 over the stroke):
+//!
+//! ```text
+//! mu_c(dir, x) = mu_c(dir) + extra(x) + slope x,   mu_s(dir, x) = mu_s(dir) + extra(x) + slope x
+//! ```
+//!
+//! A non-zero grade makes every sliding segment non-linear: the exact step hands them to the
+//! adaptive integrator (see [`crate::exact`]); at rest the breakaway stays in closed form.
 
 /// Friction coefficients. Forces N, viscous coefficients N s/m, lengths m.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,6 +41,8 @@ pub struct FrictionParameters {
     pub back_cap_extra_n: f64,
     /// Length over which the back-cap extra falls to zero, m.
     pub back_cap_zone_m: f64,
+    /// Coulomb and static friction's change per metre from the back cap, N/m.
+    pub position_slope_n_per_m: f64,
 }
 
 impl FrictionParameters {
@@ -47,14 +60,25 @@ impl FrictionParameters {
             static_backward_n: static_n,
             back_cap_extra_n: 0.0,
             back_cap_zone_m: 0.02,
+            position_slope_n_per_m: 0.0,
         }
     }
 
     fn back_cap_extra_n(&self, position_m: f64) -> f64 {
+        let grade = if self.position_slope_n_per_m == 0.0 {
+            0.0
+        } else {
+            self.position_slope_n_per_m * position_m
+        };
         if self.back_cap_extra_n == 0.0 || self.back_cap_zone_m <= 0.0 {
-            return 0.0;
+            return grade;
         }
-        self.back_cap_extra_n * (1.0 - position_m / self.back_cap_zone_m).clamp(0.0, 1.0)
+        grade + self.back_cap_extra_n * (1.0 - position_m / self.back_cap_zone_m).clamp(0.0, 1.0)
+    }
+
+    /// Whether friction varies along the whole stroke (a non-zero grade).
+    pub fn graded(&self) -> bool {
+        self.position_slope_n_per_m != 0.0
     }
 
     /// Viscous coefficient for motion in `direction` (+1 forward, -1 backward), N s/m.

@@ -101,6 +101,7 @@ pub fn plant_parameters(p: &PlantConfig, lock: &crate::config::LockConfig) -> Pl
             static_backward_n: p.static_backward_n(),
             back_cap_extra_n: p.back_cap_extra_friction_n,
             back_cap_zone_m: p.back_cap_zone_m,
+            position_slope_n_per_m: p.friction_grade_n_per_m(),
         },
         damper_ns_per_m: p.damper_ns_per_m,
         spring_force_n: p.spring_force_n,

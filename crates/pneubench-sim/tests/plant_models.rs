@@ -290,3 +290,27 @@ fn long_lines_run_in_the_loop() {
     ));
     assert_eq!(out.metrics.fault, "none");
 }
+
+/// The friction grade's key: refused where it would take the Coulomb friction below 0 at the
+/// far end; accepted, it reaches the plant and the chapter 5 step runs (adaptive segments).
+#[test]
+fn friction_grade_is_checked_and_used() {
+    assert_refused(
+        "[plant]\nfriction_position_slope_n_per_m = -10\n",
+        &[
+            "[plant] friction_position_slope_n_per_m = -10",
+            "never below 0",
+        ],
+    );
+    assert_refused(
+        "[plant]\nfriction_position_slope_n_per_m = nan\n",
+        &["[plant] friction_position_slope_n_per_m = NaN"],
+    );
+    let out = simulate(
+        "[plant]\nrig = \"thesis_chapter_5\"\nfriction_position_slope_n_per_m = 5\n\
+         coulomb_friction_backward_n = 1.0\nstatic_friction_backward_n = 1.1\n\
+         [trajectory]\ntarget_mm = 38.1\n",
+    );
+    assert_eq!(out.metrics.plant_integrator, "exact+adaptive");
+    assert_eq!(out.metrics.fault, "none");
+}

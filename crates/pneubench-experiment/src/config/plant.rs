@@ -87,6 +87,9 @@ pub struct PlantConfig {
     /// Polytropic index of the trapped air, 1 (isothermal) to 1.4 (adiabatic) (default 1).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub polytropic_index: Option<f64>,
+    /// Change of the Coulomb and static friction per metre from the back cap, N/m (default 0).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub friction_position_slope_n_per_m: Option<f64>,
     /// Length of each tube from valve to chamber, m (default 0: none).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub line_length_m: Option<f64>,
@@ -145,6 +148,7 @@ impl Default for PlantConfig {
             idle_chamber: None,
             chamber_dead_volume_m3: None,
             polytropic_index: None,
+            friction_position_slope_n_per_m: None,
             line_length_m: None,
             line_inner_diameter_m: None,
             encoder_counts_per_inch: 2000.0,

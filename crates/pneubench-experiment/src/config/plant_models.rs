@@ -31,6 +31,11 @@
 //!   laminar flow; the delay at the speed of sound. Assumptions: laminar flow, isothermal
 //!   line, one lumped section (valid while `t_L` is small against the valve's lag).
 //!
+//! - Friction along the stroke (thesis section 5.3): `friction_position_slope_n_per_m`
+//!   (default 0, N/m, either sign): the Coulomb and static friction (each direction's, see the
+//!   `*_backward_*` keys) change linearly with the distance from the back cap; refused where it
+//!   would take the Coulomb friction below 0 at the far end.
+//!
 //! Each key is checked whichever model is chosen.
 
 use super::ConfigError;
@@ -122,6 +127,11 @@ impl PlantConfig {
         self.polytropic_index.unwrap_or(1.0)
     }
 
+    /// The friction's grade along the stroke, N/m.
+    pub fn friction_grade_n_per_m(&self) -> f64 {
+        self.friction_position_slope_n_per_m.unwrap_or(0.0)
+    }
+
     /// What the lines add ([`LineEffect`]; zeros without lines).
     pub fn line_effect(&self) -> LineEffect {
         let l = self.line_length_m.unwrap_or(0.0);
@@ -200,6 +210,21 @@ impl PlantConfig {
                 "polytropic_index",
                 n,
                 "a number from 1 (isothermal) to 1.4 (adiabatic)",
+            ));
+        }
+        let grade = self.friction_grade_n_per_m();
+        let weakest = self.coulomb_friction_n.min(self.coulomb_backward_n());
+        if !(grade.is_finite() && grade.abs() <= 1.0e6 && weakest + grade * self.stroke_m >= 0.0) {
+            return Err(check.fail(
+                PLANT,
+                "friction_position_slope_n_per_m",
+                grade,
+                &format!(
+                    "a number from -{} (the Coulomb friction {weakest} N spread over the \
+                     stroke {} m: never below 0) to 1000000",
+                    weakest / self.stroke_m,
+                    self.stroke_m
+                ),
             ));
         }
         let length = self.line_length_m.unwrap_or(0.0);
