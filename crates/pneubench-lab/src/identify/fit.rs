@@ -34,8 +34,15 @@ pub struct Estimates {
     pub valve_gain: Estimate,
     /// `valve_time_constant_s`.
     pub valve_time_constant_s: Estimate,
-    /// `valve_dead_time_s`.
+    /// `valve_dead_time_s`: the dead time of the step from vent.
     pub valve_dead_time_s: Estimate,
+    /// The dead time of a pressurised chamber (the PRBS run once pressurised), s; `None`
+    /// without a PRBS log.
+    pub valve_dead_time_from_pressure_s: Option<Estimate>,
+    /// The valve model the two dead times support: `"vent_dead_time"` where the one from vent
+    /// exceeds the one from pressure by more than [`MODEL_MARGIN_SAMPLES`] samples (beyond
+    /// both intervals of one sample), `"fopdt"` otherwise (or without a PRBS log).
+    pub valve_model: &'static str,
     /// `viscous_friction_ns_per_m` (forward).
     pub viscous_friction_ns_per_m: Estimate,
     /// `viscous_friction_backward_ns_per_m`.
@@ -56,6 +63,10 @@ pub struct Estimates {
     /// RMS residual of the friction fits (double-integrated force), N s^2 (forward, backward).
     pub friction_residual_rms_n: [f64; 2],
 }
+
+/// How many sample periods the dead time from vent must exceed the one from pressure by for
+/// `valve_model = "vent_dead_time"`: each is known to one sample, so two apart are distinct.
+pub const MODEL_MARGIN_SAMPLES: f64 = 2.0;
 
 /// Fits every parameter the logs allow.
 pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError> {
@@ -78,6 +89,16 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
             Some([gain, tau, dead, rms])
         }
         None => None,
+    };
+    let period = step.rows[step.rows.len() - 1].t_s - step.rows[0].t_s;
+    let period = period / (step.rows.len() - 1).max(1) as f64;
+    let valve_dead_time_from_pressure_s =
+        prbs_valve.map(|[_, _, dead, _]| Estimate::pm(dead, period));
+    let valve_model = match valve_dead_time_from_pressure_s {
+        Some(p) if valve_dead_time_s.value - p.value > (MODEL_MARGIN_SAMPLES - 0.5) * period => {
+            "vent_dead_time"
+        }
+        _ => "fopdt",
     };
     let mut friction = Vec::new();
     let mut residuals = [0.0; 2];
@@ -128,6 +149,8 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
         valve_gain,
         valve_time_constant_s,
         valve_dead_time_s,
+        valve_dead_time_from_pressure_s,
+        valve_model,
         viscous_friction_ns_per_m: friction[0].0,
         viscous_friction_backward_ns_per_m: friction[1].0,
         coulomb_friction_n: friction[0].1,
@@ -166,6 +189,16 @@ impl Estimates {
         let mut out = String::from(
             "# Identified by pneubench identify fit; 95 % intervals in the comments.\n[plant]\n",
         );
+        if self.valve_model == "vent_dead_time" {
+            // The dead time from vent is valve_dead_time_s; the one from pressure is the line.
+            if let Some(e) = self.valve_dead_time_from_pressure_s {
+                out += &format!(
+                    "valve = \"vent_dead_time\"    # the step from vent waits longer than a pressurised chamber\n\
+                     valve_line_delay_s = {:.6}    # [{:.6}, {:.6}]\n",
+                    e.value, e.ci95_low, e.ci95_high
+                );
+            }
+        }
         for (key, e) in rows {
             out += &format!(
                 "{key} = {:.6}    # [{:.6}, {:.6}]\n",

@@ -145,7 +145,10 @@ pub(super) fn fit_valve(log: &Log) -> Result<(Estimate, Estimate, Estimate, f64)
 /// simulation error: for a dead time of `d` samples and a time constant tau, the discrete
 /// response to the held commands, `p[k+1] = K u[k-d] + (p[k] - K u[k-d]) exp(-T / tau)`, is
 /// linear in K (closed form); tau by golden section, d on the grid. Exact for commands held
-/// over each period.
+/// over each period. The fit starts where the chamber is first pressurised (its reading at
+/// half the lowest positive command), so that its dead time is the one of a pressurised
+/// chamber: a valve whose dead time applies only on reopening from vent shows it in the step
+/// from vent ([`fit_valve`]) and not here.
 pub(super) fn fit_valve_general(log: &Log) -> Result<(f64, f64, f64, f64), IdentifyError> {
     let bad = |why: &str| IdentifyError::BadLog {
         file: log.spec.file.clone(),
@@ -157,11 +160,26 @@ pub(super) fn fit_valve_general(log: &Log) -> Result<(f64, f64, f64, f64), Ident
     }
     let (command, measured) = valve_series(log);
     let period = (rows[rows.len() - 1].t_s - rows[0].t_s) / (rows.len() - 1) as f64;
+    let lowest = command
+        .iter()
+        .copied()
+        .filter(|&c| c > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    let first = measured
+        .iter()
+        .position(|&p| p >= 0.5 * lowest)
+        .unwrap_or(0);
+    if rows.len() - first < 100 {
+        return Err(bad(
+            "too short: a PRBS fit needs at least 100 samples once the chamber is pressurised",
+        ));
+    }
+    let (command, measured) = (&command[..], &measured[first..]);
     let unit_response = |tau: f64, delay: usize| -> Vec<f64> {
         let retain = (-period / tau).exp();
         let mut p = measured[0];
-        let mut out = Vec::with_capacity(command.len());
-        for k in 0..command.len() {
+        let mut out = Vec::with_capacity(measured.len());
+        for k in first..command.len() {
             out.push(p);
             let u = if k >= delay { command[k - delay] } else { 0.0 };
             p = u + (p - u) * retain;
@@ -173,12 +191,12 @@ pub(super) fn fit_valve_general(log: &Log) -> Result<(f64, f64, f64, f64), Ident
         let r = unit_response(tau, delay);
         let (num, den) = r
             .iter()
-            .zip(&measured)
+            .zip(measured)
             .fold((0.0, 0.0), |(n, d), (ri, y)| (n + ri * y, d + ri * ri));
         let gain = if den > 0.0 { num / den } else { 0.0 };
         let sse = r
             .iter()
-            .zip(&measured)
+            .zip(measured)
             .map(|(ri, y)| (y - gain * ri).powi(2))
             .sum();
         (sse, gain)
@@ -205,6 +223,6 @@ pub(super) fn fit_valve_general(log: &Log) -> Result<(f64, f64, f64, f64), Ident
         gain,
         tau,
         delay as f64 * period,
-        (sse / rows.len() as f64).sqrt(),
+        (sse / measured.len() as f64).sqrt(),
     ))
 }
