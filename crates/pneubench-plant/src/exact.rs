@@ -16,7 +16,7 @@
 //!   - vent dead time ([`crate::valve`]): one exponential per chamber toward its target (0
 //!     while vented or told to vent) with the fill or exhaust lag; the line delay a line of
 //!     past targets as for eq. 3.9, and each reopening from vent a breakpoint where the
-//!     sustained demand reaches the dead time ([`crate::vent`]);
+//!     sustained demand reaches the dead time (the plant's `vent` module);
 //!   - a stuck valve holds its pressure.
 //!
 //!   The piston force `P(t) = A1 p1(t) - A2 p2(t)` is a sum of at most three exponentials

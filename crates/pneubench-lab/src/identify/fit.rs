@@ -40,7 +40,7 @@ pub struct Estimates {
     /// without a PRBS log.
     pub valve_dead_time_from_pressure_s: Option<Estimate>,
     /// The valve model the two dead times support: `"vent_dead_time"` where the one from vent
-    /// exceeds the one from pressure by more than [`MODEL_MARGIN_SAMPLES`] samples (beyond
+    /// exceeds the one from pressure by `MODEL_MARGIN_SAMPLES` (2) samples or more (beyond
     /// both intervals of one sample), `"fopdt"` otherwise (or without a PRBS log).
     pub valve_model: &'static str,
     /// `viscous_friction_ns_per_m` (forward).
