@@ -25,6 +25,7 @@
 pub mod check;
 pub mod controller;
 pub mod plant;
+pub mod plant_models;
 pub mod rigs;
 pub mod run;
 pub mod safety;
@@ -238,7 +239,9 @@ impl Config {
 
     /// Rules that join sections.
     fn validate_across(&self, check: &Check<'_>) -> Result<(), ConfigError> {
-        let (_, model_dead_s) = self.controller.model_valve(&self.plant);
+        // The lines (line_length_m) add to the delays: checked as the plant will use them.
+        let plant = self.plant.with_lines_folded();
+        let (_, model_dead_s) = self.controller.model_valve(&plant);
         let ticks = (model_dead_s * self.run.control_rate_hz).round();
         if self.controller.scheme.predicts()
             && ticks > (pneubench_core::predictor::MAX_DELAY_TICKS - 1) as f64
@@ -254,20 +257,24 @@ impl Config {
                 ),
             ));
         }
-        let steps = self.plant.valve_dead_time_s
-            * self.run.control_rate_hz
-            * f64::from(self.run.integrator_substeps);
-        if steps > plant::MAX_DEAD_TIME_STEPS {
-            return Err(check.fail(
-                "plant",
-                "valve_dead_time_s",
-                self.plant.valve_dead_time_s,
-                &format!(
-                    "a dead time of at most {} integrator steps (valve_dead_time_s * [run] \
-                     control_rate_hz * integrator_substeps; got {steps})",
-                    plant::MAX_DEAD_TIME_STEPS
-                ),
-            ));
+        for (key, delay_s) in [
+            ("valve_dead_time_s", plant.valve_dead_time_s),
+            ("valve_line_delay_s", plant.line_delay_s()),
+        ] {
+            let steps =
+                delay_s * self.run.control_rate_hz * f64::from(self.run.integrator_substeps);
+            if steps > plant::MAX_DEAD_TIME_STEPS {
+                return Err(check.fail(
+                    "plant",
+                    key,
+                    delay_s,
+                    &format!(
+                        "a dead time of at most {} integrator steps ({key} * [run] \
+                         control_rate_hz * integrator_substeps; got {steps})",
+                        plant::MAX_DEAD_TIME_STEPS
+                    ),
+                ));
+            }
         }
         if self.run.control == ControlMode::Continuous && self.controller.scheme.is_linear() {
             return Err(check.fail(

@@ -13,6 +13,10 @@
 //!     `p(t) = u + C exp(-t/tau) + (p0 - u - C) exp(-t/t0)`, `C = (q0 - u) tau / (tau - t0)`
 //!     (where `tau` and `t0` agree within 1e-6 relative, `t0` is taken 1e-6 apart to keep the
 //!     two rates distinct; the pressure then differs by under 1e-6 relative);
+//!   - vent dead time ([`crate::valve`]): one exponential per chamber toward its target (0
+//!     while vented or told to vent) with the fill or exhaust lag; the line delay a line of
+//!     past targets as for eq. 3.9, and each reopening from vent a breakpoint where the
+//!     sustained demand reaches the dead time (the plant's `vent` module);
 //!   - a stuck valve holds its pressure.
 //!
 //!   The piston force `P(t) = A1 p1(t) - A2 p2(t)` is a sum of at most three exponentials
@@ -43,6 +47,7 @@
 //! | sliding, free stroke, viscous friction > 0, `c/m` apart from `1/tau`, `1/t0` by 1e-6 relative | closed form |
 //! | sliding inside the end-stop cushions (spring-damper, only pushing) | adaptive |
 //! | sliding inside the back-cap zone (`back_cap_extra_friction_n` > 0: friction linear in `x`) | adaptive |
+//! | sliding with a friction grade along the stroke (`position_slope_n_per_m` != 0) | adaptive |
 //! | sliding with no viscous friction, or `c/m` equal to a valve rate | adaptive |
 //!
 //! The adaptive path ([`crate::adaptive`]) is Dormand-Prince 5(4) with error control and the
@@ -103,14 +108,14 @@ pub(crate) struct TickState {
     last_stop_s: Option<f64>,
     last_breakaway_s: Option<f64>,
     /// `(rate, exp(-rate T))` of the valve's rates.
-    decays: [(f64, f64); 5],
+    decays: [(f64, f64); 6],
 }
 
 impl TickState {
     fn new(parameters: &PlantParameters, period_s: f64) -> Self {
         let valve = &parameters.valve;
-        let (whole_ticks, fraction) = if valve.kind == ValveKind::Fopdt {
-            let ticks = valve.dead_time_s / period_s;
+        let (whole_ticks, fraction) = if has_line(valve.kind) {
+            let ticks = valve.loop_delay_s() / period_s;
             let whole = (ticks + 1e-9).floor();
             let fraction = ticks - whole;
             (whole as usize, if fraction < 1e-9 { 0.0 } else { fraction })
@@ -143,6 +148,7 @@ impl TickState {
                     lag(valve.time_constant_s),
                     lag(valve.dead_time_s),
                     lag(valve.time_constant_s * (1.0 + 2e-6)),
+                    lag(valve.exhaust_time_constant_s),
                     decay(c(1.0) / m),
                     decay(c(-1.0) / m),
                 ]
@@ -187,6 +193,11 @@ impl TickState {
     }
 }
 
+/// Whether the valve model has a line of past targets (a delay always in the loop).
+fn has_line(kind: ValveKind) -> bool {
+    matches!(kind, ValveKind::Fopdt | ValveKind::VentDeadTime)
+}
+
 /// `f(h)` with the tick's cached decays.
 fn end_value(tick: Option<&TickState>, f: &ExpSum, h: f64) -> f64 {
     match tick {
@@ -227,6 +238,23 @@ fn chamber_law(valve: &crate::Valve, u: f64) -> (ExpSum, ExpSum) {
             let p = lag(p0, valve.lag_s);
             (p, p)
         }
+        ValveKind::VentDeadTime => {
+            // Vented or told to vent: toward 0 with the exhaust lag; else the fill or exhaust
+            // lag by the sign of the error (see crate::valve).
+            let demand = u > valve.vent_pa;
+            let (goal, tc) = if valve.vented || !demand {
+                (0.0, valve.exhaust_s)
+            } else if u > p0 {
+                (u, valve.lag_s)
+            } else {
+                (u, valve.exhaust_s)
+            };
+            let mut p = ExpSum::constant(goal);
+            if tc > 0.0 {
+                p.add(p0 - goal, 1.0 / tc);
+            }
+            (p, p)
+        }
         ValveKind::SecondOrder => {
             let (tau, second) = (valve.lag_s, valve.second_s);
             let q = lag(q0, tau);
@@ -252,11 +280,11 @@ fn chamber_law(valve: &crate::Valve, u: f64) -> (ExpSum, ExpSum) {
 
 /// The inputs held over one piece of a tick.
 #[derive(Clone, Copy)]
-struct Piece {
-    start_s: f64,
-    length_s: f64,
-    targets: [f64; 2],
-    clamp_n: f64,
+pub(crate) struct Piece {
+    pub(crate) start_s: f64,
+    pub(crate) length_s: f64,
+    pub(crate) targets: [f64; 2],
+    pub(crate) clamp_n: f64,
 }
 
 impl Plant {
@@ -313,7 +341,7 @@ impl Plant {
             valve.first_stage_pa = valve.first_stage_pa.min(ceiling);
             targets[i] = (valve.gain * command_pa[i]).clamp(0.0, ceiling);
         }
-        let inputs = if valve_parameters.kind == ValveKind::Fopdt {
+        let inputs = if has_line(valve_parameters.kind) {
             tick.push(targets)
         } else {
             [[targets[0]; 2], [targets[1]; 2]]
@@ -359,7 +387,11 @@ impl Plant {
                 clamp_n: if engaged { clamp_after } else { clamp_before },
             };
             if piece.length_s > 0.0 {
-                self.exact_piece(piece, tolerance, closed_form);
+                if valve_parameters.kind == ValveKind::VentDeadTime {
+                    self.vent_piece(piece, tolerance, closed_form);
+                } else {
+                    self.exact_piece(piece, tolerance, closed_form);
+                }
             }
             start = end;
         }
@@ -407,7 +439,7 @@ impl Plant {
         let f = &p.friction;
         let zone = f.back_cap_extra_n > 0.0 && f.back_cap_zone_m > 0.0;
         let in_zone = zone && (x < f.back_cap_zone_m || (x == f.back_cap_zone_m && s < 0.0));
-        !(in_contact || in_zone)
+        !(in_contact || in_zone || f.graded())
     }
 
     /// The nearest edge ahead of `x` moving in `s`: a stroke end or the zone's edge.
@@ -426,14 +458,21 @@ impl Plant {
             .min_by(|a, b| (s * (a - x)).total_cmp(&(s * (b - x))))
     }
 
-    fn exact_piece(&mut self, piece: Piece, tolerance: f64, closed_form: bool) {
+    pub(crate) fn exact_piece(&mut self, piece: Piece, tolerance: f64, closed_form: bool) {
+        self.update_trapped(
+            piece.targets,
+            [self.valves[0].output_pa, self.valves[1].output_pa],
+        );
         let laws = [
             chamber_law(&self.valves[0], piece.targets[0]),
             chamber_law(&self.valves[1], piece.targets[1]),
         ];
+        // A trapped chamber's force depends on the position: it is added where the position
+        // is known (at rest: constant; sliding: adaptive), not in the sum over time.
+        let open = |i: usize| if self.trapped[i].is_some() { 0.0 } else { 1.0 };
         let piston = ExpSum::new()
-            .plus_scaled(self.bore_area_m2, &laws[0].0)
-            .plus_scaled(-self.rod_side_area_m2, &laws[1].0);
+            .plus_scaled(open(0) * self.bore_area_m2, &laws[0].0)
+            .plus_scaled(-open(1) * self.rod_side_area_m2, &laws[1].0);
         let h = piece.length_s;
         let mut t = 0.0;
         let mut dir = sign(self.state.velocity_mps);
@@ -474,6 +513,7 @@ impl Plant {
                 self.parameters.friction.viscous_ns_per_m(dir) + self.parameters.damper_ns_per_m;
             let beta = c / self.parameters.total_mass_kg();
             let linear = closed_form
+                && !self.any_trapped()
                 && self.is_free(x, dir)
                 && beta > 0.0
                 && piston.terms().all(|(_, l)| distinct(l, beta));
@@ -491,8 +531,13 @@ impl Plant {
             }
         }
         let tick = self.tick.as_ref();
-        for (valve, law) in self.valves.iter_mut().zip(&laws) {
-            if !valve.stuck {
+        let x_end = self.state.position_m;
+        let held = [self.trapped_pa(0, x_end), self.trapped_pa(1, x_end)];
+        for ((valve, law), held) in self.valves.iter_mut().zip(&laws).zip(held) {
+            if let Some(pa) = held {
+                valve.output_pa = pa;
+                valve.first_stage_pa = pa;
+            } else if !valve.stuck {
                 let ceiling = valve.ceiling_pa();
                 valve.output_pa = end_value(tick, &law.0, h).clamp(0.0, ceiling);
                 valve.first_stage_pa = if law.1 == law.0 {
@@ -509,7 +554,10 @@ impl Plant {
     fn breakaway(&self, piston: &ExpSum, t: f64, h: f64, clamp_n: f64) -> Option<(f64, f64)> {
         let p = &self.parameters;
         let x = self.state.position_m;
-        let rest = -p.spring_force_n + self.external_force_n + self.end_stop_force_n(x, 0.0);
+        let rest = -p.spring_force_n
+            + self.external_force_n
+            + self.end_stop_force_n(x, 0.0)
+            + self.trapped_force_n(x);
         let drive = piston.shifted(t).plus_scaled(1.0, &ExpSum::constant(rest));
         let (s_forward, s_backward) = (
             p.friction.static_n(1.0, x) + clamp_n,

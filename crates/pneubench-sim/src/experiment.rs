@@ -25,10 +25,11 @@ use pneubench_experiment::Resolved;
 pub use pneubench_experiment::config::MAX_ROWS;
 pub use pneubench_experiment::metrics::MetricSettings;
 pub use pneubench_experiment::trajectory::OwnedTrajectory;
-use pneubench_plant::{Fault, FaultKind, LockParameters, PlantIntegrator};
 use pneubench_plant::{
-    FrictionParameters, Plant, PlantParameters, SensorParameters, SimulatedRig, ValveParameters,
+    ChamberParameters, FrictionParameters, IdleChamber, Plant, PlantParameters, SensorParameters,
+    SimulatedRig, ValveParameters,
 };
+use pneubench_plant::{Fault, FaultKind, LockParameters, PlantIntegrator};
 
 /// A validated experiment, ready to run.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,7 +79,11 @@ pub fn preset_gains(
 }
 
 /// The simulated rig's parameters of a validated `[plant]` and `[lock]`.
+/// (the lines, `line_length_m`, folded into the valve and chamber values:
+/// [`PlantConfig::with_lines_folded`]).
 pub fn plant_parameters(p: &PlantConfig, lock: &crate::config::LockConfig) -> PlantParameters {
+    let folded = p.with_lines_folded();
+    let p = &folded;
     let rig = RigParameters {
         bore_diameter_m: p.bore_diameter_m,
         rod_diameter_m: p.rod_diameter_m,
@@ -98,6 +103,7 @@ pub fn plant_parameters(p: &PlantConfig, lock: &crate::config::LockConfig) -> Pl
             static_backward_n: p.static_backward_n(),
             back_cap_extra_n: p.back_cap_extra_friction_n,
             back_cap_zone_m: p.back_cap_zone_m,
+            position_slope_n_per_m: p.friction_grade_n_per_m(),
         },
         damper_ns_per_m: p.damper_ns_per_m,
         spring_force_n: p.spring_force_n,
@@ -109,6 +115,18 @@ pub fn plant_parameters(p: &PlantConfig, lock: &crate::config::LockConfig) -> Pl
             time_constant_s: p.valve_time_constant_s,
             dead_time_s: p.valve_dead_time_s,
             max_pressure_pa: p.max_pressure_pa,
+            exhaust_time_constant_s: p.exhaust_time_constant_s(),
+            vent_pressure_pa: p.vent_pressure_pa(),
+            line_delay_s: p.line_delay_s(),
+        },
+        chambers: ChamberParameters {
+            idle: if p.trapped() {
+                IdleChamber::Trapped
+            } else {
+                IdleChamber::Vented
+            },
+            dead_volume_m3: p.dead_volume_m3(),
+            polytropic_index: p.polytropic(),
         },
         sensors: SensorParameters {
             encoder_counts_per_m: p.encoder_counts_per_inch / 0.0254,
@@ -312,6 +330,7 @@ impl Experiment {
     pub fn uses_rosenbrock(&self) -> bool {
         self.continuous.0 == ContinuousIntegratorName::Rosenbrock
             && self.plant.valve.kind == ValveKind::Ideal
+            && self.plant.chambers.idle == IdleChamber::Vented
             && self.faults.is_empty()
             && self.plant.lock.is_none()
     }
