@@ -2,6 +2,7 @@
 //! subcommand; each parses its arguments, calls a library and reports.
 
 mod board;
+mod calibrate;
 mod campaign;
 mod host;
 mod identify;
@@ -38,6 +39,8 @@ enum Command {
     Identify(identify::Args),
     /// Tune a scheme's gains over a case set.
     Tune(tune::Args),
+    /// Fit candidate plants on the thesis's chapter 5 and score them on its held-out tables.
+    Calibrate(calibrate::Args),
     /// Run the firmware in QEMU processor-in-the-loop against the simulated plant.
     Pil(pil::Args),
     /// Serve OpenIGTLink (3D Slicer) in front of a servo board: targets in, pose and state out.
@@ -57,6 +60,7 @@ fn main() -> ExitCode {
             | Command::Host(_)
             | Command::Identify(_)
             | Command::Tune(_)
+            | Command::Calibrate(_)
     );
     if writes_output && let Err(error) = output::install_signal_handler() {
         eprintln!("error: {error:#}");
@@ -69,6 +73,7 @@ fn main() -> ExitCode {
         Command::Host(args) => host::run(args),
         Command::Identify(args) => identify::run(args),
         Command::Tune(args) => tune::run(args),
+        Command::Calibrate(args) => calibrate::run(args),
         Command::Pil(args) => pil::run(args),
         Command::Igtl(args) => igtl::run(args),
         Command::View(args) => view::run(args),

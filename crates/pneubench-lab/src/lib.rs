@@ -5,6 +5,7 @@
 //! and a self-contained HTML report with the thesis's tables and figures ([`report`],
 //! drawn by [`svg`]).
 
+pub mod calibrate;
 pub mod campaign;
 pub mod faults;
 pub mod identify;
