@@ -8,7 +8,9 @@
 //! ```
 //!
 //! - `M_band`: runs whose "ends within the band" differs from the thesis's (the thesis's from its
-//!   final position: |SS - target| <= band; the model's: `time_to_band_s` defined).
+//!   final position: |SS - target| <= band + 0.00635 mm, half the 0.0005 in to which it prints
+//!   SS, since it counts 0.004 in as within its "0.1 mm (0.004 in)"; the model's:
+//!   `time_to_band_s` defined, the error within the band from some time to the end).
 //! - `M_overshoot`: overshoot statements broken: for `none`, each listed run that overshoots
 //!   (overshoot_mm above the threshold); for `all`, each that does not; for `some`, 1 when none
 //!   does.
@@ -120,11 +122,16 @@ pub fn overshoots(m: &Modelled, threshold_mm: f64) -> bool {
     m.overshoot_mm.is_some_and(|o| o > threshold_mm)
 }
 
-/// The thesis's end: within the band or not.
+/// Half the resolution to which the thesis prints its final positions (0.0005 in, one count),
+/// mm.
+pub const THESIS_SS_HALF_DIGIT_MM: f64 = 0.5 * 0.0005 * 25.4;
+
+/// The thesis's end: within the band or not, from its final position. The thesis prints SS to
+/// 0.0005 in and counts 0.004 in (0.1016 mm) as within "the 0.1 mm (0.004\") accuracy
+/// requirement" (section 5.2.1.2, line 1003; Table 5.5 scheme 3 ends 0.004 in short), so the band is widened by half a printed digit.
 pub fn thesis_ends_in_band(o: &Observation, band_mm: f64) -> Option<bool> {
     let (ss, target) = (o.ss_inch?, o.target_mm?);
-    // A small tolerance: the thesis's SS are printed to 0.0005 in.
-    Some((ss * 25.4 - target).abs() <= band_mm + 1e-9)
+    Some((ss * 25.4 - target).abs() <= band_mm + THESIS_SS_HALF_DIGIT_MM)
 }
 
 /// The overshoot statements about this set broken by the model: for each statement, how many
