@@ -18,9 +18,9 @@ fn yes_no(value: bool) -> &'static str {
 fn ranking(out: &mut String, cal: &Calibration) {
     out.push_str("<h2>Ranking</h2>\n<p>Criterion: ");
     out.push_str(&escape(cal.criterion));
-    let _ = write!(
+    let _ = writeln!(
         out,
-        ". Candidates within {} of each other cannot be told apart by these data.</p>\n",
+        ". Candidates within {} of each other cannot be told apart by these data.</p>",
         cal.indistinguishable_within
     );
     out.push_str(

@@ -138,17 +138,8 @@ pub fn ranking_table(calibration: &Calibration) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{:<4} {:<24} {:>2} {:>9} {:>9} {:>8} {:>8} {:>7} {:>7}  {}",
-        "rank",
-        "candidate",
-        "k",
-        "fit L",
-        "held D",
-        "med dt",
-        "max dt",
-        "band",
-        "over",
-        "sine RMS 2 s..end / whole (mm)"
+        "{:<4} {:<24} {:>2} {:>9} {:>9} {:>8} {:>8} {:>7} {:>7}  sine RMS 2 s..end / whole (mm)",
+        "rank", "candidate", "k", "fit L", "held D", "med dt", "max dt", "band", "over"
     );
     for c in &calibration.candidates {
         let h = &c.held_out;

@@ -3,11 +3,13 @@
 //! thesis's statements about overshoot, and the campaign of one set with a candidate's
 //! `[plant]` laid over its cases.
 //!
-//! A candidate's `[plant]` table is merged into the `config.plant` of every case the set's
-//! tables compare with (over the case's profile: the chapter 5 rig); the keys the cases set
-//! themselves (`damper_ns_per_m`, the matrix's `added_mass_kg`) are reserved and no candidate
-//! may touch them, so the merge order never matters. Only the runs the set's tables pick are
-//! run; every run keeps the seed the thesis campaign gives it.
+//! The targets' `config` (the built-in one switches the supervisor off: the thesis's rig had
+//! none, and its numbers are of the bare law) and then a candidate's `[plant]` table are merged
+//! into the `config` of every case the set's tables compare with (`[plant]` over the case's
+//! profile: the chapter 5 rig); the keys the cases set themselves (`damper_ns_per_m`, the
+//! matrix's `added_mass_kg`) are reserved and no candidate may touch them, so the merge order
+//! never matters. Only the runs the set's tables pick are run; every run keeps the seed the
+//! thesis campaign gives it.
 
 use crate::campaign::{Campaign, CampaignError, TableSpec};
 use pneubench_sim::config::TrajectoryKind;
@@ -55,6 +57,9 @@ pub struct Targets {
     /// Overshoot statements (of either set).
     #[serde(default)]
     pub overshoot: Vec<OvershootStatement>,
+    /// Config sections merged into every case of both sets (under the candidate's `[plant]`).
+    #[serde(default)]
+    pub config: toml::Table,
 }
 
 /// One reference run: a table's scheme, with the thesis's values.
@@ -158,6 +163,12 @@ impl Setup {
                 }
             }
         }
+        if targets.config.contains_key("plant") {
+            return Err(invalid(
+                targets_origin,
+                "`config` may not hold [plant] keys: the plant is the candidates'".into(),
+            ));
+        }
         let mut reserved = BTreeSet::new();
         for case in &campaign.cases {
             if let Some(toml::Value::Table(plant)) = case.config.get("plant") {
@@ -217,6 +228,7 @@ impl Setup {
                     .entry("config")
                     .or_insert_with(|| toml::Value::Table(toml::Table::new()));
                 if let toml::Value::Table(config) = config {
+                    merge_tables(config, &self.targets.config);
                     let mut over = toml::Table::new();
                     over.insert("plant".into(), toml::Value::Table(plant.clone()));
                     merge_tables(config, &over);
