@@ -109,6 +109,18 @@ fn the_fit_recovers_a_known_lag_from_numbers_a_simulated_candidate_made() {
     at_truth.free[0].start = truth;
     let zero = calibrate_one(&synthetic, &at_truth, &settings(1, 2), &NO_CANCEL, &|| {}).unwrap();
     assert_eq!(zero.fit_loss.total, 0.0, "{:?}", zero.fit_loss);
+    // Bounds that leave the truth out: the fit ends on the bound nearest it, and says so.
+    let mut narrow = candidate.clone();
+    narrow.free[0].upper = 0.012;
+    let bound = calibrate_one(&synthetic, &narrow, &settings(16, 2), &NO_CANCEL, &|| {}).unwrap();
+    assert!(bound.fitted[0].on_bound, "{:?}", bound.fitted);
+    assert_eq!(bound.fitted[0].value, 0.012);
+    assert!(
+        bound.warnings[0].contains("plant.valve_time_constant_s")
+            && bound.warnings[0].contains("bound"),
+        "{:?}",
+        bound.warnings
+    );
     // And the start was far from it.
     let start = calibrate_one(&synthetic, &candidate, &settings(1, 2), &NO_CANCEL, &|| {}).unwrap();
     assert!(

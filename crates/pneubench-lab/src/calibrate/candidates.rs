@@ -49,6 +49,13 @@ impl FreeParameter {
     /// The value at `u` in [0, 1] (0 the lower bound, 1 the upper), clamped to the bounds.
     pub fn value_at(&self, u: f64) -> f64 {
         let u = u.clamp(0.0, 1.0);
+        // The ends exactly (exp(ln x) need not give x back).
+        if u == 0.0 {
+            return self.lower;
+        }
+        if u == 1.0 {
+            return self.upper;
+        }
         let value = match self.scale {
             Scale::Linear => self.lower + u * (self.upper - self.lower),
             Scale::Log => (self.lower.ln() + u * (self.upper.ln() - self.lower.ln())).exp(),

@@ -166,9 +166,9 @@ fn verdict(out: &mut String, cal: &Calibration) {
     let _ = writeln!(
         out,
         "<li>First time in band, run by run: median |difference| {} s, worst {} s over {} \
-         held-out steps; single shots scatter by more than that between neighbouring cases \
-         (scheme 2: 0.13, 0.70, 0.20 s at 50, 200, 500 g), so individual times are not \
-         predicted, their distribution is what is compared.</li>",
+         held-out steps. Single shots of neighbouring cases scatter widely (scheme 2: 0.13, \
+         0.70, 0.20 s at 50, 200, 500 g), so single times are not what a twin predicts; the loss \
+         compares their distribution.</li>",
         opt(h.median_abs_time_s, 3),
         opt(h.worst_abs_time_s, 3),
         h.step_runs
@@ -199,8 +199,8 @@ fn verdict(out: &mut String, cal: &Calibration) {
     }
     out.push_str(
         "<li>Not predicted: the 1 kg cases and Table 5.12 (re-tuned on the rig with gains the \
-         thesis does not give), anything the thesis measured only once per case (every number \
-         here), and the chamber pressures (no pressure numbers are in the tables).</li>\n</ul>\n",
+         thesis does not give), the run-to-run scatter (every number of the thesis is a single \
+         shot), and the chamber pressures (the tables hold none).</li>\n</ul>\n",
     );
 }
 

@@ -239,3 +239,102 @@ pub fn loss(
         total,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pneubench_sim::config::SchemeName;
+
+    fn observation(table: &str, scheme: SchemeName, target_mm: f64, ss_inch: f64) -> Observation {
+        Observation {
+            table: table.into(),
+            scheme,
+            run: format!("{table}_{scheme:?}"),
+            target_mm: Some(target_mm),
+            duration_s: 3.0,
+            ss_inch: Some(ss_inch),
+            rise_s: Some(0.3),
+            rms_mm: None,
+            overshoot_mm: None,
+        }
+    }
+
+    fn model(ss_inch: f64, ends_in_band: bool, overshoot_mm: f64) -> Modelled {
+        Modelled {
+            ss_inch: Some(ss_inch),
+            first_time_in_band_s: Some(0.3),
+            ends_in_band,
+            overshoot_mm: Some(overshoot_mm),
+            rms_window_mm: None,
+            rms_whole_mm: None,
+            fault: "none".into(),
+        }
+    }
+
+    #[test]
+    fn the_thesis_band_counts_0_004_in_as_within_and_0_005_in_as_outside() {
+        let within = observation("5.5", SchemeName::Smc3, 38.1, 1.496);
+        let outside = observation("5.9", SchemeName::Smc1, 69.85, 2.745);
+        assert_eq!(thesis_ends_in_band(&within, 0.1), Some(true));
+        assert_eq!(thesis_ends_in_band(&outside, 0.1), Some(false));
+    }
+
+    #[test]
+    fn a_model_equal_to_the_thesis_has_zero_loss_and_each_term_counts() {
+        let obs = vec![
+            observation("a", SchemeName::Smc1, 38.1, 1.5),
+            observation("a", SchemeName::Smc2, 38.1, 1.5),
+        ];
+        let statement = |overshoots| OvershootStatement {
+            tables: vec!["a".into()],
+            schemes: vec![SchemeName::Smc1, SchemeName::Smc2],
+            overshoots,
+            source: String::new(),
+        };
+        let w = LossWeights::default();
+        let same = vec![model(1.5, true, 0.0), model(1.5, true, 0.0)];
+        let none = [statement(Overshoots::None)];
+        assert_eq!(loss(&obs, &same, &none, &w).total, 0.0);
+        // One run 2 counts long (0.001 in) and overshooting 0.3 mm, the other ending outside.
+        let off = vec![model(1.501, true, 0.3), model(1.5, false, 0.0)];
+        let terms = loss(&obs, &off, &none, &w);
+        assert_eq!(terms.band_mismatches, 1);
+        assert_eq!(terms.overshoot_mismatches, 1);
+        assert!((terms.final_counts_sum - 2.0).abs() < 1e-9, "{terms:?}");
+        assert!(
+            (terms.total - (5.0 * 2.0 + 0.5 * 2.0)).abs() < 1e-9,
+            "{terms:?}"
+        );
+        let count = |s, m: &[Modelled]| overshoot_mismatches(&obs, m, &[statement(s)], 0.1)[0];
+        assert_eq!(count(Overshoots::All, &off), Some(1));
+        assert_eq!(count(Overshoots::Some, &off), Some(0));
+        assert_eq!(count(Overshoots::Some, &same), Some(1));
+        let other = OvershootStatement {
+            tables: vec!["b".into()],
+            ..statement(Overshoots::All)
+        };
+        assert_eq!(overshoot_mismatches(&obs, &off, &[other], 0.1)[0], None);
+    }
+
+    #[test]
+    fn first_times_are_compared_as_distributions() {
+        let mut obs = vec![
+            observation("a", SchemeName::Smc1, 38.1, 1.5),
+            observation("a", SchemeName::Smc2, 38.1, 1.5),
+        ];
+        obs[0].rise_s = Some(0.2);
+        obs[1].rise_s = Some(0.6);
+        let mut m = vec![model(1.5, true, 0.0), model(1.5, true, 0.0)];
+        // The same two times, the other way round: the same distribution.
+        m[0].first_time_in_band_s = Some(0.6);
+        m[1].first_time_in_band_s = Some(0.2);
+        let w = LossWeights::default();
+        assert_eq!(loss(&obs, &m, &[], &w).time_sorted_sum_s, 0.0);
+        m[1].first_time_in_band_s = None;
+        let terms = loss(&obs, &m, &[], &w);
+        assert!(
+            (terms.time_sorted_sum_s - (0.4 + 3.4)).abs() < 1e-9,
+            "{terms:?}"
+        );
+    }
+}

@@ -187,7 +187,13 @@ pub fn ranking_table(calibration: &Calibration) -> String {
         }
     }
     for s in &calibration.skipped {
-        let _ = writeln!(out, "skipped: {}: {}", s.name, s.reason);
+        // The plant's list of the keys it knows is in calibration.json; here, the key it refused.
+        let reason = s
+            .reason
+            .split(", expected one of")
+            .next()
+            .unwrap_or(&s.reason);
+        let _ = writeln!(out, "skipped: {}: {reason}", s.name);
     }
     out
 }

@@ -183,7 +183,7 @@ pub fn overshoot_flag(m: &Modelled, w: &LossWeights) -> bool {
 }
 
 /// Ranks by criterion (ties to fewer parameters, then by name): the rank of each entry (1 the
-/// best) and, for each, the others within [`INDISTINGUISHABLE`] of it.
+/// best) and, for each, the others within [`INDISTINGUISHABLE`] of it, in rank order.
 pub fn rank(entries: &[(String, f64, usize)]) -> Vec<(usize, Vec<String>)> {
     let mut order: Vec<usize> = (0..entries.len()).collect();
     order.sort_by(|&a, &b| {
@@ -204,4 +204,30 @@ pub fn rank(entries: &[(String, f64, usize)]) -> Vec<(usize, Vec<String>)> {
         out[i] = (position + 1, close);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranks_by_criterion_ties_to_fewer_parameters_and_names_the_close_ones() {
+        let entries = vec![
+            ("a".to_string(), 10.0, 2),
+            ("b".to_string(), 10.0, 0),
+            ("c".to_string(), 11.5, 1),
+            ("d".to_string(), 30.0, 0),
+        ];
+        let ranked = rank(&entries);
+        assert_eq!(ranked[1].0, 1);
+        assert_eq!(ranked[0].0, 2);
+        assert_eq!(ranked[2].0, 3);
+        assert_eq!(ranked[3].0, 4);
+        assert_eq!(
+            ranked[2].1,
+            vec!["b".to_string(), "a".to_string()],
+            "in rank order"
+        );
+        assert!(ranked[3].1.is_empty());
+    }
 }
