@@ -71,7 +71,12 @@ fn ranking(out: &mut String, cal: &Calibration) {
     if !cal.skipped.is_empty() {
         out.push_str("<p>Skipped (this build's plant does not know their keys):</p><ul>\n");
         for s in &cal.skipped {
-            let _ = writeln!(out, "<li>{}: {}</li>", escape(&s.name), escape(&s.reason));
+            let reason = s
+                .reason
+                .split(", expected one of")
+                .next()
+                .unwrap_or(&s.reason);
+            let _ = writeln!(out, "<li>{}: {}</li>", escape(&s.name), escape(reason));
         }
         out.push_str("</ul>\n");
     }
