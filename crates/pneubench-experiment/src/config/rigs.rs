@@ -4,7 +4,10 @@
 //! - `thesis_chapter_4`: the rig of the chapter 4 simulations (ideal valves, perfect encoder,
 //!   no ADC, static friction 0.8 N);
 //! - `thesis_chapter_5`: the realistic rig of chapter 5 (fopdt valves with a 20 ms lag, static
-//!   friction 0.9 N, 2000 counts per inch, a 10-bit ADC, 300 Pa and 0.02 N sensor noise).
+//!   friction 0.9 N, 2000 counts per inch, a 10-bit ADC, 300 Pa and 0.02 N sensor noise);
+//! - `thesis_chapter_5_vent_dead_time`: that rig with the valve whose 30 ms dead time applies
+//!   only on reopening from vent, its exhaust lag and vent threshold as `pneubench calibrate`
+//!   fitted them on the thesis's chapter 5 tables (the candidate it ranks first).
 //!
 //! A rig's values stand under the `[plant]` keys of the config: a key given in `[plant]` (in
 //! any of the merged files) wins over the rig's.
@@ -20,6 +23,10 @@ pub const BUILTIN: &[(&str, &str)] = &[
     (
         "thesis_chapter_5",
         include_str!("../../rigs/thesis_chapter_5.toml"),
+    ),
+    (
+        "thesis_chapter_5_vent_dead_time",
+        include_str!("../../rigs/thesis_chapter_5_vent_dead_time.toml"),
     ),
 ];
 
@@ -91,6 +98,22 @@ mod tests {
         assert_eq!(config.plant.pressure_sensor_noise_pa, 5.0);
         assert_eq!(config.plant.load_cell_noise_n, 0.02);
         assert_eq!(config.plant.adc_bits, 10);
+    }
+
+    /// The calibrated rig is the chapter 5 rig but for its valve: every other key the same.
+    #[test]
+    fn the_calibrated_rig_differs_from_chapter_5_only_in_its_valve() {
+        let (five, vent) = (
+            rig("thesis_chapter_5").unwrap(),
+            rig("thesis_chapter_5_vent_dead_time").unwrap(),
+        );
+        for (key, value) in &five {
+            if !key.starts_with("valve") {
+                assert_eq!(vent.get(key), Some(value), "{key}");
+            }
+        }
+        assert_eq!(vent["valve"].as_str(), Some("vent_dead_time"));
+        assert_eq!(vent["valve_dead_time_s"].as_float(), Some(0.03));
     }
 
     #[test]
