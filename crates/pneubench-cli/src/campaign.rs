@@ -1,14 +1,21 @@
 //! `pneubench campaign NAME|FILE.toml --out DIR`, or `pneubench campaign NAME --dump [FILE]`
-//! to write a built-in campaign as a file to start from.
+//! to write a built-in campaign as a file to start from; `--shard K/N` runs one part,
+//! `pneubench campaign merge DIR... --out DIR` joins the parts ([`shard`]), and `--slurm`
+//! writes (and with `--submit` submits) the sharded campaign as Slurm jobs ([`slurm`]).
+
+mod shard;
+mod slurm;
 
 use crate::output::{CANCELLED, Transaction};
 use anyhow::Context;
+use pneubench_lab::RunResult;
 use pneubench_lab::campaign::ResultsKind;
+use pneubench_lab::campaign::{MAX_PLAN_RUNS, Plan, RunSet};
 use pneubench_lab::faults::FaultOutcome;
 use pneubench_lab::report::{Kept, MAX_TABLE_RUNS, ReportInfo, render_kept, selection, utc_now};
 use pneubench_lab::results::{Quantity, ResultsWriter, comparisons_with};
-use pneubench_lab::runner::{RunOptions, TraceOutput};
-use pneubench_lab::{Campaign, RunResult};
+use pneubench_lab::runner::{RunOptions, Shard, TraceOutput, run_streaming};
+use pneubench_lab::stats::Observation;
 use pneubench_sim::config::SchemeName;
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -17,8 +24,30 @@ use std::time::Instant;
 /// Arguments of `campaign`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A built-in campaign (`thesis`, `faults`, `tune_chapter_5`) or a campaign file (TOML).
+    /// A built-in campaign (`thesis`, `faults`, `tune_chapter_5`) or a campaign file (TOML);
+    /// or `merge`, followed by the shard outputs to merge.
     campaign: String,
+    /// With `merge`: the shard outputs (directories written with `--shard K/N`).
+    #[arg(value_name = "DIR")]
+    shard_dirs: Vec<PathBuf>,
+    /// Run only part K of N (K from 1 to N): the runs whose index i has i % N = K - 1; the
+    /// output is a shard output for `pneubench campaign merge`.
+    #[arg(long, value_name = "K/N", conflicts_with = "slurm")]
+    shard: Option<String>,
+    /// Write the campaign as Slurm jobs (a job array of shards and a merge job that depends
+    /// on it) into DIR.slurm/ and print the command that submits them.
+    #[arg(long)]
+    slurm: bool,
+    /// With --slurm: the number of shards [default: 1 per 1000 runs, at most 100].
+    #[arg(long, requires = "slurm")]
+    shards: Option<usize>,
+    /// With --slurm: submit the jobs with sbatch (honouring SLURM_CONF) and return.
+    #[arg(long, requires = "slurm")]
+    submit: bool,
+    /// With --slurm: report the shards of an earlier submission by state and write (and with
+    /// --submit, submit) jobs for the failed or missing shards only, and the merge.
+    #[arg(long, requires = "slurm")]
+    resume: bool,
     /// Output directory: results.csv, results.json, report.html, runs/*.csv, manifest.json.
     #[arg(long, required_unless_present = "dump")]
     out: Option<PathBuf>,
@@ -52,15 +81,40 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let Some(out) = args.out.clone() else {
         anyhow::bail!("--out DIR is needed to run a campaign");
     };
-    let started = Instant::now();
-    let campaign = Campaign::load(&args.campaign)?;
+    if args.campaign == "merge" {
+        return shard::merge(&args.shard_dirs, &out);
+    }
+    anyhow::ensure!(
+        args.shard_dirs.is_empty(),
+        "campaign takes one campaign (extra arguments {:?}); to merge shards, run `pneubench \
+         campaign merge DIR... --out DIR`",
+        args.shard_dirs
+    );
     if let Some(threads) = args.threads {
         anyhow::ensure!(threads > 0, "--threads must be at least 1");
     }
+    if args.slurm {
+        return slurm::run(&args, &out);
+    }
+    let shard = match &args.shard {
+        Some(text) => Some(shard::parse_shard(text)?),
+        None => None,
+    };
+    run_plan(&args, &out, shard)
+}
+
+/// Runs the campaign (or one shard of it) into `out`.
+fn run_plan(args: &Args, out: &std::path::Path, shard: Option<Shard>) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let text = pneubench_lab::campaign::campaign_text(&args.campaign)?;
+    let plan = Plan::from_toml_str(&text, &args.campaign, MAX_PLAN_RUNS)?;
+    plan.check()?;
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let transaction = Transaction::dir(&out)?;
+    let part = shard.unwrap_or(Shard::ALL);
+    let count = part.count(plan.len());
+    let transaction = Transaction::dir(out)?;
     let staging = transaction.path().to_path_buf();
     let trace = match args.trace {
         TraceArg::None => TraceOutput::None,
@@ -72,7 +126,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let runs_dir = staging.join("runs");
 
     let bar = if std::io::stdout().is_terminal() {
-        let bar = indicatif::ProgressBar::new(campaign.runs.len() as u64);
+        let bar = indicatif::ProgressBar::new(count as u64);
         bar.set_style(
             indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {elapsed}")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
@@ -81,9 +135,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let chosen = selection(&campaign);
-    let mut kept = Kept::new(&campaign);
-    let mut writer = ResultsWriter::create(&staging, &campaign)?;
+    let chosen = selection(&plan);
+    let mut kept = Kept::new(&plan);
+    let mut writer = ResultsWriter::create(&staging, &plan)?;
+    let mut observations = match shard {
+        Some(_) => Some(pneubench_lab::shard::ObservationWriter::create(&staging)?),
+        None => None,
+    };
     let keep_trace = |i: usize| chosen.traces.contains(&i);
     let options = RunOptions {
         traces: Some((&runs_dir, trace)),
@@ -92,13 +150,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         threads,
         progress: &|| bar.inc(1),
     };
-    campaign.run_streaming(&options, |finished| {
-        writer.push(
-            finished.spec,
-            &finished.outcome.metrics,
-            finished.fault.as_ref(),
-        )?;
-        kept.observe(finished.spec, &finished.outcome.metrics);
+    run_streaming(&plan, part, &options, |finished| {
+        let spec = &finished.spec;
+        writer.push(spec, &finished.outcome.metrics, finished.fault.as_ref())?;
+        let observation = Observation::of(&finished.outcome.metrics);
+        if let Some(o) = &mut observations {
+            o.push(finished.index, &observation)?;
+        }
+        kept.observe_run(
+            Some(finished.index),
+            spec.case,
+            &spec.id,
+            &spec.point,
+            &observation,
+        );
         if let Some(fault) = finished.fault
             && kept.faults.len() < MAX_TABLE_RUNS
         {
@@ -108,7 +173,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             kept.runs.insert(
                 finished.index,
                 RunResult {
-                    spec: finished.spec.clone(),
+                    spec: finished.spec.into_owned(),
                     outcome: finished.outcome,
                 },
             );
@@ -116,7 +181,32 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Ok(())
     })?;
     bar.finish_and_clear();
-    writer.finish(&comparisons_with(&campaign, &|i| kept.metrics(i)))?;
+    let comparisons = comparisons_with(&plan, &|i| kept.metrics(i));
+    if let (Some(part), Some(observations)) = (shard, observations) {
+        writer.finish(&comparisons)?;
+        observations.finish()?;
+        shard::write_extras(&transaction, &plan, &args.campaign, &text, part, count)?;
+        transaction.commit()?;
+        println!(
+            "shard {}/{}: {count} of {} runs in {:.2} s; wrote {}/results.csv, results.json, \
+             {}, {}, {}, {}manifest.json",
+            part.k,
+            part.n,
+            plan.len(),
+            started.elapsed().as_secs_f64(),
+            out.display(),
+            pneubench_lab::shard::OBSERVATIONS_CSV,
+            pneubench_lab::shard::CAMPAIGN_TOML,
+            pneubench_lab::shard::SHARD_JSON,
+            if trace == TraceOutput::Csv {
+                "runs/, "
+            } else {
+                ""
+            }
+        );
+        return Ok(());
+    }
+    writer.finish_with(&comparisons, kept.random_summary().as_ref())?;
     let info = ReportInfo {
         command: format!(
             "pneubench campaign {} --out {}",
@@ -125,20 +215,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ),
         date: utc_now(),
     };
-    transaction.write(
-        "report.html",
-        render_kept(&campaign, &kept, &info).as_bytes(),
-    )?;
+    transaction.write("report.html", render_kept(&plan, &kept, &info).as_bytes())?;
     transaction.commit()?;
 
-    if campaign.results == ResultsKind::Faults {
+    if plan.campaign.results == ResultsKind::Faults {
         print_faults(&kept.faults);
     } else {
-        print_summary(&campaign, &kept);
+        print_summary(&plan, &kept);
     }
     println!(
         "{} runs in {:.2} s; wrote {}/results.csv, results.json, report.html, {}manifest.json",
-        campaign.runs.len(),
+        plan.len(),
         started.elapsed().as_secs_f64(),
         out.display(),
         if trace == TraceOutput::Csv {
@@ -211,9 +298,11 @@ fn show(value: Option<f64>) -> String {
     value.map_or_else(|| "none".to_string(), |v| format!("{v:.3}"))
 }
 
-fn print_summary(campaign: &Campaign, kept: &Kept) {
+fn print_summary(plan: &Plan, kept: &Kept) {
+    let campaign = &plan.campaign;
     let schemes = [SchemeName::Smc1, SchemeName::Smc2, SchemeName::Smc3];
-    let all = comparisons_with(campaign, &|i| kept.metrics(i));
+    let all = comparisons_with(plan, &|i| kept.metrics(i));
+    print_random(kept);
     if campaign.tables.is_empty() {
         println!(
             "{:<44} {:>10} {:>10} {:>9} {:>9}  fault",
@@ -244,10 +333,10 @@ fn print_summary(campaign: &Campaign, kept: &Kept) {
         {
             println!("(+: entered the band only in the last 5 % of the run)");
         }
-        if kept.runs.len() < campaign.runs.len() {
+        if kept.runs.len() < plan.len() {
             println!(
                 "(the first runs of each case; all {} are in results.csv)",
-                campaign.runs.len()
+                plan.len()
             );
         }
         return;
@@ -269,7 +358,7 @@ fn print_summary(campaign: &Campaign, kept: &Kept) {
         let cells: Vec<String> = schemes
             .iter()
             .map(|s| {
-                let ours = campaign
+                let ours = plan
                     .table_run(table, *s)
                     .and_then(|i| kept.metrics(i))
                     .and_then(|m| quantity.ours(m));
@@ -284,6 +373,30 @@ fn print_summary(campaign: &Campaign, kept: &Kept) {
         println!(
             "{:<12} {:>18} {:>18} {:>18}",
             table.id, cells[0], cells[1], cells[2]
+        );
+    }
+}
+
+/// The random cases' yields and percentiles.
+fn print_random(kept: &Kept) {
+    for g in kept.finished_groups() {
+        let point: Vec<String> = g.point.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+        println!(
+            "random case {}{}: {} runs, yield {:.2} %; time to band p50 {} p90 {} p99 {} s; final \
+             |error| p99 {} mm; worst {}",
+            g.case,
+            if point.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", point.join(", "))
+            },
+            g.runs,
+            100.0 * g.yield_fraction,
+            show(g.time_to_band_s.p50),
+            show(g.time_to_band_s.p90),
+            show(g.time_to_band_s.p99),
+            show(g.final_abs_error_mm.p99),
+            g.worst.first().map_or("-", |w| w.run.as_str())
         );
     }
 }

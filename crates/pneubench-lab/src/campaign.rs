@@ -38,7 +38,9 @@ use std::collections::{BTreeMap, BTreeSet, HashSet};
 use std::path::Path;
 
 mod expand;
-use expand::{CaseContext, axes_of, point_of, run_counts, safe_name};
+pub mod plan;
+pub mod random;
+pub use plan::{MAX_PLAN_RUNS, MAX_RANDOM_POINTS, Plan, RunSet};
 
 /// The built-in campaigns: name and TOML text.
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -132,6 +134,10 @@ pub struct CaseSpec {
     /// Dotted config keys, each with a non-empty list of values.
     #[serde(default)]
     pub matrix: toml::Table,
+    /// Random draws: `draws = N` and dotted config keys, each with a distribution (see
+    /// [`random`]); crossed with the matrix (every point sees the same draws).
+    #[serde(default)]
+    pub random: toml::Table,
     /// Figures in the report.
     #[serde(default)]
     pub figures: Figures,
@@ -267,88 +273,77 @@ pub const MAX_RUNS: usize = 100_000;
 /// Largest campaign file, bytes.
 pub const MAX_CAMPAIGN_BYTES: u64 = 4 << 20;
 
+/// The text of a built-in campaign by name, or of a campaign file by path (at most
+/// [`MAX_CAMPAIGN_BYTES`]).
+pub fn campaign_text(name_or_path: &str) -> Result<String, CampaignError> {
+    if let Some(text) = builtin(name_or_path) {
+        return Ok(text.to_string());
+    }
+    let path = Path::new(name_or_path);
+    if !path.exists() && !name_or_path.ends_with(".toml") {
+        let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
+        return Err(CampaignError::Invalid {
+            origin: name_or_path.to_string(),
+            message: format!(
+                "no built-in campaign of that name and no such file (built-in: {})",
+                names.join(", ")
+            ),
+        });
+    }
+    read_bounded(path, MAX_CAMPAIGN_BYTES).map_err(|cause| CampaignError::Read {
+        path: name_or_path.to_string(),
+        cause,
+    })
+}
+
+/// Every scheme a table has a reference value for.
+fn table_schemes(table: &TableSpec) -> BTreeSet<SchemeName> {
+    table
+        .time_to_band_s
+        .keys()
+        .chain(table.first_time_in_band_s.keys())
+        .chain(table.ss_inch.keys())
+        .chain(table.rms_error_mm.keys())
+        .chain(table.overshoot_mm.keys())
+        .copied()
+        .collect()
+}
+
 impl Campaign {
     /// Loads a built-in campaign by name, or a campaign file by path (at most
     /// [`MAX_CAMPAIGN_BYTES`]).
     pub fn load(name_or_path: &str) -> Result<Self, CampaignError> {
-        if let Some(text) = builtin(name_or_path) {
-            return Self::from_toml_str(text, name_or_path);
-        }
-        let path = Path::new(name_or_path);
-        if !path.exists() && !name_or_path.ends_with(".toml") {
-            let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
-            return Err(CampaignError::Invalid {
-                origin: name_or_path.to_string(),
-                message: format!(
-                    "no built-in campaign of that name and no such file (built-in: {})",
-                    names.join(", ")
-                ),
-            });
-        }
-        let text = read_bounded(path, MAX_CAMPAIGN_BYTES).map_err(|cause| CampaignError::Read {
-            path: name_or_path.to_string(),
-            cause,
-        })?;
+        let text = campaign_text(name_or_path)?;
         Self::from_toml_str(&text, name_or_path)
     }
 
     /// Parses, expands and validates campaign text; `origin` names it in errors. Expansion is
-    /// linear in the number of runs, which is checked against [`MAX_RUNS`] first.
+    /// linear in the number of runs, which is checked against [`MAX_RUNS`] first; every run is
+    /// held (see [`Plan`] for a campaign built run by run).
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, CampaignError> {
-        let invalid = |message: String| CampaignError::Invalid {
-            origin: origin.to_string(),
-            message,
-        };
-        let file: CampaignFile = toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
-        if file.cases.is_empty() {
-            return Err(invalid(
-                "no [[cases]]: a campaign needs at least one case".into(),
-            ));
-        }
-        let counts = run_counts(&file.cases).map_err(invalid)?;
-        let mut runs = Vec::with_capacity(counts.iter().sum());
-        let mut seen = BTreeSet::new();
-        let mut ids = HashSet::with_capacity(runs.capacity());
-        for ((case_index, case), count) in file.cases.iter().enumerate().zip(counts) {
-            let where_case = format!("case `{}`", case.name);
-            if case.name.is_empty() || safe_name(&case.name) != case.name {
-                return Err(invalid(format!(
-                    "{where_case}: name must be non-empty letters, digits, `_`, `-` or `.`"
-                )));
+        let plan = Plan::from_toml_str(text, origin, MAX_RUNS)?;
+        let mut runs = Vec::with_capacity(plan.len());
+        let mut ids = HashSet::with_capacity(plan.len());
+        for index in 0..plan.len() {
+            let run = plan.build(index)?;
+            if !ids.insert(run.id.clone()) {
+                return Err(CampaignError::Invalid {
+                    origin: origin.to_string(),
+                    message: format!("case `{}`: run id {} is not unique", run.case_name, run.id),
+                });
             }
-            if !seen.insert(case.name.clone()) {
-                return Err(invalid(format!(
-                    "{where_case}: a second case has this name"
-                )));
-            }
-            let axes = axes_of(case, &where_case).map_err(invalid)?;
-            let context = CaseContext {
-                origin,
-                campaign_seed: file.seed,
-                case_index,
-                case,
-                base: file.case_base(case, &where_case).map_err(invalid)?,
-            };
-            for index in 0..count {
-                let run = context.run(point_of(&axes, index)).map_err(invalid)?;
-                if !ids.insert(run.id.clone()) {
-                    return Err(invalid(format!(
-                        "{where_case}: run id {} is not unique",
-                        run.id
-                    )));
-                }
-                runs.push(run);
-            }
+            runs.push(run);
         }
         let campaign = Self {
-            name: file.name,
-            title: file.title,
-            cases: file.cases,
-            tables: file.tables,
-            results: file.results,
             runs,
+            ..plan.campaign
         };
-        campaign.check_tables().map_err(invalid)?;
+        campaign
+            .check_tables()
+            .map_err(|message| CampaignError::Invalid {
+                origin: origin.to_string(),
+                message,
+            })?;
         Ok(campaign)
     }
 
@@ -366,16 +361,7 @@ impl Campaign {
             let Some(case) = self.cases.iter().position(|c| c.name == table.case) else {
                 return Err(format!("table `{}`: no case `{}`", table.id, table.case));
             };
-            let schemes: Vec<SchemeName> = table
-                .time_to_band_s
-                .keys()
-                .chain(table.first_time_in_band_s.keys())
-                .chain(table.ss_inch.keys())
-                .chain(table.rms_error_mm.keys())
-                .chain(table.overshoot_mm.keys())
-                .copied()
-                .collect();
-            for scheme in schemes {
+            for scheme in table_schemes(table) {
                 let matches = self.table_runs(table, case, scheme);
                 if matches.len() != 1 {
                     return Err(format!(

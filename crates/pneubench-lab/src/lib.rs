@@ -11,6 +11,8 @@ pub mod identify;
 pub mod report;
 pub mod results;
 pub mod runner;
+pub mod shard;
+pub mod stats;
 pub mod svg;
 pub mod tune;
 

@@ -2,13 +2,14 @@
 //! external files or links) with, per case, the thesis's tables with our values beside them
 //! and figures like the thesis's.
 
-use crate::campaign::{Campaign, Figures, RunResult, TableSpec};
+use crate::campaign::{Campaign, Figures, RunResult, RunSet, TableSpec};
 use crate::results::{Comparison, Quantity, comparisons_with};
 use crate::svg::PALETTE;
 
 mod figures;
 mod guide;
 mod kept;
+mod random;
 use figures::figures;
 pub use kept::{
     CaseSummary, Kept, MAX_FIGURE_POINTS, MAX_TABLE_RUNS, Selection, entered_late, selection,
@@ -88,8 +89,9 @@ pub fn render(campaign: &Campaign, results: &[RunResult], info: &ReportInfo) -> 
 }
 
 /// The report as HTML text, from the runs that [`selection`] picked.
-pub fn render_kept(campaign: &Campaign, kept: &Kept, info: &ReportInfo) -> String {
-    let all = comparisons_with(campaign, &|i| kept.metrics(i));
+pub fn render_kept<S: RunSet + ?Sized>(set: &S, kept: &Kept, info: &ReportInfo) -> String {
+    let campaign = set.meta();
+    let all = comparisons_with(set, &|i| kept.metrics(i));
     let total: usize = kept.runs_per_case.iter().sum();
     let mut html = String::new();
     let _ = write!(
@@ -112,6 +114,7 @@ pub fn render_kept(campaign: &Campaign, kept: &Kept, info: &ReportInfo) -> Strin
         html.push_str(&faults_table(&kept.faults));
     }
 
+    let groups = kept.finished_groups();
     let mut group = None;
     for (case_index, case) in campaign.cases.iter().enumerate() {
         if group.as_deref() != Some(case.group.as_str()) {
@@ -139,6 +142,7 @@ pub fn render_kept(campaign: &Campaign, kept: &Kept, info: &ReportInfo) -> Strin
         if let Some(summary) = kept.summaries.get(case_index) {
             html.push_str(&guide::case_summary(summary));
         }
+        html.push_str(&random::section(set, &groups, &case.name));
         if let Some(first) = runs.first() {
             html.push_str(&guide::settings(case, first));
         }
@@ -150,7 +154,7 @@ pub fn render_kept(campaign: &Campaign, kept: &Kept, info: &ReportInfo) -> Strin
         if !tables.is_empty() {
             html.push_str("<div class=\"grid\">");
             for table in tables {
-                html.push_str(&reference_table(campaign, kept, table, &all));
+                html.push_str(&reference_table(set, kept, table, &all));
             }
             html.push_str("</div>");
         }
@@ -316,20 +320,17 @@ fn describe(run: &RunResult) -> String {
     )
 }
 
-fn reference_table(
-    campaign: &Campaign,
+fn reference_table<S: RunSet + ?Sized>(
+    set: &S,
     kept: &Kept,
     table: &TableSpec,
     all: &[Comparison],
 ) -> String {
+    let campaign = set.meta();
     let schemes = [SchemeName::Smc1, SchemeName::Smc2, SchemeName::Smc3];
     let runs: Vec<Option<&RunResult>> = schemes
         .iter()
-        .map(|s| {
-            campaign
-                .table_run(table, *s)
-                .and_then(|i| kept.runs.get(&i))
-        })
+        .map(|s| set.table_run(table, *s).and_then(|i| kept.runs.get(&i)))
         .collect();
     let mut html = format!(
         "<table><caption>{}</caption><tr><th class=\"l\"></th>",

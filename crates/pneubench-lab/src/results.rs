@@ -1,7 +1,7 @@
 //! Campaign results: `results.csv` (one row per run), `results.json`, and the comparisons of
 //! the reference tables (ours against the thesis's).
 
-use crate::campaign::{Campaign, CampaignError, RunResult, RunSpec, TableSpec};
+use crate::campaign::{Campaign, CampaignError, RunResult, RunSet, RunSpec, TableSpec};
 use pneubench_sim::Metrics;
 use pneubench_sim::config::{SchemeName, name_of};
 use serde::Serialize;
@@ -55,6 +55,11 @@ const KEYS_WITH_A_COLUMN: &[&str] = &[
     "plant.valve",
     "plant.valve_dead_time_s",
 ];
+
+/// Whether a matrix key has a fixed column of its own in `results.csv`.
+pub fn has_column(key: &str) -> bool {
+    KEYS_WITH_A_COLUMN.contains(&key)
+}
 
 /// The swept keys of `runs` that get a column of their own after [`CSV_COLUMNS`]: every
 /// matrix key (dotted, as in the campaign file) without a fixed column, in order of first
@@ -178,6 +183,8 @@ struct JsonResults<'a> {
     pneubench_version: &'static str,
     runs: Vec<JsonRun<'a>>,
     comparisons: Vec<Comparison>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    random: Option<serde_json::Value>,
 }
 
 fn json_run<'a>(spec: &'a RunSpec, metrics: &'a Metrics) -> Result<JsonRun<'a>, serde_json::Error> {
@@ -216,17 +223,33 @@ pub fn json_head(campaign: &Campaign) -> Result<String, serde_json::Error> {
 
 /// The text of `results.json` after its last run (`any_runs`: whether runs were written).
 pub fn json_tail(comparisons: &[Comparison], any_runs: bool) -> Result<String, serde_json::Error> {
+    json_tail_with(comparisons, None, any_runs)
+}
+
+/// [`json_tail`] with the random cases' statistics after the comparisons.
+pub fn json_tail_with(
+    comparisons: &[Comparison],
+    random: Option<&serde_json::Value>,
+    any_runs: bool,
+) -> Result<String, serde_json::Error> {
     let mut text = String::from(if any_runs { "\n  ],\n" } else { "],\n" });
     text.push_str("  \"comparisons\": [");
     for (i, c) in comparisons.iter().enumerate() {
         text.push_str(if i == 0 { "\n" } else { ",\n" });
         text.push_str(&indent(&serde_json::to_string_pretty(c)?));
     }
-    text.push_str(if comparisons.is_empty() {
-        "]\n}"
-    } else {
-        "\n  ]\n}"
-    });
+    text.push_str(if comparisons.is_empty() { "]" } else { "\n  ]" });
+    if let Some(random) = random {
+        text.push_str(",\n  \"random\": ");
+        let pretty = serde_json::to_string_pretty(random)?;
+        for (i, line) in pretty.lines().enumerate() {
+            if i > 0 {
+                text.push_str("\n  ");
+            }
+            text.push_str(line);
+        }
+    }
+    text.push_str("\n}");
     Ok(text)
 }
 
@@ -256,6 +279,13 @@ pub fn to_json(campaign: &Campaign, results: &[RunResult]) -> Result<String, ser
         pneubench_version: env!("CARGO_PKG_VERSION"),
         runs,
         comparisons: comparisons(campaign, results),
+        random: {
+            let mut kept = crate::report::Kept::new(campaign);
+            for r in results {
+                kept.observe(&r.spec, &r.outcome.metrics);
+            }
+            kept.random_summary()
+        },
     })
 }
 
@@ -349,21 +379,25 @@ pub fn comparisons(campaign: &Campaign, results: &[RunResult]) -> Vec<Comparison
 }
 
 /// [`comparisons`] from a lookup of run index to metrics (the runs the tables pick).
-pub fn comparisons_with<'m>(
-    campaign: &Campaign,
+pub fn comparisons_with<'m, S: RunSet + ?Sized>(
+    set: &S,
     metrics_of: &dyn Fn(usize) -> Option<&'m Metrics>,
 ) -> Vec<Comparison> {
+    let campaign = set.meta();
     let mut out = Vec::new();
     for table in &campaign.tables {
         for quantity in Quantity::ALL {
             for (&scheme, &thesis) in quantity.reference(table) {
-                if let Some(index) = campaign.table_run(table, scheme) {
+                if let Some(index) = set.table_run(table, scheme) {
                     let Some(metrics) = metrics_of(index) else {
+                        continue;
+                    };
+                    let Ok(spec) = set.spec(index) else {
                         continue;
                     };
                     out.push(Comparison {
                         table: table.id.clone(),
-                        run: campaign.runs[index].id.clone(),
+                        run: spec.id.clone(),
                         scheme,
                         quantity,
                         thesis,
@@ -389,7 +423,11 @@ pub struct ResultsWriter {
 
 impl ResultsWriter {
     /// Creates `dir/results.csv` and `dir/results.json` and writes their heads.
-    pub fn create(dir: &std::path::Path, campaign: &Campaign) -> Result<Self, CampaignError> {
+    pub fn create<S: RunSet + ?Sized>(
+        dir: &std::path::Path,
+        set: &S,
+    ) -> Result<Self, CampaignError> {
+        let campaign = set.meta();
         let open = |name: &str| {
             let path = dir.join(name);
             std::fs::File::create(&path)
@@ -397,7 +435,7 @@ impl ResultsWriter {
                 .map_err(|e| write_error(&path, e))
         };
         let mut csv = csv::Writer::from_writer(open("results.csv")?);
-        let swept = swept_keys(&campaign.runs);
+        let swept = set.swept_keys();
         let columns = match campaign.results {
             crate::campaign::ResultsKind::Faults => crate::faults::CSV_COLUMNS
                 .iter()
@@ -446,10 +484,35 @@ impl ResultsWriter {
         Ok(())
     }
 
+    /// Appends one run's `results.csv` row and `results.json` entry as another writer wrote
+    /// them (a shard's, for the merge).
+    pub fn push_raw(&mut self, row: &csv::ByteRecord, json: &str) -> Result<(), CampaignError> {
+        self.csv
+            .write_byte_record(row)
+            .map_err(|e| write_error(&self.dir.join("results.csv"), e))?;
+        let sep = if self.runs == 0 { "\n" } else { ",\n" };
+        std::io::Write::write_all(&mut self.json, sep.as_bytes())
+            .and_then(|()| std::io::Write::write_all(&mut self.json, json.as_bytes()))
+            .map_err(|e| write_error(&self.dir.join("results.json"), e))?;
+        self.runs += 1;
+        Ok(())
+    }
+
     /// Writes `results.json`'s comparisons and closes both files.
-    pub fn finish(mut self, comparisons: &[Comparison]) -> Result<(), CampaignError> {
+    pub fn finish(self, comparisons: &[Comparison]) -> Result<(), CampaignError> {
+        self.finish_with(comparisons, None)
+    }
+
+    /// Writes `results.json`'s comparisons and the random cases' statistics (see
+    /// [`crate::report::Kept::random_summary`]), and closes both files.
+    pub fn finish_with(
+        mut self,
+        comparisons: &[Comparison],
+        random: Option<&serde_json::Value>,
+    ) -> Result<(), CampaignError> {
         let json_path = self.dir.join("results.json");
-        let tail = json_tail(comparisons, self.runs > 0).map_err(|e| write_error(&json_path, e))?;
+        let tail = json_tail_with(comparisons, random, self.runs > 0)
+            .map_err(|e| write_error(&json_path, e))?;
         std::io::Write::write_all(&mut self.json, tail.as_bytes())
             .and_then(|()| std::io::Write::flush(&mut self.json))
             .map_err(|e| write_error(&json_path, e))?;

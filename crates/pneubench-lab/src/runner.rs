@@ -5,12 +5,16 @@
 //! strictly in run order whatever order they finish in (a reorder buffer). A worker does not
 //! start run `i` until run `i - window` has been handed over, so the buffer never holds more
 //! than `window` runs, and a run's trace is dropped as soon as it is written unless the caller
-//! keeps it (the runs a report draws). Memory is then independent of the number of runs, apart
-//! from the run specs themselves.
+//! keeps it (the runs a report draws). A run's spec is built when the run starts (for a
+//! [`crate::campaign::Plan`]) and dropped once handed over, so memory is independent of the
+//! number of runs.
+//!
+//! A shard (`K/N`) runs the runs whose index `i` has `i % N == K - 1`, in run order.
 
-use crate::campaign::{Campaign, CampaignError, ResultsKind, RunSpec};
+use crate::campaign::{Campaign, CampaignError, ResultsKind, RunSet, RunSpec};
 use crate::faults::FaultOutcome;
 use pneubench_sim::Outcome;
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -43,10 +47,10 @@ pub struct RunOptions<'a> {
 /// A finished run, handed over in run order.
 #[derive(Debug)]
 pub struct Finished<'c> {
-    /// Its index in [`Campaign::runs`].
+    /// Its index in the campaign's run order.
     pub index: usize,
     /// What was run.
-    pub spec: &'c RunSpec,
+    pub spec: Cow<'c, RunSpec>,
     /// Its metrics, and its trace when kept (empty otherwise).
     pub outcome: Outcome,
     /// For a faults campaign: detection, safe state and excursion (computed from the trace).
@@ -59,10 +63,32 @@ struct Window {
     stop: bool,
 }
 
-type Message = (
-    usize,
-    Result<(Outcome, Option<FaultOutcome>), CampaignError>,
-);
+type Ran<'c> = Result<(Cow<'c, RunSpec>, Outcome, Option<FaultOutcome>), CampaignError>;
+type Message<'c> = (usize, Ran<'c>);
+
+/// Which runs of a campaign to run: shard `k` (1-based) of `n`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, from 1 to `n`.
+    pub k: usize,
+    /// Shards in all.
+    pub n: usize,
+}
+
+impl Shard {
+    /// The whole campaign.
+    pub const ALL: Shard = Shard { k: 1, n: 1 };
+
+    /// How many of `total` runs this shard has.
+    pub fn count(self, total: usize) -> usize {
+        (total + self.n - self.k) / self.n
+    }
+
+    /// The run index of this shard's `position`-th run.
+    pub fn index(self, position: usize) -> usize {
+        position * self.n + self.k - 1
+    }
+}
 
 impl Campaign {
     /// Runs every run on `options.threads` workers and calls `consume` for each, in run order,
@@ -71,9 +97,23 @@ impl Campaign {
     pub fn run_streaming<'c>(
         &'c self,
         options: &RunOptions<'_>,
-        mut consume: impl FnMut(Finished<'c>) -> Result<(), CampaignError>,
+        consume: impl FnMut(Finished<'c>) -> Result<(), CampaignError>,
     ) -> Result<(), CampaignError> {
-        let total = self.runs.len();
+        run_streaming(self, Shard::ALL, options, consume)
+    }
+}
+
+/// Runs one shard of `set`'s runs (all of them with [`Shard::ALL`]) on `options.threads`
+/// workers and calls `consume` for each, in run order, on the calling thread (see
+/// [`Campaign::run_streaming`]).
+pub fn run_streaming<'c, S: RunSet + ?Sized>(
+    set: &'c S,
+    shard: Shard,
+    options: &RunOptions<'_>,
+    mut consume: impl FnMut(Finished<'c>) -> Result<(), CampaignError>,
+) -> Result<(), CampaignError> {
+    {
+        let total = shard.count(set.run_count());
         let threads = options.threads.max(1);
         let window = 4 * threads + 16;
         let shared = Mutex::new(Window {
@@ -82,8 +122,8 @@ impl Campaign {
             stop: false,
         });
         let wake = Condvar::new();
-        let (sender, receiver) = mpsc::channel::<Message>();
-        let faults = self.results == ResultsKind::Faults;
+        let (sender, receiver) = mpsc::channel::<Message<'c>>();
+        let faults = set.meta().results == ResultsKind::Faults;
         std::thread::scope(|scope| {
             for _ in 0..threads {
                 let sender = sender.clone();
@@ -101,7 +141,7 @@ impl Campaign {
                             w.next += 1;
                             w.next - 1
                         };
-                        let result = self.run_one(index, options, faults);
+                        let result = run_one(set, shard.index(index), options, faults);
                         (options.progress)();
                         if sender.send((index, result)).is_err() {
                             break;
@@ -110,10 +150,7 @@ impl Campaign {
                 });
             }
             drop(sender);
-            let mut pending: BTreeMap<
-                usize,
-                Result<(Outcome, Option<FaultOutcome>), CampaignError>,
-            > = BTreeMap::new();
+            let mut pending: BTreeMap<usize, Ran<'c>> = BTreeMap::new();
             let mut handed = 0;
             let mut failure = None;
             let stop = |failure: Option<CampaignError>| {
@@ -127,10 +164,10 @@ impl Campaign {
                 }
                 pending.insert(index, result);
                 while let Some(result) = pending.remove(&handed) {
-                    let step = result.and_then(|(outcome, fault)| {
+                    let step = result.and_then(|(spec, outcome, fault)| {
                         consume(Finished {
-                            index: handed,
-                            spec: &self.runs[handed],
+                            index: shard.index(handed),
+                            spec,
                             outcome,
                             fault,
                         })
@@ -157,28 +194,26 @@ impl Campaign {
             Ok(())
         })
     }
+}
 
-    fn run_one(
-        &self,
-        index: usize,
-        options: &RunOptions<'_>,
-        faults: bool,
-    ) -> Result<(Outcome, Option<FaultOutcome>), CampaignError> {
-        let spec = &self.runs[index];
-        let mut outcome = spec.experiment.simulate();
-        if let Some((dir, TraceOutput::Csv)) = options.traces {
-            let path = dir.join(format!("{}.csv", spec.id));
-            std::fs::write(&path, outcome.trace.to_csv_bytes()).map_err(|e| {
-                CampaignError::Write {
-                    path: path.display().to_string(),
-                    cause: e.to_string(),
-                }
-            })?;
-        }
-        let fault = faults.then(|| crate::faults::outcome_of(spec, &outcome.trace.rows));
-        if !(options.keep_trace)(index) {
-            outcome.trace = pneubench_sim::Trace::default();
-        }
-        Ok((outcome, fault))
+fn run_one<'c, S: RunSet + ?Sized>(
+    set: &'c S,
+    index: usize,
+    options: &RunOptions<'_>,
+    faults: bool,
+) -> Ran<'c> {
+    let spec = set.spec(index)?;
+    let mut outcome = spec.experiment.simulate();
+    if let Some((dir, TraceOutput::Csv)) = options.traces {
+        let path = dir.join(format!("{}.csv", spec.id));
+        std::fs::write(&path, outcome.trace.to_csv_bytes()).map_err(|e| CampaignError::Write {
+            path: path.display().to_string(),
+            cause: e.to_string(),
+        })?;
     }
+    let fault = faults.then(|| crate::faults::outcome_of(&spec, &outcome.trace.rows));
+    if !(options.keep_trace)(index) {
+        outcome.trace = pneubench_sim::Trace::default();
+    }
+    Ok((spec, outcome, fault))
 }

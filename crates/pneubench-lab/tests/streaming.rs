@@ -35,8 +35,8 @@ fn streamed(campaign: &Campaign, threads: usize, dir: &std::path::Path) -> Kept 
     campaign
         .run_streaming(&options, |f| {
             order.push(f.index);
-            writer.push(f.spec, &f.outcome.metrics, f.fault.as_ref())?;
-            kept.observe(f.spec, &f.outcome.metrics);
+            writer.push(&f.spec, &f.outcome.metrics, f.fault.as_ref())?;
+            kept.observe(&f.spec, &f.outcome.metrics);
             if !chosen.traces.contains(&f.index) {
                 assert!(
                     f.outcome.trace.rows.is_empty(),
@@ -51,7 +51,7 @@ fn streamed(campaign: &Campaign, threads: usize, dir: &std::path::Path) -> Kept 
                 kept.runs.insert(
                     f.index,
                     RunResult {
-                        spec: f.spec.clone(),
+                        spec: f.spec.into_owned(),
                         outcome: f.outcome,
                     },
                 );
