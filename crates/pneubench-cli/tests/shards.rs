@@ -1,0 +1,171 @@
+//! `--shard K/N` and `campaign merge`: the merged results.csv and results.json are the
+//! unsharded run's bytes (a random case crossed with a matrix, and a case with a reference
+//! table), and every set of shards that is not one campaign's complete set is refused.
+
+mod common;
+use common::{pneubench, scratch};
+use std::path::{Path, PathBuf};
+
+const CAMPAIGN: &str = r#"
+name = "sharded"
+seed = 3
+[defaults]
+run = { duration_s = 0.4 }
+trajectory = { target_mm = 6.35 }
+[[cases]]
+name = "plain"
+[cases.matrix]
+"controller.scheme" = ["smc1", "smc2", "smc3"]
+[[cases]]
+name = "drawn"
+[cases.matrix]
+"controller.scheme" = ["smc2", "smc3"]
+[cases.random]
+draws = 11
+"plant.static_friction_n" = { dist = "uniform", low = 0.9, high = 1.26 }
+"plant.added_mass_kg" = { dist = "truncated_normal", mean = 0.2, std = 0.2, low = 0.0, high = 0.5 }
+[[tables]]
+id = "t"
+title = "a reference"
+case = "plain"
+time_to_band_s = { smc1 = 0.3, smc2 = 0.3, smc3 = 0.3 }
+"#;
+
+fn ok(args: &[&str]) -> String {
+    let output = pneubench(args);
+    assert!(
+        output.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+fn refused(args: &[&str], expected: &str) {
+    let output = pneubench(args);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "{args:?} was accepted");
+    assert!(stderr.contains(expected), "{args:?}: {stderr}");
+}
+
+fn s(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+fn shards(dir: &Path, file: &Path, n: usize, trace: &str) -> Vec<PathBuf> {
+    (1..=n)
+        .map(|k| {
+            let out = dir.join(format!("shard-{k}"));
+            ok(&[
+                "campaign",
+                s(file),
+                "--shard",
+                &format!("{k}/{n}"),
+                "--trace",
+                trace,
+                "--out",
+                s(&out),
+            ]);
+            out
+        })
+        .collect()
+}
+
+fn strip_meta(html: &str) -> String {
+    let start = html.find("<p class=\"meta\">").unwrap();
+    let end = start + html[start..].find("</p>").unwrap();
+    format!("{}{}", &html[..start], &html[end..])
+}
+
+#[test]
+fn merged_shards_are_the_unsharded_run_byte_for_byte() {
+    let dir = scratch("shards-identity");
+    let file = dir.join("c.toml");
+    std::fs::write(&file, CAMPAIGN).unwrap();
+    let single = dir.join("single");
+    ok(&["campaign", s(&file), "--out", s(&single)]);
+    for n in [1, 4, 7] {
+        let parts = shards(&dir.join(format!("n{n}")), &file, n, "csv");
+        let merged = dir.join(format!("merged-{n}"));
+        let mut args = vec!["campaign", "merge"];
+        // In any order.
+        let reversed: Vec<&str> = parts.iter().rev().map(|p| s(p)).collect();
+        args.extend(reversed);
+        args.extend(["--out", s(&merged)]);
+        ok(&args);
+        for name in ["results.csv", "results.json"] {
+            let a = std::fs::read(single.join(name)).unwrap();
+            let b = std::fs::read(merged.join(name)).unwrap();
+            assert!(a == b, "{n} shards: {name} differs");
+        }
+        let report =
+            |d: &Path| strip_meta(&std::fs::read_to_string(d.join("report.html")).unwrap());
+        assert_eq!(
+            report(&single),
+            report(&merged),
+            "{n} shards: the report differs"
+        );
+        let traces = std::fs::read_dir(merged.join("runs")).unwrap().count();
+        assert_eq!(traces, 3 + 22);
+        assert!(merged.join("manifest.json").exists());
+    }
+    let json = std::fs::read_to_string(single.join("results.json")).unwrap();
+    assert!(json.contains("\"random\": ["), "no random summary");
+    assert!(json.contains("\"comparisons\": [\n"), "no comparisons");
+}
+
+#[test]
+fn merge_refuses_what_is_not_one_complete_campaign() {
+    let dir = scratch("shards-refusals");
+    let file = dir.join("c.toml");
+    std::fs::write(&file, CAMPAIGN).unwrap();
+    let parts = shards(&dir.join("a"), &file, 3, "none");
+    let out = dir.join("merged");
+    let out = s(&out);
+    let p: Vec<&str> = parts.iter().map(|p| s(p)).collect();
+    refused(
+        &["campaign", "merge", p[0], p[2], "--out", out],
+        "missing shard 2/3",
+    );
+    refused(
+        &["campaign", "merge", p[0], p[1], p[1], p[2], "--out", out],
+        "shard 2/3 is given twice",
+    );
+    let other_file = dir.join("other.toml");
+    std::fs::write(&other_file, CAMPAIGN.replace("seed = 3", "seed = 4")).unwrap();
+    let other = shards(&dir.join("b"), &other_file, 3, "none");
+    refused(
+        &["campaign", "merge", p[0], s(&other[1]), p[2], "--out", out],
+        "is a shard of another campaign",
+    );
+    let split = shards(&dir.join("c"), &file, 2, "none");
+    refused(
+        &["campaign", "merge", p[0], s(&split[1]), p[2], "--out", out],
+        "all shards must split the campaign the same way",
+    );
+    // Incomplete: a file cut short, and a shard that never committed.
+    let cut = parts[1].join("results.csv");
+    let text = std::fs::read(&cut).unwrap();
+    std::fs::write(&cut, &text[..text.len() / 2]).unwrap();
+    refused(
+        &["campaign", "merge", p[0], p[1], p[2], "--out", out],
+        "results.csv differs from its manifest.json",
+    );
+    std::fs::write(&cut, &text).unwrap();
+    std::fs::remove_file(parts[2].join("manifest.json")).unwrap();
+    refused(
+        &["campaign", "merge", p[0], p[1], p[2], "--out", out],
+        "not a complete output",
+    );
+    let plain = dir.join("plain");
+    ok(&["campaign", s(&file), "--trace", "none", "--out", s(&plain)]);
+    refused(
+        &["campaign", "merge", s(&plain), "--out", out],
+        "not a shard output",
+    );
+    assert!(!Path::new(out).exists(), "a refused merge wrote its output");
+    refused(
+        &["campaign", s(&file), "--shard", "4/3", "--out", out],
+        "expected K/N with 1 <= K <= N",
+    );
+}
