@@ -253,6 +253,10 @@ pub fn run(args: &Args, out: &Path) -> anyhow::Result<()> {
         merge_job: None,
     };
     if !args.submit {
+        if let Some(previous) = previous {
+            state.array_job = previous.array_job;
+            state.merge_job = previous.merge_job;
+        }
         save(&state_path, &state)?;
         println!(
             "wrote {} (shards {} of {n}, {} runs in all) and {}; submit them with\n  sh {}",
