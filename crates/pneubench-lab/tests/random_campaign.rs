@@ -230,3 +230,32 @@ fn too_many_draws_are_refused_with_the_limit() {
         .to_string();
     assert!(eager.contains("more than 100000 runs"), "{eager}");
 }
+
+#[test]
+fn plans_of_the_built_in_campaigns_build_the_held_runs() {
+    for (name, _) in pneubench_lab::campaign::BUILTIN {
+        let held = Campaign::load(name).unwrap();
+        let plan = Plan::load(name, 1_000_000).unwrap();
+        assert_eq!(plan.len(), held.runs.len(), "{name}");
+        assert_eq!(plan.swept_keys(), held.swept_keys(), "{name}");
+        assert_eq!(plan.case_counts(), held.case_counts(), "{name}");
+        for (i, run) in held.runs.iter().enumerate() {
+            let built = plan.build(i).unwrap();
+            assert_eq!((&built.id, &built.config), (&run.id, &run.config), "{name}");
+        }
+        for table in &held.tables {
+            for scheme in [
+                pneubench_sim::config::SchemeName::Smc1,
+                pneubench_sim::config::SchemeName::Smc2,
+                pneubench_sim::config::SchemeName::Smc3,
+            ] {
+                assert_eq!(
+                    RunSet::table_run(&plan, table, scheme),
+                    held.table_run(table, scheme),
+                    "{name} {}",
+                    table.id
+                );
+            }
+        }
+    }
+}
