@@ -169,3 +169,93 @@ fn merge_refuses_what_is_not_one_complete_campaign() {
         "expected K/N with 1 <= K <= N",
     );
 }
+
+#[test]
+fn slurm_scripts_are_an_array_of_shards_and_a_dependent_merge() {
+    let dir = scratch("shards-slurm");
+    let file = dir.join("c.toml");
+    std::fs::write(&file, CAMPAIGN).unwrap();
+    let out = dir.join("out");
+    refused(
+        &[
+            "campaign",
+            s(&file),
+            "--slurm",
+            "--resume",
+            "--out",
+            s(&out),
+        ],
+        "holds no earlier submission",
+    );
+    let printed = ok(&[
+        "campaign",
+        s(&file),
+        "--slurm",
+        "--shards",
+        "4",
+        "--trace",
+        "none",
+        "--out",
+        s(&out),
+    ]);
+    let work = dir.join("out.slurm");
+    assert!(printed.contains("submit.sh"), "{printed}");
+    let array = std::fs::read_to_string(work.join("array.sbatch")).unwrap();
+    assert!(array.contains("#SBATCH --array=1,2,3,4\n"), "{array}");
+    assert!(
+        array.contains("--shard \"$SLURM_ARRAY_TASK_ID/4\""),
+        "{array}"
+    );
+    let merge = std::fs::read_to_string(work.join("merge.sbatch")).unwrap();
+    assert!(merge.contains(" campaign merge "), "{merge}");
+    for k in 1..=4 {
+        assert!(merge.contains(&format!("shard-{k}'")), "{merge}");
+    }
+    let submit = std::fs::read_to_string(work.join("submit.sh")).unwrap();
+    assert!(submit.contains("--dependency=afterok:$job"), "{submit}");
+    refused(
+        &["campaign", s(&file), "--slurm", "--out", s(&out)],
+        "holds an earlier submission",
+    );
+    // Run two of the shards as the array would: --resume lists the other two as failed
+    // and writes an array of those alone.
+    for k in [1, 3] {
+        ok(&[
+            "campaign",
+            s(&file),
+            "--shard",
+            &format!("{k}/4"),
+            "--trace",
+            "none",
+            "--out",
+            s(&work.join(format!("shard-{k}"))),
+        ]);
+    }
+    let report = ok(&[
+        "campaign",
+        s(&file),
+        "--slurm",
+        "--resume",
+        "--trace",
+        "none",
+        "--out",
+        s(&out),
+    ]);
+    assert!(report.contains("shard 1/4: complete"), "{report}");
+    assert!(report.contains("shard 2/4: failed"), "{report}");
+    assert!(report.contains("shard 3/4: complete"), "{report}");
+    let array = std::fs::read_to_string(work.join("array.sbatch")).unwrap();
+    assert!(array.contains("#SBATCH --array=2,4\n"), "{array}");
+    std::fs::write(&file, CAMPAIGN.replace("seed = 3", "seed = 5")).unwrap();
+    refused(
+        &[
+            "campaign",
+            s(&file),
+            "--slurm",
+            "--resume",
+            "--out",
+            s(&out),
+        ],
+        "the campaign changed since it was submitted",
+    );
+}
