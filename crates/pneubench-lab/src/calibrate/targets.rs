@@ -17,6 +17,10 @@ use pneubench_sim::config::{SchemeName, merge_tables};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 
+/// The rig every candidate lies over, unless its row names another: the chapter 5 rig of
+/// `crates/pneubench-experiment/rigs/thesis_chapter_5.toml`.
+pub const BASE_RIG: &str = "thesis_chapter_5";
+
 /// The built-in fitted and held-out sets and overshoot statements.
 pub const BUILTIN_TARGETS: &str = include_str!("../../calibrate/targets.toml");
 
@@ -229,8 +233,14 @@ impl Setup {
                     .or_insert_with(|| toml::Value::Table(toml::Table::new()));
                 if let toml::Value::Table(config) = config {
                     merge_tables(config, &self.targets.config);
+                    // A candidate lies over the chapter 5 rig as it was before any calibration
+                    // (fopdt, no dead time), whatever rig the campaign's profile names now.
+                    let mut plant = plant.clone();
+                    plant
+                        .entry("rig")
+                        .or_insert_with(|| toml::Value::String(BASE_RIG.into()));
                     let mut over = toml::Table::new();
-                    over.insert("plant".into(), toml::Value::Table(plant.clone()));
+                    over.insert("plant".into(), toml::Value::Table(plant));
                     merge_tables(config, &over);
                 }
             }
