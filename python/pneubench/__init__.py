@@ -21,7 +21,7 @@ crashing the interpreter. Long calls release the GIL and stop on Ctrl-C with
 from __future__ import annotations
 
 import os
-from typing import Any, Dict, Iterable, List, Optional, Union
+from typing import Any, Dict, Iterable, List, Optional, Tuple, Union
 
 from . import _native
 from ._native import ConfigError, InternalError, RunError
@@ -193,14 +193,26 @@ def tune(
     iterations: int = 25,
     seed: int = 1,
     out: Union[str, "os.PathLike[str]", None] = None,
+    held_out: Union[str, "os.PathLike[str]", None] = None,
+    bounds: Optional[Dict[str, Tuple[float, float]]] = None,
 ) -> Tuned:
     """Tunes ``scheme``'s gains (``"smc1"``, ``"smc2"``, ``"smc3"``) on the rig of ``config``
     (a dict, a TOML string or a path) over ``cases`` (a campaign file or a built-in's name;
     default ``tune_chapter_5``), as ``pneubench tune CONFIG --scheme S`` does: the same seeded
     particle swarm and the same result. With ``out``, also writes the ``[controller]`` section
-    there (through a temporary file and a rename). Ctrl-C stops it (``KeyboardInterrupt``)."""
+    there (through a temporary file and a rename). ``held_out`` is the CLI's ``--held-out``
+    (``None``: the built-in ``tune_held_out`` set; ``"none"``: no held-out check; or a campaign
+    file), ``bounds`` its ``--bound`` options as ``{"k": (5.0, 200.0)}``. Ctrl-C stops it
+    (``KeyboardInterrupt``)."""
     result, controller_toml, table = _native.tune(
-        config, scheme, None if cases is None else os.fspath(cases), particles, iterations, seed
+        config,
+        scheme,
+        None if cases is None else os.fspath(cases),
+        particles,
+        iterations,
+        seed,
+        None if held_out is None else os.fspath(held_out),
+        None if bounds is None else [(g, float(lo), float(hi)) for g, (lo, hi) in bounds.items()],
     )
     tuned = Tuned(result, controller_toml, table)
     if out is not None:

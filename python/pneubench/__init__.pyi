@@ -1,7 +1,7 @@
 """Type stubs of the pneubench package (see its docstrings)."""
 
 import os
-from typing import Any, Dict, Iterable, Iterator, List, Optional, Union
+from typing import Any, Dict, Iterable, Iterator, List, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -65,6 +65,8 @@ def tune(
     iterations: int = 25,
     seed: int = 1,
     out: Optional[PathLike] = None,
+    held_out: Optional[PathLike] = None,
+    bounds: Optional[Dict[str, Tuple[float, float]]] = None,
 ) -> Tuned: ...
 
 class HostRun:

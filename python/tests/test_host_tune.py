@@ -45,6 +45,15 @@ def test_tune_matches_the_cli(cli, tmp_path):
         assert set(tuned.gains) >= {"lambda", "k", "boundary", "zeta"}
         assert tuned.gains["k"] == expected["tuned"]["k"]
         assert "Table 4.1" in tuned.table or "4.1" in tuned.table
+    # The CLI's --held-out and --bound, as held_out= and bounds=.
+    bounded = tmp_path / "bounded.toml"
+    printed = cli("tune", rig, "--scheme", "smc3", "--cases", cases, *budget, "--held-out", "none",
+                  "--bound", "k=5:200", "--out", bounded, "--format", "json").stdout
+    tuned = pneubench.tune(rig, "smc3", cases=cases, particles=4, iterations=2, seed=3,
+                           held_out="none", bounds={"k": (5, 200)})
+    assert tuned.result == json.loads(printed)
+    assert tuned.result["held_out_cases"] == []
+    assert tuned.controller_toml == bounded.read_text()
     written = tmp_path / "py_gains.toml"
     pneubench.tune(rig, "smc3", cases=cases, particles=4, iterations=2, seed=3, out=written)
     assert written.read_text() == out.read_text()

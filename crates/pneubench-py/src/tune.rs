@@ -69,6 +69,28 @@ fn cases_text(cases: Option<PathBuf>) -> PyResult<(String, String)> {
     Ok((text, path.display().to_string()))
 }
 
+/// The held-out cases as the CLI's `--held-out` takes them: `None` the built-in
+/// `tune_held_out`, `"none"` no held-out check, otherwise a campaign file.
+fn held_out_text(held_out: Option<PathBuf>) -> PyResult<Option<(String, String)>> {
+    match held_out {
+        None => Ok(Some((
+            pneubench_lab::tune::HELD_OUT.to_string(),
+            "tune_held_out".into(),
+        ))),
+        Some(path) if path.as_os_str() == "none" => Ok(None),
+        Some(path) => {
+            let text =
+                read_bounded(&path, pneubench_lab::campaign::MAX_CAMPAIGN_BYTES).map_err(|e| {
+                    ConfigError::new_err(format!(
+                        "cannot read held-out cases {}: {e}",
+                        path.display()
+                    ))
+                })?;
+            Ok(Some((text, path.display().to_string())))
+        }
+    }
+}
+
 fn scheme_of(name: &str) -> PyResult<SchemeName> {
     match name {
         "smc1" => Ok(SchemeName::Smc1),
@@ -102,17 +124,20 @@ fn check_budget(particles: usize, iterations: u64) -> PyResult<()> {
     Ok(())
 }
 
-/// tune(config, scheme, cases=None, particles=24, iterations=25, seed=1)
-///     -> (result, controller_toml, table)
+/// tune(config, scheme, cases=None, particles=24, iterations=25, seed=1, held_out=None,
+///      bounds=None) -> (result, controller_toml, table)
 ///
 /// Tunes `scheme`'s gains on the rig of `config` (a dict, a TOML string or a path) over the
 /// case set `cases` (a campaign file, or a built-in's name; default `tune_chapter_5`), as
 /// `pneubench tune` does, with the same particle swarm, seed and result. Returns the result
 /// as `--format json` prints it (a dict), the `[controller]` section the CLI writes to
-/// GAINS.toml, and its table against Table 4.1. The search runs with the GIL released; Ctrl-C
+/// GAINS.toml, and its table against Table 4.1. `held_out` is the CLI's `--held-out` (`None`:
+/// the built-in `tune_held_out`; `"none"`: no held-out check; or a campaign file) and `bounds`
+/// its `--bound`s, as `(gain, low, high)` tuples. The search runs with the GIL released; Ctrl-C
 /// stops it with `KeyboardInterrupt`.
 #[pyfunction]
-#[pyo3(signature = (config, scheme, cases=None, particles=24, iterations=25, seed=1))]
+#[pyo3(signature = (config, scheme, cases=None, particles=24, iterations=25, seed=1, held_out=None, bounds=None))]
+#[allow(clippy::too_many_arguments)] // the CLI's options, one argument each
 pub fn tune<'py>(
     py: Python<'py>,
     config: &Bound<'py, PyAny>,
@@ -121,11 +146,15 @@ pub fn tune<'py>(
     particles: usize,
     iterations: u64,
     seed: u64,
+    held_out: Option<PathBuf>,
+    bounds: Option<Vec<(String, f64, f64)>>,
 ) -> PyResult<(Bound<'py, PyAny>, String, String)> {
     let scheme = scheme_of(scheme)?;
     check_budget(particles, iterations)?;
     let (config, config_origin) = config_text(config)?;
     let (cases, cases_origin) = cases_text(cases)?;
+    let held_out = held_out_text(held_out)?;
+    let bounds = bounds.unwrap_or_default();
     let cancel = AtomicBool::new(false);
     let budget = Budget {
         particles,
@@ -140,7 +169,7 @@ pub fn tune<'py>(
                         std::panic::resume_unwind(Box::new(Cancelled));
                     }
                 };
-                let tuner = Tuner::new(
+                let mut tuner = Tuner::new(
                     &config,
                     &config_origin,
                     &cases,
@@ -148,6 +177,12 @@ pub fn tune<'py>(
                     scheme,
                     &progress,
                 )?;
+                if let Some((text, origin)) = &held_out {
+                    tuner = tuner.with_held_out(text, origin)?;
+                }
+                for (gain, low, high) in &bounds {
+                    tuner.set_bound(gain, *low, *high)?;
+                }
                 tuner.tune(budget)
             }))
         });
