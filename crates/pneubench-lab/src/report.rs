@@ -296,6 +296,15 @@ fn describe(run: &RunResult) -> String {
     let e = &run.spec.experiment;
     let valve = match c.plant.valve {
         pneubench_sim::config::ValveName::Ideal => "ideal valves".to_string(),
+        pneubench_sim::config::ValveName::VentDeadTime => format!(
+            "vent_dead_time valves (dead time {} ms only on reopening from vent, below {} Pa; \
+             filling &tau; = {} ms, exhausting &tau; = {:.1} ms, line delay {} ms)",
+            c.plant.valve_dead_time_s * 1000.0,
+            c.plant.vent_pressure_pa(),
+            c.plant.valve_time_constant_s * 1000.0,
+            c.plant.exhaust_time_constant_s() * 1000.0,
+            c.plant.line_delay_s() * 1000.0
+        ),
         other => format!(
             "{} valves (&tau; = {} ms, dead time {} ms)",
             name_of(&other),
