@@ -5,44 +5,15 @@
 //! the output of the same run without `--view`.
 
 mod common;
+use common::{Killed, request};
 
 use serde_json::Value;
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::TcpStream;
-use std::process::{Child, Command, Stdio};
+use std::io::{BufRead, BufReader, Read};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-struct Killed(Child);
-
-impl Drop for Killed {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn request(addr: &str, method: &str, path: &str) -> (u16, String) {
-    let mut stream = TcpStream::connect(addr).unwrap();
-    stream
-        .set_read_timeout(Some(Duration::from_secs(30)))
-        .unwrap();
-    write!(
-        stream,
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Length: 0\r\n\r\n"
-    )
-    .unwrap();
-    let mut text = String::new();
-    stream.read_to_string(&mut text).unwrap();
-    let code = text[9..12].parse().unwrap();
-    let body = text
-        .split_once("\r\n\r\n")
-        .map_or("", |(_, b)| b)
-        .to_string();
-    (code, body)
-}
-
 fn status(addr: &str) -> Value {
-    let (code, body) = request(addr, "GET", "/api/status");
+    let (code, body) = request(addr, "GET", "/api/status", None, "");
     assert_eq!(code, 200, "{body}");
     serde_json::from_str(&body).unwrap()
 }
@@ -94,7 +65,7 @@ fn a_host_run_is_watched_live_and_writes_what_it_writes_without_a_view() {
     let host = Killed(host);
 
     // The page is served, and the status follows the run while it streams.
-    let (code, page) = request(&addr, "GET", "/");
+    let (code, page) = request(&addr, "GET", "/", None, "");
     assert!(code == 200 && page.contains("uPlot.iife.min.js"), "{code}");
     let start = Instant::now();
     let mut seen: Vec<u64> = Vec::new();
@@ -127,7 +98,7 @@ fn a_host_run_is_watched_live_and_writes_what_it_writes_without_a_view() {
         "the status showed the run's progress only {seen:?} times: {last}"
     );
     assert!(seen.windows(2).all(|w| w[0] < w[1]), "{seen:?}");
-    let (code, body) = request(&addr, "POST", "/api/stop");
+    let (code, body) = request(&addr, "POST", "/api/stop", None, "");
     assert_eq!(code, 401, "no control without a token: {body}");
 
     let mut json = String::new();

@@ -5,69 +5,15 @@
 //! progress is stopped on the board and written whole, and the terminal says which.
 
 mod common;
+use common::{request, spawn_piped};
 
 use serde_json::Value;
 use sha2::{Digest, Sha256};
 use std::collections::BTreeSet;
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::TcpStream;
+use std::io::Read;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
-
-/// Kills the child on drop, so that a failed test leaves nothing running.
-struct Killed(Child);
-
-impl Drop for Killed {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-/// Spawns `pneubench args` with stderr piped; returns it with its first `lines` stdout lines.
-fn spawn(args: &[&str], lines: usize) -> (Killed, Vec<String>) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_pneubench"))
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut reader = BufReader::new(child.stdout.take().unwrap());
-    let mut got = Vec::new();
-    for _ in 0..lines {
-        let mut line = String::new();
-        reader.read_line(&mut line).unwrap();
-        got.push(line.trim().to_string());
-    }
-    std::thread::spawn(move || {
-        let mut sink = Vec::new();
-        let _ = reader.read_to_end(&mut sink);
-    });
-    (Killed(child), got)
-}
-
-fn request(addr: &str, method: &str, path: &str, token: Option<&str>, body: &str) -> (u16, String) {
-    let mut stream = TcpStream::connect(addr).unwrap();
-    stream
-        .set_read_timeout(Some(Duration::from_secs(30)))
-        .unwrap();
-    let auth = token.map_or(String::new(), |t| format!("x-pneubench-token: {t}\r\n"));
-    write!(
-        stream,
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n{auth}content-type: application/json\r\nContent-Length: {}\r\n\r\n{body}",
-        body.len()
-    )
-    .unwrap();
-    let mut text = String::new();
-    stream.read_to_string(&mut text).unwrap();
-    let code = text[9..12].parse().unwrap();
-    let body = text
-        .split_once("\r\n\r\n")
-        .map_or("", |(_, b)| b)
-        .to_string();
-    (code, body)
-}
 
 fn hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes)
@@ -122,7 +68,7 @@ fn delays(n: usize, max_ms: u64) -> Vec<u64> {
 #[test]
 fn an_interrupted_view_keeps_every_run_whole() {
     let out = common::scratch("view-interrupt").join("runs");
-    let (_board, lines) = spawn(
+    let (_board, lines) = spawn_piped(
         &["board", "--listen", "127.0.0.1:0", "--pace", "realtime"],
         1,
     );
@@ -132,7 +78,7 @@ fn an_interrupted_view_keeps_every_run_whole() {
     // Runs of 0.6 s: a delay of up to 0.9 s lands before the first sample, during the run, or
     // after its end.
     for (i, delay_ms) in delays(8, 900).into_iter().enumerate() {
-        let (mut view, lines) = spawn(
+        let (mut view, lines) = spawn_piped(
             &[
                 "view",
                 "--listen",
