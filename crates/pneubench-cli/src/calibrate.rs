@@ -86,7 +86,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.budget
     );
     if let Some(threads) = args.threads {
-        anyhow::ensure!(threads > 0, "--threads must be at least 1");
+        anyhow::ensure!(
+            (1..=pneubench_lab::runner::MAX_THREADS).contains(&threads),
+            "--threads {threads}: expected 1 to {}",
+            pneubench_lab::runner::MAX_THREADS
+        );
     }
     let threads = args
         .threads

@@ -91,7 +91,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.shard_dirs
     );
     if let Some(threads) = args.threads {
-        anyhow::ensure!(threads > 0, "--threads must be at least 1");
+        anyhow::ensure!(
+            (1..=pneubench_lab::runner::MAX_THREADS).contains(&threads),
+            "--threads {threads}: expected 1 to {}",
+            pneubench_lab::runner::MAX_THREADS
+        );
     }
     if args.slurm {
         return slurm::run(&args, &out);

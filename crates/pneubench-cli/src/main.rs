@@ -62,6 +62,7 @@ fn main() -> ExitCode {
             | Command::Tune(_)
             | Command::Calibrate(_)
     );
+    output::quiet_on_broken_stdout();
     if writes_output && let Err(error) = output::install_signal_handler() {
         eprintln!("error: {error:#}");
         return ExitCode::FAILURE;

@@ -75,6 +75,26 @@ pub fn on_interrupt(hook: impl Fn() + Send + Sync + 'static) {
     let _ = BEFORE_CLEANUP.set(Box::new(hook));
 }
 
+/// Makes a closed standard output (`pneubench ... | head -1`) end the process as a closed pipe
+/// ends other tools: quietly, with status 141 (128 + SIGPIPE), after the sets not yet committed
+/// are removed as on a signal. Without it, `println!` panics on the broken pipe and the process
+/// ends with 101 and a panic message. Any other panic keeps the default report.
+pub fn quiet_on_broken_stdout() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if payload.starts_with("failed printing to stdout") && payload.contains("Broken pipe") {
+            abandon("standard output was closed", 141);
+        }
+        default(info);
+    }));
+}
+
 /// Installs the SIGINT/SIGTERM handler of the output-writing commands.
 pub fn install_signal_handler() -> anyhow::Result<()> {
     ctrlc::set_handler(on_signal).context("cannot install the SIGINT/SIGTERM handler")
@@ -85,6 +105,12 @@ fn on_signal() {
     if let Some(hook) = BEFORE_CLEANUP.get() {
         hook();
     }
+    abandon("interrupted", 130);
+}
+
+/// Removes the sets not yet committed, says on stderr (each line starting with `why`) what was
+/// kept, and exits with `code`, holding the output lock so that no commit can start.
+fn abandon(why: &str, code: i32) -> ! {
     // The lock first, then the flag: whoever sees CANCELLED knows that the handler holds the
     // lock until the process exits, so no commit, drop or error path can end the process
     // before this handler says what was kept and exits with 130.
@@ -101,7 +127,7 @@ fn on_signal() {
         if set.committed {
             let _ = writeln!(
                 stderr,
-                "interrupted after {} was complete: it is kept, with its {MANIFEST}",
+                "{why} after {} was complete: it is kept, with its {MANIFEST}",
                 set.target.display()
             );
             continue;
@@ -109,20 +135,20 @@ fn on_signal() {
         if !remove_with_retries(&set.staging) {
             let _ = writeln!(
                 stderr,
-                "interrupted: could not remove the partial files at {}; remove them by hand",
+                "{why}: could not remove the partial files at {}; remove them by hand",
                 set.staging.display()
             );
         }
         let _ = if set.had_previous {
             writeln!(
                 stderr,
-                "interrupted: nothing new written; {} still holds its previous complete output",
+                "{why}: nothing new written; {} still holds its previous complete output",
                 set.target.display()
             )
         } else {
             writeln!(
                 stderr,
-                "interrupted: nothing written to {}; its partial files were removed",
+                "{why}: nothing written to {}; its partial files were removed",
                 set.target.display()
             )
         };
@@ -130,11 +156,11 @@ fn on_signal() {
     if !said {
         let _ = writeln!(
             stderr,
-            "interrupted before any output was started: nothing written"
+            "{why} before any output was started: nothing written"
         );
     }
     // Exit while holding the lock: no commit can start now.
-    std::process::exit(130);
+    std::process::exit(code);
 }
 
 /// Called on a command's error: when a signal caused it (the workers saw [`CANCELLED`]), the

@@ -20,6 +20,9 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Condvar, Mutex, mpsc};
 
+/// The most worker threads a campaign runs with; more are refused by the CLI and clamped here.
+pub const MAX_THREADS: usize = 1024;
+
 /// Which per-run trace files a campaign writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum TraceOutput {
@@ -114,7 +117,8 @@ pub fn run_streaming<'c, S: RunSet + ?Sized>(
 ) -> Result<(), CampaignError> {
     {
         let total = shard.count(set.run_count());
-        let threads = options.threads.max(1);
+        // Never more workers than runs, nor than MAX_THREADS (a thread each is spawned).
+        let threads = options.threads.clamp(1, MAX_THREADS).min(total.max(1));
         let window = 4 * threads + 16;
         let shared = Mutex::new(Window {
             next: 0,

@@ -207,6 +207,19 @@ pub fn order_shards(dirs: &[PathBuf]) -> anyhow::Result<(Vec<PathBuf>, ShardInfo
 /// `pneubench campaign merge DIR... --out DIR`.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
+    // The merge replaces --out whole: it must not be one of its own shards (or hold one).
+    if let Ok(target) = out.canonicalize() {
+        for dir in dirs {
+            if let Ok(shard) = dir.canonicalize() {
+                anyhow::ensure!(
+                    !shard.starts_with(&target),
+                    "merge: --out {} is (or holds) the shard {} it would merge: choose another --out",
+                    out.display(),
+                    dir.display()
+                );
+            }
+        }
+    }
     let (ordered, info) = order_shards(dirs)?;
     let text = std::fs::read_to_string(ordered[0].join(CAMPAIGN_TOML))
         .with_context(|| format!("cannot read {}", ordered[0].join(CAMPAIGN_TOML).display()))?;

@@ -177,9 +177,16 @@ pub fn run(args: &Args, out: &Path) -> anyhow::Result<()> {
         absolute(Path::new(&args.campaign))?.display().to_string()
     };
     let state_path = work.join("slurm.json");
-    let previous: Option<State> = std::fs::read_to_string(&state_path)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok());
+    let previous: Option<State> = match std::fs::read_to_string(&state_path) {
+        Err(_) => None,
+        Ok(text) => Some(serde_json::from_str(&text).with_context(|| {
+            format!(
+                "{}: not a submission record pneubench wrote; remove {} to start afresh",
+                state_path.display(),
+                work.display()
+            )
+        })?),
+    };
     let (n, todo) = if args.resume {
         let Some(state) = &previous else {
             anyhow::bail!(
@@ -202,6 +209,15 @@ pub fn run(args: &Args, out: &Path) -> anyhow::Result<()> {
             cancel_stale(state)?;
         }
         let n = state.shards;
+        anyhow::ensure!(
+            (1..=plan.len()).contains(&n),
+            "--resume: {} says {n} shards, but the campaign has {} runs (1 to {} shards): the \
+             file was changed; remove {} to start afresh",
+            state_path.display(),
+            plan.len(),
+            plan.len(),
+            work.display()
+        );
         let mut failed = Vec::new();
         for k in 1..=n {
             match shard_done(&work, k, n, &digest) {
