@@ -50,6 +50,35 @@ fn peak_rss_mib() -> f64 {
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
+/// Runs two experiments `n` times each, interleaved run by run in this process, and prints
+/// each median `seconds_per_run_NAME=`, `ratio_B_over_A=` and both `time_to_band_s`.
+fn interleaved(
+    a: (&str, &pneubench_sim::Experiment),
+    b: (&str, &pneubench_sim::Experiment),
+    n: usize,
+) {
+    let mut times = [Vec::with_capacity(n), Vec::with_capacity(n)];
+    let mut bands = [None, None];
+    for _ in 0..n {
+        for (i, e) in [a.1, b.1].into_iter().enumerate() {
+            let start = Instant::now();
+            bands[i] = std::hint::black_box(e.simulate()).metrics.time_to_band_s;
+            times[i].push(start.elapsed().as_secs_f64());
+        }
+    }
+    for t in &mut times {
+        t.sort_by(f64::total_cmp);
+    }
+    let (ma, mb) = (times[0][n / 2], times[1][n / 2]);
+    println!("seconds_per_run_{}={ma:.6e}", a.0);
+    println!("seconds_per_run_{}={mb:.6e}", b.0);
+    println!("ratio_{}_over_{}={:.2}", b.0, a.0, mb / ma);
+    println!(
+        "time_to_band_s_{}={:?} time_to_band_s_{}={:?}",
+        a.0, bands[0], b.0, bands[1]
+    );
+}
+
 fn main() {
     let mut args = std::env::args().skip(1);
     match args.next().as_deref() {
@@ -83,29 +112,7 @@ fn main() {
                 "{NOMINAL_CONTINUOUS_2S}continuous_integrator = \"fixed_step\"\n\
                  integrator_substeps = 20\n"
             ));
-            let (mut a, mut b) = (Vec::with_capacity(n), Vec::with_capacity(n));
-            let mut bands = (None, None);
-            for _ in 0..n {
-                let start = Instant::now();
-                bands.0 = std::hint::black_box(rosenbrock.simulate())
-                    .metrics
-                    .time_to_band_s;
-                a.push(start.elapsed().as_secs_f64());
-                let start = Instant::now();
-                bands.1 = std::hint::black_box(fixed.simulate())
-                    .metrics
-                    .time_to_band_s;
-                b.push(start.elapsed().as_secs_f64());
-            }
-            a.sort_by(f64::total_cmp);
-            b.sort_by(f64::total_cmp);
-            println!("seconds_per_run_rosenbrock={:.6e}", a[n / 2]);
-            println!("seconds_per_run_fixed20={:.6e}", b[n / 2]);
-            println!("ratio_fixed20_over_rosenbrock={:.2}", b[n / 2] / a[n / 2]);
-            println!(
-                "time_to_band_s_rosenbrock={:?} time_to_band_s_fixed20={:?}",
-                bands.0, bands.1
-            );
+            interleaved(("rosenbrock", &rosenbrock), ("fixed20", &fixed), n);
         }
         Some("realistic-ratio") => {
             let n = number(args.next());
@@ -113,29 +120,7 @@ fn main() {
             let fixed = experiment(&format!(
                 "{REALISTIC_2S}plant_integrator = \"fixed_step\"\nintegrator_substeps = 20\n"
             ));
-            let (mut a, mut b) = (Vec::with_capacity(n), Vec::with_capacity(n));
-            let mut bands = (None, None);
-            for _ in 0..n {
-                let start = Instant::now();
-                bands.0 = std::hint::black_box(exact.simulate())
-                    .metrics
-                    .time_to_band_s;
-                a.push(start.elapsed().as_secs_f64());
-                let start = Instant::now();
-                bands.1 = std::hint::black_box(fixed.simulate())
-                    .metrics
-                    .time_to_band_s;
-                b.push(start.elapsed().as_secs_f64());
-            }
-            a.sort_by(f64::total_cmp);
-            b.sort_by(f64::total_cmp);
-            println!("seconds_per_run_exact={:.6e}", a[n / 2]);
-            println!("seconds_per_run_fixed20={:.6e}", b[n / 2]);
-            println!("ratio_fixed20_over_exact={:.2}", b[n / 2] / a[n / 2]);
-            println!(
-                "time_to_band_s_exact={:?} time_to_band_s_fixed20={:?}",
-                bands.0, bands.1
-            );
+            interleaved(("exact", &exact), ("fixed20", &fixed), n);
         }
         Some("plant-ratio") => {
             let n = number(args.next());
