@@ -189,7 +189,19 @@ fn run_plan(args: &Args, out: &std::path::Path, shard: Option<Shard>) -> anyhow:
     if let (Some(part), Some(observations)) = (shard, observations) {
         writer.finish(&comparisons)?;
         observations.finish()?;
-        shard::write_extras(&transaction, &plan, &args.campaign, &text, part, count)?;
+        let trace_name = match trace {
+            TraceOutput::Csv => "csv",
+            TraceOutput::None => "none",
+        };
+        shard::write_extras(
+            &transaction,
+            &plan,
+            &args.campaign,
+            &text,
+            part,
+            count,
+            trace_name,
+        )?;
         transaction.commit()?;
         println!(
             "shard {}/{}: {count} of {} runs in {:.2} s; wrote {}/results.csv, results.json, \

@@ -71,6 +71,27 @@ fn shards(dir: &Path, file: &Path, n: usize, trace: &str) -> Vec<PathBuf> {
         .collect()
 }
 
+/// Rewrites `name` in the output `dir` and its manifest entry, as a tool that knows the
+/// manifest format could: the manifest check alone cannot see the change.
+fn reseal(dir: &Path, name: &str, bytes: &[u8]) {
+    use sha2::{Digest, Sha256};
+    std::fs::write(dir.join(name), bytes).unwrap();
+    let path = dir.join("manifest.json");
+    let mut manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let digest: String = Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    for file in manifest["files"].as_array_mut().unwrap() {
+        if file["path"] == name {
+            file["bytes"] = serde_json::json!(bytes.len());
+            file["sha256"] = serde_json::json!(digest);
+        }
+    }
+    std::fs::write(&path, serde_json::to_string_pretty(&manifest).unwrap()).unwrap();
+}
+
 fn strip_meta(html: &str) -> String {
     let start = html.find("<p class=\"meta\">").unwrap();
     let end = start + html[start..].find("</p>").unwrap();
@@ -152,11 +173,74 @@ fn merge_refuses_what_is_not_one_complete_campaign() {
         "results.csv differs from its manifest.json",
     );
     std::fs::write(&cut, &text).unwrap();
+    let manifest = std::fs::read(parts[2].join("manifest.json")).unwrap();
     std::fs::remove_file(parts[2].join("manifest.json")).unwrap();
     refused(
         &["campaign", "merge", p[0], p[1], p[2], "--out", out],
         "not a complete output",
     );
+    std::fs::write(parts[2].join("manifest.json"), manifest).unwrap();
+    // A file added after the shard was written.
+    std::fs::write(parts[2].join("notes.txt"), "by hand").unwrap();
+    refused(
+        &["campaign", "merge", p[0], p[1], p[2], "--out", out],
+        "notes.txt is not in its manifest.json",
+    );
+    std::fs::remove_file(parts[2].join("notes.txt")).unwrap();
+    // A campaign text that is not the one shard.json names (manifest rewritten to match).
+    let toml = std::fs::read_to_string(parts[1].join("campaign.toml")).unwrap();
+    reseal(
+        &parts[1],
+        "campaign.toml",
+        (toml.clone() + "# edited\n").as_bytes(),
+    );
+    refused(
+        &["campaign", "merge", p[0], p[1], p[2], "--out", out],
+        "campaign.toml is not the campaign its shard.json names",
+    );
+    reseal(&parts[1], "campaign.toml", toml.as_bytes());
+    // A run count that is not the shard's share.
+    let json = std::fs::read_to_string(parts[1].join("shard.json")).unwrap();
+    let mut info: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let runs = info["runs"].as_u64().unwrap();
+    info["runs"] = serde_json::json!(runs - 1);
+    reseal(&parts[1], "shard.json", info.to_string().as_bytes());
+    refused(
+        &["campaign", "merge", p[0], p[1], p[2], "--out", out],
+        &format!("says {} runs, but shard 2/3", runs - 1),
+    );
+    reseal(&parts[1], "shard.json", json.as_bytes());
+    // Shards written with another --trace.
+    let traced = shards(&dir.join("d"), &file, 3, "csv");
+    refused(
+        &["campaign", "merge", p[0], s(&traced[1]), p[2], "--out", out],
+        "write every shard with the same --trace",
+    );
+    // A trace removed, its manifest entry too.
+    let trace_dir = traced[0].join("runs");
+    let first = std::fs::read_dir(&trace_dir)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap();
+    std::fs::remove_file(first.path()).unwrap();
+    let path = traced[0].join("manifest.json");
+    let mut manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let gone = format!("runs/{}", first.file_name().to_string_lossy());
+    manifest["files"]
+        .as_array_mut()
+        .unwrap()
+        .retain(|f| f["path"] != gone.as_str());
+    std::fs::write(&path, manifest.to_string()).unwrap();
+    let t: Vec<&str> = traced.iter().map(|p| s(p)).collect();
+    refused(
+        &["campaign", "merge", t[0], t[1], t[2], "--out", out],
+        "written with --trace csv, it holds",
+    );
+    // The restored shards merge.
+    ok(&["campaign", "merge", p[0], p[1], p[2], "--out", out]);
+    std::fs::remove_dir_all(out).unwrap();
     let plain = dir.join("plain");
     ok(&["campaign", s(&file), "--trace", "none", "--out", s(&plain)]);
     refused(

@@ -181,9 +181,19 @@ impl Config {
     /// A config from a TOML table (a merge of files, a campaign run); resolves `[plant] rig`.
     pub fn from_table(mut table: toml::Table, origin: &str) -> Result<Self, ConfigError> {
         rigs::resolve(&mut table, origin)?;
-        toml::Value::Table(table)
-            .try_into()
-            .map_err(|e: toml::de::Error| parse_error(origin, e.message().to_string()))
+        // A table built in memory (a campaign's run, a Python dict) has no line to point at:
+        // the error names the key instead (`plant.valve: invalid type ...`).
+        serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(
+            |e: serde_path_to_error::Error<toml::de::Error>| {
+                let path = e.path().to_string();
+                let message = e.into_inner().message().to_string();
+                if path == "." || message.starts_with(&path) {
+                    parse_error(origin, message)
+                } else {
+                    parse_error(origin, format!("{path}: {message}"))
+                }
+            },
+        )
     }
 
     /// Reads and parses a TOML file (at most [`MAX_CONFIG_BYTES`]).

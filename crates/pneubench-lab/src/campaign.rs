@@ -91,6 +91,14 @@ pub enum CampaignError {
         /// What is wrong, and where.
         message: String,
     },
+    /// Reading an output (a shard's results) failed, or it is not what it should be.
+    #[error("cannot read {path}: {cause}")]
+    ReadOutput {
+        /// The file or directory.
+        path: String,
+        /// Why.
+        cause: String,
+    },
     /// Writing results failed.
     #[error("cannot write {path}: {cause}")]
     Write {

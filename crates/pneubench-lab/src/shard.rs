@@ -37,6 +37,10 @@ pub struct ShardInfo {
     pub runs: usize,
     /// Runs in the campaign.
     pub total_runs: usize,
+    /// The `--trace` it was written with (`csv` or `none`; absent in shards written before
+    /// it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trace: Option<String>,
 }
 
 /// The file names of a shard output besides the results.
@@ -47,7 +51,7 @@ pub const CAMPAIGN_TOML: &str = "campaign.toml";
 pub const OBSERVATIONS_CSV: &str = "observations.csv";
 
 fn error(path: &Path, cause: impl std::fmt::Display) -> CampaignError {
-    CampaignError::Write {
+    CampaignError::ReadOutput {
         path: path.display().to_string(),
         cause: cause.to_string(),
     }
@@ -158,7 +162,7 @@ pub fn merge(plan: &Plan, dirs: &[PathBuf], out: &Path) -> Result<Kept, Campaign
     for index in 0..plan.len() {
         let reader = &mut readers[index % n];
         let dir = reader.dir.display().to_string();
-        let short = |what: &str| CampaignError::Write {
+        let short = |what: &str| CampaignError::ReadOutput {
             path: dir.clone(),
             cause: format!("{what} ends before run {index}"),
         };

@@ -201,6 +201,17 @@ fn bad_distributions_are_explained() {
             "mean = -1.0, std = 1e-9",
             "valve_dead_time_s",
         ),
+        // A number drawn for a key that takes a name: the error names the key.
+        (
+            "\"plant.damper_ns_per_m\" = { dist",
+            "\"plant.valve\" = { dist",
+            "plant.valve: invalid type",
+        ),
+        (
+            "\"plant.damper_ns_per_m\" = { dist",
+            "\"run.control\" = { dist",
+            "run.control: invalid type",
+        ),
     ];
     for (from, to, expected) in cases {
         let text = BASE.replace(from, to);

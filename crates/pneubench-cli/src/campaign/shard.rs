@@ -1,9 +1,12 @@
 //! Shard outputs (`--shard K/N`) and `pneubench campaign merge DIR... --out DIR`.
 //!
 //! The merge refuses shards that are not one campaign's complete set: a directory without a
-//! complete `manifest.json` or whose files differ from it (size or SHA-256), a shard of
-//! another campaign (another digest of the campaign's text) or of another N, a shard given
-//! twice, or a missing one. Then it writes, through an output transaction, `results.csv` and
+//! complete `manifest.json` or whose files differ from it (size or SHA-256), one whose files
+//! are not a shard's fixed set (`results.csv`, `results.json`, `observations.csv`,
+//! `campaign.toml`, `shard.json`, and with `--trace csv` one `runs/<id>.csv` per run), whose
+//! `campaign.toml` is not the text its `shard.json` names, or whose run count is not its
+//! share; a shard of another campaign (another digest of the campaign's text), of another N
+//! or written with another `--trace`; a shard given twice, or a missing one. Then it writes, through an output transaction, `results.csv` and
 //! `results.json` with the unsharded run's bytes, and the report.
 
 use crate::output::{MANIFEST, Transaction};
@@ -45,6 +48,7 @@ pub fn write_extras(
     text: &str,
     part: Shard,
     runs: usize,
+    trace: &str,
 ) -> anyhow::Result<()> {
     transaction.write(CAMPAIGN_TOML, text.as_bytes())?;
     let info = ShardInfo {
@@ -56,6 +60,7 @@ pub fn write_extras(
         n: part.n,
         runs,
         total_runs: plan.len(),
+        trace: Some(trace.to_string()),
     };
     transaction.write(
         SHARD_JSON,
@@ -76,9 +81,10 @@ struct Manifest {
     files: Vec<ManifestFile>,
 }
 
-/// Checks that `dir` is a complete output: its manifest says so and every file it lists has
-/// its size and digest.
-pub fn check_complete(dir: &Path) -> anyhow::Result<()> {
+/// Checks that `dir` is a complete output: its manifest says so, every file it lists has
+/// its size and digest, and it holds no file the manifest does not list. Returns the listed
+/// paths.
+pub fn check_complete(dir: &Path) -> anyhow::Result<Vec<String>> {
     let path = dir.join(MANIFEST);
     let text = std::fs::read_to_string(&path).with_context(|| {
         format!(
@@ -119,12 +125,127 @@ pub fn check_complete(dir: &Path) -> anyhow::Result<()> {
             file.bytes
         );
     }
+    let listed: Vec<String> = manifest.files.into_iter().map(|f| f.path).collect();
+    for found in files_under(dir)? {
+        anyhow::ensure!(
+            found == MANIFEST || listed.contains(&found),
+            "{}: {found} is not in its {MANIFEST} (a file added after the output was written)",
+            dir.display()
+        );
+    }
+    Ok(listed)
+}
+
+/// Every file under `dir`, as a `/`-separated relative path.
+fn files_under(dir: &Path) -> anyhow::Result<Vec<String>> {
+    let mut found = Vec::new();
+    let mut pending = vec![String::new()];
+    while let Some(relative) = pending.pop() {
+        let at = dir.join(&relative);
+        for item in
+            std::fs::read_dir(&at).with_context(|| format!("cannot list {}", at.display()))?
+        {
+            let item = item.with_context(|| format!("cannot list {}", at.display()))?;
+            let name = item.file_name().to_string_lossy().into_owned();
+            let path = if relative.is_empty() {
+                name
+            } else {
+                format!("{relative}/{name}")
+            };
+            if item
+                .file_type()
+                .with_context(|| format!("cannot read {path}"))?
+                .is_dir()
+            {
+                pending.push(path);
+            } else {
+                found.push(path);
+            }
+        }
+    }
+    Ok(found)
+}
+
+/// The files every shard output holds besides its manifest.
+const SHARD_FILES: [&str; 5] = [
+    "results.csv",
+    "results.json",
+    pneubench_lab::shard::OBSERVATIONS_CSV,
+    CAMPAIGN_TOML,
+    SHARD_JSON,
+];
+
+/// Checks a shard output's files against its `shard.json`: the fixed set, one trace per run
+/// with `--trace csv`, the campaign's text, and its share of the runs.
+fn check_shard_files(dir: &Path, listed: &[String], info: &ShardInfo) -> anyhow::Result<()> {
+    for name in SHARD_FILES {
+        anyhow::ensure!(
+            listed.iter().any(|l| l == name),
+            "{}: not a shard output: {name} is missing from its {MANIFEST}",
+            dir.display()
+        );
+    }
+    let traces = listed.iter().filter(|l| l.starts_with("runs/")).count();
+    if let Some(other) = listed
+        .iter()
+        .find(|l| !SHARD_FILES.contains(&l.as_str()) && !l.starts_with("runs/"))
+    {
+        anyhow::bail!(
+            "{}: {other} is not a file of a shard output (a shard holds {} and runs/)",
+            dir.display(),
+            SHARD_FILES.join(", ")
+        );
+    }
+    let part = Shard {
+        k: info.k,
+        n: info.n,
+    };
+    anyhow::ensure!(
+        info.n >= 1 && (1..=info.n).contains(&info.k),
+        "merge: {}: shard {}/{} is out of range",
+        dir.display(),
+        info.k,
+        info.n
+    );
+    let share = part.count(info.total_runs);
+    anyhow::ensure!(
+        info.runs == share,
+        "{}: its {SHARD_JSON} says {} runs, but shard {}/{} of {} runs holds {share}",
+        dir.display(),
+        info.runs,
+        info.k,
+        info.n,
+        info.total_runs
+    );
+    match info.trace.as_deref() {
+        Some("csv") => anyhow::ensure!(
+            traces == info.runs,
+            "{}: written with --trace csv, it holds {traces} traces for {} runs",
+            dir.display(),
+            info.runs
+        ),
+        _ => anyhow::ensure!(
+            traces == 0,
+            "{}: written without traces, it holds {traces} files under runs/",
+            dir.display()
+        ),
+    }
+    let text = std::fs::read(dir.join(CAMPAIGN_TOML))
+        .with_context(|| format!("cannot read {}", dir.join(CAMPAIGN_TOML).display()))?;
+    anyhow::ensure!(
+        sha256_hex(&text) == info.campaign_sha256,
+        "{}: its {CAMPAIGN_TOML} is not the campaign its {SHARD_JSON} names (digest {}, named \
+         {})",
+        dir.display(),
+        &sha256_hex(&text)[..12],
+        &info.campaign_sha256[..12.min(info.campaign_sha256.len())]
+    );
     Ok(())
 }
 
 /// Reads and checks a shard output's `shard.json`.
 pub fn shard_info(dir: &Path) -> anyhow::Result<ShardInfo> {
-    check_complete(dir)?;
+    let listed = check_complete(dir)?;
     let path = dir.join(SHARD_JSON);
     let text = std::fs::read_to_string(&path).with_context(|| {
         format!(
@@ -132,7 +253,10 @@ pub fn shard_info(dir: &Path) -> anyhow::Result<ShardInfo> {
             dir.display()
         )
     })?;
-    serde_json::from_str(&text).with_context(|| format!("{}: malformed", path.display()))
+    let info: ShardInfo =
+        serde_json::from_str(&text).with_context(|| format!("{}: malformed", path.display()))?;
+    check_shard_files(dir, &listed, &info)?;
+    Ok(info)
 }
 
 /// The shard outputs `dirs` in shard order, checked to be one campaign's complete set.
@@ -170,11 +294,13 @@ pub fn order_shards(dirs: &[PathBuf]) -> anyhow::Result<(Vec<PathBuf>, ShardInfo
             first.n
         );
         anyhow::ensure!(
-            (1..=info.n).contains(&info.k),
-            "merge: {}: shard {}/{} is out of range",
+            info.trace == first.trace,
+            "merge: {} was written with --trace {} but {} with --trace {}: write every shard \
+             with the same --trace",
             dir.display(),
-            info.k,
-            info.n
+            info.trace.as_deref().unwrap_or("(not recorded)"),
+            dirs[0].display(),
+            first.trace.as_deref().unwrap_or("(not recorded)")
         );
         let slot = &mut slots[info.k - 1];
         if let Some(other) = slot {
