@@ -2,7 +2,7 @@
 # Wall time and peak memory (GNU time's maximum resident set size) of large realistic campaigns:
 # N runs of the realistic sampled rig (scheme 1..3, Table 4.1, fopdt valves tau 20 ms, static
 # friction 0.9 N, 2000 counts per inch, 2 s runs, a sweep of targets and added masses), with
-# per-run traces (`--trace csv`) and without (`--trace none`).
+# per-run traces (`--trace csv`, `--trace npy`) and without (`--trace none`).
 # Usage: bench/campaign_memory.sh [RUNS_WITH_TRACES (10000)] [RUNS_WITHOUT (100000)] [THREADS]
 # The campaign holds its run specs in memory (about a few KiB per run, from the matrix
 # expansion); results stream to disk and traces are kept only for the runs the report draws,
@@ -47,18 +47,22 @@ measure() {
     campaign "$runs" "$file"
     /usr/bin/time -v "$bin" campaign "$file" --threads "$threads" --trace "$trace" --out "$work/out$runs" \
         >"$work/stdout" 2>"$work/time" || { cat "$work/time"; exit 1; }
-    local n wall rss disk
+    local n wall rss disk cpu load
     n=$(($(wc -l <"$work/out$runs/results.csv") - 1))
     wall=$(grep 'Elapsed (wall clock)' "$work/time" | awk '{print $NF}')
     rss=$(grep 'Maximum resident set size' "$work/time" | awk '{print $NF}')
+    # CPU seconds (user + system): what the run costs whatever else shares the machine.
+    cpu=$(awk '/User time|System time/ {s += $NF} END {printf "%.1f", s}' "$work/time")
+    load=$(cut -d' ' -f1 /proc/loadavg)
     disk=$(du -sm "$work/out$runs" | cut -f1)
-    printf '%7d runs, --trace %-4s: wall %s, peak RSS %6.1f MiB, output %d MiB, on %d threads\n' \
-        "$n" "$trace" "$wall" "$(echo "$rss / 1024" | bc -l)" "$disk" "$threads"
+    printf '%7d runs, --trace %-4s: wall %s, CPU %s s (%.0f runs per CPU-second), peak RSS %6.1f MiB, output %d MiB, on %d threads, load %s\n' \
+        "$n" "$trace" "$wall" "$cpu" "$(echo "$n / $cpu" | bc -l)" "$(echo "$rss / 1024" | bc -l)" "$disk" "$threads" "$load"
     rm -rf "$work/out$runs"
 }
 
 measure 990 csv
 measure "$with" csv
+measure "$with" npy
 measure 990 none
 measure "$with" none
 measure "$without" none

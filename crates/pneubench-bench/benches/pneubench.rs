@@ -91,7 +91,8 @@ fn runs(c: &mut Criterion) {
 }
 
 /// Formatting one realistic 2 s trace (2001 rows x 24 columns) as CSV: through serde and
-/// `csv` (the writer before), and directly with `ryu`/`itoa` (`Trace::to_csv_bytes`).
+/// `csv` (the writer before), and directly with `ryu`/`itoa` (`Trace::to_csv_bytes`); and as
+/// `.npy` (`Trace::to_npy_bytes`).
 fn trace_csv(c: &mut Criterion) {
     let mut group = c.benchmark_group("trace_csv_2001_rows");
     let trace = experiment(REALISTIC_2S).simulate().trace;
@@ -105,6 +106,8 @@ fn trace_csv(c: &mut Criterion) {
         })
     });
     group.bench_function("direct_ryu", |b| b.iter(|| black_box(trace.to_csv_bytes())));
+    // The same trace as `trace.npy` (raw little-endian records).
+    group.bench_function("npy", |b| b.iter(|| black_box(trace.to_npy_bytes())));
     group.finish();
 }
 

@@ -58,8 +58,9 @@ pub struct Args {
     /// Worker threads [default: all cores].
     #[arg(long)]
     threads: Option<usize>,
-    /// Per-run traces: `csv` writes `runs/<id>.csv` for every run; `none` writes none (the
-    /// report still draws the runs it shows).
+    /// Per-run traces: `csv` writes `runs/<id>.csv` for every run, `npy` writes
+    /// `runs/<id>.npy` (NumPy structured arrays, bit-exact, a fraction of the CSV's cost);
+    /// `none` writes none (the report still draws the runs it shows).
     #[arg(long, value_enum, default_value = "csv")]
     trace: TraceArg,
 }
@@ -71,6 +72,19 @@ pub enum TraceArg {
     None,
     /// CSV trace files.
     Csv,
+    /// NumPy `.npy` trace files (structured arrays, one field per CSV column).
+    Npy,
+}
+
+impl TraceArg {
+    /// What the campaign runner writes for it.
+    pub fn output(self) -> TraceOutput {
+        match self {
+            Self::None => TraceOutput::None,
+            Self::Csv => TraceOutput::Csv,
+            Self::Npy => TraceOutput::Npy,
+        }
+    }
 }
 
 /// Runs `campaign`.
@@ -120,13 +134,10 @@ fn run_plan(args: &Args, out: &std::path::Path, shard: Option<Shard>) -> anyhow:
     let count = part.count(plan.len());
     let transaction = Transaction::dir(out)?;
     let staging = transaction.path().to_path_buf();
-    let trace = match args.trace {
-        TraceArg::None => TraceOutput::None,
-        TraceArg::Csv => {
-            transaction.create_subdir("runs")?;
-            TraceOutput::Csv
-        }
-    };
+    let trace = args.trace.output();
+    if trace != TraceOutput::None {
+        transaction.create_subdir("runs")?;
+    }
     let runs_dir = staging.join("runs");
 
     let bar = if std::io::stdout().is_terminal() {
@@ -189,10 +200,6 @@ fn run_plan(args: &Args, out: &std::path::Path, shard: Option<Shard>) -> anyhow:
     if let (Some(part), Some(observations)) = (shard, observations) {
         writer.finish(&comparisons)?;
         observations.finish()?;
-        let trace_name = match trace {
-            TraceOutput::Csv => "csv",
-            TraceOutput::None => "none",
-        };
         shard::write_extras(
             &transaction,
             &plan,
@@ -200,7 +207,7 @@ fn run_plan(args: &Args, out: &std::path::Path, shard: Option<Shard>) -> anyhow:
             &text,
             part,
             count,
-            trace_name,
+            trace.name(),
         )?;
         transaction.commit()?;
         println!(
@@ -214,7 +221,7 @@ fn run_plan(args: &Args, out: &std::path::Path, shard: Option<Shard>) -> anyhow:
             pneubench_lab::shard::OBSERVATIONS_CSV,
             pneubench_lab::shard::CAMPAIGN_TOML,
             pneubench_lab::shard::SHARD_JSON,
-            if trace == TraceOutput::Csv {
+            if trace != TraceOutput::None {
                 "runs/, "
             } else {
                 ""
@@ -244,7 +251,7 @@ fn run_plan(args: &Args, out: &std::path::Path, shard: Option<Shard>) -> anyhow:
         plan.len(),
         started.elapsed().as_secs_f64(),
         out.display(),
-        if trace == TraceOutput::Csv {
+        if trace != TraceOutput::None {
             "runs/, "
         } else {
             ""

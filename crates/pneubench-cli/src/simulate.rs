@@ -21,7 +21,8 @@ pub struct Args {
     /// What to print on stdout.
     #[arg(long, value_enum, default_value = "text")]
     format: Format,
-    /// `csv` writes trace.csv; `none` writes no trace (nothing is formatted).
+    /// `csv` writes trace.csv; `npy` writes trace.npy (a NumPy structured array, bit-exact,
+    /// one field per CSV column); `none` writes no trace (nothing is formatted).
     #[arg(long, value_enum, default_value = "csv")]
     trace: TraceArg,
 }
@@ -42,8 +43,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let transaction = Transaction::dir(&out)?;
     let outcome = experiment.simulate();
 
-    if args.trace == TraceArg::Csv {
-        transaction.write("trace.csv", &outcome.trace.to_csv_bytes())?;
+    match args.trace {
+        TraceArg::Csv => transaction.write("trace.csv", &outcome.trace.to_csv_bytes())?,
+        TraceArg::Npy => transaction.write("trace.npy", &outcome.trace.to_npy_bytes())?,
+        TraceArg::None => {}
     }
     let metrics_json = serde_json::to_string_pretty(&outcome.metrics)? + "\n";
     transaction.write("metrics.json", metrics_json.as_bytes())?;
@@ -149,10 +152,10 @@ fn print_text(
     println!(
         "  wrote {}/{}metrics.json, config.toml, manifest.json",
         out.display(),
-        if trace == TraceArg::Csv {
-            "trace.csv, "
-        } else {
-            ""
+        match trace {
+            TraceArg::Csv => "trace.csv, ",
+            TraceArg::Npy => "trace.npy, ",
+            TraceArg::None => "",
         }
     );
 }

@@ -1,4 +1,5 @@
-//! The trace: one row per control period, written as `trace.csv`.
+//! The trace: one row per control period, written as `trace.csv` (or `trace.npy`, see
+//! [`Trace::to_npy_bytes`]).
 //!
 //! Columns (SI, unit in the name): `t_s`, `x_ref_m` and `v_ref_mps` (the reference),
 //! `x_m` (true piston position), `x_encoder_m` and `encoder_counts` (what the board reads),
@@ -14,6 +15,9 @@
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+mod npy;
+pub use npy::NPY_RECORD_BYTES;
 
 /// A flag read as `0`/`1` or `true`/`false`.
 fn flag<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<bool, D::Error> {

@@ -31,6 +31,28 @@ pub enum TraceOutput {
     /// `runs/<id>.csv` for every run.
     #[default]
     Csv,
+    /// `runs/<id>.npy` for every run (see [`pneubench_sim::Trace::to_npy_bytes`]).
+    Npy,
+}
+
+impl TraceOutput {
+    /// Its `--trace` name: `none`, `csv` or `npy`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Csv => "csv",
+            Self::Npy => "npy",
+        }
+    }
+
+    /// A run's trace file name, `<id>.csv` or `<id>.npy`, and its bytes (`None` for no trace).
+    pub fn file(self, id: &str, trace: &pneubench_sim::Trace) -> Option<(String, Vec<u8>)> {
+        match self {
+            Self::None => None,
+            Self::Csv => Some((format!("{id}.csv"), trace.to_csv_bytes())),
+            Self::Npy => Some((format!("{id}.npy"), trace.to_npy_bytes())),
+        }
+    }
 }
 
 /// How to run a campaign.
@@ -208,9 +230,11 @@ fn run_one<'c, S: RunSet + ?Sized>(
 ) -> Ran<'c> {
     let spec = set.spec(index)?;
     let mut outcome = spec.experiment.simulate();
-    if let Some((dir, TraceOutput::Csv)) = options.traces {
-        let path = dir.join(format!("{}.csv", spec.id));
-        std::fs::write(&path, outcome.trace.to_csv_bytes()).map_err(|e| CampaignError::Write {
+    if let Some((dir, kind)) = options.traces
+        && let Some((name, bytes)) = kind.file(&spec.id, &outcome.trace)
+    {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).map_err(|e| CampaignError::Write {
             path: path.display().to_string(),
             cause: e.to_string(),
         })?;

@@ -3,7 +3,8 @@
 //! The merge refuses shards that are not one campaign's complete set: a directory without a
 //! complete `manifest.json` or whose files differ from it (size or SHA-256), one whose files
 //! are not a shard's fixed set (`results.csv`, `results.json`, `observations.csv`,
-//! `campaign.toml`, `shard.json`, and with `--trace csv` one `runs/<id>.csv` per run), whose
+//! `campaign.toml`, `shard.json`, and with `--trace csv|npy` one `runs/<id>.csv|npy` per
+//! run), whose
 //! `campaign.toml` is not the text its `shard.json` names, or whose run count is not its
 //! share; a shard of another campaign (another digest of the campaign's text), of another N
 //! or written with another `--trace`; a shard given twice, or a missing one. Then it writes, through an output transaction, `results.csv` and
@@ -218,12 +219,19 @@ fn check_shard_files(dir: &Path, listed: &[String], info: &ShardInfo) -> anyhow:
         info.total_runs
     );
     match info.trace.as_deref() {
-        Some("csv") => anyhow::ensure!(
-            traces == info.runs,
-            "{}: written with --trace csv, it holds {traces} traces for {} runs",
-            dir.display(),
-            info.runs
-        ),
+        Some(kind @ ("csv" | "npy")) => {
+            let right = listed
+                .iter()
+                .filter(|l| l.starts_with("runs/") && l.ends_with(&format!(".{kind}")))
+                .count();
+            anyhow::ensure!(
+                traces == info.runs && right == traces,
+                "{}: written with --trace {kind}, it holds {traces} traces ({right} of them \
+                 .{kind}) for {} runs",
+                dir.display(),
+                info.runs
+            );
+        }
         _ => anyhow::ensure!(
             traces == 0,
             "{}: written without traces, it holds {traces} files under runs/",

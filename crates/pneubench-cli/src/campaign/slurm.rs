@@ -124,6 +124,7 @@ fn write_scripts(
     let trace = match args.trace {
         TraceArg::None => "none",
         TraceArg::Csv => "csv",
+        TraceArg::Npy => "npy",
     };
     let array = format!(
         "#!/bin/sh\n#SBATCH --job-name=pneubench-shards\n#SBATCH --array={}\n#SBATCH --output={}\n{cpus}\
