@@ -34,6 +34,7 @@ __all__ = [
     "Run",
     "Runs",
     "RunError",
+    "Stream",
     "Tuned",
     "campaign",
     "connect",
@@ -296,21 +297,15 @@ class Board:
 
     def stream(
         self, config: ConfigLike, chunk_rows: int = 1000, decimation: int = 1, sync: bool = False
-    ):
-        """Runs ``config`` (as :func:`simulate` takes it; its ``[plant]`` is not the board's rig)
-        and yields the trace as it streams, in chunks of at most ``chunk_rows`` rows (dicts of
-        numpy arrays). When the generator ends, ``last_run`` holds the finished
-        :class:`HostRun`. Ctrl-C stops the waiting (``KeyboardInterrupt``); the board then
-        finishes its run, and the next call waits for it."""
-        self.last_run = None
-        self._native.start(config, decimation, sync)
-        while True:
-            chunk, running = self._native.next_rows(chunk_rows, 0.1)
-            if chunk is not None:
-                yield chunk
-            elif not running:
-                break
-        self.last_run = HostRun(*self._native.finish())
+    ) -> "Stream":
+        """Starts ``config`` on the board (as :func:`simulate` takes it; its ``[plant]`` is not
+        the board's rig) and returns a :class:`Stream`, which yields the trace as it streams,
+        in chunks of at most ``chunk_rows`` rows (dicts of numpy arrays). When it ends,
+        ``last_run`` holds the finished :class:`HostRun`. A stream left before its end (Ctrl-C,
+        an exception in the loop, ``close()``, the ``with`` block exited, the stream
+        garbage-collected) stops the board: the valves vent, the stream is turned off, and no
+        ``last_run`` is kept (``stopped`` says what happened)."""
+        return Stream(self, config, chunk_rows, decimation, sync)
 
     def run(self, config: ConfigLike, decimation: int = 1, sync: bool = False) -> HostRun:
         """Runs ``config`` on the board as ``pneubench host run`` does and returns the run
@@ -322,6 +317,62 @@ class Board:
 
     def __repr__(self) -> str:
         return f"<pneubench.Board {self.url}>"
+
+
+class Stream:
+    """A run on a board while it streams (made by :meth:`Board.stream`): an iterator of trace
+    chunks (dicts of numpy arrays) and a context manager. Left before its end (Ctrl-C while
+    waiting for rows or in the loop's body, an exception, :meth:`close`, the ``with`` block
+    exited, or garbage collection), it sends stop to the board and waits for the board to
+    stop, so the board is never left running; ``stopped`` then holds what happened (``None``
+    if the run had already ended)."""
+
+    def __init__(self, board: "Board", config, chunk_rows: int, decimation: int, sync: bool):
+        self._board = board
+        self._chunk_rows = chunk_rows
+        self._open = False
+        self.stopped: Optional[str] = None
+        board.last_run = None
+        board._native.start(config, decimation, sync)
+        self._open = True
+
+    def __iter__(self) -> "Stream":
+        return self
+
+    def __next__(self) -> Dict[str, Any]:
+        if not self._open:
+            raise StopIteration
+        try:
+            while True:
+                chunk, running = self._board._native.next_rows(self._chunk_rows, 0.1)
+                if chunk is not None:
+                    return chunk
+                if not running:
+                    break
+            self._open = False
+            self._board.last_run = HostRun(*self._board._native.finish())
+        except BaseException:
+            self.close()
+            raise
+        raise StopIteration
+
+    def close(self) -> None:
+        """Stops the run if it is still in progress (the board is sent stop; waits for it)."""
+        if self._open:
+            self._open = False
+            self.stopped = self._board._native.cancel()
+
+    def __enter__(self) -> "Stream":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # pragma: no cover - at interpreter exit
+            pass
 
 
 def connect(url: str, timeout_ms: int = 500, legacy_framing: bool = False) -> Board:

@@ -171,3 +171,95 @@ def test_ctrl_c_stops_a_tuning(tmp_path):
     assert process.returncode == 3, out
     assert "interrupted" in out
     assert time.monotonic() - sent < 20, "the search went on after Ctrl-C"
+
+
+LONG = '[controller]\nscheme = "smc2"\n[trajectory]\ntarget_mm = 20.0\n[run]\ncontrol = "sampled"\nduration_s = 20.0\n'
+
+
+def assert_stopped(b):
+    """The board is idle (its axis stopped, the valves vented) and streams no more samples."""
+    first = b.status()
+    assert first["state"] == "idle", first
+    time.sleep(0.2)
+    later = b.status()
+    assert later["state"] == "idle", later
+    assert later["samples_sent"] == first["samples_sent"], "the board still streams"
+
+
+@pytest.mark.parametrize("how", ["close", "with", "gc", "exception", "break"])
+def test_leaving_a_stream_early_stops_the_board(board, how):
+    """A stream left before its end (close(), the with block, garbage collection, an exception
+    or a break out of the loop) sends stop: the 20 s run ends at once."""
+    import gc
+
+    b = pneubench.connect(board)
+    started = time.monotonic()
+    if how == "close":
+        stream = b.stream(LONG, chunk_rows=50)
+        next(stream)
+        stream.close()
+        assert stream.stopped and "stopped" in stream.stopped
+    elif how == "with":
+        with b.stream(LONG, chunk_rows=50) as stream:
+            next(stream)
+        assert stream.stopped and "stopped" in stream.stopped
+    elif how == "gc":
+        stream = b.stream(LONG, chunk_rows=50)
+        next(stream)
+        del stream
+        gc.collect()
+    elif how == "exception":
+        with pytest.raises(ZeroDivisionError):
+            for chunk in b.stream(LONG, chunk_rows=50):
+                1 / 0
+    else:
+        for chunk in b.stream(LONG, chunk_rows=50):
+            break
+    assert b.last_run is None
+    assert b.status()["state"] == "idle"
+    assert time.monotonic() - started < 10, "the board ran on"
+    assert_stopped(b)
+    # The same board runs again afterwards.
+    again = b.run(STEP)
+    assert again.lost == 0 and again.fault is None
+
+
+@pytest.mark.parametrize("where", ["waiting", "body"])
+def test_ctrl_c_during_a_stream_stops_the_board(board, tmp_path, where):
+    """A real SIGINT to a Python process streaming a 20 s run, while it waits for rows in
+    next() or while its loop body runs: KeyboardInterrupt, and the board is stopped (idle, its
+    tick no longer moving), long before the run would have ended."""
+    import signal
+    import sys
+
+    body = "time.sleep(0.05)" if where == "body" else "pass"
+    script = tmp_path / "stream.py"
+    script.write_text(
+        "import json, sys, time, pneubench\n"
+        f"b = pneubench.connect({board!r})\n"
+        "first = True\n"
+        "try:\n"
+        f"    for chunk in b.stream({LONG!r}, chunk_rows={5 if where == 'body' else 100000}):\n"
+        "        if first:\n"
+        "            print('streaming', flush=True)\n"
+        "            first = False\n"
+        f"        {body}\n"
+        "except KeyboardInterrupt:\n"
+        "    print(json.dumps(b.status()), flush=True)\n"
+        "    sys.exit(3)\n"
+    )
+    process = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert process.stdout.readline().strip() == "streaming"
+        time.sleep(0.5)
+        sent = time.monotonic()
+        process.send_signal(signal.SIGINT)
+        out, _ = process.communicate(timeout=30)
+    finally:
+        process.kill()
+    assert process.returncode == 3, out
+    status = json.loads(out.strip().splitlines()[-1])
+    assert status["state"] == "idle", status
+    assert time.monotonic() - sent < 10, "the run went on after Ctrl-C"
+    # A fresh connection (the script's has closed) finds the board stopped.
+    assert_stopped(pneubench.connect(board))

@@ -168,6 +168,21 @@ impl Config {
     /// Parses TOML text; `origin` names it in errors (a path or `"<inline>"`). A `[plant] rig`
     /// is resolved.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        // The way of a good config: one parse, to a table, then the typed config from it. Any
+        // error, of any kind, takes the checked way below, whose messages carry toml's line
+        // and column: a config accepted here is one that way accepts too (the typed config of
+        // the table equals that of the text, and a rig only adds `[plant]` keys the text does
+        // not give), so only the time differs.
+        if let Ok(table) = toml::from_str::<toml::Table>(text) {
+            if let Ok(config) = Self::from_table(table, origin) {
+                return Ok(config);
+            }
+        }
+        Self::from_toml_str_checked(text, origin)
+    }
+
+    /// [`Config::from_toml_str`] the way that names the line and column of an error.
+    fn from_toml_str_checked(text: &str, origin: &str) -> Result<Self, ConfigError> {
         // Parsed as a config first, so that errors carry toml's line and column.
         let config: Self = toml::from_str(text).map_err(|e| parse_error(origin, e.to_string()))?;
         if config.plant.rig.is_none() {
@@ -195,6 +210,10 @@ impl Config {
     /// must be a valid config on its own (so that errors carry its line and column). Errors of
     /// the merged config name every file (`a.toml + b.toml`).
     pub fn from_paths(paths: &[PathBuf]) -> Result<Self, ConfigError> {
+        if let [path] = paths {
+            // One file: what from_toml_str gives for its text (the same config and errors).
+            return Self::from_toml_str(&read_config(path)?, &origin_of(paths));
+        }
         let mut merged = toml::Table::new();
         for path in paths {
             let origin = path.display().to_string();

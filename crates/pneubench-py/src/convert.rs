@@ -151,19 +151,38 @@ fn value_of(value: &Bound<'_, PyAny>, origin: &str, path: &str) -> PyResult<toml
 }
 
 /// The trace's columns (the columns of `trace.csv`, in order) as numpy arrays: float64 for
-/// quantities, int64 for `encoder_counts`, bool for the flags, uint8 for `fault_code`. One pass
-/// over the rows fills every column; the float64 columns are rows of one 2-D block (each column
-/// a contiguous view of it), so a trace costs a handful of allocations.
+/// quantities, int64 for `encoder_counts`, bool for the flags, uint8 for `fault_code`. The
+/// float64 columns are rows of one 2-D block (each column a contiguous view of it), so a trace
+/// costs a handful of allocations. One pass over the rows, a tile of [`TILE`] rows at a time:
+/// the tile stays in the first-level cache while each of its values goes to its column (a
+/// pass per column would read the whole trace once per column).
 pub fn trace_dict<'py>(py: Python<'py>, trace: &Trace) -> PyResult<Bound<'py, PyDict>> {
     let rows = &trace.rows;
     let n = rows.len();
+    let mut counts = Vec::with_capacity(n);
+    let mut stuck = Vec::with_capacity(n);
+    let mut saturated = Vec::with_capacity(n);
+    let mut lock_engaged = Vec::with_capacity(n);
+    let mut fault_code = Vec::with_capacity(n);
     macro_rules! floats {
         ($($name:ident),*) => {{
             const NAMES: &[&str] = &[$(stringify!($name)),*];
-            // Column by column: each column is one contiguous run of stores (no index
-            // arithmetic or bounds check per value).
-            let mut block: Vec<f64> = Vec::with_capacity(NAMES.len() * n);
-            $(block.extend(rows.iter().map(|row| row.$name));)*
+            let mut block = vec![0.0_f64; NAMES.len() * n];
+            for (t, tile) in rows.chunks(TILE).enumerate() {
+                let mut columns = block.chunks_exact_mut(n.max(1));
+                $(
+                    let column = columns.next().expect("a column per name");
+                    let slots = &mut column[t * TILE..t * TILE + tile.len()];
+                    for (slot, row) in slots.iter_mut().zip(tile) {
+                        *slot = row.$name;
+                    }
+                )*
+                counts.extend(tile.iter().map(|r| r.encoder_counts));
+                stuck.extend(tile.iter().map(|r| r.stuck));
+                saturated.extend(tile.iter().map(|r| r.saturated));
+                lock_engaged.extend(tile.iter().map(|r| r.lock_engaged));
+                fault_code.extend(tile.iter().map(|r| r.fault_code));
+            }
             (NAMES, block)
         }};
     }
@@ -189,37 +208,52 @@ pub fn trace_dict<'py>(py: Python<'py>, trace: &Trace) -> PyResult<Bound<'py, Py
         valve2_v
     );
     let block = PyArray1::from_vec(py, block).reshape([names.len(), n])?;
-    let views: Vec<Bound<'py, PyAny>> = block.try_iter()?.collect::<PyResult<_>>()?;
-    let columns: std::collections::HashMap<&str, Bound<'py, PyAny>> =
-        names.iter().copied().zip(views).collect();
+    let mut views = block.try_iter()?;
+    let mut floats: [Option<Bound<'py, PyAny>>; 19] = Default::default();
+    for slot in floats.iter_mut() {
+        *slot = Some(views.next().expect("a row per column")?);
+    }
+    let mut counts = Some(counts);
+    let mut stuck = Some(stuck);
+    let mut saturated = Some(saturated);
+    let mut lock_engaged = Some(lock_engaged);
+    let mut fault_code = Some(fault_code);
     let dict = PyDict::new(py);
+    let mut next_float = 0;
     for name in pneubench_sim::trace::CSV_COLUMNS {
-        match name {
-            "encoder_counts" => dict.set_item(
-                name,
-                PyArray1::from_vec(py, rows.iter().map(|r| r.encoder_counts).collect()),
-            )?,
-            "stuck" => dict.set_item(
-                name,
-                PyArray1::from_vec(py, rows.iter().map(|r| r.stuck).collect()),
-            )?,
-            "saturated" => dict.set_item(
-                name,
-                PyArray1::from_vec(py, rows.iter().map(|r| r.saturated).collect()),
-            )?,
-            "lock_engaged" => dict.set_item(
-                name,
-                PyArray1::from_vec(py, rows.iter().map(|r| r.lock_engaged).collect()),
-            )?,
-            "fault_code" => dict.set_item(
-                name,
-                PyArray1::from_vec(py, rows.iter().map(|r| r.fault_code).collect()),
-            )?,
-            float => dict.set_item(name, &columns[float])?,
-        }
+        let column = match name {
+            "encoder_counts" => {
+                PyArray1::from_vec(py, counts.take().unwrap_or_default()).into_any()
+            }
+            "stuck" => PyArray1::from_vec(py, stuck.take().unwrap_or_default()).into_any(),
+            "saturated" => PyArray1::from_vec(py, saturated.take().unwrap_or_default()).into_any(),
+            "lock_engaged" => {
+                PyArray1::from_vec(py, lock_engaged.take().unwrap_or_default()).into_any()
+            }
+            "fault_code" => {
+                PyArray1::from_vec(py, fault_code.take().unwrap_or_default()).into_any()
+            }
+            // The float columns come in the order of `names` (that of trace.csv).
+            float => match (names.get(next_float), floats.get_mut(next_float)) {
+                (Some(&expected), Some(view)) if expected == float => {
+                    next_float += 1;
+                    view.take().expect("each column once")
+                }
+                _ => {
+                    return Err(crate::InternalError::new_err(format!(
+                        "the trace column {float} is not where the conversion expects it"
+                    )));
+                }
+            },
+        };
+        dict.set_item(name, column)?;
     }
     Ok(dict)
 }
+
+/// Rows per tile of [`trace_dict`]: 64 rows of the trace (about 11 KB) fit the first-level
+/// cache with a line of each column.
+const TILE: usize = 64;
 
 /// A serde value (metrics, estimates) as Python objects: objects as dicts, arrays as lists,
 /// numbers as float or int as serde wrote them, `null` as `None`.

@@ -7,12 +7,13 @@ use crate::{RunError, convert};
 use pneubench_host::{Client, HostRun, ModelSource, Observer, Progress, RunOptions, Streaming};
 use pneubench_link::Link;
 use pneubench_protocol::fault::Described;
-use pneubench_protocol::{AxisState, Framing, WireSample};
+use pneubench_protocol::{AxisState, Framing, StreamMode, WireSample};
 use pneubench_sim::{Trace, TraceRow};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -25,20 +26,81 @@ fn host_error(e: pneubench_host::HostError) -> PyErr {
     RunError::new_err(e.to_string())
 }
 
-/// A run on its own thread: its rows as they come, and at its end the client back.
+/// A run on its own thread: its rows as they come, the flag that asks it to stop, and at its
+/// end the client back.
 struct Streamed {
     rows: Receiver<TraceRow>,
+    cancel: Arc<AtomicBool>,
     done: JoinHandle<(BoardClient, Result<HostRun, String>)>,
 }
 
-/// Hands each kept sample's row to the Python side; never waits.
-struct Rows(Sender<TraceRow>);
+impl Streamed {
+    /// Asks the run to stop (the board is sent stop at the next sample) and waits for it.
+    fn cancel(self) -> std::thread::Result<(BoardClient, Result<HostRun, String>)> {
+        self.cancel.store(true, Ordering::SeqCst);
+        self.done.join()
+    }
+}
+
+/// Hands each kept sample's row to the Python side; never waits. Once `cancel` is set, it
+/// ends the run: it unwinds out of `run_observed` with [`Cancelled`] (no panic message), and
+/// the run's thread stops the board.
+struct Rows {
+    send: Sender<TraceRow>,
+    cancel: Arc<AtomicBool>,
+}
+
+/// The payload of the unwind that ends a cancelled run.
+struct Cancelled;
 
 impl Observer for Rows {
     fn sample(&mut self, _sample: &WireSample, row: &TraceRow, _progress: &Progress) {
+        if self.cancel.load(Ordering::SeqCst) {
+            std::panic::resume_unwind(Box::new(Cancelled));
+        }
         // A receiver gone (the Python side stopped reading) is not the run's concern.
-        let _ = self.0.send(*row);
+        let _ = self.send.send(*row);
     }
+}
+
+/// Leaves the board safe after a run that did not end as `run_observed` ends one (cancelled,
+/// failed or panicked): stop (the valves vent) and the stream off. Returns what failed.
+fn make_safe(client: &mut BoardClient) -> Option<String> {
+    let stopped = client
+        .stop(AXIS)
+        .and_then(|()| client.set_stream(StreamMode::Off, 1));
+    client.clear_async();
+    stopped.err().map(|e| e.to_string())
+}
+
+/// The body of a run's thread: the run, and the board made safe if it did not end normally.
+fn run_thread(
+    mut client: BoardClient,
+    run: impl FnOnce(&mut BoardClient) -> Result<HostRun, pneubench_host::HostError>,
+) -> (BoardClient, Result<HostRun, String>) {
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(&mut client)));
+    let result = match result {
+        Ok(Ok(run)) => Ok(run),
+        Ok(Err(e)) => {
+            let unsafe_left = make_safe(&mut client);
+            Err(match unsafe_left {
+                None => e.to_string(),
+                Some(why) => format!("{e} (and stopping the board failed: {why})"),
+            })
+        }
+        Err(cause) => {
+            let what = if cause.is::<Cancelled>() {
+                "the run was interrupted"
+            } else {
+                "pneubench panicked during the run"
+            };
+            Err(match make_safe(&mut client) {
+                None => format!("{what}; the board was stopped"),
+                Some(why) => format!("{what}, and stopping the board failed: {why}"),
+            })
+        }
+    };
+    (client, result)
 }
 
 /// A connection to a board.
@@ -52,6 +114,15 @@ pub struct Board {
 struct Inner {
     client: Option<BoardClient>,
     streamed: Option<Streamed>,
+}
+
+impl Drop for Inner {
+    /// A board dropped (garbage-collected) during a run stops that run first.
+    fn drop(&mut self) {
+        if let Some(streamed) = self.streamed.take() {
+            let _ = streamed.cancel();
+        }
+    }
 }
 
 impl Board {
@@ -192,26 +263,59 @@ impl Board {
         };
         let mut inner = self.inner()?;
         inner.client(py)?;
-        let mut client = inner.client.take().expect("a client");
+        let client = inner.client.take().expect("a client");
         let resolved = experiment.resolved();
         let (send, rows) = std::sync::mpsc::channel();
+        let cancel = Arc::new(AtomicBool::new(false));
+        let observer = Rows {
+            send,
+            cancel: Arc::clone(&cancel),
+        };
+        let (spawned, back) = std::sync::mpsc::sync_channel(1);
         let done = std::thread::Builder::new()
             .name("pneubench-py-host-run".into())
             .spawn(move || {
-                let mut observer = Rows(send);
-                let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    pneubench_host::run_observed(&mut client, &resolved, &options, &mut observer)
-                }));
-                let result = match result {
-                    Ok(Ok(run)) => Ok(run),
-                    Ok(Err(e)) => Err(e.to_string()),
-                    Err(_) => Err("pneubench panicked during the run".to_string()),
-                };
-                (client, result)
-            })
-            .map_err(|e| RunError::new_err(format!("cannot start the run's thread: {e}")))?;
-        inner.streamed = Some(Streamed { rows, done });
+                // The client comes through a channel, so that it is not lost if the spawn fails.
+                let client = back
+                    .recv()
+                    .expect("the client is sent right after the spawn");
+                let mut observer = observer;
+                run_thread(client, |client| {
+                    pneubench_host::run_observed(client, &resolved, &options, &mut observer)
+                })
+            });
+        let done = match done {
+            Ok(done) => done,
+            Err(e) => {
+                inner.client = Some(client);
+                return Err(RunError::new_err(format!(
+                    "cannot start the run's thread: {e}"
+                )));
+            }
+        };
+        spawned
+            .send(client)
+            .map_err(|_| crate::InternalError::new_err("the run's thread ended at its start"))?;
+        inner.streamed = Some(Streamed { rows, cancel, done });
         Ok(())
+    }
+
+    /// cancel() -> str or None
+    ///
+    /// Ends a run in progress: the board is sent stop at its next sample (the valves vent, the
+    /// stream is turned off), and the call waits for that (the GIL released). Returns what
+    /// happened (`None` when no run was in progress, or it had already ended); the rows not
+    /// yet taken are dropped, and `finish` then has nothing to return.
+    fn cancel(&self, py: Python<'_>) -> PyResult<Option<String>> {
+        let mut inner = self.inner()?;
+        let Some(streamed) = inner.streamed.take() else {
+            return Ok(None);
+        };
+        let (client, result) = py
+            .detach(move || streamed.cancel())
+            .map_err(|_| crate::InternalError::new_err("the run's thread panicked"))?;
+        inner.client = Some(client);
+        Ok(result.err())
     }
 
     /// next_rows(max_rows=1000, wait_s=0.1) -> (chunk or None, running)
@@ -286,9 +390,7 @@ impl Board {
         inner.client = Some(client);
         let run = result.map_err(|e| RunError::new_err(format!("running on {}: {e}", self.url)))?;
         let trace = convert::trace_dict(py, &run.trace)?;
-        let metrics =
-            serde_json::to_value(&run.metrics).map_err(|e| RunError::new_err(e.to_string()))?;
-        let metrics = convert::to_py(py, &metrics)?;
+        let metrics = crate::pyser::to_py(py, &run.metrics)?;
         let counts = PyDict::new(py);
         counts.set_item("lost", run.lost)?;
         counts.set_item("duplicated", run.duplicated)?;

@@ -15,9 +15,10 @@
 mod campaign;
 mod convert;
 mod host;
+mod pyser;
 mod tune;
 
-use pneubench_sim::{Experiment, Outcome};
+use pneubench_sim::Experiment;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use rayon::prelude::*;
@@ -83,10 +84,6 @@ fn experiment_of(
     Ok((loaded.config, experiment))
 }
 
-fn metrics_value(outcome: &Outcome) -> PyResult<serde_json::Value> {
-    serde_json::to_value(&outcome.metrics).map_err(|e| RunError::new_err(e.to_string()))
-}
-
 /// simulate(config, seed=None) -> (trace, metrics, effective_config, run_time_s)
 ///
 /// One run on the simulated rig. `config` is a dict (sections as dicts), a TOML string, a path
@@ -110,8 +107,42 @@ fn simulate<'py>(
         })
     })?;
     let trace = convert::trace_dict(py, &outcome.trace)?;
-    let metrics = convert::to_py(py, &metrics_value(&outcome)?)?;
+    let metrics = pyser::to_py(py, &outcome.metrics)?;
     Ok((trace, metrics, EffectiveConfig { config }, seconds))
+}
+
+/// A validated experiment, held for the overhead benchmark (`bench/python_overhead.py`):
+/// `_run_prepared` runs it alone, with no conversion on either side of the run.
+#[pyclass(module = "pneubench._native", frozen)]
+struct Prepared {
+    experiment: Experiment,
+}
+
+/// _prepare(config, seed=None) -> Prepared
+///
+/// The config converted and validated as `simulate` does it, not run (for the benchmark).
+#[pyfunction(name = "_prepare")]
+#[pyo3(signature = (config, seed=None))]
+fn prepare(config: &Bound<'_, PyAny>, seed: Option<u64>) -> PyResult<Prepared> {
+    let (_, experiment) = experiment_of(config, seed, None)?;
+    Ok(Prepared { experiment })
+}
+
+/// _run_prepared(prepared) -> float
+///
+/// The run alone, as `simulate` runs it (the GIL released), its outcome dropped: returns the
+/// run's own time in seconds, measured as `simulate` measures it.
+#[pyfunction(name = "_run_prepared")]
+fn run_prepared(py: Python<'_>, prepared: &Prepared) -> PyResult<f64> {
+    py.detach(|| {
+        guarded(|| {
+            let started = Instant::now();
+            let outcome = prepared.experiment.simulate();
+            let seconds = started.elapsed().as_secs_f64();
+            drop(outcome);
+            seconds
+        })
+    })
 }
 
 /// A pool of `threads` workers (all cores when `None`).
@@ -213,6 +244,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<EffectiveConfig>()?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate_many, m)?)?;
+    m.add_class::<Prepared>()?;
+    m.add_function(wrap_pyfunction!(prepare, m)?)?;
+    m.add_function(wrap_pyfunction!(run_prepared, m)?)?;
     m.add_function(wrap_pyfunction!(campaign::campaign, m)?)?;
     m.add_function(wrap_pyfunction!(campaign::identify_fit, m)?)?;
     m.add_function(wrap_pyfunction!(tune::tune, m)?)?;

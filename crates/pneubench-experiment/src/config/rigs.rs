@@ -30,10 +30,22 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ),
 ];
 
+/// The built-in rigs' `[plant]` tables, parsed once (in the order of [`BUILTIN`]): a config
+/// that names a rig clones its table instead of parsing the rig's text again.
+fn parsed() -> &'static [toml::Table] {
+    static PARSED: std::sync::OnceLock<Vec<toml::Table>> = std::sync::OnceLock::new();
+    PARSED.get_or_init(|| {
+        BUILTIN
+            .iter()
+            .map(|(_, text)| toml::from_str(text).expect("a built-in rig is valid TOML"))
+            .collect()
+    })
+}
+
 /// The `[plant]` keys of a built-in rig.
 pub fn rig(name: &str) -> Option<toml::Table> {
-    let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name)?;
-    Some(toml::from_str(text).expect("a built-in rig is valid TOML"))
+    let index = BUILTIN.iter().position(|(n, _)| *n == name)?;
+    Some(parsed()[index].clone())
 }
 
 /// The names of the built-in rigs.
@@ -68,7 +80,17 @@ pub fn resolve(table: &mut toml::Table, origin: &str) -> Result<(), ConfigError>
             accepted: format!("the name of a built-in rig ({})", names().join(", ")),
         });
     };
-    super::merge_tables(&mut base, plant);
+    // The config's keys move over the rig's (tables merge, as merge_tables does).
+    for (key, value) in std::mem::take(plant) {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(inner)), toml::Value::Table(over)) => {
+                super::merge_tables(inner, &over)
+            }
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
+    }
     *plant = base;
     Ok(())
 }
