@@ -39,6 +39,14 @@ CASES = [
     ('[[faults]]\nkind = "encoder_jump"\nstart_s = 0.1\ncounts = 9000000000000000000\n', "faults[0].counts"),
     ("[run]\ncontrol_rate_hz = 1e7\nduration_s = 1e-6\n", "[run] control_rate_hz"),
     ('[controller]\nschem = "smc1"\n', "line 2"),
+    # A built-in rig (crates/pneubench-cli/tests/config_files.rs): unknown, of the wrong type,
+    # and a bad key, value or type beside one (the messages name the line where toml does).
+    ('[plant]\nrig = "nope"\n', "thesis_chapter_5"),
+    ("[plant]\nrig = 5\n", "rig"),
+    ('[plant]\nrig = "thesis_chapter_5"\nstrok_m = 1\n', "strok_m"),
+    ('[plant]\nrig = "thesis_chapter_5"\nstatic_friction_n = "x"\n', "static_friction_n"),
+    ('[plant]\nrig = "thesis_chapter_5"\nstroke_m = -3\n', "[plant] stroke_m = -3"),
+    ('[plant]\nrig = "thesis_chapter_5"\n[run]\nduration_s = -1\n', "[run] duration_s = -1"),
 ]
 
 
@@ -92,6 +100,19 @@ def test_layered_error_names_the_file(cli, tmp_path):
     expected = cli_message(cli, "simulate", rig, bad, "--out", tmp_path / "o")
     assert raised([rig, bad]) == expected
     assert f"{rig} + {bad}" in expected
+
+
+def test_layered_unknown_rig_names_the_files_and_the_rigs(cli, tmp_path):
+    """The case of crates/pneubench-cli/tests/config_files.rs: a rig file, then a file naming
+    an unknown rig."""
+    rig = tmp_path / "rig.toml"
+    rig.write_text('[plant]\nrig = "thesis_chapter_5"\n')
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[plant]\nrig = "nope"\n')
+    expected = cli_message(cli, "simulate", rig, bad, "--out", tmp_path / "o")
+    assert "bad.toml" in expected and "thesis_chapter_5" in expected
+    assert raised([rig, bad]) == expected
+    assert raised((str(rig), str(bad))) == expected
 
 
 def test_campaign_errors_give_the_cli_message(cli, tmp_path):

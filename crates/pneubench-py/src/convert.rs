@@ -3,7 +3,7 @@
 //! serde values as Python objects; CSV results as arrays by column.
 
 use crate::ConfigError;
-use numpy::{PyArray1, PyArrayMethods};
+use numpy::PyArray1;
 use pneubench_sim::{Config, Trace};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -151,11 +151,11 @@ fn value_of(value: &Bound<'_, PyAny>, origin: &str, path: &str) -> PyResult<toml
 }
 
 /// The trace's columns (the columns of `trace.csv`, in order) as numpy arrays: float64 for
-/// quantities, int64 for `encoder_counts`, bool for the flags, uint8 for `fault_code`. The
-/// float64 columns are rows of one 2-D block (each column a contiguous view of it), so a trace
-/// costs a handful of allocations. One pass over the rows, a tile of [`TILE`] rows at a time:
-/// the tile stays in the first-level cache while each of its values goes to its column (a
-/// pass per column would read the whole trace once per column).
+/// quantities, int64 for `encoder_counts`, bool for the flags, uint8 for `fault_code`, each its
+/// own array (no copy: numpy takes over the vector). One pass over the rows, a tile of
+/// [`TILE`] rows at a time: the tile stays in the first-level cache while each of its values
+/// goes to its column, where a pass per column would read the whole trace once per column (24
+/// times); each column grows by `extend`, so nothing is zeroed first.
 pub fn trace_dict<'py>(py: Python<'py>, trace: &Trace) -> PyResult<Bound<'py, PyDict>> {
     let rows = &trace.rows;
     let n = rows.len();
@@ -167,15 +167,15 @@ pub fn trace_dict<'py>(py: Python<'py>, trace: &Trace) -> PyResult<Bound<'py, Py
     macro_rules! floats {
         ($($name:ident),*) => {{
             const NAMES: &[&str] = &[$(stringify!($name)),*];
-            let mut block = vec![0.0_f64; NAMES.len() * n];
-            for (t, tile) in rows.chunks(TILE).enumerate() {
-                let mut columns = block.chunks_exact_mut(n.max(1));
+            let mut columns: [Vec<f64>; NAMES.len()] =
+                std::array::from_fn(|_| Vec::with_capacity(n));
+            for tile in rows.chunks(TILE) {
+                let mut column = columns.iter_mut();
                 $(
-                    let column = columns.next().expect("a column per name");
-                    let slots = &mut column[t * TILE..t * TILE + tile.len()];
-                    for (slot, row) in slots.iter_mut().zip(tile) {
-                        *slot = row.$name;
-                    }
+                    column
+                        .next()
+                        .expect("a column per name")
+                        .extend(tile.iter().map(|row| row.$name));
                 )*
                 counts.extend(tile.iter().map(|r| r.encoder_counts));
                 stuck.extend(tile.iter().map(|r| r.stuck));
@@ -183,10 +183,10 @@ pub fn trace_dict<'py>(py: Python<'py>, trace: &Trace) -> PyResult<Bound<'py, Py
                 lock_engaged.extend(tile.iter().map(|r| r.lock_engaged));
                 fault_code.extend(tile.iter().map(|r| r.fault_code));
             }
-            (NAMES, block)
+            (NAMES, columns)
         }};
     }
-    let (names, block) = floats!(
+    let (names, columns) = floats!(
         t_s,
         x_ref_m,
         v_ref_mps,
@@ -207,12 +207,7 @@ pub fn trace_dict<'py>(py: Python<'py>, trace: &Trace) -> PyResult<Bound<'py, Py
         valve1_v,
         valve2_v
     );
-    let block = PyArray1::from_vec(py, block).reshape([names.len(), n])?;
-    let mut views = block.try_iter()?;
-    let mut floats: [Option<Bound<'py, PyAny>>; 19] = Default::default();
-    for slot in floats.iter_mut() {
-        *slot = Some(views.next().expect("a row per column")?);
-    }
+    let mut floats = columns.map(|column| Some(PyArray1::from_vec(py, column).into_any()));
     let mut counts = Some(counts);
     let mut stuck = Some(stuck);
     let mut saturated = Some(saturated);
