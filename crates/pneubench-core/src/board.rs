@@ -17,6 +17,7 @@
 
 use crate::control::{LawOutput, MeasuredState, SlidingModeLaw};
 use crate::estimator::VelocityEstimator;
+use crate::law_memo::LawMemo;
 use crate::linear::{LinearController, LinearGains};
 use crate::predictor::Predictor;
 use crate::signal_chain::SignalChain;
@@ -184,6 +185,7 @@ pub struct BoardLoop {
     lock_engaged: bool,
     tick: u64,
     open_loop_pa: Option<[f64; 2]>,
+    memo: LawMemo,
 }
 
 impl BoardLoop {
@@ -216,6 +218,7 @@ impl BoardLoop {
             lock_engaged: false,
             tick: 0,
             open_loop_pa: None,
+            memo: LawMemo::new(),
         }
     }
 
@@ -357,7 +360,7 @@ impl BoardLoop {
             if self.law.scheme.predicts() {
                 let predicted = self.predictor.predict(position_m, &self.law.model);
                 let ahead = trajectory.sample(t_s + self.predictor.dead_time_s());
-                self.law.update(&ahead, &predicted)
+                self.memo.update(&self.law, &ahead, &predicted)
             } else if self.law.scheme.is_linear() {
                 self.linear.update(
                     self.law.scheme,
@@ -370,7 +373,8 @@ impl BoardLoop {
                     },
                 )
             } else {
-                self.law.update(
+                self.memo.update(
+                    &self.law,
                     &reference,
                     &MeasuredState {
                         position_m,

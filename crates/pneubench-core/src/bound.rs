@@ -30,10 +30,15 @@
 //!
 //! The integration is exact for a constant force over each step of [`STEP_S`] (the piston part,
 //! as the plant does it) and exact for a held input through each lag; the switch falls on a
-//! step boundary, found by bisection on the number of accelerating steps (the stopping point
-//! grows with it), each trial going on from the accelerating steps that all later trials
-//! share. Everything is bounded: at most [`MAX_STEPS`] steps a trial, about 30 trials, no
-//! allocation, no panic.
+//! step boundary: the least number of accelerating steps whose trial stops at or past the
+//! target (the stopping point grows with it). It is found by a secant search on the trials'
+//! stopping points, from a first guess (the frictionless bang-bang switch delayed by the
+//! lags), kept inside a bracket, each trial going on from the accelerating steps that all
+//! later trials share: 5 to 7 trials on the thesis rig, where the former doubling and
+//! bisection (still the fallback, and the reference it is tested against) took about 20. The
+//! least such step is one number whichever trials find it, so both give the same bound bit
+//! for bit. Everything is bounded: at most [`MAX_STEPS`] steps a trial, no allocation, no
+//! panic.
 
 /// Integration step of the bound, s.
 pub const STEP_S: f64 = 1.0e-5;
@@ -93,20 +98,59 @@ impl BoundModel {
         if self.accelerate_force_n + self.constant_force_n <= self.static_n {
             return None;
         }
-        // The command switches at a step boundary, so a trial is fixed by the number of
-        // accelerating steps k, and the stopping point grows with k: the bound is the trial of
-        // the least k that reaches the target. Grow k until a trial reaches it, then bisect on
-        // k. Every trial with k >= lo shares the first lo accelerating steps: they are
-        // integrated once (the prefix), and each trial goes on from there.
         let setup = Setup::new(self);
+        let stop_s = match setup.search_interpolating(distance_m) {
+            Some(found) => found,
+            None => setup.search_bisecting(distance_m),
+        };
+        stop_s.map(|t| t + self.dead_time_s)
+    }
+
+    /// [`Self::time_optimal_s`] by the former search alone (doubling, then bisection on the
+    /// switch step): the same value bit for bit, in about twice as many trials. Kept as the
+    /// reference the faster search is tested and timed against (`pneubench-bench
+    /// bound-ratio`).
+    pub fn time_optimal_bisecting_s(&self, distance_m: f64) -> Option<f64> {
+        let valid = self.time_optimal_s(distance_m);
+        if valid.is_none() || distance_m <= 0.0 {
+            return valid;
+        }
+        Setup::new(self)
+            .search_bisecting(distance_m)
+            .map(|t| t + self.dead_time_s)
+    }
+}
+
+/// What a trial with `k` accelerating steps gave, for the interpolating search.
+#[derive(Debug, Clone, Copy)]
+enum Probe {
+    /// Stopped short of the target, at `x` (m).
+    Short(f64),
+    /// Stopped at or past the target: where and when.
+    Reached(f64, f64),
+    /// Passed far beyond the target while still moving, or did not stop within
+    /// [`MAX_STEPS`]: it reaches, its stop is not known.
+    Far,
+}
+
+impl Setup<'_> {
+    /// The former search, kept as it was: grow k until a trial reaches the target, then bisect
+    /// on k. The stop instant of the least k that reaches (`None`: none stops).
+    ///
+    /// The command switches at a step boundary, so a trial is fixed by the number of
+    /// accelerating steps k, and the stopping point grows with k: the bound is the trial of
+    /// the least k that reaches the target. Every trial with k >= lo shares the first lo
+    /// accelerating steps: they are integrated once (the prefix), and each trial goes on from
+    /// there.
+    fn search_bisecting(&self, distance_m: f64) -> Option<f64> {
         let mut prefix = State::REST;
         let (mut lo, mut hi) = (0u32, 100u32);
         loop {
-            match setup.run(prefix, lo, hi, distance_m) {
+            match self.run(prefix, lo, hi, distance_m) {
                 Some((x, _)) if x < distance_m => {}
                 _ => break,
             }
-            prefix = setup.accelerate(prefix, lo, hi);
+            prefix = self.accelerate(prefix, lo, hi);
             lo = hi;
             hi = hi.saturating_mul(2);
             if f64::from(hi) * STEP_S > 10.0 {
@@ -115,17 +159,143 @@ impl BoundModel {
         }
         while hi - lo > 1 {
             let mid = lo + (hi - lo) / 2;
-            match setup.run(prefix, lo, mid, distance_m) {
+            match self.run(prefix, lo, mid, distance_m) {
                 Some((x, _)) if x < distance_m => {
-                    prefix = setup.accelerate(prefix, lo, mid);
+                    prefix = self.accelerate(prefix, lo, mid);
                     lo = mid;
                 }
                 _ => hi = mid,
             }
         }
-        setup
-            .run(prefix, lo, hi, f64::INFINITY)
-            .map(|(_, t)| t + self.dead_time_s)
+        self.run(prefix, lo, hi, f64::INFINITY).map(|(_, t)| t)
+    }
+
+    /// The same least k, found in far fewer trials, or `None` where this search does not
+    /// apply (then [`Self::search_bisecting`] runs). It applies when the trial with 100
+    /// accelerating steps (the former search's first) moves and stops short of the target:
+    /// from there on every trial breaks away at the same step and the stopping point grows
+    /// with k, so the least k that reaches is one number, whichever trials find it, and the
+    /// bound (the stop instant of that trial, integrated step by step as before) is the same
+    /// bit for bit. The trials are chosen by the secant through the last two stopping points
+    /// (a smooth function of k), kept inside the bracket, with bisection where a stopping
+    /// point is unknown or the secant leaves the bracket, and the neighbour of each probe is
+    /// tried next to close the bracket once the secant is within a step.
+    fn search_interpolating(&self, distance_m: f64) -> Option<Option<f64>> {
+        const FIRST: u32 = 100;
+        let far_m = 4.0 * distance_m;
+        let limit = (10.0 / STEP_S) as u32;
+        // The trial of k from the prefix (`lo` accelerating steps, lo < k), and the state
+        // after its k accelerating steps.
+        let probe = |prefix: State, lo: u32, k: u32| {
+            let (end, kept) = self.run_keeping(prefix, lo, k, far_m);
+            let probe = match end {
+                Some((x, _)) if x < distance_m => Probe::Short(x),
+                Some((x, t)) if x < far_m => Probe::Reached(x, t),
+                _ => Probe::Far,
+            };
+            (
+                probe,
+                kept.unwrap_or_else(|| self.accelerate(prefix, lo, k)),
+            )
+        };
+        let (Probe::Short(x_first), mut prefix) = probe(State::REST, 0, FIRST) else {
+            return None;
+        };
+        let mut lo = FIRST;
+        // The reaching end: the least k known to reach, and its stop (if known).
+        let mut hi: Option<(u32, Option<(f64, f64)>)> = None;
+        // The last two trials (k, stop) for the secant; the first guess is the frictionless
+        // bang-bang switch, delayed by the lags.
+        let mut last: [(u32, f64); 2] = [(0, 0.0), (FIRST, x_first)];
+        let mut guess = Some(self.switch_guess_steps(distance_m));
+        loop {
+            let hi_k = hi.map(|(k, _)| k);
+            if hi_k == Some(lo + 1) {
+                break;
+            }
+            let [(k0, x0), (k1, x1)] = last;
+            let guessed = guess.take();
+            let secant = match guessed {
+                Some(g) => g,
+                None if x1 != x0 && k1 != k0 => {
+                    f64::from(k1) + (distance_m - x1) * (f64::from(k1) - f64::from(k0)) / (x1 - x0)
+                }
+                None => f64::NAN,
+            };
+            let k = match hi_k {
+                None => {
+                    // No reaching trial yet: the guess, then extrapolate (at most four times
+                    // as far as lo), or double lo when the secant says nothing.
+                    if lo >= limit {
+                        return Some(None);
+                    }
+                    let cap = if guessed.is_some() {
+                        limit
+                    } else {
+                        lo.saturating_mul(4).min(limit)
+                    };
+                    if secant.is_finite() && secant > f64::from(lo) {
+                        (libm::ceil(secant.min(f64::from(cap))) as u32).clamp(lo + 1, cap)
+                    } else {
+                        lo.saturating_mul(2).min(cap)
+                    }
+                }
+                Some(h) => {
+                    if secant.is_finite() && secant > f64::from(lo) && secant < f64::from(h) {
+                        (libm::floor(secant) as u32).clamp(lo + 1, h - 1)
+                    } else {
+                        lo + (h - lo) / 2
+                    }
+                }
+            };
+            // Once the secant moves by under two steps it is within a step of the answer:
+            // the neighbour that closes the bracket is tried next.
+            let close = (f64::from(k) - f64::from(k1)).abs() < 2.0;
+            let mut next = Some(k);
+            while let Some(k) = next.take() {
+                match probe(prefix, lo, k) {
+                    (Probe::Short(x), state) => {
+                        prefix = state;
+                        lo = k;
+                        last = [last[1], (k, x)];
+                        if close && hi.is_some_and(|(h, _)| k + 1 < h) {
+                            next = Some(k + 1);
+                        }
+                    }
+                    (Probe::Reached(x, t), _) => {
+                        hi = Some((k, Some((x, t))));
+                        last = [last[1], (k, x)];
+                        if close && k > lo + 1 {
+                            next = Some(k - 1);
+                        }
+                    }
+                    (Probe::Far, _) => hi = Some((k, None)),
+                }
+            }
+        }
+        Some(match hi {
+            Some((_, Some((_, t)))) => Some(t),
+            // The least reaching trial's stop was not followed (it went far): follow it.
+            Some((k, None)) => self.run(prefix, lo, k, f64::INFINITY).map(|(_, t)| t),
+            None => None,
+        })
+    }
+
+    /// A first guess of the switch step: the frictionless bang-bang switch
+    /// `t1 = sqrt(2 X m F_b / (F_a (F_a + F_b)))`, delayed by the lags (each delays the push
+    /// and the braking alike). Only where the search looks first; the result does not depend
+    /// on it.
+    fn switch_guess_steps(&self, distance_m: f64) -> f64 {
+        let m = self.model;
+        let (fa, fb) = (
+            m.accelerate_force_n + m.constant_force_n - m.coulomb_n,
+            m.brake_force_n - m.constant_force_n + m.coulomb_n,
+        );
+        if !(fa > 0.0 && fb > 0.0) {
+            return f64::NAN;
+        }
+        let t1 = libm::sqrt(2.0 * distance_m * m.mass_kg * fb / (fa * (fa + fb)));
+        (t1 + m.lags_s[0] + m.lags_s[1]) / STEP_S
     }
 }
 
@@ -156,6 +326,8 @@ struct Setup<'a> {
     retain: [f64; 2],
     /// Per-step viscous decay, exp(-c h / m).
     decay: f64,
+    /// The viscous rate c / m (0 without viscous friction), 1/s.
+    beta: f64,
 }
 
 /// What one step did.
@@ -178,6 +350,7 @@ impl<'a> Setup<'a> {
             model,
             retain: [retain(model.lags_s[0]), retain(model.lags_s[1])],
             decay: libm::exp(-beta * h),
+            beta,
         }
     }
 
@@ -199,7 +372,7 @@ impl<'a> Setup<'a> {
         let c = m.viscous_ns_per_m;
         let (x, v) = (state.x, state.v);
         let (x_next, v_next) = if c > 0.0 {
-            let beta = c / m.mass_kg;
+            let beta = self.beta;
             let terminal = net / c;
             (
                 x + terminal * h + (v - terminal) * (1.0 - self.decay) / beta,
@@ -238,21 +411,37 @@ impl<'a> Setup<'a> {
     /// whose piston passes `past_m` while still moving ends there (the position only grows
     /// while moving, so it stops beyond it): the place it returns is then not a stop, only
     /// a place at or past `past_m`.
-    fn run(&self, mut state: State, from: u32, k: u32, past_m: f64) -> Option<(f64, f64)> {
+    fn run(&self, state: State, from: u32, k: u32, past_m: f64) -> Option<(f64, f64)> {
+        self.run_keeping(state, from, k, past_m).0
+    }
+
+    /// [`Self::run`], and the state after the `k` accelerating steps when the trial got that
+    /// far (it is [`Self::accelerate`]'s, the same steps in the same order).
+    fn run_keeping(
+        &self,
+        mut state: State,
+        from: u32,
+        k: u32,
+        past_m: f64,
+    ) -> (Option<(f64, f64)>, Option<State>) {
+        let mut kept = (from == k).then_some(state);
         for step in from..MAX_STEPS {
+            if step == k {
+                kept = Some(state);
+            }
             let u = if step < k {
                 self.model.accelerate_force_n
             } else {
                 -self.model.brake_force_n
             };
             if let Step::Stopped(x, t) = self.step(&mut state, step, u) {
-                return Some((x, t));
+                return (Some((x, t)), kept);
             }
             if state.x >= past_m {
-                return Some((state.x, f64::from(step) * STEP_S));
+                return (Some((state.x, f64::from(step) * STEP_S)), kept);
             }
         }
-        None
+        (None, kept)
     }
 }
 
@@ -309,6 +498,64 @@ mod tests {
         let t = model.time_optimal_s(0.04).unwrap();
         let analytic = 2.0 * libm::sqrt(0.04 * 0.5 / 10.0);
         assert!((t - analytic).abs() < 2.0 * STEP_S, "{t} vs {analytic}");
+    }
+
+    /// The interpolating search finds the same bound as the former bisection, bit for bit,
+    /// over a grid of rigs (mass, lags, friction, spring, forces) and moves, and it applies
+    /// (does not fall back) on the thesis rig's moves.
+    #[test]
+    fn the_interpolating_search_is_the_bisection_bit_for_bit() {
+        let mut applied = 0;
+        let mut cases = 0;
+        let mut thesis_cases = 0;
+        for mass in [0.268, 1.268] {
+            for lags in [[0.0, 0.0], [0.02, 0.0], [0.02, 0.03]] {
+                for (viscous, coulomb, static_n) in
+                    [(22.8, 0.8, 0.9), (0.0, 0.0, 0.0), (5.0, 3.0, 6.0)]
+                {
+                    for spring in [0.0, -8.0, 4.0] {
+                        for distance in [1e-4, 0.00635, 0.0381, 0.06985] {
+                            let mut model = thesis(lags[0]);
+                            model.mass_kg = mass;
+                            model.lags_s = lags;
+                            model.viscous_ns_per_m = viscous;
+                            model.coulomb_n = coulomb;
+                            model.static_n = static_n;
+                            model.constant_force_n = spring;
+                            let setup = Setup::new(&model);
+                            let old = setup.search_bisecting(distance);
+                            let new = setup.search_interpolating(distance);
+                            cases += 1;
+                            if new.is_some() {
+                                applied += 1;
+                            }
+                            // The thesis rig (ideal or 20 ms valve) on the thesis's moves: the
+                            // fast search applies.
+                            if mass == 0.268
+                                && lags[1] == 0.0
+                                && lags[0] <= 0.02
+                                && viscous == 22.8
+                                && spring == 0.0
+                                && distance > 1e-3
+                            {
+                                thesis_cases += 1;
+                                assert!(new.is_some(), "{model:?} over {distance} m");
+                            }
+                            let new = new.unwrap_or_else(|| setup.search_bisecting(distance));
+                            assert_eq!(
+                                new.map(f64::to_bits),
+                                old.map(f64::to_bits),
+                                "{model:?} over {distance} m: {new:?} vs {old:?}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(thesis_cases, 6);
+        // It does not apply where 1 ms of full push does not break the piston away (the
+        // second-order valve here) or already reaches the target (the 0.1 mm move).
+        assert!(applied * 2 >= cases, "applied {applied} of {cases}");
     }
 
     #[test]

@@ -12,6 +12,8 @@
 //! - [`linear`]: the linear baselines (PID, PVA with feedforward) and their state;
 //! - [`law_parameters`]: the one validation of the laws' gains and model (accepted ranges,
 //!   typed errors);
+//! - [`law_memo`]: a one-entry memo of the law for the board loop (the same output, bit for
+//!   bit, without evaluating it again on the same arguments);
 //! - [`estimator`]: velocity from encoder counts;
 //! - [`predictor`]: the observer and state predictor of the predictor scheme (a dead time
 //!   always in the loop);
@@ -42,6 +44,7 @@ pub mod code;
 pub mod control;
 pub mod estimator;
 pub mod expected_pressure;
+pub mod law_memo;
 pub mod law_parameters;
 pub mod linear;
 pub mod math;

@@ -12,6 +12,9 @@
 //! - `pneubench-bench plant-ratio N`: the plant alone, replaying the realistic run's held
 //!   valve commands (2000 ticks) into the exact step and into 20 fixed sub-steps per tick,
 //!   interleaved, N each; prints the medians and `plant_ratio_fixed20_over_exact=`.
+//! - `pneubench-bench bound-ratio N`: the realistic run's time-optimal bound by the search
+//!   every run uses and by the former bisection, interleaved, N each; prints the medians,
+//!   `bound_ratio_bisecting_over_interpolating=` and whether both gave the same bits.
 //! - `pneubench-bench scale RUNS THREADS`: a campaign of RUNS realistic 2 s runs (one seed
 //!   each) on THREADS worker threads; prints `runs_per_s=`, `wall_s=` and the process's peak
 //!   resident memory `peak_rss_mib=` (VmHWM).
@@ -23,7 +26,7 @@ use std::time::Instant;
 fn usage() -> ! {
     eprintln!(
         "usage: pneubench-bench time-run nominal|realistic N | continuous-ratio N | realistic-ratio N | \
-         scale RUNS THREADS"
+         plant-ratio N | bound-ratio N | scale RUNS THREADS"
     );
     std::process::exit(2)
 }
@@ -164,6 +167,39 @@ fn main() {
             println!("plant_seconds_per_run_exact={:.6e}", a[n / 2]);
             println!("plant_seconds_per_run_fixed20={:.6e}", b[n / 2]);
             println!("plant_ratio_fixed20_over_exact={:.2}", b[n / 2] / a[n / 2]);
+        }
+        Some("bound-ratio") => {
+            let n = number(args.next());
+            let e = experiment(REALISTIC_2S);
+            let model = e.bound_plant().model(1.0);
+            let distance =
+                e.trajectory.as_core().final_position_m(e.duration_s()) - e.initial_position_m;
+            let mut times = [Vec::with_capacity(n), Vec::with_capacity(n)];
+            let mut bounds = [None, None];
+            for _ in 0..n {
+                for (i, t) in times.iter_mut().enumerate() {
+                    let start = Instant::now();
+                    bounds[i] = std::hint::black_box(if i == 0 {
+                        model.time_optimal_s(distance)
+                    } else {
+                        model.time_optimal_bisecting_s(distance)
+                    });
+                    t.push(start.elapsed().as_secs_f64());
+                }
+            }
+            for t in &mut times {
+                t.sort_by(f64::total_cmp);
+            }
+            let (a, b) = (times[0][n / 2], times[1][n / 2]);
+            println!("bound_seconds_interpolating={a:.6e}");
+            println!("bound_seconds_bisecting={b:.6e}");
+            println!("bound_ratio_bisecting_over_interpolating={:.2}", b / a);
+            println!(
+                "bound_s_interpolating={:?} bound_s_bisecting={:?} same_bits={}",
+                bounds[0],
+                bounds[1],
+                bounds[0].map(f64::to_bits) == bounds[1].map(f64::to_bits)
+            );
         }
         Some("scale") => {
             let (runs, threads) = (number(args.next()), number(args.next()));
