@@ -121,6 +121,8 @@ impl BoundModel {
     }
 }
 
+mod closed;
+
 /// What a trial with `k` accelerating steps gave, for the interpolating search.
 #[derive(Debug, Clone, Copy)]
 enum Probe {
@@ -207,7 +209,12 @@ impl Setup<'_> {
         // The last two trials (k, stop) for the secant; the first guess is the frictionless
         // bang-bang switch, delayed by the lags.
         let mut last: [(u32, f64); 2] = [(0, 0.0), (FIRST, x_first)];
-        let mut guess = Some(self.switch_guess_steps(distance_m));
+        let bang_bang = self.switch_guess_steps(distance_m);
+        let closed = self.closed_switch_guess(prefix, lo, distance_m, bang_bang);
+        // The closed form is within a step of the answer: its step below is tried first, and
+        // the one above next (`close`).
+        let mut close_first = closed.is_some();
+        let mut guess = Some(closed.map_or(bang_bang, |k| libm::ceil(k) - 1.0));
         loop {
             let hi_k = hi.map(|(k, _)| k);
             if hi_k == Some(lo + 1) {
@@ -250,7 +257,8 @@ impl Setup<'_> {
             };
             // Once the secant moves by under two steps it is within a step of the answer:
             // the neighbour that closes the bracket is tried next.
-            let close = (f64::from(k) - f64::from(k1)).abs() < 2.0;
+            let close =
+                core::mem::take(&mut close_first) || (f64::from(k) - f64::from(k1)).abs() < 2.0;
             let mut next = Some(k);
             while let Some(k) = next.take() {
                 match probe(prefix, lo, k) {
@@ -258,7 +266,7 @@ impl Setup<'_> {
                         prefix = state;
                         lo = k;
                         last = [last[1], (k, x)];
-                        if close && hi.is_some_and(|(h, _)| k + 1 < h) {
+                        if close && hi.is_none_or(|(h, _)| k + 1 < h) {
                             next = Some(k + 1);
                         }
                     }
