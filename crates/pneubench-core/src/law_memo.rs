@@ -55,7 +55,9 @@ impl LawMemo {
     ) -> LawOutput {
         let key = key(reference, measured);
         if let Some((l, k, out)) = &self.last {
-            if *k == key && l == law {
+            // Element by element (the array's `==` is a call to memcmp).
+            let same = k.iter().zip(&key).all(|(a, b)| a == b);
+            if same && l == law {
                 return *out;
             }
         }

@@ -327,11 +327,12 @@ impl Plant {
         tolerance: f64,
         closed_form: bool,
     ) {
-        let parameters = self.parameters;
-        let valve_parameters = parameters.valve;
+        // The parameters by reference (a copy of them every tick is a memcpy).
+        let valve_parameters = self.parameters.valve;
+        let parameters = &self.parameters;
         let tick = self
             .tick
-            .get_or_insert_with(|| TickState::new(&parameters, period_s));
+            .get_or_insert_with(|| TickState::new(parameters, period_s));
         let period_s = tick.period_s;
         let fraction = tick.fraction;
         let mut targets = [0.0; 2];
