@@ -6,11 +6,22 @@
 //! differently, so a run is reproducible bit for bit within one build, and across builds with
 //! the same feature set.
 //!
-//! No crate of the workspace turns `std` on: the simulator, the emulated board and the
+//! No crate of the workspace turns `std` on, on purpose (decision restated in
+//! `docs/PERFORMANCE.md`, "The platform's pow"): the simulator, the emulated board and the
 //! firmware on the microcontroller then compute the laws with the same `libm` code, bit for
-//! bit, on every platform (the platform's `powf` differs between C libraries), which the
-//! processor-in-the-loop test and the golden digests rely on. The feature stays for a user
-//! who wants the platform's speed and accepts that.
+//! bit, on every platform (the platform's `powf` differs between C libraries, and from
+//! `libm` in the last place for some arguments). Tests hold the project to it:
+//! `crates/pneubench-cli/tests/pil.rs` (in CI) runs the firmware built for
+//! thumbv7em-none-eabihf (no `std`: `libm`) in QEMU against `simulate` and requires the same
+//! encoder count on all 2001 ticks and the valve voltages to 1 uV, and
+//! `crates/pneubench-pil/tests/numeric.rs` requires its f64 copy of the law (`libm::pow`) to
+//! equal the core's bit for bit. Cargo unifies features across a build, so turning `std` on in
+//! any host crate turns it on for the emulated board and the simulator alike, and the
+//! firmware's `libm` then differs from them: with `--features pneubench-core/std` the
+//! numeric test's bit-for-bit comparison fails (its count-for-count run still passes). The cost is small since the board loop memoizes the law
+//! ([`crate::law_memo`]): settled ticks do not evaluate `pow` again, and `libm::pow` is about
+//! 4 % of the realistic sampled run. The feature stays for a user who wants the platform's
+//! speed and accepts runs that differ from the firmware's in the last bits.
 
 /// `x` to the power `y`.
 #[inline]
