@@ -445,6 +445,13 @@ impl<'a> Setup<'a> {
             if let Step::Stopped(x, t) = self.step(&mut state, step, u) {
                 return (Some((x, t)), kept);
             }
+            // Braking and still held by static friction: the first lag's force falls toward
+            // -F_b from here on, and once it is below the second's, so is the push. The piston
+            // never breaks away: the trial stops where it is, short of any target (without
+            // this it would count, after MAX_STEPS, as one that reached).
+            if step >= k && !state.moving && state.f1 <= state.f2 {
+                return (Some((state.x, f64::from(step + 1) * STEP_S)), kept);
+            }
             if state.x >= past_m {
                 return (Some((state.x, f64::from(step) * STEP_S)), kept);
             }
@@ -564,6 +571,30 @@ mod tests {
         // It does not apply where 1 ms of full push does not break the piston away (the
         // second-order valve here) or already reaches the target (the 0.1 mm move).
         assert!(applied * 2 >= cases, "applied {applied} of {cases}");
+    }
+
+    #[test]
+    fn slow_valves_have_a_bound() {
+        // A lag of 0.1 to 0.2 s: the first trials end before the piston breaks away. They
+        // are short of the target, not past it, and the bound is found (it once was `None`).
+        let mut last = 0.0;
+        for lag in [0.05, 0.1, 0.2] {
+            for lags in [[lag, 0.0], [lag, lag / 2.0]] {
+                let model = BoundModel {
+                    lags_s: lags,
+                    ..thesis(0.0)
+                };
+                let t = model
+                    .time_optimal_s(0.0381)
+                    .expect("a slow valve still moves");
+                assert_eq!(Some(t), model.time_optimal_bisecting_s(0.0381), "{lags:?}");
+                assert!(t > thesis(0.0).time_optimal_s(0.0381).unwrap(), "{t}");
+                if lags[1] == 0.0 {
+                    assert!(t > last, "a slower valve, a later bound");
+                    last = t;
+                }
+            }
+        }
     }
 
     #[test]
