@@ -13,7 +13,9 @@
 //! tick the force the board actually commanded (the pressures written, `P1 A1 - P2 A2`) goes
 //! into the predictor's queue, whatever the scheme. A linear baseline
 //! ([`crate::control::Scheme::is_linear`]) is evaluated by the loop's [`LinearController`],
-//! which keeps its integral and acceleration estimate across ticks.
+//! which keeps its integral and acceleration estimate across ticks. The discrete-time scheme
+//! ([`crate::control::Scheme::is_discrete`]) takes the predictor's full state (position,
+//! velocity and the valve's force one dead time ahead) into [`crate::discrete::update`].
 
 use crate::control::{LawOutput, MeasuredState, SlidingModeLaw};
 use crate::estimator::VelocityEstimator;
@@ -354,7 +356,21 @@ impl BoardLoop {
         }
         let mut status = 0;
         let law = if self.running && self.open_loop_pa.is_none() {
-            if self.law.scheme.predicts() {
+            if self.law.scheme.is_discrete() {
+                let predicted = self.predictor.predict_state(position_m, &self.law.model);
+                let ahead = t_s + self.predictor.dead_time_s();
+                crate::discrete::update(
+                    &self.law.gains,
+                    &self.law.model,
+                    &crate::discrete::DiscreteDesign {
+                        valve_time_constant_s: self.predictor.valve_time_constant_s,
+                        period_s: self.period_s,
+                    },
+                    &predicted,
+                    &trajectory.sample(ahead),
+                    &trajectory.sample(ahead + self.period_s),
+                )
+            } else if self.law.scheme.predicts() {
                 let predicted = self.predictor.predict(position_m, &self.law.model);
                 let ahead = trajectory.sample(t_s + self.predictor.dead_time_s());
                 self.law.update(&ahead, &predicted)

@@ -30,6 +30,11 @@
 //!   mode only). [`SlidingModeLaw::update`] does not evaluate them: it returns `u = 0` with
 //!   [`LawOutput::invalid_input`] set.
 //!
+//! - Discrete-time scheme (`dsmc`, not in the thesis): Gao's discrete reaching law on the
+//!   sampled model with the valve lag, on the predicted state ([`crate::discrete`]); stateful
+//!   through its predictor, evaluated by the board loop (sampled mode only), so
+//!   [`SlidingModeLaw::update`] returns `u = 0` with [`LawOutput::invalid_input`] for it.
+//!
 //! `sign(0) = 0` and `sign(s) = +1` for `s > 0` (eq. 4.8 says 0 there: a typo).
 //! `sat(y) = y` for `|y| < 1`, else `sign(y)` (eq. 4.9). Scheme 1's `k` is a force (N);
 //! schemes 2 and 3 multiply their reaching law by `m`, so their `k` and `zeta` are
@@ -61,6 +66,9 @@ pub enum Scheme {
     /// Baseline PVA (position, velocity, acceleration feedback) with model feedforward
     /// ([`crate::linear`]).
     Pva,
+    /// Discrete-time sliding mode (not in the thesis): Gao's discrete reaching law on the
+    /// sampled model with the valve lag, on the predicted state ([`crate::discrete`]).
+    Dsmc,
 }
 
 impl Scheme {
@@ -68,16 +76,17 @@ impl Scheme {
     pub const ALL: [Scheme; 3] = [Scheme::Smc1, Scheme::Smc2, Scheme::Smc3];
 
     /// Every scheme: the thesis's three, then the ones added here.
-    pub const EVERY: [Scheme; 6] = [
+    pub const EVERY: [Scheme; 7] = [
         Scheme::Smc1,
         Scheme::Smc2,
         Scheme::Smc3,
         Scheme::Psmc,
         Scheme::Pid,
         Scheme::Pva,
+        Scheme::Dsmc,
     ];
 
-    /// The config name: `smc1`, `smc2`, `smc3`, `psmc`, `pid`, `pva`.
+    /// The config name: `smc1`, `smc2`, `smc3`, `psmc`, `pid`, `pva`, `dsmc`.
     pub fn name(self) -> &'static str {
         match self {
             Scheme::Smc1 => "smc1",
@@ -86,6 +95,7 @@ impl Scheme {
             Scheme::Psmc => "psmc",
             Scheme::Pid => "pid",
             Scheme::Pva => "pva",
+            Scheme::Dsmc => "dsmc",
         }
     }
 
@@ -94,7 +104,8 @@ impl Scheme {
         Self::EVERY.into_iter().find(|s| s.name() == name)
     }
 
-    /// The wire number: the thesis's 1, 2, 3; 4 for the predictor scheme; 5 PID, 6 PVA.
+    /// The wire number: the thesis's 1, 2, 3; 4 for the predictor scheme; 5 PID, 6 PVA; 7
+    /// the discrete-time scheme.
     pub fn number(self) -> u8 {
         match self {
             Scheme::Smc1 => 1,
@@ -103,6 +114,7 @@ impl Scheme {
             Scheme::Psmc => 4,
             Scheme::Pid => 5,
             Scheme::Pva => 6,
+            Scheme::Dsmc => 7,
         }
     }
 
@@ -113,7 +125,13 @@ impl Scheme {
 
     /// Whether the board loop feeds the law the predicted state ([`crate::predictor`]).
     pub fn predicts(self) -> bool {
-        self == Scheme::Psmc
+        matches!(self, Scheme::Psmc | Scheme::Dsmc)
+    }
+
+    /// Whether it is the discrete-time scheme, evaluated by [`crate::discrete::update`] in the
+    /// board loop (sampled mode only).
+    pub fn is_discrete(self) -> bool {
+        self == Scheme::Dsmc
     }
 }
 
@@ -195,10 +213,25 @@ impl GainPreset {
             // The linear baselines take their gains from `crate::linear::LinearGains`; `lambda`
             // only scales the sliding variable they report (scheme 1's Table 4.1 values).
             (_, Scheme::Pid | Scheme::Pva) => gains(12.0, 32.0, 0.02, 0.1, 88.0),
+            // Not in the thesis: the discrete-time scheme's surface bandwidth lambda, reaching
+            // rate q (k), layer phi (boundary), damping ratio (exponent) and constant rate eps
+            // (zeta), chosen on the always-on 30 ms dead-time rig (tests/dead_time_laws.rs of
+            // pneubench-sim).
+            (_, Scheme::Dsmc) => gains(
+                DSMC_GAINS[0],
+                DSMC_GAINS[1],
+                DSMC_GAINS[2],
+                DSMC_GAINS[3],
+                DSMC_GAINS[4],
+            ),
             (GainPreset::Chapter5Weights, other) => GainPreset::Table4_1.gains(other),
         }
     }
 }
+
+/// The discrete-time scheme's default gains: lambda 1/s, q 1/s, phi m/s, damping ratio,
+/// eps m/s^2.
+const DSMC_GAINS: [f64; 5] = [25.0, 40.0, 0.01, 1.0, 0.5];
 
 /// What the law believes about the plant (eq. 3.8): mass, viscous and Coulomb friction.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -336,8 +369,9 @@ impl SlidingModeLaw {
             + mu_v * x_dot
             + mu_c * sign(x_dot);
         let switching_force_n = match self.scheme {
-            // Stateful: evaluated by the board loop's LinearController, never here.
-            Scheme::Pid | Scheme::Pva => {
+            // Stateful: evaluated by the board loop's LinearController or the discrete-time
+            // law on the predicted state, never here.
+            Scheme::Pid | Scheme::Pva | Scheme::Dsmc => {
                 return LawOutput {
                     sliding_variable: s,
                     error_m,
@@ -445,7 +479,7 @@ mod tests {
                 let s_rate = lambda * (reference_velocity - velocity) + reference_acceleration
                     - acceleration;
                 let reaching = match scheme {
-                    Scheme::Smc1 | Scheme::Psmc | Scheme::Pid | Scheme::Pva => {
+                    Scheme::Smc1 | Scheme::Psmc | Scheme::Pid | Scheme::Pva | Scheme::Dsmc => {
                         -(k / m) * sat(s / boundary)
                     }
                     Scheme::Smc2 => -k * libm::pow(libm::fabs(s), exponent) * sat(s / boundary),

@@ -7,10 +7,10 @@
 //! | parameter | key | accepted | unit | used by |
 //! | --- | --- | --- | --- | --- |
 //! | `lambda` | `lambda` | finite, > 0 (eq. 4.4: the sliding line must be stable) | 1/s | all |
-//! | `k` | `k` | finite, > 0 (eqs. 4.9, 4.11, 4.17) | N (scheme 1); (m/s^2)/(m/s)^a (2); 1/s (3) | all |
+//! | `k` | `k` | finite, > 0 (eqs. 4.9, 4.11, 4.17) | N (scheme 1); (m/s^2)/(m/s)^a (2); 1/s (3; `dsmc`'s rate q) | all |
 //! | `boundary` | `boundary` | finite, > 0 (the width `d` divides `s`) | m/s | all |
-//! | `exponent` | `exponent` | finite, > 0 (eq. 4.11: "a > 0") | 1 | scheme 2 |
-//! | `zeta` | `zeta` | finite, > 0 (eq. 4.17) | m/s^2 | scheme 3 |
+//! | `exponent` | `exponent` | finite, > 0 (eq. 4.11: "a > 0") | 1 | scheme 2; `dsmc` (its surface's damping ratio) |
+//! | `zeta` | `zeta` | finite, > 0 (eq. 4.17) | m/s^2 | scheme 3; `dsmc` (its constant rate eps) |
 //! | model mass | `model_mass_kg` | finite, > 0 | kg | all |
 //! | model viscous friction | `model_viscous_friction_ns_per_m` | finite, >= 0 | N s/m | all |
 //! | model Coulomb friction | `model_coulomb_friction_n` | finite, >= 0 | N | all |
@@ -85,7 +85,7 @@ impl LawParameter {
             (Self::Lambda, _) => "1/s",
             (Self::K, Scheme::Smc1 | Scheme::Psmc | Scheme::Pid | Scheme::Pva) => "N",
             (Self::K, Scheme::Smc2) => "(m/s^2)/(m/s)^a",
-            (Self::K, Scheme::Smc3) => "1/s",
+            (Self::K, Scheme::Smc3 | Scheme::Dsmc) => "1/s",
             (Self::Boundary, _) => "m/s",
             (Self::Exponent, _) => "",
             (Self::Zeta, _) => "m/s^2",
@@ -95,11 +95,12 @@ impl LawParameter {
         }
     }
 
-    /// Whether `scheme` uses it (the exponent only scheme 2, zeta only scheme 3).
+    /// Whether `scheme` uses it (the exponent only scheme 2 and `dsmc`, zeta only scheme 3 and
+    /// `dsmc`).
     pub fn used_by(self, scheme: Scheme) -> bool {
         match self {
-            Self::Exponent => scheme == Scheme::Smc2,
-            Self::Zeta => scheme == Scheme::Smc3,
+            Self::Exponent => matches!(scheme, Scheme::Smc2 | Scheme::Dsmc),
+            Self::Zeta => matches!(scheme, Scheme::Smc3 | Scheme::Dsmc),
             _ => true,
         }
     }

@@ -9,6 +9,8 @@
 //! - [`trajectory`]: tracking functions (step, sine, point list) with analytic derivatives;
 //! - [`control`]: the three sliding-mode schemes of chapter 4 (eqs. 4.7 to 4.18) and their gain
 //!   presets (Tables 4.1 and 5.13);
+//! - [`discrete`]: the discrete-time sliding-mode scheme (Gao's reaching law on the sampled
+//!   model with the valve lag);
 //! - [`linear`]: the linear baselines (PID, PVA with feedforward) and their state;
 //! - [`law_parameters`]: the one validation of the laws' gains and model (accepted ranges,
 //!   typed errors);
@@ -40,6 +42,7 @@ pub mod bound;
 pub mod braking;
 pub mod code;
 pub mod control;
+pub mod discrete;
 pub mod estimator;
 pub mod expected_pressure;
 pub mod law_parameters;

@@ -55,6 +55,20 @@ pub struct Predictor {
     initialised: bool,
 }
 
+/// The full state predicted one dead time ahead ([`Predictor::predict_estimating`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PredictedState {
+    /// Position, m.
+    pub position_m: f64,
+    /// Velocity, m/s.
+    pub velocity_mps: f64,
+    /// The valve's force (the lag's output), N.
+    pub force_n: f64,
+    /// A lumped disturbance force the model adds to the valve's (held over the prediction),
+    /// N; 0 from [`Predictor::predict_state`].
+    pub disturbance_n: f64,
+}
+
 /// Default observer bandwidth, rad/s.
 pub const OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
 
@@ -190,6 +204,29 @@ impl Predictor {
         }
     }
 
+    /// Steps 1 and 2 as [`Predictor::predict`], returning the whole predicted state: the valve's
+    /// force one dead time ahead too (the discrete-time scheme, [`crate::discrete`], designs
+    /// its command on it).
+    pub fn predict_state(&mut self, position_m: f64, model: &LawModel) -> PredictedState {
+        let predicted = self.predict(position_m, model);
+        if !position_m.is_finite() {
+            return PredictedState {
+                position_m,
+                ..PredictedState::default()
+            };
+        }
+        let mut state = (self.position_m, self.velocity_mps, self.force_n);
+        for j in 0..self.delay() {
+            state = self.advance(model, state, self.queued(j));
+        }
+        PredictedState {
+            position_m: predicted.position_m,
+            velocity_mps: predicted.velocity_mps,
+            force_n: state.2,
+            disturbance_n: 0.0,
+        }
+    }
+
     /// Step 3: the force `u_k` the board commanded this tick, N (0 while the valves vent).
     pub fn push(&mut self, force_n: f64, model: &LawModel) {
         let u = if force_n.is_finite() { force_n } else { 0.0 };
@@ -271,6 +308,30 @@ mod tests {
             "the piston moved: {}",
             positions[230]
         );
+    }
+
+    /// The full predicted state carries the valve's force one dead time ahead: with the
+    /// piston held still (a perfect encoder at 0) and a constant command, the predicted force
+    /// is the lag's response `u (1 - exp(-(t - t0) / tau))` at `t + t0`.
+    #[test]
+    fn predicted_force_is_the_lag_response_one_dead_time_ahead() {
+        let mut predictor = Predictor::new(0.02, 0.03, 0.001);
+        let held = LawModel {
+            coulomb_friction_n: 1.0e3,
+            ..MODEL
+        };
+        for k in 0..100 {
+            let p = predictor.predict_state(0.0, &held);
+            let ahead = (k + 30) as f64 * 0.001;
+            let acting = ahead - 0.03;
+            let expected = 10.0 * (1.0 - libm::exp(-acting / 0.02));
+            assert!(
+                (p.force_n - expected).abs() < 1e-9,
+                "tick {k}: {p:?} {expected}"
+            );
+            assert_eq!(p.position_m, 0.0);
+            predictor.push(10.0, &held);
+        }
     }
 
     /// The observer follows a piston moving at constant speed from the encoder alone.

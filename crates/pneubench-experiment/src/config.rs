@@ -285,6 +285,15 @@ impl Config {
                  pid and pva keep state from period to period: they run in \"sampled\" mode)",
             ));
         }
+        if self.run.control == ControlMode::Continuous && self.controller.scheme.is_discrete() {
+            return Err(check.fail(
+                "controller",
+                "scheme",
+                "\"dsmc\"",
+                "a continuous-time scheme in [run] control = \"continuous\" (the discrete-time \
+                 scheme dsmc is designed for the sampled loop: it runs in \"sampled\" mode)",
+            ));
+        }
         if self.run.control == ControlMode::Continuous
             && (!self.faults.is_empty() || self.lock.present)
         {

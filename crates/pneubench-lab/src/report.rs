@@ -58,6 +58,7 @@ fn scheme_color(scheme: SchemeName) -> &'static str {
         SchemeName::Psmc => PALETTE[3],
         SchemeName::Pid => PALETTE[4],
         SchemeName::Pva => PALETTE[5],
+        SchemeName::Dsmc => "#8c564b",
     }
 }
 
@@ -66,6 +67,7 @@ fn scheme_title(scheme: SchemeName) -> String {
         SchemeName::Psmc => return "Predictor scheme".to_string(),
         SchemeName::Pid => return "PID baseline".to_string(),
         SchemeName::Pva => return "PVA baseline".to_string(),
+        SchemeName::Dsmc => return "Discrete-time scheme".to_string(),
         _ => {}
     }
     format!("Scheme {}", &name_of(&scheme)[3..])

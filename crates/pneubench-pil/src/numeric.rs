@@ -178,7 +178,7 @@ impl<R: Real> Tick<R> {
             Scheme::Smc3 => m * (self.k * s + self.zeta * saturated),
             // The stateful linear baselines are outside this f32 study (as in the core's
             // `SlidingModeLaw::update`, no force).
-            Scheme::Pid | Scheme::Pva => return R::ZERO,
+            Scheme::Pid | Scheme::Pva | Scheme::Dsmc => return R::ZERO,
         };
         let force = equivalent + switching;
         if force.finite() { force } else { R::ZERO }

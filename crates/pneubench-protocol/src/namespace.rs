@@ -112,7 +112,7 @@ rpcs! {
     INFO = "info" Get [I08] -> Post [I08, I08, I32, I32, I32, I16], "I08 axis", "I08 axis, I08 axes, I32 rate (mHz), I32 encoder resolution (pm per count), I32 max pressure (Pa), I16 trajectory buffer (points)", "what the board and the axis are";
     RATE = "rate" Post [I32] -> Post [I32], "I32 rate (mHz, > 0)", "echo", "control rate of the board; every axis idle";
     STRM = "strm" Post [I08, I16] -> Post [I08, I16], "I08 mode (0 off, 1 synchronous, 2 asynchronous), I16 decimation (ticks per sample, >= 1)", "echo", "streaming, for every axis";
-    SCHM = "schm" Post [I08, I08] -> Post [I08, I08], "I08 axis, I08 scheme (1, 2, 3; 4 predictor; 5 PID, 6 PVA)", "echo", "control scheme; idle only (PID and PVA with their default gains)";
+    SCHM = "schm" Post [I08, I08] -> Post [I08, I08], "I08 axis, I08 scheme (1, 2, 3; 4 predictor; 5 PID, 6 PVA; 7 discrete-time)", "echo", "control scheme; idle only (PID and PVA with their default gains)";
     GAIN = "gain" Post [I08, I32, I32, I32, I32, I32] -> Post [I08, I32, I32, I32, I32, I32], "I08 axis, I32 lambda, k, boundary, exponent, zeta (u)", "echo", "gains, checked as the config checks them; idle only";
     MODL = "modl" Post [I08, I32, I32, I32] -> Post [I08, I32, I32, I32], "I08 axis, I32 mass (u kg), viscous (u N s/m), Coulomb (u N)", "echo", "the law's model, checked as the config checks it; idle only";
     VEST = "vest" Post [I08, I08, I32] -> Post [I08, I08, I32], "I08 axis, I08 estimator (1 difference, 2 filtered), I32 cut-off (mHz; 0 for the difference)", "echo", "velocity estimator; idle only";

@@ -215,7 +215,7 @@ impl<'a> ClosedLoop<'a> {
             Scheme::Smc3 => m * g.k + if inside { m * g.zeta / g.boundary } else { 0.0 },
             // The stateful linear baselines run in sampled mode only (the config refuses them
             // in continuous mode); the law gives them no force here.
-            Scheme::Pid | Scheme::Pva => 0.0,
+            Scheme::Pid | Scheme::Pva | Scheme::Dsmc => 0.0,
         };
         // s = lambda (x_d - x) + (x_d' - x'); u_eq = m (.. - lambda x') + mu_v x' + ..
         let du_dx = -g.lambda * dsw;

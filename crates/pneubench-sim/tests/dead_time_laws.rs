@@ -68,3 +68,30 @@ fn thesis_schemes_do_not_settle_with_the_dead_time() {
         );
     }
 }
+
+/// The discrete-time scheme with its default gains on the same rig, the load known to the law:
+/// every step and load ends within 0.1 mm with no overshoot beyond one count, and faster than
+/// the predictor scheme's worst ratio to the time-optimal bound (12.9 there): below 6 here.
+#[test]
+fn discrete_scheme_settles_every_known_load_near_the_bound() {
+    let mut failures = Vec::new();
+    for load in LOADS_KG {
+        for target in TARGETS_MM {
+            let m = run("dsmc", target, load, true);
+            let overshoot = m.overshoot_mm.unwrap_or(f64::INFINITY);
+            let bound = m.time_optimal_bound_s.unwrap();
+            let ratio = m.time_to_band_s.map_or(f64::INFINITY, |t| t / bound);
+            if !(ratio < 6.0
+                && overshoot <= COUNT_MM + 1e-9
+                && m.sse_mm.unwrap_or(f64::INFINITY) <= 0.1
+                && m.final_abs_error_mm <= 0.1)
+            {
+                failures.push(format!(
+                    "{load} kg, {target} mm: ratio {ratio}, overshoot {overshoot} mm, sse {:?}",
+                    m.sse_mm
+                ));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
