@@ -248,6 +248,7 @@ impl BoardLoop {
         self.predictor =
             Predictor::new(old.valve_time_constant_s, old.dead_time_s(), self.period_s);
         self.predictor.observer_bandwidth_rad_s = old.observer_bandwidth_rad_s;
+        self.predictor.static_friction_n = old.static_friction_n;
         self.linear = LinearController::new(self.linear.gains, self.period_s);
     }
 
@@ -365,6 +366,7 @@ impl BoardLoop {
                     &crate::discrete::DiscreteDesign {
                         valve_time_constant_s: self.predictor.valve_time_constant_s,
                         period_s: self.period_s,
+                        static_friction_n: self.predictor.static_friction_n,
                     },
                     &predicted,
                     &trajectory.sample(ahead),

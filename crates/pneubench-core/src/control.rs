@@ -231,7 +231,7 @@ impl GainPreset {
 
 /// The discrete-time scheme's default gains: lambda 1/s, q 1/s, phi m/s, damping ratio,
 /// eps m/s^2.
-const DSMC_GAINS: [f64; 5] = [25.0, 40.0, 0.01, 1.0, 0.5];
+const DSMC_GAINS: [f64; 5] = [25.0, 100.0, 0.01, 2.8, 0.5];
 
 /// What the law believes about the plant (eq. 3.8): mass, viscous and Coulomb friction.
 #[derive(Debug, Clone, Copy, PartialEq)]

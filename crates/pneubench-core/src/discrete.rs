@@ -11,11 +11,15 @@
 //! ```text
 //! f_{k+1} = u + (f_k - u) rho,                  rho = exp(-T / tau)   (first-order valve lag)
 //! f_mean  = u + (f_k - u) gamma,                gamma = (tau / T)(1 - rho)
-//! m v' = f_mean + d - mu_v v - mu_c dir         (exact over the period for a constant force)
+//! m v' = f_mean + d - mu_v v - F_f             (exact over the period for a constant force)
+//! F_f = mu_c w + (1 - |w|) mu_s sat(e_k / e_b + x_d'_k / v_f),    w = sat(v_k / v_f)
 //! ```
 //!
-//! with `dir = sat(v_k / v_f)`: Coulomb friction fades to 0 below `v_f`
-//! ([`FRICTION_SPEED_MPS`]), so that the law is continuous in the state. The state `(x, v, f, d)` is the
+//! The friction `F_f`, held over the period, is Coulomb's against the motion while sliding
+//! and, below `v_f` ([`FRICTION_SPEED_MPS`]), blends into static friction `mu_s` against the
+//! motion toward the target, turning over `e_b` ([`BREAKAWAY_ERROR_M`]): at rest the law
+//! commands what breaks the piston free (`mu_s`, [`DiscreteDesign::static_friction_n`]) once the
+//! error is two counts, and nothing jumps (continuous in `v` and `e`). The state `(x, v, f, d)` is the
 //! one the [`Predictor`](crate::predictor::Predictor) predicts one dead time ahead
 //! ([`Predictor::predict_state`](crate::predictor::Predictor::predict_state)): its observer
 //! corrects position and velocity from the encoder, and it rolls the model over
@@ -26,7 +30,7 @@
 //!
 //! ```text
 //! sigma = (e'' + 2 zeta_s lambda e' + lambda^2 e) / lambda,   e = x_d - x,
-//! e'' = x_d'' - a,   a = (f + d - mu_v v - mu_c dir) / m      (0 while the piston is held)
+//! e'' = x_d'' - a,   a = (f + d - mu_v v - F_f) / m
 //! ```
 //!
 //! On `sigma = 0` the error obeys `e'' + 2 zeta_s lambda e' + lambda^2 e = 0`: no overshoot for
@@ -64,6 +68,9 @@ pub struct DiscreteDesign {
     pub valve_time_constant_s: f64,
     /// Control period T, s.
     pub period_s: f64,
+    /// Static friction at rest, N (at least the model's Coulomb friction; less is read as
+    /// equal to it).
+    pub static_friction_n: f64,
 }
 
 /// The one-period model of the module's documentation: `(x, v, f)` after `T` with `u` acting.
@@ -71,7 +78,7 @@ fn step(
     design: &DiscreteDesign,
     model: &LawModel,
     state: &PredictedState,
-    dir: f64,
+    friction: f64,
     u: f64,
 ) -> (f64, f64, f64) {
     let t = design.period_s;
@@ -85,7 +92,7 @@ fn step(
     };
     let m = model.mass_kg;
     let c = model.viscous_friction_ns_per_m;
-    let net = f_mean + state.disturbance_n - dir * model.coulomb_friction_n;
+    let net = f_mean + state.disturbance_n - friction;
     let (x, v) = (state.position_m, state.velocity_mps);
     if c > 0.0 {
         let beta = c / m;
@@ -101,16 +108,37 @@ fn step(
     }
 }
 
-/// Speed below which the law's Coulomb friction fades linearly to 0, m/s: `mu_c sat(v /
-/// FRICTION_SPEED_MPS)`. A friction that jumped with the sign of a velocity near 0 would jump
-/// the one-period solution by `2 mu_c / (1 - gamma)` (about 64 N through a 20 ms lag at
-/// 1 kHz). At rest the piston stops inside the friction band, as the thesis's laws do.
+/// Speed below which the law's friction blends from sliding to resting, m/s.
 pub const FRICTION_SPEED_MPS: f64 = 0.002;
 
-/// The model's acceleration, m/s^2: `(f + d - mu_v v - mu_c dir) / m`.
-fn acceleration(model: &LawModel, v: f64, force_n: f64, disturbance_n: f64, dir: f64) -> f64 {
-    (force_n + disturbance_n - model.viscous_friction_ns_per_m * v - model.coulomb_friction_n * dir)
-        / model.mass_kg
+/// Position error over which the resting friction's direction turns, m (two counts of the
+/// thesis's 2000 counts per inch).
+pub const BREAKAWAY_ERROR_M: f64 = 2.54e-5;
+
+/// The friction force the law assumes, N: with `w = sat(v / v_f)` ([`FRICTION_SPEED_MPS`])
+/// and `r = 1 - |w|`, `mu_c w + r mu_s sat(e / e_b + x_d' / v_f)` ([`BREAKAWAY_ERROR_M`]):
+/// Coulomb friction against the motion while sliding; at rest static friction `mu_s` against
+/// the motion toward the target (or along a moving reference), so that the command at rest
+/// breaks the piston free once the error is two counts or the reference moves. Continuous in
+/// `v` and `e`: a friction that jumped with the sign of a velocity near 0 would jump the
+/// one-period solution by `2 mu_c / (1 - gamma)` (about 64 N through a 20 ms lag at 1 kHz).
+fn friction_n(
+    model: &LawModel,
+    design: &DiscreteDesign,
+    v: f64,
+    reference_velocity_mps: f64,
+    error_m: f64,
+) -> f64 {
+    let w = sat(v / FRICTION_SPEED_MPS);
+    let rest = 1.0 - libm::fabs(w);
+    let mu_s = design.static_friction_n.max(model.coulomb_friction_n);
+    let toward = sat(error_m / BREAKAWAY_ERROR_M + reference_velocity_mps / FRICTION_SPEED_MPS);
+    model.coulomb_friction_n * w + rest * mu_s * toward
+}
+
+/// The model's acceleration, m/s^2: `(f + d - mu_v v - friction) / m`.
+fn acceleration(model: &LawModel, v: f64, force_n: f64, disturbance_n: f64, friction: f64) -> f64 {
+    (force_n + disturbance_n - model.viscous_friction_ns_per_m * v - friction) / model.mass_kg
 }
 
 /// `sigma` of the module's documentation for a state `(x, v, f)` against `reference`.
@@ -123,19 +151,19 @@ fn surface(gains: &SlidingModeGains, reference: &ReferenceState, x: f64, v: f64,
 }
 
 /// The command that brings `sigma` to `target` one period on, with friction acting against
-/// `dir`: `sigma_{k+1}` is affine in `u` there, so two evaluations solve it.
+/// `friction` held over the period: `sigma_{k+1}` is affine in `u` there, so two evaluations solve it.
 fn solve(
     gains: &SlidingModeGains,
     model: &LawModel,
     design: &DiscreteDesign,
     state: &PredictedState,
     next: &ReferenceState,
-    dir: f64,
+    friction: f64,
     target: f64,
 ) -> (f64, f64, f64) {
     let at = |u: f64| {
-        let (x, v, f) = step(design, model, state, dir, u);
-        let a = acceleration(model, v, f, state.disturbance_n, dir);
+        let (x, v, f) = step(design, model, state, friction, u);
+        let a = acceleration(model, v, f, state.disturbance_n, friction);
         surface(gains, next, x, v, a)
     };
     let free = at(0.0);
@@ -181,8 +209,14 @@ pub fn update(
     }
     let t = design.period_s;
     let v = state.velocity_mps;
-    let dir = sat(v / FRICTION_SPEED_MPS);
-    let a_now = acceleration(model, v, state.force_n, state.disturbance_n, dir);
+    let friction = friction_n(
+        model,
+        design,
+        v,
+        now.velocity_mps,
+        now.position_m - state.position_m,
+    );
+    let a_now = acceleration(model, v, state.force_n, state.disturbance_n, friction);
     let sigma_now = surface(gains, now, state.position_m, v, a_now);
     let decay = (1.0 - gains.k * t).clamp(0.0, 1.0);
     let eps_t = gains.zeta * t;
@@ -192,7 +226,7 @@ pub fn update(
         f64::INFINITY
     });
     let target = decay * sigma_now - eps_t * sat(sigma_now / phi);
-    let (force_n, free, slope) = solve(gains, model, design, state, next, dir, target);
+    let (force_n, free, slope) = solve(gains, model, design, state, next, friction, target);
     if !force_n.is_finite() {
         return invalid;
     }
@@ -222,6 +256,7 @@ mod tests {
     const DESIGN: DiscreteDesign = DiscreteDesign {
         valve_time_constant_s: 0.02,
         period_s: 0.001,
+        static_friction_n: 0.0,
     };
 
     fn gains() -> SlidingModeGains {
@@ -293,7 +328,13 @@ mod tests {
             let dir = sign(state.velocity_mps);
             let dir = if dir != 0.0 { dir } else { sign(u) };
             let held = state.velocity_mps == 0.0 && libm::fabs(state.force_n) <= 0.8;
-            let (x, v, f) = step(&DESIGN, &model, &state, if held { 0.0 } else { dir }, u);
+            let (x, v, f) = step(
+                &DESIGN,
+                &model,
+                &state,
+                if held { 0.0 } else { dir * 0.8 },
+                u,
+            );
             // Friction stops the piston, it does not reverse it.
             let stays = held && libm::fabs(f) <= 0.8;
             let v = if stays || (dir != 0.0 && sign(v) == -dir) {
@@ -301,11 +342,7 @@ mod tests {
             } else {
                 v
             };
-            let x = if stays {
-                state.position_m
-            } else {
-                x
-            };
+            let x = if stays { state.position_m } else { x };
             state = PredictedState {
                 position_m: x,
                 velocity_mps: v,
@@ -321,6 +358,28 @@ mod tests {
         );
         assert_eq!(state.velocity_mps, 0.0);
         assert!(peak - target < 1.27e-5, "overshoot {} m", peak - target);
+    }
+
+    /// The law's friction is continuous in the velocity (no jump of the command through zero
+    /// speed), Coulomb's while sliding, and at rest static friction toward the target from two
+    /// counts of error on.
+    #[test]
+    fn friction_is_continuous_and_static_at_rest() {
+        let design = DiscreteDesign {
+            static_friction_n: 0.9,
+            ..DESIGN
+        };
+        let model = LawModel::THESIS;
+        let f = |v: f64, e: f64| friction_n(&model, &design, v, 0.0, e);
+        assert_eq!(f(0.01, 0.0), 0.8);
+        assert_eq!(f(-0.01, 1e-3), -0.8);
+        assert!((f(0.0, 2.54e-5) - 0.9).abs() < 1e-12);
+        assert!((f(0.0, -1e-3) + 0.9).abs() < 1e-12);
+        for e in [-1e-3, -1e-5, 0.0, 1e-5, 1e-3] {
+            assert!((f(1e-9, e) - f(-1e-9, e)).abs() < 1e-5, "jump at e = {e}");
+        }
+        // A reference moving forward turns the resting friction forward, whatever the error.
+        assert!((friction_n(&model, &design, 0.0, 0.002, 0.0) - 0.9).abs() < 1e-12);
     }
 
     #[test]

@@ -47,12 +47,17 @@ pub struct Predictor {
     pub period_s: f64,
     /// Observer bandwidth w, rad/s.
     pub observer_bandwidth_rad_s: f64,
+    /// Static friction the discrete-time scheme assumes at rest, N ([`crate::discrete`]; the
+    /// predictor's own model, and so the predictor scheme, ignore it). Default: the thesis's
+    /// 0.9 N.
+    pub static_friction_n: f64,
     history: [f64; MAX_DELAY_TICKS],
     head: usize,
     force_n: f64,
     position_m: f64,
     velocity_mps: f64,
     initialised: bool,
+    holds_static: bool,
 }
 
 /// The full state predicted one dead time ahead ([`Predictor::predict_estimating`]).
@@ -68,6 +73,9 @@ pub struct PredictedState {
     /// N; 0 from [`Predictor::predict_state`].
     pub disturbance_n: f64,
 }
+
+/// Default static friction of [`Predictor::static_friction_n`], N (thesis section 4.6).
+pub const STATIC_FRICTION_N: f64 = 0.9;
 
 /// Default observer bandwidth, rad/s.
 pub const OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
@@ -90,12 +98,14 @@ impl Predictor {
             dead_time_ticks: ticks,
             period_s,
             observer_bandwidth_rad_s: OBSERVER_BANDWIDTH_RAD_S,
+            static_friction_n: STATIC_FRICTION_N,
             history: [0.0; MAX_DELAY_TICKS],
             head: 0,
             force_n: 0.0,
             position_m: 0.0,
             velocity_mps: 0.0,
             initialised: false,
+            holds_static: false,
         }
     }
 
@@ -108,6 +118,7 @@ impl Predictor {
     pub fn reset(&mut self) {
         *self = Self {
             observer_bandwidth_rad_s: self.observer_bandwidth_rad_s,
+            static_friction_n: self.static_friction_n,
             ..Self::new(
                 self.valve_time_constant_s,
                 self.dead_time_s(),
@@ -151,7 +162,14 @@ impl Predictor {
             coulomb_friction_n: mu_c,
         } = *model;
         let push = f_mean;
-        if v == 0.0 && libm::fabs(push) <= mu_c {
+        // At rest the piston breaks free beyond static friction where the predictor models it
+        // (driven through predict_state), beyond Coulomb friction otherwise.
+        let hold = if self.holds_static {
+            self.static_friction_n.max(mu_c)
+        } else {
+            mu_c
+        };
+        if v == 0.0 && libm::fabs(push) <= hold {
             return (x, 0.0, f_next);
         }
         let dir = if v != 0.0 { sign(v) } else { sign(push) };
@@ -206,8 +224,12 @@ impl Predictor {
 
     /// Steps 1 and 2 as [`Predictor::predict`], returning the whole predicted state: the valve's
     /// force one dead time ahead too (the discrete-time scheme, [`crate::discrete`], designs
-    /// its command on it).
+    /// its command on it). From the first call on (until [`Predictor::reset`]) the model's
+    /// piston at rest holds until the drive exceeds [`Predictor::static_friction_n`] (or the
+    /// Coulomb friction, if larger), as the plant's does; [`Predictor::predict`] alone keeps
+    /// the Coulomb threshold.
     pub fn predict_state(&mut self, position_m: f64, model: &LawModel) -> PredictedState {
+        self.holds_static = true;
         let predicted = self.predict(position_m, model);
         if !position_m.is_finite() {
             return PredictedState {

@@ -323,6 +323,9 @@ impl Config {
         ctl.model_mass_kg = Some(model.mass_kg);
         ctl.model_viscous_friction_ns_per_m = Some(model.viscous_friction_ns_per_m);
         ctl.model_coulomb_friction_n = Some(model.coulomb_friction_n);
+        if ctl.scheme.is_discrete() {
+            ctl.model_static_friction_n = Some(ctl.model_static_friction(&c.plant));
+        }
         if ctl.scheme.is_linear() {
             let g = ctl.linear_gains();
             ctl.kp = Some(g.kp);

@@ -27,8 +27,11 @@ fn main() {
         }
         let (k, v) = a.split_once('=').expect("KEY=VALUE");
         if let Some(k) = k.strip_prefix("plant.") {
-            if k == "valve_dead_time_s" {
+            if k == "valve_dead_time_s" || k == "rig" {
                 plant = plant.replace("valve_dead_time_s = 0.03\n", "");
+            }
+            if k == "rig" {
+                plant = plant.replace("rig = \"thesis_chapter_5\"\n", "");
             }
             plant.push_str(&format!("{k} = {v}\n"));
         } else {
@@ -65,10 +68,17 @@ fn main() {
         } else {
             "model_mass_kg = 0.268\n"
         };
-        let text = format!(
-            "[plant]\n{plant}added_mass_kg = {}\n[controller]\nscheme = \"{scheme}\"\n{model}{controller}\n[trajectory]\nkind = \"step\"\ntarget_mm = {}\n[run]\nduration_s = 1.5\n",
-            parts[0], parts[1]
-        );
+        let text = if parts[0] == "ramp" {
+            format!(
+                "[plant]\n{plant}[controller]\nscheme = \"{scheme}\"\n{controller}\n[trajectory]\nkind = \"ramp\"\ninitial_position_mm = 10.0\ntarget_mm = 50.0\nstep_time_s = 0.5\nramp_velocity_mm_per_s = {}\n[run]\nduration_s = {}\n",
+                parts[1], parts[2]
+            )
+        } else {
+            format!(
+                "[plant]\n{plant}added_mass_kg = {}\n[controller]\nscheme = \"{scheme}\"\n{model}{controller}\n[trajectory]\nkind = \"step\"\ntarget_mm = {}\n[run]\nduration_s = 1.5\n",
+                parts[0], parts[1]
+            )
+        };
         let config = Config::from_toml_str(&text, "<inline>").unwrap();
         let out = Experiment::from_config(&config, "<inline>")
             .unwrap()

@@ -69,29 +69,94 @@ fn thesis_schemes_do_not_settle_with_the_dead_time() {
     }
 }
 
-/// The discrete-time scheme with its default gains on the same rig, the load known to the law:
-/// every step and load ends within 0.1 mm with no overshoot beyond one count, and faster than
-/// the predictor scheme's worst ratio to the time-optimal bound (12.9 there): below 6 here.
-#[test]
-fn discrete_scheme_settles_every_known_load_near_the_bound() {
+fn run_with(scheme: &str, extra: &str, target_mm: f64, load_kg: f64, known: bool) -> Metrics {
+    let model = if known { "" } else { "model_mass_kg = 0.268\n" };
+    let text = format!(
+        "[plant]\nrig = \"thesis_chapter_5\"\nvalve_dead_time_s = 0.03\nadded_mass_kg = {load_kg}\n\
+         [controller]\nscheme = \"{scheme}\"\n{model}{extra}\n\
+         [trajectory]\nkind = \"step\"\ntarget_mm = {target_mm}\n[run]\nduration_s = 4.0\n"
+    );
+    let config = Config::from_toml_str(&text, "<inline>").unwrap();
+    Experiment::from_config(&config, "<inline>")
+        .unwrap()
+        .simulate()
+        .metrics
+}
+
+/// Every step and load of `known` (or both) for the discrete-time scheme with `extra` gains:
+/// each ends within 0.1 mm with no overshoot beyond one count and its time to band below
+/// `ratio` times the time-optimal bound; the failures, described.
+fn discrete_failures(extra: &str, knowns: &[bool], ratio: f64) -> Vec<String> {
     let mut failures = Vec::new();
-    for load in LOADS_KG {
-        for target in TARGETS_MM {
-            let m = run("dsmc", target, load, true);
-            let overshoot = m.overshoot_mm.unwrap_or(f64::INFINITY);
-            let bound = m.time_optimal_bound_s.unwrap();
-            let ratio = m.time_to_band_s.map_or(f64::INFINITY, |t| t / bound);
-            if !(ratio < 6.0
-                && overshoot <= COUNT_MM + 1e-9
-                && m.sse_mm.unwrap_or(f64::INFINITY) <= 0.1
-                && m.final_abs_error_mm <= 0.1)
-            {
-                failures.push(format!(
-                    "{load} kg, {target} mm: ratio {ratio}, overshoot {overshoot} mm, sse {:?}",
-                    m.sse_mm
-                ));
+    for &known in knowns {
+        for load in LOADS_KG {
+            for target in TARGETS_MM {
+                let m = run_with("dsmc", extra, target, load, known);
+                let overshoot = m.overshoot_mm.unwrap_or(f64::INFINITY);
+                let bound = m.time_optimal_bound_s.unwrap();
+                let r = m.time_to_band_s.map_or(f64::INFINITY, |t| t / bound);
+                if !(r < ratio
+                    && overshoot <= COUNT_MM + 1e-9
+                    && m.sse_mm.unwrap_or(f64::INFINITY) <= 0.1
+                    && m.final_abs_error_mm <= 0.1)
+                {
+                    failures.push(format!(
+                        "known {known}, {load} kg, {target} mm: ratio {r}, overshoot \
+                         {overshoot} mm, sse {:?}",
+                        m.sse_mm
+                    ));
+                }
             }
         }
     }
+    failures
+}
+
+/// The discrete-time scheme with its default gains (a surface damped for a load it does not
+/// know, damping ratio 2.8): every step and load, known and unknown, settles within 0.1 mm
+/// with no overshoot beyond one count, its worst ratio to the bound below 15 (the predictor
+/// scheme's worst is 36.8, on the unknown loads).
+#[test]
+fn discrete_scheme_settles_every_step_load_and_model() {
+    let failures = discrete_failures("", &[true, false], 15.0);
     assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// With the load known, a critically damped surface (`exponent = 1`) settles every step and
+/// load within 6 times the bound (the predictor scheme's known-load worst is 12.9).
+#[test]
+fn discrete_scheme_with_a_known_load_is_near_the_bound() {
+    let failures = discrete_failures("exponent = 1.0\nk = 40.0\n", &[true], 6.0);
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+/// The ramps of 1 and 10 mm/s and the sine of Table 5.14 under the discrete-time scheme on
+/// the dead-time rig: RMS tracking error during the motion (the sine from 2 s) within 0.1 mm.
+#[test]
+fn discrete_scheme_tracks_slow_ramps_and_the_sine() {
+    for speed in [1.0, 10.0] {
+        let text = format!(
+            "[plant]\nrig = \"thesis_chapter_5\"\nvalve_dead_time_s = 0.03\n\
+             [controller]\nscheme = \"dsmc\"\n\
+             [trajectory]\nkind = \"ramp\"\ninitial_position_mm = 10.0\ntarget_mm = 50.0\n\
+             step_time_s = 0.5\nramp_velocity_mm_per_s = {speed}\n[run]\nduration_s = {}\n",
+            0.5 + 40.0 / speed + 1.0
+        );
+        let config = Config::from_toml_str(&text, "<inline>").unwrap();
+        let m = Experiment::from_config(&config, "<inline>")
+            .unwrap()
+            .simulate()
+            .metrics;
+        let rms = m.tracking_rms_mm.unwrap();
+        assert!(rms <= 0.1, "{speed} mm/s: tracking RMS {rms} mm");
+    }
+    let text = "[plant]\nrig = \"thesis_chapter_5\"\nvalve_dead_time_s = 0.03\n\
+                [controller]\nscheme = \"dsmc\"\n[trajectory]\nkind = \"sine\"\n\
+                [run]\nduration_s = 20.0\n[metrics]\nrms_window_start_s = 2.0\n";
+    let config = Config::from_toml_str(text, "<inline>").unwrap();
+    let m = Experiment::from_config(&config, "<inline>")
+        .unwrap()
+        .simulate()
+        .metrics;
+    assert!(m.rms_error_mm <= 0.1, "sine RMS {} mm", m.rms_error_mm);
 }

@@ -84,6 +84,10 @@ pub struct ControllerConfig {
     /// PVA: cut-off of the acceleration estimate's low-pass, Hz.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub acceleration_cutoff_hz: Option<f64>,
+    /// Static friction the discrete-time scheme assumes at rest, N (default: the plant's
+    /// `static_friction_n`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_static_friction_n: Option<f64>,
     /// Bandwidth of the predictor scheme's observer, rad/s.
     pub observer_bandwidth_rad_s: f64,
     /// Velocity estimator (sampled mode).
@@ -114,6 +118,7 @@ impl Default for ControllerConfig {
             integral_limit_n: None,
             integral_zone_mm: None,
             acceleration_cutoff_hz: None,
+            model_static_friction_n: None,
             observer_bandwidth_rad_s: pneubench_core::predictor::OBSERVER_BANDWIDTH_RAD_S,
             velocity_estimator: EstimatorName::Difference,
             velocity_filter_cutoff_hz: 100.0,
@@ -171,12 +176,20 @@ impl ControllerConfig {
         )
     }
 
-    /// The predictor of the predictor scheme at a control period.
+    /// The predictor of the predictor and discrete-time schemes at a control period.
     pub fn predictor(&self, plant: &PlantConfig, period_s: f64) -> Predictor {
         let (lag, dead) = self.model_valve(plant);
         let mut predictor = Predictor::new(lag, dead, period_s);
         predictor.observer_bandwidth_rad_s = self.observer_bandwidth_rad_s;
+        predictor.static_friction_n = self.model_static_friction(plant);
         predictor
+    }
+
+    /// The static friction the discrete-time scheme assumes at rest, N: the key, or the
+    /// plant's.
+    pub fn model_static_friction(&self, plant: &PlantConfig) -> f64 {
+        self.model_static_friction_n
+            .unwrap_or(plant.static_friction_n)
     }
 
     /// The linear baselines' gains: each key set, or the scheme's default
@@ -233,6 +246,12 @@ impl ControllerConfig {
             CONTROLLER,
             "model_coulomb_friction_n",
             m.coulomb_friction_n,
+            1.0e6,
+        )?;
+        check.non_negative(
+            CONTROLLER,
+            "model_static_friction_n",
+            self.model_static_friction(plant),
             1.0e6,
         )?;
         let (lag, dead) = self.model_valve(plant);
