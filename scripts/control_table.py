@@ -12,7 +12,7 @@ the runs that settled only, where some did not.
 import json
 import sys
 
-LAWS = ["smc1", "smc2", "smc3", "psmc", "pid", "pva"]
+LAWS = ["smc1", "smc2", "smc3", "psmc", "dsmc", "pid", "pva"]
 
 
 def worst(values):

@@ -77,6 +77,10 @@ pub struct PredictedState {
 /// Default static friction of [`Predictor::static_friction_n`], N (thesis section 4.6).
 pub const STATIC_FRICTION_N: f64 = 0.9;
 
+/// Below this speed a predictor driven through [`Predictor::predict_state`] takes its model's
+/// piston as at rest, m/s (0.1 mm/s).
+pub const REST_SPEED_MPS: f64 = 1e-4;
+
 /// Default observer bandwidth, rad/s.
 pub const OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
 
@@ -164,12 +168,17 @@ impl Predictor {
         let push = f_mean;
         // At rest the piston breaks free beyond static friction where the predictor models it
         // (driven through predict_state), beyond Coulomb friction otherwise.
-        let hold = if self.holds_static {
-            self.static_friction_n.max(mu_c)
+        // There a speed below REST_SPEED_MPS counts as rest: the observer's corrections leave
+        // a held piston's estimate a little off zero.
+        let (hold, at_rest) = if self.holds_static {
+            (
+                self.static_friction_n.max(mu_c),
+                libm::fabs(v) < REST_SPEED_MPS,
+            )
         } else {
-            mu_c
+            (mu_c, v == 0.0)
         };
-        if v == 0.0 && libm::fabs(push) <= hold {
+        if at_rest && libm::fabs(push) <= hold {
             return (x, 0.0, f_next);
         }
         let dir = if v != 0.0 { sign(v) } else { sign(push) };

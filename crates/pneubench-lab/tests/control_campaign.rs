@@ -1,6 +1,6 @@
-//! The built-in `control` campaign: every law (the thesis's three schemes, psmc, pid, pva) in
-//! every case (steps and loads known and unknown with and without the 30 ms dead time, ramps,
-//! the sine), and the sine goal of the control issue met by the predictor scheme on the
+//! The built-in `control` campaign: every law (the thesis's three schemes, psmc, dsmc, pid,
+//! pva) in every case (steps and loads known and unknown with and without the 30 ms dead time,
+//! the unknown loads on the twin's candidate plants, ramps, the sine), and the sine goal of the control issue met by the predictor scheme on the
 //! dead-time rig (RMS error at or below 0.1 mm from 2 s to the end).
 
 use pneubench_lab::campaign::{Campaign, builtin};
@@ -13,16 +13,16 @@ fn control() -> Campaign {
 #[test]
 fn every_law_runs_in_every_case() {
     let campaign = control();
-    assert_eq!(campaign.runs.len(), 4 * 72 + 2 * 18 + 2 * 6);
+    assert_eq!(campaign.runs.len(), 7 * 84 + 2 * 21 + 2 * 7);
     let mut laws: BTreeMap<&str, BTreeSet<String>> = BTreeMap::new();
     for run in &campaign.runs {
         laws.entry(run.case_name.as_str())
             .or_default()
             .insert(pneubench_sim::config::name_of(&run.scheme()));
     }
-    assert_eq!(laws.len(), 8);
+    assert_eq!(laws.len(), 11);
     for (case, set) in &laws {
-        let expected: BTreeSet<String> = ["smc1", "smc2", "smc3", "psmc", "pid", "pva"]
+        let expected: BTreeSet<String> = ["smc1", "smc2", "smc3", "psmc", "pid", "pva", "dsmc"]
             .into_iter()
             .map(String::from)
             .collect();

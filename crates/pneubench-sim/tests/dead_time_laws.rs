@@ -160,3 +160,41 @@ fn discrete_scheme_tracks_slow_ramps_and_the_sine() {
         .metrics;
     assert!(m.rms_error_mm <= 0.1, "sine RMS {} mm", m.rms_error_mm);
 }
+
+/// The twin's candidate plants (the calibrated vent dead-time rig, where the 30 ms applies only
+/// on reopening from vent; the always-on rig with 5 m lines): the discrete-time scheme with its
+/// default gains settles every step and load, unknown to the law, within 0.1 mm with no
+/// overshoot beyond one count, within 21 times the bound. (With a trapped idle chamber it
+/// settles none: the compressed idle chamber holds the piston short of the target.)
+#[test]
+fn discrete_scheme_settles_on_the_candidate_plants() {
+    let mut failures = Vec::new();
+    for plant in [
+        "rig = \"thesis_chapter_5_vent_dead_time\"\n",
+        "rig = \"thesis_chapter_5\"\nvalve_dead_time_s = 0.03\nline_length_m = 5.0\n",
+    ] {
+        for load in LOADS_KG {
+            for target in TARGETS_MM {
+                let text = format!(
+                    "[plant]\n{plant}added_mass_kg = {load}\n[controller]\nscheme = \"dsmc\"\n\
+                     model_mass_kg = 0.268\n[trajectory]\nkind = \"step\"\n\
+                     target_mm = {target}\n[run]\nduration_s = 4.0\n"
+                );
+                let config = Config::from_toml_str(&text, "<inline>").unwrap();
+                let m = Experiment::from_config(&config, "<inline>")
+                    .unwrap()
+                    .simulate()
+                    .metrics;
+                let overshoot = m.overshoot_mm.unwrap_or(f64::INFINITY);
+                let bound = m.time_optimal_bound_s.unwrap();
+                let r = m.time_to_band_s.map_or(f64::INFINITY, |t| t / bound);
+                if !(r < 21.0 && overshoot <= COUNT_MM + 1e-9 && m.final_abs_error_mm <= 0.1) {
+                    failures.push(format!(
+                        "{plant:?} {load} kg {target} mm: ratio {r} overshoot {overshoot}"
+                    ));
+                }
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}

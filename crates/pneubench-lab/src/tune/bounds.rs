@@ -3,8 +3,9 @@
 //! left on a bound (the optimum may then lie outside the box).
 //!
 //! Defaults (the gain's own units): `lambda` 2 to 60 1/s; `k` 2 to 46 N (schemes 1 and psmc) or
-//! 10 to 1000 (schemes 2 and 3); `boundary` 0.002 to 0.1 m/s; `exponent` 0.02 to 0.9 (scheme 2);
-//! `zeta` 5 to 1000 m/s^2 (scheme 3). The swarm searches the logarithms of the gains, so every
+//! 10 to 1000 (schemes 2 and 3), 5 to 900 1/s (dsmc's rate q); `boundary` 0.002 to 0.1 m/s;
+//! `exponent` 0.02 to 0.9 (scheme 2), 0.7 to 6 (dsmc's damping ratio); `zeta` 5 to 1000 m/s^2
+//! (scheme 3), 0.01 to 50 m/s^2 (dsmc's eps). The swarm searches the logarithms of the gains, so every
 //! bound must be > 0; each must also lie inside the range the law accepts
 //! ([`LawParameter::accepted`]).
 
@@ -69,6 +70,8 @@ pub fn default_bounds(scheme: SchemeName) -> Vec<SearchBound> {
     };
     let k = match scheme {
         SchemeName::Smc1 | SchemeName::Psmc => (2.0, 46.0),
+        // The discrete-time scheme's rate q: q T < 1 at 1 kHz.
+        SchemeName::Dsmc => (5.0, 900.0),
         _ => (10.0, 1000.0),
     };
     let mut bounds = vec![
@@ -79,6 +82,10 @@ pub fn default_bounds(scheme: SchemeName) -> Vec<SearchBound> {
     match scheme {
         SchemeName::Smc2 => bounds.push(bound(LawParameter::Exponent, 0.02, 0.9)),
         SchemeName::Smc3 => bounds.push(bound(LawParameter::Zeta, 5.0, 1000.0)),
+        SchemeName::Dsmc => {
+            bounds.push(bound(LawParameter::Exponent, 0.7, 6.0));
+            bounds.push(bound(LawParameter::Zeta, 0.01, 50.0));
+        }
         _ => {}
     }
     bounds
