@@ -60,7 +60,7 @@ pub struct Predictor {
     holds_static: bool,
 }
 
-/// The full state predicted one dead time ahead ([`Predictor::predict_estimating`]).
+/// The full state predicted one dead time ahead ([`Predictor::predict_state`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PredictedState {
     /// Position, m.
