@@ -13,7 +13,9 @@
 //! tick the force the board actually commanded (the pressures written, `P1 A1 - P2 A2`) goes
 //! into the predictor's queue, whatever the scheme. A linear baseline
 //! ([`crate::control::Scheme::is_linear`]) is evaluated by the loop's [`LinearController`],
-//! which keeps its integral and acceleration estimate across ticks.
+//! which keeps its integral and acceleration estimate across ticks. The discrete-time scheme
+//! ([`crate::control::Scheme::is_discrete`]) takes the predictor's full state (position,
+//! velocity and the valve's force one dead time ahead) into [`crate::discrete::update`].
 
 use crate::control::{LawOutput, MeasuredState, SlidingModeLaw};
 use crate::estimator::VelocityEstimator;
@@ -249,6 +251,7 @@ impl BoardLoop {
         self.predictor =
             Predictor::new(old.valve_time_constant_s, old.dead_time_s(), self.period_s);
         self.predictor.observer_bandwidth_rad_s = old.observer_bandwidth_rad_s;
+        self.predictor.static_friction_n = old.static_friction_n;
         self.linear = LinearController::new(self.linear.gains, self.period_s);
     }
 
@@ -357,7 +360,22 @@ impl BoardLoop {
         }
         let mut status = 0;
         let law = if self.running && self.open_loop_pa.is_none() {
-            if self.law.scheme.predicts() {
+            if self.law.scheme.is_discrete() {
+                let predicted = self.predictor.predict_state(position_m, &self.law.model);
+                let ahead = t_s + self.predictor.dead_time_s();
+                crate::discrete::update(
+                    &self.law.gains,
+                    &self.law.model,
+                    &crate::discrete::DiscreteDesign {
+                        valve_time_constant_s: self.predictor.valve_time_constant_s,
+                        period_s: self.period_s,
+                        static_friction_n: self.predictor.static_friction_n,
+                    },
+                    &predicted,
+                    &trajectory.sample(ahead),
+                    &trajectory.sample(ahead + self.period_s),
+                )
+            } else if self.law.scheme.predicts() {
                 let predicted = self.predictor.predict(position_m, &self.law.model);
                 let ahead = trajectory.sample(t_s + self.predictor.dead_time_s());
                 self.memo.update(&self.law, &ahead, &predicted)

@@ -47,13 +47,39 @@ pub struct Predictor {
     pub period_s: f64,
     /// Observer bandwidth w, rad/s.
     pub observer_bandwidth_rad_s: f64,
+    /// Static friction the discrete-time scheme assumes at rest, N ([`crate::discrete`]; the
+    /// predictor's own model, and so the predictor scheme, ignore it). Default: the thesis's
+    /// 0.9 N.
+    pub static_friction_n: f64,
     history: [f64; MAX_DELAY_TICKS],
     head: usize,
     force_n: f64,
     position_m: f64,
     velocity_mps: f64,
     initialised: bool,
+    holds_static: bool,
 }
+
+/// The full state predicted one dead time ahead ([`Predictor::predict_state`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PredictedState {
+    /// Position, m.
+    pub position_m: f64,
+    /// Velocity, m/s.
+    pub velocity_mps: f64,
+    /// The valve's force (the lag's output), N.
+    pub force_n: f64,
+    /// A lumped disturbance force the model adds to the valve's (held over the prediction),
+    /// N; 0 from [`Predictor::predict_state`].
+    pub disturbance_n: f64,
+}
+
+/// Default static friction of [`Predictor::static_friction_n`], N (thesis section 4.6).
+pub const STATIC_FRICTION_N: f64 = 0.9;
+
+/// Below this speed a predictor driven through [`Predictor::predict_state`] takes its model's
+/// piston as at rest, m/s (0.1 mm/s).
+pub const REST_SPEED_MPS: f64 = 1e-4;
 
 /// Default observer bandwidth, rad/s.
 pub const OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
@@ -76,12 +102,14 @@ impl Predictor {
             dead_time_ticks: ticks,
             period_s,
             observer_bandwidth_rad_s: OBSERVER_BANDWIDTH_RAD_S,
+            static_friction_n: STATIC_FRICTION_N,
             history: [0.0; MAX_DELAY_TICKS],
             head: 0,
             force_n: 0.0,
             position_m: 0.0,
             velocity_mps: 0.0,
             initialised: false,
+            holds_static: false,
         }
     }
 
@@ -94,6 +122,7 @@ impl Predictor {
     pub fn reset(&mut self) {
         *self = Self {
             observer_bandwidth_rad_s: self.observer_bandwidth_rad_s,
+            static_friction_n: self.static_friction_n,
             ..Self::new(
                 self.valve_time_constant_s,
                 self.dead_time_s(),
@@ -137,7 +166,19 @@ impl Predictor {
             coulomb_friction_n: mu_c,
         } = *model;
         let push = f_mean;
-        if v == 0.0 && libm::fabs(push) <= mu_c {
+        // At rest the piston breaks free beyond static friction where the predictor models it
+        // (driven through predict_state), beyond Coulomb friction otherwise.
+        // There a speed below REST_SPEED_MPS counts as rest: the observer's corrections leave
+        // a held piston's estimate a little off zero.
+        let (hold, at_rest) = if self.holds_static {
+            (
+                self.static_friction_n.max(mu_c),
+                libm::fabs(v) < REST_SPEED_MPS,
+            )
+        } else {
+            (mu_c, v == 0.0)
+        };
+        if at_rest && libm::fabs(push) <= hold {
             return (x, 0.0, f_next);
         }
         let dir = if v != 0.0 { sign(v) } else { sign(push) };
@@ -187,6 +228,33 @@ impl Predictor {
         MeasuredState {
             position_m: state.0,
             velocity_mps: state.1,
+        }
+    }
+
+    /// Steps 1 and 2 as [`Predictor::predict`], returning the whole predicted state: the valve's
+    /// force one dead time ahead too (the discrete-time scheme, [`crate::discrete`], designs
+    /// its command on it). From the first call on (until [`Predictor::reset`]) the model's
+    /// piston at rest holds until the drive exceeds [`Predictor::static_friction_n`] (or the
+    /// Coulomb friction, if larger), as the plant's does; [`Predictor::predict`] alone keeps
+    /// the Coulomb threshold.
+    pub fn predict_state(&mut self, position_m: f64, model: &LawModel) -> PredictedState {
+        self.holds_static = true;
+        let predicted = self.predict(position_m, model);
+        if !position_m.is_finite() {
+            return PredictedState {
+                position_m,
+                ..PredictedState::default()
+            };
+        }
+        let mut state = (self.position_m, self.velocity_mps, self.force_n);
+        for j in 0..self.delay() {
+            state = self.advance(model, state, self.queued(j));
+        }
+        PredictedState {
+            position_m: predicted.position_m,
+            velocity_mps: predicted.velocity_mps,
+            force_n: state.2,
+            disturbance_n: 0.0,
         }
     }
 
@@ -271,6 +339,30 @@ mod tests {
             "the piston moved: {}",
             positions[230]
         );
+    }
+
+    /// The full predicted state carries the valve's force one dead time ahead: with the
+    /// piston held still (a perfect encoder at 0) and a constant command, the predicted force
+    /// is the lag's response `u (1 - exp(-(t - t0) / tau))` at `t + t0`.
+    #[test]
+    fn predicted_force_is_the_lag_response_one_dead_time_ahead() {
+        let mut predictor = Predictor::new(0.02, 0.03, 0.001);
+        let held = LawModel {
+            coulomb_friction_n: 1.0e3,
+            ..MODEL
+        };
+        for k in 0..100 {
+            let p = predictor.predict_state(0.0, &held);
+            let ahead = (k + 30) as f64 * 0.001;
+            let acting = ahead - 0.03;
+            let expected = 10.0 * (1.0 - libm::exp(-acting / 0.02));
+            assert!(
+                (p.force_n - expected).abs() < 1e-9,
+                "tick {k}: {p:?} {expected}"
+            );
+            assert_eq!(p.position_m, 0.0);
+            predictor.push(10.0, &held);
+        }
     }
 
     /// The observer follows a piston moving at constant speed from the encoder alone.

@@ -314,6 +314,15 @@ impl Config {
                  pid and pva keep state from period to period: they run in \"sampled\" mode)",
             ));
         }
+        if self.run.control == ControlMode::Continuous && self.controller.scheme.is_discrete() {
+            return Err(check.fail(
+                "controller",
+                "scheme",
+                "\"dsmc\"",
+                "a continuous-time scheme in [run] control = \"continuous\" (the discrete-time \
+                 scheme dsmc is designed for the sampled loop: it runs in \"sampled\" mode)",
+            ));
+        }
         if self.run.control == ControlMode::Continuous
             && (!self.faults.is_empty() || self.lock.present)
         {
@@ -343,6 +352,9 @@ impl Config {
         ctl.model_mass_kg = Some(model.mass_kg);
         ctl.model_viscous_friction_ns_per_m = Some(model.viscous_friction_ns_per_m);
         ctl.model_coulomb_friction_n = Some(model.coulomb_friction_n);
+        if ctl.scheme.is_discrete() {
+            ctl.model_static_friction_n = Some(ctl.model_static_friction(&c.plant));
+        }
         if ctl.scheme.is_linear() {
             let g = ctl.linear_gains();
             ctl.kp = Some(g.kp);
