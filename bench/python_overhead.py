@@ -44,15 +44,17 @@ STEP = {"plant": {"rig": "thesis_chapter_5"}, "controller": {"scheme": "smc3"}, 
 
 def interleaved(kinds):
     """Rounds of (run alone, simulate call) for each kind in turn; medians per kind."""
-    prepared = pneubench._native._prepare(STEP)
     for _ in range(20):
         for config in kinds.values():
-            pneubench._native._run_prepared(prepared)
+            pneubench._native._run_prepared(pneubench._native._prepare(config))
             pneubench.simulate(config)
     samples = {label: ([], [], [], [], []) for label in kinds}
     for _ in range(args.calls):
         for label, config in kinds.items():
             alone_wall, alone_cpu, call_wall, call_cpu, inner = samples[label]
+            # The run alone is that of the same config, prepared afresh as simulate prepares
+            # it (the experiment's memory is where that call's would be), untimed.
+            prepared = pneubench._native._prepare(config)
             wall, cpu = time.perf_counter(), time.thread_time()
             pneubench._native._run_prepared(prepared)
             alone_cpu.append(time.thread_time() - cpu)
@@ -62,7 +64,7 @@ def interleaved(kinds):
             call_cpu.append(time.thread_time() - cpu)
             call_wall.append(time.perf_counter() - wall)
             inner.append(run.run_time_s)
-            del run
+            del run, prepared
     load = os.getloadavg()
     print(f"simulate against the run alone, interleaved, medians of {args.calls} rounds "
           f"(load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} cores):")
@@ -75,11 +77,33 @@ def interleaved(kinds):
               f"{(cc - ac) * 1e6:5.1f} us; the call's own run_time_s {med(inner) * 1e3:.3f} ms")
 
 
+def back_to_back(kinds):
+    """Calls of each kind in turn, nothing between them (as a loop over simulate makes them):
+    the call minus its own run_time_s, medians."""
+    samples = {label: ([], []) for label in kinds}
+    for _ in range(args.calls):
+        for label, config in kinds.items():
+            wall, cpu = time.perf_counter(), time.thread_time()
+            run = pneubench.simulate(config)
+            cpu = time.thread_time() - cpu
+            wall = time.perf_counter() - wall
+            samples[label][0].append(wall - run.run_time_s)
+            samples[label][1].append(cpu - run.run_time_s)
+            del run
+    load = os.getloadavg()
+    print(f"simulate back to back, the call minus its own run_time_s, medians of {args.calls} "
+          f"(load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}):")
+    for label, (walls, cpus) in samples.items():
+        print(f"  {label:11}: wall {statistics.median(walls) * 1e6:5.1f} us, thread CPU "
+              f"{statistics.median(cpus) * 1e6:5.1f} us")
+
+
 with tempfile.TemporaryDirectory() as tmp:
     tmp = pathlib.Path(tmp)
     path = tmp / "step.toml"
     path.write_text(STEP_TOML)
     interleaved({"dict": STEP, "TOML string": STEP_TOML, "path": path})
+    back_to_back({"dict": STEP, "TOML string": STEP_TOML, "path": path})
 
     frictions = np.round(np.linspace(0.2, 0.8, args.runs), 9)
     configs = [

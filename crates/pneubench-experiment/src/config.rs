@@ -96,7 +96,10 @@ pub enum ConfigError {
 /// as `/dev/zero`) after reading `limit + 1` bytes, and one that is not UTF-8.
 pub fn read_bounded(path: &Path, limit: u64) -> std::io::Result<String> {
     let file = std::fs::File::open(path)?;
-    let mut bytes = Vec::new();
+    // Room for the whole file (as its size says) from the start: one read takes it, one more
+    // sees its end (without the size, the buffer grows read by read).
+    let size = file.metadata().map_or(0, |m| m.len()).min(limit);
+    let mut bytes = Vec::with_capacity(usize::try_from(size).unwrap_or(0).saturating_add(1));
     file.take(limit.saturating_add(1)).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > limit {
         return Err(std::io::Error::new(
