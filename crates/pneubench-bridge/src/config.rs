@@ -17,10 +17,11 @@
 //! workspace_max_mm = [112.0]
 //! home_mm = [2.0]
 //!
-//! [[axes]]                     # one table per axis, 1 to 3 of them
-//! name = "x"                   # in STATUS texts; default "axis N"
+//! [[axes]]                     # one table per axis, 1 to 4 of them
+//! name = "x"                   # in STATUS texts, unique; default "axis N"
 //! board = "sim"                # "sim" (simulated here), a board URL; default: --connect
-//! direction = [1, 0, 0]        # in the stage frame; default the N-th unit vector
+//! direction = [1, 0, 0]        # in the stage frame; default the N-th unit vector (axis 4: z)
+//! share = 1.0                  # weight in a redundant motion (crate::frame); default 1
 //! workspace_min_mm = 2.0       # default: the stroke less the braking margin at each end
 //! workspace_max_mm = 112.0
 //! home_mm = 2.0                # STRING "home"; default workspace_min_mm
@@ -36,6 +37,7 @@
 //! simulated board, the board itself; for a board URL they must be what that board was given
 //! (stroke, braking margin, band), as for the one-axis stage.
 
+pub use crate::frame::MAX_AXES;
 use crate::frame::StageFrame;
 use pneubench_core::supervisor::SupervisorConfig;
 use pneubench_sim::Experiment;
@@ -43,14 +45,12 @@ use pneubench_sim::config::{Config, ConfigError, merge_tables};
 use serde::Deserialize;
 use std::path::Path;
 
-/// Most axes of a stage: three translations (see [`crate::frame`]).
-pub const MAX_AXES: usize = 3;
-
 /// The keys of an `[[axes]]` table besides its experiment sections.
-const AXIS_KEYS: [&str; 7] = [
+const AXIS_KEYS: [&str; 8] = [
     "name",
     "board",
     "direction",
+    "share",
     "workspace_min_mm",
     "workspace_max_mm",
     "home_mm",
@@ -77,6 +77,7 @@ struct AxisSection {
     name: Option<String>,
     board: Option<String>,
     direction: Option<[f64; 3]>,
+    share: Option<f64>,
     workspace_min_mm: Option<f64>,
     workspace_max_mm: Option<f64>,
     home_mm: Option<f64>,
@@ -101,6 +102,8 @@ pub struct AxisConfig {
     pub board: Option<BoardSpec>,
     /// Its unit direction in the stage frame.
     pub direction: [f64; 3],
+    /// Its weight in a redundant motion ([`crate::frame`]).
+    pub share: f64,
     /// Lowest reachable target, axis mm.
     pub workspace_min_mm: f64,
     /// Highest reachable target, axis mm.
@@ -339,6 +342,7 @@ impl BridgeConfig {
             name: "axis 1".into(),
             board: None,
             direction: [1.0, 0.0, 0.0],
+            share: 1.0,
             workspace_min_mm: min,
             workspace_max_mm: max,
             home_mm: home,
@@ -442,7 +446,18 @@ impl BridgeConfig {
                 }
             };
             let mut direction = [0.0; 3];
-            direction[i] = 1.0;
+            direction[i.min(2)] = 1.0;
+            let share = positive(&here, "axes", "share", a.share.unwrap_or(1.0), 1e6)?;
+            let name = a.name.unwrap_or_else(|| format!("axis {n}"));
+            if let Some(first) = axes.iter().position(|b: &AxisConfig| b.name == name) {
+                return Err(invalid(
+                    &here,
+                    "axes",
+                    "name",
+                    &name,
+                    &format!("a name no other axis has (axis {} is {name:?})", first + 1),
+                ));
+            }
             let max_speed_mm_s = positive(
                 &here,
                 "axes",
@@ -451,9 +466,10 @@ impl BridgeConfig {
                 1000.0,
             )?;
             axes.push(AxisConfig {
-                name: a.name.unwrap_or_else(|| format!("axis {n}")),
+                name,
                 board,
                 direction: a.direction.unwrap_or(direction),
+                share,
                 workspace_min_mm: min,
                 workspace_max_mm: max,
                 home_mm: home,
@@ -469,13 +485,16 @@ impl BridgeConfig {
     /// The checks over the whole stage.
     fn finish(s: IgtlSection, axes: Vec<AxisConfig>, origin: &str) -> Result<Self, ConfigError> {
         let directions: Vec<[f64; 3]> = axes.iter().map(|a| a.direction).collect();
-        let frame = StageFrame::new(&directions).map_err(|why| {
+        let shares: Vec<f64> = axes.iter().map(|a| a.share).collect();
+        let frame = StageFrame::with_shares(&directions, &shares).map_err(|why| {
             invalid(
                 origin,
                 "axes",
                 "direction",
                 &directions,
-                &format!("finite, linearly independent directions ({why})"),
+                &format!(
+                    "finite directions, linearly independent or spanning all three dimensions ({why})"
+                ),
             )
         })?;
         let registration = match s.registration {

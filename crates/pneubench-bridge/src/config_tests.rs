@@ -104,8 +104,30 @@ fn bad_axes_are_named() {
     assert!(e.contains("board") && e.contains("sim"), "{e}");
     let e = error("[igtl]\nhome_mm = [3]\n[[axes]]\n");
     assert!(e.contains("home_mm") && e.contains("each axis"), "{e}");
-    let e = error("[[axes]]\n[[axes]]\n[[axes]]\n[[axes]]\n");
-    assert!(e.contains("1 to 3 axes"), "{e}");
+    let e = error("[[axes]]\n[[axes]]\n[[axes]]\n[[axes]]\n[[axes]]\n");
+    assert!(e.contains("1 to 4 axes"), "{e}");
+    // Four axes whose fourth defaults to z: redundant with axis 3, accepted (shares 1 each).
+    let (c, _) =
+        BridgeConfig::from_toml_str("[[axes]]\n[[axes]]\n[[axes]]\n[[axes]]\n", "t").unwrap();
+    assert_eq!(c.frame.direction(3), [0.0, 0.0, 1.0]);
+    let e = error("[[axes]]\nname = \"x\"\n[[axes]]\nname = \"x\"\n");
+    assert!(
+        e.contains("axis 2")
+            && e.contains("name")
+            && e.contains("\"x\"")
+            && e.contains("axis 1 is"),
+        "{e}"
+    );
+    // A default name taken by an earlier axis is a duplicate too.
+    let e = error("[[axes]]\nname = \"axis 2\"\n[[axes]]\n");
+    assert!(
+        e.contains("axis 2") && e.contains("name") && e.contains("no other axis"),
+        "{e}"
+    );
+    let e = error("[[axes]]\nshare = 0\n");
+    assert!(e.contains("share") && e.contains("> 0"), "{e}");
+    let e = error("[[axes]]\n[[axes]]\n[[axes]]\n[[axes]]\ndirection = [1, 1, 0]\n[[axes]]\n");
+    assert!(e.contains("1 to 4 axes"), "{e}");
     let e = error("axes = 3\n");
     assert!(e.contains("array of tables"), "{e}");
     let e = error("[igtl]\nworkspace_min_mm = [3, 4]\n");

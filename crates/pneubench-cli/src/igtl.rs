@@ -1,6 +1,6 @@
 //! `pneubench igtl --listen ADDR [--connect URL] [CONFIG.toml] [--framing checksum|legacy]`:
 //! the OpenIGTLink bridge between 3D Slicer (or any OpenIGTLink client) and a stage of one to
-//! three axes, each a servo board at a URL or a board simulated in this process.
+//! four axes, each a servo board at a URL or a board simulated in this process.
 
 use crate::board::FramingArg;
 use anyhow::Context;
