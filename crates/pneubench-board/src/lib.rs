@@ -32,7 +32,15 @@
 //! the supervisor's durations ([`BoardLoop::sync_period`]). [`Emulator::reset_rig`] puts the
 //! rig back in its config's initial state, for runs that repeat.
 //!
+//! A board may have up to four axes ([`Emulator::with_axes`], the [`axes`] module): one loop
+//! ticks them all, requests are routed by their axis index, and a fault on any axis stops and
+//! locks every axis in the same period.
+//!
 //! [`BoardLoop::sync_period`]: pneubench_core::board::BoardLoop::sync_period
+
+pub mod axes;
+pub mod config;
+pub use axes::{AxesError, Axis, MAX_AXES};
 
 use pneubench_core::supervisor::{FaultCode, Supervisor};
 use pneubench_firmware::{Firmware, StreamMode, TimingReport};
@@ -224,6 +232,8 @@ pub struct Emulator {
     lateness: Lateness,
     events: Events,
     served_this_tick: usize,
+    /// Axes 1 to 3 of a board of several axes ([`axes`]); empty for one axis.
+    extra: Vec<Axis>,
 }
 
 /// Longest a faulted rig is left to come to rest with no host driving the loop, s.
@@ -245,6 +255,7 @@ impl Emulator {
             lateness: Lateness::default(),
             events: Events::default(),
             served_this_tick: 0,
+            extra: Vec::new(),
         }
     }
 
@@ -266,23 +277,7 @@ impl Emulator {
     /// latched fault kept: only a clear releases it. The law, gains, trajectory and streaming
     /// stay as the host set them. Refused while running.
     pub fn reset_rig(&mut self, initial_position_m: Option<f64>) -> Result<(), ResetError> {
-        let board = &mut self.firmware.board;
-        if board.is_running() {
-            return Err(ResetError::Running);
-        }
-        let stroke = self.rig.plant().parameters().rig.stroke_m;
-        if let Some(x) = initial_position_m
-            && !(x.is_finite() && (0.0..=stroke).contains(&x))
-        {
-            return Err(ResetError::Position(x, stroke));
-        }
-        self.rig.reset(initial_position_m);
-        board.sync_period();
-        let fault = board.supervisor.fault();
-        board.supervisor = Supervisor::new(board.supervisor.config);
-        board.supervisor.latch(fault);
-        board.set_lock(false);
-        Ok(())
+        reset_rig_of(&mut self.firmware, &mut self.rig, initial_position_m)
     }
 
     fn send(&mut self, link: &mut dyn Link, frame: &Frame) -> bool {
@@ -310,7 +305,8 @@ impl Emulator {
         self.firmware.board.sync_period();
         let frame = self.firmware.tick(&mut self.rig);
         self.rig.advance();
-        let fault = self.firmware.board.supervisor.fault();
+        let others = self.tick_extra_axes();
+        let fault = self.stage_fault();
         self.events.fault = match (fault, self.events.fault) {
             (FaultCode::None, _) => None,
             (_, Some(seen)) => Some(seen),
@@ -318,10 +314,13 @@ impl Emulator {
         };
         self.events.ticks += 1;
         self.served_this_tick = 0;
-        match (frame, link) {
-            (Some(frame), Some(link)) => self.send(link, &frame),
-            _ => true,
-        }
+        let Some(link) = link else {
+            return true;
+        };
+        core::iter::once(frame)
+            .chain(others)
+            .flatten()
+            .all(|frame| self.send(&mut *link, &frame))
     }
 
     /// Answers one request; in lockstep with synchronous streaming a running `smpl` first
@@ -332,7 +331,8 @@ impl Emulator {
             && sync
             && &request.rpc == b"smpl"
             && request.method == Method::Get
-            && self.firmware.board.is_running()
+            && (self.firmware.board.is_running() || self.any_running())
+            && (self.extra.is_empty() || request.args().first().is_none_or(|&axis| axis == 0))
             && !self.tick(Some(&mut *link))
         {
             return false;
@@ -345,7 +345,12 @@ impl Emulator {
         self.served_this_tick += 1;
         self.events.max_requests_per_tick =
             self.events.max_requests_per_tick.max(self.served_this_tick);
-        let sent = match self.firmware.handle(request) {
+        let reply = if self.extra.is_empty() {
+            self.firmware.handle(request)
+        } else {
+            self.handle_stage(request)
+        };
+        let sent = match reply {
             Some(reply) => self.send(link, &reply),
             None => true,
         };
@@ -407,17 +412,12 @@ impl Emulator {
         let board = &self.firmware.board;
         let asynchronous = self.firmware.stream_mode().0 == StreamMode::Asynchronous;
         let settling = self.events.fault.is_some_and(|(_, at)| {
-            let plant = self.rig.plant();
-            let state = plant.state();
-            let moving = state.velocity_mps != 0.0
-                || state.chamber1_pa > 1.0
-                || state.chamber2_pa > 1.0
-                || (plant.parameters().lock.is_some() && !state.lock_engaged);
+            let moving = rig_moving(&self.rig) || self.extra_rig_moving();
             moving && ((self.events.ticks - at) as f64) * board.period_s < SETTLE_S
         });
-        settling
-            || (asynchronous && (board.is_running() || board.has_fault()))
-            || (!connected && board.is_running())
+        let running = board.is_running() || self.any_running();
+        let faulted = board.has_fault() || self.stage_fault() != FaultCode::None;
+        settling || (asynchronous && (running || faulted)) || (!connected && running)
     }
 
     /// Serves one link until the peer closes it or `stop` is raised.
@@ -519,4 +519,40 @@ impl Emulator {
             }
         }
     }
+}
+
+/// Whether a rig is still coming to rest: moving, chambers not vented, or a fitted lock not
+/// yet holding.
+fn rig_moving(rig: &SimulatedRig) -> bool {
+    let plant = rig.plant();
+    let state = plant.state();
+    state.velocity_mps != 0.0
+        || state.chamber1_pa > 1.0
+        || state.chamber2_pa > 1.0
+        || (plant.parameters().lock.is_some() && !state.lock_engaged)
+}
+
+/// [`Emulator::reset_rig`] for one axis's firmware and rig.
+fn reset_rig_of(
+    firmware: &mut Firmware,
+    rig: &mut SimulatedRig,
+    initial_position_m: Option<f64>,
+) -> Result<(), ResetError> {
+    let board = &mut firmware.board;
+    if board.is_running() {
+        return Err(ResetError::Running);
+    }
+    let stroke = rig.plant().parameters().rig.stroke_m;
+    if let Some(x) = initial_position_m
+        && !(x.is_finite() && (0.0..=stroke).contains(&x))
+    {
+        return Err(ResetError::Position(x, stroke));
+    }
+    rig.reset(initial_position_m);
+    board.sync_period();
+    let fault = board.supervisor.fault();
+    board.supervisor = Supervisor::new(board.supervisor.config);
+    board.supervisor.latch(fault);
+    board.set_lock(false);
+    Ok(())
 }

@@ -42,7 +42,8 @@ impl FramingArg {
 /// Arguments of `board`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The rig (`[plant]`), control rate, integrator and seed (`[run]`) and default law.
+    /// The rig (`[plant]`), control rate, integrator and seed (`[run]`) and default law; with
+    /// `[[axes]]`, one table of such sections per axis (a board of up to four axes).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Serve Bowler on this TCP address (e.g. 127.0.0.1:1965; port 0 picks a free one).
@@ -61,15 +62,22 @@ pub struct Args {
 
 /// Runs `board` until SIGINT or SIGTERM.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let experiment = match &args.config {
-        Some(path) => Experiment::from_path(path)?,
-        None => Experiment::from_config(&Config::default(), "<defaults>")?,
+    // A config with [[axes]] is a board of several axes (pneubench_board::config).
+    let experiments = match &args.config {
+        Some(path) => pneubench_board::config::board_experiments_from_path(path)?,
+        None => vec![Experiment::from_config(&Config::default(), "<defaults>")?],
     };
     let pace = match args.pace {
         PaceArg::Realtime => Pace::Realtime,
         PaceArg::Lockstep => Pace::Lockstep,
     };
-    let mut emulator = Emulator::new(&experiment, args.framing.framing(), pace);
+    let mut emulator = match experiments.as_slice() {
+        [experiment] => Emulator::new(experiment, args.framing.framing(), pace),
+        several => {
+            let refs: Vec<&Experiment> = several.iter().collect();
+            Emulator::with_axes(&refs, args.framing.framing(), pace)?
+        }
+    };
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = Arc::clone(&stop);

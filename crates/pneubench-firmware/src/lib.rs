@@ -18,7 +18,11 @@
 //!   the piston to a stop at low pressure, waits for it to rest, and zeroes the encoder there).
 //!
 //! Replies carry the board's MAC and byte 8 = 0x80 | the handler's namespace index; requests to
-//! another MAC are ignored, broadcast is answered. Today's board has one axis (0).
+//! another MAC are ignored, broadcast is answered. A board has one axis (0) unless
+//! [`Firmware::set_axis`] made this firmware axis `k` of `n` on a board of several axes (the
+//! emulator of `pneubench-board` runs one `Firmware` per axis in one tick and routes each
+//! request by its axis index): it then answers the requests for its own axis, reports `n` axes
+//! in `info`, and streams its samples under its index.
 
 #![no_std]
 #![forbid(unsafe_code)]
@@ -40,7 +44,7 @@ use pneubench_protocol::{
 
 pub use pneubench_protocol::StreamMode;
 
-/// Axes on this board.
+/// Axes on a board of one axis (see [`Firmware::set_axis`]).
 pub const AXES: u8 = 1;
 
 /// Loop timing as the pacing layer measures it (reported by `stat`).
@@ -78,6 +82,8 @@ pub struct Firmware {
     program: Option<OpenLoopProgram>,
     fault_tick: Option<u32>,
     reset_requested: bool,
+    axis: u8,
+    axes: u8,
 }
 
 impl Firmware {
@@ -107,7 +113,32 @@ impl Firmware {
             program: None,
             fault_tick: None,
             reset_requested: false,
+            axis: 0,
+            axes: AXES,
         }
+    }
+
+    /// Makes this firmware axis `axis` (0-based) of a board of `axes` axes: it answers the
+    /// requests for that axis index (any other: [`WireError::NoSuchAxis`]), `info` reports
+    /// `axes`, and its ASYNC samples carry `axis`. Default: axis 0 of 1.
+    pub fn set_axis(&mut self, axis: u8, axes: u8) {
+        self.axis = axis;
+        self.axes = axes.max(axis + 1);
+    }
+
+    /// This firmware's axis index and the board's axis count ([`Firmware::set_axis`]).
+    pub fn axis(&self) -> (u8, u8) {
+        (self.axis, self.axes)
+    }
+
+    /// The error reply frame `handle` would send for `request` refused with `error` (under
+    /// the request's namespace index), for an environment that refuses a request for the
+    /// whole board (a `rate` while another axis runs).
+    pub fn error_frame(&self, request: &Frame, error: WireError) -> Option<Frame> {
+        let namespace = lookup(&request.rpc, request.method).map_or(0, |(ns, _)| ns);
+        let mut frame = Reply::Error(error).encode(self.mac).ok()?;
+        frame.id = namespace;
+        Some(frame)
     }
 
     /// How samples are streamed.
@@ -167,7 +198,7 @@ impl Firmware {
         // While running, and in the safe state after a fault (so that the fault is streamed).
         let streaming = self.last.status & (status::RUNNING | status::FAULT) != 0;
         if self.stream == StreamMode::Asynchronous && due && streaming {
-            let frame = WireSample::from_sample(0, &self.last)
+            let frame = WireSample::from_sample(self.axis, &self.last)
                 .async_frame(self.mac)
                 .ok()?;
             self.samples_sent = self.samples_sent.wrapping_add(1);
@@ -207,7 +238,7 @@ impl Firmware {
     /// Answers a decoded request.
     pub fn dispatch(&mut self, request: &Request) -> Result<Reply, WireError> {
         if let Some(axis) = request.axis() {
-            if axis >= AXES {
+            if axis != self.axis {
                 return Err(WireError::NoSuchAxis);
             }
         }
@@ -289,7 +320,7 @@ impl Firmware {
         match *request {
             Request::Info { axis } => Ok(Reply::Info(BoardInfo {
                 axis,
-                axes: AXES,
+                axes: self.axes,
                 rate_mhz: round_i32(1e3 / self.board.period_s),
                 pm_per_count: self.pm_per_count,
                 max_pressure_pa: round_i32(self.board.chain.max_pressure_pa()),

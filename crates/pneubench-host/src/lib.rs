@@ -17,15 +17,20 @@
 //! `v_mps` the board's velocity estimate, `p1_pa`/`p2_pa` the pressure sensors, `p1_cmd_pa`/
 //! `p2_cmd_pa` the pressures the valve voltages command (through the core's signal chain), and
 //! `stuck` is false.
+//!
+//! [`run_axes`] runs several axes of one board together, each on its own experiment, and
+//! returns one such run per axis.
 
 mod client;
 mod run;
+mod stage_run;
 
 pub use client::{Client, DEFAULT_ASYNC_CAPACITY};
 pub use run::{
     FaultEvent, HostRun, ModelSource, Observer, Progress, RunOptions, Streaming, run, run_observed,
     run_with, trace_row, wire_trajectory,
 };
+pub use stage_run::{StageRun, run_axes};
 
 use pneubench_protocol::WireError;
 

@@ -1,0 +1,279 @@
+//! A run of several axes of one board: each axis configured from its own experiment (law,
+//! estimator, trajectory; one control rate for the board), all started in one go (in
+//! lockstep, in the same control period), every axis's samples received and logged as
+//! [`crate::run`] logs one axis's.
+//!
+//! Samples: synchronous streaming asks `smpl` of every axis in turn, axis 0 first (in
+//! lockstep a `smpl` of axis 0 runs the board's tick, the others answer that tick's sample);
+//! asynchronous streaming takes the board's ASYNC samples and sorts them by their axis index.
+//! The run ends at the experiments' duration (every axis to the longest), or at the first
+//! sample that carries a fault on any axis: the board's stage supervisor then stops and locks
+//! every axis, so the stage's run is over; [`StageRun::fault_axis`] says which axis faulted.
+
+use crate::run::{FaultEvent, HostRun, ModelSource, RunOptions, Streaming, trace_row};
+use crate::{Client, HostError, wire_trajectory};
+use pneubench_core::supervisor::FaultCode;
+use pneubench_core::{RigParameters, SignalChain};
+use pneubench_experiment::{OwnedTrajectory, Resolved, Trace};
+use pneubench_link::Link;
+use pneubench_protocol::{StreamMode, WireSample, WireTrajectory};
+use std::time::Duration;
+
+/// A finished run of several axes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageRun {
+    /// One run per axis, axis 0 first (the axis index is the position).
+    pub axes: Vec<HostRun>,
+    /// The axis whose fault ended the run, if one did.
+    pub fault_axis: Option<u8>,
+}
+
+/// Checks that the board has `axes` axes and that none has a fault latched; stops them all.
+fn check_axes<L: Link>(
+    client: &mut Client<L>,
+    axes: usize,
+) -> Result<Vec<pneubench_protocol::BoardInfo>, HostError> {
+    client.ping()?;
+    let first = client.info(0)?;
+    if usize::from(first.axes) < axes {
+        return Err(HostError::Unsupported(format!(
+            "the run has {axes} axes and the board {}: give it a config of {axes} [[axes]] (pneubench board --config)",
+            first.axes
+        )));
+    }
+    let mut infos = Vec::with_capacity(axes);
+    for axis in 0..axes as u8 {
+        let info = client.info(axis)?;
+        client.stop(axis)?;
+        let status = client.status(axis)?;
+        if status.fault != FaultCode::None {
+            return Err(HostError::Unsupported(format!(
+                "a fault is latched on axis {axis} of the board: {}; clear it first",
+                pneubench_protocol::fault::Described(status.fault)
+            )));
+        }
+        infos.push(info);
+    }
+    Ok(infos)
+}
+
+/// Configures axis `axis` from `experiment` (as [`crate::run_with`] configures axis 0).
+fn configure<L: Link>(
+    client: &mut Client<L>,
+    axis: u8,
+    experiment: &Resolved,
+    model: ModelSource,
+) -> Result<(OwnedTrajectory, pneubench_core::control::LawModel), HostError> {
+    let law = &experiment.law;
+    let model = match model {
+        ModelSource::Experiment => law.model,
+        ModelSource::Board => client.default_model(axis)?,
+    };
+    client.set_scheme(axis, law.scheme)?;
+    client.set_gains(axis, &law.gains)?;
+    client.set_model(axis, &model)?;
+    client.set_estimator(axis, &experiment.estimator)?;
+    let trajectory = wire_trajectory(&experiment.trajectory);
+    match &trajectory {
+        OwnedTrajectory::Points(points) => client.load_point_list(axis, points)?,
+        other => {
+            let wire = WireTrajectory::from_core(&other.as_core()).expect("a step or a sine");
+            client.set_trajectory(axis, wire)?;
+        }
+    }
+    Ok((trajectory, model))
+}
+
+/// Runs axis `i` of the board on `experiments[i]`, every axis together. All experiments must
+/// share one control period (the board has one loop).
+pub fn run_axes<L: Link>(
+    client: &mut Client<L>,
+    experiments: &[Resolved],
+    options: &RunOptions,
+) -> Result<StageRun, HostError> {
+    let n = experiments.len();
+    if n == 0 || n > 255 {
+        return Err(HostError::Unsupported(format!("{n} axes: 1 to 255")));
+    }
+    let period = experiments[0].period_s;
+    if let Some(i) = experiments.iter().position(|e| e.period_s != period) {
+        return Err(HostError::Unsupported(format!(
+            "axis {i} runs at {} Hz and axis 0 at {} Hz: one board has one control rate",
+            1.0 / experiments[i].period_s,
+            1.0 / period
+        )));
+    }
+    let infos = check_axes(client, n)?;
+    if options.reset {
+        for axis in 0..n as u8 {
+            client.reset(axis)?;
+        }
+    }
+    let period_s = client.set_rate_hz(1.0 / period)?;
+    let mut setups = Vec::with_capacity(n);
+    for (axis, experiment) in experiments.iter().enumerate() {
+        setups.push(configure(client, axis as u8, experiment, options.model)?);
+    }
+    let (mode, decimation) = match options.streaming {
+        Streaming::Synchronous => (StreamMode::Synchronous, 1u16),
+        Streaming::Asynchronous { decimation } => (StreamMode::Asynchronous, decimation.max(1)),
+    };
+    client.set_stream(mode, decimation)?;
+    client.clear_async();
+    let dropped_before = client.dropped_async();
+    for axis in 0..n as u8 {
+        client.start(axis)?;
+    }
+    let last_tick = experiments.iter().map(|e| e.periods).max().unwrap_or(0);
+    let received = receive(client, options.streaming, n, last_tick, decimation)?;
+    for axis in 0..n as u8 {
+        client.stop(axis)?;
+    }
+    client.set_stream(StreamMode::Off, 1)?;
+    let dropped = client.dropped_async() - dropped_before;
+    let mut axes = Vec::with_capacity(n);
+    for (axis, (mut samples, (duplicated, reordered))) in received.samples.into_iter().enumerate() {
+        let experiment = &experiments[axis];
+        let info = &infos[axis];
+        let counts_per_m = info.counts_per_m().unwrap_or(1e6);
+        let rig = RigParameters {
+            max_pressure_pa: f64::from(info.max_pressure_pa),
+            ..RigParameters::THESIS
+        };
+        let chain = SignalChain::new(&rig);
+        let (trajectory, model) = &setups[axis];
+        let core_trajectory = trajectory.as_core();
+        samples.sort_by_key(|s| s.tick);
+        let own_end = experiment.periods.min(last_tick);
+        samples.retain(|s| u64::from(s.tick) <= own_end);
+        let fault = received
+            .fault
+            .filter(|(a, _)| usize::from(*a) == axis)
+            .map(|(_, f)| f);
+        let end = received
+            .fault
+            .map_or(own_end, |(_, f)| u64::from(f.tick).min(own_end));
+        let expected = (0..=end).step_by(usize::from(decimation)).count() as u64;
+        let lost = expected.saturating_sub(samples.len() as u64);
+        let rows = samples
+            .iter()
+            .map(|s| trace_row(s, period_s, counts_per_m, &chain, &core_trajectory))
+            .collect();
+        let trace = Trace { rows };
+        let metrics = pneubench_experiment::metrics::compute(
+            &trace.rows,
+            trajectory,
+            experiment.initial_position_m,
+            &experiment.metrics,
+        );
+        axes.push(HostRun {
+            trace,
+            metrics,
+            lost,
+            duplicated,
+            reordered,
+            dropped: if axis == 0 { dropped } else { 0 },
+            fault,
+            period_s,
+            model: *model,
+        });
+    }
+    Ok(StageRun {
+        axes,
+        fault_axis: received.fault.map(|(a, _)| a),
+    })
+}
+
+/// Samples per axis with (duplicated, reordered), and the first fault (axis, event).
+struct Received {
+    samples: Vec<(Vec<WireSample>, (u64, u64))>,
+    fault: Option<(u8, FaultEvent)>,
+}
+
+/// Receives every axis's samples through `last_tick`, or to the first faulted one.
+fn receive<L: Link>(
+    client: &mut Client<L>,
+    streaming: Streaming,
+    n: usize,
+    last_tick: u64,
+    decimation: u16,
+) -> Result<Received, HostError> {
+    let mut out: Vec<(Vec<WireSample>, (u64, u64))> =
+        (0..n).map(|_| (Vec::new(), (0, 0))).collect();
+    let mut seen = vec![vec![false; last_tick as usize + 1]; n];
+    let mut newest: Vec<Option<u32>> = vec![None; n];
+    let stall = Duration::from_secs(2).max(client.timeout * 4);
+    let done = |newest: &[Option<u32>]| {
+        newest
+            .iter()
+            .all(|t| t.is_some_and(|t| u64::from(t) + u64::from(decimation) > last_tick))
+    };
+    // Synchronous: rounds of every axis; a round whose samples show no axis running ends it
+    // (the stage stopped: nothing more will come).
+    let mut next_axis = 0usize;
+    let mut idle_round = true;
+    while !done(&newest) {
+        let sample = match streaming {
+            Streaming::Synchronous => {
+                let axis = next_axis as u8;
+                next_axis = (next_axis + 1) % n;
+                let sample = client.sample(axis)?;
+                if sample.is_running() || sample.is_faulted() {
+                    idle_round = false;
+                }
+                if next_axis == 0 {
+                    if idle_round && newest.iter().any(Option::is_some) {
+                        break;
+                    }
+                    idle_round = true;
+                }
+                Some(sample)
+            }
+            Streaming::Asynchronous { .. } => client.next_sample(stall)?,
+        };
+        let Some(sample) = sample else {
+            return Err(HostError::NoReply {
+                rpc: "smpl (stream)".into(),
+                attempts: 1,
+                timeout_ms: stall.as_millis(),
+            });
+        };
+        let axis = usize::from(sample.axis);
+        if axis >= n || (!sample.is_running() && !sample.is_faulted()) {
+            continue;
+        }
+        let tick = sample.tick;
+        if u64::from(tick) > last_tick {
+            newest[axis] = Some(tick);
+            continue;
+        }
+        let (samples, (duplicated, reordered)) = &mut out[axis];
+        if seen[axis][tick as usize] {
+            *duplicated += 1;
+            continue;
+        }
+        seen[axis][tick as usize] = true;
+        if newest[axis].is_some_and(|t| tick < t) {
+            *reordered += 1;
+        } else {
+            newest[axis] = Some(tick);
+        }
+        samples.push(sample);
+        if sample.is_faulted() {
+            return Ok(Received {
+                samples: out,
+                fault: Some((
+                    sample.axis,
+                    FaultEvent {
+                        code: sample.fault,
+                        tick,
+                    },
+                )),
+            });
+        }
+    }
+    Ok(Received {
+        samples: out,
+        fault: None,
+    })
+}
