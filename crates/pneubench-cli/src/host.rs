@@ -162,6 +162,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             allow_remote,
         } => {
             anyhow::ensure!(decimation > 0, "--decimation must be at least 1");
+            if crate::host_axes::has_axes(&config) {
+                // A board of several axes: every axis logged (crate::host_axes).
+                anyhow::ensure!(
+                    !view,
+                    "--view shows one axis: not with a config of [[axes]]"
+                );
+                let streaming = match stream {
+                    StreamArg::Async => Streaming::Asynchronous { decimation },
+                    StreamArg::Sync => Streaming::Synchronous,
+                };
+                return crate::host_axes::run(&mut client, &config, &out, format, streaming, url);
+            }
             // --out is checked and locked before the run, so a bad one loses no run's data.
             let transaction = Transaction::dir(&out)?;
             let mut feed = if view {

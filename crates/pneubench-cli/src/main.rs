@@ -5,6 +5,7 @@ mod board;
 mod calibrate;
 mod campaign;
 mod host;
+mod host_axes;
 mod identify;
 mod igtl;
 mod output;

@@ -13,6 +13,7 @@ pub mod report;
 pub mod results;
 pub mod runner;
 pub mod shard;
+pub mod stage;
 pub mod stats;
 pub mod svg;
 pub mod tune;
