@@ -135,7 +135,7 @@ impl Emulator {
     }
 
     /// The first latched fault over the axes, axis 0 first.
-    pub(crate) fn stage_fault(&self) -> FaultCode {
+    pub fn stage_fault(&self) -> FaultCode {
         core::iter::once(&self.firmware)
             .chain(self.extra.iter().map(|a| &a.firmware))
             .map(|f| f.board.supervisor.fault())
@@ -239,6 +239,28 @@ impl Emulator {
                 reply
             }
         }
+    }
+
+    /// Answers one request frame as the board does (routed by its axis index on a board of
+    /// several axes), then runs the homing step a `rset` asked for; `None` when the frame is
+    /// not for this board. For an environment that moves the frames itself (a simulated stage
+    /// in the caller's process).
+    pub fn handle_request(&mut self, request: &Frame) -> Option<Frame> {
+        let reply = if self.extra.is_empty() {
+            self.firmware.handle(request)
+        } else {
+            self.handle_stage(request)
+        };
+        if self.firmware.take_reset_request() {
+            let _ = self.reset_rig(None);
+        }
+        reply
+    }
+
+    /// One control period of every axis, then the stage's supervisor, with no link (the
+    /// caller paces it).
+    pub fn step(&mut self) {
+        let _ = self.tick(None);
     }
 
     /// Puts axis `axis`'s rig back in its config's initial state ([`Emulator::reset_rig`]

@@ -20,6 +20,7 @@
 //! [[axes]]                     # one table per axis, 1 to 4 of them
 //! name = "x"                   # in STATUS texts, unique; default "axis N"
 //! board = "sim"                # "sim" (simulated here), a board URL; default: --connect
+//! board_axis = 0               # the axis of that board (a board of several axes); default 0
 //! direction = [1, 0, 0]        # in the stage frame; default the N-th unit vector (axis 4: z)
 //! share = 1.0                  # weight in a redundant motion (crate::frame); default 1
 //! workspace_min_mm = 2.0       # default: the stroke less the braking margin at each end
@@ -46,9 +47,10 @@ use serde::Deserialize;
 use std::path::Path;
 
 /// The keys of an `[[axes]]` table besides its experiment sections.
-const AXIS_KEYS: [&str; 8] = [
+const AXIS_KEYS: [&str; 9] = [
     "name",
     "board",
+    "board_axis",
     "direction",
     "share",
     "workspace_min_mm",
@@ -76,6 +78,7 @@ struct IgtlSection {
 struct AxisSection {
     name: Option<String>,
     board: Option<String>,
+    board_axis: Option<u8>,
     direction: Option<[f64; 3]>,
     share: Option<f64>,
     workspace_min_mm: Option<f64>,
@@ -100,6 +103,9 @@ pub struct AxisConfig {
     pub name: String,
     /// Its board; `None`: the `--connect` URL.
     pub board: Option<BoardSpec>,
+    /// Its axis on that board (0 unless the board has several axes). Simulated axes that set
+    /// it make one simulated board of several axes together ([`crate::SimStage`]).
+    pub board_axis: Option<u8>,
     /// Its unit direction in the stage frame.
     pub direction: [f64; 3],
     /// Its weight in a redundant motion ([`crate::frame`]).
@@ -137,7 +143,7 @@ pub struct BridgeConfig {
 
 const SECTION: &str = "igtl";
 
-fn invalid(
+pub(crate) fn invalid(
     origin: &str,
     section: &'static str,
     key: &str,
@@ -341,6 +347,7 @@ impl BridgeConfig {
         Ok(AxisConfig {
             name: "axis 1".into(),
             board: None,
+            board_axis: None,
             direction: [1.0, 0.0, 0.0],
             share: 1.0,
             workspace_min_mm: min,
@@ -468,6 +475,7 @@ impl BridgeConfig {
             axes.push(AxisConfig {
                 name,
                 board,
+                board_axis: a.board_axis,
                 direction: a.direction.unwrap_or(direction),
                 share,
                 workspace_min_mm: min,
@@ -484,6 +492,7 @@ impl BridgeConfig {
 
     /// The checks over the whole stage.
     fn finish(s: IgtlSection, axes: Vec<AxisConfig>, origin: &str) -> Result<Self, ConfigError> {
+        crate::config_board::check_board_axes(&axes, origin)?;
         let directions: Vec<[f64; 3]> = axes.iter().map(|a| a.direction).collect();
         let shares: Vec<f64> = axes.iter().map(|a| a.share).collect();
         let frame = StageFrame::with_shares(&directions, &shares).map_err(|why| {

@@ -136,3 +136,33 @@ fn bad_axes_are_named() {
         "{e}"
     );
 }
+
+#[test]
+fn board_axes_are_checked() {
+    let error = |text: &str| {
+        BridgeConfig::from_toml_str(text, "t.toml")
+            .unwrap_err()
+            .to_string()
+    };
+    let url = "board = \"tcp://127.0.0.1:1965\"\n";
+    let e = error(&format!(
+        "[[axes]]\nname = \"x\"\n{url}board_axis = 1\n[[axes]]\nname = \"y\"\n{url}board_axis = 1\n"
+    ));
+    assert!(
+        e.contains("board_axis") && e.contains("x and y both drive it"),
+        "{e}"
+    );
+    let (c, _) = BridgeConfig::from_toml_str(
+        &format!("[[axes]]\n{url}[[axes]]\n{url}board_axis = 1\n"),
+        "t",
+    )
+    .unwrap();
+    assert_eq!(
+        [c.axes[0].board_axis, c.axes[1].board_axis],
+        [None, Some(1)]
+    );
+    let e = error("[[axes]]\nboard = \"sim\"\nboard_axis = 1\n");
+    assert!(e.contains("board_axis") && e.contains("0 to n - 1"), "{e}");
+    let e = error("[[axes]]\nboard_axis = 4\n");
+    assert!(e.contains("board_axis") && e.contains("0 to 3"), "{e}");
+}

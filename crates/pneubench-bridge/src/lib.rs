@@ -13,6 +13,7 @@
 
 pub mod bridge;
 pub mod config;
+mod config_board;
 pub mod frame;
 pub mod host_stage;
 pub mod registration;

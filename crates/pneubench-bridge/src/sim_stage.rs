@@ -14,6 +14,7 @@
 //! k T`, as the board's emulator) or stepped by the caller ([`SimStage::tick`], for tests that
 //! want the run to be the same at every try).
 
+use crate::stage::StageError;
 use pneubench_board::{Emulator, Pace};
 use pneubench_core::supervisor::FaultCode;
 use pneubench_link::Link;
@@ -31,6 +32,9 @@ struct Boards {
     boards: Vec<Emulator>,
     ticks: u64,
 }
+
+/// Where a stage axis is simulated: (board index, axis of that board).
+pub type AxisPlace = (usize, u8);
 
 /// Several simulated boards advanced together.
 #[derive(Clone)]
@@ -75,6 +79,50 @@ impl SimStage {
             .iter()
             .map(|e| Emulator::new(e, SIM_FRAMING, Pace::Lockstep))
             .collect();
+        Self::from_boards(boards)
+    }
+
+    /// The simulated boards of a stage config, and where each stage axis is: `(board, axis of
+    /// that board)` for a simulated axis, `None` for one on a link. Each `board = "sim"` axis
+    /// without `board_axis` is a board of its own, in axis order; those with `board_axis` are
+    /// the axes of one simulated board of several axes (last), in `board_axis` order.
+    pub fn for_config(
+        config: &crate::BridgeConfig,
+    ) -> Result<(Self, Vec<Option<AxisPlace>>), StageError> {
+        let simulated = |a: &&crate::AxisConfig| a.board == Some(crate::BoardSpec::Simulated);
+        let mut boards = Vec::new();
+        let mut places = Vec::with_capacity(config.axes.len());
+        for axis in &config.axes {
+            if simulated(&axis) && axis.board_axis.is_none() {
+                boards.push(Emulator::new(&axis.experiment, SIM_FRAMING, Pace::Lockstep));
+                places.push(Some((boards.len() - 1, 0)));
+            } else {
+                places.push(None);
+            }
+        }
+        let mut shared: Vec<(u8, &Experiment)> = config
+            .axes
+            .iter()
+            .filter(simulated)
+            .filter_map(|a| a.board_axis.map(|k| (k, &a.experiment)))
+            .collect();
+        if !shared.is_empty() {
+            shared.sort_by_key(|(k, _)| *k);
+            let experiments: Vec<&Experiment> = shared.iter().map(|(_, e)| *e).collect();
+            let board = Emulator::with_axes(&experiments, SIM_FRAMING, Pace::Lockstep)
+                .map_err(|e| StageError(format!("the simulated board of several axes: {e}")))?;
+            boards.push(board);
+            for (place, axis) in places.iter_mut().zip(&config.axes) {
+                if let (Some(k), true) = (axis.board_axis, simulated(&axis)) {
+                    *place = Some((boards.len() - 1, k));
+                }
+            }
+        }
+        let stage = Self::from_boards(boards).map_err(|e| StageError(e.to_string()))?;
+        Ok((stage, places))
+    }
+
+    fn from_boards(boards: Vec<Emulator>) -> Result<Self, PeriodMismatch> {
         let first_s = boards.first().map_or(1e-3, |b| b.firmware.board.period_s);
         if let Some((i, b)) = boards
             .iter()
@@ -93,7 +141,8 @@ impl SimStage {
         })
     }
 
-    /// The link to axis `axis`'s board (0-based).
+    /// The link to board `axis` (0-based: one board per axis, as [`SimStage::new`] makes
+    /// them; [`SimStage::for_config`] says which board each axis is on).
     pub fn link(&self, axis: usize) -> SimLink {
         SimLink {
             shared: Arc::clone(&self.shared),
@@ -113,22 +162,30 @@ impl SimStage {
         lock(&self.shared).ticks
     }
 
-    /// One control period of every board, then the stage's supervisor: a fault on any board
-    /// stops every other board's law and engages its lock.
+    /// One control period of every board, then the stage's supervisor: a fault on any axis of
+    /// any board stops every other axis's law and engages its lock.
     pub fn tick(&self) {
         let mut boards = lock(&self.shared);
         for board in &mut boards.boards {
-            tick_board(board);
+            if board.axis_count() > 1 {
+                board.step();
+            } else {
+                tick_board(board);
+            }
         }
         let faulted = boards
             .boards
             .iter()
-            .any(|b| b.firmware.board.supervisor.fault() != FaultCode::None);
+            .any(|b| b.stage_fault() != FaultCode::None);
         if faulted {
             for board in &mut boards.boards {
-                if board.firmware.board.is_running() {
-                    board.firmware.board.stop();
-                    board.firmware.board.set_lock(true);
+                for axis in 0..board.axis_count() {
+                    if let Some((firmware, _)) = board.axis_mut(axis)
+                        && firmware.board.is_running()
+                    {
+                        firmware.board.stop();
+                        firmware.board.set_lock(true);
+                    }
                 }
             }
         }
@@ -197,15 +254,13 @@ impl Write for SimLink {
             };
             let mut boards = lock(&self.shared);
             let board = &mut boards.boards[self.axis];
-            if let Some(reply) = board.firmware.handle(&request) {
+            // Routed by axis on a board of several axes; a reset runs the emulator's homing
+            // step, as `pneubench board` does it.
+            if let Some(reply) = board.handle_request(&request) {
                 let mut bytes = [0u8; MAX_FRAME_LEN];
                 if let Ok(n) = reply.encode(SIM_FRAMING, &mut bytes) {
                     self.out.extend_from_slice(&bytes[..n]);
                 }
-            }
-            if board.firmware.take_reset_request() {
-                // The emulator's homing step, as `pneubench board` does it.
-                let _ = board.reset_rig(None);
             }
         }
         Ok(buf.len())

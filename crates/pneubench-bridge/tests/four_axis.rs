@@ -258,3 +258,51 @@ fn a_target_the_insertion_axis_cannot_share_is_refused_naming_it() {
     assert!(text.contains("on z") && text.contains("100"), "{text}");
     assert_eq!(bridge.moves(), 0);
 }
+
+/// The example with its four axes on one simulated board of four axes (`board_axis` 0 to 3).
+fn on_one_board() -> BridgeConfig {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/stage_four_axis.toml");
+    let mut text = String::new();
+    let mut k = 0;
+    for line in std::fs::read_to_string(path).unwrap().lines() {
+        text += line;
+        text += "\n";
+        if line == "board = \"sim\"" {
+            text += &format!("board_axis = {k}\n");
+            k += 1;
+        }
+    }
+    assert_eq!(k, 4);
+    BridgeConfig::from_toml_str(&text, "one board").unwrap().0
+}
+
+#[test]
+fn four_axes_of_one_board_move_as_four_boards_do() {
+    let config = on_one_board();
+    let (sim, places) = SimStage::for_config(&config).unwrap();
+    assert_eq!(places, (0..4).map(|k| Some((0, k))).collect::<Vec<_>>());
+    let client = Client::new(sim.link(0), SIM_FRAMING);
+    let axes = HostStage::connect_axes(client, &[0, 1, 2, 3]).unwrap();
+    let mut one = Bridge::with_axes(axes, config).unwrap();
+    let (four, mut bridge) = stage(example(""));
+    for (sim, bridge) in [(&sim, &mut one), (&four, &mut bridge)] {
+        sim.tick();
+        bridge.poll().unwrap();
+        let (code, text) = send(bridge, &transform(target_mm()));
+        assert_eq!(code, status_code::OK, "{text}");
+    }
+    let on_one = |sim: &SimStage| -> Vec<f64> {
+        (0..AXES)
+            .map(|k| sim.with_board(0, |b| b.axis(k).unwrap().1.plant().state().position_m * 1e3))
+            .collect()
+    };
+    for tick in 0..3000 {
+        sim.tick();
+        four.tick();
+        one.poll().unwrap();
+        bridge.poll().unwrap();
+        assert_eq!(on_one(&sim), true_mm(&four), "tick {tick}");
+    }
+    assert_eq!(one.state(), StageState::Reached);
+    assert_eq!(one.samples(), bridge.samples());
+}

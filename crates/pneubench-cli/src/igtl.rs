@@ -41,47 +41,63 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => BridgeConfig::from_toml_str("", "<defaults>")?,
     };
     let timeout = Duration::from_millis(args.timeout_ms.max(1));
-    let simulated: Vec<_> = config
-        .axes
-        .iter()
-        .filter(|a| a.board == Some(BoardSpec::Simulated))
-        .map(|a| &a.experiment)
-        .collect();
-    let sim = SimStage::new(&simulated).context("simulating the stage's boards")?;
-    let mut next_sim = 0;
-    let mut stages = Vec::with_capacity(config.axes.len());
-    for axis in &config.axes {
-        let (link, framing, url): (Box<dyn Link>, _, String) = match &axis.board {
-            Some(BoardSpec::Simulated) => {
-                next_sim += 1;
-                let link = Box::new(sim.link(next_sim - 1));
-                (link, pneubench_bridge::sim_stage::SIM_FRAMING, "sim".into())
-            }
-            spec => {
-                let url = match spec {
-                    Some(BoardSpec::Url(url)) => url.clone(),
-                    _ => args.connect.clone().with_context(|| {
-                        format!(
-                            "{} names no board: give --connect URL, or `board` in its [[axes]] table",
-                            axis.name
-                        )
-                    })?,
-                };
-                let link = pneubench_link::connect(&url, timeout)?;
-                (link, args.framing.framing(), url)
-            }
+    let (sim, places) = SimStage::for_config(&config).context("simulating the stage's boards")?;
+    // One link per board: a board of several axes (`board_axis`) is shared by its axes.
+    let mut groups: Vec<(String, Vec<usize>)> = Vec::new();
+    for (i, axis) in config.axes.iter().enumerate() {
+        let key = match (&axis.board, places[i]) {
+            (_, Some((board, _))) => format!("sim #{board}"),
+            (Some(BoardSpec::Url(url)), None) => url.clone(),
+            (_, None) => args.connect.clone().with_context(|| {
+                format!(
+                    "{} names no board: give --connect URL, or `board` in its [[axes]] table",
+                    axis.name
+                )
+            })?,
         };
+        // Axes that name no board_axis keep a link of their own, as before board_axis.
+        let shared = axis.board_axis.is_some() || places[i].is_some();
+        match groups.iter_mut().find(|(k, _)| shared && *k == key) {
+            Some((_, members)) => members.push(i),
+            None => groups.push((key, vec![i])),
+        }
+    }
+    let mut slots: Vec<Option<HostStage<Box<dyn Link>>>> =
+        (0..config.axes.len()).map(|_| None).collect();
+    for (url, members) in &groups {
+        let (link, framing): (Box<dyn Link>, _) = match places[members[0]] {
+            Some((board, _)) => (
+                Box::new(sim.link(board)),
+                pneubench_bridge::sim_stage::SIM_FRAMING,
+            ),
+            None => (
+                pneubench_link::connect(url, timeout)?,
+                args.framing.framing(),
+            ),
+        };
+        let board_axes: Vec<u8> = members
+            .iter()
+            .map(|&i| places[i].map_or(config.axes[i].board_axis.unwrap_or(0), |(_, k)| k))
+            .collect();
         let mut client = Client::new(link, framing);
         client.timeout = timeout;
-        let stage = HostStage::connect(client)
-            .with_context(|| format!("preparing the board of {} at {url}", axis.name))?;
-        stages.push(stage);
+        let names: Vec<&str> = members
+            .iter()
+            .map(|&i| config.axes[i].name.as_str())
+            .collect();
+        let stages = HostStage::connect_axes(client, &board_axes)
+            .with_context(|| format!("preparing the board of {} at {url}", names.join(", ")))?;
+        for (&i, stage) in members.iter().zip(stages) {
+            slots[i] = Some(stage);
+        }
     }
+    let stages: Vec<_> = slots.into_iter().flatten().collect();
+    let simulated = places.iter().any(Option::is_some);
     if args.connect.is_some() && config.axes.iter().all(|a| a.board.is_some()) {
         eprintln!("igtl: every axis names its board: --connect is not used");
     }
     // The simulated boards run in real time from here on, whether or not a peer is connected.
-    let _sim_loop = (!simulated.is_empty()).then(|| sim.spawn_realtime());
+    let _sim_loop = simulated.then(|| sim.spawn_realtime());
     let listener = std::net::TcpListener::bind(&args.listen)
         .with_context(|| format!("cannot listen on {}", args.listen))?;
     let stop = Arc::new(AtomicBool::new(false));
@@ -97,11 +113,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // read only that one.
     if config.axes.len() > 1 {
         for (i, axis) in config.axes.iter().enumerate() {
-            let board = match &axis.board {
+            let mut board = match &axis.board {
                 Some(BoardSpec::Simulated) => "simulated".to_string(),
                 Some(BoardSpec::Url(url)) => url.clone(),
                 None => args.connect.clone().unwrap_or_default(),
             };
+            if let Some(k) = axis.board_axis {
+                board += &format!(", its axis {k}");
+            }
             eprintln!(
                 "igtl: {}: direction {:?}, workspace {} to {} mm, board {board}",
                 axis.name,
