@@ -18,7 +18,11 @@
 //! runs), `strm` (every axis streams its own samples, each ASYNC `smpl` under its index) and
 //! `abrt` (every axis aborted). Every request the board answers feeds every axis's watchdog. In
 //! lockstep with synchronous streaming, a `smpl` of axis 0 runs the tick while any axis runs;
-//! the other axes' `smpl` answer that tick's sample.
+//! the other axes' `smpl` answer that tick's sample. After a fault such a board does not
+//! free-run to let its rigs settle while that host stays connected (a board of one axis does):
+//! the period that latched the fault stays the latest, so every axis's sample of it reaches
+//! the host whenever it asks, and the run is the same at every try; the rigs settle once the
+//! host goes or streams asynchronously.
 
 use crate::{Emulator, Pace, ResetError, reset_rig_of};
 use pneubench_core::supervisor::FaultCode;

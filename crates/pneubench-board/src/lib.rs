@@ -417,7 +417,13 @@ impl Emulator {
         });
         let running = board.is_running() || self.any_running();
         let faulted = board.has_fault() || self.stage_fault() != FaultCode::None;
-        settling || (asynchronous && (running || faulted)) || (!connected && running)
+        // A board of several axes polled synchronously by a connected host settles when the
+        // host lets it (its `smpl` of axis 0) or goes: every axis's sample of the period that
+        // latched a fault stays readable, whenever the host asks (see `axes`).
+        let held = !self.extra.is_empty()
+            && connected
+            && self.firmware.stream_mode().0 == StreamMode::Synchronous;
+        (settling && !held) || (asynchronous && (running || faulted)) || (!connected && running)
     }
 
     /// Serves one link until the peer closes it or `stop` is raised.

@@ -11,6 +11,7 @@ mod igtl;
 mod output;
 mod pil;
 mod simulate;
+mod stage;
 mod tune;
 mod view;
 
@@ -48,6 +49,8 @@ enum Command {
     Igtl(igtl::Args),
     /// The bench, live in a browser (or a finished run for review).
     View(view::Args),
+    /// Run a stage campaign: cases that move several axes of one board together.
+    Stage(stage::Args),
 }
 
 fn main() -> ExitCode {
@@ -62,6 +65,7 @@ fn main() -> ExitCode {
             | Command::Identify(_)
             | Command::Tune(_)
             | Command::Calibrate(_)
+            | Command::Stage(_)
     );
     output::quiet_on_broken_stdout();
     if writes_output && let Err(error) = output::install_signal_handler() {
@@ -79,6 +83,7 @@ fn main() -> ExitCode {
         Command::Pil(args) => pil::run(args),
         Command::Igtl(args) => igtl::run(args),
         Command::View(args) => view::run(args),
+        Command::Stage(args) => stage::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -14,6 +14,7 @@ pub mod results;
 pub mod runner;
 pub mod shard;
 pub mod stage;
+pub mod stage_campaign;
 pub mod stats;
 pub mod svg;
 pub mod tune;

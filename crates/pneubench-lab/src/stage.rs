@@ -2,13 +2,20 @@
 //!
 //! - `worst_final_error_mm`: the largest of the axes' `final_abs_error_mm` (the mean absolute
 //!   error over the settle window, `pneubench_sim::metrics`).
-//! - `arrival_spread_s`: the largest minus the smallest `time_to_band_s` over the axes that
-//!   move (whose last reference point is farther than their band from where they started; an
-//!   axis that holds arrives by definition and is left out); `None` when any moving axis never
-//!   stays in its band, or fewer than two axes move.
+//! - `arrivals_s`: each axis's arrival, the time of the first row after which its position
+//!   stays within its band (`band_mm`) of its final reference point `r_i(T)` (for a step the
+//!   `time_to_band_s`, to the row; for a point list the arrival at its end, where
+//!   `time_to_band_s` would measure tracking of the moving reference); `None` when the last
+//!   row is outside.
+//! - `arrival_spread_s`: the largest minus the smallest arrival over the axes that move (whose
+//!   final reference point is farther than their band from where they started; an axis that
+//!   holds arrives by definition and is left out); `None` when a moving axis never arrives, or
+//!   fewer than two axes move.
 //! - `max_path_deviation_mm`: the largest distance, over the ticks the axes share, of the axis
 //!   positions `q(t)` (one coordinate per axis, mm) from the straight line from where they
-//!   started, `q(0)`, to where they were sent, the references' last point `r(T)`, in axis space
+//!   started to where they were sent, the references' last point `r(T)`, in axis space (the
+//!   start of an axis is its reference's first point if its reference moves, a point list's
+//!   planned start, else its first position `q_i(0)`, a step from rest)
 //!   (for a stage of orthogonal unit axes that is the stage frame's distance; the straight line
 //!   of a coordinated move, or of steps that all start at once). `None` when the references
 //!   themselves leave that line (a sine on one axis, steps at different times: more than 1 um
@@ -30,7 +37,7 @@ pub struct StageMetrics {
     pub axes: usize,
     /// Each axis's final absolute error, mm, axis 0 first.
     pub final_errors_mm: Vec<f64>,
-    /// Each axis's time to band, s (`None`: never stayed in its band).
+    /// Each axis's arrival at its final reference point, s (`None`: not there at the end).
     pub arrivals_s: Vec<Option<f64>>,
     /// The largest final absolute error, mm.
     pub worst_final_error_mm: f64,
@@ -54,16 +61,29 @@ fn distance_from_line(p: &[f64], a: &[f64], d: &[f64]) -> f64 {
 /// The stage's metrics from every axis's trace and metrics, axis 0 first.
 pub fn stage_metrics(traces: &[&[TraceRow]], metrics: &[&Metrics]) -> StageMetrics {
     let bands: Vec<f64> = metrics.iter().map(|m| m.band_mm).collect();
+    let arrivals = traces
+        .iter()
+        .zip(&bands)
+        .map(|(rows, band)| arrival_s(rows, band * 1e-3))
+        .collect();
     stage_metrics_of(
         traces,
         metrics.iter().map(|m| m.final_abs_error_mm).collect(),
-        metrics.iter().map(|m| m.time_to_band_s).collect(),
+        arrivals,
         &bands,
     )
 }
 
-/// [`stage_metrics`] from each axis's final absolute error (mm), time to band (s) and band
-/// (mm).
+/// The first row's time after which `x_m` stays within `band_m` of the last reference point.
+pub fn arrival_s(rows: &[TraceRow], band_m: f64) -> Option<f64> {
+    let target = rows.last()?.x_ref_m;
+    match rows.iter().rposition(|r| (r.x_m - target).abs() > band_m) {
+        None => rows.first().map(|r| r.t_s),
+        Some(last) => rows.get(last + 1).map(|r| r.t_s),
+    }
+}
+
+/// [`stage_metrics`] from each axis's final absolute error (mm), arrival (s) and band (mm).
 pub fn stage_metrics_of(
     traces: &[&[TraceRow]],
     final_errors_mm: Vec<f64>,
@@ -108,8 +128,19 @@ fn path_deviation_mm(traces: &[&[TraceRow]]) -> Option<f64> {
     let at = |k: usize, f: fn(&TraceRow) -> f64| -> Vec<f64> {
         traces.iter().map(|rows| f(&rows[k])).collect()
     };
-    let start = at(0, |r| r.x_m);
     let end = at(ticks - 1, |r| r.x_ref_m);
+    let start: Vec<f64> = traces
+        .iter()
+        .zip(&end)
+        .map(|(rows, e)| {
+            let first = &rows[0];
+            if (first.x_ref_m - e).abs() > LINE_TOLERANCE_M {
+                first.x_ref_m
+            } else {
+                first.x_m
+            }
+        })
+        .collect();
     let d: Vec<f64> = end.iter().zip(&start).map(|(e, s)| e - s).collect();
     if d.iter().all(|v| v.abs() <= LINE_TOLERANCE_M) {
         return None;
@@ -162,6 +193,24 @@ mod tests {
         let still = [row(0.002, 0.002), row(0.002, 0.002)];
         let s = stage_metrics_of(&[&still, &still], vec![0.0; 2], vec![None; 2], &[0.1; 2]);
         assert_eq!(s.max_path_deviation_mm, None);
+    }
+
+    #[test]
+    fn arrival_is_the_last_entry_into_the_band_of_the_final_point() {
+        let rows: Vec<TraceRow> = [(0.0, 0.0), (0.5, 0.9), (1.0, 1.0), (1.2, 1.0), (1.0, 1.0)]
+            .iter()
+            .enumerate()
+            .map(|(k, &(x, r))| TraceRow {
+                t_s: k as f64,
+                x_m: x * 1e-3,
+                x_ref_m: r * 1e-3,
+                ..TraceRow::default()
+            })
+            .collect();
+        // Out of the 0.1 mm band of 1.0 mm at t = 3 (1.2 mm): arrived at t = 4.
+        assert_eq!(arrival_s(&rows, 1e-4), Some(4.0));
+        assert_eq!(arrival_s(&rows, 3e-4), Some(2.0));
+        assert_eq!(arrival_s(&rows[..4], 1e-4), None);
     }
 
     #[test]
