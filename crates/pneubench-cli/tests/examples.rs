@@ -41,6 +41,12 @@ fn is_campaign(text: &str) -> bool {
     table.contains_key("cases")
 }
 
+/// A stage campaign (`pneubench stage`) has `[stage]` and `[[cases]]`.
+fn is_stage_campaign(text: &str) -> bool {
+    let table: toml::Table = toml::from_str(text).unwrap();
+    table.contains_key("stage") && table.contains_key("cases")
+}
+
 /// A stage config (`pneubench igtl`) has `[igtl]` or `[[axes]]`.
 fn is_stage(text: &str) -> bool {
     let table: toml::Table = toml::from_str(text).unwrap();
@@ -174,7 +180,12 @@ fn every_example_parses_and_runs() {
         let target = out.join(file.trim_end_matches(".toml"));
         let target = target.to_str().unwrap();
         let path = path.to_str().unwrap();
-        if is_stage(&text) {
+        if is_stage_campaign(&text) {
+            let output = run_line(&out, &format!("stage {path} --out {target}"));
+            check(&output, &file);
+            let results = std::fs::read_to_string(Path::new(target).join("results.csv")).unwrap();
+            assert!(results.lines().count() > 1, "{file}: {results}");
+        } else if is_stage(&text) {
             pneubench_bridge::BridgeConfig::from_path(Path::new(path))
                 .unwrap_or_else(|e| panic!("{file} does not load: {e}"));
             stage_runs(Path::new(path));
