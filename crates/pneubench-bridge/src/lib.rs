@@ -3,9 +3,10 @@
 //! `pneubench igtl`: an OpenIGTLink server (the side a robot plays for 3D Slicer) in front of
 //! the servo board. Targets arrive as TRANSFORM or POSITION in the image frame (RAS, mm), go
 //! through the registration of `[igtl]` ([`config`]) to the stage, are checked against the
-//! workspace and each board's stroke-limit rule ([`stage`]), and move the stage's axes (one
-//! board each, [`frame`] for their directions) through the Bowler host ([`host_stage`], the
-//! one file that talks to a board; [`sim_stage`] simulates boards in this process). A move of
+//! workspace and each board's stroke-limit rule ([`stage`]), and move the stage's one to four
+//! axes (a board each, or several axes of one board; [`frame`] for their directions, a
+//! redundant fourth axis included) through the Bowler host ([`host_stage`], the one file that
+//! talks to a board; [`sim_stage`] simulates boards in this process). A move of
 //! several axes is coordinated: every axis on the slowest one's duration, started together.
 //! The pose streams back as TRANSFORM and the state as STATUS ([`bridge`], [`server`]).
 //!
