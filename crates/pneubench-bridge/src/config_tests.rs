@@ -104,8 +104,30 @@ fn bad_axes_are_named() {
     assert!(e.contains("board") && e.contains("sim"), "{e}");
     let e = error("[igtl]\nhome_mm = [3]\n[[axes]]\n");
     assert!(e.contains("home_mm") && e.contains("each axis"), "{e}");
-    let e = error("[[axes]]\n[[axes]]\n[[axes]]\n[[axes]]\n");
-    assert!(e.contains("1 to 3 axes"), "{e}");
+    let e = error("[[axes]]\n[[axes]]\n[[axes]]\n[[axes]]\n[[axes]]\n");
+    assert!(e.contains("1 to 4 axes"), "{e}");
+    // Four axes whose fourth defaults to z: redundant with axis 3, accepted (shares 1 each).
+    let (c, _) =
+        BridgeConfig::from_toml_str("[[axes]]\n[[axes]]\n[[axes]]\n[[axes]]\n", "t").unwrap();
+    assert_eq!(c.frame.direction(3), [0.0, 0.0, 1.0]);
+    let e = error("[[axes]]\nname = \"x\"\n[[axes]]\nname = \"x\"\n");
+    assert!(
+        e.contains("axis 2")
+            && e.contains("name")
+            && e.contains("\"x\"")
+            && e.contains("axis 1 is"),
+        "{e}"
+    );
+    // A default name taken by an earlier axis is a duplicate too.
+    let e = error("[[axes]]\nname = \"axis 2\"\n[[axes]]\n");
+    assert!(
+        e.contains("axis 2") && e.contains("name") && e.contains("no other axis"),
+        "{e}"
+    );
+    let e = error("[[axes]]\nshare = 0\n");
+    assert!(e.contains("share") && e.contains("> 0"), "{e}");
+    let e = error("[[axes]]\n[[axes]]\n[[axes]]\n[[axes]]\ndirection = [1, 1, 0]\n[[axes]]\n");
+    assert!(e.contains("1 to 4 axes"), "{e}");
     let e = error("axes = 3\n");
     assert!(e.contains("array of tables"), "{e}");
     let e = error("[igtl]\nworkspace_min_mm = [3, 4]\n");
@@ -113,4 +135,34 @@ fn bad_axes_are_named() {
         e.contains("workspace_min_mm") && e.contains("[[axes]]"),
         "{e}"
     );
+}
+
+#[test]
+fn board_axes_are_checked() {
+    let error = |text: &str| {
+        BridgeConfig::from_toml_str(text, "t.toml")
+            .unwrap_err()
+            .to_string()
+    };
+    let url = "board = \"tcp://127.0.0.1:1965\"\n";
+    let e = error(&format!(
+        "[[axes]]\nname = \"x\"\n{url}board_axis = 1\n[[axes]]\nname = \"y\"\n{url}board_axis = 1\n"
+    ));
+    assert!(
+        e.contains("board_axis") && e.contains("x and y both drive it"),
+        "{e}"
+    );
+    let (c, _) = BridgeConfig::from_toml_str(
+        &format!("[[axes]]\n{url}[[axes]]\n{url}board_axis = 1\n"),
+        "t",
+    )
+    .unwrap();
+    assert_eq!(
+        [c.axes[0].board_axis, c.axes[1].board_axis],
+        [None, Some(1)]
+    );
+    let e = error("[[axes]]\nboard = \"sim\"\nboard_axis = 1\n");
+    assert!(e.contains("board_axis") && e.contains("0 to n - 1"), "{e}");
+    let e = error("[[axes]]\nboard_axis = 4\n");
+    assert!(e.contains("board_axis") && e.contains("0 to 3"), "{e}");
 }

@@ -13,6 +13,8 @@ pub mod report;
 pub mod results;
 pub mod runner;
 pub mod shard;
+pub mod stage;
+pub mod stage_campaign;
 pub mod stats;
 pub mod svg;
 pub mod tune;
