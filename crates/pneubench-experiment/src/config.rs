@@ -26,6 +26,7 @@ pub mod check;
 pub mod controller;
 pub mod plant;
 pub mod plant_models;
+pub mod plant_orifice;
 pub mod rigs;
 pub mod run;
 pub mod safety;

@@ -220,7 +220,7 @@ pub(crate) fn integral(l: f64, t: f64) -> f64 {
 }
 
 /// One chamber's pressure law over a piece: `(p(t), q(t))` from `(p0, q0)` toward `u`.
-fn chamber_law(valve: &crate::Valve, u: f64) -> (ExpSum, ExpSum) {
+pub(crate) fn chamber_law(valve: &crate::Valve, u: f64) -> (ExpSum, ExpSum) {
     let (p0, q0) = (valve.output_pa, valve.first_stage_pa);
     if valve.stuck {
         return (ExpSum::constant(p0), ExpSum::constant(q0));
@@ -307,7 +307,7 @@ impl Plant {
             .map_or((None, None), |t| (t.last_stop_s, t.last_breakaway_s))
     }
 
-    fn record(&mut self, stop: bool, at_s: f64) {
+    pub(crate) fn record(&mut self, stop: bool, at_s: f64) {
         if let Some(tick) = self.tick.as_mut() {
             if stop {
                 tick.last_stop_s = Some(at_s);
@@ -406,6 +406,9 @@ impl Plant {
         self.state.chamber2_pa = p2;
         self.state.piston_force_n = p1 * self.bore_area_m2 - p2 * self.rod_side_area_m2;
         self.state.end_stop_force_n = self.end_stop_force_n(x, v);
+        if self.parameters.chambers.orifice.is_some() {
+            self.finish_orifice_state();
+        }
         let _ = x0;
     }
 
@@ -459,6 +462,9 @@ impl Plant {
     }
 
     pub(crate) fn exact_piece(&mut self, piece: Piece, tolerance: f64, closed_form: bool) {
+        if self.parameters.chambers.orifice.is_some() {
+            return self.orifice_piece(piece, tolerance);
+        }
         self.update_trapped(
             piece.targets,
             [self.valves[0].output_pa, self.valves[1].output_pa],

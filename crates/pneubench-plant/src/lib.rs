@@ -62,6 +62,8 @@ pub mod exact;
 pub mod expsum;
 pub mod faults;
 pub mod friction;
+pub mod orifice;
+mod orifice_step;
 pub mod rig;
 pub mod sensors;
 mod slide;
@@ -72,6 +74,8 @@ mod vent;
 pub use exact::PlantIntegrator;
 pub use faults::{Fault, FaultKind};
 pub use friction::FrictionParameters;
+pub use orifice::OrificeParameters;
+pub use orifice_step::air_mass_kg;
 pub use rig::SimulatedRig;
 pub use sensors::{SensorParameters, SensorReading, Sensors};
 pub use trapped::{ChamberParameters, IdleChamber};
@@ -196,6 +200,8 @@ pub struct Plant {
     tick: Option<exact::TickState>,
     /// Trapped chambers' invariant `(P + P_atm) V^n`, Pa m^(3n) ([`trapped`]).
     trapped: [Option<f64>; 2],
+    /// The chambers' air in the orifice model ([`orifice`]).
+    gas: orifice_step::Gas,
 }
 
 /// Constant force `force_n` against viscous `c` on mass `m` for `h` seconds from `(x0, v0)`.
@@ -243,6 +249,7 @@ impl Plant {
             lock_timer_s: 0.0,
             tick: None,
             trapped: [None; 2],
+            gas: orifice_step::Gas::default(),
         };
         plant.state.end_stop_force_n = plant.end_stop_force_n(initial_position_m, 0.0);
         plant
@@ -310,6 +317,9 @@ impl Plant {
 
     /// Advances one integrator step with the valve commands (Pa) held over it.
     pub fn step(&mut self, command_pa: [f64; 2]) {
+        if self.parameters.chambers.orifice.is_some() {
+            return self.orifice_fixed_step(command_pa);
+        }
         let starts = [self.valves[0].output_pa, self.valves[1].output_pa];
         let mut valve1 = self.valves[0].step_with_mean(command_pa[0]);
         let mut valve2 = self.valves[1].step_with_mean(command_pa[1]);

@@ -56,6 +56,9 @@ pub struct ChamberParameters {
     pub dead_volume_m3: f64,
     /// Polytropic index n (1 isothermal, 1.4 adiabatic).
     pub polytropic_index: f64,
+    /// The physical chamber model ([`crate::orifice`]): flow through the regulator's orifices
+    /// into chambers of finite volume; `None` for chambers at the valves' pressure.
+    pub orifice: Option<crate::orifice::OrificeParameters>,
 }
 
 impl ChamberParameters {
@@ -64,6 +67,7 @@ impl ChamberParameters {
         idle: IdleChamber::Vented,
         dead_volume_m3: 1.0e-6,
         polytropic_index: 1.0,
+        orifice: None,
     };
 }
 

@@ -127,6 +127,14 @@ pub fn plant_parameters(p: &PlantConfig, lock: &crate::config::LockConfig) -> Pl
             },
             dead_volume_m3: p.dead_volume_m3(),
             polytropic_index: p.polytropic(),
+            orifice: p.orifice_chambers().then(|| {
+                pneubench_plant::OrificeParameters::richer_hurmuzlu(
+                    p.orifice_fill_area(),
+                    p.orifice_exhaust_area(),
+                    p.orifice_supply_pa(),
+                    p.orifice_band_pa(),
+                )
+            }),
         },
         sensors: SensorParameters {
             encoder_counts_per_m: p.encoder_counts_per_inch / 0.0254,
@@ -331,6 +339,7 @@ impl Experiment {
         self.continuous.0 == ContinuousIntegratorName::Rosenbrock
             && self.plant.valve.kind == ValveKind::Ideal
             && self.plant.chambers.idle == IdleChamber::Vented
+            && self.plant.chambers.orifice.is_none()
             && self.faults.is_empty()
             && self.plant.lock.is_none()
     }

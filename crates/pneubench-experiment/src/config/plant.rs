@@ -96,6 +96,22 @@ pub struct PlantConfig {
     /// Inner diameter of the tubes, m (default 0.004).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub line_inner_diameter_m: Option<f64>,
+    /// The chambers: `regulated` (default: at the valve's pressure) or `orifice` (flow
+    /// through the regulator's orifices).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub chamber_model: Option<super::plant_orifice::ChamberModelName>,
+    /// orifice: the supply orifice's effective area, m² (default 2e-7).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub orifice_fill_area_m2: Option<f64>,
+    /// orifice: the exhaust orifice's effective area, m² (default: the fill area).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub orifice_exhaust_area_m2: Option<f64>,
+    /// orifice: the supply, Pa gauge (default: `max_pressure_pa`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub orifice_supply_pressure_pa: Option<f64>,
+    /// orifice: the error at which an orifice is fully open, Pa (default 20000).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub orifice_proportional_band_pa: Option<f64>,
     /// Encoder resolution, counts per inch (0 = perfect).
     pub encoder_counts_per_inch: f64,
     /// End-stop cushion stiffness, N/m.
@@ -151,6 +167,11 @@ impl Default for PlantConfig {
             friction_position_slope_n_per_m: None,
             line_length_m: None,
             line_inner_diameter_m: None,
+            chamber_model: None,
+            orifice_fill_area_m2: None,
+            orifice_exhaust_area_m2: None,
+            orifice_supply_pressure_pa: None,
+            orifice_proportional_band_pa: None,
             encoder_counts_per_inch: 2000.0,
             end_stop_stiffness_n_per_m: 1.0e5,
             end_stop_damping_ns_per_m: 50.0,

@@ -252,6 +252,7 @@ impl PlantConfig {
                 ),
             ));
         }
+        self.validate_orifice(check)?;
         if self.trapped() && self.valve == super::ValveKind::SecondOrder {
             return Err(check.fail(
                 PLANT,
