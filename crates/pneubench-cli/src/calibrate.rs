@@ -39,7 +39,7 @@ pub struct Args {
     /// time (per 0.1 s), sine (per ln 1.3), band_mm, overshoot_threshold_mm.
     #[arg(long, value_delimiter = ',')]
     weights: Vec<String>,
-    /// Output directory: calibration.json, calibration.csv, NAME.toml per candidate,
+    /// Output directory: calibration.json, calibration.csv, ranking.json, NAME.toml per candidate,
     /// report.html, manifest.json.
     #[arg(long)]
     out: PathBuf,
@@ -149,6 +149,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let json = output::to_json(&calibration)?;
     transaction.write("calibration.json", json.as_bytes())?;
     transaction.write("calibration.csv", &output::to_csv(&calibration)?)?;
+    transaction.write(
+        "ranking.json",
+        output::ranking_json(&calibration)?.as_bytes(),
+    )?;
     for c in &calibration.candidates {
         transaction.write(
             &format!("{}.toml", c.name),
@@ -173,7 +177,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             print!("{}", output::ranking_table(&calibration));
             println!(
                 "{} candidates in {:.1} s; wrote {}/calibration.json, calibration.csv, \
-                 report.html, NAME.toml per candidate, manifest.json",
+                 ranking.json, report.html, NAME.toml per candidate, manifest.json",
                 calibration.candidates.len(),
                 started.elapsed().as_secs_f64(),
                 args.out.display()

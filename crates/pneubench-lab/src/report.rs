@@ -10,6 +10,7 @@ mod figures;
 mod guide;
 mod kept;
 mod random;
+mod ranking;
 use figures::figures;
 pub use kept::{
     CaseSummary, Kept, MAX_FIGURE_POINTS, MAX_TABLE_RUNS, Selection, entered_late, selection,
@@ -115,6 +116,7 @@ pub fn render_kept<S: RunSet + ?Sized>(set: &S, kept: &Kept, info: &ReportInfo) 
     html.push_str(&guide::legend(reference_word(campaign)));
     html.push_str(&guide::contents(campaign));
     html.push_str(&summary(campaign, &all));
+    html.push_str(&ranking::section(campaign));
     if campaign.results == crate::campaign::ResultsKind::Faults {
         html.push_str(&faults_table(&kept.faults));
     }

@@ -93,6 +93,8 @@ pub struct CandidateResult {
     pub fit_loss: LossTerms,
     /// Loss terms on the held-out set (with the sine).
     pub held_out_loss: LossTerms,
+    /// The same figures on the fitted set (what the fit reached).
+    pub fitted_score: HeldOutScore,
     /// Held-out figures.
     pub held_out: HeldOutScore,
     /// AIC on the fitted set, 2 L_fit + 2 k (reported, not ranked by).
@@ -226,16 +228,16 @@ pub fn calibrate_one(
         .collect();
     let found = search::minimise(&start_unit, settings.budget, settings.seed, &mut objective)?;
     let values = values_at(candidate, &found.unit);
-    let plant = candidate.plant_with(&values);
-    let fit_set = setup.run_set(&targets.fitted, &plant)?;
-    let fit_model = evaluate::evaluate(&fit_set, settings.threads, cancel)?;
-    let held_set = setup.run_set(&targets.held_out, &plant)?;
-    let held_model = evaluate::evaluate(&held_set, settings.threads, cancel)?;
-    let held_observations: Vec<Observation> =
-        held_set.observations.into_iter().map(|(o, _)| o).collect();
-    let fit_loss = loss::loss(&fit_observations, &fit_model, &targets.overshoot, w);
-    let held_out_loss = loss::loss(&held_observations, &held_model, &targets.overshoot, w);
-    let held_out = score::held_out_score(&held_observations, &held_model, &targets.overshoot, w);
+    let Scored {
+        fit_observations,
+        fit_model,
+        held_observations,
+        held_model,
+        fit_loss,
+        held_out_loss,
+        fitted_score,
+        held_out,
+    } = score_at(setup, candidate, &values, settings, cancel)?;
     let mut warnings = Vec::new();
     let fitted: Vec<Fitted> = candidate
         .free
@@ -287,12 +289,70 @@ pub fn calibrate_one(
         criterion: 2.0 * held_out_loss.total,
         fit_loss,
         held_out_loss,
+        fitted_score,
         held_out,
         rank: 0,
         indistinguishable_from: Vec::new(),
         faulted_runs,
         warnings,
         cases,
+    })
+}
+
+/// A candidate's runs and figures at given values of its free parameters.
+pub struct Scored {
+    /// The thesis's values on the fitted set.
+    pub fit_observations: Vec<Observation>,
+    /// The model's on the fitted set.
+    pub fit_model: Vec<Modelled>,
+    /// The thesis's values on the held-out set.
+    pub held_observations: Vec<Observation>,
+    /// The model's on the held-out set.
+    pub held_model: Vec<Modelled>,
+    /// Loss terms on the fitted set.
+    pub fit_loss: LossTerms,
+    /// Loss terms on the held-out set.
+    pub held_out_loss: LossTerms,
+    /// The figures on the fitted set.
+    pub fitted_score: HeldOutScore,
+    /// The figures on the held-out set.
+    pub held_out: HeldOutScore,
+}
+
+/// Runs a candidate's fitted and held-out sets at `values` (its free parameters, in order)
+/// and scores both: what [`calibrate_one`] reports for the values it found, and what a check of
+/// shipped fitted values recomputes.
+pub fn score_at(
+    setup: &Setup,
+    candidate: &Candidate,
+    values: &[f64],
+    settings: &Settings,
+    cancel: &AtomicBool,
+) -> Result<Scored, CalibrateError> {
+    let targets = &setup.targets;
+    let w = &settings.weights;
+    let plant = candidate.plant_with(values);
+    let fit_set = setup.run_set(&targets.fitted, &plant)?;
+    let fit_model = evaluate::evaluate(&fit_set, settings.threads, cancel)?;
+    let fit_observations: Vec<Observation> =
+        fit_set.observations.into_iter().map(|(o, _)| o).collect();
+    let held_set = setup.run_set(&targets.held_out, &plant)?;
+    let held_model = evaluate::evaluate(&held_set, settings.threads, cancel)?;
+    let held_observations: Vec<Observation> =
+        held_set.observations.into_iter().map(|(o, _)| o).collect();
+    let fit_loss = loss::loss(&fit_observations, &fit_model, &targets.overshoot, w);
+    let held_out_loss = loss::loss(&held_observations, &held_model, &targets.overshoot, w);
+    let fitted_score = score::held_out_score(&fit_observations, &fit_model, &targets.overshoot, w);
+    let held_out = score::held_out_score(&held_observations, &held_model, &targets.overshoot, w);
+    Ok(Scored {
+        fit_observations,
+        fit_model,
+        held_observations,
+        held_model,
+        fit_loss,
+        held_out_loss,
+        fitted_score,
+        held_out,
     })
 }
 

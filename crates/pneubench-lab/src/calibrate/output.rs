@@ -1,6 +1,7 @@
 //! What `pneubench calibrate` writes: `calibration.json`, `calibration.csv` (per candidate per
 //! case, thesis against model), `NAME.toml` (a candidate's fitted `[plant]`, ready for
-//! `simulate`), `report.html`, and the ranking table it prints.
+//! `simulate`), `ranking.json` (the ranking without the case rows: what the thesis campaign's
+//! report shows), `report.html`, and the ranking table it prints.
 
 use super::{Calibration, CandidateResult};
 use pneubench_sim::config::name_of;
@@ -21,6 +22,54 @@ fn flag(value: Option<bool>) -> &'static str {
 /// `calibration.json`.
 pub fn to_json(calibration: &Calibration) -> Result<String, serde_json::Error> {
     serde_json::to_string_pretty(calibration).map(|s| s + "\n")
+}
+
+/// The command that writes `ranking.json` (the file shipped as
+/// `crates/pneubench-lab/calibrate/ranking.json`, which the thesis campaign's report shows).
+pub const RANKING_COMMAND: &str = "pneubench calibrate --out DIR (DIR/ranking.json)";
+
+/// `ranking.json`: the ranking without the case-by-case rows: per candidate its free
+/// parameters as fitted, the fitted set's and the held-out set's figures apart, the criterion
+/// and the candidates it cannot be told from; the settings that made it and the command.
+pub fn ranking_json(calibration: &Calibration) -> Result<String, serde_json::Error> {
+    let candidates: Vec<serde_json::Value> = calibration
+        .candidates
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "name": c.name,
+                "description": c.description,
+                "k": c.fitted.len(),
+                "fitted": c.fitted,
+                // The fitted values bit for bit (a JSON number may parse back an ulp off).
+                "fitted_bits": c
+                    .fitted
+                    .iter()
+                    .map(|f| format!("{:016x}", f.value.to_bits()))
+                    .collect::<Vec<_>>(),
+                "fit_loss": c.fit_loss.total,
+                "aic_fit": c.aic_fit,
+                "criterion": c.criterion,
+                "rank": c.rank,
+                "indistinguishable_from": c.indistinguishable_from,
+                "faulted_runs": c.faulted_runs,
+                "fitted_score": c.fitted_score,
+                "held_out": c.held_out,
+            })
+        })
+        .collect();
+    let value = serde_json::json!({
+        "command": RANKING_COMMAND,
+        "settings": calibration.settings,
+        "fitted_tables": calibration.fitted_tables,
+        "held_out_tables": calibration.held_out_tables,
+        "criterion": calibration.criterion,
+        "indistinguishable_within": calibration.indistinguishable_within,
+        "sine_window_start_s": calibration.sine_window_start_s,
+        "candidates": candidates,
+        "skipped": calibration.skipped,
+    });
+    serde_json::to_string_pretty(&value).map(|s| s + "\n")
 }
 
 /// The CSV columns of `calibration.csv`.

@@ -2,7 +2,7 @@
 
 use super::friction::{breakaway_force, integrated_rows};
 use super::stats::{LinearFit, least_squares, t95};
-use super::valve::{fit_valve, fit_valve_general};
+use super::valve::{fit_fill_exhaust, fit_valve, fit_valve_general};
 use super::{IdentifyError, Log, LogKind, Manifest};
 use serde::Serialize;
 
@@ -43,6 +43,9 @@ pub struct Estimates {
     /// exceeds the one from pressure by `MODEL_MARGIN_SAMPLES` (2) samples or more (beyond
     /// both intervals of one sample), `"fopdt"` otherwise (or without a PRBS log).
     pub valve_model: &'static str,
+    /// The candidate plant the logs support and the ones they cannot exclude
+    /// ([`super::discriminate`]).
+    pub candidates: super::Discrimination,
     /// `viscous_friction_ns_per_m` (forward).
     pub viscous_friction_ns_per_m: Estimate,
     /// `viscous_friction_backward_ns_per_m`.
@@ -60,6 +63,10 @@ pub struct Estimates {
     /// The valve from the PRBS run (a cross-check of the step fit): gain, time constant (s),
     /// dead time (s), RMS residual (Pa).
     pub prbs_valve: Option<[f64; 4]>,
+    /// The fill and exhaust time constants apart, s, from the PRBS run once pressurised
+    /// (`None` without one): `valve_time_constant_s` and `valve_exhaust_time_constant_s` of the
+    /// vent dead-time valve.
+    pub fill_exhaust_time_constants_s: Option<[f64; 2]>,
     /// RMS residual of the friction fits (double-integrated force), N s^2 (forward, backward).
     pub friction_residual_rms_n: [f64; 2],
 }
@@ -83,9 +90,11 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
         .ok_or_else(|| need("valve_step"))?;
     let (valve_gain, valve_time_constant_s, valve_dead_time_s, valve_residual_rms_pa) =
         fit_valve(step)?;
+    let mut fill_exhaust = None;
     let prbs_valve = match logs.iter().find(|l| l.spec.kind == LogKind::ValvePrbs) {
         Some(log) => {
             let (gain, tau, dead, rms) = fit_valve_general(log)?;
+            fill_exhaust = Some(fit_fill_exhaust(log, gain, tau, dead));
             Some([gain, tau, dead, rms])
         }
         None => None,
@@ -145,7 +154,14 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
             Estimate::pm(static_n, static_ci),
         ));
     }
+    let candidates = super::discriminate(
+        valve_model,
+        valve_dead_time_from_pressure_s.map(|e| e.value),
+        period,
+        super::idle_chamber_test(manifest, logs),
+    );
     Ok(Estimates {
+        candidates,
         valve_gain,
         valve_time_constant_s,
         valve_dead_time_s,
@@ -159,6 +175,7 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
         static_friction_backward_n: friction[1].2,
         valve_residual_rms_pa,
         prbs_valve,
+        fill_exhaust_time_constants_s: fill_exhaust.map(|(f, e)| [f, e]),
         friction_residual_rms_n: residuals,
     })
 }
@@ -189,6 +206,23 @@ impl Estimates {
         let mut out = String::from(
             "# Identified by pneubench identify fit; 95 % intervals in the comments.\n[plant]\n",
         );
+        out += &format!(
+            "# the logs support the candidate plant `{}`\n",
+            self.candidates.supported
+        );
+        for n in &self.candidates.not_excluded {
+            out += &format!("# not excluded: `{}`: {}\n", n.name, n.why);
+        }
+        if let Some(idle) = &self.candidates.idle_chamber {
+            if idle.verdict == "trapped" {
+                out += "idle_chamber = \"trapped\"    # the idle chamber's pressure rose as the piston compressed it\n";
+                if let Some(v0) = idle.dead_volume_m3 {
+                    out += &format!(
+                        "chamber_dead_volume_m3 = {v0:.3e}    # from its isothermal compression\n"
+                    );
+                }
+            }
+        }
         if self.valve_model == "vent_dead_time" {
             // The dead time from vent is valve_dead_time_s; the one from pressure is the line.
             if let Some(e) = self.valve_dead_time_from_pressure_s {
@@ -211,6 +245,14 @@ impl Estimates {
             self.friction_residual_rms_n[0],
             self.friction_residual_rms_n[1]
         );
+        if let Some([fill, exhaust]) = self.fill_exhaust_time_constants_s {
+            out += &format!(
+                "# fill and exhaust lags apart (PRBS, pressurised): {fill:.6} s filling, {exhaust:.6} s exhausting\n"
+            );
+            if self.valve_model == "vent_dead_time" {
+                out += &format!("valve_exhaust_time_constant_s = {exhaust:.6}\n");
+            }
+        }
         if let Some([gain, tau, dead, rms]) = self.prbs_valve {
             out += &format!(
                 "# cross-check from the PRBS run: valve_gain {gain:.6}, valve_time_constant_s {tau:.6}, valve_dead_time_s {dead:.6} ({rms:.0} Pa RMS)\n"

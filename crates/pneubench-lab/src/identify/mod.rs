@@ -40,6 +40,7 @@
 //! intervals (statrs), golden-section search (argmin).
 
 mod board;
+mod discriminate;
 mod fit;
 mod friction;
 mod log;
@@ -49,6 +50,9 @@ mod stats;
 mod valve;
 
 pub use board::run_on_board;
+pub use discriminate::{
+    Discrimination, IdleChamberTest, NotExcluded, discriminate, idle_chamber_test,
+};
 pub use fit::{Estimate, Estimates, fit};
 pub use log::{
     Log, LogKind, LogRow, LogSpec, Manifest, log_from_reader, manifest_from_str, read, write,

@@ -226,3 +226,56 @@ pub(super) fn fit_valve_general(log: &Log) -> Result<(f64, f64, f64, f64), Ident
         (sse / measured.len() as f64).sqrt(),
     ))
 }
+
+/// The fill and exhaust lags apart, from the PRBS log once pressurised: the discrete model of
+/// [`fit_valve_general`] with the time constant `tau_f` while the target is above the pressure
+/// (filling) and `tau_e` while below (exhausting), `p[k+1] = K u + (p[k] - K u) exp(-T / tau)`;
+/// the delay (samples) held at the symmetric fit's; the two time constants and the gain by
+/// golden section, each with the others held, four rounds from the symmetric fit. Returns `(tau_f, tau_e)`,
+/// s.
+pub(super) fn fit_fill_exhaust(log: &Log, gain: f64, tau: f64, delay_s: f64) -> (f64, f64) {
+    let rows = &log.rows;
+    let (command, measured) = valve_series(log);
+    if rows.len() < 100 {
+        return (tau, tau);
+    }
+    let period = (rows[rows.len() - 1].t_s - rows[0].t_s) / (rows.len() - 1) as f64;
+    let delay = (delay_s / period).round() as usize;
+    let lowest = command
+        .iter()
+        .copied()
+        .filter(|&c| c > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    let first = measured
+        .iter()
+        .position(|&p| p >= 0.5 * lowest)
+        .unwrap_or(0);
+    let sse = |gain: f64, fill: f64, exhaust: f64| -> f64 {
+        let (rf, re) = ((-period / fill).exp(), (-period / exhaust).exp());
+        let mut p = measured[first];
+        let mut total = 0.0;
+        for k in first..command.len() {
+            total += (measured[k] - p).powi(2);
+            let u = gain * if k >= delay { command[k - delay] } else { 0.0 };
+            p = u + (p - u) * if u > p { rf } else { re };
+        }
+        total
+    };
+    let (mut gain, mut fill, mut exhaust) = (gain, tau, tau);
+    for _ in 0..12 {
+        if let Some(l) = golden_section(TAU_RANGE_S.0.ln(), TAU_RANGE_S.1.ln(), 60, |l| {
+            sse(gain, l.exp(), exhaust)
+        }) {
+            fill = l.exp();
+        }
+        if let Some(l) = golden_section(TAU_RANGE_S.0.ln(), TAU_RANGE_S.1.ln(), 60, |l| {
+            sse(gain, fill, l.exp())
+        }) {
+            exhaust = l.exp();
+        }
+        if let Some(g) = golden_section(0.5 * gain, 1.5 * gain, 60, |g| sse(g, fill, exhaust)) {
+            gain = g;
+        }
+    }
+    (fill, exhaust)
+}
