@@ -3,7 +3,7 @@
 //!
 //! Source: E. Richer and Y. Hurmuzlu, "A High Performance Pneumatic Force Actuator System:
 //! Part I - Nonlinear Mathematical Model", ASME J. Dyn. Sys., Meas., Control 122(3), 416-425,
-//! 2000 (the thesis's reference [54], line 429): the standard orifice equation for the mass
+//! 2000 (the thesis's reference \[54\], line 429): the standard orifice equation for the mass
 //! flow and the energy balance of each chamber with its dead volume. The thesis's own model
 //! (section 3.2) takes the chamber pressure to be what the valve delivers; this one makes the
 //! delivery physical: finite flow, compressible air, the chamber's volume changing with the

@@ -51,7 +51,8 @@ mod valve;
 
 pub use board::run_on_board;
 pub use discriminate::{
-    Discrimination, IdleChamberTest, NotExcluded, discriminate, idle_chamber_test,
+    Discrimination, IdleChamberTest, LARGEST_DEAD_VOLUME_M3, MIN_RISE_PA, NOISE_SIGMAS,
+    NotExcluded, discriminate, idle_chamber_test,
 };
 pub use fit::{Estimate, Estimates, fit};
 pub use log::{
