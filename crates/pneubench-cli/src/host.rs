@@ -9,11 +9,68 @@ use pneubench_experiment::{Config, Resolved};
 use pneubench_host::{Client, HostRun, ModelSource, RunOptions, Streaming};
 use pneubench_protocol::AxisState;
 use pneubench_protocol::fault::Described;
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// The axis the commands act on (today's board has one).
 const AXIS: u8 = 0;
+
+/// Set by the SIGINT/SIGTERM handler: the run in progress tells the board to stop.
+static STOP_RUN: AtomicBool = AtomicBool::new(false);
+/// Set by the run once it has told the board to stop.
+static RUN_STOPPED: AtomicBool = AtomicBool::new(false);
+/// How long the handler waits for the run to stop the board before it exits anyway (the
+/// board's watchdog then stops it: the host no longer talks to it).
+const STOP_WAIT: Duration = Duration::from_secs(3);
+
+/// On SIGINT/SIGTERM during `host run`: before the handler removes the run's partial output
+/// and exits with 130, the run tells the board to stop (every axis it started; the valves
+/// vent) and turns its stream off; the terminal is told which happened.
+pub(crate) fn stop_board_on_interrupt() -> RunCancel {
+    crate::output::on_interrupt(|| {
+        STOP_RUN.store(true, Ordering::SeqCst);
+        let deadline = std::time::Instant::now() + STOP_WAIT;
+        while !RUN_STOPPED.load(Ordering::SeqCst) && std::time::Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        // Not `eprintln!`: a closed stderr must not panic the signal handler.
+        let _ = writeln!(
+            std::io::stderr(),
+            "{}",
+            if RUN_STOPPED.load(Ordering::SeqCst) {
+                "host interrupted: the board was told to stop (valves vented)"
+            } else {
+                "host interrupted: the board did not confirm the stop in time; its watchdog \
+                 stops a run whose host has gone quiet"
+            }
+        );
+    });
+    RunCancel(&STOP_RUN)
+}
+
+/// The cancel flag of a `host run` ([`RunOptions::cancel`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RunCancel(pub &'static AtomicBool);
+
+impl RunCancel {
+    /// A run's result, seen from the command: a cancelled run (the signal handler asked for
+    /// it, and now owns the exit) tells the handler that the board was stopped and waits for
+    /// the process to end.
+    pub(crate) fn check<T>(
+        self,
+        result: Result<T, pneubench_host::HostError>,
+    ) -> Result<T, pneubench_host::HostError> {
+        if let Err(pneubench_host::HostError::Cancelled) = result {
+            RUN_STOPPED.store(true, Ordering::SeqCst);
+            loop {
+                std::thread::park();
+            }
+        }
+        result
+    }
+}
 
 /// Arguments of `host`.
 #[derive(Debug, clap::Args)]
@@ -186,16 +243,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 StreamArg::Sync => Streaming::Synchronous,
             };
             let (experiment, model) = load(&config)?;
+            let cancel = stop_board_on_interrupt();
             let options = RunOptions {
                 model,
+                cancel: Some(cancel.0),
                 ..RunOptions::new(streaming)
             };
-            let result = match feed.as_mut() {
+            let result = cancel.check(match feed.as_mut() {
                 Some(feed) => {
                     pneubench_host::run_observed(&mut client, &experiment, &options, feed)
                 }
                 None => pneubench_host::run_with(&mut client, &experiment, &options),
-            };
+            });
             let result = match result {
                 Ok(result) => result,
                 Err(e) => {

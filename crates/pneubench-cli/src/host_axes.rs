@@ -67,16 +67,19 @@ pub fn run<L: Link>(
             config.display()
         );
     }
+    let cancel = crate::host::stop_board_on_interrupt();
     let options = RunOptions {
         model: if sets_model(&table) {
             ModelSource::Experiment
         } else {
             ModelSource::Board
         },
+        cancel: Some(cancel.0),
         ..RunOptions::new(streaming)
     };
     let resolved: Vec<_> = experiments.iter().map(|e| e.resolved()).collect();
-    let run = pneubench_host::run_axes(client, &resolved, &options)
+    let run = cancel
+        .check(pneubench_host::run_axes(client, &resolved, &options))
         .with_context(|| format!("running {} on {url}", config.display()))?;
     let traces: Vec<&[pneubench_sim::TraceRow]> =
         run.axes.iter().map(|a| a.trace.rows.as_slice()).collect();

@@ -260,3 +260,55 @@ fn dropped_tcp_host_trips_the_watchdog() {
     );
     assert!(board.0.try_wait().unwrap().is_none(), "the board exited");
 }
+
+/// Ctrl-C (SIGINT) on `host run` in the middle of a run: the host tells the board to stop
+/// before it exits with 130, so the board is idle at once (a host killed outright leaves it
+/// running: `pty_board_survives_its_host`), and no output is left.
+#[test]
+fn interrupted_host_stops_the_board() {
+    let dir = scratch("tcp-interrupted");
+    let (mut board, first) = start_board(&["--listen", "127.0.0.1:0"]);
+    let url = first.strip_prefix("listening on ").unwrap().to_string();
+    let config = dir.join("long.toml");
+    std::fs::write(
+        &config,
+        "[trajectory]\nkind = \"sine\"\n[run]\ncontrol = \"sampled\"\nduration_s = 30.0\n",
+    )
+    .unwrap();
+    let mut told = String::new();
+    // The host's start-up has no fixed duration on a loaded machine: a signal that came
+    // before its run was set up is tried again with a longer wait.
+    for (attempt, wait_ms) in [1500u64, 4000, 10_000].into_iter().enumerate() {
+        let out = dir.join(format!("host{attempt}"));
+        let host = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+            .args(["host", "--connect", &url, "run", config.to_str().unwrap()])
+            .arg("--out")
+            .arg(&out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(wait_ms));
+        let sent = Command::new("kill")
+            .args(["-INT", &host.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        let output = host.wait_with_output().unwrap();
+        told = String::from_utf8_lossy(&output.stderr).into_owned();
+        assert_eq!(output.status.code(), Some(130), "{told}");
+        assert!(!out.exists(), "an interrupted run left {}", out.display());
+        if told.contains("the board was told to stop") {
+            break;
+        }
+    }
+    assert!(told.contains("the board was told to stop"), "{told}");
+    let output = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(["host", "--connect", &url, "--timeout-ms", "5000", "status"])
+        .output()
+        .unwrap();
+    let status = String::from_utf8_lossy(&output.stdout);
+    assert!(status.contains("state idle"), "{status}");
+    assert!(!status.contains(" 0 samples streamed"), "the run never started: {status}");
+    assert!(board.0.try_wait().unwrap().is_none(), "the board exited");
+}

@@ -75,6 +75,9 @@ pub enum HostError {
     /// The board lacks what the run needs, or is in no state to run it.
     #[error("{0}")]
     Unsupported(String),
+    /// The run was asked to end early ([`RunOptions::cancel`]); the board was told to stop.
+    #[error("the run was interrupted; the board was told to stop (valves vented)")]
+    Cancelled,
 }
 
 fn rpc_name(rpc: &[u8; 4]) -> String {

@@ -10,6 +10,7 @@ use pneubench_experiment::{Metrics, OwnedTrajectory, Resolved, Trace, TraceRow};
 use pneubench_link::Link;
 use pneubench_protocol::units::{from_micro, micro_rounded};
 use pneubench_protocol::{StreamMode, WireSample, WireTrajectory};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 /// The axis the run drives (today's board has one).
@@ -37,7 +38,7 @@ pub enum ModelSource {
 }
 
 /// How to run.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct RunOptions {
     /// Streaming.
     pub streaming: Streaming,
@@ -45,6 +46,10 @@ pub struct RunOptions {
     pub model: ModelSource,
     /// Reset the axis first (`rset`: the rig back to its initial state, so that runs repeat).
     pub reset: bool,
+    /// Set from anywhere (a signal handler) to end the run early: checked before every
+    /// sample, it makes the run tell the board to stop (every axis it started) and turn its
+    /// stream off, then return [`HostError::Cancelled`].
+    pub cancel: Option<&'static AtomicBool>,
 }
 
 impl RunOptions {
@@ -54,8 +59,24 @@ impl RunOptions {
             streaming,
             model: ModelSource::Experiment,
             reset: true,
+            cancel: None,
         }
     }
+
+    /// Whether [`Self::cancel`] was set.
+    pub fn cancelled(&self) -> bool {
+        self.cancel.is_some_and(|c| c.load(Ordering::SeqCst))
+    }
+}
+
+/// After a cancelled run: stop `axes` and the stream, best effort (the board's own watchdog is
+/// the backstop when the link is gone), and say so.
+pub(crate) fn stop_cancelled<L: Link>(client: &mut Client<L>, axes: u8) -> HostError {
+    for axis in 0..axes {
+        let _ = client.stop(axis);
+    }
+    let _ = client.set_stream(StreamMode::Off, 1);
+    HostError::Cancelled
 }
 
 /// A run's counters so far, as [`Observer::sample`] sees them.
@@ -252,13 +273,10 @@ pub fn run_observed<L: Link>(
         let row = trace_row(sample, period_s, counts_per_m, &chain, &core_trajectory);
         observer.sample(sample, &row, progress);
     };
-    let received = receive(
-        client,
-        options.streaming,
-        experiment.periods,
-        decimation,
-        &mut watch,
-    )?;
+    let received = match receive(client, options, experiment.periods, decimation, &mut watch) {
+        Err(HostError::Cancelled) => return Err(stop_cancelled(client, 1)),
+        other => other?,
+    };
     client.stop(AXIS)?;
     client.set_stream(StreamMode::Off, 1)?;
     let Received {
@@ -307,7 +325,7 @@ struct Received {
 /// Receives the run's samples, through `last_tick` or the first faulted one.
 fn receive<L: Link>(
     client: &mut Client<L>,
-    streaming: Streaming,
+    options: &RunOptions,
     last_tick: u64,
     decimation: u16,
     watch: &mut dyn FnMut(&WireSample, &Progress),
@@ -318,7 +336,11 @@ fn receive<L: Link>(
     let mut seen = vec![false; last_tick as usize + 1];
     let stall = Duration::from_secs(2).max(client.timeout * 4);
     let mut fault = None;
+    let streaming = options.streaming;
     while newest.is_none_or(|t| u64::from(t) + u64::from(decimation) <= last_tick) {
+        if options.cancelled() {
+            return Err(HostError::Cancelled);
+        }
         let sample = match streaming {
             Streaming::Synchronous => Some(client.sample(AXIS)?),
             Streaming::Asynchronous { .. } => client.next_sample(stall)?,

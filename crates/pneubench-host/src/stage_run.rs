@@ -125,7 +125,10 @@ pub fn run_axes<L: Link>(
         client.start(axis)?;
     }
     let last_tick = experiments.iter().map(|e| e.periods).max().unwrap_or(0);
-    let received = receive(client, options.streaming, n, last_tick, decimation)?;
+    let received = match receive(client, options, n, last_tick, decimation) {
+        Err(HostError::Cancelled) => return Err(crate::run::stop_cancelled(client, n as u8)),
+        other => other?,
+    };
     for axis in 0..n as u8 {
         client.stop(axis)?;
     }
@@ -193,7 +196,7 @@ struct Received {
 /// Receives every axis's samples through `last_tick`, or to the first faulted one.
 fn receive<L: Link>(
     client: &mut Client<L>,
-    streaming: Streaming,
+    options: &RunOptions,
     n: usize,
     last_tick: u64,
     decimation: u16,
@@ -212,7 +215,11 @@ fn receive<L: Link>(
     // (the stage stopped: nothing more will come).
     let mut next_axis = 0usize;
     let mut idle_round = true;
+    let streaming = options.streaming;
     while !done(&newest) {
+        if options.cancelled() {
+            return Err(HostError::Cancelled);
+        }
         let sample = match streaming {
             Streaming::Synchronous => {
                 let axis = next_axis as u8;
