@@ -309,6 +309,9 @@ fn interrupted_host_stops_the_board() {
         .unwrap();
     let status = String::from_utf8_lossy(&output.stdout);
     assert!(status.contains("state idle"), "{status}");
-    assert!(!status.contains(" 0 samples streamed"), "the run never started: {status}");
+    assert!(
+        !status.contains(" 0 samples streamed"),
+        "the run never started: {status}"
+    );
     assert!(board.0.try_wait().unwrap().is_none(), "the board exited");
 }

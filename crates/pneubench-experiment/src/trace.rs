@@ -87,6 +87,37 @@ pub struct TraceRow {
     pub fault_code: u8,
 }
 
+impl TraceRow {
+    /// The float columns in file order: those before `encoder_counts` and those after it.
+    pub fn float_columns(&self) -> ([f64; 5], [f64; 14]) {
+        (
+            [
+                self.t_s,
+                self.x_ref_m,
+                self.v_ref_mps,
+                self.x_m,
+                self.x_encoder_m,
+            ],
+            [
+                self.v_mps,
+                self.v_est_mps,
+                self.error_m,
+                self.s,
+                self.u_n,
+                self.p1_cmd_pa,
+                self.p2_cmd_pa,
+                self.p1_pa,
+                self.p2_pa,
+                self.p1_sensor_pa,
+                self.p2_sensor_pa,
+                self.load_cell_n,
+                self.valve1_v,
+                self.valve2_v,
+            ],
+        )
+    }
+}
+
 /// A whole run.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Trace {
@@ -193,28 +224,12 @@ impl Trace {
         let mut float = ryu::Buffer::new();
         let mut int = itoa::Buffer::new();
         for r in &self.rows {
-            let floats_a = [r.t_s, r.x_ref_m, r.v_ref_mps, r.x_m, r.x_encoder_m];
+            let (floats_a, floats_b) = r.float_columns();
             for v in floats_a {
                 out.extend_from_slice(float.format(v).as_bytes());
                 out.push(b',');
             }
             out.extend_from_slice(int.format(r.encoder_counts).as_bytes());
-            let floats_b = [
-                r.v_mps,
-                r.v_est_mps,
-                r.error_m,
-                r.s,
-                r.u_n,
-                r.p1_cmd_pa,
-                r.p2_cmd_pa,
-                r.p1_pa,
-                r.p2_pa,
-                r.p1_sensor_pa,
-                r.p2_sensor_pa,
-                r.load_cell_n,
-                r.valve1_v,
-                r.valve2_v,
-            ];
             for v in floats_b {
                 out.push(b',');
                 out.extend_from_slice(float.format(v).as_bytes());

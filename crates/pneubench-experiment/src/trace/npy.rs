@@ -58,35 +58,13 @@ fn header(rows: usize) -> Vec<u8> {
     out
 }
 
-fn floats(r: &TraceRow) -> ([f64; 5], [f64; 14]) {
-    (
-        [r.t_s, r.x_ref_m, r.v_ref_mps, r.x_m, r.x_encoder_m],
-        [
-            r.v_mps,
-            r.v_est_mps,
-            r.error_m,
-            r.s,
-            r.u_n,
-            r.p1_cmd_pa,
-            r.p2_cmd_pa,
-            r.p1_pa,
-            r.p2_pa,
-            r.p1_sensor_pa,
-            r.p2_sensor_pa,
-            r.load_cell_n,
-            r.valve1_v,
-            r.valve2_v,
-        ],
-    )
-}
-
 impl Trace {
     /// `trace.npy` as bytes (see the module docs); an empty trace gives an array of 0 rows.
     pub fn to_npy_bytes(&self) -> Vec<u8> {
         let mut out = header(self.rows.len());
         out.reserve(self.rows.len() * NPY_RECORD_BYTES);
         for r in &self.rows {
-            let (a, b) = floats(r);
+            let (a, b) = r.float_columns();
             for v in a {
                 out.extend_from_slice(&v.to_le_bytes());
             }
