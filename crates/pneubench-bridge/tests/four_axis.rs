@@ -13,11 +13,13 @@
 //! `cargo test --release -p pneubench-bridge --test four_axis -- --nocapture` prints the
 //! figures.
 
+mod common;
+use common::{off_line, send, stage, status, transform};
 use pneubench_bridge::sim_stage::SIM_FRAMING;
-use pneubench_bridge::{Bridge, BridgeConfig, HostStage, Reply, SimLink, SimStage, StageState};
+use pneubench_bridge::{Bridge, BridgeConfig, HostStage, Reply, SimStage, StageState};
 use pneubench_core::supervisor::FaultCode;
 use pneubench_host::Client;
-use pneubench_igtl::{Envelope, Message, Parser, Transform, encode, status_code};
+use pneubench_igtl::status_code;
 use std::path::Path;
 
 const AXES: usize = 4;
@@ -28,59 +30,6 @@ fn target_mm() -> [f64; 3] {
     [36.0, 44.0, 40.0 + 768f64.sqrt()]
 }
 
-fn example(extra: &str) -> BridgeConfig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/stage_four_axis.toml");
-    let text = std::fs::read_to_string(path).unwrap() + extra;
-    BridgeConfig::from_toml_str(&text, "stage_four_axis.toml")
-        .unwrap()
-        .0
-}
-
-fn stage(config: BridgeConfig) -> (SimStage, Bridge<HostStage<SimLink>>) {
-    let experiments: Vec<_> = config.axes.iter().map(|a| &a.experiment).collect();
-    let sim = SimStage::new(&experiments).unwrap();
-    let axes = (0..config.axes.len())
-        .map(|i| HostStage::connect(Client::new(sim.link(i), SIM_FRAMING)).unwrap())
-        .collect();
-    (sim, Bridge::with_axes(axes, config).unwrap())
-}
-
-fn send(bridge: &mut Bridge<HostStage<SimLink>>, message: &Message<'_>) -> (u16, String) {
-    let mut out = vec![0u8; 512];
-    let n = encode(&mut out, &Envelope::v1("Target").unwrap(), message).unwrap();
-    let mut parser: Parser<1024> = Parser::new(512);
-    let mut rest = &out[..n];
-    let mut replies = vec![];
-    while !rest.is_empty() {
-        let (taken, event) = parser.feed(rest);
-        rest = &rest[taken..];
-        if let Some(event) = event {
-            replies.extend(bridge.handle(&event));
-        }
-    }
-    match &replies[0] {
-        Reply::Status { code, text, .. } => (*code, text.clone()),
-        other => panic!("{other:?}"),
-    }
-}
-
-fn transform(p: [f64; 3]) -> Message<'static> {
-    Message::Transform(Transform::translation(p.map(|v| v as f32)))
-}
-
-/// Distance of `p` from the line through `a` and `b`, in as many dimensions as they have.
-fn off_line(p: &[f64], a: &[f64], b: &[f64]) -> f64 {
-    let d: Vec<f64> = b.iter().zip(a).map(|(b, a)| b - a).collect();
-    let r: Vec<f64> = p.iter().zip(a).map(|(p, a)| p - a).collect();
-    let len2: f64 = d.iter().map(|v| v * v).sum();
-    let along: f64 = r.iter().zip(&d).map(|(x, y)| x * y).sum::<f64>() / len2;
-    r.iter()
-        .zip(&d)
-        .map(|(r, d)| (r - along * d).powi(2))
-        .sum::<f64>()
-        .sqrt()
-}
-
 fn true_mm(sim: &SimStage) -> Vec<f64> {
     (0..AXES)
         .map(|i| sim.with_board(i, |b| b.rig.plant().state().position_m * 1e3))
@@ -89,7 +38,7 @@ fn true_mm(sim: &SimStage) -> Vec<f64> {
 
 #[test]
 fn a_diagonal_move_of_four_axes_arrives_together_within_the_band_on_the_line() {
-    let (sim, mut bridge) = stage(example(""));
+    let (sim, mut bridge) = stage(common::example("stage_four_axis.toml", ""));
     sim.tick();
     bridge.poll().unwrap();
     let target = target_mm();
@@ -101,7 +50,7 @@ fn a_diagonal_move_of_four_axes_arrives_together_within_the_band_on_the_line() {
         (q_target[2] - half).abs() < 1e-9 && (q_target[3] - half).abs() < 1e-9,
         "{q_target:?}"
     );
-    let (code, text) = send(&mut bridge, &transform(target));
+    let (code, text) = status(&send(&mut bridge, &transform(target)));
     assert_eq!(code, status_code::OK, "{text}");
     let duration_s: f64 = text
         .rsplit_once(" in ")
@@ -198,13 +147,14 @@ fn a_diagonal_move_of_four_axes_arrives_together_within_the_band_on_the_line() {
 
 #[test]
 fn a_fault_on_the_insertion_axis_stops_and_locks_the_gantry() {
-    let (sim, mut bridge) = stage(example(
+    let (sim, mut bridge) = stage(common::example(
+        "stage_four_axis.toml",
         "[[axes.faults]]\nkind = \"supply_loss\"\nstart_s = 0.4\n",
     ));
     assert_eq!(bridge.config().axes[3].experiment.faults.len(), 1);
     sim.tick();
     bridge.poll().unwrap();
-    let (code, text) = send(&mut bridge, &transform(target_mm()));
+    let (code, text) = status(&send(&mut bridge, &transform(target_mm())));
     assert_eq!(code, status_code::OK, "{text}");
     let mut stopped_in = None;
     let mut last = String::new();
@@ -249,11 +199,11 @@ fn a_fault_on_the_insertion_axis_stops_and_locks_the_gantry() {
 
 #[test]
 fn a_target_the_insertion_axis_cannot_share_is_refused_naming_it() {
-    let (_sim, mut bridge) = stage(example(""));
+    let (_sim, mut bridge) = stage(common::example("stage_four_axis.toml", ""));
     bridge.poll().unwrap();
     // z = 230 mm: 115 mm each, past both strokes (z's workspace ends at 100 mm, insertion's
     // at 112 mm): the first axis out of its workspace is named.
-    let (code, text) = send(&mut bridge, &transform([30.0, 30.0, 230.0]));
+    let (code, text) = status(&send(&mut bridge, &transform([30.0, 30.0, 230.0])));
     assert_eq!(code, status_code::OVERFLOW);
     assert!(text.contains("on z") && text.contains("100"), "{text}");
     assert_eq!(bridge.moves(), 0);
@@ -284,11 +234,11 @@ fn four_axes_of_one_board_move_as_four_boards_do() {
     let client = Client::new(sim.link(0), SIM_FRAMING);
     let axes = HostStage::connect_axes(client, &[0, 1, 2, 3]).unwrap();
     let mut one = Bridge::with_axes(axes, config).unwrap();
-    let (four, mut bridge) = stage(example(""));
+    let (four, mut bridge) = stage(common::example("stage_four_axis.toml", ""));
     for (sim, bridge) in [(&sim, &mut one), (&four, &mut bridge)] {
         sim.tick();
         bridge.poll().unwrap();
-        let (code, text) = send(bridge, &transform(target_mm()));
+        let (code, text) = status(&send(bridge, &transform(target_mm())));
         assert_eq!(code, status_code::OK, "{text}");
     }
     let on_one = |sim: &SimStage| -> Vec<f64> {

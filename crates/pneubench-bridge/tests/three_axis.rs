@@ -14,12 +14,11 @@
 //! `cargo test --release -p pneubench-bridge --test three_axis -- --nocapture` prints the
 //! figures (arrival times and their spread, final errors, overshoot, distance from the line).
 
-use pneubench_bridge::sim_stage::SIM_FRAMING;
-use pneubench_bridge::{Bridge, BridgeConfig, HostStage, Reply, SimLink, SimStage, StageState};
+mod common;
+use common::{off_line, send, stage, status, transform};
+use pneubench_bridge::{Reply, SimStage, StageState};
 use pneubench_core::supervisor::FaultCode;
-use pneubench_host::Client;
-use pneubench_igtl::{Envelope, Message, Parser, Text, Transform, encode, status_code};
-use std::path::Path;
+use pneubench_igtl::{Message, Text, status_code};
 
 const START_MM: [f64; 3] = [20.0, 20.0, 20.0];
 /// 40 mm on a diagonal whose components all differ: (16, 24, sqrt(768)) mm.
@@ -27,65 +26,9 @@ fn target_mm() -> [f64; 3] {
     [36.0, 44.0, 20.0 + 768f64.sqrt()]
 }
 
-fn example(extra: &str) -> BridgeConfig {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/stage_three_axis.toml");
-    let text = std::fs::read_to_string(path).unwrap() + extra;
-    BridgeConfig::from_toml_str(&text, "stage_three_axis.toml")
-        .unwrap()
-        .0
-}
-
-fn stage(config: BridgeConfig) -> (SimStage, Bridge<HostStage<SimLink>>) {
-    let experiments: Vec<_> = config.axes.iter().map(|a| &a.experiment).collect();
-    let sim = SimStage::new(&experiments).unwrap();
-    let axes = (0..config.axes.len())
-        .map(|i| HostStage::connect(Client::new(sim.link(i), SIM_FRAMING)).unwrap())
-        .collect();
-    (sim, Bridge::with_axes(axes, config).unwrap())
-}
-
-fn send(bridge: &mut Bridge<HostStage<SimLink>>, message: &Message<'_>) -> Vec<Reply> {
-    let mut out = vec![0u8; 512];
-    let n = encode(&mut out, &Envelope::v1("Target").unwrap(), message).unwrap();
-    let mut parser: Parser<1024> = Parser::new(512);
-    let mut rest = &out[..n];
-    let mut replies = vec![];
-    while !rest.is_empty() {
-        let (taken, event) = parser.feed(rest);
-        rest = &rest[taken..];
-        if let Some(event) = event {
-            replies.extend(bridge.handle(&event));
-        }
-    }
-    replies
-}
-
-fn status(replies: &[Reply]) -> (u16, String) {
-    match &replies[0] {
-        Reply::Status { code, text, .. } => (*code, text.clone()),
-        other => panic!("{other:?}"),
-    }
-}
-
-fn transform(p: [f64; 3]) -> Message<'static> {
-    Message::Transform(Transform::translation(p.map(|v| v as f32)))
-}
-
-/// Distance of `p` from the line through `a` and `b`, mm.
-fn off_line(p: [f64; 3], a: [f64; 3], b: [f64; 3]) -> f64 {
-    let d: Vec<f64> = (0..3).map(|k| b[k] - a[k]).collect();
-    let r: Vec<f64> = (0..3).map(|k| p[k] - a[k]).collect();
-    let len2: f64 = d.iter().map(|v| v * v).sum();
-    let along: f64 = r.iter().zip(&d).map(|(x, y)| x * y).sum::<f64>() / len2;
-    (0..3)
-        .map(|k| (r[k] - along * d[k]).powi(2))
-        .sum::<f64>()
-        .sqrt()
-}
-
 #[test]
 fn a_diagonal_move_arrives_together_within_the_band_on_the_line() {
-    let (sim, mut bridge) = stage(example(""));
+    let (sim, mut bridge) = stage(common::example("stage_three_axis.toml", ""));
     sim.tick();
     bridge.poll().unwrap();
     let pose = bridge.pose().unwrap();
@@ -123,7 +66,7 @@ fn a_diagonal_move_arrives_together_within_the_band_on_the_line() {
         let t_s = tick as f64 * period_s;
         let q = true_mm(&sim);
         let p = bridge.config().frame.to_stage(&q);
-        worst_line = worst_line.max(off_line(p, START_MM, target));
+        worst_line = worst_line.max(off_line(&p, &START_MM, &target));
         for i in 0..3 {
             let toward = (target[i] - START_MM[i]).signum();
             overshoot[i] = overshoot[i].max((q[i] - target[i]) * toward);
@@ -196,7 +139,7 @@ fn a_diagonal_move_arrives_together_within_the_band_on_the_line() {
 
 #[test]
 fn a_target_outside_one_axis_is_refused_as_a_whole() {
-    let (sim, mut bridge) = stage(example(""));
+    let (sim, mut bridge) = stage(common::example("stage_three_axis.toml", ""));
     bridge.poll().unwrap();
     // z's workspace ends at 100 mm.
     let (code, text) = status(&send(&mut bridge, &transform([40.0, 40.0, 105.0])));
@@ -216,7 +159,8 @@ fn a_target_outside_one_axis_is_refused_as_a_whole() {
 #[test]
 fn a_fault_on_one_axis_stops_the_stage_and_names_the_axis() {
     // z loses its supply 0.4 s into the rigs' time, during the move.
-    let (sim, mut bridge) = stage(example(
+    let (sim, mut bridge) = stage(common::example(
+        "stage_three_axis.toml",
         "[[axes.faults]]\nkind = \"supply_loss\"\nstart_s = 0.4\n",
     ));
     // The fault table belongs to the last axis (z) as written: check that, then use it.
