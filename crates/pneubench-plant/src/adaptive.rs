@@ -33,8 +33,10 @@ pub struct SegmentEnd {
     pub event: Option<usize>,
 }
 
-const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
-const A: [[f64; 6]; 7] = [
+/// Dormand-Prince 5(4): the stage times.
+pub(crate) const C: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
+/// Dormand-Prince 5(4): the stage weights (the last row: the fifth-order solution).
+pub(crate) const A: [[f64; 6]; 7] = [
     [0.0; 6],
     [0.2, 0.0, 0.0, 0.0, 0.0, 0.0],
     [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
@@ -65,7 +67,7 @@ const A: [[f64; 6]; 7] = [
     ],
 ];
 /// Fifth-order weights (the last stage row) minus the fourth-order ones.
-const E: [f64; 7] = [
+pub(crate) const E: [f64; 7] = [
     35.0 / 384.0 - 5179.0 / 57600.0,
     0.0,
     500.0 / 1113.0 - 7571.0 / 16695.0,
