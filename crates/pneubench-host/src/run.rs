@@ -9,7 +9,7 @@ use pneubench_core::{RigParameters, SignalChain, TrajectoryPoint};
 use pneubench_experiment::{Metrics, OwnedTrajectory, Resolved, Trace, TraceRow};
 use pneubench_link::Link;
 use pneubench_protocol::units::{from_micro, micro_rounded};
-use pneubench_protocol::{StreamMode, WireSample, WireTrajectory};
+use pneubench_protocol::{StreamMode, WireSample};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
@@ -237,23 +237,7 @@ pub fn run_observed<L: Link>(
         client.reset(AXIS)?;
     }
     let period_s = client.set_rate_hz(1.0 / experiment.period_s)?;
-    let law = &experiment.law;
-    let model = match options.model {
-        ModelSource::Experiment => law.model,
-        ModelSource::Board => client.default_model(AXIS)?,
-    };
-    client.set_scheme(AXIS, law.scheme)?;
-    client.set_gains(AXIS, &law.gains)?;
-    client.set_model(AXIS, &model)?;
-    client.set_estimator(AXIS, &experiment.estimator)?;
-    let trajectory = wire_trajectory(&experiment.trajectory);
-    match &trajectory {
-        OwnedTrajectory::Points(points) => client.load_point_list(AXIS, points)?,
-        other => {
-            let wire = WireTrajectory::from_core(&other.as_core()).expect("a step or a sine");
-            client.set_trajectory(AXIS, wire)?;
-        }
-    }
+    let (trajectory, model) = crate::stage_run::configure(client, AXIS, experiment, options.model)?;
     let (mode, decimation) = match options.streaming {
         Streaming::Synchronous => (StreamMode::Synchronous, 1u16),
         Streaming::Asynchronous { decimation } => (StreamMode::Asynchronous, decimation.max(1)),

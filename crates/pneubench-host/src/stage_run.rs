@@ -57,8 +57,9 @@ fn check_axes<L: Link>(
     Ok(infos)
 }
 
-/// Configures axis `axis` from `experiment` (as [`crate::run_with`] configures axis 0).
-fn configure<L: Link>(
+/// Configures axis `axis` from `experiment`: the law, its gains and model, the estimator and
+/// the trajectory (what [`crate::run_with`] sends for axis 0).
+pub(crate) fn configure<L: Link>(
     client: &mut Client<L>,
     axis: u8,
     experiment: &Resolved,
