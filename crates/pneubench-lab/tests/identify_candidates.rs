@@ -33,6 +33,7 @@ fn not_excluded(e: &Estimates) -> Vec<&str> {
 
 struct Case {
     plant: &'static str,
+    pulse_verdict: &'static str,
     fill_exhaust_s: [f64; 2],
     supported: &'static str,
     from_vent_s: f64,
@@ -49,6 +50,7 @@ fn identify_names_the_candidate_and_what_it_cannot_exclude() {
     let line_delay = 4.2 / 343.0;
     let cases = [
         Case {
+            pulse_verdict: "vent_dead_time",
             fill_exhaust_s: [0.017, 0.017],
             plant: "valve = \"vent_dead_time\"\nvalve_dead_time_s = 0.027\nvalve_time_constant_s = 0.017\n\
                     idle_chamber = \"trapped\"\nchamber_dead_volume_m3 = 2.5e-6",
@@ -58,6 +60,7 @@ fn identify_names_the_candidate_and_what_it_cannot_exclude() {
             lines_not_excluded: false,
         },
         Case {
+            pulse_verdict: "fopdt",
             fill_exhaust_s: [0.016 + LINE_LAG, 0.016 + LINE_LAG],
             plant: "valve = \"fopdt\"\nvalve_dead_time_s = 0.0\nvalve_time_constant_s = 0.016\nline_length_m = 4.2",
             supported: "fopdt",
@@ -66,6 +69,7 @@ fn identify_names_the_candidate_and_what_it_cannot_exclude() {
             lines_not_excluded: true,
         },
         Case {
+            pulse_verdict: "vent_dead_time",
             fill_exhaust_s: [0.022, 0.03],
             plant: "valve = \"vent_dead_time\"\nvalve_dead_time_s = 0.033\nvalve_time_constant_s = 0.022\n\
                     valve_exhaust_time_constant_s = 0.03",
@@ -75,6 +79,7 @@ fn identify_names_the_candidate_and_what_it_cannot_exclude() {
             lines_not_excluded: false,
         },
         Case {
+            pulse_verdict: "fopdt",
             fill_exhaust_s: [0.024, 0.024],
             plant: "valve = \"fopdt\"\nvalve_dead_time_s = 0.008\nvalve_time_constant_s = 0.024",
             supported: "fopdt",
@@ -93,6 +98,14 @@ fn identify_names_the_candidate_and_what_it_cannot_exclude() {
             e.candidates
         );
         within_a_sample(name, e.valve_dead_time_s.value, case.from_vent_s);
+        // The short pulses from vent: the valve model, and the dead time within one sample.
+        let pulses = e.candidates.vent_pulses.as_ref().expect("pulse logs");
+        assert_eq!(pulses.verdict, case.pulse_verdict, "{name}: {pulses:?}");
+        within_a_sample(
+            name,
+            pulses.dead_time_s.expect("a pulse that rose"),
+            case.from_vent_s,
+        );
         within_a_sample(
             name,
             e.valve_dead_time_from_pressure_s.expect("a PRBS log").value,
@@ -156,4 +169,86 @@ fn identify_says_when_it_cannot_tell_the_idle_chamber() {
     let d = discriminate("fopdt", Some(0.0), 0.001, Some(idle));
     assert_eq!(d.supported, "fopdt");
     assert!(d.not_excluded.iter().any(|n| n.name == "fopdt_trapped"));
+}
+
+fn vent_logs(
+    plant: &str,
+    seed: u64,
+) -> (
+    pneubench_lab::identify::Manifest,
+    Vec<pneubench_lab::identify::Log>,
+) {
+    let text = format!("[plant]\n{plant}\npressure_sensor_noise_pa = 400\n[run]\nseed = {seed}\n");
+    let experiment =
+        Experiment::from_config(&Config::from_toml_str(&text, "<test>").unwrap(), "<test>")
+            .unwrap();
+    run_experiments(&experiment)
+}
+
+/// Without the pressurised PRBS the pulses alone tell a dead time on reopening from vent from
+/// an always-on one; with only pulses longer than the dead time (and no PRBS) it cannot tell,
+/// and names the other valve model as not excluded.
+#[test]
+fn the_pulses_from_vent_tell_the_dead_times_apart_or_say_they_cannot() {
+    use pneubench_lab::identify::LogKind;
+    let cases = [
+        (
+            "valve = \"vent_dead_time\"\nvalve_dead_time_s = 0.031\nvalve_time_constant_s = 0.019",
+            "vent_dead_time",
+            0.031,
+        ),
+        (
+            "valve = \"fopdt\"\nvalve_dead_time_s = 0.029\nvalve_time_constant_s = 0.021",
+            "fopdt",
+            0.029,
+        ),
+    ];
+    for (i, (plant, model, dead)) in cases.into_iter().enumerate() {
+        let (manifest, mut logs) = vent_logs(plant, 40 + i as u64);
+        logs.retain(|l| l.spec.kind != LogKind::ValvePrbs);
+        let e = fit(&manifest, &logs).unwrap();
+        let pulses = e.candidates.vent_pulses.as_ref().unwrap();
+        eprintln!("{plant}: {pulses:?}");
+        assert_eq!(pulses.verdict, model, "{plant}: {pulses:?}");
+        assert_eq!(e.valve_model, model, "{plant}");
+        assert_eq!(e.candidates.supported, model, "{plant}");
+        within_a_sample(plant, pulses.dead_time_s.unwrap(), dead);
+        within_a_sample(plant, e.valve_dead_time_s.value, dead);
+        let other = if model == "fopdt" {
+            "vent_dead_time"
+        } else {
+            "fopdt"
+        };
+        assert!(
+            !not_excluded(&e).contains(&other),
+            "{plant}: {:?}",
+            e.candidates
+        );
+        if model == "vent_dead_time" {
+            // The shorter pulses gave no rise at all, the longer ones did.
+            for p in &pulses.pulses {
+                assert_eq!(p.rose, p.length_s > dead, "{plant}: {p:?}");
+            }
+            assert!(e.to_plant_toml().contains("valve = \"vent_dead_time\""));
+        } else {
+            assert!(pulses.pulses.iter().all(|p| p.rose), "{plant}: {pulses:?}");
+        }
+        // Only the pulses longer than the dead time: both models pass them all.
+        logs.retain(|l| {
+            l.spec.kind != LogKind::VentPulse
+                || l.spec.file.ends_with("40ms.csv")
+                || l.spec.file.ends_with("60ms.csv")
+        });
+        let e = fit(&manifest, &logs).unwrap();
+        let pulses = e.candidates.vent_pulses.as_ref().unwrap();
+        assert_eq!(pulses.verdict, "cannot tell", "{plant}: {pulses:?}");
+        assert_eq!(pulses.pulses.len(), 4);
+        within_a_sample(plant, pulses.dead_time_s.unwrap(), dead);
+        assert_eq!(e.valve_model, "fopdt", "{plant}");
+        assert!(
+            not_excluded(&e).contains(&"vent_dead_time"),
+            "{plant}: {:?}",
+            e.candidates
+        );
+    }
 }

@@ -30,8 +30,16 @@ fn identification_through_the_host() {
     drop(client);
     board.join().unwrap().unwrap();
 
-    assert_eq!(logs.len(), 14);
+    // 14 runs, and 10 short pulses from vent (5 lengths, each chamber).
+    assert_eq!(logs.len(), 24);
     let e = fit(&manifest, &logs).unwrap();
+    // Through the board too, the pulses from vent see the always-on 25 ms dead time.
+    let pulses = e.candidates.vent_pulses.as_ref().expect("pulse logs");
+    assert_eq!(pulses.verdict, "fopdt", "{pulses:?}");
+    assert!(
+        (pulses.dead_time_s.unwrap() - 0.025).abs() <= 0.001 + 1e-9,
+        "{pulses:?}"
+    );
     let within_fraction = |name: &str, got: f64, truth: f64, fraction: f64| {
         assert!(
             (got / truth - 1.0).abs() <= fraction,

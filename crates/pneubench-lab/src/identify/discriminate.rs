@@ -17,6 +17,11 @@
 //!   dead volume follows from the isothermal law; a rise below it is vented air only where a
 //!   trapped chamber with a dead volume as large as [`LARGEST_DEAD_VOLUME_M3`] would have shown
 //!   one above it (the run moved the piston far enough); otherwise it cannot tell;
+//! - the short pulses from vent (`vent_pulse_*`, [`super::pulse`]): a pulse shorter than the
+//!   step's dead time raises the pressure with an always-on delay and not at all with a dead
+//!   time on reopening from vent; they decide the valve model where they can, the PRBS where
+//!   they cannot, and the other model is named as not excluded where neither can (or they
+//!   disagree);
 //! - the reversal (the backward runs start where the forward ones end, at the other stop) gives
 //!   the same test from the other chamber.
 //!
@@ -77,6 +82,9 @@ pub struct Discrimination {
     pub not_excluded: Vec<NotExcluded>,
     /// The idle-chamber test.
     pub idle_chamber: Option<IdleChamberTest>,
+    /// The pulses from vent ([`super::pulse_test`]; `None` without pulse logs), set by
+    /// [`super::fit`].
+    pub vent_pulses: Option<super::PulseTest>,
 }
 
 fn noise_sigma(series: &[f64]) -> f64 {
@@ -210,5 +218,6 @@ pub fn discriminate(
         supported,
         not_excluded,
         idle_chamber: idle,
+        vent_pulses: None,
     }
 }

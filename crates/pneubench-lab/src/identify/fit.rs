@@ -39,9 +39,10 @@ pub struct Estimates {
     /// The dead time of a pressurised chamber (the PRBS run once pressurised), s; `None`
     /// without a PRBS log.
     pub valve_dead_time_from_pressure_s: Option<Estimate>,
-    /// The valve model the two dead times support: `"vent_dead_time"` where the one from vent
-    /// exceeds the one from pressure by `MODEL_MARGIN_SAMPLES` (2) samples or more (beyond
-    /// both intervals of one sample), `"fopdt"` otherwise (or without a PRBS log).
+    /// The valve model the logs support: the pulses' verdict where they decide it
+    /// ([`super::pulse_test`]); else from the two dead times, `"vent_dead_time"` where the one
+    /// from vent exceeds the one from pressure by `MODEL_MARGIN_SAMPLES` (2) samples or more
+    /// (beyond both intervals of one sample), `"fopdt"` otherwise (or without a PRBS log).
     pub valve_model: &'static str,
     /// The candidate plant the logs support and the ones they cannot exclude
     /// ([`super::discriminate`]).
@@ -103,12 +104,22 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
     let period = period / (step.rows.len() - 1).max(1) as f64;
     let valve_dead_time_from_pressure_s =
         prbs_valve.map(|[_, _, dead, _]| Estimate::pm(dead, period));
-    let valve_model = match valve_dead_time_from_pressure_s {
-        Some(p) if valve_dead_time_s.value - p.value > (MODEL_MARGIN_SAMPLES - 0.5) * period => {
+    let prbs_model = valve_dead_time_from_pressure_s.map(|p| {
+        if valve_dead_time_s.value - p.value > (MODEL_MARGIN_SAMPLES - 0.5) * period {
             "vent_dead_time"
+        } else {
+            "fopdt"
         }
-        _ => "fopdt",
-    };
+    });
+    let lags = fill_exhaust.map_or([valve_time_constant_s.value; 2], |(_, e)| {
+        [valve_time_constant_s.value, e]
+    });
+    let pulses = super::pulse_test(logs, valve_dead_time_s.value, lags, period);
+    let pulse_model = pulses
+        .as_ref()
+        .map(|p| p.verdict)
+        .filter(|v| *v != "cannot tell");
+    let valve_model = pulse_model.or(prbs_model).unwrap_or("fopdt");
     let mut friction = Vec::new();
     let mut residuals = [0.0; 2];
     for (index, chamber) in [1u8, 2].into_iter().enumerate() {
@@ -154,12 +165,39 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
             Estimate::pm(static_n, static_ci),
         ));
     }
-    let candidates = super::discriminate(
+    let mut candidates = super::discriminate(
         valve_model,
         valve_dead_time_from_pressure_s.map(|e| e.value),
         period,
         super::idle_chamber_test(manifest, logs),
     );
+    let other = if valve_model == "fopdt" {
+        "vent_dead_time"
+    } else {
+        "fopdt"
+    };
+    let why = match (pulse_model, prbs_model) {
+        (Some(p), Some(q)) if p != q => Some(format!(
+            "the pulses from vent support `{p}`, the dead times of the step and the pressurised PRBS `{q}`"
+        )),
+        (None, None) if valve_dead_time_s.value >= MODEL_MARGIN_SAMPLES * period => Some(format!(
+            "{} and no pressurised-chamber (PRBS) log to compare the step's dead time with",
+            pulses
+                .as_ref()
+                .map_or("no pulses from vent".to_string(), |p| p.why.clone())
+        )),
+        _ => None,
+    };
+    if let Some(why) = why {
+        candidates.not_excluded.insert(
+            0,
+            super::NotExcluded {
+                name: other.into(),
+                why,
+            },
+        );
+    }
+    candidates.vent_pulses = pulses;
     Ok(Estimates {
         candidates,
         valve_gain,
@@ -225,10 +263,10 @@ impl Estimates {
         }
         if self.valve_model == "vent_dead_time" {
             // The dead time from vent is valve_dead_time_s; the one from pressure is the line.
+            out += "valve = \"vent_dead_time\"    # the step from vent waits longer than a pressurised chamber, or short pulses from vent do not pass\n";
             if let Some(e) = self.valve_dead_time_from_pressure_s {
                 out += &format!(
-                    "valve = \"vent_dead_time\"    # the step from vent waits longer than a pressurised chamber\n\
-                     valve_line_delay_s = {:.6}    # [{:.6}, {:.6}]\n",
+                    "valve_line_delay_s = {:.6}    # [{:.6}, {:.6}]\n",
                     e.value, e.ci95_low, e.ci95_high
                 );
             }

@@ -20,6 +20,8 @@ pub enum LogKind {
     ConstantPressure,
     /// Slow force ramp to breakaway.
     Ramp,
+    /// A short command pulse from vent, piston held ([`super::pulse`]).
+    VentPulse,
 }
 
 /// One log's description in `experiments.toml`.

@@ -9,7 +9,11 @@
 //! - `valve_prbs`: the same held piston, chamber 2 driven by a pseudo-random binary sequence
 //!   (PRBS-9, 20 ms bits, 15 to 55 % of the maximum pressure) for a general fit of the valve;
 //! - `ramp_forward`, `ramp_backward`: the pressure force raised slowly from zero until the piston
-//!   breaks away.
+//!   breaks away;
+//! - `vent_pulse_chamberC_Nms`: from both chambers vented, the piston held at a stop, one
+//!   chamber's command at half the maximum pressure for 3 to 60 ms, then vent (`pulse`: a dead
+//!   time on reopening from vent blocks the pulses shorter than it; an always-on one passes
+//!   them all, delayed).
 //!
 //! Fits ([`fit`]):
 //!
@@ -45,6 +49,7 @@ mod fit;
 mod friction;
 mod log;
 mod plan;
+mod pulse;
 mod sim;
 mod stats;
 mod valve;
@@ -59,6 +64,7 @@ pub use log::{
     Log, LogKind, LogRow, LogSpec, Manifest, log_from_reader, manifest_from_str, read, write,
 };
 pub use plan::{CONSTANT_PRESSURES_PSI, Plan, STOP_BEFORE_END_M, Start, plans};
+pub use pulse::{MARGIN_SAMPLES, PULSE_LENGTHS_S, PulseResult, PulseTest, pulse_test};
 pub use sim::run_experiments;
 
 /// Why identification failed.

@@ -81,6 +81,32 @@ pub fn plans(rig: &pneubench_core::RigParameters) -> Vec<Plan> {
         stop_near_end: false,
         stop_after_motion_s: None,
     });
+    // Short pulses from vent, one chamber at a time, the piston held at the stop it pushes
+    // toward (see `pulse`).
+    for (chamber, start) in [(2u8, Start::BackStop), (1u8, Start::FrontStop)] {
+        for length_s in super::PULSE_LENGTHS_S {
+            plans.push(Plan {
+                spec: LogSpec {
+                    file: format!("vent_pulse_chamber{chamber}_{:.0}ms.csv", length_s * 1e3),
+                    kind: LogKind::VentPulse,
+                    chamber,
+                    step_time_s: 0.0,
+                },
+                start,
+                program: OpenLoopProgram {
+                    chamber: program_chamber(chamber),
+                    kind: ProgramKind::Step,
+                    from_pa: (0.5 * max).round(),
+                    to_pa: 0.0,
+                    // A microsecond short, so that rounding on the sample grid cannot add one.
+                    change_s: length_s - 1e-6,
+                    duration_s: 0.25,
+                },
+                stop_near_end: false,
+                stop_after_motion_s: None,
+            });
+        }
+    }
     for (direction, chamber, start) in [
         ("forward", 1u8, Start::BackStop),
         ("backward", 2u8, Start::FrontStop),
