@@ -2,7 +2,9 @@
 //! on simulated rigs of each kind with parameters it did not see and sensor noise on: a
 //! trapped idle chamber (and its dead volume from the compression), long lines, a dead time on
 //! reopening from vent, an always-on dead time; dead times within one sample; and where its
-//! experiments cannot tell (a line against a valve's own delay), it says so.
+//! experiments cannot tell (a line against a valve's own delay), it says so. The short pulses
+//! from vent tell the two dead times apart without the PRBS, find the dead time within one
+//! sample, and say they cannot tell where every pulse is longer than the dead time.
 
 use pneubench_lab::identify::{Estimates, fit, run_experiments};
 use pneubench_sim::{Config, Experiment};

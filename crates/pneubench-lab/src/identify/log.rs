@@ -20,7 +20,7 @@ pub enum LogKind {
     ConstantPressure,
     /// Slow force ramp to breakaway.
     Ramp,
-    /// A short command pulse from vent, piston held ([`super::pulse`]).
+    /// A short command pulse from vent, piston held ([`super::pulse_test`]).
     VentPulse,
 }
 

@@ -64,7 +64,9 @@ pub use log::{
     Log, LogKind, LogRow, LogSpec, Manifest, log_from_reader, manifest_from_str, read, write,
 };
 pub use plan::{CONSTANT_PRESSURES_PSI, Plan, STOP_BEFORE_END_M, Start, plans};
-pub use pulse::{MARGIN_SAMPLES, PULSE_LENGTHS_S, PulseResult, PulseTest, pulse_test};
+pub use pulse::{
+    MARGIN_SAMPLES, PULSE_LENGTHS_S, PulseResult, PulseTest, SMOOTHING_SAMPLES, pulse_test,
+};
 pub use sim::run_experiments;
 
 /// Why identification failed.
