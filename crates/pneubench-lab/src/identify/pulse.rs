@@ -26,6 +26,11 @@
 //! `"fopdt"` where every pulse rose, a shorter one included (or the step from vent has no dead
 //! time); `"cannot tell"` where no pulse is shorter than `d` (both models pass every pulse:
 //! then only the pressurised PRBS's dead time can tell them apart) or the pulses disagree.
+//! So the pulses tell the two apart for dead times of 5 ms and more (the shortest pulse, 3 ms,
+//! plus [`MARGIN_SAMPLES`] samples at 1 kHz), where the step's dead time includes any line
+//! delay (a line delays both edges of a pulse: with a vent dead time `d` and a line delay
+//! `t_L`, the step's dead time is `d + t_L` and a pulse between `d` and `d + t_L` long passes,
+//! which makes the pulses disagree where the plan has one).
 //!
 //! The dead time from the pulses ([`PulseTest::dead_time_s`]): the verdict's model (`fopdt`
 //! where it cannot tell: up to a pulse's end the two are the same rise from `d`) fitted to
