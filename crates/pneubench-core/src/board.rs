@@ -17,6 +17,7 @@
 //! ([`crate::control::Scheme::is_discrete`]) takes the predictor's full state (position,
 //! velocity and the valve's force one dead time ahead) into [`crate::discrete::update`].
 
+use crate::bias::BiasPressure;
 use crate::control::{LawOutput, MeasuredState, SlidingModeLaw};
 use crate::estimator::VelocityEstimator;
 use crate::law_memo::LawMemo;
@@ -182,6 +183,9 @@ pub struct BoardLoop {
     /// The linear baselines' gains and state (PID, PVA; reset at start). Default:
     /// [`LinearGains::DEFAULT`] at the loop's period.
     pub linear: LinearController,
+    /// The bias-pressure mapping of the law's force ([`crate::bias`]); `None` (the default):
+    /// one chamber driven, the other vented ([`SignalChain::force_to_pressures`]).
+    pub bias: Option<BiasPressure>,
     running: bool,
     starting: bool,
     lock_engaged: bool,
@@ -215,6 +219,7 @@ impl BoardLoop {
             supervisor,
             predictor: Predictor::new(0.02, 0.03, period_s),
             linear: LinearController::new(LinearGains::DEFAULT, period_s),
+            bias: None,
             running: false,
             starting: false,
             lock_engaged: false,
@@ -435,7 +440,13 @@ impl BoardLoop {
                         saturated: false,
                     },
                 ),
-                None => (law, self.chain.force_to_pressures(law.force_n)),
+                None => (
+                    law,
+                    match self.bias {
+                        Some(bias) => bias.pressures(&self.chain, law.force_n),
+                        None => self.chain.force_to_pressures(law.force_n),
+                    },
+                ),
             }
         } else {
             if self.running {

@@ -11,6 +11,7 @@
 //!   presets (Tables 4.1 and 5.13);
 //! - [`discrete`]: the discrete-time sliding-mode scheme (Gao's reaching law on the sampled
 //!   model with the valve lag);
+//! - [`bias`]: the bias-pressure mapping of a law's force (both chambers pressurised);
 //! - [`linear`]: the linear baselines (PID, PVA with feedforward) and their state;
 //! - [`law_parameters`]: the one validation of the laws' gains and model (accepted ranges,
 //!   typed errors);
@@ -39,6 +40,7 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+pub mod bias;
 pub mod board;
 pub mod bound;
 pub mod braking;

@@ -65,6 +65,16 @@ impl SignalChain {
         self.max_pressure_pa
     }
 
+    /// The bore-side piston area A1, m^2.
+    pub fn bore_area_m2(&self) -> f64 {
+        self.bore_area_m2
+    }
+
+    /// The rod-side piston area A2, m^2.
+    pub fn rod_side_area_m2(&self) -> f64 {
+        self.rod_side_area_m2
+    }
+
     /// Force to the chamber pressures: one chamber driven, the other vented, clamped.
     pub fn force_to_pressures(&self, force_n: f64) -> ChamberCommand {
         let (wanted1, wanted2) = if force_n >= 0.0 {

@@ -23,6 +23,9 @@ pub struct Resolved {
     pub predictor: pneubench_core::predictor::Predictor,
     /// The linear baselines' gains and state (sampled mode).
     pub linear: pneubench_core::linear::LinearController,
+    /// The bias-pressure mapping of the law's force, where `[controller] bias_pressure_pa`
+    /// is set (sampled mode).
+    pub bias: Option<pneubench_core::bias::BiasPressure>,
     /// The tracking function.
     pub trajectory: OwnedTrajectory,
     /// Start position, m.
@@ -64,6 +67,7 @@ impl Resolved {
             estimator: c.estimator(period_s),
             predictor: c.predictor(&plant, period_s),
             linear: pneubench_core::linear::LinearController::new(c.linear_gains(), period_s),
+            bias: c.bias(),
             trajectory: config.trajectory.trajectory(),
             initial_position_m: config.trajectory.initial_position_mm / 1000.0,
             mode: r.control,

@@ -95,6 +95,11 @@ pub fn run_axes<L: Link>(
     if n == 0 || n > 255 {
         return Err(HostError::Unsupported(format!("{n} axes: 1 to 255")));
     }
+    if let Some(i) = experiments.iter().position(|e| e.bias.is_some()) {
+        return Err(HostError::Unsupported(format!(
+            "axis {i}: [controller] bias_pressure_pa has no Bowler command yet"
+        )));
+    }
     let period = experiments[0].period_s;
     if let Some(i) = experiments.iter().position(|e| e.period_s != period) {
         return Err(HostError::Unsupported(format!(

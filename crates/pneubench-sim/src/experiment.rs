@@ -44,6 +44,9 @@ pub struct Experiment {
     pub predictor: pneubench_core::predictor::Predictor,
     /// The linear baselines' gains and state (sampled mode).
     pub linear: pneubench_core::linear::LinearController,
+    /// The bias-pressure mapping of the law's force (sampled mode; `None`: one chamber
+    /// vented).
+    pub bias: Option<pneubench_core::bias::BiasPressure>,
     /// The tracking function.
     pub trajectory: OwnedTrajectory,
     /// Start position, m.
@@ -215,6 +218,7 @@ impl Experiment {
             estimator: r.estimator,
             predictor: r.predictor,
             linear: r.linear,
+            bias: r.bias,
             trajectory: r.trajectory,
             initial_position_m: r.initial_position_m,
             mode: r.mode,
@@ -239,6 +243,7 @@ impl Experiment {
             law: self.law,
             predictor: self.predictor,
             linear: self.linear,
+            bias: self.bias,
             estimator: self.estimator,
             trajectory: self.trajectory.clone(),
             initial_position_m: self.initial_position_m,
@@ -288,6 +293,7 @@ impl Experiment {
         board.band_m = self.metrics.band_m;
         board.predictor = self.predictor;
         board.linear = self.linear;
+        board.bias = self.bias;
         board.supervisor = Supervisor::new(self.supervisor);
         board
     }

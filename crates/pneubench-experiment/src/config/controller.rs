@@ -6,6 +6,7 @@ use super::check::Check;
 use super::plant::PlantConfig;
 use super::{ConfigError, GainPreset, Scheme};
 use pneubench_core::VelocityEstimator;
+use pneubench_core::bias::BiasPressure;
 use pneubench_core::control::{LawModel, SlidingModeGains, SlidingModeLaw};
 use pneubench_core::linear::LinearGains;
 use pneubench_core::predictor::Predictor;
@@ -88,6 +89,15 @@ pub struct ControllerConfig {
     /// `static_friction_n`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub model_static_friction_n: Option<f64>,
+    /// Bias pressure of both chambers, Pa gauge: with it set, the law's force is commanded
+    /// with both chambers pressurised ([`pneubench_core::bias`]) instead of one driven and
+    /// one vented (the default, absent).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bias_pressure_pa: Option<f64>,
+    /// Least pressure of either chamber under a bias, Pa gauge (default
+    /// [`pneubench_core::bias::DEFAULT_MIN_PRESSURE_PA`]; above the plant's vent threshold).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bias_min_pressure_pa: Option<f64>,
     /// Bandwidth of the predictor scheme's observer, rad/s.
     pub observer_bandwidth_rad_s: f64,
     /// Velocity estimator (sampled mode).
@@ -119,6 +129,8 @@ impl Default for ControllerConfig {
             integral_zone_mm: None,
             acceleration_cutoff_hz: None,
             model_static_friction_n: None,
+            bias_pressure_pa: None,
+            bias_min_pressure_pa: None,
             observer_bandwidth_rad_s: pneubench_core::predictor::OBSERVER_BANDWIDTH_RAD_S,
             velocity_estimator: EstimatorName::Difference,
             velocity_filter_cutoff_hz: 100.0,
@@ -190,6 +202,54 @@ impl ControllerConfig {
     pub fn model_static_friction(&self, plant: &PlantConfig) -> f64 {
         self.model_static_friction_n
             .unwrap_or(plant.static_friction_n)
+    }
+
+    /// The bias-pressure mapping, where `bias_pressure_pa` is set.
+    pub fn bias(&self) -> Option<BiasPressure> {
+        self.bias_pressure_pa.map(|bias_pa| BiasPressure {
+            bias_pa,
+            min_pa: self
+                .bias_min_pressure_pa
+                .unwrap_or(pneubench_core::bias::DEFAULT_MIN_PRESSURE_PA),
+        })
+    }
+
+    fn validate_bias(&self, check: &Check<'_>, plant: &PlantConfig) -> Result<(), ConfigError> {
+        if self.bias_pressure_pa.is_none() && self.bias_min_pressure_pa.is_some() {
+            return Err(check.fail(
+                CONTROLLER,
+                "bias_min_pressure_pa",
+                "set without bias_pressure_pa".to_string(),
+                "bias_pressure_pa set as well",
+            ));
+        }
+        let Some(b) = self.bias() else {
+            return Ok(());
+        };
+        let vent = plant.vent_pressure_pa();
+        if !(b.min_pa.is_finite() && b.min_pa > vent && b.min_pa < plant.max_pressure_pa) {
+            return Err(check.fail(
+                CONTROLLER,
+                "bias_min_pressure_pa",
+                format!("{}", b.min_pa),
+                &format!(
+                    "a pressure above the vent threshold ({vent} Pa) and below max_pressure_pa ({})",
+                    plant.max_pressure_pa
+                ),
+            ));
+        }
+        if !b.is_valid(plant.max_pressure_pa) {
+            return Err(check.fail(
+                CONTROLLER,
+                "bias_pressure_pa",
+                format!("{}", b.bias_pa),
+                &format!(
+                    "a pressure from bias_min_pressure_pa ({}) to max_pressure_pa ({})",
+                    b.min_pa, plant.max_pressure_pa
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The linear baselines' gains: each key set, or the scheme's default
@@ -280,6 +340,7 @@ impl ControllerConfig {
                 check.non_negative(CONTROLLER, key, value, GAIN)?;
             }
         }
+        self.validate_bias(check, plant)?;
         self.law(plant).validate().map_err(|e| {
             check.fail(
                 CONTROLLER,
