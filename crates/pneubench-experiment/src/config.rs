@@ -359,6 +359,9 @@ impl Config {
         if ctl.scheme.is_discrete() {
             ctl.model_static_friction_n = Some(ctl.model_static_friction(&c.plant));
         }
+        if let Some(bias) = ctl.bias() {
+            ctl.bias_min_pressure_pa = Some(bias.min_pa);
+        }
         if ctl.scheme.is_linear() {
             let g = ctl.linear_gains();
             ctl.kp = Some(g.kp);

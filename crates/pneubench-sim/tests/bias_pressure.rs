@@ -154,3 +154,25 @@ fn bad_bias_keys_are_refused_with_the_key_named() {
         );
     }
 }
+
+#[test]
+fn the_effective_config_writes_the_least_pressure_and_gives_the_same_run() {
+    let text = format!(
+        "[plant]\nrig = \"thesis_chapter_5\"\nvalve_dead_time_s = 0.03\n{TRAPPED}\
+         [controller]\nscheme = \"dsmc\"\n{BIAS}[trajectory]\nkind = \"step\"\ntarget_mm = 38.1\n\
+         [run]\nduration_s = 2.0\n"
+    );
+    let config = Config::from_toml_str(&text, "<inline>").unwrap();
+    let effective = config.effective();
+    assert_eq!(
+        effective.controller.bias_min_pressure_pa,
+        Some(pneubench_core::bias::DEFAULT_MIN_PRESSURE_PA)
+    );
+    let run = |c: &Config| {
+        Experiment::from_config(c, "<inline>")
+            .unwrap()
+            .simulate()
+            .metrics
+    };
+    assert_eq!(run(&config), run(&effective));
+}
