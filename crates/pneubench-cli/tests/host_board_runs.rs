@@ -359,3 +359,21 @@ mod cli {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+/// A bias pressure has no Bowler command yet: the host refuses the run, naming the key, rather
+/// than run the board without it; the board keeps working.
+#[test]
+fn a_bias_pressure_is_refused_by_the_host() {
+    let biased = experiment(&STEP.replace(
+        "scheme = \"smc2\"\n",
+        "scheme = \"smc2\"\nbias_pressure_pa = 100000.0\n",
+    ));
+    let plain = experiment(STEP);
+    with_board("", |client| {
+        let message = pneubench_host::run(client, &biased.resolved(), Streaming::Synchronous)
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("bias_pressure_pa"), "{message}");
+        assert!(pneubench_host::run(client, &plain.resolved(), Streaming::Synchronous).is_ok());
+    });
+}
