@@ -21,6 +21,9 @@ const AXIS: u8 = 0;
 static STOP_RUN: AtomicBool = AtomicBool::new(false);
 /// Set by the run once it has told the board to stop.
 static RUN_STOPPED: AtomicBool = AtomicBool::new(false);
+/// Set by the run when it ended with another error after the signal (the board not
+/// reached, or refusing): nothing more will be sent.
+static RUN_FAILED: AtomicBool = AtomicBool::new(false);
 /// How long the handler waits for the run to stop the board before it exits anyway (the
 /// board's watchdog then stops it: the host no longer talks to it).
 const STOP_WAIT: Duration = Duration::from_secs(3);
@@ -32,7 +35,8 @@ pub(crate) fn stop_board_on_interrupt() -> RunCancel {
     crate::output::on_interrupt(|| {
         STOP_RUN.store(true, Ordering::SeqCst);
         let deadline = std::time::Instant::now() + STOP_WAIT;
-        while !RUN_STOPPED.load(Ordering::SeqCst) && std::time::Instant::now() < deadline {
+        let ended = || RUN_STOPPED.load(Ordering::SeqCst) || RUN_FAILED.load(Ordering::SeqCst);
+        while !ended() && std::time::Instant::now() < deadline {
             std::thread::sleep(Duration::from_millis(5));
         }
         // Not `eprintln!`: a closed stderr must not panic the signal handler.
@@ -41,6 +45,8 @@ pub(crate) fn stop_board_on_interrupt() -> RunCancel {
             "{}",
             if RUN_STOPPED.load(Ordering::SeqCst) {
                 "host interrupted: the board was told to stop (valves vented)"
+            } else if RUN_FAILED.load(Ordering::SeqCst) {
+                "host interrupted while the board was not answering: nothing was started"
             } else {
                 "host interrupted: the board did not confirm the stop in time; its watchdog \
                  stops a run whose host has gone quiet"
@@ -57,18 +63,21 @@ pub(crate) struct RunCancel(pub &'static AtomicBool);
 impl RunCancel {
     /// A run's result, seen from the command: a cancelled run (the signal handler asked for
     /// it, and now owns the exit) tells the handler that the board was stopped and waits for
-    /// the process to end.
+    /// the process to end. So does any error once the signal came (a ping that timed out
+    /// while the handler waited): the handler, not this error, ends the process, with 130.
     pub(crate) fn check<T>(
         self,
         result: Result<T, pneubench_host::HostError>,
     ) -> Result<T, pneubench_host::HostError> {
-        if let Err(pneubench_host::HostError::Cancelled) = result {
-            RUN_STOPPED.store(true, Ordering::SeqCst);
-            loop {
-                std::thread::park();
-            }
+        let flag = match &result {
+            Err(pneubench_host::HostError::Cancelled) => &RUN_STOPPED,
+            Err(_) if self.0.load(Ordering::SeqCst) => &RUN_FAILED,
+            _ => return result,
+        };
+        flag.store(true, Ordering::SeqCst);
+        loop {
+            std::thread::park();
         }
-        result
     }
 }
 

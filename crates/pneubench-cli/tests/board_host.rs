@@ -315,3 +315,35 @@ fn interrupted_host_stops_the_board() {
     );
     assert!(board.0.try_wait().unwrap().is_none(), "the board exited");
 }
+
+/// SIGINT while `host run` waits for a board that accepts and never answers: the host still
+/// exits with 130 (not with its timeout's error) and leaves nothing.
+#[test]
+fn interrupted_host_waiting_for_a_silent_board_exits_130() {
+    let dir = scratch("tcp-silent-interrupted");
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let url = format!("tcp://{}", listener.local_addr().unwrap());
+    let config = dir.join("step.toml");
+    std::fs::write(&config, CONFIG).unwrap();
+    let out = dir.join("host");
+    let host = Command::new(env!("CARGO_BIN_EXE_pneubench"))
+        .args(["host", "--connect", &url, "run", config.to_str().unwrap()])
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let sent = Command::new("kill")
+        .args(["-INT", &host.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let output = host.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("interrupted"), "{stderr}");
+    assert!(!out.exists());
+    drop(listener);
+}

@@ -238,6 +238,34 @@ fn merge_refuses_what_is_not_one_complete_campaign() {
         &["campaign", "merge", t[0], t[1], t[2], "--out", out],
         "written with --trace csv, it holds",
     );
+    // An --out inside a shard would add files to it.
+    let inside = parts[0].join("sub");
+    refused(
+        &["campaign", "merge", p[0], p[1], p[2], "--out", s(&inside)],
+        "lies inside the shard",
+    );
+    assert!(!inside.exists());
+    // A shard.json of another format version, or naming another campaign.
+    for (from, to, expected) in [
+        (
+            "\"pneubench_shard\": 1",
+            "\"pneubench_shard\": 2",
+            "format version 2",
+        ),
+        (
+            "\"campaign\": \"sharded\"",
+            "\"campaign\": \"other\"",
+            "of campaign `other`",
+        ),
+    ] {
+        assert!(json.contains(from), "{json}");
+        reseal(&parts[1], "shard.json", json.replace(from, to).as_bytes());
+        refused(
+            &["campaign", "merge", p[0], p[1], p[2], "--out", out],
+            expected,
+        );
+    }
+    reseal(&parts[1], "shard.json", json.as_bytes());
     // The restored shards merge.
     ok(&["campaign", "merge", p[0], p[1], p[2], "--out", out]);
     std::fs::remove_dir_all(out).unwrap();

@@ -263,6 +263,18 @@ pub fn shard_info(dir: &Path) -> anyhow::Result<ShardInfo> {
     })?;
     let info: ShardInfo =
         serde_json::from_str(&text).with_context(|| format!("{}: malformed", path.display()))?;
+    anyhow::ensure!(
+        info.pneubench_shard == 1,
+        "{}: format version {} (this pneubench reads version 1)",
+        path.display(),
+        info.pneubench_shard
+    );
+    anyhow::ensure!(
+        matches!(info.trace.as_deref(), None | Some("csv" | "npy" | "none")),
+        "{}: unknown trace kind {:?} (csv, npy or none)",
+        path.display(),
+        info.trace.as_deref().unwrap_or_default()
+    );
     check_shard_files(dir, &listed, &info)?;
     Ok(info)
 }
@@ -302,6 +314,14 @@ pub fn order_shards(dirs: &[PathBuf]) -> anyhow::Result<(Vec<PathBuf>, ShardInfo
             first.n
         );
         anyhow::ensure!(
+            info.campaign == first.campaign,
+            "merge: {} is a shard of campaign `{}` but {} of `{}`",
+            dir.display(),
+            info.campaign,
+            dirs[0].display(),
+            first.campaign
+        );
+        anyhow::ensure!(
             info.trace == first.trace,
             "merge: {} was written with --trace {} but {} with --trace {}: write every shard \
              with the same --trace",
@@ -338,26 +358,53 @@ pub fn order_shards(dirs: &[PathBuf]) -> anyhow::Result<(Vec<PathBuf>, ShardInfo
     Ok((slots.into_iter().flatten().collect(), first))
 }
 
+/// `path` made absolute with its deepest existing ancestor's symbolic links resolved (the rest
+/// does not exist yet, so it holds none).
+fn resolved(path: &Path) -> PathBuf {
+    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut base = absolute.as_path();
+    let mut rest = Vec::new();
+    loop {
+        if let Ok(real) = base.canonicalize() {
+            return rest.iter().rev().fold(real, |p, c| p.join(c));
+        }
+        match (base.parent(), base.file_name()) {
+            (Some(parent), Some(name)) => {
+                rest.push(name.to_os_string());
+                base = parent;
+            }
+            _ => return absolute,
+        }
+    }
+}
+
 /// `pneubench campaign merge DIR... --out DIR`.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
-    // The merge replaces --out whole: it must not be one of its own shards (or hold one).
-    if let Ok(target) = out.canonicalize() {
-        for dir in dirs {
-            if let Ok(shard) = dir.canonicalize() {
-                anyhow::ensure!(
-                    !shard.starts_with(&target),
-                    "merge: --out {} is (or holds) the shard {} it would merge: choose another --out",
-                    out.display(),
-                    dir.display()
-                );
-            }
+    // The merge replaces --out whole: it must not be one of its own shards, hold one, or lie
+    // inside one (a shard with an output in it is no longer a shard's fixed set).
+    let target = resolved(out);
+    for dir in dirs {
+        if let Ok(shard) = dir.canonicalize() {
+            anyhow::ensure!(
+                !shard.starts_with(&target) && !target.starts_with(&shard),
+                "merge: --out {} is, holds or lies inside the shard {} it would merge: choose \
+                 another --out",
+                out.display(),
+                dir.display()
+            );
         }
     }
     let (ordered, info) = order_shards(dirs)?;
     let text = std::fs::read_to_string(ordered[0].join(CAMPAIGN_TOML))
         .with_context(|| format!("cannot read {}", ordered[0].join(CAMPAIGN_TOML).display()))?;
     let plan = Plan::from_toml_str(&text, &info.origin, MAX_PLAN_RUNS)?;
+    anyhow::ensure!(
+        plan.campaign.name == info.campaign,
+        "merge: the shards name campaign `{}`, their campaign.toml is `{}`",
+        info.campaign,
+        plan.campaign.name
+    );
     anyhow::ensure!(
         plan.len() == info.total_runs,
         "merge: the campaign has {} runs but its shards say {}",
