@@ -1,4 +1,4 @@
-//! `pneubench tune CONFIG.toml --scheme smc1|smc2|smc3 [--cases FILE.toml] [--held-out
+//! `pneubench tune CONFIG.toml --scheme smc1|smc2|smc3|dsmc [--cases FILE.toml] [--held-out
 //! FILE.toml|none] [--bound GAIN=LOW:HIGH ...] --out GAINS.toml [--format json]`.
 
 use crate::output::{Format, Transaction};
@@ -61,6 +61,8 @@ enum SchemeArg {
     Smc1,
     Smc2,
     Smc3,
+    /// The discrete-time sliding-mode law.
+    Dsmc,
 }
 
 /// Runs `tune`.
@@ -87,6 +89,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         SchemeArg::Smc1 => SchemeName::Smc1,
         SchemeArg::Smc2 => SchemeName::Smc2,
         SchemeArg::Smc3 => SchemeName::Smc3,
+        SchemeArg::Dsmc => SchemeName::Dsmc,
     };
     let config_text = read_bounded(&args.config, MAX_CONFIG_BYTES)
         .with_context(|| format!("cannot read config {}", args.config.display()))?;

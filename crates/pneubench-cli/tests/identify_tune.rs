@@ -183,3 +183,50 @@ fn tune_bounds_warnings_and_held_out() {
         assert!(stderr.contains(expected), "{bound}: {stderr}");
     }
 }
+
+/// `tune --scheme dsmc`: the discrete-time law is tuned, compared with its default gains (not
+/// Table 4.1, which is the thesis schemes'), and its file carries every gain it tuned, so that
+/// `simulate` of it runs those gains.
+#[test]
+fn tune_dsmc_writes_every_tuned_gain() {
+    let dir = scratch("tune-dsmc");
+    let config = dir.join("dsmc.toml");
+    std::fs::write(
+        &config,
+        "[controller]\nscheme = \"dsmc\"\n[run]\ncontrol = \"sampled\"\n",
+    )
+    .unwrap();
+    let gains = dir.join("GAINS.toml");
+    let output = pneubench(&[
+        "tune",
+        config.to_str().unwrap(),
+        "--scheme",
+        "dsmc",
+        "--particles",
+        "2",
+        "--iterations",
+        "1",
+        "--out",
+        gains.to_str().unwrap(),
+    ]);
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let text = std::fs::read_to_string(&gains).unwrap();
+    assert!(text.contains("(default gains: "), "{text}");
+    assert!(!text.contains("Table 4.1"), "{text}");
+    for key in [
+        "scheme = \"dsmc\"",
+        "lambda = ",
+        "k = ",
+        "boundary = ",
+        "exponent = ",
+        "zeta = ",
+    ] {
+        assert!(text.contains(key), "{key} missing: {text}");
+    }
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(stdout.contains("default gains"), "{stdout}");
+}

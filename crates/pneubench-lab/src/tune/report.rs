@@ -5,6 +5,15 @@ use super::{CaseResult, TuneResult};
 use pneubench_sim::Metrics;
 use pneubench_sim::config::{SchemeName, name_of};
 
+/// What the tuned gains are compared with: Table 4.1 for the thesis's schemes, the law's
+/// default gains for the others.
+fn baseline_label(scheme: SchemeName) -> &'static str {
+    match scheme {
+        SchemeName::Smc1 | SchemeName::Smc2 | SchemeName::Smc3 => "Table 4.1",
+        _ => "default gains",
+    }
+}
+
 impl TuneResult {
     /// The warnings of the result: one line per gain left on a search bound.
     pub fn warnings(&self) -> Vec<String> {
@@ -16,14 +25,17 @@ impl TuneResult {
     pub fn to_controller_toml(&self) -> String {
         let g = &self.tuned;
         let mut out = format!(
-            "# Tuned by pneubench tune: worst-case objective {:.4} (Table 4.1: {:.4}).\n",
-            self.tuned_cost, self.baseline_cost
+            "# Tuned by pneubench tune: worst-case objective {:.4} ({}: {:.4}).\n",
+            self.tuned_cost,
+            baseline_label(self.scheme),
+            self.baseline_cost
         );
         if let (Some(t), Some(b)) = (self.held_out_cost, self.held_out_baseline_cost) {
             out += &format!(
                 "# Held-out cases ({}, not seen by the search): worst-case objective {t:.4} \
-                 (Table 4.1: {b:.4}).\n",
-                self.held_out_cases.len()
+                 ({}: {b:.4}).\n",
+                self.held_out_cases.len(),
+                baseline_label(self.scheme)
             );
         }
         let bounds: Vec<String> = self
@@ -45,6 +57,10 @@ impl TuneResult {
         match self.scheme {
             SchemeName::Smc2 => out += &format!("exponent = {:.4}\n", g.exponent),
             SchemeName::Smc3 => out += &format!("zeta = {:.4}\n", g.zeta),
+            // dsmc: the damping ratio and the reaching term are tuned too.
+            SchemeName::Dsmc => {
+                out += &format!("exponent = {:.4}\nzeta = {:.4}\n", g.exponent, g.zeta)
+            }
             _ => {}
         }
         out
@@ -54,7 +70,12 @@ impl TuneResult {
     /// held-out cases where there are any (the bound warnings are [`TuneResult::warnings`]; the
     /// CLI prints them on standard error).
     pub fn table(&self) -> String {
-        let mut out = case_table("case", &self.tuned_cases, &self.baseline_cases);
+        let mut out = case_table(
+            "case",
+            baseline_label(self.scheme),
+            &self.tuned_cases,
+            &self.baseline_cases,
+        );
         if self.faulted_candidates > 0 {
             out += &format!(
                 "{} of {} candidates tripped a supervisor fault in at least one case\n",
@@ -65,6 +86,7 @@ impl TuneResult {
             out += "\nheld-out cases (not seen by the search):\n";
             out += &case_table(
                 "held-out case",
+                baseline_label(self.scheme),
                 &self.held_out_cases,
                 &self.held_out_baseline_cases,
             );
@@ -73,12 +95,12 @@ impl TuneResult {
     }
 }
 
-/// One table of cases, tuned against Table 4.1, with its worst-case row.
-fn case_table(title: &str, tuned: &[CaseResult], baseline: &[CaseResult]) -> String {
+/// One table of cases, tuned against the baseline `label` names, with its worst-case row.
+fn case_table(title: &str, label: &str, tuned: &[CaseResult], baseline: &[CaseResult]) -> String {
     let show = |v: Option<f64>, d: usize| v.map_or("none".to_string(), |v| format!("{v:.d$}"));
     let mut out = format!(
         "{:<28} {:>22} {:>22}\n{:<28} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6}\n",
-        title, "tuned", "Table 4.1", "", "t_band", "over", "sse", "t_band", "over", "sse"
+        title, "tuned", label, "", "t_band", "over", "sse", "t_band", "over", "sse"
     );
     for (t, b) in tuned.iter().zip(baseline) {
         out += &format!(
@@ -91,7 +113,7 @@ fn case_table(title: &str, tuned: &[CaseResult], baseline: &[CaseResult]) -> Str
             show(b.metrics.overshoot_mm, 3),
             show(b.metrics.sse_mm, 3)
         );
-        for (which, m) in [("tuned", &t.metrics), ("Table 4.1", &b.metrics)] {
+        for (which, m) in [("tuned", &t.metrics), (label, &b.metrics)] {
             if let Some(time) = m.fault_time_s {
                 out += &format!(
                     "  FAULT with the {which} gains: {} at {time:.3} s ({})\n",
