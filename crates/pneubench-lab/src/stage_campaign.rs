@@ -193,6 +193,19 @@ fn plan(
             ),
         ));
     }
+    // Within each axis's stroke, as a single axis's `[trajectory] target_mm` must be.
+    for (axis, (t, e)) in target_mm.iter().zip(experiments.iter()).enumerate() {
+        let stroke_mm = e.plant.rig.stroke_m * 1e3;
+        if !(0.0..=stroke_mm).contains(t) {
+            return Err(invalid(
+                origin,
+                format!(
+                    "target_mm = {target_mm:?}: axis {axis}'s value {t} is not a position \
+                     within its stroke, 0 to {stroke_mm} mm"
+                ),
+            ));
+        }
+    }
     if !(speed_mm_s.is_finite() && speed_mm_s > 0.0 && speed_mm_s <= 1000.0) {
         return Err(invalid(
             origin,

@@ -82,4 +82,14 @@ fn bad_stage_campaigns_are_named() {
         "{stage}[[cases]]\nname = \"f\"\naxes = [{{ plant = {{ stroke = 1 }} }}]\n"
     ));
     assert!(e.contains("axis 0") && e.contains("stroke"), "{e}");
+    // A coordinated target outside an axis's stroke, either side.
+    for (name, target) in [("g", "[-50.0, 30.0]"), ("h", "[30.0, 1e300]")] {
+        let e = error(&format!(
+            "{stage}[[cases]]\nname = \"{name}\"\ntarget_mm = {target}\n"
+        ));
+        assert!(
+            e.contains(&format!("case \"{name}\"")) && e.contains("within its stroke, 0 to"),
+            "{e}"
+        );
+    }
 }
