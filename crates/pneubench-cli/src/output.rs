@@ -596,9 +596,8 @@ fn entry(path: &Path, relative: String) -> anyhow::Result<FileEntry> {
     })
 }
 
-/// Every file under `root`, sorted by path, with its size and digest (digests in parallel).
-fn list_files(root: &Path) -> anyhow::Result<Vec<FileEntry>> {
-    use rayon::prelude::*;
+/// Every file under `root` (not its directories), as paths relative to it, sorted.
+pub fn files_under(root: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let mut paths = Vec::new();
     let mut pending = vec![PathBuf::new()];
     while let Some(relative) = pending.pop() {
@@ -606,9 +605,12 @@ fn list_files(root: &Path) -> anyhow::Result<Vec<FileEntry>> {
         for item in
             std::fs::read_dir(&dir).with_context(|| format!("cannot list {}", dir.display()))?
         {
-            let item = item?;
+            let item = item.with_context(|| format!("cannot list {}", dir.display()))?;
             let path = relative.join(item.file_name());
-            if item.file_type()?.is_dir() {
+            let kind = item
+                .file_type()
+                .with_context(|| format!("cannot read {}", root.join(&path).display()))?;
+            if kind.is_dir() {
                 pending.push(path);
             } else {
                 paths.push(path);
@@ -616,15 +618,22 @@ fn list_files(root: &Path) -> anyhow::Result<Vec<FileEntry>> {
         }
     }
     paths.sort();
-    paths
+    Ok(paths)
+}
+
+/// A relative path as the manifest names it: its components joined by `/`.
+pub fn manifest_name(path: &Path) -> String {
+    path.components()
+        .map(|c| c.as_os_str().to_string_lossy())
+        .collect::<Vec<_>>()
+        .join("/")
+}
+
+/// Every file under `root`, sorted by path, with its size and digest (digests in parallel).
+fn list_files(root: &Path) -> anyhow::Result<Vec<FileEntry>> {
+    use rayon::prelude::*;
+    files_under(root)?
         .par_iter()
-        .map(|p| {
-            let name = p
-                .components()
-                .map(|c| c.as_os_str().to_string_lossy())
-                .collect::<Vec<_>>()
-                .join("/");
-            entry(&root.join(p), name)
-        })
+        .map(|p| entry(&root.join(p), manifest_name(p)))
         .collect()
 }

@@ -10,7 +10,7 @@
 //! or written with another `--trace`; a shard given twice, or a missing one. Then it writes, through an output transaction, `results.csv` and
 //! `results.json` with the unsharded run's bytes, and the report.
 
-use crate::output::{MANIFEST, Transaction};
+use crate::output::{MANIFEST, Transaction, files_under, manifest_name};
 use anyhow::Context;
 use pneubench_lab::campaign::{MAX_PLAN_RUNS, Plan};
 use pneubench_lab::report::{ReportInfo, render_kept, utc_now};
@@ -127,7 +127,7 @@ pub fn check_complete(dir: &Path) -> anyhow::Result<Vec<String>> {
         );
     }
     let listed: Vec<String> = manifest.files.into_iter().map(|f| f.path).collect();
-    for found in files_under(dir)? {
+    for found in files_under(dir)?.iter().map(|p| manifest_name(p)) {
         anyhow::ensure!(
             found == MANIFEST || listed.contains(&found),
             "{}: {found} is not in its {MANIFEST} (a file added after the output was written)",
@@ -135,36 +135,6 @@ pub fn check_complete(dir: &Path) -> anyhow::Result<Vec<String>> {
         );
     }
     Ok(listed)
-}
-
-/// Every file under `dir`, as a `/`-separated relative path.
-fn files_under(dir: &Path) -> anyhow::Result<Vec<String>> {
-    let mut found = Vec::new();
-    let mut pending = vec![String::new()];
-    while let Some(relative) = pending.pop() {
-        let at = dir.join(&relative);
-        for item in
-            std::fs::read_dir(&at).with_context(|| format!("cannot list {}", at.display()))?
-        {
-            let item = item.with_context(|| format!("cannot list {}", at.display()))?;
-            let name = item.file_name().to_string_lossy().into_owned();
-            let path = if relative.is_empty() {
-                name
-            } else {
-                format!("{relative}/{name}")
-            };
-            if item
-                .file_type()
-                .with_context(|| format!("cannot read {path}"))?
-                .is_dir()
-            {
-                pending.push(path);
-            } else {
-                found.push(path);
-            }
-        }
-    }
-    Ok(found)
 }
 
 /// The files every shard output holds besides its manifest.
