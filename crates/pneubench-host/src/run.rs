@@ -281,16 +281,11 @@ pub fn run_observed<L: Link>(
     let last = fault.map_or(experiment.periods, |f| u64::from(f.tick));
     let expected = (0..=last).step_by(usize::from(decimation)).count() as u64;
     let lost = expected.saturating_sub(samples.len() as u64);
-    let rows = samples
-        .iter()
-        .map(|s| trace_row(s, period_s, counts_per_m, &chain, &core_trajectory))
-        .collect();
-    let trace = Trace { rows };
-    let metrics = pneubench_experiment::metrics::compute(
-        &trace.rows,
+    let (trace, metrics) = logged(
+        &samples,
+        (period_s, counts_per_m, &chain),
         &trajectory,
-        experiment.initial_position_m,
-        &experiment.metrics,
+        experiment,
     );
     Ok(HostRun {
         trace,
@@ -303,6 +298,29 @@ pub fn run_observed<L: Link>(
         period_s,
         model,
     })
+}
+
+/// The trace of a run's samples (in tick order) and its metrics, as `host run` logs them;
+/// `scale` is the control period, the encoder's counts per metre and the signal chain.
+pub(crate) fn logged(
+    samples: &[WireSample],
+    (period_s, counts_per_m, chain): (f64, f64, &SignalChain),
+    trajectory: &OwnedTrajectory,
+    experiment: &Resolved,
+) -> (Trace, Metrics) {
+    let core_trajectory = trajectory.as_core();
+    let rows = samples
+        .iter()
+        .map(|s| trace_row(s, period_s, counts_per_m, chain, &core_trajectory))
+        .collect();
+    let trace = Trace { rows };
+    let metrics = pneubench_experiment::metrics::compute(
+        &trace.rows,
+        trajectory,
+        experiment.initial_position_m,
+        &experiment.metrics,
+    );
+    (trace, metrics)
 }
 
 struct Received {

@@ -10,11 +10,11 @@
 //! sample that carries a fault on any axis: the board's stage supervisor then stops and locks
 //! every axis, so the stage's run is over; [`StageRun::fault_axis`] says which axis faulted.
 
-use crate::run::{FaultEvent, HostRun, ModelSource, RunOptions, Streaming, trace_row};
+use crate::run::{FaultEvent, HostRun, ModelSource, RunOptions, Streaming};
 use crate::{Client, HostError, wire_trajectory};
 use pneubench_core::supervisor::FaultCode;
 use pneubench_core::{RigParameters, SignalChain};
-use pneubench_experiment::{OwnedTrajectory, Resolved, Trace};
+use pneubench_experiment::{OwnedTrajectory, Resolved};
 use pneubench_link::Link;
 use pneubench_protocol::{StreamMode, WireSample, WireTrajectory};
 use std::time::Duration;
@@ -151,7 +151,6 @@ pub fn run_axes<L: Link>(
         };
         let chain = SignalChain::new(&rig);
         let (trajectory, model) = &setups[axis];
-        let core_trajectory = trajectory.as_core();
         samples.sort_by_key(|s| s.tick);
         let own_end = experiment.periods.min(last_tick);
         samples.retain(|s| u64::from(s.tick) <= own_end);
@@ -164,16 +163,11 @@ pub fn run_axes<L: Link>(
             .map_or(own_end, |(_, f)| u64::from(f.tick).min(own_end));
         let expected = (0..=end).step_by(usize::from(decimation)).count() as u64;
         let lost = expected.saturating_sub(samples.len() as u64);
-        let rows = samples
-            .iter()
-            .map(|s| trace_row(s, period_s, counts_per_m, &chain, &core_trajectory))
-            .collect();
-        let trace = Trace { rows };
-        let metrics = pneubench_experiment::metrics::compute(
-            &trace.rows,
+        let (trace, metrics) = crate::run::logged(
+            &samples,
+            (period_s, counts_per_m, &chain),
             trajectory,
-            experiment.initial_position_m,
-            &experiment.metrics,
+            experiment,
         );
         axes.push(HostRun {
             trace,
