@@ -110,8 +110,13 @@ impl StageCampaign {
             return Err(invalid(origin, "no [[cases]]".into()));
         }
         let mut cases = Vec::with_capacity(file.cases.len());
+        let mut seen = std::collections::HashSet::new();
         for case in file.cases {
             let here = format!("{origin}, case {:?}", case.name);
+            if !seen.insert(case.name.clone()) {
+                // Rows of results.csv and the report are told apart by the case name.
+                return Err(invalid(&here, "a second case has this name".into()));
+            }
             let mut table = file.stage.clone();
             pneubench_sim::config::merge_tables(&mut table, &case.config);
             if let Some(toml::Value::Array(list)) = table.get_mut("axes") {

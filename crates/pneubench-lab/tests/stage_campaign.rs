@@ -92,4 +92,12 @@ fn bad_stage_campaigns_are_named() {
             "{e}"
         );
     }
+    // Two cases of one name would share their rows in results.csv.
+    let e = error(&format!(
+        "{stage}[[cases]]\nname = \"i\"\n[[cases]]\nname = \"i\"\n"
+    ));
+    assert!(
+        e.contains("case \"i\"") && e.contains("a second case has this name"),
+        "{e}"
+    );
 }
