@@ -596,7 +596,8 @@ fn entry(path: &Path, relative: String) -> anyhow::Result<FileEntry> {
     })
 }
 
-/// Every file under `root` (not its directories), as paths relative to it, sorted.
+/// Every file under `root` (not its directories), as paths relative to it, sorted; anything
+/// that is neither a plain file nor a folder (a symbolic link, a FIFO) is an error.
 pub fn files_under(root: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let mut paths = Vec::new();
     let mut pending = vec![PathBuf::new()];
@@ -612,8 +613,16 @@ pub fn files_under(root: &Path) -> anyhow::Result<Vec<PathBuf>> {
                 .with_context(|| format!("cannot read {}", root.join(&path).display()))?;
             if kind.is_dir() {
                 pending.push(path);
-            } else {
+            } else if kind.is_file() {
                 paths.push(path);
+            } else {
+                // pneubench writes plain files only; a link would be followed out of the tree
+                // and a FIFO would block the reader.
+                anyhow::bail!(
+                    "{} is not a plain file (a symbolic link, FIFO, socket or device): an \
+                     output holds plain files and folders only",
+                    root.join(&path).display()
+                );
             }
         }
     }

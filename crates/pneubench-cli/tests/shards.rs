@@ -173,6 +173,29 @@ fn merge_refuses_what_is_not_one_complete_campaign() {
         "results.csv differs from its manifest.json",
     );
     std::fs::write(&cut, &text).unwrap();
+    // A symbolic link to the very same bytes, and a FIFO (which would block a reader): a shard
+    // holds plain files only.
+    let copy = dir.join("results-copy.csv");
+    std::fs::write(&copy, &text).unwrap();
+    std::fs::remove_file(&cut).unwrap();
+    std::os::unix::fs::symlink(&copy, &cut).unwrap();
+    refused(
+        &["campaign", "merge", p[0], p[1], p[2], "--out", out],
+        "results.csv is not a plain file",
+    );
+    std::fs::remove_file(&cut).unwrap();
+    std::fs::write(&cut, &text).unwrap();
+    let fifo = parts[1].join("runs");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap();
+    assert!(made.success());
+    refused(
+        &["campaign", "merge", p[0], p[1], p[2], "--out", out],
+        "runs is not a plain file",
+    );
+    std::fs::remove_file(&fifo).unwrap();
     let manifest = std::fs::read(parts[2].join("manifest.json")).unwrap();
     std::fs::remove_file(parts[2].join("manifest.json")).unwrap();
     refused(

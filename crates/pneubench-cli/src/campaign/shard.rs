@@ -100,6 +100,8 @@ pub fn check_complete(dir: &Path) -> anyhow::Result<Vec<String>> {
         "{}: its {MANIFEST} says it is incomplete",
         dir.display()
     );
+    // The walk first: it refuses links and FIFOs before any listed file is opened.
+    let found = files_under(dir)?;
     for file in &manifest.files {
         let full = dir.join(&file.path);
         let mut reader = std::fs::File::open(&full).with_context(|| {
@@ -127,7 +129,7 @@ pub fn check_complete(dir: &Path) -> anyhow::Result<Vec<String>> {
         );
     }
     let listed: Vec<String> = manifest.files.into_iter().map(|f| f.path).collect();
-    for found in files_under(dir)?.iter().map(|p| manifest_name(p)) {
+    for found in found.iter().map(|p| manifest_name(p)) {
         anyhow::ensure!(
             found == MANIFEST || listed.contains(&found),
             "{}: {found} is not in its {MANIFEST} (a file added after the output was written)",
