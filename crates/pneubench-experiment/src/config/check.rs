@@ -23,7 +23,7 @@ impl Check<'_> {
             origin: self.origin.to_string(),
             section,
             key: key.to_string(),
-            value: value.to_string(),
+            value: compact_number(value.to_string()),
             accepted: accepted.to_string(),
         }
     }
@@ -116,5 +116,41 @@ impl Check<'_> {
                 &format!("a position within the stroke, 0 to {stroke_mm} mm"),
             ))
         }
+    }
+}
+
+/// A number as an error shows it: Rust writes an `f64` with every digit of its integer part
+/// (`1e300` as 301 digits), so a number whose exponent form is shorter is written in it
+/// (`1e300`, `1e-15`); any other text is kept as it is.
+pub fn compact_number(text: String) -> String {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() => {
+            let short = format!("{v:e}");
+            if short.len() < text.len() {
+                short
+            } else {
+                text
+            }
+        }
+        _ => text,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn huge_and_tiny_numbers_are_written_short() {
+        assert_eq!(compact_number(1e300.to_string()), "1e300");
+        assert_eq!(compact_number((-2.5e-15f64).to_string()), "-2.5e-15");
+        assert_eq!(compact_number(0.25.to_string()), "0.25");
+        assert_eq!(compact_number(1500.0.to_string()), "1500");
+        assert_eq!(compact_number("\"orifice\"".into()), "\"orifice\"");
+        let e = Check { origin: "c.toml" }.fail("plant", "stroke_m", 1e300, "0.001 to 10");
+        assert_eq!(
+            e.to_string(),
+            "invalid config c.toml: [plant] stroke_m = 1e300: expected 0.001 to 10"
+        );
     }
 }
