@@ -19,3 +19,21 @@ pub fn experiment(text: &str) -> pneubench_sim::Experiment {
         pneubench_sim::Config::from_toml_str(text, "<bench>").expect("bench config parses");
     pneubench_sim::Experiment::from_config(&config, "<bench>").expect("bench config is valid")
 }
+
+/// Makes a closed standard output (`pneubench-bench ... | head -1`) end the process quietly
+/// with status 141 (128 + SIGPIPE), as other tools end, instead of a panic message from
+/// `println!`. Any other panic keeps the default report.
+pub fn quiet_on_broken_stdout() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let text = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .unwrap_or("");
+        if text.starts_with("failed printing to stdout") && text.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        default(info);
+    }));
+}

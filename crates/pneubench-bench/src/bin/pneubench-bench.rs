@@ -83,6 +83,7 @@ fn interleaved(
 }
 
 fn main() {
+    pneubench_bench::quiet_on_broken_stdout();
     let mut args = std::env::args().skip(1);
     match args.next().as_deref() {
         Some("time-run") => {
