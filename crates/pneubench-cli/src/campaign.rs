@@ -24,7 +24,7 @@ use std::time::Instant;
 /// Arguments of `campaign`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A built-in campaign (`thesis`, `faults`, `tune_chapter_5`) or a campaign file (TOML);
+    /// A built-in campaign (`thesis`, `faults`, `control`, `tune_chapter_5`, `tune_robust`, `tune_held_out`) or a campaign file (TOML);
     /// or `merge`, followed by the shard outputs to merge.
     campaign: String,
     /// With `merge`: the shard outputs (directories written with `--shard K/N`).

@@ -30,7 +30,7 @@ struct Cli {
 enum Command {
     /// Run one experiment on the simulated rig.
     Simulate(simulate::Args),
-    /// Run a test matrix (built-in `thesis`, `faults`, `tune_chapter_5`, or a campaign file) and
+    /// Run a test matrix (built-in `thesis`, `faults`, `control`, `tune_chapter_5`, `tune_robust`, `tune_held_out`, or a campaign file) and
     /// write its results and report.
     Campaign(campaign::Args),
     /// Run the emulated servo board over Bowler (TCP or a pseudo-terminal).

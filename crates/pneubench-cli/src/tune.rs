@@ -1,4 +1,4 @@
-//! `pneubench tune CONFIG.toml --scheme smc1|smc2|smc3|dsmc [--cases FILE.toml] [--held-out
+//! `pneubench tune CONFIG.toml --scheme smc1|smc2|smc3|psmc|dsmc [--cases FILE.toml] [--held-out
 //! FILE.toml|none] [--bound GAIN=LOW:HIGH ...] --out GAINS.toml [--format json]`.
 
 use crate::output::{Format, Transaction};
@@ -24,12 +24,17 @@ pub struct Args {
     /// The scheme whose gains to tune.
     #[arg(long, value_enum)]
     scheme: SchemeArg,
-    /// A campaign file whose runs are the cases [default: the chapter 5 steps and loads].
+    /// A campaign file whose runs are the cases, or a built-in case set's name
+    /// (`tune_robust`, `tune_chapter_5`) [default: the built-in robust set
+    /// `tune_robust`: loads known and unknown up to 1 kg, dead times of 20 to 40 ms, friction
+    /// within 40 % of nominal, the twin's candidate plants and random rigs, 36 cases; the
+    /// chapter 5 set of earlier versions is `--cases tune_chapter_5`].
     #[arg(long)]
     cases: Option<PathBuf>,
-    /// A campaign file of held-out cases, run with the tuned gains and Table 4.1 after the
-    /// search (never seen by it), or `none` [default: the built-in held-out set: other targets,
-    /// loads and frictions than the default cases].
+    /// A campaign file of held-out cases, run with the tuned and the baseline gains after the
+    /// search (never seen by it), or `none` [default: the built-in held-out set
+    /// `tune_held_out`: other targets, loads, dead times, frictions, plants and random draws
+    /// than the default cases, 29 cases].
     #[arg(long, value_name = "FILE|none")]
     held_out: Option<PathBuf>,
     /// A gain's search range, `GAIN=LOW:HIGH` (e.g. `k=5:200`; repeat for several gains), over
@@ -61,6 +66,8 @@ enum SchemeArg {
     Smc1,
     Smc2,
     Smc3,
+    /// The predictor sliding-mode law.
+    Psmc,
     /// The discrete-time sliding-mode law.
     Dsmc,
 }
@@ -89,21 +96,33 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         SchemeArg::Smc1 => SchemeName::Smc1,
         SchemeArg::Smc2 => SchemeName::Smc2,
         SchemeArg::Smc3 => SchemeName::Smc3,
+        SchemeArg::Psmc => SchemeName::Psmc,
         SchemeArg::Dsmc => SchemeName::Dsmc,
     };
     let config_text = read_bounded(&args.config, MAX_CONFIG_BYTES)
         .with_context(|| format!("cannot read config {}", args.config.display()))?;
     let (cases_text, cases_origin) = match &args.cases {
+        // A built-in case set by name (`tune_chapter_5`, `tune_robust`) where no such file is.
+        Some(path)
+            if !path.exists()
+                && pneubench_lab::campaign::builtin(&path.to_string_lossy()).is_some() =>
+        {
+            let name = path.to_string_lossy().into_owned();
+            (
+                pneubench_lab::campaign::builtin(&name)
+                    .unwrap_or_default()
+                    .to_string(),
+                name,
+            )
+        }
         Some(path) => (
             read_bounded(path, pneubench_lab::campaign::MAX_CAMPAIGN_BYTES)
                 .with_context(|| format!("cannot read cases {}", path.display()))?,
             path.display().to_string(),
         ),
         None => (
-            pneubench_lab::campaign::builtin("tune_chapter_5")
-                .unwrap_or_default()
-                .to_string(),
-            "tune_chapter_5".to_string(),
+            pneubench_lab::tune::ROBUST.to_string(),
+            pneubench_lab::tune::ROBUST_NAME.to_string(),
         ),
     };
     let held_out = match &args.held_out {

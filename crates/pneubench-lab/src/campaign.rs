@@ -51,6 +51,11 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "tune_chapter_5",
         include_str!("../campaigns/tune_chapter_5.toml"),
     ),
+    ("tune_robust", include_str!("../campaigns/tune_robust.toml")),
+    (
+        "tune_held_out",
+        include_str!("../campaigns/tune_held_out.toml"),
+    ),
 ];
 
 /// Which results a campaign writes besides `results.json`.

@@ -2,33 +2,76 @@
 //!
 //! Particle swarm optimisation (argmin's `ParticleSwarm`, seeded) over the logarithms of the
 //! scheme's gains within search bounds ([`bounds`]: defaults, a case set's `[bounds]` table,
-//! `--bound GAIN=LOW:HIGH`; a tuned gain left on a bound is flagged in the result). The
-//! objective is the worst case over the case set of
+//! `--bound GAIN=LOW:HIGH`; a tuned gain left on a bound is flagged in the result).
+//!
+//! **Objective** (worst case over the case set, with hard constraints). Each case's run has a
+//! *violation* ([`case_violation`], mm-like units, 0 when it meets every constraint):
 //!
 //! ```text
-//! time_to_band_s (the run's duration + 1 s if it never settles)
-//!   + [overshoot_mm > 0] (1 + 10 overshoot_mm)
-//!   + [sse_mm > 0.1] (1 + 10 (sse_mm - 0.1))
+//! violation = max(0, overshoot_mm - one count)      (no overshoot beyond one encoder count)
+//!           + max(0, sse_mm - 0.1)                  (steady-state error at most 0.1 mm)
+//!           + [never settles in the band] 1
+//!           + [a supervisor fault latched] 1
 //! ```
 //!
-//! so that no overshoot and an SSE within 0.1 mm come first, then speed. Each candidate's cases
-//! run in parallel. Non-finite costs are mapped to a large value (argmin issue 601). The search
-//! ranges lie inside those the law accepts (`pneubench_core::law_parameters`), and every
-//! candidate passes the law's own validation before it runs.
+//! (one count is the rig's encoder resolution, 0.0127 mm at 2000 counts per inch) and a
+//! *merit*: its time to band over its time-optimal bound (`time_optimal_bound_s`, rest to rest
+//! with the maximum force, friction, valve lag and dead time; the time to band in seconds where
+//! the case has no bound). A candidate is *feasible* when every case's violation is 0; its cost
+//! is then the worst merit, the worst ratio to the bound. An infeasible candidate costs
+//! [`INFEASIBLE`] plus the sum of its cases' violations: ranked behind every feasible one (a
+//! merit is below [`INFEASIBLE`] by construction, [`case_merit`] caps it there), and among the
+//! infeasible by how far they miss, which steers the swarm to the feasible region. Non-finite
+//! costs are mapped to [`NON_FINITE`] (argmin issue 601). The search ranges lie inside those the
+//! law accepts (`pneubench_core::law_parameters`), and every candidate passes the law's own
+//! validation before it runs (a refused one costs [`NON_FINITE`]). Each candidate's cases run
+//! in parallel.
 //!
-//! After the search, the tuned gains and Table 4.1 also run a held-out case set the swarm never
-//! saw (by default `campaigns/tune_held_out.toml`: other targets, loads and frictions), so the
-//! output shows whether the tuned gains generalise beyond the cases they were fitted on.
+//! **Case sets.** The default is the robust set `campaigns/tune_robust.toml` ([`ROBUST`]): loads
+//! known and unknown to the law up to 1 kg, dead times of 20 to 40 ms, friction within 40 % of
+//! nominal, the twin's candidate plants and seeded random rigs, 36 cases. The chapter 5 set of
+//! earlier versions stays selectable by its file (`campaigns/tune_chapter_5.toml`, the built-in
+//! campaign `tune_chapter_5`).
+//!
+//! After the search, the tuned gains and the baseline (Table 4.1 for the thesis's schemes, the
+//! law's default gains for the others) also run a held-out case set the swarm never saw (by
+//! default `campaigns/tune_held_out.toml`, [`HELD_OUT`]: other targets, loads, dead times,
+//! frictions, plants and random draws), so the output shows whether the tuned gains generalise
+//! beyond the cases they were fitted on.
 
 pub mod bounds;
 mod report;
 
 pub use bounds::{OnBound, SearchBound};
 
+/// The default tuning case set (`campaigns/tune_robust.toml`, the built-in campaign
+/// `tune_robust`): 36 steps on the always-on dead-time rig with loads 0 and 1 kg known and 0.5
+/// and 1 kg unknown to the law, dead times of 20 and 40 ms, friction 40 % below and above
+/// nominal, the twin's candidate plants with 1 kg unknown (vent dead time, second-order valve,
+/// 5 m lines, trapped idle chamber with a bias) and 8 seeded random rigs.
+pub const ROBUST: &str = include_str!("../campaigns/tune_robust.toml");
+
+/// The name of the default tuning case set as a built-in campaign.
+pub const ROBUST_NAME: &str = "tune_robust";
+
 /// The default held-out case set (`campaigns/tune_held_out.toml`): targets 12.7, 50.8 and
-/// 88.9 mm, known loads 0.2 and 0.7 kg, unknown loads 0.3 and 0.8 kg, friction 38 % below and above
-/// nominal (Coulomb 0.5 and 1.1 N against 0.8), none of them in the default tuning set.
+/// 88.9 mm, known loads 0.2 and 0.7 kg, unknown loads 0.3 and 0.8 kg, dead times of 25 and 35 ms,
+/// friction 30 % below and 35 % above nominal, candidate plants the tuning set leaves out (the
+/// orifice chambers with the vent dead time, 2 m lines, a higher friction at the back cap) and
+/// 8 random rigs of other draws, none of them in the default tuning set.
 pub const HELD_OUT: &str = include_str!("../campaigns/tune_held_out.toml");
+
+/// The cost from which infeasible candidates start (their total violation is added).
+pub const INFEASIBLE: f64 = 1e6;
+
+/// The cost of a candidate the law refuses or whose cost is not finite.
+pub const NON_FINITE: f64 = 1e12;
+
+/// The steady-state error a case may have, mm (a hard constraint).
+pub const SSE_LIMIT_MM: f64 = 0.1;
+
+/// The overshoot a case may have, encoder counts (a hard constraint).
+pub const OVERSHOOT_LIMIT_COUNTS: f64 = 1.0;
 
 use crate::campaign::{Campaign, CampaignError};
 use argmin::core::{CostFunction, Executor, State};
@@ -62,7 +105,11 @@ pub struct CaseResult {
     pub case: String,
     /// Its metrics.
     pub metrics: Metrics,
-    /// Its objective term.
+    /// How far it misses the hard constraints ([`case_violation`]; 0: it meets them).
+    pub violation: f64,
+    /// Its merit ([`case_merit`]: time to band over the bound).
+    pub merit: f64,
+    /// Its cost: the merit if it meets the constraints, else [`INFEASIBLE`] plus the violation.
     pub cost: f64,
 }
 
@@ -79,10 +126,15 @@ pub struct TuneResult {
     pub tuned_cases: Vec<CaseResult>,
     /// Cases with Table 4.1.
     pub baseline_cases: Vec<CaseResult>,
-    /// Worst case, tuned.
+    /// The objective of the tuned gains: their worst merit if feasible, else [`INFEASIBLE`]
+    /// plus their total violation.
     pub tuned_cost: f64,
-    /// Worst case, Table 4.1.
+    /// The objective of the baseline gains.
     pub baseline_cost: f64,
+    /// Whether the tuned gains meet every hard constraint on every case.
+    pub tuned_feasible: bool,
+    /// Whether the baseline gains do.
+    pub baseline_feasible: bool,
     /// Objective evaluations.
     pub evaluations: u64,
     /// Evaluations in which a case tripped a supervisor fault (named per case in
@@ -97,9 +149,9 @@ pub struct TuneResult {
     pub held_out_cases: Vec<CaseResult>,
     /// The held-out cases with Table 4.1.
     pub held_out_baseline_cases: Vec<CaseResult>,
-    /// Worst held-out case, tuned (`None` without a held-out set).
+    /// The objective of the tuned gains on the held-out set (`None` without one).
     pub held_out_cost: Option<f64>,
-    /// Worst held-out case, Table 4.1.
+    /// The objective of the baseline gains on the held-out set.
     pub held_out_baseline_cost: Option<f64>,
 }
 
@@ -161,18 +213,67 @@ impl Gains {
     }
 }
 
-/// The objective term of one run.
-pub fn case_cost(metrics: &Metrics, duration_s: f64) -> f64 {
-    let mut cost = metrics.time_to_band_s.unwrap_or(duration_s + 1.0);
-    let overshoot = metrics.overshoot_mm.unwrap_or(0.0);
-    if overshoot > 0.0 {
-        cost += 1.0 + 10.0 * overshoot;
+/// How far one run misses the hard constraints (0: it meets them), as the module documents:
+/// overshoot beyond `count_mm` (one encoder count) and a steady-state error beyond
+/// [`SSE_LIMIT_MM`], in mm, plus 1 if it never settles in the band and 1 if a supervisor fault
+/// latched.
+pub fn case_violation(metrics: &Metrics, count_mm: f64) -> f64 {
+    let allowed = OVERSHOOT_LIMIT_COUNTS * count_mm;
+    let overshoot = (metrics.overshoot_mm.unwrap_or(0.0) - allowed).max(0.0);
+    let sse = (metrics.sse_mm.unwrap_or(0.0) - SSE_LIMIT_MM).max(0.0);
+    let unsettled = if metrics.time_to_band_s.is_none() {
+        1.0
+    } else {
+        0.0
+    };
+    let fault = if metrics.fault_time_s.is_some() {
+        1.0
+    } else {
+        0.0
+    };
+    let violation = overshoot + sse + unsettled + fault;
+    if violation.is_finite() {
+        violation
+    } else {
+        NON_FINITE
     }
-    let sse = metrics.sse_mm.unwrap_or(0.0);
-    if sse > 0.1 {
-        cost += 1.0 + 10.0 * (sse - 0.1);
+}
+
+/// The merit of one run (lower is better): its time to band over its time-optimal bound, or
+/// the time to band in seconds where it has no bound; the run's duration + 1 s where it never
+/// settles; capped below [`INFEASIBLE`].
+pub fn case_merit(metrics: &Metrics, duration_s: f64) -> f64 {
+    let time = metrics.time_to_band_s.unwrap_or(duration_s + 1.0);
+    let merit = match metrics.time_optimal_bound_s {
+        Some(bound) if bound > 0.0 => time / bound,
+        _ => time,
+    };
+    if merit.is_finite() {
+        merit.min(INFEASIBLE * 0.5)
+    } else {
+        INFEASIBLE * 0.5
     }
-    if cost.is_finite() { cost } else { 1e6 }
+}
+
+/// The objective of a candidate over its cases: the worst merit if every case meets the
+/// constraints, else [`INFEASIBLE`] plus the sum of the violations.
+pub fn objective(cases: &[CaseResult]) -> f64 {
+    let violation: f64 = cases.iter().map(|c| c.violation).sum();
+    let cost = if violation > 0.0 {
+        INFEASIBLE + violation
+    } else {
+        cases.iter().map(|c| c.merit).fold(0.0, f64::max)
+    };
+    if cost.is_finite() {
+        cost.min(NON_FINITE)
+    } else {
+        NON_FINITE
+    }
+}
+
+/// Whether every case meets the hard constraints.
+pub fn feasible(cases: &[CaseResult]) -> bool {
+    cases.iter().all(|c| c.violation == 0.0)
 }
 
 /// The cases of a tuning run: the case set's runs on the rig of `config`.
@@ -305,7 +406,6 @@ impl<'a> Tuner<'a> {
         })?;
         let tuned_cases = self.evaluate(&tuned);
         let baseline_cases = self.evaluate(&baseline);
-        let worst = |cases: &[CaseResult]| cases.iter().map(|c| c.cost).fold(0.0, f64::max);
         let (held_out_cases, held_out_baseline_cases) = match &self.held_out {
             Some(set) => (run_cases(set, &tuned), run_cases(set, &baseline)),
             None => (Vec::new(), Vec::new()),
@@ -316,19 +416,21 @@ impl<'a> Tuner<'a> {
             scheme: self.scheme,
             tuned,
             baseline,
-            tuned_cost: worst(&tuned_cases),
-            baseline_cost: worst(&baseline_cases),
+            tuned_cost: objective(&tuned_cases),
+            baseline_cost: objective(&baseline_cases),
+            tuned_feasible: feasible(&tuned_cases),
+            baseline_feasible: feasible(&baseline_cases),
             tuned_cases,
             baseline_cases,
             evaluations: self.evaluations.load(std::sync::atomic::Ordering::Relaxed),
             faulted_candidates: self.faulted.load(std::sync::atomic::Ordering::Relaxed),
             bounds: self.bounds.clone(),
             on_bounds,
-            held_out_cost: self.held_out.as_ref().map(|_| worst(&held_out_cases)),
+            held_out_cost: self.held_out.as_ref().map(|_| objective(&held_out_cases)),
             held_out_baseline_cost: self
                 .held_out
                 .as_ref()
-                .map(|_| worst(&held_out_baseline_cases)),
+                .map(|_| objective(&held_out_baseline_cases)),
             held_out_cases,
             held_out_baseline_cases,
         })
@@ -387,11 +489,20 @@ fn run_cases(cases: &Campaign, gains: &Gains) -> Vec<CaseResult> {
                 gains.zeta,
             );
             let metrics = experiment.simulate().metrics;
-            let cost = case_cost(&metrics, experiment.duration_s());
+            let cpm = experiment.plant.sensors.encoder_counts_per_m;
+            let count_mm = if cpm > 0.0 { 1e3 / cpm } else { 0.0 };
+            let violation = case_violation(&metrics, count_mm);
+            let merit = case_merit(&metrics, experiment.duration_s());
             CaseResult {
                 case: run.id.clone(),
                 metrics,
-                cost,
+                violation,
+                merit,
+                cost: if violation > 0.0 {
+                    INFEASIBLE + violation
+                } else {
+                    merit
+                },
             }
         })
         .collect()
@@ -410,15 +521,9 @@ impl CostFunction for Objective<'_, '_> {
         let gains = gains_of(&self.tuner.bounds, p, self.base);
         // A candidate the law refuses is never simulated, and costs as a non-finite one.
         if gains.validate(self.tuner.scheme).is_err() {
-            return Ok(1e6);
+            return Ok(NON_FINITE);
         }
-        let worst = self
-            .tuner
-            .evaluate(&gains)
-            .iter()
-            .map(|c| c.cost)
-            .fold(0.0, f64::max);
-        Ok(if worst.is_finite() { worst } else { 1e6 })
+        Ok(objective(&self.tuner.evaluate(&gains)))
     }
 }
 

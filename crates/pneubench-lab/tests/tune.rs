@@ -68,3 +68,205 @@ fn bad_inputs_are_refused() {
         .contains("no [[cases]]")
     );
 }
+
+/// The always-on 30 ms dead-time rig of the control issue, 3 s runs.
+const DEAD_TIME_RIG: &str =
+    "[plant]\nrig = \"thesis_chapter_5\"\nvalve_dead_time_s = 0.03\n[run]\nduration_s = 3.0\n";
+
+/// A case built to overshoot: the 69.85 mm step with the second-order valve and 1 kg the law
+/// does not know, where dsmc's default gains (damping ratio 2.8) overshoot by about five
+/// counts, faster than a candidate with more damping (4.0) that does not overshoot.
+const OVERSHOOT_CASE: &str = "name = \"overshoot\"\n[[cases]]\nname = \"step\"\n\
+    config = { plant = { valve = \"second_order\", added_mass_kg = 1.0 }, \
+    controller = { model_mass_kg = 0.268 }, trajectory = { target_mm = 69.85 } }\n";
+
+#[test]
+fn infeasible_candidates_rank_behind_every_feasible_one() {
+    use pneubench_lab::tune::{INFEASIBLE, case_violation, feasible, objective};
+    let tuner = Tuner::new(
+        DEAD_TIME_RIG,
+        "rig.toml",
+        OVERSHOOT_CASE,
+        "overshoot.toml",
+        SchemeName::Dsmc,
+        &|| {},
+    )
+    .unwrap();
+    let fast = tuner.baseline();
+    let damped = pneubench_lab::tune::Gains {
+        exponent: 4.0,
+        ..fast
+    };
+    let (fast_cases, damped_cases) = (tuner.evaluate(&fast), tuner.evaluate(&damped));
+    let (f, d) = (&fast_cases[0], &damped_cases[0]);
+    let count_mm = 25.4 / 2000.0;
+    // The case as built: the fast candidate overshoots beyond one count but is faster.
+    assert!(
+        f.metrics.overshoot_mm.unwrap() > 2.0 * count_mm,
+        "{:?}",
+        f.metrics
+    );
+    assert!(
+        d.metrics.overshoot_mm.unwrap() <= count_mm,
+        "{:?}",
+        d.metrics
+    );
+    assert!(f.metrics.time_to_band_s.unwrap() < d.metrics.time_to_band_s.unwrap());
+    assert!(f.merit < d.merit);
+    // The overshoot is a hard constraint: the faster candidate is infeasible and ranks behind.
+    assert!(f.violation > 0.0 && d.violation == 0.0);
+    assert!(!feasible(&fast_cases) && feasible(&damped_cases));
+    assert!(objective(&fast_cases) >= INFEASIBLE);
+    assert!(objective(&damped_cases) < INFEASIBLE);
+    assert_eq!(objective(&damped_cases), d.merit);
+    // Among the infeasible, by the violation: less overshoot ranks ahead.
+    assert!(
+        (f.violation - (f.metrics.overshoot_mm.unwrap() - count_mm)).abs() < 1e-12,
+        "{}",
+        f.violation
+    );
+    // One count of overshoot and 0.1 mm of error are allowed; more is not.
+    let mut m = d.metrics.clone();
+    (m.overshoot_mm, m.sse_mm) = (Some(count_mm), Some(0.1));
+    assert_eq!(case_violation(&m, count_mm), 0.0);
+    m.sse_mm = Some(0.1001);
+    assert!(case_violation(&m, count_mm) > 0.0);
+    m.sse_mm = Some(0.0);
+    m.time_to_band_s = None;
+    assert_eq!(case_violation(&m, count_mm), 1.0);
+    // The swarm, whose box holds both damping ratios, returns a feasible candidate.
+    let mut tuner = tuner;
+    tuner.set_bound("lambda", 24.99, 25.0).unwrap();
+    tuner.set_bound("exponent", 2.8, 4.0).unwrap();
+    let result = tuner
+        .tune(Budget {
+            particles: 4,
+            iterations: 2,
+            seed: 3,
+        })
+        .unwrap();
+    assert!(result.tuned_feasible, "{}", result.table());
+    assert!(!result.baseline_feasible);
+    assert!(result.tuned_cost < INFEASIBLE && result.baseline_cost >= INFEASIBLE);
+    assert!(result.table().contains("INFEASIBLE"), "{}", result.table());
+}
+
+/// The default case set loads on a rig and covers what its documentation says: loads known and
+/// unknown up to 1 kg, dead times of 20 to 40 ms, friction 40 % either side of nominal, the
+/// twin's candidate plants, seeded random rigs; the held-out set shares no run with it.
+#[test]
+fn the_robust_case_set_covers_what_it_says() {
+    use pneubench_lab::campaign::Campaign;
+    use pneubench_lab::tune::{HELD_OUT, ROBUST};
+    Tuner::new(
+        DEAD_TIME_RIG,
+        "rig.toml",
+        ROBUST,
+        "tune_robust",
+        SchemeName::Psmc,
+        &|| {},
+    )
+    .unwrap()
+    .with_held_out(HELD_OUT, "tune_held_out")
+    .unwrap();
+    let set = Campaign::from_toml_str(ROBUST, "tune_robust").unwrap();
+    assert_eq!(set.runs.len(), 36);
+    assert_eq!(
+        Campaign::load("tune_robust").unwrap().runs.len(),
+        36,
+        "built in"
+    );
+    let configs: Vec<_> = set.runs.iter().map(|r| &r.config).collect();
+    let known = |c: &&pneubench_sim::Config| c.controller.model_mass_kg.is_none();
+    let load = |c: &&pneubench_sim::Config| c.plant.added_mass_kg;
+    assert!(configs.iter().any(|c| known(c) && load(c) == 1.0));
+    assert!(configs.iter().any(|c| !known(c) && load(c) == 1.0));
+    assert!(configs.iter().all(|c| (0.0..=1.0).contains(&load(c))));
+    assert!(
+        configs
+            .iter()
+            .filter(|c| !known(c))
+            .all(|c| c.controller.model_mass_kg == Some(0.268))
+    );
+    let dead: Vec<f64> = configs.iter().map(|c| c.plant.valve_dead_time_s).collect();
+    let (low, high) = dead
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(l, h), &d| (l.min(d), h.max(d)));
+    assert_eq!((low, high), (0.02, 0.04));
+    for (scale, coulomb, viscous) in [(0.6, 0.48, 13.68), (1.4, 1.12, 31.92)] {
+        assert!(
+            configs.iter().any(|c| c.plant.coulomb_friction_n == coulomb
+                && c.plant.viscous_friction_ns_per_m == viscous
+                && (c.plant.static_friction_n - 0.9 * scale).abs() < 1e-12),
+            "friction x{scale}"
+        );
+    }
+    let frictions_in_range = configs.iter().all(|c| {
+        (0.48..=1.12).contains(&c.plant.coulomb_friction_n)
+            && (0.54..=1.26).contains(&c.plant.static_friction_n)
+            && (13.68..=31.92).contains(&c.plant.viscous_friction_ns_per_m)
+    });
+    assert!(frictions_in_range);
+    let valve = |c: &&pneubench_sim::Config| format!("{:?}", c.plant.valve);
+    for kind in ["VentDeadTime", "SecondOrder", "Fopdt"] {
+        assert!(configs.iter().any(|c| valve(c) == kind), "{kind}");
+    }
+    assert!(configs.iter().any(|c| c.plant.line_length_m == Some(5.0)));
+    assert!(configs.iter().any(
+        |c| c.plant.idle_chamber.is_some() && c.controller.bias_pressure_pa == Some(100_000.0)
+    ));
+    let random: Vec<_> = set
+        .runs
+        .iter()
+        .filter(|r| r.case_name == "random")
+        .collect();
+    assert_eq!(random.len(), 8);
+    let drawn: std::collections::HashSet<u64> = random
+        .iter()
+        .map(|r| r.config.plant.valve_dead_time_s.to_bits())
+        .collect();
+    assert_eq!(drawn.len(), 8, "every random rig its own dead time");
+    // The held-out set: none of its runs is a run of the tuning set.
+    let held = Campaign::from_toml_str(HELD_OUT, "tune_held_out").unwrap();
+    assert_eq!(held.runs.len(), 29);
+    for run in &held.runs {
+        assert!(
+            !set.runs.iter().any(|r| r.config == run.config),
+            "{} is in the tuning set",
+            run.id
+        );
+    }
+}
+
+/// A tiny tune on the robust set is reproducible bit for bit: the same gains, costs and every
+/// case's metrics, tuned and held out.
+#[test]
+fn a_tiny_robust_tune_repeats_bit_for_bit() {
+    use pneubench_lab::tune::{HELD_OUT, ROBUST};
+    let tune = || {
+        Tuner::new(
+            DEAD_TIME_RIG,
+            "rig.toml",
+            ROBUST,
+            "tune_robust",
+            SchemeName::Dsmc,
+            &|| {},
+        )
+        .unwrap()
+        .with_held_out(HELD_OUT, "tune_held_out")
+        .unwrap()
+        .tune(Budget {
+            particles: 2,
+            iterations: 1,
+            seed: 5,
+        })
+        .unwrap()
+    };
+    let (a, b) = (tune(), tune());
+    assert_eq!(
+        serde_json::to_string(&a).unwrap(),
+        serde_json::to_string(&b).unwrap()
+    );
+    assert_eq!(a.tuned_cases.len(), 36);
+    assert_eq!(a.held_out_cases.len(), 29);
+}

@@ -55,8 +55,10 @@ fn read_path(path: &Path) -> PyResult<(String, String)> {
 
 fn cases_text(cases: Option<PathBuf>) -> PyResult<(String, String)> {
     let Some(path) = cases else {
-        let text = pneubench_lab::campaign::builtin("tune_chapter_5").unwrap_or_default();
-        return Ok((text.to_string(), "tune_chapter_5".into()));
+        return Ok((
+            pneubench_lab::tune::ROBUST.to_string(),
+            pneubench_lab::tune::ROBUST_NAME.into(),
+        ));
     };
     let name = path.to_string_lossy();
     if !path.exists()
@@ -128,7 +130,7 @@ fn check_budget(particles: usize, iterations: u64) -> PyResult<()> {
 ///      bounds=None) -> (result, controller_toml, table)
 ///
 /// Tunes `scheme`'s gains on the rig of `config` (a dict, a TOML string or a path) over the
-/// case set `cases` (a campaign file, or a built-in's name; default `tune_chapter_5`), as
+/// case set `cases` (a campaign file, or a built-in's name; default `tune_robust`), as
 /// `pneubench tune` does, with the same particle swarm, seed and result. Returns the result
 /// as `--format json` prints it (a dict), the `[controller]` section the CLI writes to
 /// GAINS.toml, and its table against Table 4.1. `held_out` is the CLI's `--held-out` (`None`:

@@ -1,7 +1,7 @@
 //! The tuner's outputs: the `[controller]` section it writes and the text table it prints,
 //! the tuning cases and the held-out cases, tuned against Table 4.1, with the bound warnings.
 
-use super::{CaseResult, TuneResult};
+use super::{CaseResult, INFEASIBLE, TuneResult};
 use pneubench_sim::Metrics;
 use pneubench_sim::config::{SchemeName, name_of};
 
@@ -25,17 +25,18 @@ impl TuneResult {
     pub fn to_controller_toml(&self) -> String {
         let g = &self.tuned;
         let mut out = format!(
-            "# Tuned by pneubench tune: worst-case objective {:.4} ({}: {:.4}).\n",
-            self.tuned_cost,
+            "# Tuned by pneubench tune: {} ({}: {}).\n",
+            verdict(self.tuned_cost),
             baseline_label(self.scheme),
-            self.baseline_cost
+            verdict(self.baseline_cost)
         );
         if let (Some(t), Some(b)) = (self.held_out_cost, self.held_out_baseline_cost) {
             out += &format!(
-                "# Held-out cases ({}, not seen by the search): worst-case objective {t:.4} \
-                 ({}: {b:.4}).\n",
+                "# Held-out cases ({}, not seen by the search): {} ({}: {}).\n",
                 self.held_out_cases.len(),
-                baseline_label(self.scheme)
+                verdict(t),
+                baseline_label(self.scheme),
+                verdict(b)
             );
         }
         let bounds: Vec<String> = self
@@ -70,7 +71,13 @@ impl TuneResult {
     /// held-out cases where there are any (the bound warnings are [`TuneResult::warnings`]; the
     /// CLI prints them on standard error).
     pub fn table(&self) -> String {
-        let mut out = case_table(
+        let mut out = format!(
+            "tuned: {}; {}: {}\n",
+            verdict(self.tuned_cost),
+            baseline_label(self.scheme),
+            verdict(self.baseline_cost)
+        );
+        out += &case_table(
             "case",
             baseline_label(self.scheme),
             &self.tuned_cases,
@@ -84,6 +91,14 @@ impl TuneResult {
         }
         if !self.held_out_cases.is_empty() {
             out += "\nheld-out cases (not seen by the search):\n";
+            if let (Some(t), Some(b)) = (self.held_out_cost, self.held_out_baseline_cost) {
+                out += &format!(
+                    "tuned: {}; {}: {}\n",
+                    verdict(t),
+                    baseline_label(self.scheme),
+                    verdict(b)
+                );
+            }
             out += &case_table(
                 "held-out case",
                 baseline_label(self.scheme),
@@ -95,23 +110,55 @@ impl TuneResult {
     }
 }
 
-/// One table of cases, tuned against the baseline `label` names, with its worst-case row.
+/// An objective in words: `feasible, worst ratio to the bound 6.39` or `INFEASIBLE (total
+/// violation 0.4120)`.
+fn verdict(cost: f64) -> String {
+    if cost >= INFEASIBLE {
+        format!("INFEASIBLE (total violation {:.4})", cost - INFEASIBLE)
+    } else {
+        format!("feasible, worst ratio to the bound {cost:.3}")
+    }
+}
+
+/// One table of cases, tuned against the baseline `label` names, with its worst-case row: time
+/// to band, its ratio to the time-optimal bound, overshoot and steady-state error, and a `*`
+/// after a case that violates a hard constraint.
 fn case_table(title: &str, label: &str, tuned: &[CaseResult], baseline: &[CaseResult]) -> String {
     let show = |v: Option<f64>, d: usize| v.map_or("none".to_string(), |v| format!("{v:.d$}"));
+    let ratio = |m: &Metrics| match (m.time_to_band_s, m.time_optimal_bound_s) {
+        (Some(t), Some(b)) if b > 0.0 => Some(t / b),
+        _ => None,
+    };
+    let mark = |c: &CaseResult| if c.violation > 0.0 { "*" } else { " " };
     let mut out = format!(
-        "{:<28} {:>22} {:>22}\n{:<28} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6}\n",
-        title, "tuned", label, "", "t_band", "over", "sse", "t_band", "over", "sse"
+        "{:<28} {:>31} {:>31}\n{:<28} {:>7} {:>6} {:>7} {:>6}  {:>7} {:>6} {:>7} {:>6} \n",
+        title,
+        "tuned",
+        label,
+        "",
+        "t_band",
+        "ratio",
+        "over",
+        "sse",
+        "t_band",
+        "ratio",
+        "over",
+        "sse"
     );
     for (t, b) in tuned.iter().zip(baseline) {
         out += &format!(
-            "{:<28} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6}\n",
+            "{:<28} {:>7} {:>6} {:>7} {:>6}{} {:>7} {:>6} {:>7} {:>6}{}\n",
             t.case,
             show(t.metrics.time_to_band_s, 3),
+            show(ratio(&t.metrics), 2),
             show(t.metrics.overshoot_mm, 3),
             show(t.metrics.sse_mm, 3),
+            mark(t),
             show(b.metrics.time_to_band_s, 3),
+            show(ratio(&b.metrics), 2),
             show(b.metrics.overshoot_mm, 3),
-            show(b.metrics.sse_mm, 3)
+            show(b.metrics.sse_mm, 3),
+            mark(b)
         );
         for (which, m) in [("tuned", &t.metrics), (label, &b.metrics)] {
             if let Some(time) = m.fault_time_s {
@@ -124,20 +171,29 @@ fn case_table(title: &str, label: &str, tuned: &[CaseResult], baseline: &[CaseRe
         }
     }
     let worst = |cases: &[CaseResult], f: &dyn Fn(&Metrics) -> Option<f64>| {
-        cases
+        let w = cases
             .iter()
             .map(|c| f(&c.metrics).unwrap_or(f64::INFINITY))
-            .fold(0.0, f64::max)
+            .fold(0.0, f64::max);
+        if w.is_finite() {
+            format!("{w:.3}")
+        } else {
+            "none".to_string()
+        }
     };
     out += &format!(
-        "{:<28} {:>7} {:>7} {:>6} {:>7} {:>7} {:>6}\n",
+        "{:<28} {:>7} {:>6} {:>7} {:>6}  {:>7} {:>6} {:>7} {:>6} \n",
         "worst case",
-        format!("{:.3}", worst(tuned, &|m| m.time_to_band_s)),
-        format!("{:.3}", worst(tuned, &|m| m.overshoot_mm)),
-        format!("{:.3}", worst(tuned, &|m| m.sse_mm)),
-        format!("{:.3}", worst(baseline, &|m| m.time_to_band_s)),
-        format!("{:.3}", worst(baseline, &|m| m.overshoot_mm)),
-        format!("{:.3}", worst(baseline, &|m| m.sse_mm))
+        worst(tuned, &|m| m.time_to_band_s),
+        worst(tuned, &ratio),
+        worst(tuned, &|m| m.overshoot_mm),
+        worst(tuned, &|m| m.sse_mm),
+        worst(baseline, &|m| m.time_to_band_s),
+        worst(baseline, &ratio),
+        worst(baseline, &|m| m.overshoot_mm),
+        worst(baseline, &|m| m.sse_mm)
     );
+    out += "(* violates a hard constraint: overshoot beyond one count, sse over 0.1 mm, never \
+            settled, or a fault)\n";
     out
 }
