@@ -27,7 +27,7 @@ pub struct Args {
     /// A campaign file whose runs are the cases, or a built-in case set's name
     /// (`tune_robust`, `tune_chapter_5`) [default: the built-in robust set
     /// `tune_robust`: loads known and unknown up to 1 kg, dead times of 20 to 40 ms, friction
-    /// within 40 % of nominal, the twin's candidate plants and random rigs, 36 cases; the
+    /// within 40 % of nominal, the twin's candidate plants and random rigs, 40 cases; the
     /// chapter 5 set of earlier versions is `--cases tune_chapter_5`].
     #[arg(long)]
     cases: Option<PathBuf>,

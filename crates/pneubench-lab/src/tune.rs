@@ -29,7 +29,7 @@
 //!
 //! **Case sets.** The default is the robust set `campaigns/tune_robust.toml` ([`ROBUST`]): loads
 //! known and unknown to the law up to 1 kg, dead times of 20 to 40 ms, friction within 40 % of
-//! nominal, the twin's candidate plants and seeded random rigs, 36 cases. The chapter 5 set of
+//! nominal, the twin's candidate plants and seeded random rigs, 40 cases. The chapter 5 set of
 //! earlier versions stays selectable by its file (`campaigns/tune_chapter_5.toml`, the built-in
 //! campaign `tune_chapter_5`).
 //!
@@ -45,10 +45,11 @@ mod report;
 pub use bounds::{OnBound, SearchBound};
 
 /// The default tuning case set (`campaigns/tune_robust.toml`, the built-in campaign
-/// `tune_robust`): 36 steps on the always-on dead-time rig with loads 0 and 1 kg known and 0.5
+/// `tune_robust`): 40 steps on the always-on dead-time rig with loads 0 and 1 kg known and 0.5
 /// and 1 kg unknown to the law, dead times of 20 and 40 ms, friction 40 % below and above
 /// nominal, the twin's candidate plants with 1 kg unknown (vent dead time, second-order valve,
-/// 5 m lines, trapped idle chamber with a bias) and 8 seeded random rigs.
+/// 5 m lines, trapped idle chamber with a bias), the vent dead time with 0.5 and 1 kg known,
+/// and 8 seeded random rigs.
 pub const ROBUST: &str = include_str!("../campaigns/tune_robust.toml");
 
 /// The name of the default tuning case set as a built-in campaign.

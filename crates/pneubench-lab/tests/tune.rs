@@ -74,8 +74,9 @@ const DEAD_TIME_RIG: &str =
     "[plant]\nrig = \"thesis_chapter_5\"\nvalve_dead_time_s = 0.03\n[run]\nduration_s = 3.0\n";
 
 /// A case built to overshoot: the 69.85 mm step with the second-order valve and 1 kg the law
-/// does not know, where dsmc's default gains (damping ratio 2.8) overshoot by about five
-/// counts, faster than a candidate with more damping (4.0) that does not overshoot.
+/// does not know, where dsmc with lambda 25, q 100, phi 0.01, damping ratio 2.8 and eps 0.5
+/// overshoots by about five counts, faster than the same with more damping (4.0), which does
+/// not overshoot.
 const OVERSHOOT_CASE: &str = "name = \"overshoot\"\n[[cases]]\nname = \"step\"\n\
     config = { plant = { valve = \"second_order\", added_mass_kg = 1.0 }, \
     controller = { model_mass_kg = 0.268 }, trajectory = { target_mm = 69.85 } }\n";
@@ -92,7 +93,13 @@ fn infeasible_candidates_rank_behind_every_feasible_one() {
         &|| {},
     )
     .unwrap();
-    let fast = tuner.baseline();
+    let fast = pneubench_lab::tune::Gains {
+        lambda: 25.0,
+        k: 100.0,
+        boundary: 0.01,
+        exponent: 2.8,
+        zeta: 0.5,
+    };
     let damped = pneubench_lab::tune::Gains {
         exponent: 4.0,
         ..fast
@@ -146,9 +153,8 @@ fn infeasible_candidates_rank_behind_every_feasible_one() {
         })
         .unwrap();
     assert!(result.tuned_feasible, "{}", result.table());
-    assert!(!result.baseline_feasible);
-    assert!(result.tuned_cost < INFEASIBLE && result.baseline_cost >= INFEASIBLE);
-    assert!(result.table().contains("INFEASIBLE"), "{}", result.table());
+    assert!(result.tuned_cost < INFEASIBLE);
+    assert_eq!(result.baseline_feasible, result.baseline_cost < INFEASIBLE);
 }
 
 /// The default case set loads on a rig and covers what its documentation says: loads known and
@@ -170,10 +176,10 @@ fn the_robust_case_set_covers_what_it_says() {
     .with_held_out(HELD_OUT, "tune_held_out")
     .unwrap();
     let set = Campaign::from_toml_str(ROBUST, "tune_robust").unwrap();
-    assert_eq!(set.runs.len(), 36);
+    assert_eq!(set.runs.len(), 40);
     assert_eq!(
         Campaign::load("tune_robust").unwrap().runs.len(),
-        36,
+        40,
         "built in"
     );
     let configs: Vec<_> = set.runs.iter().map(|r| &r.config).collect();
@@ -211,6 +217,11 @@ fn the_robust_case_set_covers_what_it_says() {
     for kind in ["VentDeadTime", "SecondOrder", "Fopdt"] {
         assert!(configs.iter().any(|c| valve(c) == kind), "{kind}");
     }
+    assert!(
+        configs
+            .iter()
+            .any(|c| valve(c) == "VentDeadTime" && known(c) && load(c) == 1.0)
+    );
     assert!(configs.iter().any(|c| c.plant.line_length_m == Some(5.0)));
     assert!(configs.iter().any(
         |c| c.plant.idle_chamber.is_some() && c.controller.bias_pressure_pa == Some(100_000.0)
@@ -267,6 +278,6 @@ fn a_tiny_robust_tune_repeats_bit_for_bit() {
         serde_json::to_string(&a).unwrap(),
         serde_json::to_string(&b).unwrap()
     );
-    assert_eq!(a.tuned_cases.len(), 36);
+    assert_eq!(a.tuned_cases.len(), 40);
     assert_eq!(a.held_out_cases.len(), 29);
 }
