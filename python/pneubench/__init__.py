@@ -145,10 +145,11 @@ def campaign(
     out: Union[str, "os.PathLike[str]", None] = None,
     threads: Optional[int] = None,
 ) -> Dict[str, Any]:
-    """Runs a campaign (built-in ``thesis``, ``faults``, ``tune_chapter_5``, or a campaign
-    file) as ``pneubench campaign`` does and returns its results, the columns of results.csv,
-    as arrays by column (float64, NaN for an empty cell; a list of str for text). With ``out``
-    it also writes results.csv, results.json, report.html and runs/*.csv there."""
+    """Runs a campaign (built-in ``thesis``, ``faults``, ``control``, ``tune_chapter_5``,
+    ``tune_robust``, ``tune_held_out``, or a campaign file) as ``pneubench campaign`` does and
+    returns its results, the columns of results.csv, as arrays by column (float64, NaN for an
+    empty cell; a list of str for text). With ``out`` it also writes results.csv, results.json,
+    report.html and runs/*.csv there."""
     return _native.campaign(os.fspath(name_or_path), None if out is None else os.fspath(out), threads)
 
 
@@ -197,14 +198,14 @@ def tune(
     held_out: Union[str, "os.PathLike[str]", None] = None,
     bounds: Optional[Dict[str, Tuple[float, float]]] = None,
 ) -> Tuned:
-    """Tunes ``scheme``'s gains (``"smc1"``, ``"smc2"``, ``"smc3"``) on the rig of ``config``
-    (a dict, a TOML string or a path) over ``cases`` (a campaign file or a built-in's name;
-    default ``tune_chapter_5``), as ``pneubench tune CONFIG --scheme S`` does: the same seeded
-    particle swarm and the same result. With ``out``, also writes the ``[controller]`` section
-    there (through a temporary file and a rename). ``held_out`` is the CLI's ``--held-out``
-    (``None``: the built-in ``tune_held_out`` set; ``"none"``: no held-out check; or a campaign
-    file), ``bounds`` its ``--bound`` options as ``{"k": (5.0, 200.0)}``. Ctrl-C stops it
-    (``KeyboardInterrupt``)."""
+    """Tunes ``scheme``'s gains (``"smc1"``, ``"smc2"``, ``"smc3"``) on the rig of ``config`` (a
+    dict, a TOML string or a path) over ``cases`` (a campaign file or a built-in's name; default
+    ``tune_robust``; ``tune_chapter_5`` the chapter 5 set), as ``pneubench tune CONFIG --scheme
+    S`` does: the same seeded particle swarm and the same result. With ``out``, also writes the
+    ``[controller]`` section there (through a temporary file and a rename). ``held_out`` is the
+    CLI's ``--held-out`` (``None``: the built-in ``tune_held_out`` set; ``"none"``: no held-out
+    check; or a campaign file), ``bounds`` its ``--bound`` options as ``{"k": (5.0, 200.0)}``.
+    Ctrl-C stops it (``KeyboardInterrupt``)."""
     result, controller_toml, table = _native.tune(
         config,
         scheme,
