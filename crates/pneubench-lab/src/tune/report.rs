@@ -131,7 +131,7 @@ fn case_table(title: &str, label: &str, tuned: &[CaseResult], baseline: &[CaseRe
     };
     let mark = |c: &CaseResult| if c.violation > 0.0 { "*" } else { " " };
     let mut out = format!(
-        "{:<28} {:>31} {:>31}\n{:<28} {:>7} {:>6} {:>7} {:>6}  {:>7} {:>6} {:>7} {:>6} \n",
+        "{:<32} {:>31} {:>31}\n{:<32} {:>7} {:>6} {:>7} {:>6}  {:>7} {:>6} {:>7} {:>6} \n",
         title,
         "tuned",
         label,
@@ -147,7 +147,7 @@ fn case_table(title: &str, label: &str, tuned: &[CaseResult], baseline: &[CaseRe
     );
     for (t, b) in tuned.iter().zip(baseline) {
         out += &format!(
-            "{:<28} {:>7} {:>6} {:>7} {:>6}{} {:>7} {:>6} {:>7} {:>6}{}\n",
+            "{:<32} {:>7} {:>6} {:>7} {:>6}{} {:>7} {:>6} {:>7} {:>6}{}\n",
             t.case,
             show(t.metrics.time_to_band_s, 3),
             show(ratio(&t.metrics), 2),
@@ -182,7 +182,7 @@ fn case_table(title: &str, label: &str, tuned: &[CaseResult], baseline: &[CaseRe
         }
     };
     out += &format!(
-        "{:<28} {:>7} {:>6} {:>7} {:>6}  {:>7} {:>6} {:>7} {:>6} \n",
+        "{:<32} {:>7} {:>6} {:>7} {:>6}  {:>7} {:>6} {:>7} {:>6} \n",
         "worst case",
         worst(tuned, &|m| m.time_to_band_s),
         worst(tuned, &ratio),
