@@ -119,6 +119,9 @@ pub struct CaseResult {
 pub struct TuneResult {
     /// Scheme.
     pub scheme: SchemeName,
+    /// True when the search found no gains better than the baseline on the tuning cases: then
+    /// `tuned` is the baseline (a warning says so).
+    pub kept_baseline: bool,
     /// Tuned gains.
     pub tuned: Gains,
     /// The Table 4.1 gains.
@@ -405,16 +408,29 @@ impl<'a> Tuner<'a> {
                 format!("the swarm's best gains are not usable: {e}"),
             )
         })?;
-        let tuned_cases = self.evaluate(&tuned);
+        let searched_cases = self.evaluate(&tuned);
         let baseline_cases = self.evaluate(&baseline);
+        // The swarm never sees the baseline: when it found nothing better on the tuning cases,
+        // the baseline is what tuning returns (and says so), never gains that do worse.
+        let kept_baseline = objective(&baseline_cases) < objective(&searched_cases);
+        let (tuned, tuned_cases) = if kept_baseline {
+            (baseline, baseline_cases.clone())
+        } else {
+            (tuned, searched_cases)
+        };
         let (held_out_cases, held_out_baseline_cases) = match &self.held_out {
             Some(set) => (run_cases(set, &tuned), run_cases(set, &baseline)),
             None => (Vec::new(), Vec::new()),
         };
         let core = tuned.to_core();
-        let on_bounds = bounds::on_bounds(&self.bounds, |p| p.of_gains(&core).unwrap_or(f64::NAN));
+        let on_bounds = if kept_baseline {
+            Vec::new()
+        } else {
+            bounds::on_bounds(&self.bounds, |p| p.of_gains(&core).unwrap_or(f64::NAN))
+        };
         Ok(TuneResult {
             scheme: self.scheme,
+            kept_baseline,
             tuned,
             baseline,
             tuned_cost: objective(&tuned_cases),

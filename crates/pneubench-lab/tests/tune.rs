@@ -41,6 +41,57 @@ fn tuning_improves_on_table_4_1_reproducibly() {
     }
 }
 
+/// A search boxed into gains far slower than Table 4.1 (a sliding line of 2 to 2.01 1/s never
+/// reaches the band within the run) returns Table 4.1, and says so, rather than worse gains.
+#[test]
+fn a_search_that_finds_nothing_better_keeps_the_baseline() {
+    let mut tuner = Tuner::new(
+        RIG,
+        "rig.toml",
+        CASES,
+        "cases.toml",
+        SchemeName::Smc1,
+        &|| {},
+    )
+    .unwrap();
+    tuner.set_bound("lambda", 2.0, 2.01).unwrap();
+    let result = tuner
+        .tune(Budget {
+            particles: 2,
+            iterations: 1,
+            seed: 1,
+        })
+        .unwrap();
+    assert!(result.kept_baseline, "{}", result.table());
+    assert_eq!(result.tuned, result.baseline);
+    assert_eq!(result.tuned_cost, result.baseline_cost);
+    assert!(result.on_bounds.is_empty());
+    let warnings = result.warnings();
+    assert!(
+        warnings
+            .iter()
+            .any(|w| w.contains("no gains better than Table 4.1")),
+        "{warnings:?}"
+    );
+    // An open search keeps what it found.
+    let open = Tuner::new(
+        RIG,
+        "rig.toml",
+        CASES,
+        "cases.toml",
+        SchemeName::Smc1,
+        &|| {},
+    )
+    .unwrap()
+    .tune(Budget {
+        particles: 6,
+        iterations: 3,
+        seed: 9,
+    })
+    .unwrap();
+    assert_eq!(open.kept_baseline, open.tuned == open.baseline);
+}
+
 #[test]
 fn bad_inputs_are_refused() {
     let message =

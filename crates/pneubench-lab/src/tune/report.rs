@@ -15,9 +15,18 @@ fn baseline_label(scheme: SchemeName) -> &'static str {
 }
 
 impl TuneResult {
-    /// The warnings of the result: one line per gain left on a search bound.
+    /// The warnings of the result: one line per gain left on a search bound, and one when the
+    /// baseline was kept ([`TuneResult::kept_baseline`]).
     pub fn warnings(&self) -> Vec<String> {
-        self.on_bounds.iter().map(|o| o.warning()).collect()
+        let mut warnings: Vec<String> = self.on_bounds.iter().map(|o| o.warning()).collect();
+        if self.kept_baseline {
+            warnings.push(format!(
+                "the search found no gains better than {} on the tuning cases: the tuned gains \
+                 are those (a larger budget or other bounds may find better ones)",
+                baseline_label(self.scheme)
+            ));
+        }
+        warnings
     }
 
     /// The tuned gains as a `[controller]` section, headed by comments: the objective, the
