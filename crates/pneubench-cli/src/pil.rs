@@ -225,9 +225,11 @@ fn board_config(experiment: &Experiment, rig: &SimulatedRig) -> BoardConfig {
         pm_per_count: (1e12 / counts_per_m).round() as i32,
         rig: experiment.plant.rig,
         law: experiment.law,
+        // The board's starting estimator; the host's `vest` sets the experiment's (the
+        // differentiator and the observer go only that way).
         estimator_alpha: match experiment.estimator {
-            pneubench_core::VelocityEstimator::Difference { .. } => 0.0,
             pneubench_core::VelocityEstimator::Filtered { alpha, .. } => alpha,
+            _ => 0.0,
         },
         supervisor: experiment.supervisor,
     }

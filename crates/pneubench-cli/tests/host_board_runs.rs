@@ -358,22 +358,168 @@ mod cli {
         assert!(out.contains("301 samples (0 lost"), "{out}");
         let _ = std::fs::remove_dir_all(&dir);
     }
+
+    /// `host run` of a config with `bias_pressure_pa` on a board process: the run goes
+    /// through (`bias` over TCP), both chambers stay at or above the least pressure, and it
+    /// settles as the simulation does.
+    #[test]
+    fn host_runs_a_bias_pressure_on_a_board_process() {
+        let dir = std::env::temp_dir().join(format!("pneubench-host-bias-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (_board, url) = board(&["--listen", "127.0.0.1:0", "--pace", "lockstep"]);
+        let config = dir.join("biased.toml");
+        let text = "[controller]\nscheme = \"dsmc\"\nbias_pressure_pa = 100000.0\n[trajectory]\ntarget_mm = 38.1\n[run]\nduration_s = 1.0\n";
+        std::fs::write(&config, text).unwrap();
+        let out_dir = dir.join("run");
+        let (ok, out, err) = host(
+            &url,
+            &[
+                "run",
+                config.to_str().unwrap(),
+                "--out",
+                out_dir.to_str().unwrap(),
+            ],
+        );
+        assert!(ok, "{err}");
+        assert!(out.contains("(0 lost"), "{out}");
+        let trace = std::fs::read_to_string(out_dir.join("trace.csv")).unwrap();
+        let mut lines = trace.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
+        let (p1, p2, counts) = (
+            column("p1_cmd_pa"),
+            column("p2_cmd_pa"),
+            column("encoder_counts"),
+        );
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| {
+                l.split(',')
+                    .map(|v| v.parse().unwrap_or(f64::NAN))
+                    .collect()
+            })
+            .collect();
+        assert_eq!(rows.len(), 1001);
+        // The first tick starts from rest before the law runs; from then on both are biased.
+        for row in &rows[1..] {
+            assert!(row[p1] >= 19_999.0 && row[p2] >= 19_999.0, "{row:?}");
+        }
+        let simulated = pneubench_sim::Experiment::from_config(
+            &pneubench_sim::Config::from_toml_str(text, "<test>").unwrap(),
+            "<test>",
+        )
+        .unwrap()
+        .simulate();
+        let last = simulated.trace.rows.last().unwrap().encoder_counts as f64;
+        assert_eq!(rows.last().unwrap()[counts], last);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
 
-/// A bias pressure has no Bowler command yet: the host refuses the run, naming the key, rather
-/// than run the board without it; the board keeps working.
+/// A bias pressure travels over Bowler (`bias`): the board's run is the simulation's, count
+/// for count, with both chambers commanded at or above the least pressure all along; the
+/// setting is idle only, and an unusable one is refused with the board's words. A plain run
+/// after it turns the bias off again.
 #[test]
-fn a_bias_pressure_is_refused_by_the_host() {
+fn a_bias_pressure_runs_on_the_board_as_simulated() {
     let biased = experiment(&STEP.replace(
         "scheme = \"smc2\"\n",
-        "scheme = \"smc2\"\nbias_pressure_pa = 100000.0\n",
+        "scheme = \"dsmc\"\nbias_pressure_pa = 100000.0\n",
     ));
-    let plain = experiment(STEP);
+    let plain = experiment(&STEP.replace("scheme = \"smc2\"\n", "scheme = \"dsmc\"\n"));
+    let simulated = biased.simulate();
+    let unbiased = plain.simulate();
+    let min_pa = pneubench_core::bias::DEFAULT_MIN_PRESSURE_PA;
     with_board("", |client| {
-        let message = pneubench_host::run(client, &biased.resolved(), Streaming::Synchronous)
-            .unwrap_err()
-            .to_string();
-        assert!(message.contains("bias_pressure_pa"), "{message}");
-        assert!(pneubench_host::run(client, &plain.resolved(), Streaming::Synchronous).is_ok());
+        let run = pneubench_host::run(client, &biased.resolved(), Streaming::Synchronous).unwrap();
+        assert_eq!(run.trace.rows.len(), simulated.trace.rows.len());
+        for (host, sim) in run.trace.rows.iter().zip(&simulated.trace.rows) {
+            assert_eq!(host.encoder_counts, sim.encoder_counts, "t = {}", sim.t_s);
+            assert!(
+                host.p1_cmd_pa >= min_pa - 1.0 && host.p2_cmd_pa >= min_pa - 1.0,
+                "t = {}: {} {}",
+                sim.t_s,
+                host.p1_cmd_pa,
+                host.p2_cmd_pa
+            );
+        }
+        let vented = |rows: &[pneubench_experiment::TraceRow]| {
+            rows.iter()
+                .any(|r| r.p1_cmd_pa == 0.0 || r.p2_cmd_pa == 0.0)
+        };
+        assert!(
+            vented(&unbiased.trace.rows),
+            "the plain run vents a chamber"
+        );
+        let run = pneubench_host::run(client, &plain.resolved(), Streaming::Synchronous).unwrap();
+        for (host, sim) in run.trace.rows.iter().zip(&unbiased.trace.rows) {
+            assert_eq!(host.encoder_counts, sim.encoder_counts, "t = {}", sim.t_s);
+        }
+        let bias = pneubench_core::bias::BiasPressure {
+            bias_pa: 100_000.0,
+            min_pa,
+        };
+        // Least above bias: refused.
+        let bad = pneubench_core::bias::BiasPressure {
+            bias_pa: 10_000.0,
+            min_pa,
+        };
+        let message = client.set_bias(0, Some(&bad)).unwrap_err().to_string();
+        assert!(message.contains("out of range"), "{message}");
+        client.start(0).unwrap();
+        let message = client.set_bias(0, Some(&bias)).unwrap_err().to_string();
+        assert!(message.contains("not while running"), "{message}");
+        client.stop(0).unwrap();
+        client.set_bias(0, Some(&bias)).unwrap();
+        client.set_bias(0, None).unwrap();
     });
+}
+
+/// The new velocity estimators travel over Bowler (`vest` 3 and 4): in lockstep the board's
+/// run is the simulation's, count for count, for a thesis scheme (the estimator's velocity)
+/// and for the discrete-time scheme (the predictor started from the estimator's state).
+#[test]
+fn the_new_estimators_run_on_the_board_as_simulated() {
+    for estimator in [
+        "velocity_estimator = \"levant\"\nvelocity_lipschitz_m_per_s3 = 2000.0\n",
+        "velocity_estimator = \"observer\"\nobserver_bandwidth_rad_s = 80.0\n",
+    ] {
+        for scheme in ["smc2", "dsmc"] {
+            let e = experiment(&STEP.replace(
+                "scheme = \"smc2\"\n",
+                &format!("scheme = \"{scheme}\"\n{estimator}"),
+            ));
+            let difference = experiment(
+                &STEP.replace("scheme = \"smc2\"\n", &format!("scheme = \"{scheme}\"\n")),
+            )
+            .simulate();
+            let simulated = e.simulate();
+            let run = with_board("", |client| {
+                pneubench_host::run(client, &e.resolved(), Streaming::Synchronous).unwrap()
+            });
+            assert_eq!(run.trace.rows.len(), simulated.trace.rows.len());
+            for (host, sim) in run.trace.rows.iter().zip(&simulated.trace.rows) {
+                // Velocity travels in micrometres per second.
+                assert_eq!(
+                    host.encoder_counts, sim.encoder_counts,
+                    "{scheme} {estimator}: t = {}",
+                    sim.t_s
+                );
+                assert!(
+                    (host.v_est_mps - sim.v_est_mps).abs() <= 1e-6,
+                    "{scheme} {estimator}: t = {}",
+                    sim.t_s
+                );
+            }
+            // The estimator is in use: the run is not the difference's.
+            assert!(
+                simulated
+                    .trace
+                    .rows
+                    .iter()
+                    .zip(&difference.trace.rows)
+                    .any(|(a, b)| a.v_est_mps != b.v_est_mps),
+                "{scheme} {estimator}"
+            );
+        }
+    }
 }

@@ -16,6 +16,13 @@
 //! which keeps its integral and acceleration estimate across ticks. The discrete-time scheme
 //! ([`crate::control::Scheme::is_discrete`]) takes the predictor's full state (position,
 //! velocity and the valve's force one dead time ahead) into [`crate::discrete::update`].
+//!
+//! The velocity estimator ([`VelocityEstimator`]) gives the thesis's schemes and the linear
+//! baselines their velocity. Under the difference and the filtered difference the predicting
+//! schemes keep the predictor's own two-state observer; under Levant's differentiator the
+//! predictor starts each tick from the differentiator's position and velocity; under the
+//! observer the predictor's observer runs extended with a disturbance state at the
+//! estimator's bandwidth, and its velocity is what the other schemes get too.
 
 use crate::bias::BiasPressure;
 use crate::control::{LawOutput, MeasuredState, SlidingModeLaw};
@@ -350,6 +357,32 @@ impl BoardLoop {
         }
     }
 
+    /// This tick's velocity estimate, m/s, and whether the estimator has set the predictor's
+    /// state now (the observer and the differentiator; the predictor's own two-state observer
+    /// otherwise, in [`Predictor::predict`]).
+    fn estimate(&mut self, position_m: f64) -> (f64, bool) {
+        match &mut self.estimator {
+            VelocityEstimator::Observer {
+                bandwidth_rad_s, ..
+            } => {
+                self.predictor.extended = true;
+                self.predictor.observer_bandwidth_rad_s = *bandwidth_rad_s;
+                let e = self.predictor.observe(position_m, &self.law.model);
+                (e.velocity_mps, true)
+            }
+            VelocityEstimator::Levant(d) => {
+                self.predictor.extended = false;
+                let e = d.update(position_m);
+                self.predictor.set_estimate(&e);
+                (e.velocity_mps, true)
+            }
+            other => {
+                self.predictor.extended = false;
+                (other.update(position_m), false)
+            }
+        }
+    }
+
     /// One control period: read, compute, write. Returns what it did.
     pub fn tick<D: Devices>(&mut self, trajectory: &Trajectory<'_>, devices: &mut D) -> Sample {
         let encoder_counts = devices.read_counts();
@@ -357,7 +390,9 @@ impl BoardLoop {
         let load_cell_n = devices.read_n();
         let position_m = self.counts_to_m(encoder_counts);
         let t_s = self.tick as f64 * self.period_s;
-        let velocity_mps = self.estimator.update(position_m);
+        let (velocity_mps, estimated) = self.estimate(position_m);
+        // The predictor starts from the estimator's state where it gave one.
+        let estimated = estimated && position_m.is_finite();
         let reference = trajectory.sample(t_s);
         if self.starting {
             self.supervisor.start(position_m, encoder_counts);
@@ -366,7 +401,12 @@ impl BoardLoop {
         let mut status = 0;
         let law = if self.running && self.open_loop_pa.is_none() {
             if self.law.scheme.is_discrete() {
-                let predicted = self.predictor.predict_state(position_m, &self.law.model);
+                let predicted = if estimated {
+                    self.predictor.hold_static();
+                    self.predictor.roll_state(&self.law.model)
+                } else {
+                    self.predictor.predict_state(position_m, &self.law.model)
+                };
                 let ahead = t_s + self.predictor.dead_time_s();
                 crate::discrete::update(
                     &self.law.gains,
@@ -381,7 +421,11 @@ impl BoardLoop {
                     &trajectory.sample(ahead + self.period_s),
                 )
             } else if self.law.scheme.predicts() {
-                let predicted = self.predictor.predict(position_m, &self.law.model);
+                let predicted = if estimated {
+                    self.predictor.roll(&self.law.model)
+                } else {
+                    self.predictor.predict(position_m, &self.law.model)
+                };
                 let ahead = trajectory.sample(t_s + self.predictor.dead_time_s());
                 self.memo.update(&self.law, &ahead, &predicted)
             } else if self.law.scheme.is_linear() {

@@ -6,8 +6,137 @@
 //! - [`VelocityEstimator::Filtered`]: the same difference through a first-order low-pass,
 //!   `v_k = v_{k-1} + alpha (d_k - v_{k-1})`, `alpha = 1 - exp(-2 pi f_c T)`: the exact
 //!   discretisation of `1 / (s / (2 pi f_c) + 1)` for a difference held over the period.
+//! - [`VelocityEstimator::Levant`]: Levant's robust exact differentiator of second order
+//!   ([`Differentiator`]): velocity and acceleration of the quantized position, exact for a
+//!   signal whose acceleration is Lipschitz with constant `L` in the absence of noise, within
+//!   a bound that grows as `L^{1/3} eps^{2/3}` with the quantization `eps`.
+//! - [`VelocityEstimator::Observer`]: the model-based observer of the board's
+//!   [`crate::predictor::Predictor`], extended with a lumped disturbance force: position,
+//!   velocity and disturbance from the encoder and the force the law commanded through the
+//!   valve's dead time and lag (the observer lives in the predictor, which holds the command
+//!   queue and the lag; see [`crate::predictor`] and [`crate::board`]). Alone, outside the
+//!   board loop, [`VelocityEstimator::update`] gives it the backward difference.
 //!
 //! The first call has no previous sample and returns 0 (the rig starts at rest).
+//!
+//! # The differentiator
+//!
+//! Levant's arbitrary-order robust exact differentiator (A. Levant, "Higher-order sliding
+//! modes, differentiation and output-feedback control", Int. J. Control 76(9/10), 2003,
+//! pp. 924-941; the first-order one: A. Levant, "Robust exact differentiation via sliding mode
+//! technique", Automatica 34(3), 1998, pp. 379-384), of order n = 2, on the position `f`:
+//!
+//! ```text
+//! z0' = v0,  v0 = -lambda2 L^{1/3} |z0 - f|^{2/3} sign(z0 - f) + z1
+//! z1' = v1,  v1 = -lambda1 L^{1/2} |z1 - v0|^{1/2} sign(z1 - v0) + z2
+//! z2' = -lambda0 L sign(z2 - v1)
+//! ```
+//!
+//! with the parameters of Levant (2003), `lambda0 = 1.1`, `lambda1 = 1.5`, `lambda2 = 2`, and
+//! `L >= sup |f'''|` (the Lipschitz constant of the acceleration), m/s^3. `z0` estimates `f`,
+//! `z1` the velocity `f'`, `z2` the acceleration `f''`. Sampled at the control period `T` it
+//! is discretised as Livne and Levant propose (M. Livne, A. Levant, "Proper discretization of
+//! homogeneity-based differentiators", Automatica 50(8), 2014, pp. 2007-2014): one explicit
+//! step with the Taylor term of the highest derivative in the position,
+//!
+//! ```text
+//! z0_{k+1} = z0_k + T v0_k + T^2 / 2 z2_k
+//! z1_{k+1} = z1_k + T v1_k
+//! z2_{k+1} = z2_k - T lambda0 L sign(z2_k - v1_k)
+//! ```
+//!
+//! which keeps the continuous differentiator's asymptotic accuracy (the plain Euler step
+//! loses it). [`Differentiator::update`] takes the sample `f_k` and returns `z1_{k+1}`.
+//!
+//! **Accuracy.** With the input known within `eps` (`|f_k - f(t_k)| <= eps`) and the sample
+//! step `T`, Levant (2003, Theorem 5) bounds, after a finite transient,
+//! `|z_i - f^(i)| <= mu_i L^{i/3} eps^{(3-i)/3} + nu_i L T^{3-i}`, constants depending on the
+//! lambdas only (the paper proves their existence without values). An encoder of count `q`
+//! rounds down: its reading is the true position less `q/2`, within `eps = q/2`; a constant
+//! offset does not reach the derivatives. For the chapter 5 rig (`q` = 12.7 um, `eps` = 6.35
+//! um, `T` = 1 ms) the quantization term dominates for `L` up to `eps / T^3` = 6350 m/s^3.
+//! MU1_STATEMENT
+//! The one-period difference has an error of up to one count per period, `q / T` = 12.7
+//! mm/s, whatever the signal; the differentiator's shrinks with `L`, at the price of a slower
+//! transient when the real `|f'''|` exceeds `L` (then it is not exact, and lags).
+
+use crate::control::{MeasuredState, sign};
+
+/// Levant's parameters for the second-order differentiator (2003): `lambda0`, `lambda1`,
+/// `lambda2`.
+pub const LEVANT_LAMBDAS: [f64; 3] = [1.1, 1.5, 2.0];
+
+/// Default Lipschitz constant `L` of the acceleration the differentiator assumes, m/s^3.
+pub const DEFAULT_LIPSCHITZ_M_PER_S3: f64 = 1000.0;
+
+/// Levant's second-order robust exact differentiator (module documentation), with its state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Differentiator {
+    /// Control period T, s.
+    pub period_s: f64,
+    /// Lipschitz constant `L` of the acceleration, m/s^3.
+    pub lipschitz_m_per_s3: f64,
+    /// `z0, z1, z2`: position (m), velocity (m/s), acceleration (m/s^2).
+    pub z: [f64; 3],
+    /// Whether a first sample has been taken.
+    pub initialised: bool,
+}
+
+impl Differentiator {
+    /// A differentiator at a period with a Lipschitz constant.
+    pub fn new(period_s: f64, lipschitz_m_per_s3: f64) -> Self {
+        Self {
+            period_s,
+            lipschitz_m_per_s3,
+            z: [0.0; 3],
+            initialised: false,
+        }
+    }
+
+    /// Takes the sample `f_k` (m) and returns the estimate at the next sample: position,
+    /// velocity. The first sample starts it at rest there. Non-finite samples leave the state
+    /// as it was.
+    pub fn update(&mut self, position_m: f64) -> MeasuredState {
+        if !position_m.is_finite() {
+            return self.estimate();
+        }
+        if !self.initialised {
+            self.z = [position_m, 0.0, 0.0];
+            self.initialised = true;
+            return self.estimate();
+        }
+        let [l0, l1, l2] = LEVANT_LAMBDAS;
+        let l = self.lipschitz_m_per_s3;
+        let t = self.period_s;
+        let [z0, z1, z2] = self.z;
+        let e0 = z0 - position_m;
+        let v0 = -l2 * libm::cbrt(l) * libm::pow(libm::fabs(e0), 2.0 / 3.0) * sign(e0) + z1;
+        let e1 = z1 - v0;
+        let v1 = -l1 * libm::sqrt(l) * libm::sqrt(libm::fabs(e1)) * sign(e1) + z2;
+        let v2 = -l0 * l * sign(z2 - v1);
+        self.z = [z0 + t * v0 + 0.5 * t * t * z2, z1 + t * v1, z2 + t * v2];
+        self.estimate()
+    }
+
+    /// The estimate: position `z0`, m, and velocity `z1`, m/s.
+    pub fn estimate(&self) -> MeasuredState {
+        MeasuredState {
+            position_m: self.z[0],
+            velocity_mps: self.z[1],
+        }
+    }
+
+    /// The acceleration estimate `z2`, m/s^2.
+    pub fn acceleration_mps2(&self) -> f64 {
+        self.z[2]
+    }
+
+    /// Forgets the state.
+    pub fn reset(&mut self) {
+        self.z = [0.0; 3];
+        self.initialised = false;
+    }
+}
 
 /// A velocity estimator with its state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,6 +158,18 @@ pub enum VelocityEstimator {
         previous_m: Option<f64>,
         /// The filtered velocity, m/s.
         velocity_mps: f64,
+    },
+    /// Levant's second-order robust exact differentiator.
+    Levant(Differentiator),
+    /// The board's model-based observer with a disturbance state (in the board's predictor);
+    /// alone, the backward difference.
+    Observer {
+        /// Control period T, s.
+        period_s: f64,
+        /// Observer bandwidth w, rad/s.
+        bandwidth_rad_s: f64,
+        /// The previous position, m (for the difference given alone).
+        previous_m: Option<f64>,
     },
 }
 
@@ -52,12 +193,32 @@ impl VelocityEstimator {
         }
     }
 
+    /// Levant's differentiator with Lipschitz constant `lipschitz_m_per_s3`.
+    pub fn levant(period_s: f64, lipschitz_m_per_s3: f64) -> Self {
+        Self::Levant(Differentiator::new(period_s, lipschitz_m_per_s3))
+    }
+
+    /// The board's model-based observer of bandwidth `bandwidth_rad_s`.
+    pub fn observer(period_s: f64, bandwidth_rad_s: f64) -> Self {
+        Self::Observer {
+            period_s,
+            bandwidth_rad_s,
+            previous_m: None,
+        }
+    }
+
     /// Takes this period's position and returns the velocity estimate, m/s.
     pub fn update(&mut self, position_m: f64) -> f64 {
         match self {
+            Self::Levant(d) => d.update(position_m).velocity_mps,
             Self::Difference {
                 period_s,
                 previous_m,
+            }
+            | Self::Observer {
+                period_s,
+                previous_m,
+                ..
             } => {
                 let velocity = previous_m.map_or(0.0, |p| (position_m - p) / *period_s);
                 *previous_m = Some(position_m);
@@ -80,7 +241,10 @@ impl VelocityEstimator {
     /// Forgets the history (as at power-up).
     pub fn reset(&mut self) {
         match self {
-            Self::Difference { previous_m, .. } => *previous_m = None,
+            Self::Levant(d) => d.reset(),
+            Self::Difference { previous_m, .. } | Self::Observer { previous_m, .. } => {
+                *previous_m = None
+            }
             Self::Filtered {
                 previous_m,
                 velocity_mps,

@@ -27,7 +27,22 @@
 //!
 //! Per period the lag is exact for a held input, `f_{k+1} = u + (f_k - u) rho`,
 //! `rho = exp(-T / tau)`, with the mean force over the period `u + (f_k - u)(tau/T)(1 - rho)`
-//! driving the piston, exact for a constant force against viscous friction. Up to
+//! driving the piston, exact for a constant force against viscous friction.
+//!
+//! **The extended observer** ([`Predictor::extended`], the `observer` velocity estimator,
+//! [`crate::estimator::VelocityEstimator::Observer`]) adds a lumped disturbance force `d` to
+//! the model, `m x'' = f + d - mu_v x' - mu_c sign(x')`, `d' = 0`: what the model misses (a
+//! load the law does not know, friction beyond its model, the valve's error). Step 1 then
+//! corrects three states, `x^ += T l1 r`, `v^ += T l2 r`, `d^ += T l3 r`, with `l1 = 3 w`,
+//! `l2 = 3 w^2`, `l3 = m w^3`: the error dynamics `(s + w)^3` of a bandwidth-parameterised
+//! extended state observer (Z. Gao, "Scaling and bandwidth-parameterization based controller
+//! tuning", American Control Conference 2003, pp. 4989-4996), here on the model with the valve
+//! lag and the dead time, where Gao's observer takes the input as acting at once. `d^` is
+//! held over the prediction and over each period's propagation. This is a Luenberger observer
+//! with its poles placed, not a Kalman filter: the encoder's noise is a bounded quantization
+//! (`q/2`), not white, and the disturbance a step or a slow drift, so a bandwidth is the one
+//! parameter a user can reason about (the steady-state Kalman gain of a random-walk
+//! disturbance has the same structure). Up to
 //! [`MAX_DELAY_TICKS`] periods of dead time; no allocation; non-finite inputs leave the state
 //! as it was and return the measured position.
 
@@ -58,6 +73,10 @@ pub struct Predictor {
     velocity_mps: f64,
     initialised: bool,
     holds_static: bool,
+    /// Whether the observer carries the disturbance state (module documentation; default
+    /// false: the two-state observer).
+    pub extended: bool,
+    disturbance_n: f64,
 }
 
 /// The full state predicted one dead time ahead ([`Predictor::predict_state`]).
@@ -110,6 +129,8 @@ impl Predictor {
             velocity_mps: 0.0,
             initialised: false,
             holds_static: false,
+            extended: false,
+            disturbance_n: 0.0,
         }
     }
 
@@ -123,6 +144,7 @@ impl Predictor {
         *self = Self {
             observer_bandwidth_rad_s: self.observer_bandwidth_rad_s,
             static_friction_n: self.static_friction_n,
+            extended: self.extended,
             ..Self::new(
                 self.valve_time_constant_s,
                 self.dead_time_s(),
@@ -137,6 +159,11 @@ impl Predictor {
             position_m: self.position_m,
             velocity_mps: self.velocity_mps,
         }
+    }
+
+    /// The extended observer's disturbance estimate, N (0 unless [`Predictor::extended`]).
+    pub fn disturbance_n(&self) -> f64 {
+        self.disturbance_n
     }
 
     fn delay(&self) -> usize {
@@ -165,12 +192,16 @@ impl Predictor {
             viscous_friction_ns_per_m: c,
             coulomb_friction_n: mu_c,
         } = *model;
-        let push = f_mean;
+        let push = if self.extended {
+            f_mean + self.disturbance_n
+        } else {
+            f_mean
+        };
         // At rest the piston breaks free beyond static friction where the predictor models it
         // (driven through predict_state), beyond Coulomb friction otherwise.
         // There a speed below REST_SPEED_MPS counts as rest: the observer's corrections leave
         // a held piston's estimate a little off zero.
-        let (hold, at_rest) = if self.holds_static {
+        let (hold, at_rest) = if self.holds_static || self.extended {
             (
                 self.static_friction_n.max(mu_c),
                 libm::fabs(v) < REST_SPEED_MPS,
@@ -202,6 +233,44 @@ impl Predictor {
         }
     }
 
+    /// Step 1 alone: corrects the observer with the encoder's `position_m` and returns its
+    /// estimate now (the `observer` velocity estimator of a scheme that does not predict).
+    /// Non-finite positions leave the state as it was.
+    pub fn observe(&mut self, position_m: f64, model: &LawModel) -> MeasuredState {
+        if !position_m.is_finite() {
+            return self.estimate();
+        }
+        let w = self.observer_bandwidth_rad_s;
+        if !self.initialised {
+            self.position_m = position_m;
+            self.velocity_mps = 0.0;
+            self.disturbance_n = 0.0;
+            self.initialised = true;
+        } else if self.extended {
+            let r = position_m - self.position_m;
+            let t = self.period_s;
+            self.position_m += t * 3.0 * w * r;
+            self.velocity_mps += t * 3.0 * w * w * r;
+            self.disturbance_n += t * model.mass_kg * w * w * w * r;
+        } else {
+            let r = position_m - self.position_m;
+            self.position_m += self.period_s * 2.0 * w * r;
+            self.velocity_mps += self.period_s * w * w * r;
+        }
+        self.estimate()
+    }
+
+    /// Takes the estimate now from outside (Levant's differentiator,
+    /// [`crate::estimator::Differentiator`]) in place of step 1: the prediction starts from it,
+    /// and the period's propagation ([`Predictor::push`]) too, until the next one replaces it.
+    pub fn set_estimate(&mut self, estimate: &MeasuredState) {
+        if estimate.position_m.is_finite() && estimate.velocity_mps.is_finite() {
+            self.position_m = estimate.position_m;
+            self.velocity_mps = estimate.velocity_mps;
+            self.initialised = true;
+        }
+    }
+
     /// Steps 1 and 2 of the module documentation: corrects the observer with the encoder's
     /// `position_m` and returns the state predicted one dead time ahead.
     pub fn predict(&mut self, position_m: f64, model: &LawModel) -> MeasuredState {
@@ -211,16 +280,13 @@ impl Predictor {
                 velocity_mps: 0.0,
             };
         }
-        let w = self.observer_bandwidth_rad_s;
-        if !self.initialised {
-            self.position_m = position_m;
-            self.velocity_mps = 0.0;
-            self.initialised = true;
-        } else {
-            let r = position_m - self.position_m;
-            self.position_m += self.period_s * 2.0 * w * r;
-            self.velocity_mps += self.period_s * w * w * r;
-        }
+        self.observe(position_m, model);
+        self.roll(model)
+    }
+
+    /// Step 2 alone, from the estimate as it stands (after [`Predictor::observe`] or
+    /// [`Predictor::set_estimate`]): the state one dead time ahead.
+    pub fn roll(&self, model: &LawModel) -> MeasuredState {
         let mut state = (self.position_m, self.velocity_mps, self.force_n);
         for j in 0..self.delay() {
             state = self.advance(model, state, self.queued(j));
@@ -239,23 +305,40 @@ impl Predictor {
     /// the Coulomb threshold.
     pub fn predict_state(&mut self, position_m: f64, model: &LawModel) -> PredictedState {
         self.holds_static = true;
-        let predicted = self.predict(position_m, model);
         if !position_m.is_finite() {
             return PredictedState {
                 position_m,
                 ..PredictedState::default()
             };
         }
+        self.observe(position_m, model);
+        self.roll_state(model)
+    }
+
+    /// Step 2 alone as [`Predictor::roll`], returning the whole predicted state (with the
+    /// extended observer's disturbance, 0 otherwise). The static-friction hold of
+    /// [`Predictor::predict_state`] applies once that has been called.
+    pub fn roll_state(&self, model: &LawModel) -> PredictedState {
         let mut state = (self.position_m, self.velocity_mps, self.force_n);
         for j in 0..self.delay() {
             state = self.advance(model, state, self.queued(j));
         }
         PredictedState {
-            position_m: predicted.position_m,
-            velocity_mps: predicted.velocity_mps,
+            position_m: state.0,
+            velocity_mps: state.1,
             force_n: state.2,
-            disturbance_n: 0.0,
+            disturbance_n: if self.extended {
+                self.disturbance_n
+            } else {
+                0.0
+            },
         }
+    }
+
+    /// Marks the predictor as driven by the discrete-time scheme: its model's piston at rest
+    /// holds up to the static friction ([`Predictor::predict_state`] does it too).
+    pub fn hold_static(&mut self) {
+        self.holds_static = true;
     }
 
     /// Step 3: the force `u_k` the board commanded this tick, N (0 while the valves vent).

@@ -29,7 +29,6 @@
 
 use pneubench_core::board::{BoardLoop, Devices, Sample, status};
 use pneubench_core::control::{LawModel, SlidingModeLaw};
-use pneubench_core::estimator::VelocityEstimator;
 use pneubench_core::program::OpenLoopProgram;
 use pneubench_core::supervisor::FaultCode;
 use pneubench_core::trajectory::{Trajectory, TrajectoryPoint};
@@ -39,7 +38,7 @@ use pneubench_protocol::units::round_i32;
 use pneubench_protocol::wire::{Bytes, MAX_POINTS};
 use pneubench_protocol::{
     AxisState, BROADCAST, BoardInfo, BoardStatus, Frame, Parser, Reply, Request, WireError,
-    WireEstimator, WireModel, WireSample, WireTrajectory,
+    WireModel, WireSample, WireTrajectory,
 };
 
 pub use pneubench_protocol::StreamMode;
@@ -377,12 +376,29 @@ impl Firmware {
             Request::SetEstimator { axis, estimator } => {
                 self.idle()?;
                 let period_s = self.board.period_s;
-                self.board.estimator = match estimator {
-                    WireEstimator::Difference => VelocityEstimator::difference(period_s),
-                    WireEstimator::Filtered { cutoff_mhz } if cutoff_mhz > 0 => {
-                        VelocityEstimator::filtered(period_s, f64::from(cutoff_mhz) * 1e-3)
+                self.board.estimator = estimator
+                    .to_estimator(period_s)
+                    .ok_or(WireError::BadValue)?;
+                Ok(echo(axis))
+            }
+            Request::SetBias {
+                axis,
+                bias_pa,
+                min_pa,
+            } => {
+                self.idle()?;
+                self.board.bias = match (bias_pa, min_pa) {
+                    (0, 0) => None,
+                    _ => {
+                        let bias = pneubench_core::bias::BiasPressure {
+                            bias_pa: f64::from(bias_pa),
+                            min_pa: f64::from(min_pa),
+                        };
+                        if !bias.is_valid(self.board.chain.max_pressure_pa()) {
+                            return Err(WireError::BadValue);
+                        }
+                        Some(bias)
                     }
-                    WireEstimator::Filtered { .. } => return Err(WireError::BadValue),
                 };
                 Ok(echo(axis))
             }
@@ -510,6 +526,13 @@ fn echo_of(request: &Request, axis: u8) -> Reply {
         Request::SetGains { gains, .. } => Reply::Gains { axis, gains },
         Request::SetModel { model, .. } => Reply::Model { axis, model },
         Request::SetEstimator { estimator, .. } => Reply::Estimator { axis, estimator },
+        Request::SetBias {
+            bias_pa, min_pa, ..
+        } => Reply::Bias {
+            axis,
+            bias_pa,
+            min_pa,
+        },
         Request::SetTrajectory { trajectory, .. } => Reply::Trajectory { axis, trajectory },
         _ => Reply::Error(WireError::NoSuchRpc),
     }

@@ -332,7 +332,31 @@ impl<L: Link> Client<L> {
         })
     }
 
-    /// `vest`: the velocity estimator (a filtered one by its cut-off).
+    /// `bias`: the bias-pressure mapping of the law's force (`None`: off, one chamber driven
+    /// and the other vented). The pressures travel rounded to the pascal.
+    pub fn set_bias(
+        &mut self,
+        axis: u8,
+        bias: Option<&pneubench_core::bias::BiasPressure>,
+    ) -> Result<(), HostError> {
+        let (bias_pa, min_pa) = bias.map_or((0, 0), |b| {
+            (
+                pneubench_protocol::units::round_i32(b.bias_pa),
+                pneubench_protocol::units::round_i32(b.min_pa),
+            )
+        });
+        self.expect(
+            Request::SetBias {
+                axis,
+                bias_pa,
+                min_pa,
+            },
+            |r| matches!(r, Reply::Bias { .. }).then_some(()),
+        )
+    }
+
+    /// `vest`: the velocity estimator (a filtered one by its cut-off, the differentiator by
+    /// its Lipschitz constant, the observer by its bandwidth).
     pub fn set_estimator(
         &mut self,
         axis: u8,

@@ -231,12 +231,6 @@ pub fn run_observed<L: Link>(
     options: &RunOptions,
     observer: &mut dyn Observer,
 ) -> Result<HostRun, HostError> {
-    if experiment.bias.is_some() {
-        return Err(HostError::Unsupported(
-            "[controller] bias_pressure_pa has no Bowler command yet: run it on the simulated rig"
-                .to_string(),
-        ));
-    }
     let info = check_board(client)?;
     let counts_per_m = info.counts_per_m().unwrap_or(1e6);
     if options.reset {

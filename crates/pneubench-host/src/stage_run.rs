@@ -74,6 +74,7 @@ pub(crate) fn configure<L: Link>(
     client.set_gains(axis, &law.gains)?;
     client.set_model(axis, &model)?;
     client.set_estimator(axis, &experiment.estimator)?;
+    client.set_bias(axis, experiment.bias.as_ref())?;
     let trajectory = wire_trajectory(&experiment.trajectory);
     match &trajectory {
         OwnedTrajectory::Points(points) => client.load_point_list(axis, points)?,
@@ -95,11 +96,6 @@ pub fn run_axes<L: Link>(
     let n = experiments.len();
     if n == 0 || n > 255 {
         return Err(HostError::Unsupported(format!("{n} axes: 1 to 255")));
-    }
-    if let Some(i) = experiments.iter().position(|e| e.bias.is_some()) {
-        return Err(HostError::Unsupported(format!(
-            "axis {i}: [controller] bias_pressure_pa has no Bowler command yet"
-        )));
     }
     let period = experiments[0].period_s;
     if let Some(i) = experiments.iter().position(|e| e.period_s != period) {

@@ -115,7 +115,7 @@ rpcs! {
     SCHM = "schm" Post [I08, I08] -> Post [I08, I08], "I08 axis, I08 scheme (1, 2, 3; 4 predictor; 5 PID, 6 PVA; 7 discrete-time)", "echo", "control scheme; idle only (PID and PVA with their default gains)";
     GAIN = "gain" Post [I08, I32, I32, I32, I32, I32] -> Post [I08, I32, I32, I32, I32, I32], "I08 axis, I32 lambda, k, boundary, exponent, zeta (u)", "echo", "gains, checked as the config checks them; idle only";
     MODL = "modl" Post [I08, I32, I32, I32] -> Post [I08, I32, I32, I32], "I08 axis, I32 mass (u kg), viscous (u N s/m), Coulomb (u N)", "echo", "the law's model, checked as the config checks it; idle only";
-    VEST = "vest" Post [I08, I08, I32] -> Post [I08, I08, I32], "I08 axis, I08 estimator (1 difference, 2 filtered), I32 cut-off (mHz; 0 for the difference)", "echo", "velocity estimator; idle only";
+    VEST = "vest" Post [I08, I08, I32] -> Post [I08, I08, I32], "I08 axis, I08 estimator (1 difference, 2 filtered, 3 Levant differentiator, 4 observer), I32 parameter (2: cut-off, mHz; 3: Lipschitz constant of the acceleration, mm/s^3; 4: bandwidth, mrad/s; 1: 0)", "echo", "velocity estimator; idle only";
     TRAJ = "traj" Post [I08, I08, I32, I32, I32] -> Post [I08, I08, I32, I32, I32], "I08 axis, I08 kind, I32 a, b, c: 1 step (a initial um, b target um, c step time us); 2 sine (a amplitude um, b frequency uHz, c offset um); 3 point list (a points used, b = c = 0)", "echo", "trajectory; idle only";
     TPTS = "tpts" Post [I08, I16, I08, STR] -> Post [I08, I16], "I08 axis, I16 first index, I08 count (<= 30), count x (I32 t (us), I32 position (um))", "I08 axis, I16 points loaded", "load point-list chunks, in order, into the 256-point buffer; idle only";
     STRT = "strt" Post [I08] -> Post [I08], "I08 axis", "I08 axis", "start the law at tick 0 (refused while a fault is latched, or if the law's parameters are not usable)";
@@ -127,6 +127,7 @@ rpcs! {
     CLRF = "clrf" Post [I08] -> Post [I08], "I08 axis", "I08 axis", "clear a latched fault";
     OLRN = "olrn" Post [I08, I08, I08, I32, I32, I32, I32] -> Post [I08, I08, I08, I32, I32, I32, I32], "I08 axis, I08 chamber (1, 2), I08 kind (1 step, 2 ramp, 3 PRBS-9 with one bit per step time), I32 from (Pa), I32 to (Pa), I32 step time (us), I32 duration (us)", "echo", "open-loop pressure program for identification: the chamber follows the program, the other is vented, samples stream as while running; the supervisor's limits stay on (no lock on settle, overshoot guard or lost-encoder check); ends by itself after the duration; idle only";
     DMDL = "dmdl" Get [I08] -> Post [I08, I32, I32, I32], "I08 axis", "I08 axis, I32 mass (u kg), viscous (u N s/m), Coulomb (u N)", "the law's default model: what the board was built with, whatever `modl` set since";
+    BIAS = "bias" Post [I08, I32, I32] -> Post [I08, I32, I32], "I08 axis, I32 bias (Pa gauge; 0: off, one chamber driven and the other vented), I32 least pressure (Pa gauge; 0 with the bias off; 0 < least <= bias <= max pressure)", "echo", "bias-pressure mapping of the law's force (both chambers pressurised); idle only";
     RSET = "rset" Post [I08] -> Post [I08], "I08 axis", "I08 axis", "reset: stop any run, clear the run state (tick, program, sample, lock command) and put the rig back to its initial state (a homing step on a real board; the emulator restores its rig); refused while a fault is latched";
 }
 
@@ -162,6 +163,7 @@ pub const NAMESPACES: [Namespace; 3] = [
             rpc::OLRN,
             rpc::DMDL,
             rpc::RSET,
+            rpc::BIAS,
         ],
     },
 ];

@@ -114,6 +114,15 @@ pub enum Reply {
         /// Estimator.
         estimator: WireEstimator,
     },
+    /// `bias` (echo).
+    Bias {
+        /// Axis.
+        axis: u8,
+        /// Bias, Pa gauge (0: off).
+        bias_pa: i32,
+        /// Least pressure, Pa gauge.
+        min_pa: i32,
+    },
     /// `tpts`: points now loaded.
     PointsLoaded {
         /// Axis.
@@ -188,6 +197,7 @@ impl Reply {
             Reply::Model { .. } => b"modl",
             Reply::DefaultModel { .. } => b"dmdl",
             Reply::Estimator { .. } => b"vest",
+            Reply::Bias { .. } => b"bias",
             Reply::PointsLoaded { .. } => b"tpts",
             Reply::Trajectory { .. } => b"traj",
             Reply::Started { .. } => b"strt",
@@ -274,6 +284,13 @@ impl Reply {
             Reply::Estimator { axis, estimator } => {
                 w.u8(axis)?;
                 estimator.write(&mut w)?;
+            }
+            Reply::Bias {
+                axis,
+                bias_pa,
+                min_pa,
+            } => {
+                w.u8(axis)?.i32(bias_pa)?.i32(min_pa)?;
             }
             Reply::PointsLoaded { axis, loaded } => {
                 w.u8(axis)?.u16(loaded)?;
@@ -405,6 +422,11 @@ fn decode_axis_reply(request: &Request, axis: u8, r: &mut Args<'_>) -> Result<Re
         Request::SetEstimator { .. } => Reply::Estimator {
             axis,
             estimator: WireEstimator::read(r)?,
+        },
+        Request::SetBias { .. } => Reply::Bias {
+            axis,
+            bias_pa: r.i32()?,
+            min_pa: r.i32()?,
         },
         Request::LoadPoints { .. } => Reply::PointsLoaded {
             axis,

@@ -90,6 +90,15 @@ pub enum Request {
         /// Estimator.
         estimator: WireEstimator,
     },
+    /// `bias`: the bias-pressure mapping of the law's force.
+    SetBias {
+        /// Axis.
+        axis: u8,
+        /// Bias of both chambers, Pa gauge (0: off, one chamber driven and one vented).
+        bias_pa: i32,
+        /// Least pressure of either chamber under the bias, Pa gauge (0 with the bias off).
+        min_pa: i32,
+    },
     /// `tpts`: a chunk of the point list.
     LoadPoints {
         /// Axis.
@@ -170,6 +179,7 @@ impl Request {
             Request::SetModel { .. } => &rpc::MODL,
             Request::DefaultModel { .. } => &rpc::DMDL,
             Request::SetEstimator { .. } => &rpc::VEST,
+            Request::SetBias { .. } => &rpc::BIAS,
             Request::LoadPoints { .. } => &rpc::TPTS,
             Request::SetTrajectory { .. } => &rpc::TRAJ,
             Request::Start { .. } => &rpc::STRT,
@@ -193,6 +203,7 @@ impl Request {
             | Request::SetModel { axis, .. }
             | Request::DefaultModel { axis }
             | Request::SetEstimator { axis, .. }
+            | Request::SetBias { axis, .. }
             | Request::LoadPoints { axis, .. }
             | Request::SetTrajectory { axis, .. }
             | Request::Start { axis }
@@ -252,6 +263,11 @@ impl Request {
             Request::SetGains { gains, .. } => gains.write(&mut w)?,
             Request::SetModel { model, .. } => model.write(&mut w)?,
             Request::SetEstimator { estimator, .. } => estimator.write(&mut w)?,
+            Request::SetBias {
+                bias_pa, min_pa, ..
+            } => {
+                w.i32(bias_pa)?.i32(min_pa)?;
+            }
             Request::LoadPoints { first, points, .. } => {
                 w.u16(first)?;
                 points.write(&mut w)?;
@@ -334,6 +350,11 @@ fn decode_axis_request(name: &[u8; 4], axis: u8, r: &mut Args<'_>) -> Result<Req
         b"vest" => Request::SetEstimator {
             axis,
             estimator: WireEstimator::read(r)?,
+        },
+        b"bias" => Request::SetBias {
+            axis,
+            bias_pa: r.i32()?,
+            min_pa: r.i32()?,
         },
         b"tpts" => Request::LoadPoints {
             axis,

@@ -40,6 +40,10 @@ fn estimator() -> impl Strategy<Value = WireEstimator> {
     prop_oneof![
         Just(WireEstimator::Difference),
         any::<i32>().prop_map(|cutoff_mhz| WireEstimator::Filtered { cutoff_mhz }),
+        any::<i32>().prop_map(|lipschitz_mm_per_s3| WireEstimator::Levant {
+            lipschitz_mm_per_s3
+        }),
+        any::<i32>().prop_map(|bandwidth_mrad_s| WireEstimator::Observer { bandwidth_mrad_s }),
     ]
 }
 
@@ -95,6 +99,13 @@ fn request() -> impl Strategy<Value = Request> {
         (axis(), scheme()).prop_map(|(axis, scheme)| Request::SetScheme { axis, scheme }),
         (axis(), gains()).prop_map(|(axis, gains)| Request::SetGains { axis, gains }),
         (axis(), model()).prop_map(|(axis, model)| Request::SetModel { axis, model }),
+        (axis(), any::<i32>(), any::<i32>()).prop_map(|(axis, bias_pa, min_pa)| {
+            Request::SetBias {
+                axis,
+                bias_pa,
+                min_pa,
+            }
+        }),
         axis().prop_map(|axis| Request::DefaultModel { axis }),
         (axis(), estimator())
             .prop_map(|(axis, estimator)| Request::SetEstimator { axis, estimator }),
@@ -209,6 +220,18 @@ fn reply() -> impl Strategy<Value = (Reply, Request)> {
         (axis(), model()).prop_map(|(axis, model)| (
             Reply::Model { axis, model },
             Request::SetModel { axis, model }
+        )),
+        (axis(), any::<i32>(), any::<i32>()).prop_map(|(axis, bias_pa, min_pa)| (
+            Reply::Bias {
+                axis,
+                bias_pa,
+                min_pa
+            },
+            Request::SetBias {
+                axis,
+                bias_pa,
+                min_pa
+            }
         )),
         (axis(), model()).prop_map(|(axis, model)| (
             Reply::DefaultModel { axis, model },

@@ -21,6 +21,12 @@ pub enum EstimatorName {
     Difference,
     /// Backward difference through a first-order low-pass.
     Filtered,
+    /// Levant's second-order robust exact differentiator
+    /// ([`pneubench_core::estimator::Differentiator`]; `velocity_lipschitz_m_per_s3`).
+    Levant,
+    /// The board's model-based observer with a disturbance state
+    /// ([`pneubench_core::predictor`]; `observer_bandwidth_rad_s`).
+    Observer,
 }
 
 /// `[controller]`: the law, its gains and its model.
@@ -104,6 +110,8 @@ pub struct ControllerConfig {
     pub velocity_estimator: EstimatorName,
     /// Cut-off of the filtered estimator, Hz.
     pub velocity_filter_cutoff_hz: f64,
+    /// Lipschitz constant of the acceleration Levant's differentiator assumes, m/s^3.
+    pub velocity_lipschitz_m_per_s3: f64,
 }
 
 impl Default for ControllerConfig {
@@ -134,6 +142,7 @@ impl Default for ControllerConfig {
             observer_bandwidth_rad_s: pneubench_core::predictor::OBSERVER_BANDWIDTH_RAD_S,
             velocity_estimator: EstimatorName::Difference,
             velocity_filter_cutoff_hz: 100.0,
+            velocity_lipschitz_m_per_s3: pneubench_core::estimator::DEFAULT_LIPSCHITZ_M_PER_S3,
         }
     }
 }
@@ -278,6 +287,12 @@ impl ControllerConfig {
             EstimatorName::Filtered => {
                 VelocityEstimator::filtered(period_s, self.velocity_filter_cutoff_hz)
             }
+            EstimatorName::Levant => {
+                VelocityEstimator::levant(period_s, self.velocity_lipschitz_m_per_s3)
+            }
+            EstimatorName::Observer => {
+                VelocityEstimator::observer(period_s, self.observer_bandwidth_rad_s)
+            }
         }
     }
 
@@ -328,6 +343,12 @@ impl ControllerConfig {
             "velocity_filter_cutoff_hz",
             self.velocity_filter_cutoff_hz,
             1.0e6,
+        )?;
+        check.positive(
+            CONTROLLER,
+            "velocity_lipschitz_m_per_s3",
+            self.velocity_lipschitz_m_per_s3,
+            1.0e9,
         )?;
         for (key, value) in self.linear_gains().entries() {
             let (key, value) = match key {

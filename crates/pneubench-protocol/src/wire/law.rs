@@ -113,7 +113,9 @@ impl WireModel {
     }
 }
 
-/// A velocity estimator (`vest`): I08 kind, I32 cut-off (mHz; 0 for the difference).
+/// A velocity estimator (`vest`): I08 kind, I32 parameter (the cut-off in mHz for the
+/// filtered difference, the Lipschitz constant in mm/s^3 for Levant's differentiator, the
+/// bandwidth in mrad/s for the observer; 0 for the difference).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum WireEstimator {
     /// One-period backward difference.
@@ -122,6 +124,16 @@ pub enum WireEstimator {
     Filtered {
         /// Cut-off, mHz.
         cutoff_mhz: i32,
+    },
+    /// Levant's differentiator with a Lipschitz constant, mm/s^3.
+    Levant {
+        /// Lipschitz constant of the acceleration, mm/s^3 (> 0).
+        lipschitz_mm_per_s3: i32,
+    },
+    /// The model-based observer with a bandwidth, mrad/s.
+    Observer {
+        /// Bandwidth, mrad/s (> 0).
+        bandwidth_mrad_s: i32,
     },
 }
 
@@ -135,7 +147,8 @@ impl WireEstimator {
 
     /// The core's estimator in wire units: a filtered one by its cut-off
     /// `f_c = -ln(1 - alpha) / (2 pi T)`, the inverse of
-    /// [`VelocityEstimator::filtered`].
+    /// [`VelocityEstimator::filtered`]; the differentiator by its `L`, the observer by its
+    /// bandwidth.
     pub fn from_estimator(estimator: &VelocityEstimator) -> Self {
         match *estimator {
             VelocityEstimator::Difference { .. } => WireEstimator::Difference,
@@ -144,34 +157,74 @@ impl WireEstimator {
             } => Self::filtered_hz(
                 -libm::log(1.0 - alpha) / (2.0 * core::f64::consts::PI * period_s),
             ),
+            VelocityEstimator::Levant(d) => WireEstimator::Levant {
+                lipschitz_mm_per_s3: to_milli(d.lipschitz_m_per_s3),
+            },
+            VelocityEstimator::Observer {
+                bandwidth_rad_s, ..
+            } => WireEstimator::Observer {
+                bandwidth_mrad_s: to_milli(bandwidth_rad_s),
+            },
         }
+    }
+
+    /// The core's estimator at a control period (`None` for a parameter that is not positive).
+    pub fn to_estimator(self, period_s: f64) -> Option<VelocityEstimator> {
+        Some(match self {
+            WireEstimator::Difference => VelocityEstimator::difference(period_s),
+            WireEstimator::Filtered { cutoff_mhz } if cutoff_mhz > 0 => {
+                VelocityEstimator::filtered(period_s, from_milli(cutoff_mhz))
+            }
+            WireEstimator::Levant {
+                lipschitz_mm_per_s3,
+            } if lipschitz_mm_per_s3 > 0 => {
+                VelocityEstimator::levant(period_s, from_milli(lipschitz_mm_per_s3))
+            }
+            WireEstimator::Observer { bandwidth_mrad_s } if bandwidth_mrad_s > 0 => {
+                VelocityEstimator::observer(period_s, from_milli(bandwidth_mrad_s))
+            }
+            _ => return None,
+        })
     }
 
     /// The cut-off, Hz (filtered only).
     pub fn cutoff_hz(self) -> Option<f64> {
         match self {
-            WireEstimator::Difference => None,
             WireEstimator::Filtered { cutoff_mhz } => Some(from_milli(cutoff_mhz)),
+            _ => None,
         }
     }
 
     pub(crate) fn write(&self, w: &mut ArgWriter<'_>) -> Result<(), FrameError> {
-        match *self {
-            WireEstimator::Difference => w.u8(EstimatorKind::Difference.code())?.i32(0)?,
-            WireEstimator::Filtered { cutoff_mhz } => {
-                w.u8(EstimatorKind::Filtered.code())?.i32(cutoff_mhz)?
+        let (kind, parameter) = match *self {
+            WireEstimator::Difference => (EstimatorKind::Difference, 0),
+            WireEstimator::Filtered { cutoff_mhz } => (EstimatorKind::Filtered, cutoff_mhz),
+            WireEstimator::Levant {
+                lipschitz_mm_per_s3,
+            } => (EstimatorKind::Levant, lipschitz_mm_per_s3),
+            WireEstimator::Observer { bandwidth_mrad_s } => {
+                (EstimatorKind::Observer, bandwidth_mrad_s)
             }
         };
+        w.u8(kind.code())?.i32(parameter)?;
         Ok(())
     }
 
     pub(crate) fn read(r: &mut Args<'_>) -> Result<Self, WireError> {
         let kind: EstimatorKind = r.code()?;
-        let cutoff_mhz = r.i32()?;
+        let parameter = r.i32()?;
         Ok(match kind {
-            EstimatorKind::Difference if cutoff_mhz != 0 => return Err(WireError::BadValue),
+            EstimatorKind::Difference if parameter != 0 => return Err(WireError::BadValue),
             EstimatorKind::Difference => WireEstimator::Difference,
-            EstimatorKind::Filtered => WireEstimator::Filtered { cutoff_mhz },
+            EstimatorKind::Filtered => WireEstimator::Filtered {
+                cutoff_mhz: parameter,
+            },
+            EstimatorKind::Levant => WireEstimator::Levant {
+                lipschitz_mm_per_s3: parameter,
+            },
+            EstimatorKind::Observer => WireEstimator::Observer {
+                bandwidth_mrad_s: parameter,
+            },
         })
     }
 }

@@ -168,6 +168,10 @@ wire_code!(
         Difference = 1,
         /// Backward difference through a first-order low-pass.
         Filtered = 2,
+        /// Levant's second-order robust exact differentiator.
+        Levant = 3,
+        /// The model-based observer with a disturbance state.
+        Observer = 4,
     }
 );
 

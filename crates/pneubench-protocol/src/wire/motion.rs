@@ -297,6 +297,36 @@ mod tests {
         );
     }
 
+    /// The differentiator's `L` and the observer's bandwidth survive the wire, and come back
+    /// as the same estimator bit for bit; a parameter that is not positive is refused.
+    #[test]
+    fn new_estimators_survive_the_wire() {
+        for estimator in [
+            VelocityEstimator::levant(1e-3, 1000.0),
+            VelocityEstimator::observer(1e-3, 120.0),
+        ] {
+            let wire = WireEstimator::from_estimator(&estimator);
+            assert_eq!(wire.to_estimator(1e-3), Some(estimator));
+        }
+        assert_eq!(
+            WireEstimator::from_estimator(&VelocityEstimator::levant(1e-3, 2.5)),
+            WireEstimator::Levant {
+                lipschitz_mm_per_s3: 2500
+            }
+        );
+        for wire in [
+            WireEstimator::Levant {
+                lipschitz_mm_per_s3: 0,
+            },
+            WireEstimator::Observer {
+                bandwidth_mrad_s: -1,
+            },
+            WireEstimator::Filtered { cutoff_mhz: 0 },
+        ] {
+            assert_eq!(wire.to_estimator(1e-3), None);
+        }
+    }
+
     #[test]
     fn program_and_model_conversions() {
         let program = OpenLoopProgram {
