@@ -4,7 +4,8 @@ for the steps the runs that end in the 0.1 mm band, the worst time to band, over
 steady-state error, the worst ratio of time to band to the time-optimal bound and the mean air
 used; for the ramps and the sine the worst tracking RMS and maximum while the reference moves,
 the RMS over the metrics window and the final error. A value in parentheses is the worst over
-the runs that settled only, where some did not.
+the runs that settled only, where some did not. A run whose velocity estimator is not the
+default difference counts as its own law, `scheme+estimator` (`psmc+levant`).
 
     pneubench campaign control --out out/control --trace none
     python3 scripts/control_table.py out/control/results.json
@@ -24,10 +25,8 @@ def steps(case, by_law):
     print("| law | settled | worst time to band (s) | worst overshoot (mm) | worst sse (mm) | "
           "worst ratio to bound | mean air (l) |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
-    for law in LAWS:
-        ms = by_law.get(law)
-        if not ms:
-            continue
+    for law in ordered(by_law):
+        ms = by_law[law]
         settled = [m for m in ms if m["time_to_band_s"] is not None and m["fault"] == "none"]
         times = [m["time_to_band_s"] for m in settled]
         ratios = [m["time_to_band_s"] / m["time_optimal_bound_s"] for m in settled]
@@ -46,10 +45,8 @@ def tracking(case, by_law):
     print("| law | runs | faults | worst tracking RMS (mm) | worst tracking max (mm) | "
           "worst RMS over the window (mm) | worst final error (mm) |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
-    for law in LAWS:
-        ms = by_law.get(law)
-        if not ms:
-            continue
+    for law in ordered(by_law):
+        ms = by_law[law]
         faults = sum(1 for m in ms if m["fault"] != "none")
         print(f"| {law} | {len(ms)} | {faults} | "
               f"{worst([m['tracking_rms_mm'] for m in ms]):.3f} | "
@@ -58,11 +55,25 @@ def tracking(case, by_law):
               f"{worst([m['final_abs_error_mm'] for m in ms]):.3f} |")
 
 
+def ordered(by_law):
+    """The laws of a group: the thesis's and the baselines in LAWS order, each followed by
+    its runs with other estimators."""
+    key = lambda law: (LAWS.index(law.split("+")[0]) if law.split("+")[0] in LAWS
+                       else len(LAWS), law)
+    return sorted(by_law, key=key)
+
+
+def law_of(run):
+    estimator = run.get("config", {}).get("controller", {}).get("velocity_estimator",
+                                                                "difference")
+    return run["scheme"] if estimator == "difference" else f"{run['scheme']}+{estimator}"
+
+
 def main(path):
     runs = json.load(open(path))["runs"]
     groups = {}
     for r in runs:
-        groups.setdefault(r["case"], {}).setdefault(r["scheme"], []).append(r["metrics"])
+        groups.setdefault(r["case"], {}).setdefault(law_of(r), []).append(r["metrics"])
     for case, by_law in groups.items():
         if case.startswith("ramp") or case.startswith("sine"):
             tracking(case, by_law)

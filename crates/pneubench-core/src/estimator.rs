@@ -55,7 +55,10 @@
 //! rounds down: its reading is the true position less `q/2`, within `eps = q/2`; a constant
 //! offset does not reach the derivatives. For the chapter 5 rig (`q` = 12.7 um, `eps` = 6.35
 //! um, `T` = 1 ms) the quantization term dominates for `L` up to `eps / T^3` = 6350 m/s^3.
-//! MU1_STATEMENT
+//! This crate states the constants it holds its tests to (measured on quantized ramps of 1
+//! and 50 mm/s and sines of 2 Hz, 10 mm and 0.05 Hz, 25.4 mm, after 1 s, for `L` from 100
+//! to 10 000 m/s^3, not Levant's): **`|z1 - f'| <= 3 L^{1/3} eps^{2/3} + 5 L T^2`**. At
+//! `L` = 100 m/s^3 that is 5.3 mm/s (3.8 observed), at 1000 m/s^3 15 mm/s (10.5 observed).
 //! The one-period difference has an error of up to one count per period, `q / T` = 12.7
 //! mm/s, whatever the signal; the differentiator's shrinks with `L`, at the price of a slower
 //! transient when the real `|f'''|` exceeds `L` (then it is not exact, and lags).
@@ -289,5 +292,119 @@ mod tests {
         assert!((v - 0.01).abs() < 1e-9);
         estimator.reset();
         assert_eq!(estimator.update(5.0), 0.0);
+    }
+
+    const COUNT_M: f64 = 0.0254 / 2000.0;
+
+    /// The encoder's reading of a true position: the count below it.
+    fn quantized(x: f64) -> f64 {
+        libm::floor(x / COUNT_M) * COUNT_M
+    }
+
+    type Signal = (fn(f64) -> f64, fn(f64) -> f64);
+
+    fn signals() -> [(&'static str, Signal); 3] {
+        use core::f64::consts::PI;
+        [
+            ("ramp 1 mm/s", (|t| 0.01 + 0.001 * t, |_| 0.001)),
+            ("ramp 50 mm/s", (|t| 0.01 + 0.05 * t, |_| 0.05)),
+            (
+                "sine 2 Hz, 10 mm",
+                (
+                    |t| 0.05 + 0.01 * libm::sin(4.0 * PI * t),
+                    |t| 0.04 * PI * libm::cos(4.0 * PI * t),
+                ),
+            ),
+        ]
+    }
+
+    /// The largest velocity error from 1 s to 5 s of a differentiator on a signal.
+    fn worst_error(l: f64, (f, df): Signal, quantize: bool) -> f64 {
+        let t = 1e-3;
+        let mut d = Differentiator::new(t, l);
+        let mut worst = 0.0f64;
+        for k in 0..5000 {
+            let tk = k as f64 * t;
+            let x = if quantize { quantized(f(tk)) } else { f(tk) };
+            let v = d.update(x).velocity_mps;
+            if k >= 1000 {
+                worst = worst.max((v - df(tk)).abs());
+            }
+        }
+        worst
+    }
+
+    /// On positions quantized to 2000 counts/in at 1 kHz the differentiator's velocity stays
+    /// within the module's bound `3 L^{1/3} eps^{2/3} + 5 L T^2` (eps = half a count), and
+    /// for `L` up to 1000 m/s^3 within the one-period difference's own error of one count
+    /// per period; for small `L` well within it.
+    #[test]
+    fn differentiator_error_on_quantized_signals_is_within_its_bound() {
+        let eps = COUNT_M / 2.0;
+        let t = 1e-3;
+        for l in [100.0, 1000.0, 10_000.0] {
+            let bound = 3.0 * libm::cbrt(l) * libm::pow(eps, 2.0 / 3.0) + 5.0 * l * t * t;
+            for (name, signal) in signals() {
+                let worst = worst_error(l, signal, true);
+                assert!(
+                    worst <= bound,
+                    "L {l}, {name}: {:.2} mm/s over the bound {:.2} mm/s",
+                    worst * 1e3,
+                    bound * 1e3
+                );
+                if l <= 1000.0 {
+                    assert!(worst < COUNT_M / t, "L {l}, {name}: {worst}");
+                }
+                if l <= 100.0 {
+                    assert!(worst < 0.4 * COUNT_M / t, "L {l}, {name}: {worst}");
+                }
+            }
+        }
+    }
+
+    /// Without quantization only the sampling term is left: on a ramp (acceleration 0, so
+    /// any `L` bounds its derivative) the error stays within `5 L T^2`, and well below the
+    /// quantized signal's.
+    #[test]
+    fn differentiator_on_an_unquantized_ramp_has_only_the_sampling_error() {
+        let (_, ramp) = signals()[1];
+        for l in [100.0, 1000.0] {
+            let exact = worst_error(l, ramp, false);
+            assert!(exact <= 5.0 * l * 1e-6, "L {l}: {exact}");
+            assert!(exact < 0.5 * worst_error(l, ramp, true), "L {l}: {exact}");
+        }
+    }
+
+    /// The acceleration estimate of a quantized parabola (2 m/s^2) stays within the second
+    /// derivative's bound of the same form, `2 L^{2/3} eps^{1/3} + 5 L T` (this crate's
+    /// constants, measured as the velocity's).
+    #[test]
+    fn differentiator_acceleration_of_a_parabola() {
+        let t = 1e-3;
+        let l = 100.0;
+        let mut d = Differentiator::new(t, l);
+        let mut worst = 0.0f64;
+        for k in 0..3000 {
+            let tk = k as f64 * t;
+            d.update(quantized(0.01 + tk * tk));
+            if k >= 1000 {
+                worst = worst.max((d.acceleration_mps2() - 2.0).abs());
+            }
+        }
+        let bound = 2.0 * libm::pow(l, 2.0 / 3.0) * libm::cbrt(COUNT_M / 2.0) + 5.0 * l * t;
+        assert!(worst <= bound, "{worst} over {bound}");
+    }
+
+    #[test]
+    fn differentiator_resets_and_ignores_non_finite_samples() {
+        let mut estimator = VelocityEstimator::levant(1e-3, 1000.0);
+        for k in 0..100 {
+            estimator.update(0.001 * k as f64 * 1e-3);
+        }
+        let before = estimator;
+        estimator.update(f64::NAN);
+        assert_eq!(estimator, before);
+        estimator.reset();
+        assert_eq!(estimator.update(0.5), 0.0);
     }
 }

@@ -465,6 +465,44 @@ mod tests {
         assert!((estimate.velocity_mps - 0.05).abs() < 1e-6, "{estimate:?}");
     }
 
+    /// The extended observer on a plant that is its model plus a constant force the model
+    /// does not know (2 N, as an unmodelled load would push), read through the 2000 counts/in
+    /// encoder: the disturbance estimate converges to the force and the velocity to the
+    /// plant's, where the two-state observer keeps a velocity error.
+    #[test]
+    fn extended_observer_converges_to_an_unknown_force() {
+        let count = 0.0254 / 2000.0;
+        let run = |extended: bool| {
+            let mut observer = Predictor::new(0.02, 0.03, 0.001);
+            observer.extended = extended;
+            let plant = Predictor::new(0.02, 0.03, 0.001);
+            let d = observer.delay();
+            let mut state = (0.0, 0.0, 0.0);
+            let mut queue = [0.0; 2000];
+            let (mut worst_d, mut worst_v) = (0.0f64, 0.0f64);
+            for k in 0..1500 {
+                let reading = libm::floor(state.0 / count) * count;
+                let estimate = observer.observe(reading, &MODEL);
+                // A slow push and pull well above friction, so the piston keeps moving.
+                let u = 3.0 * libm::sin(k as f64 * 0.004);
+                queue[k] = u;
+                observer.push(u, &MODEL);
+                let acting = if k >= d { queue[k - d] } else { 0.0 };
+                if k >= 1000 {
+                    worst_d = worst_d.max((observer.disturbance_n() - 2.0).abs());
+                    worst_v = worst_v.max((estimate.velocity_mps - state.1).abs());
+                }
+                state = plant.advance(&MODEL, state, acting + 2.0);
+            }
+            (worst_d, worst_v)
+        };
+        let (worst_d, worst_v) = run(true);
+        assert!(worst_d < 0.2, "disturbance off by {worst_d} N");
+        assert!(worst_v < 0.004, "velocity off by {worst_v} m/s");
+        let (_, plain_v) = run(false);
+        assert!(plain_v > 2.0 * worst_v, "{plain_v} vs {worst_v}");
+    }
+
     #[test]
     fn bad_inputs_and_limits() {
         let mut predictor = Predictor::new(f64::NAN, 10.0, 0.001);
