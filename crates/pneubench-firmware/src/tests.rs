@@ -4,8 +4,10 @@ extern crate std;
 use super::*;
 use pneubench_core::board::{Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs};
 use pneubench_core::control::{GainPreset, Scheme};
+use pneubench_core::estimator::VelocityEstimator;
 use pneubench_core::program::{Chamber, ProgramKind};
 use pneubench_core::{RigParameters, SignalChain};
+use pneubench_protocol::WireEstimator;
 use pneubench_protocol::wire::{PointChunk, WirePoint};
 use pneubench_protocol::{Method, WireGains, WireProgram};
 use std::vec::Vec;
@@ -129,6 +131,11 @@ fn every_request_is_answered() {
             axis: 0,
             estimator: WireEstimator::Filtered { cutoff_mhz: 50_000 },
         },
+        Request::SetBias {
+            axis: 0,
+            bias_pa: 100_000,
+            min_pa: 20_000,
+        },
         Request::LoadPoints {
             axis: 0,
             first: 0,
@@ -160,6 +167,95 @@ fn every_request_is_answered() {
         let reply = send(&mut fw, request).unwrap_or_else(|e| panic!("{request:?}: {e}"));
         assert_eq!(reply.rpc_name(), request.rpc().name, "{request:?}");
     }
+}
+
+/// `vest` 3 and 4 set the differentiator and the observer with their parameters; `bias`
+/// sets and clears the bias; unusable values are refused and change nothing.
+#[test]
+fn new_estimators_and_the_bias_take_effect() {
+    let mut fw = firmware();
+    let levant = WireEstimator::Levant {
+        lipschitz_mm_per_s3: 2_000_000,
+    };
+    send(
+        &mut fw,
+        Request::SetEstimator {
+            axis: 0,
+            estimator: levant,
+        },
+    )
+    .unwrap();
+    assert_eq!(fw.board.estimator, VelocityEstimator::levant(1e-3, 2000.0));
+    let observer = WireEstimator::Observer {
+        bandwidth_mrad_s: 80_000,
+    };
+    send(
+        &mut fw,
+        Request::SetEstimator {
+            axis: 0,
+            estimator: observer,
+        },
+    )
+    .unwrap();
+    assert_eq!(fw.board.estimator, VelocityEstimator::observer(1e-3, 80.0));
+    assert_eq!(
+        send(
+            &mut fw,
+            Request::SetEstimator {
+                axis: 0,
+                estimator: WireEstimator::Levant {
+                    lipschitz_mm_per_s3: 0
+                },
+            },
+        ),
+        Err(WireError::BadValue)
+    );
+    assert_eq!(fw.board.estimator, VelocityEstimator::observer(1e-3, 80.0));
+    let bias = Request::SetBias {
+        axis: 0,
+        bias_pa: 100_000,
+        min_pa: 20_000,
+    };
+    assert_eq!(
+        send(&mut fw, bias),
+        Ok(Reply::Bias {
+            axis: 0,
+            bias_pa: 100_000,
+            min_pa: 20_000
+        })
+    );
+    assert_eq!(
+        fw.board.bias,
+        Some(pneubench_core::bias::BiasPressure {
+            bias_pa: 100_000.0,
+            min_pa: 20_000.0
+        })
+    );
+    for (bias_pa, min_pa) in [(10_000, 20_000), (100_000, 0), (10_000_000, 20_000)] {
+        assert_eq!(
+            send(
+                &mut fw,
+                Request::SetBias {
+                    axis: 0,
+                    bias_pa,
+                    min_pa
+                }
+            ),
+            Err(WireError::BadValue),
+            "{bias_pa} {min_pa}"
+        );
+    }
+    assert!(fw.board.bias.is_some());
+    send(
+        &mut fw,
+        Request::SetBias {
+            axis: 0,
+            bias_pa: 0,
+            min_pa: 0,
+        },
+    )
+    .unwrap();
+    assert_eq!(fw.board.bias, None);
 }
 
 #[test]
