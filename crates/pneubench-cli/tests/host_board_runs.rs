@@ -215,6 +215,27 @@ mod cli {
         )
     }
 
+    /// `host run` of a config of `text` written into `dir`, its output in `dir/run`.
+    fn host_run(
+        url: &str,
+        dir: &std::path::Path,
+        text: &str,
+    ) -> (bool, String, String, std::path::PathBuf) {
+        let config = dir.join("config.toml");
+        std::fs::write(&config, text).unwrap();
+        let out_dir = dir.join("run");
+        let (ok, out, err) = host(
+            url,
+            &[
+                "run",
+                config.to_str().unwrap(),
+                "--out",
+                out_dir.to_str().unwrap(),
+            ],
+        );
+        (ok, out, err, out_dir)
+    }
+
     fn board(args: &[&str]) -> (Board, String) {
         let mut child = Command::new(env!("CARGO_BIN_EXE_pneubench"))
             .arg("board")
@@ -254,21 +275,10 @@ mod cli {
             "--pace",
             "lockstep",
         ]);
-        let config = dir.join("step.toml");
-        std::fs::write(
-            &config,
-            "[trajectory]\ntarget_mm = 38.1\n[run]\nduration_s = 1.0\n",
-        )
-        .unwrap();
-        let out_dir = dir.join("run");
-        let (ok, out, err) = host(
+        let (ok, out, err, _) = host_run(
             &url,
-            &[
-                "run",
-                config.to_str().unwrap(),
-                "--out",
-                out_dir.to_str().unwrap(),
-            ],
+            &dir,
+            "[trajectory]\ntarget_mm = 38.1\n[run]\nduration_s = 1.0\n",
         );
         assert!(ok, "{err}");
         assert!(
@@ -367,19 +377,8 @@ mod cli {
         let dir = std::env::temp_dir().join(format!("pneubench-host-bias-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let (_board, url) = board(&["--listen", "127.0.0.1:0", "--pace", "lockstep"]);
-        let config = dir.join("biased.toml");
         let text = "[controller]\nscheme = \"dsmc\"\nbias_pressure_pa = 100000.0\n[trajectory]\ntarget_mm = 38.1\n[run]\nduration_s = 1.0\n";
-        std::fs::write(&config, text).unwrap();
-        let out_dir = dir.join("run");
-        let (ok, out, err) = host(
-            &url,
-            &[
-                "run",
-                config.to_str().unwrap(),
-                "--out",
-                out_dir.to_str().unwrap(),
-            ],
-        );
+        let (ok, out, err, out_dir) = host_run(&url, &dir, text);
         assert!(ok, "{err}");
         assert!(out.contains("(0 lost"), "{out}");
         let trace = std::fs::read_to_string(out_dir.join("trace.csv")).unwrap();

@@ -17,9 +17,10 @@
 //!   typed errors);
 //! - [`law_memo`]: a one-entry memo of the law for the board loop (the same output, bit for
 //!   bit, without evaluating it again on the same arguments);
-//! - [`estimator`]: velocity from encoder counts;
-//! - [`predictor`]: the observer and state predictor of the predictor scheme (a dead time
-//!   always in the loop);
+//! - [`estimator`]: velocity from encoder counts (the one-period difference, its low-pass,
+//!   Levant's robust exact differentiator; the board's model-based observer by name);
+//! - [`predictor`]: the observer (two-state, or extended with a disturbance force) and state
+//!   predictor of the predictor scheme (a dead time always in the loop);
 //! - [`program`]: open-loop pressure programs for identification;
 //! - [`code`]: the wire codes of the core's enums (`TryFrom<u8>`);
 //! - [`rng`]: the portable seeded random number generator everything seeded uses;

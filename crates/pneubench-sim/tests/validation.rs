@@ -48,6 +48,14 @@ fn invalid_values_in_unused_keys_are_refused() {
             "[controller] velocity_filter_cutoff_hz = NaN",
         ),
         (
+            "[controller]\nvelocity_estimator = \"observer\"\nvelocity_lipschitz_m_per_s3 = 0\n",
+            "[controller] velocity_lipschitz_m_per_s3 = 0",
+        ),
+        (
+            "[controller]\nvelocity_estimator = \"levant\"\nvelocity_lipschitz_m_per_s3 = nan\n",
+            "[controller] velocity_lipschitz_m_per_s3 = NaN",
+        ),
+        (
             "[trajectory]\nkind = \"step\"\namplitude_mm = nan\n",
             "[trajectory] amplitude_mm = NaN",
         ),
