@@ -131,6 +131,35 @@ fn pil_step_equals_simulate_sampled_count_for_count() {
     assert!(stack > 0 && stack < figures["stack_reserved_bytes"].as_u64().unwrap());
 }
 
+/// The new velocity estimators (`vest` 3 and 4) and the bias pressure (`bias`) on the
+/// firmware: scheme 2 (the estimator's velocity in the law) with Levant's differentiator and
+/// with the observer, with both chambers biased, count for count. The observer runs in the
+/// firmware's predictor, which assumes the thesis's 20 ms lag and 30 ms dead time: the config
+/// tells the simulation's the same (`model_valve_dead_time_s`; the plant has none).
+#[test]
+fn pil_new_estimators_and_bias_equal_simulate() {
+    for estimator in [
+        "velocity_estimator = \"levant\"\n",
+        "velocity_estimator = \"observer\"\n",
+    ] {
+        let dir = scratch("pil-estimators");
+        let config = format!(
+            "[plant]\nvalve = \"fopdt\"\nstatic_friction_n = 0.9\n\
+             [controller]\nscheme = \"smc2\"\nbias_pressure_pa = 100000.0\n\
+             model_valve_dead_time_s = 0.03\n{estimator}\
+             [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"sampled\"\nduration_s = 1.0\n"
+        );
+        let (pil, sim, _) = pil_and_simulate(&dir, &config);
+        assert_eq!(pil.len(), 1001, "{estimator}: a sample lost");
+        assert_eq!(pil.len(), sim.len());
+        for (p, s) in pil.iter().zip(&sim) {
+            assert_same_tick(p, s);
+        }
+        let moved = num(&sim[1000], "encoder_counts");
+        assert!(moved > 1400.0, "{estimator}: the step moved {moved} counts");
+    }
+}
+
 /// Faults injected into the plant: the firmware detects each at the tick the emulator's loop
 /// does, and ends in the same safe state (fault latched, valves vented, lock engaged).
 #[test]
