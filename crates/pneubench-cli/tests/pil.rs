@@ -160,6 +160,44 @@ fn pil_new_estimators_and_bias_equal_simulate() {
     }
 }
 
+/// Every law beyond the thesis's three on the firmware, count for count: the predictor and
+/// discrete-time schemes on a 30 ms dead-time valve (the firmware predictor's own 20 ms lag
+/// and 30 ms dead time), the linear baselines with their default gains on the valve without
+/// one (with it, their default gains run into the stroke limit). The firmware had refused a
+/// board config with any of them (no ConfigAck).
+#[test]
+fn pil_runs_every_law_as_simulate_does() {
+    for (scheme, dead_time) in [("psmc", 0.03), ("dsmc", 0.03), ("pid", 0.0), ("pva", 0.0)] {
+        let dir = scratch(&format!("pil-{scheme}"));
+        let config = format!(
+            "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\n\
+             valve_dead_time_s = {dead_time}\nstatic_friction_n = 0.9\n\
+             [controller]\nscheme = \"{scheme}\"\n\
+             [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"sampled\"\nduration_s = 0.6\n"
+        );
+        let (pil, sim, _) = pil_and_simulate(&dir, &config);
+        assert_eq!(pil.len(), 601, "{scheme}: a sample lost");
+        assert_eq!(pil.len(), sim.len());
+        for (p, s) in pil.iter().zip(&sim) {
+            let tick = &s["t_s"];
+            assert_eq!(
+                p["encoder_counts"], s["encoder_counts"],
+                "{scheme} at {tick} s"
+            );
+            assert_eq!(p["fault_code"], s["fault_code"], "{scheme} at {tick} s");
+            // The law's settings reach the board rounded to the wire's units; the predictor's
+            // observer carries that difference (the emulated board over Bowler shows the
+            // same 0.70 uV on psmc), so the outputs agree within 1 uV, not the wire's 0.5.
+            for key in ["valve1_v", "valve2_v"] {
+                let d = (num(p, key) - num(s, key)).abs();
+                assert!(d <= 1e-6, "{scheme}: {key} differs by {d} V at {tick} s");
+            }
+        }
+        let moved = num(&sim[600], "encoder_counts");
+        assert!(moved > 100.0, "{scheme}: the step moved {moved} counts");
+    }
+}
+
 /// Faults injected into the plant: the firmware detects each at the tick the emulator's loop
 /// does, and ends in the same safe state (fault latched, valves vented, lock engaged).
 #[test]

@@ -34,7 +34,7 @@ fn scheme_byte(scheme: Scheme) -> u8 {
 }
 
 fn scheme_of(byte: u8) -> Option<Scheme> {
-    Scheme::ALL.into_iter().find(|s| s.number() == byte)
+    Scheme::EVERY.into_iter().find(|s| s.number() == byte)
 }
 
 impl BoardConfig {
