@@ -327,10 +327,27 @@ impl SlidingModeLaw {
     }
 
     /// Evaluates the law for a reference and a measured state.
+    ///
+    /// Scheme 2's `|s|^a` is [`crate::math::pow`] (the portable `libm` on every build of the
+    /// workspace), so the board loop, the simulator and the firmware agree bit for bit.
+    #[inline]
     pub fn update(
         &self,
         reference: &crate::trajectory::ReferenceState,
         measured: &MeasuredState,
+    ) -> LawOutput {
+        self.update_with_pow(reference, measured, crate::math::pow)
+    }
+
+    /// [`Self::update`] with scheme 2's `|s|^a` computed by `pow(|s|, a)`: for a host that
+    /// wants the platform's `f64::powf` (continuous mode, whose runs no firmware reproduces)
+    /// where the board loop keeps [`crate::math::pow`].
+    #[inline]
+    pub fn update_with_pow(
+        &self,
+        reference: &crate::trajectory::ReferenceState,
+        measured: &MeasuredState,
+        pow: impl Fn(f64, f64) -> f64,
     ) -> LawOutput {
         let inputs = [
             reference.position_m,
@@ -380,7 +397,7 @@ impl SlidingModeLaw {
                 };
             }
             Scheme::Smc1 | Scheme::Psmc => k * saturated, // eq. 4.9
-            Scheme::Smc2 => m * k * crate::math::pow(libm::fabs(s), exponent) * saturated, // eq. 4.14
+            Scheme::Smc2 => m * k * pow(libm::fabs(s), exponent) * saturated, // eq. 4.14
             Scheme::Smc3 => m * (k * s + zeta * saturated), // eq. 4.18
         };
         let force_n = equivalent_force_n + switching_force_n;

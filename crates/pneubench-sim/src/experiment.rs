@@ -391,12 +391,29 @@ impl Experiment {
             ];
             (reference, law, wanted, volts, regulated)
         };
+        // The Rosenbrock path's law at the next sample, computed with the plant state there.
+        let mut next_law = None;
         for k in 0..=self.periods {
             let t_s = k as f64 * self.period_s;
             let state = *rig.plant().state();
             let reading = *rig.read_sensors();
             let estimated_velocity = estimator.update(reading.position_m);
-            let (reference, law, wanted, volts, regulated) = evaluate(rig.plant(), t_s);
+            let (reference, law, wanted, volts, regulated) = match (&integrator, next_law.take()) {
+                // The law evaluated once per sample (with the integrator's own `pow`).
+                (Some(integrator), law) => {
+                    let law = law.unwrap_or_else(|| {
+                        integrator.law_output(t_s, state.position_m, state.velocity_mps)
+                    });
+                    let wanted = chain.force_to_pressures(law.force_n);
+                    let volts = [
+                        chain.pressure_to_voltage_v(wanted.chamber1_pa),
+                        chain.pressure_to_voltage_v(wanted.chamber2_pa),
+                    ];
+                    // (No regulated pressures: the integrator regulates them itself.)
+                    (trajectory.sample(t_s), law, wanted, volts, [0.0; 2])
+                }
+                (None, _) => evaluate(rig.plant(), t_s),
+            };
             rows.push(TraceRow {
                 t_s,
                 x_ref_m: reference.position_m,
@@ -429,7 +446,9 @@ impl Experiment {
             let plant = rig.plant_mut();
             if let Some(integrator) = integrator.as_mut() {
                 integrator.advance_to(&mut loop_state, (k + 1) as f64 * self.period_s);
-                plant.set_state(integrator.plant_state(&loop_state, &state, self.period_s));
+                let (next, law) = integrator.plant_state(&loop_state, &state, self.period_s);
+                plant.set_state(next);
+                next_law = Some(law);
                 continue;
             }
             plant.step(regulated);

@@ -1,5 +1,6 @@
-//! Continuous mode's closed loop, integrated by an adaptive linearly implicit Rosenbrock
-//! method with the analytic Jacobian and event location at every kink of the right-hand side.
+//! Continuous mode's closed loop, integrated by an adaptive linearly implicit Rosenbrock-W
+//! method with the analytic Jacobian, dense output and event location at every kink of the
+//! right-hand side.
 //!
 //! The state is `y = (x, v)` (m, m/s). With the ideal valve each chamber's pressure is the
 //! pressure the law's force is regulated to, so the closed loop is the ODE
@@ -13,38 +14,170 @@
 //! and `x' = v' = 0` while stuck, that is while `|driving| <= F_s(push, x)` at `v = 0`. `u` is
 //! the sliding-mode law on the true state (section 4.6) and `F_p(u)` the force of the chamber
 //! pressures that the signal chain regulates `u` to (`u` in its linear zone, clipped at the
-//! supply pressure).
+//! supply pressure). The chain's voltage round trip (pressure to 4-20 mA to board volts and
+//! back) is the identity on `[0, P_max]` up to rounding, so the right-hand side skips it; the
+//! trace rows still report the volts. Scheme 2's `|s|^a` is the platform's `f64::powf`
+//! ([`SlidingModeLaw::update_with_pow`]): no firmware runs continuous mode, so the bit-for-bit
+//! agreement with the firmware's `libm` that the sampled law keeps is not needed here.
 //!
 //! Inside the boundary layer the loop is stiff (`s' = -(k/d)|s|^a s`, rates up to 7500 1/s),
-//! so the step is ROS2 (Verwer, Spee, Blom, Hundsdorfer 1999, `gamma = 1 + 1/sqrt 2`): order 2
-//! for any Jacobian approximation (a W-method, so the explicit time dependence through the
-//! reference needs no `f_t` term), L-stable, two right-hand sides and one 2x2 solve per step.
-//! Its embedded first-order solution `y + h k1` gives the local-error estimate; the step size
-//! follows `h * 0.9 err^(-1/2)` within `[0.2, 5] h`.
+//! so the step is ROS34PW2 (J. Rang and L. Angermann, "New Rosenbrock W-methods of order 3
+//! for partial differential algebraic equations of index 1", BIT Numerical Mathematics 45
+//! (2005) 761-787): four stages, order 3 for any Jacobian approximation (a W-method, so the
+//! explicit time dependence through the reference needs no `f_t` term: the autonomous form's
+//! time column of the Jacobian is taken as zero), L-stable and stiffly accurate, with an
+//! embedded order-2 solution for the local-error estimate. The step size follows
+//! `h * 0.9 err^(-1/3)` within `[0.2, 5] h`. Between accepted steps the solution is the cubic
+//! Hermite interpolant of `(x, v)` and `(x', v')` at both ends (error `O(h^4)`, within the
+//! method's own), so the 1 ms sample points no longer end steps.
 //!
 //! The right-hand side is smooth except where one of these event functions crosses zero:
 //! the velocity (`d v`: a stop, where the piston sticks or moves off), the boundary-layer
 //! edges (`s = ±d`), the saturation edges (`u` at the force of full supply pressure on either
 //! side), the end stops (`x = 0`, `x = stroke`) and the back-cap friction zone's edge. A step
 //! that crosses one is shortened by Illinois iteration on its length until the crossing is
-//! bracketed to 1e-12 s, and ends just past it, so no accepted step straddles a kink. Steps also
-//! end at every control period's sample point (one trace row each). While stuck, breakaway
-//! (`|driving(t)| = F_s`) is checked at each sample point and located between two by the same
-//! iteration on time (a breakaway and re-stick both within one period would be missed).
+//! bracketed to 1e-12 s, and ends just past it, so no accepted step straddles a kink. Steps
+//! also end at the reference's own kinks (a step's start, a piecewise-linear trajectory's
+//! points). While stuck, breakaway (`|driving(t)| = F_s`) is checked at each sample point and
+//! located between two by the same iteration on time (a breakaway and re-stick both within
+//! one period would be missed).
 
-use pneubench_core::control::{Scheme, SlidingModeLaw, sat, sign};
+use pneubench_core::control::{LawOutput, Scheme, SlidingModeLaw, sat, sign};
 use pneubench_core::signal_chain::SignalChain;
 use pneubench_core::{MeasuredState, Trajectory};
 use pneubench_plant::{Plant, PlantParameters, PlantState};
 
-/// `gamma` of ROS2.
-const GAMMA: f64 = 1.0 + core::f64::consts::FRAC_1_SQRT_2;
+/// ROS34PW2 (Rang and Angermann 2005, table 4.1 there): `gamma`, the stage couplings `a_ij`
+/// and `gamma_ij` (stage `i` solves `(I - h gamma J) k_i = h f(y + sum a_ij k_j) + h J sum
+/// gamma_ij k_j`), the weights `b` of the order-3 solution and `b2` of the embedded order-2
+/// one. The digits are the published ones (17 significant), as printed.
+#[allow(clippy::excessive_precision)]
+mod ros34pw2 {
+    pub const GAMMA: f64 = 4.358_665_215_084_59e-1;
+    pub const A21: f64 = 8.717_330_430_169_180_1e-1;
+    pub const A31: f64 = 8.445_706_001_536_942_3e-1;
+    pub const A32: f64 = -1.129_906_423_648_418_5e-1;
+    // a_41 = a_42 = 0, a_43 = 1 (stiffly accurate).
+    pub const G21: f64 = -8.717_330_430_169_180_1e-1;
+    pub const G31: f64 = -9.033_805_701_304_408_2e-1;
+    pub const G32: f64 = 5.418_067_238_809_532_6e-2;
+    pub const G41: f64 = 2.421_238_070_609_534_6e-1;
+    pub const G42: f64 = -1.223_250_583_904_514_7;
+    pub const G43: f64 = 5.452_602_553_351_021_4e-1;
+    /// Stage times `c_i = sum_j a_ij`.
+    pub const C: [f64; 4] = [0.0, A21, A31 + A32, 1.0];
+    pub const B: [f64; 4] = [
+        2.421_238_070_609_534_6e-1,
+        -1.223_250_583_904_514_7,
+        1.545_260_255_335_102,
+        4.358_665_215_084_59e-1,
+    ];
+    pub const B2: [f64; 4] = [
+        3.781_090_314_581_936_9e-1,
+        -9.604_229_221_242_317_8e-2,
+        0.5,
+        2.179_332_607_542_295e-1,
+    ];
+    /// The continuous extension: `y(t + theta h) = y + sum_i (sum_j BI[i][j] theta^(j+1)) k_i`
+    /// (the coefficients of PETSc's `TSROSWRA34PW2`, `src/ts/impls/rosw/rosw.c`; at
+    /// `theta = 1` each row sums to `b_i`). Built from the stages, it is stiffly aware: across
+    /// a step far longer than a fast mode's time constant it follows the damped stages, where
+    /// a Hermite cubic through the end slopes would overshoot.
+    pub const BI: [[f64; 3]; 4] = [
+        [
+            1.056_429_845_579_409_4,
+            -1.386_488_269_975_957_3,
+            0.572_182_231_457_501_6,
+        ],
+        [
+            2.296_429_974_281_067,
+            -8.262_611_700_275_677,
+            4.742_931_142_090_097,
+        ],
+        [
+            -1.307_599_564_525_376,
+            7.250_979_895_056_055,
+            -4.398_120_075_195_578,
+        ],
+        [
+            -1.045_260_255_335_102,
+            2.398_120_075_195_581,
+            -0.916_993_298_352_019_9,
+        ],
+    ];
+}
+
 /// Absolute floors of the error weights: position (m), velocity (m/s).
 const FLOOR: [f64; 2] = [0.01, 0.1];
 /// Width to which an event's time is bracketed, s.
 const EVENT_WIDTH_S: f64 = 1e-12;
 /// Number of event functions.
 const EVENTS: usize = 8;
+
+/// One ROS34PW2 step of length `h` for `y' = f(t, y)` on `y = (x, v)` with the Jacobian
+/// approximation `J = [[0, 1], [jac[0], jac[1]]]`, from `(t, y)` where `f = f0`: the new
+/// state, the local-error estimate (the order-3 solution minus the order-2 one) and the
+/// stages (for the dense output). `f` is called three times.
+fn ros34pw2_step(
+    t: f64,
+    y: [f64; 2],
+    f0: [f64; 2],
+    jac: [f64; 2],
+    h: f64,
+    mut f: impl FnMut(f64, [f64; 2]) -> [f64; 2],
+) -> ([f64; 2], [f64; 2], [[f64; 2]; 4]) {
+    use ros34pw2::*;
+    // W = I - gamma h J.
+    let gh = GAMMA * h;
+    let (w12, w21, w22) = (-gh, -gh * jac[0], 1.0 - gh * jac[1]);
+    let det = w22 - w12 * w21;
+    // k = h W^-1 (f + J g), for the stage's right-hand side f and coupling g.
+    let stage = |fi: [f64; 2], g: [f64; 2]| {
+        let r = [
+            h * (fi[0] + g[1]),
+            h * (fi[1] + jac[0] * g[0] + jac[1] * g[1]),
+        ];
+        [(w22 * r[0] - w12 * r[1]) / det, (r[1] - w21 * r[0]) / det]
+    };
+    let comb = |c: &[(f64, [f64; 2])]| {
+        let mut out = [0.0; 2];
+        for (a, k) in c {
+            out[0] += a * k[0];
+            out[1] += a * k[1];
+        }
+        out
+    };
+    let plus = |a: [f64; 2], b: [f64; 2]| [a[0] + b[0], a[1] + b[1]];
+    let k1 = stage(f0, [0.0; 2]);
+    let f2 = f(t + C[1] * h, plus(y, comb(&[(A21, k1)])));
+    let k2 = stage(f2, comb(&[(G21, k1)]));
+    let f3 = f(t + C[2] * h, plus(y, comb(&[(A31, k1), (A32, k2)])));
+    let k3 = stage(f3, comb(&[(G31, k1), (G32, k2)]));
+    let f4 = f(t + h, plus(y, k3));
+    let k4 = stage(f4, comb(&[(G41, k1), (G42, k2), (G43, k3)]));
+    let ks = [k1, k2, k3, k4];
+    let mut out = y;
+    let mut err = [0.0; 2];
+    for (i, k) in ks.iter().enumerate() {
+        for c in 0..2 {
+            out[c] += B[i] * k[c];
+            err[c] += (B[i] - B2[i]) * k[c];
+        }
+    }
+    (out, err, ks)
+}
+
+/// The continuous extension of a ROS34PW2 step from `y0` with stages `ks`, at the fraction
+/// `theta` in `[0, 1]` of the step.
+fn dense(theta: f64, y0: [f64; 2], ks: &[[f64; 2]; 4]) -> [f64; 2] {
+    let mut out = y0;
+    for (k, bi) in ks.iter().zip(&ros34pw2::BI) {
+        let w = theta * (bi[0] + theta * (bi[1] + theta * bi[2]));
+        out[0] += w * k[0];
+        out[1] += w * k[1];
+    }
+    out
+}
 
 /// The right-hand side at one point, with what the Jacobian needs.
 #[derive(Debug, Clone, Copy)]
@@ -53,6 +186,29 @@ struct Point {
     /// `da/dx`, `da/dv`.
     jac: [f64; 2],
     events: [f64; EVENTS],
+}
+
+/// Where the integration stands (ahead of the last sample point while sliding).
+#[derive(Debug, Clone, Copy)]
+struct Cursor {
+    t: f64,
+    y: [f64; 2],
+    /// Sliding direction (±1), 0 while stuck.
+    d: f64,
+    /// The next step's proposed length, s.
+    h: f64,
+    /// The right-hand side at `(t, y)` in direction `d` (while sliding).
+    p: Option<Point>,
+}
+
+/// The last accepted sliding step, for the dense output.
+#[derive(Debug, Clone, Copy)]
+struct Segment {
+    t0: f64,
+    t1: f64,
+    y0: [f64; 2],
+    ks: [[f64; 2]; 4],
+    d: f64,
 }
 
 /// The closed loop of continuous mode with the ideal valve.
@@ -64,15 +220,19 @@ pub struct ClosedLoop<'a> {
     plant: &'a Plant,
     bore_area_m2: f64,
     rod_area_m2: f64,
+    /// The law's force at which the pressures clip, forward and backward, N.
+    saturation_n: (f64, f64),
     tolerance: f64,
-    /// Accepted steps, rejected steps, event iterations (for tests and benchmarks).
-    pub counts: [u64; 3],
-    /// The right-hand side at the last accepted step's end (time, state, direction), reused
-    /// as the next step's first stage.
-    last: Option<(f64, [f64; 2], f64, Point)>,
+    /// The reference's kinks (times at which it jumps or its slope does), increasing.
+    breakpoints: Vec<f64>,
+    /// Accepted steps, rejected steps, event iterations, right-hand side evaluations (for
+    /// tests and benchmarks).
+    pub counts: [u64; 4],
+    cursor: Option<Cursor>,
+    segment: Option<Segment>,
 }
 
-/// Position, velocity, sliding direction (0 stuck) and time of the integration.
+/// Position, velocity, sliding direction (0 stuck) and time of the loop at a sample point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LoopState {
     /// Time, s.
@@ -83,7 +243,7 @@ pub struct LoopState {
     pub v_mps: f64,
     /// Sliding direction (±1), or 0 while stuck.
     pub direction: f64,
-    /// Current step size, s.
+    /// The integrator's next step size, s.
     pub h_s: f64,
 }
 
@@ -100,13 +260,41 @@ impl LoopState {
     }
 }
 
+/// The times at which a trajectory's reference is not smooth, increasing.
+fn breakpoints(trajectory: &Trajectory<'_>) -> Vec<f64> {
+    match *trajectory {
+        Trajectory::Step { start_s, .. } => vec![start_s],
+        Trajectory::Sine { .. } => Vec::new(),
+        Trajectory::Points(points) => points.iter().map(|p| p.t_s).collect(),
+    }
+}
+
 impl<'a> ClosedLoop<'a> {
+    /// The law's output on the true state `(x, v)` at `t`, with the `pow` of the right-hand
+    /// side.
+    pub fn law_output(&self, t: f64, x: f64, v: f64) -> LawOutput {
+        self.law.update_with_pow(
+            &self.trajectory.sample(t),
+            &MeasuredState {
+                position_m: x,
+                velocity_mps: v,
+            },
+            f64::powf,
+        )
+    }
+
     /// The plant's state at a loop state reached `period_s` after `before`: pressures of the
-    /// law's force there, piston and end-stop forces, mean acceleration over the period.
-    pub fn plant_state(&self, state: &LoopState, before: &PlantState, period_s: f64) -> PlantState {
-        let (u, ..) = self.law(state.t_s, state.x_m, state.v_mps);
-        let (p, _) = self.pressures(u);
-        PlantState {
+    /// law's force there, piston and end-stop forces, mean acceleration over the period; and
+    /// the law's output there.
+    pub fn plant_state(
+        &self,
+        state: &LoopState,
+        before: &PlantState,
+        period_s: f64,
+    ) -> (PlantState, LawOutput) {
+        let law = self.law_output(state.t_s, state.x_m, state.v_mps);
+        let (p, _) = self.pressures(law.force_n);
+        let plant = PlantState {
             t_s: state.t_s,
             position_m: state.x_m,
             velocity_mps: state.v_mps,
@@ -117,7 +305,8 @@ impl<'a> ClosedLoop<'a> {
             piston_force_n: p[0] * self.bore_area_m2 - p[1] * self.rod_area_m2,
             end_stop_force_n: self.plant.end_stop_force_at_n(state.x_m, state.v_mps),
             lock_engaged: false,
-        }
+        };
+        (plant, law)
     }
 
     /// The loop of a law on a plant (its parameters, end stops and friction), for a trajectory.
@@ -128,17 +317,30 @@ impl<'a> ClosedLoop<'a> {
         tolerance: f64,
     ) -> Self {
         let params = *plant.parameters();
+        let chain = SignalChain::new(&params.rig);
+        let (bore_area_m2, rod_area_m2) =
+            (params.rig.bore_area_m2(), params.rig.rod_side_area_m2());
+        let v = &params.valve;
+        let p_max = chain
+            .max_pressure_pa()
+            .min(v.max_pressure_pa / v.gain.max(1e-300));
+        let mut breaks = breakpoints(trajectory);
+        breaks.retain(|t| t.is_finite());
+        breaks.sort_by(f64::total_cmp);
         Self {
             law,
-            chain: SignalChain::new(&params.rig),
+            chain,
             trajectory,
-            bore_area_m2: params.rig.bore_area_m2(),
-            rod_area_m2: params.rig.rod_side_area_m2(),
+            bore_area_m2,
+            rod_area_m2,
+            saturation_n: (p_max * bore_area_m2, -p_max * rod_area_m2),
             params,
             plant,
             tolerance,
-            counts: [0; 3],
-            last: None,
+            breakpoints: breaks,
+            counts: [0; 4],
+            cursor: None,
+            segment: None,
         }
     }
 
@@ -146,44 +348,20 @@ impl<'a> ClosedLoop<'a> {
     /// they are in the linear zone (neither the chain nor the valve clips).
     pub fn pressures(&self, u: f64) -> ([f64; 2], bool) {
         let wanted = self.chain.force_to_pressures(u);
-        let reg = |p: f64| {
-            self.chain
-                .voltage_to_pressure_pa(self.chain.pressure_to_voltage_v(p))
-        };
         let valve = &self.params.valve;
-        let clip = |p: f64| (valve.gain * p).clamp(0.0, valve.max_pressure_pa);
         let (t1, t2) = (
-            valve.gain * reg(wanted.chamber1_pa),
-            valve.gain * reg(wanted.chamber2_pa),
+            valve.gain * wanted.chamber1_pa,
+            valve.gain * wanted.chamber2_pa,
         );
         let linear =
             !wanted.saturated && t1 <= valve.max_pressure_pa && t2 <= valve.max_pressure_pa;
-        (
-            [clip(reg(wanted.chamber1_pa)), clip(reg(wanted.chamber2_pa))],
-            linear,
-        )
-    }
-
-    /// The force `u` at which the pressures clip, forward and backward, N.
-    fn saturation_forces(&self) -> (f64, f64) {
-        let v = &self.params.valve;
-        let p = self
-            .chain
-            .max_pressure_pa()
-            .min(v.max_pressure_pa / v.gain.max(1e-300));
-        (p * self.bore_area_m2, -p * self.rod_area_m2)
+        let clip = |p: f64| p.clamp(0.0, valve.max_pressure_pa);
+        ([clip(t1), clip(t2)], linear)
     }
 
     /// The law's force and its partial derivatives `(u, du/dx, du/dv, s)` on the true state.
     fn law(&self, t: f64, x: f64, v: f64) -> (f64, f64, f64, f64) {
-        let reference = self.trajectory.sample(t);
-        let out = self.law.update(
-            &reference,
-            &MeasuredState {
-                position_m: x,
-                velocity_mps: v,
-            },
-        );
+        let out = self.law_output(t, x, v);
         let g = self.law.gains;
         let m = self.law.model.mass_kg;
         let s = out.sliding_variable;
@@ -239,7 +417,8 @@ impl<'a> ClosedLoop<'a> {
     }
 
     /// The right-hand side while sliding in `direction`.
-    fn point(&self, t: f64, y: [f64; 2], direction: f64) -> Point {
+    fn point(&mut self, t: f64, y: [f64; 2], direction: f64) -> Point {
+        self.counts[3] += 1;
         let [x, v] = y;
         let p = &self.params;
         let (u, du_dx, du_dv, s) = self.law(t, x, v);
@@ -264,7 +443,7 @@ impl<'a> ClosedLoop<'a> {
         let force = pa[0] * self.bore_area_m2 - pa[1] * self.rod_area_m2 - p.spring_force_n + end
             - direction * fr.coulomb_n(direction, x)
             - c * v;
-        let (sat_fwd, sat_back) = self.saturation_forces();
+        let (sat_fwd, sat_back) = self.saturation_n;
         let b = self.law.gains.boundary;
         Point {
             f: [v, force / mass],
@@ -285,67 +464,77 @@ impl<'a> ClosedLoop<'a> {
         }
     }
 
-    /// One ROS2 step of length `h` from `(t, y)` whose right-hand side is `p0`: the new state
-    /// and the scaled error norm.
-    fn step(&self, t: f64, y: [f64; 2], p0: &Point, h: f64, direction: f64) -> ([f64; 2], f64) {
-        // W = I - gamma h J with J = [[0, 1], [a_x, a_v]].
-        let gh = GAMMA * h;
-        let (w11, w12, w21, w22) = (1.0, -gh, -gh * p0.jac[0], 1.0 - gh * p0.jac[1]);
-        let det = w11 * w22 - w12 * w21;
-        let solve = |r: [f64; 2]| {
-            [
-                (w22 * r[0] - w12 * r[1]) / det,
-                (w11 * r[1] - w21 * r[0]) / det,
-            ]
-        };
-        let k1 = solve(p0.f);
-        let y1 = [y[0] + h * k1[0], y[1] + h * k1[1]];
-        let f1 = self.point(t + h, y1, direction).f;
-        let k2 = solve([f1[0] - 2.0 * k1[0], f1[1] - 2.0 * k1[1]]);
-        let out = [
-            y[0] + h * (1.5 * k1[0] + 0.5 * k2[0]),
-            y[1] + h * (1.5 * k1[1] + 0.5 * k2[1]),
-        ];
+    /// One ROS34PW2 step of length `h` from `(t, y)` whose right-hand side is `p0`: the new
+    /// state, the scaled error norm and the stages.
+    fn step(
+        &mut self,
+        t: f64,
+        y: [f64; 2],
+        p0: &Point,
+        h: f64,
+        direction: f64,
+    ) -> ([f64; 2], f64, [[f64; 2]; 4]) {
+        let (out, e, ks) = ros34pw2_step(t, y, p0.f, p0.jac, h, |ts, ys| {
+            self.point(ts, ys, direction).f
+        });
         let mut err = 0.0f64;
         for i in 0..2 {
-            let e = 0.5 * h * (k1[i] + k2[i]);
             let w = self.tolerance * (out[i].abs().max(y[i].abs()) + FLOOR[i]);
-            err = err.max((e / w).abs());
+            err = err.max((e[i] / w).abs());
         }
-        (out, err)
+        (out, err, ks)
     }
 
-    /// Advances the loop to `t_end` (a sample point), in at most a million steps (a bound
-    /// against a runaway, far above need: the nominal run takes about 270 steps per 1 ms
-    /// period at the tightest accepted tolerance, 1e-10, and 3.5 at the default 1e-6).
+    /// The loop's state at the sample point `t_end` (not before the previous one), in at
+    /// most a million steps from there (a bound against a runaway, far above need).
     pub fn advance_to(&mut self, state: &mut LoopState, t_end: f64) {
+        let mut cur = self.cursor.unwrap_or(Cursor {
+            t: state.t_s,
+            y: [state.x_m, state.v_mps],
+            d: state.direction,
+            h: state.h_s,
+            p: None,
+        });
         let mut guard = 0u32;
-        while state.t_s < t_end && guard < 1_000_000 {
+        while cur.t < t_end && guard < 1_000_000 {
             guard += 1;
-            if state.direction == 0.0 {
-                self.stuck_until(state, t_end);
+            if cur.d == 0.0 {
+                self.stuck_until(&mut cur, t_end);
             } else {
-                self.slide_until(state, t_end);
+                self.slide(&mut cur);
             }
         }
+        match self.segment {
+            // Past the sample point: the last step spans it.
+            Some(s) if cur.t > t_end && s.t0 <= t_end && t_end <= s.t1 => {
+                let h = s.t1 - s.t0;
+                let theta = if h > 0.0 { (t_end - s.t0) / h } else { 1.0 };
+                let y = dense(theta, s.y0, &s.ks);
+                (state.x_m, state.v_mps, state.direction) = (y[0], y[1], s.d);
+            }
+            _ => (state.x_m, state.v_mps, state.direction) = (cur.y[0], cur.y[1], cur.d),
+        }
         state.t_s = t_end;
+        state.h_s = cur.h;
+        self.cursor = Some(cur);
     }
 
     /// Stuck: locate a breakaway before `t_end`, or stay at rest until then.
-    fn stuck_until(&mut self, state: &mut LoopState, t_end: f64) {
-        let x = state.x_m;
-        let (m0, push0) = self.breakaway_margin(state.t_s, x);
+    fn stuck_until(&mut self, cur: &mut Cursor, t_end: f64) {
+        let x = cur.y[0];
+        cur.y[1] = 0.0;
+        cur.p = None;
+        let (m0, push0) = self.breakaway_margin(cur.t, x);
         if m0 > 0.0 {
-            state.direction = push0;
-            state.v_mps = 0.0;
+            cur.d = push0;
             return;
         }
         let (m1, _) = self.breakaway_margin(t_end, x);
         if m1 <= 0.0 {
-            state.t_s = t_end;
+            cur.t = t_end;
             return;
         }
-        let (mut lo, mut hi, mut glo, mut ghi) = (state.t_s, t_end, m0, m1);
+        let (mut lo, mut hi, mut glo, mut ghi) = (cur.t, t_end, m0, m1);
         let mut side = 0i8;
         while hi - lo > EVENT_WIDTH_S {
             self.counts[2] += 1;
@@ -367,82 +556,108 @@ impl<'a> ClosedLoop<'a> {
             }
         }
         let (_, push) = self.breakaway_margin(hi, x);
-        state.t_s = hi;
-        state.direction = push;
-        state.v_mps = 0.0;
+        cur.t = hi;
+        cur.d = push;
     }
 
-    /// Sliding: one accepted step (shortened to end at `t_end` or just past an event).
-    fn slide_until(&mut self, state: &mut LoopState, t_end: f64) {
-        let d = state.direction;
-        let t = state.t_s;
-        let y = [state.x_m, state.v_mps];
-        let p0 = match self.last {
-            Some((tl, yl, dl, p)) if tl == t && yl == y && dl == d => p,
-            _ => self.point(t, y, d),
+    /// The first breakpoint of the reference after `t`, if any.
+    fn next_breakpoint(&self, t: f64) -> Option<f64> {
+        let i = self.breakpoints.partition_point(|&b| b <= t);
+        self.breakpoints.get(i).copied()
+    }
+
+    /// Sliding: one accepted step (shortened to end at the reference's next kink or just past
+    /// an event).
+    fn slide(&mut self, cur: &mut Cursor) {
+        let (t, y, d) = (cur.t, cur.y, cur.d);
+        let p0 = match cur.p {
+            Some(p) => p,
+            None => self.point(t, y, d),
         };
-        let proposal = state.h_s;
-        let mut h = proposal.min(t_end - t).max(1e-14);
+        let proposal = cur.h;
+        let limit = self.next_breakpoint(t);
+        let mut h = proposal.max(1e-14);
+        let mut clipped = false;
+        if let Some(b) = limit.filter(|&b| b - t <= h) {
+            h = b - t;
+            clipped = true;
+        }
         loop {
-            let (y1, err) = self.step(t, y, &p0, h, d);
+            let (y1, err, ks) = self.step(t, y, &p0, h, d);
             if (err.is_nan() || err > 1.0) && h > 1e-13 {
                 self.counts[1] += 1;
                 let shrink = if err.is_finite() {
-                    (0.9 / err.sqrt()).clamp(0.2, 0.9)
+                    (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 0.9)
                 } else {
                     0.2
                 };
                 h *= shrink;
+                clipped = false;
                 continue;
             }
-            let p1 = self.point(t + h, y1, d);
-            self.last = Some((t + h, y1, d, p1));
+            // At a kink of the reference, the events are checked on its left limit.
+            let t1 = if clipped {
+                limit.unwrap_or(t + h)
+            } else {
+                t + h
+            };
+            let t_left = if clipped {
+                t1 - 4.0 * f64::EPSILON * t1.abs()
+            } else {
+                t1
+            };
+            let p1 = self.point(t_left, y1, d);
             if let Some(i) = first_crossing(&p0.events, &p1.events) {
-                let (h_event, y_event) = self.locate(t, y, &p0, h, d, i);
-                self.accept(state, t + h_event, y_event, d, h);
+                let (h_event, y_event, p_event, ks) = self.locate(t, y, &p0, h, d, i);
+                self.segment = Some(Segment {
+                    t0: t,
+                    t1: t + h_event,
+                    y0: y,
+                    ks,
+                    d,
+                });
+                (cur.t, cur.y, cur.h, cur.p) = (t + h_event, y_event, h, Some(p_event));
                 if i == 0 {
-                    self.stop(state);
+                    self.stop(cur);
                 }
                 return;
             }
             self.counts[0] += 1;
             let grow = if err > 0.0 {
-                (0.9 / err.sqrt()).clamp(0.2, 5.0)
+                (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
             } else {
                 5.0
             };
-            let clipped = t + h >= t_end;
-            // A step cut short at a sample point keeps the proposal it was cut from.
+            // A step cut short at a kink keeps the proposal it was cut from.
             let next = if clipped && grow >= 1.0 {
                 proposal.max(h * grow)
             } else {
                 h * grow
             };
-            self.accept(state, t + h, y1, d, next);
-            if clipped {
-                state.t_s = t_end;
-            }
+            self.segment = Some(Segment {
+                t0: t,
+                t1,
+                y0: y,
+                ks,
+                d,
+            });
+            let p = if clipped { self.point(t1, y1, d) } else { p1 };
+            (cur.t, cur.y, cur.h, cur.p) = (t1, y1, next.max(1e-9), Some(p));
             return;
         }
     }
 
-    fn accept(&self, state: &mut LoopState, t: f64, y: [f64; 2], d: f64, h_next: f64) {
-        state.t_s = t;
-        state.x_m = y[0];
-        state.v_mps = y[1];
-        state.direction = d;
-        state.h_s = h_next.max(1e-9);
-    }
-
     /// The velocity reached zero: stick, or move off in the direction of the push.
-    fn stop(&self, state: &mut LoopState) {
-        state.v_mps = 0.0;
-        let (margin, push) = self.breakaway_margin(state.t_s, state.x_m);
-        state.direction = if margin > 0.0 { push } else { 0.0 };
+    fn stop(&self, cur: &mut Cursor) {
+        cur.y[1] = 0.0;
+        cur.p = None;
+        let (margin, push) = self.breakaway_margin(cur.t, cur.y[0]);
+        cur.d = if margin > 0.0 { push } else { 0.0 };
     }
 
     /// Illinois iteration on the step length for event `i`, which crosses within `h`: the
-    /// shortest step that ends past it (within `EVENT_WIDTH_S`) and its end state.
+    /// shortest step that ends past it (within `EVENT_WIDTH_S`), its end state, the
+    /// right-hand side there and its stages.
     fn locate(
         &mut self,
         t: f64,
@@ -451,11 +666,12 @@ impl<'a> ClosedLoop<'a> {
         h: f64,
         d: f64,
         i: usize,
-    ) -> (f64, [f64; 2]) {
+    ) -> (f64, [f64; 2], Point, [[f64; 2]; 4]) {
         let (mut lo, mut hi) = (0.0, h);
         let mut glo = p0.events[i];
-        let (mut y_hi, _) = self.step(t, y, p0, h, d);
-        let mut ghi = self.point(t + h, y_hi, d).events[i];
+        let (mut y_hi, _, mut k_hi) = self.step(t, y, p0, h, d);
+        let mut p_hi = self.point(t + h, y_hi, d);
+        let mut ghi = p_hi.events[i];
         let mut side = 0i8;
         let mut iterations = 0;
         while hi - lo > EVENT_WIDTH_S && iterations < 60 {
@@ -467,10 +683,11 @@ impl<'a> ClosedLoop<'a> {
             } else {
                 0.5 * (lo + hi)
             };
-            let (ym, _) = self.step(t, y, p0, mid, d);
-            let g = self.point(t + mid, ym, d).events[i];
+            let (ym, _, km) = self.step(t, y, p0, mid, d);
+            let pm = self.point(t + mid, ym, d);
+            let g = pm.events[i];
             if crossed(glo, g, i) {
-                (hi, ghi, y_hi) = (mid, g, ym);
+                (hi, ghi, y_hi, p_hi, k_hi) = (mid, g, ym, pm, km);
                 if side == 1 {
                     glo *= 0.5;
                 }
@@ -484,7 +701,7 @@ impl<'a> ClosedLoop<'a> {
             }
         }
         self.counts[0] += 1;
-        (hi, y_hi)
+        (hi, y_hi, p_hi, k_hi)
     }
 }
 
@@ -509,4 +726,112 @@ fn first_crossing(g0: &[f64; EVENTS], g1: &[f64; EVENTS]) -> Option<usize> {
         }
     }
     first.map(|(i, _)| i)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{dense, ros34pw2, ros34pw2_step};
+
+    /// The forced oscillator `x'' = -x + cos(2t)` from rest, solved exactly:
+    /// `x = (cos t - cos 2t) / 3`.
+    fn exact(t: f64) -> [f64; 2] {
+        [
+            (t.cos() - (2.0 * t).cos()) / 3.0,
+            (-t.sin() + 2.0 * (2.0 * t).sin()) / 3.0,
+        ]
+    }
+
+    fn rhs(t: f64, y: [f64; 2]) -> [f64; 2] {
+        [y[1], -y[0] + (2.0 * t).cos()]
+    }
+
+    /// Global error at t = 1 of `n` equal steps with the Jacobian approximation `jac`.
+    fn global_error(n: usize, jac: [f64; 2]) -> f64 {
+        let h = 1.0 / n as f64;
+        let mut y = [0.0, 0.0];
+        for k in 0..n {
+            let t = k as f64 * h;
+            y = ros34pw2_step(t, y, rhs(t, y), jac, h, rhs).0;
+        }
+        let e = exact(1.0);
+        (y[0] - e[0]).abs().max((y[1] - e[1]).abs())
+    }
+
+    #[test]
+    fn tableau_meets_the_order_conditions_it_is_cited_for() {
+        use ros34pw2::*;
+        let b = B;
+        // beta_i = sum_j (a_ij + gamma_ij), j < i.
+        let beta = [0.0, A21 + G21, A31 + A32 + G31 + G32, 1.0 + G41 + G42 + G43];
+        let sum: f64 = b.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-14);
+        let second: f64 = b.iter().zip(&beta).map(|(b, beta)| b * beta).sum();
+        assert!((second - (0.5 - GAMMA)).abs() < 1e-14);
+        let embedded: f64 = B2.iter().sum();
+        assert!((embedded - 1.0).abs() < 1e-14);
+        // Stiffly accurate: b_j = a_4j + gamma_4j.
+        assert!((B[2] - (1.0 + G43)).abs() < 1e-14);
+        assert!((B[3] - GAMMA).abs() < 1e-15);
+    }
+
+    /// Third order on a non-autonomous problem with the exact Jacobian and with a wrong one
+    /// (a W-method keeps its order for any approximation, the time column left out too):
+    /// halving the step divides the global error by about 8.
+    #[test]
+    fn third_order_with_exact_and_approximate_jacobians() {
+        for jac in [[-1.0, 0.0], [0.0, 0.0], [-3.0, 0.5]] {
+            let (e1, e2) = (global_error(40, jac), global_error(80, jac));
+            let order = (e1 / e2).log2();
+            assert!(
+                (2.8..3.4).contains(&order),
+                "jac {jac:?}: order {order} ({e1:e}, {e2:e})"
+            );
+        }
+    }
+
+    /// On the stiff scalar test `v' = -L (v - cos t)` with L = 1e6 one step of 0.1 s from
+    /// `v = 5` lands on the slow solution (L-stable: nothing of the fast mode's offset of 4 is
+    /// left; the 1.2e-4 that is, is the time dependence the W-method leaves out of its
+    /// Jacobian).
+    #[test]
+    fn damps_the_stiff_mode_in_one_step() {
+        let l = 1e6;
+        let f = |t: f64, y: [f64; 2]| [0.0, -l * (y[1] - t.cos())];
+        let y0 = [0.0, 5.0];
+        let (y1, ..) = ros34pw2_step(0.0, y0, f(0.0, y0), [0.0, -l], 0.1, f);
+        assert!((y1[1] - 0.1f64.cos()).abs() < 1e-3, "{}", y1[1]);
+    }
+
+    /// The continuous extension ends on the step's solution and is third order inside: the
+    /// error at the step's middle over one step from the exact state falls by about 16 (at
+    /// least 8) when the step halves.
+    #[test]
+    fn dense_output_ends_on_the_step_and_is_third_order() {
+        let mid_error = |h: f64| {
+            let t0 = 0.4;
+            let y0 = exact(t0);
+            let (y1, _, ks) = ros34pw2_step(t0, y0, rhs(t0, y0), [-1.0, 0.0], h, rhs);
+            let end = dense(1.0, y0, &ks);
+            assert!((end[0] - y1[0]).abs() < 1e-15 && (end[1] - y1[1]).abs() < 1e-15);
+            let (m, e) = (dense(0.5, y0, &ks), exact(t0 + 0.5 * h));
+            (m[0] - e[0]).abs().max((m[1] - e[1]).abs())
+        };
+        let ratio = mid_error(0.1) / mid_error(0.05);
+        assert!(ratio > 8.0, "ratio {ratio}");
+    }
+
+    /// Across one step 100 times the fast mode's time constant the extension stays between
+    /// the ends' values (a Hermite cubic through the end slopes would reach about -14 times
+    /// the start's offset).
+    #[test]
+    fn dense_output_does_not_overshoot_a_damped_mode() {
+        let l = 1e4;
+        let f = |_: f64, y: [f64; 2]| [0.0, -l * y[1]];
+        let y0 = [0.0, 1.0];
+        let (_, _, ks) = ros34pw2_step(0.0, y0, f(0.0, y0), [0.0, -l], 0.01, f);
+        for i in 1..10 {
+            let v = dense(i as f64 / 10.0, y0, &ks)[1];
+            assert!(v.abs() <= 1.0, "theta {}: {v}", i as f64 / 10.0);
+        }
+    }
 }

@@ -103,17 +103,22 @@ fn flips_in_layer(text: &str, floor: f64) -> usize {
 
 /// Inside the boundary layer the stiff reaching law (`s' = -(k/d)|s|^a s` for scheme 2) is
 /// resolved: once the loop enters the layer, `s` changes sign at most twice on the trace rows
-/// with `|s|` above 1e-12 m/s (it converges to round-off, about 1e-16 m/s, where its sign
-/// is noise).
+/// with `|s|` above the integrator's own velocity scale, `tolerance * 0.1 m/s` (the floor of
+/// its velocity error weight): 1e-7 m/s at the default 1e-6, where the rows are its dense
+/// output between steps of several periods and `s`, converging by a factor of about 1e-3 per
+/// period, is noise at 1e-9 m/s (measured); 1e-11 m/s at 1e-10, down to round-off. An
+/// explicit step too long for the layer's rate would flip it every step, at the layer's scale.
 #[test]
 fn boundary_layer_is_resolved_without_chatter() {
-    for scheme in ["smc1", "smc2", "smc3"] {
-        for (target, static_n) in CASES {
-            let flips = flips_in_layer(&nominal(scheme, target, static_n, ""), 1e-12);
-            assert!(
-                flips <= 2,
-                "{scheme} {target}: s changed sign {flips} times"
-            );
+    for (run, floor) in [("", 1e-7), ("continuous_tolerance = 1e-10", 1e-11)] {
+        for scheme in ["smc1", "smc2", "smc3"] {
+            for (target, static_n) in CASES {
+                let flips = flips_in_layer(&nominal(scheme, target, static_n, run), floor);
+                assert!(
+                    flips <= 2,
+                    "{scheme} {target} {run}: s changed sign {flips} times"
+                );
+            }
         }
     }
 }

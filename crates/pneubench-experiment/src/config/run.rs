@@ -41,16 +41,17 @@ pub enum PlantIntegratorName {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ContinuousIntegratorName {
-    /// Adaptive linearly implicit Rosenbrock (ROS2) with the analytic Jacobian, error control
-    /// at `continuous_tolerance` and event location at every kink of the right-hand side
-    /// (ideal valves without faults or lock; other rigs take the fixed step).
+    /// Adaptive linearly implicit Rosenbrock-W method (ROS34PW2, order 3) with the analytic
+    /// Jacobian and dense output, error control at `continuous_tolerance` and event location
+    /// at every kink of the right-hand side (ideal valves without faults or lock; other rigs
+    /// take the fixed step).
     Rosenbrock,
     /// The former explicit fixed step, `integrator_substeps` steps per period (a reference).
     FixedStep,
 }
 
-/// Tightest and loosest `continuous_tolerance` accepted (the second-order Rosenbrock step
-/// needs about `sqrt(tol)`-sized steps: below 1e-10 a run would take millions of steps).
+/// Tightest and loosest `continuous_tolerance` accepted (the third-order Rosenbrock step
+/// takes about 5000 steps per 2 s run at 1e-10, ten times more per three decades tighter).
 pub const CONTINUOUS_TOLERANCE: (f64, f64) = (1e-10, 1e-3);
 
 /// Tightest and loosest `integrator_tolerance` accepted.
