@@ -409,11 +409,30 @@ impl<'a> ClosedLoop<'a> {
             + self.plant.end_stop_force_at_n(x, 0.0)
     }
 
-    /// Breakaway margin at rest: `|driving| - F_s(push)`; positive means it moves off.
+    /// Breakaway margin at rest: positive means the piston moves off, in the direction of
+    /// the push. It is `|driving| - F_s(push)` with the law's force at rest, unless the
+    /// piston, once moving, would decelerate at once: the law's `mu_c sign(v)` term switches
+    /// on with the motion and may turn the force against it, and a static friction below the
+    /// Coulomb friction may leave the force short of the sliding friction. The margin is then
+    /// the (negative) net force of the sliding right-hand side at `v = 0+` in the push
+    /// direction (without it a move-off and a stop would follow each other in steps of
+    /// 1e-12 s).
     fn breakaway_margin(&self, t: f64, x: f64) -> (f64, f64) {
         let driving = self.driving_at_rest(t, x);
         let push = sign(driving);
-        (driving.abs() - self.params.friction.static_n(push, x), push)
+        let friction = &self.params.friction;
+        let margin = driving.abs() - friction.static_n(push, x);
+        if margin <= 0.0 || push == 0.0 {
+            return (margin, push);
+        }
+        // The sliding right-hand side's net force in the push direction at v = 0+.
+        let (u, ..) = self.law(t, x, push * f64::MIN_POSITIVE);
+        let (p, _) = self.pressures(u);
+        let moving =
+            p[0] * self.bore_area_m2 - p[1] * self.rod_area_m2 - self.params.spring_force_n
+                + self.plant.end_stop_force_at_n(x, 0.0)
+                - push * friction.coulomb_n(push, x);
+        (margin.min(push * moving), push)
     }
 
     /// The right-hand side while sliding in `direction`.
@@ -421,7 +440,15 @@ impl<'a> ClosedLoop<'a> {
         self.counts[3] += 1;
         let [x, v] = y;
         let p = &self.params;
-        let (u, du_dx, du_dv, s) = self.law(t, x, v);
+        // At a move-off (v = 0) the law's `mu_c sign(v)` takes the sliding direction, as the
+        // plant's friction does: with sign(0) = 0 the step's first stage would see another
+        // force than its later ones, and the combination could come out moving backwards.
+        let v_law = if v == 0.0 {
+            direction * f64::MIN_POSITIVE
+        } else {
+            v
+        };
+        let (u, du_dx, du_dv, s) = self.law(t, x, v_law);
         let (pa, linear) = self.pressures(u);
         let dfp = if linear { p.valve.gain } else { 0.0 };
         let end = self.plant.end_stop_force_at_n(x, v);

@@ -147,3 +147,23 @@ fn continuous_tolerance_is_validated() {
         assert!(err.contains("continuous_tolerance"), "{bad}: {err}");
     }
 }
+
+/// The chapter 4 sine (20 s, each scheme): its velocity reverses where the law's force is
+/// within the friction, the case where a move-off followed by a stop 1e-12 s later had
+/// stalled the integrator (a million steps per period). The run ends, and its trajectory is
+/// within 1e-7 m of the 1e-10 solution.
+#[test]
+fn sine_reversals_do_not_stall() {
+    for scheme in ["smc1", "smc2", "smc3"] {
+        let text = |run: &str| {
+            nominal(scheme, 38.1, 0.8, run)
+                .replace("target_mm = 38.1", "kind = \"sine\"")
+                .replace("duration_s = 2.0", "duration_s = 20.0")
+        };
+        let ours = experiment(&text("")).simulate();
+        let reference = experiment(&text("continuous_tolerance = 1e-10")).simulate();
+        assert_eq!(ours.trace.rows.len(), 20_001);
+        let gap = max_position_gap(&ours, &reference);
+        assert!(gap < 1e-7, "{scheme}: sine position gap {gap:e} m");
+    }
+}

@@ -9,6 +9,11 @@
 //!   integrator (default tolerance) and with the former 20 explicit fixed sub-steps,
 //!   interleaved run by run in this process, N each; prints each median
 //!   `seconds_per_run_*=`, `ratio_fixed20_over_rosenbrock=` and both `time_to_band_s`.
+//! - `pneubench-bench continuous-accuracy N`: the nominal continuous 2 s run at each
+//!   `continuous_tolerance` from 1e-4 to 1e-9 against the same run at 1e-10 (the tightest
+//!   accepted): the largest position gap on the 1 kHz grid `max_dx_m=`, `time_to_band_s=`
+//!   and its gap `dttb_s=`, the integrator's accepted and rejected steps, event iterations
+//!   and right-hand side evaluations, and the median `seconds_per_run=` of N runs.
 //! - `pneubench-bench plant-ratio N`: the plant alone, replaying the realistic run's held
 //!   valve commands (2000 ticks) into the exact step and into 20 fixed sub-steps per tick,
 //!   interleaved, N each; prints the medians and `plant_ratio_fixed20_over_exact=`.
@@ -25,7 +30,8 @@ use std::time::Instant;
 
 fn usage() -> ! {
     eprintln!(
-        "usage: pneubench-bench time-run nominal|realistic N | continuous-ratio N | realistic-ratio N | \
+        "usage: pneubench-bench time-run nominal|realistic N | continuous-ratio N | \
+         continuous-accuracy N | realistic-ratio N | \
          plant-ratio N | bound-ratio N | scale RUNS THREADS"
     );
     std::process::exit(2)
@@ -116,6 +122,58 @@ fn main() {
                  integrator_substeps = 20\n"
             ));
             interleaved(("rosenbrock", &rosenbrock), ("fixed20", &fixed), n);
+        }
+        Some("continuous-accuracy") => {
+            let n = number(args.next());
+            let with_tol = |tol: f64| {
+                experiment(&format!(
+                    "{NOMINAL_CONTINUOUS_2S}continuous_tolerance = {tol:e}\n"
+                ))
+            };
+            let reference = with_tol(1e-10).simulate();
+            let ttb_ref = reference.metrics.time_to_band_s;
+            println!("reference tolerance=1e-10 time_to_band_s={ttb_ref:?}");
+            for tol in [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9] {
+                let e = with_tol(tol);
+                let o = e.simulate();
+                let max_dx = o
+                    .trace
+                    .rows
+                    .iter()
+                    .zip(&reference.trace.rows)
+                    .map(|(a, b)| (a.x_m - b.x_m).abs())
+                    .fold(0.0, f64::max);
+                // The same loop driven directly, for its step counts.
+                let rig = e.rig();
+                let trajectory = e.trajectory.as_core();
+                let plant = rig.plant().clone();
+                let mut closed =
+                    pneubench_sim::rosenbrock::ClosedLoop::new(e.law, &trajectory, &plant, tol);
+                let mut state = pneubench_sim::rosenbrock::LoopState::at_rest(
+                    e.initial_position_m,
+                    e.period_s / 20.0,
+                );
+                for k in 1..=e.periods {
+                    closed.advance_to(&mut state, k as f64 * e.period_s);
+                }
+                let mut times: Vec<f64> = (0..n)
+                    .map(|_| {
+                        let start = Instant::now();
+                        std::hint::black_box(e.simulate());
+                        start.elapsed().as_secs_f64()
+                    })
+                    .collect();
+                times.sort_by(f64::total_cmp);
+                let ttb = o.metrics.time_to_band_s;
+                let [accepted, rejected, events, evaluations] = closed.counts;
+                println!(
+                    "tolerance={tol:e} max_dx_m={max_dx:.2e} time_to_band_s={ttb:?} dttb_s={:.2e} \
+                     accepted={accepted} rejected={rejected} event_iterations={events} \
+                     evaluations={evaluations} seconds_per_run={:.6e}",
+                    ttb.zip(ttb_ref).map_or(f64::NAN, |(a, b)| a - b),
+                    times[n / 2]
+                );
+            }
         }
         Some("realistic-ratio") => {
             let n = number(args.next());
