@@ -31,10 +31,10 @@ fn max_position_gap(a: &Outcome, b: &Outcome) -> f64 {
 const CASES: [(f64, f64); 3] = [(6.35, 0.9), (38.1, 0.8), (69.85, 0.9)];
 
 /// At the default tolerance (1e-6) the whole trajectory is within 5e-8 m of the Rosenbrock
-/// solution at 1e-10 (measured: at most 2.2e-8 m) and `time_to_band_s` within 0.1 ms of it
-/// (measured: at most 6.1 us); the 1e-10 solution itself agrees with the former explicit
-/// fixed step at 2000 sub-steps per period within 1e-7 m (measured: at most 7.8e-8 m, the
-/// fixed step's own first-order error) and to 0.1 ms.
+/// solution at 1e-10 and `time_to_band_s` within 0.1 ms of it (measured on the nominal
+/// 38.1 mm scheme 2 case: 7.4e-9 m and 2.1 us, `pneubench-bench continuous-accuracy`); the
+/// 1e-10 solution itself agrees with the former explicit fixed step at 2000 sub-steps per
+/// period within 1e-7 m (the fixed step's own first-order error) and to 0.1 ms.
 #[test]
 fn whole_trajectory_agrees_with_tight_references() {
     for scheme in ["smc1", "smc2", "smc3"] {
