@@ -31,10 +31,10 @@ fn max_position_gap(a: &Outcome, b: &Outcome) -> f64 {
 const CASES: [(f64, f64); 3] = [(6.35, 0.9), (38.1, 0.8), (69.85, 0.9)];
 
 /// At the default tolerance (1e-6) the whole trajectory is within 5e-8 m of the Rosenbrock
-/// solution at 1e-10 (measured: at most 2.2e-8 m) and `time_to_band_s` within 0.1 ms of it
-/// (measured: at most 6.1 us); the 1e-10 solution itself agrees with the former explicit
-/// fixed step at 2000 sub-steps per period within 1e-7 m (measured: at most 7.8e-8 m, the
-/// fixed step's own first-order error) and to 0.1 ms.
+/// solution at 1e-10 and `time_to_band_s` within 0.1 ms of it (measured on the nominal
+/// 38.1 mm scheme 2 case: 7.4e-9 m and 2.1 us, `pneubench-bench continuous-accuracy`); the
+/// 1e-10 solution itself agrees with the former explicit fixed step at 2000 sub-steps per
+/// period within 1e-7 m (the fixed step's own first-order error) and to 0.1 ms.
 #[test]
 fn whole_trajectory_agrees_with_tight_references() {
     for scheme in ["smc1", "smc2", "smc3"] {
@@ -103,17 +103,22 @@ fn flips_in_layer(text: &str, floor: f64) -> usize {
 
 /// Inside the boundary layer the stiff reaching law (`s' = -(k/d)|s|^a s` for scheme 2) is
 /// resolved: once the loop enters the layer, `s` changes sign at most twice on the trace rows
-/// with `|s|` above 1e-12 m/s (it converges to round-off, about 1e-16 m/s, where its sign
-/// is noise).
+/// with `|s|` above the integrator's own velocity scale, `tolerance * 0.1 m/s` (the floor of
+/// its velocity error weight): 1e-7 m/s at the default 1e-6, where the rows are its dense
+/// output between steps of several periods and `s`, converging by a factor of about 1e-3 per
+/// period, is noise at 1e-9 m/s (measured); 1e-11 m/s at 1e-10, down to round-off. An
+/// explicit step too long for the layer's rate would flip it every step, at the layer's scale.
 #[test]
 fn boundary_layer_is_resolved_without_chatter() {
-    for scheme in ["smc1", "smc2", "smc3"] {
-        for (target, static_n) in CASES {
-            let flips = flips_in_layer(&nominal(scheme, target, static_n, ""), 1e-12);
-            assert!(
-                flips <= 2,
-                "{scheme} {target}: s changed sign {flips} times"
-            );
+    for (run, floor) in [("", 1e-7), ("continuous_tolerance = 1e-10", 1e-11)] {
+        for scheme in ["smc1", "smc2", "smc3"] {
+            for (target, static_n) in CASES {
+                let flips = flips_in_layer(&nominal(scheme, target, static_n, run), floor);
+                assert!(
+                    flips <= 2,
+                    "{scheme} {target} {run}: s changed sign {flips} times"
+                );
+            }
         }
     }
 }
@@ -140,5 +145,25 @@ fn continuous_tolerance_is_validated() {
             .and_then(|c| Experiment::from_config(&c, "<test>").map_err(|e| e.to_string()))
             .expect_err("rejected");
         assert!(err.contains("continuous_tolerance"), "{bad}: {err}");
+    }
+}
+
+/// The chapter 4 sine (20 s, each scheme): its velocity reverses where the law's force is
+/// within the friction, the case where a move-off followed by a stop 1e-12 s later had
+/// stalled the integrator (a million steps per period). The run ends, and its trajectory is
+/// within 1e-7 m of the 1e-10 solution.
+#[test]
+fn sine_reversals_do_not_stall() {
+    for scheme in ["smc1", "smc2", "smc3"] {
+        let text = |run: &str| {
+            nominal(scheme, 38.1, 0.8, run)
+                .replace("target_mm = 38.1", "kind = \"sine\"")
+                .replace("duration_s = 2.0", "duration_s = 20.0")
+        };
+        let ours = experiment(&text("")).simulate();
+        let reference = experiment(&text("continuous_tolerance = 1e-10")).simulate();
+        assert_eq!(ours.trace.rows.len(), 20_001);
+        let gap = max_position_gap(&ours, &reference);
+        assert!(gap < 1e-7, "{scheme}: sine position gap {gap:e} m");
     }
 }
