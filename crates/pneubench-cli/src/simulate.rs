@@ -42,6 +42,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     });
     let transaction = Transaction::dir(&out)?;
     let outcome = experiment.simulate();
+    if let Some(failure) = &outcome.metrics.plant_failure {
+        anyhow::bail!("{origin}: {failure}");
+    }
 
     match args.trace {
         TraceArg::Csv => transaction.write("trace.csv", &outcome.trace.to_csv_bytes())?,

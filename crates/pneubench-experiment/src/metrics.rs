@@ -107,6 +107,11 @@ pub struct Metrics {
     /// First and last row in which the reference moves, [start, end] s.
     #[serde(default)]
     pub motion_window_s: Option<[f64; 2]>,
+    /// Where the plant's integrator gave up (the orifice chambers' step budget spent in one
+    /// control period): the run stopped there and its figures cover only what ran. Absent
+    /// from `metrics.json` when the run finished (every accepted run of the test suite).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_failure: Option<String>,
 }
 
 /// The tracking error while the reference moves: (RMS mm, max mm, [first, last] s), or `None`
@@ -218,6 +223,7 @@ pub fn compute(
         tracking_rms_mm: None,
         tracking_max_mm: None,
         motion_window_s: None,
+        plant_failure: None,
     };
     if let Some((rms, max, window)) = tracking(rows, trajectory) {
         metrics.tracking_rms_mm = Some(rms);

@@ -197,6 +197,120 @@ pub fn regulator_flows(
     (q_in, q_out)
 }
 
+/// [`mass_flux`] and its partial derivatives: `(q, dq/dP_u, dq/dP_d)`, kg/(s m²) and
+/// kg/(s m² Pa). Choked: `dq/dP_u = C1 / sqrt(T)`, `dq/dP_d = 0`; subsonic, with
+/// `phi(r) = r^(1/k) sqrt(w)`, `w = 1 - r^((k-1)/k)`,
+/// `phi'(r) = r^(1/k - 1) sqrt(w) / k - (k - 1) / (2 k sqrt(w))`:
+/// `dq/dP_d = C2 phi'(r) / sqrt(T)`, `dq/dP_u = C2 (phi - r phi') / sqrt(T)`; laminar:
+/// `q = K (P_u - P_d)`, `K = C2 phi(r_lam) / (sqrt(T) (1 - r_lam))`. The stiff pressure step
+/// of the orifice model takes its Jacobian from these.
+pub fn mass_flux_partials(upstream_pa: f64, downstream_pa: f64) -> (f64, f64, f64) {
+    if upstream_pa < downstream_pa {
+        let (q, d_u, d_d) = mass_flux_partials(downstream_pa, upstream_pa);
+        return (-q, -d_d, -d_u);
+    }
+    if upstream_pa <= 0.0 {
+        return (0.0, 0.0, 0.0);
+    }
+    let root_t = TEMPERATURE_K.sqrt();
+    let r = (downstream_pa / upstream_pa).max(0.0);
+    let phi = |r: f64| r.powf(1.0 / GAMMA) * (1.0 - r.powf((GAMMA - 1.0) / GAMMA)).max(0.0).sqrt();
+    if r <= critical_ratio() {
+        let slope = c1() / root_t;
+        (slope * upstream_pa, slope, 0.0)
+    } else if r <= LAMINAR_PRESSURE_RATIO {
+        let w = (1.0 - r.powf((GAMMA - 1.0) / GAMMA)).max(f64::MIN_POSITIVE);
+        let phi_r = phi(r);
+        let dphi =
+            r.powf(1.0 / GAMMA - 1.0) * w.sqrt() / GAMMA - (GAMMA - 1.0) / (2.0 * GAMMA * w.sqrt());
+        let k = c2() / root_t;
+        (k * upstream_pa * phi_r, k * (phi_r - r * dphi), k * dphi)
+    } else {
+        let k = c2() * phi(LAMINAR_PRESSURE_RATIO) / (root_t * (1.0 - LAMINAR_PRESSURE_RATIO));
+        (k * (upstream_pa - downstream_pa), k, -k)
+    }
+}
+
+/// The regulator's flows into one chamber with their partial derivatives (the Jacobian of the
+/// orifice flow for the stiff pressure step).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FlowPartials {
+    /// Mass flow in through the supply orifice, kg/s.
+    pub q_in: f64,
+    /// Mass flow out through the exhaust orifice, kg/s.
+    pub q_out: f64,
+    /// `dq_in / dP` (the chamber's pressure), kg/(s Pa).
+    pub q_in_dp: f64,
+    /// `dq_out / dP`, kg/(s Pa).
+    pub q_out_dp: f64,
+    /// `dq_in / du` (the pilot pressure), kg/(s Pa).
+    pub q_in_du: f64,
+    /// `dq_out / du`, kg/(s Pa).
+    pub q_out_du: f64,
+    /// The supply orifice's flow per pascal of error inside the band, `A_fill q(P_s, P) / b`,
+    /// whether or not it is open now, kg/(s Pa).
+    pub fill_band_slope: f64,
+    /// The exhaust orifice's, `A_exh q(P, P_atm) / b`, kg/(s Pa).
+    pub exhaust_band_slope: f64,
+}
+
+/// [`regulator_flows`] with the partial derivatives of both flows in the chamber's pressure
+/// and in the pilot (the opening `clamp(e / b, 0, 1)` has slope `1 / b` inside the band,
+/// 0 outside; `e = u - (P - P_atm)`). Where the slope jumps, at `e = 0` (from the exhaust's
+/// to the supply's), the partials are one side's: while `|e| <= near_pa` the side the error
+/// is heading to (the supply's for `toward > 0`, the exhaust's for `toward < 0`, the stiffer
+/// one for 0), else the side `e` is on. (The stiff step linearises there: a chamber a
+/// rounding error below its set point and filling must be linearised as filling.)
+pub fn regulator_flow_partials(
+    o: &OrificeParameters,
+    (pilot_pa, chamber_pa, supply_pa): (f64, f64, f64),
+    shut: bool,
+    (near_pa, toward): (f64, f64),
+) -> FlowPartials {
+    if shut {
+        return FlowPartials::default();
+    }
+    let atm = crate::trapped::ATMOSPHERE_PA;
+    let error = pilot_pa - (chamber_pa - atm);
+    let band = o.proportional_band_pa.max(f64::MIN_POSITIVE);
+    let mut out = FlowPartials::default();
+    let fill = (error / band).clamp(0.0, 1.0);
+    let exhaust = (-error / band).clamp(0.0, 1.0);
+    let (q_fill, _, dq_fill) = mass_flux_partials(atm + supply_pa, chamber_pa);
+    let (q_exhaust, dq_exhaust, _) = mass_flux_partials(chamber_pa, atm);
+    out.fill_band_slope = o.fill_area_m2 * q_fill / band;
+    out.exhaust_band_slope = o.exhaust_area_m2 * q_exhaust / band;
+    out.q_in = o.fill_area_m2 * fill * q_fill;
+    out.q_out = o.exhaust_area_m2 * exhaust * q_exhaust;
+    let (use_fill, use_exhaust) = if error.abs() <= near_pa {
+        let fill_side = if toward == 0.0 {
+            out.fill_band_slope >= out.exhaust_band_slope
+        } else {
+            toward > 0.0
+        };
+        (fill_side, !fill_side)
+    } else {
+        (fill > 0.0, exhaust > 0.0)
+    };
+    if use_fill {
+        let slope = if fill < 1.0 { 1.0 / band } else { 0.0 };
+        out.q_in_dp = o.fill_area_m2 * (fill * dq_fill - slope * q_fill);
+        out.q_in_du = o.fill_area_m2 * slope * q_fill;
+    }
+    if use_exhaust {
+        let slope = if exhaust < 1.0 { 1.0 / band } else { 0.0 };
+        out.q_out_dp = o.exhaust_area_m2 * (exhaust * dq_exhaust + slope * q_exhaust);
+        out.q_out_du = -o.exhaust_area_m2 * slope * q_exhaust;
+    }
+    out
+}
+
+/// The weight `d(net)/dq` of a flow in [`pressure_rate`]'s net inflow: `alpha_pos` for a
+/// flow of its own direction, `alpha_neg` for one reversed.
+pub fn flow_weight(q: f64, alpha_pos: f64, alpha_neg: f64) -> f64 {
+    if q >= 0.0 { alpha_pos } else { alpha_neg }
+}
+
 /// The chamber's pressure rate, Pa/s (eq. 13 of Richer and Hurmuzlu): flows `q_in`, `q_out`
 /// (kg/s), absolute pressure `p`, volume `v` (m³) and its rate `v_rate` (m³/s).
 pub fn pressure_rate(
@@ -207,14 +321,8 @@ pub fn pressure_rate(
     v: f64,
     v_rate: f64,
 ) -> f64 {
-    let weight = |q: f64, alpha_pos: f64, alpha_neg: f64| {
-        if q >= 0.0 {
-            alpha_pos * q
-        } else {
-            alpha_neg * q
-        }
-    };
-    let net = weight(q_in, o.alpha_in, o.alpha_out) - weight(q_out, o.alpha_out, o.alpha_in);
+    let net = flow_weight(q_in, o.alpha_in, o.alpha_out) * q_in
+        - flow_weight(q_out, o.alpha_out, o.alpha_in) * q_out;
     GAS_CONSTANT * TEMPERATURE_K / v * net - o.alpha_volume * p * v_rate / v
 }
 
@@ -247,6 +355,80 @@ mod tests {
             assert!(q <= previous);
             previous = q;
         }
+    }
+
+    /// The flow's partial derivatives (the stiff step's Jacobian) against central differences
+    /// in every regime (choked, subsonic, laminar, reversed) and through the regulator's
+    /// band, filling and exhausting.
+    #[test]
+    fn partials_match_differences() {
+        let close = |a: f64, b: f64, what: &str| {
+            assert!(
+                (a - b).abs() <= 1e-5 * a.abs().max(b.abs()) + 1e-12,
+                "{what}: {a} vs {b}"
+            );
+        };
+        let pu = 5.0e5;
+        for r in [0.2, 0.6, 0.9, 0.9995, 1.2, 3.0] {
+            let pd = r * pu;
+            let (q, d_u, d_d) = mass_flux_partials(pu, pd);
+            close(q, mass_flux(pu, pd), "q");
+            let h = 1e-3;
+            close(
+                d_u,
+                (mass_flux(pu + h, pd) - mass_flux(pu - h, pd)) / (2.0 * h),
+                "dq/dPu",
+            );
+            close(
+                d_d,
+                (mass_flux(pu, pd + h) - mass_flux(pu, pd - h)) / (2.0 * h),
+                "dq/dPd",
+            );
+        }
+        let o = OrificeParameters::richer_hurmuzlu(2e-7, 3e-7, 689_476.0, 2.0e4);
+        let atm = crate::trapped::ATMOSPHERE_PA;
+        // Inside the band filling and exhausting, and fully open both ways.
+        for (pilot, gauge) in [(2.0e5, 1.9e5), (1.0e5, 1.1e5), (4.0e5, 1.0e5), (0.0, 3.0e5)] {
+            let p = atm + gauge;
+            let f = regulator_flow_partials(&o, (pilot, p, 689_476.0), false, (0.0, 0.0));
+            let (q_in, q_out) = regulator_flows(&o, pilot, p, 689_476.0, false);
+            close(f.q_in, q_in, "q_in");
+            close(f.q_out, q_out, "q_out");
+            let h = 1.0e-2;
+            let at = |u: f64, p: f64| regulator_flows(&o, u, p, 689_476.0, false);
+            let (a, b) = (at(pilot, p + h), at(pilot, p - h));
+            close(f.q_in_dp, (a.0 - b.0) / (2.0 * h), "dq_in/dP");
+            close(f.q_out_dp, (a.1 - b.1) / (2.0 * h), "dq_out/dP");
+            let (a, b) = (at(pilot + h, p), at(pilot - h, p));
+            close(f.q_in_du, (a.0 - b.0) / (2.0 * h), "dq_in/du");
+            close(f.q_out_du, (a.1 - b.1) / (2.0 * h), "dq_out/du");
+        }
+        assert_eq!(
+            regulator_flow_partials(&o, (3.0e5, atm, 689_476.0), true, (0.0, 0.0)),
+            FlowPartials::default()
+        );
+        // Inside the band the slopes of both orifices, open or not.
+        let f = regulator_flow_partials(
+            &o,
+            (2.0e5, atm + 2.0e5 - 10.0, 689_476.0),
+            false,
+            (0.0, 0.0),
+        );
+        close(f.fill_band_slope * 10.0, f.q_in, "fill slope");
+        assert!(f.exhaust_band_slope > 0.0 && f.q_out == 0.0);
+        // At the set point, the side the error heads to.
+        let at = |toward: f64| {
+            regulator_flow_partials(
+                &o,
+                (2.0e5, atm + 2.0e5 + 1e-6, 689_476.0),
+                false,
+                (1e-3, toward),
+            )
+        };
+        assert!(at(1.0).q_in_du > 0.0 && at(1.0).q_out_du == 0.0);
+        assert!(at(-1.0).q_out_du < 0.0 && at(-1.0).q_in_du == 0.0);
+        // Heading nowhere: the stiffer side (the supply's, from 100 psi).
+        assert!(at(0.0).q_in_du > 0.0 && at(0.0).q_out_du == 0.0);
     }
 
     /// No flow at the set point; a shut valve passes nothing.

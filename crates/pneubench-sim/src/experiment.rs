@@ -201,6 +201,16 @@ fn plant_integrator(r: &pneubench_experiment::config::RunConfig) -> PlantIntegra
     }
 }
 
+/// A run with the rig as it left it ([`Experiment::run_on_rig`]).
+pub struct RigRun {
+    /// The trace.
+    pub trace: Trace,
+    /// Which plant integrator ran (as [`Experiment::run_reporting`] names it).
+    pub integrator: &'static str,
+    /// The rig at the run's end.
+    pub rig: SimulatedRig,
+}
+
 impl Experiment {
     /// Validates a config (every key, [`Config::validate`]), resolves it and builds the
     /// simulated rig's parameters; `origin` names it in errors.
@@ -310,6 +320,15 @@ impl Experiment {
     /// `metrics.json`: `exact`, `exact+adaptive`, `adaptive`, `fixed_step`, or in continuous
     /// mode `rosenbrock` or `fixed_step_continuous`).
     pub fn run_reporting(&self) -> (Trace, &'static str) {
+        let run = self.run_on_rig();
+        (run.trace, run.integrator)
+    }
+
+    /// [`Self::run_reporting`] with the rig as the run left it (the plant's integrator's
+    /// work, [`pneubench_plant::Plant::orifice_steps`], and its failure if any). A sampled
+    /// run whose plant gives up ([`pneubench_plant::Plant::integration_failure`]) stops at
+    /// that period.
+    pub fn run_on_rig(&self) -> RigRun {
         let mut rig = self.rig();
         let trajectory = self.trajectory.as_core();
         let mut rows = Vec::with_capacity(self.periods as usize + 1);
@@ -326,6 +345,9 @@ impl Experiment {
                     rows.push(trace_row(&state, rig.reading(), &sample));
                     if k < self.periods {
                         rig.advance();
+                        if rig.plant().integration_failure().is_some() {
+                            break;
+                        }
                     }
                 }
             }
@@ -336,7 +358,11 @@ impl Experiment {
             ControlMode::Continuous if self.uses_rosenbrock() => "rosenbrock",
             ControlMode::Continuous => "fixed_step_continuous",
         };
-        (Trace { rows }, integrator)
+        RigRun {
+            trace: Trace { rows },
+            integrator,
+            rig,
+        }
     }
 
     /// Whether continuous mode takes the Rosenbrock integrator: asked for, with ideal valves,

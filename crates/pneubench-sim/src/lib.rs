@@ -19,7 +19,7 @@ pub mod rosenbrock;
 pub use pneubench_experiment::{config, metrics, trace};
 
 pub use config::{Config, ConfigError};
-pub use experiment::{Experiment, OwnedTrajectory};
+pub use experiment::{Experiment, OwnedTrajectory, RigRun};
 pub use metrics::Metrics;
 pub use trace::{Trace, TraceRow};
 
@@ -73,7 +73,8 @@ impl Experiment {
     /// Runs the experiment and computes its metrics, with the time-optimal bound of the move
     /// on this plant and the air the run let in ([`pneubench_experiment::effort`]).
     pub fn simulate(&self) -> Outcome {
-        let (trace, integrator) = self.run_reporting();
+        let run = self.run_on_rig();
+        let (trace, integrator) = (run.trace, run.integrator);
         let mut metrics = metrics::compute(
             &trace.rows,
             &self.trajectory,
@@ -95,6 +96,7 @@ impl Experiment {
                 .bound_plant()
                 .time_optimal_s(self.initial_position_m, target);
         }
+        metrics.plant_failure = run.rig.plant().integration_failure().map(|f| f.to_string());
         Outcome { trace, metrics }
     }
 
