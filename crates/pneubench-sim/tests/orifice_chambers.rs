@@ -47,8 +47,78 @@ fn orifice_keys_are_checked() {
     );
     assert_refused(
         "[plant]\norifice_proportional_band_pa = 0\n",
-        &["[plant] orifice_proportional_band_pa = 0", "> 0"],
+        &[
+            "[plant] orifice_proportional_band_pa = 0",
+            "from 10 to 1000000",
+        ],
     );
+    // A bang-bang regulator below any sensor's resolution.
+    assert_refused(
+        "[plant]\norifice_proportional_band_pa = 1e-3\n",
+        &["orifice_proportional_band_pa = 0.001", "from 10", "on-off"],
+    );
+    // A dead volume the cushion would squeeze to a negative volume (orifice chambers only).
+    assert_refused(
+        "[plant]\nrig = \"thesis_chapter_5\"\nchamber_model = \"orifice\"\n\
+         chamber_dead_volume_m3 = 1e-9\n",
+        &[
+            "chamber_dead_volume_m3 = 0.000000001",
+            "at least 3.181e-8",
+            "end_stop_stiffness_n_per_m",
+            "negative volume",
+        ],
+    );
+    assert!(
+        experiment("[plant]\nrig = \"thesis_chapter_5\"\nchamber_dead_volume_m3 = 1e-9\n").is_ok()
+    );
+    assert!(
+        experiment(
+            "[plant]\nrig = \"thesis_chapter_5\"\nchamber_model = \"orifice\"\n\
+             chamber_dead_volume_m3 = 4e-8\norifice_proportional_band_pa = 10\n"
+        )
+        .is_ok()
+    );
+}
+
+/// The stiff combinations on the chapter 5 step (2 s, scheme 2): the defaults, a 100 Pa
+/// band, with the widest orifice, and with the dead volume at its bound and the narrowest
+/// band; each finishes with no integration failure, in at most 200 step trials per tick on
+/// average (counted), and ends where the same run at a 100 times tighter tolerance ends
+/// (within 0.1 mm: the closed loop reads a quantised encoder, so a count apart is the
+/// agreement to expect).
+#[test]
+fn stiff_orifice_steps_finish_in_bounded_steps() {
+    let base = "[plant]\nrig = \"thesis_chapter_5\"\nchamber_model = \"orifice\"\n";
+    let tail = "[controller]\nscheme = \"smc2\"\ngains = \"table_4_1\"\n\
+        [trajectory]\nkind = \"step\"\ntarget_mm = 38.1\n[run]\nduration_s = 2.0\n";
+    for extra in [
+        "",
+        "orifice_proportional_band_pa = 100\n",
+        "orifice_proportional_band_pa = 100\norifice_fill_area_m2 = 1e-4\n",
+        "orifice_proportional_band_pa = 10\norifice_fill_area_m2 = 1e-4\n\
+         chamber_dead_volume_m3 = 4e-8\n",
+    ] {
+        let run = |tolerance: &str| {
+            let text = format!("{base}{extra}{tail}integrator_tolerance = {tolerance}\n");
+            experiment(&text).expect("accepted").run_on_rig()
+        };
+        let fast = run("1e-10");
+        let plant = fast.rig.plant();
+        assert!(plant.integration_failure().is_none(), "{extra}");
+        let steps = plant.orifice_steps();
+        let ticks = fast.trace.rows.len() as f64;
+        assert_eq!(fast.trace.rows.len(), 2001, "{extra}");
+        assert!(
+            steps.total() as f64 / ticks <= 200.0,
+            "{extra}: {steps:?} over {ticks} ticks"
+        );
+        let tight = run("1e-12");
+        let (a, b) = (
+            fast.trace.rows.last().unwrap().x_m,
+            tight.trace.rows.last().unwrap().x_m,
+        );
+        assert!((a - b).abs() < 1e-4, "{extra}: {a} vs {b}");
+    }
 }
 
 const STEP: &str = "[plant]\nrig = \"thesis_chapter_5\"\nchamber_model = \"orifice\"\n\

@@ -12,11 +12,24 @@
 //! - `orifice_exhaust_area_m2` (default: the fill area, > 0 and at most 1e-4), m²;
 //! - `orifice_supply_pressure_pa` (default `max_pressure_pa`, > 0 and at most 1e7): the
 //!   supply, Pa gauge (not in the thesis);
-//! - `orifice_proportional_band_pa` (default [`DEFAULT_BAND_PA`], > 0 and at most 1e6): the
-//!   error at which an orifice is fully open, Pa;
+//! - `orifice_proportional_band_pa` (default [`DEFAULT_BAND_PA`], at least
+//!   [`MIN_BAND_PA`] and at most 1e6): the error at which an orifice is fully open, Pa;
 //! - the chambers' dead volume is `chamber_dead_volume_m3` (with the lines' volume added).
 //!
-//! Each key is checked whichever chamber model is chosen.
+//! Each key is checked whichever chamber model is chosen. Two bounds refuse combinations that
+//! have no physical meaning:
+//!
+//! - the band at least [`MIN_BAND_PA`] (10 Pa, 1.5e-5 of the 100 psi range): below it the
+//!   regulator is an on-off valve switching on errors no pressure sensor resolves (the
+//!   thesis's transducers resolve some 100 Pa), and its chamber relaxes to the pilot at
+//!   `alpha R T A q* / (V b)`, up to 1e13 1/s at the widest orifice, so every tick is a train
+//!   of switchings the integrator must follow;
+//! - with `chamber_model = "orifice"`, the dead volume (with the lines') at least the volume
+//!   the piston sweeps into an end stop's cushion under full pressure,
+//!   `A_max * A_1 * p_max / end_stop_stiffness_n_per_m` (`A_max` the larger piston area,
+//!   `p_max` the larger of the supply and `max_pressure_pa`): with less, the cushioned piston
+//!   would squeeze the chamber's air to a negative volume (the model floors it at 1e-3 of the
+//!   dead volume, a numerical guard, not physics). The chapter 5 rig: 3.18e-8 m³ (32 mm³).
 
 use super::ConfigError;
 use super::check::Check;
@@ -39,6 +52,9 @@ pub const DEFAULT_ORIFICE_AREA_M2: f64 = 2.0e-7;
 
 /// Default proportional band of the regulator, Pa (20 kPa, 3 % of its range).
 pub const DEFAULT_BAND_PA: f64 = 2.0e4;
+
+/// Narrowest proportional band accepted, Pa (see the module docs).
+pub const MIN_BAND_PA: f64 = 10.0;
 
 impl PlantConfig {
     /// Whether the chambers are the orifice model.
@@ -88,12 +104,64 @@ impl PlantConfig {
             self.orifice_supply_pa(),
             1e7,
         )?;
-        check.positive(
-            PLANT,
-            "orifice_proportional_band_pa",
-            self.orifice_band_pa(),
-            1e6,
-        )?;
+        let band = self.orifice_band_pa();
+        if !(band.is_finite() && (MIN_BAND_PA..=1e6).contains(&band)) {
+            return Err(check.fail(
+                PLANT,
+                "orifice_proportional_band_pa",
+                band,
+                &format!(
+                    "a number from {MIN_BAND_PA} to 1000000 (a narrower band is an on-off \
+                     valve switching on errors below any sensor's resolution)"
+                ),
+            ));
+        }
+        if self.orifice_chambers() {
+            self.validate_cushion_volume(check)?;
+        }
+        Ok(())
+    }
+
+    /// The volume the piston sweeps into an end stop's cushion under full pressure, m³
+    /// (`None` where a key it needs is out of range: that key's own check reports it).
+    pub fn cushion_swept_volume_m3(&self) -> Option<f64> {
+        let (bore, rod, k) = (
+            self.bore_diameter_m,
+            self.rod_diameter_m,
+            self.end_stop_stiffness_n_per_m,
+        );
+        if !(bore > 0.0 && rod >= 0.0 && rod < bore && k > 0.0 && k.is_finite()) {
+            return None;
+        }
+        let a1 = core::f64::consts::PI / 4.0 * bore * bore;
+        let a2 = core::f64::consts::PI / 4.0 * (bore * bore - rod * rod);
+        let p_max = self.orifice_supply_pa().max(self.max_pressure_pa);
+        Some(a1.max(a2) * a1 * p_max / k)
+    }
+
+    /// The dead volume against the cushion's swept volume (orifice chambers).
+    fn validate_cushion_volume(&self, check: &Check<'_>) -> Result<(), ConfigError> {
+        let Some(swept) = self.cushion_swept_volume_m3() else {
+            return Ok(());
+        };
+        let dead = self.with_lines_folded().dead_volume_m3();
+        if dead < swept {
+            return Err(check.fail(
+                PLANT,
+                "chamber_dead_volume_m3",
+                dead,
+                &format!(
+                    "with chamber_model = \"orifice\", at least {swept:.3e} m³: the volume the \
+                     piston sweeps into an end stop's cushion under full pressure (bore_diameter_m \
+                     {}, max_pressure_pa or orifice_supply_pressure_pa {} Pa, \
+                     end_stop_stiffness_n_per_m {}); less would squeeze the chamber's air to a \
+                     negative volume",
+                    self.bore_diameter_m,
+                    self.orifice_supply_pa().max(self.max_pressure_pa),
+                    self.end_stop_stiffness_n_per_m
+                ),
+            ));
+        }
         Ok(())
     }
 }
