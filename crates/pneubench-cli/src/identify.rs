@@ -73,9 +73,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Action::Fit { dir, format } => {
             let (manifest, logs) = identify::read(&dir)?;
             let estimates = identify::fit(&manifest, &logs)?;
+            // Refused unless `simulate` would take the section it prints.
+            let section = estimates.to_checked_plant_toml(&dir.display().to_string())?;
             match format {
                 Format::Json => println!("{}", serde_json::to_string(&estimates)?),
-                Format::Text => print!("{}", estimates.to_plant_toml()),
+                Format::Text => print!("{section}"),
             }
         }
     }

@@ -201,3 +201,45 @@ fn bad_logs_are_explained() {
         "{message}"
     );
 }
+
+/// The fitted `[plant]` section is one `simulate` takes (parsed and validated as a config);
+/// a log with a pressure of 1e300 Pa is refused on reading (file, row, column, bound named);
+/// and estimates no config accepts are refused with the key named, not printed.
+#[test]
+fn the_printed_section_is_a_config_and_implausible_logs_are_refused() {
+    let experiment = Experiment::from_config(&Config::default(), "<test>").unwrap();
+    let (manifest, logs) = run_experiments(&experiment);
+    let estimates = fit(&manifest, &logs).unwrap();
+    let section = estimates.to_checked_plant_toml("logs").expect("accepted");
+    assert_eq!(section, estimates.to_plant_toml());
+    let config = Config::from_toml_str(&section, "fitted").unwrap();
+    assert!(Experiment::from_config(&config, "fitted").is_ok());
+
+    let mut absurd = estimates.clone();
+    absurd.valve_time_constant_s.value = 1e300;
+    let message = absurd
+        .to_checked_plant_toml("logs")
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        message.contains("logs") && message.contains("valve_time_constant_s"),
+        "{message}"
+    );
+
+    let dir = std::env::temp_dir().join(format!("pneubench-identify-1e300-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    write(&dir, &manifest, &logs).unwrap();
+    let step = dir.join("valve_step.csv");
+    let text = std::fs::read_to_string(&step).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let mut fields: Vec<String> = lines[50].split(',').map(str::to_string).collect();
+    fields[3] = "1e300".to_string();
+    lines[50] = fields.join(",");
+    std::fs::write(&step, lines.join("\n") + "\n").unwrap();
+    let message = read(&dir).expect_err("refused").to_string();
+    for part in ["valve_step.csv", "row 51", "p1_sensor_pa = 1e300", "<= 1e8"] {
+        assert!(message.contains(part), "{part}: {message}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

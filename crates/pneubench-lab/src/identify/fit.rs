@@ -219,6 +219,26 @@ pub fn fit(manifest: &Manifest, logs: &[Log]) -> Result<Estimates, IdentifyError
 }
 
 impl Estimates {
+    /// [`Self::to_plant_toml`], checked: the section is parsed and validated as a config
+    /// (`pneubench simulate` would take it), else an error naming the key the config refuses
+    /// and what it accepts (`origin` names the logs).
+    pub fn to_checked_plant_toml(&self, origin: &str) -> Result<String, IdentifyError> {
+        let text = self.to_plant_toml();
+        pneubench_sim::Config::from_toml_str(&text, "the fitted [plant] section")
+            .and_then(|config| {
+                pneubench_sim::Experiment::from_config(&config, "the fitted [plant] section")
+                    .map(|_| ())
+            })
+            .map_err(|e| IdentifyError::BadLog {
+                file: origin.to_string(),
+                why: format!(
+                    "the logs fit to a [plant] section no config accepts ({e}); check the logs' \
+                     units and values"
+                ),
+            })?;
+        Ok(text)
+    }
+
     /// The estimates as a `[plant]` TOML section, intervals in comments.
     pub fn to_plant_toml(&self) -> String {
         let rows: [(&str, &Estimate); 9] = [

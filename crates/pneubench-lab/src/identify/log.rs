@@ -1,8 +1,9 @@
 //! The logs: what each experiment recorded (one CSV per run), the manifest `experiments.toml`
 //! that says what each log is and the cylinder's geometry, and their reading and writing.
 //!
-//! Reading checks what the fits need: the columns by name (a missing one is named), and every
-//! value finite (the row is named).
+//! Reading checks what the fits need: the columns by name (a missing one is named), every
+//! value finite and within its plausibility bound ([`COLUMN_BOUNDS`]: the file, row, column,
+//! value and bound are named), and time increasing.
 
 use super::IdentifyError;
 use serde::{Deserialize, Serialize};
@@ -23,6 +24,22 @@ pub enum LogKind {
     /// A short command pulse from vent, piston held ([`super::pulse_test`]).
     VentPulse,
 }
+
+/// The largest magnitude each log column may hold, in its unit: times up to 1e7 s (four
+/// months), pressures (commands and sensors, Pa gauge) up to 1e8 Pa (the largest pressure a
+/// config accepts, `max_pressure_pa`), positions up to 10 m (the longest stroke a config
+/// accepts), encoder counts up to 1e15. A value past its bound is no measurement of a
+/// pneumatic cylinder (a unit slip, a corrupted file) and would fit to a `[plant]` section no
+/// config accepts.
+pub const COLUMN_BOUNDS: [(&str, f64); 7] = [
+    ("t_s", 1.0e7),
+    ("command1_pa", 1.0e8),
+    ("command2_pa", 1.0e8),
+    ("p1_sensor_pa", 1.0e8),
+    ("p2_sensor_pa", 1.0e8),
+    ("encoder_counts", 1.0e15),
+    ("x_m", 10.0),
+];
 
 /// One log's description in `experiments.toml`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -211,6 +228,25 @@ pub fn log_from_reader<R: std::io::Read>(
                 line + 2
             )));
         }
+        let columns = [
+            row.t_s,
+            row.command1_pa,
+            row.command2_pa,
+            row.p1_sensor_pa,
+            row.p2_sensor_pa,
+            row.encoder_counts as f64,
+            row.x_m,
+        ];
+        for ((column, bound), value) in COLUMN_BOUNDS.iter().zip(columns) {
+            if value.abs() > *bound {
+                return Err(bad(format!(
+                    "row {}: {column} = {value:e} is past its plausibility bound |{column}| <= \
+                     {bound:e} (no measurement of a pneumatic cylinder: a unit slip or a \
+                     corrupted file?)",
+                    line + 2
+                )));
+            }
+        }
         if let Some(last) = rows.last().map(|r: &LogRow| r.t_s)
             && row.t_s <= last
         {
@@ -287,5 +323,36 @@ mod tests {
         assert!(format!("{err:?}").contains("command1_pa"), "{err:?}");
         let nan = csv.replace("0.001", "NaN");
         assert!(log_from_reader(&spec, nan.as_bytes(), "a.csv").is_err());
+    }
+
+    /// A value past its column's plausibility bound is refused with the file, row, column,
+    /// value and bound; one at the bound is read.
+    #[test]
+    fn implausible_values_are_refused_by_column() {
+        let spec = manifest_from_str(MANIFEST, "m").unwrap().logs[0].clone();
+        let header = "t_s,command1_pa,command2_pa,p1_sensor_pa,p2_sensor_pa,encoder_counts,x_m\n";
+        let row = |values: [&str; 7]| format!("{header}0.0,0,0,0,0,0,0.0\n{}\n", values.join(","));
+        let fine = ["0.001", "0", "0", "0", "0", "0", "0.0"];
+        assert!(log_from_reader(&spec, row(fine).as_bytes(), "a.csv").is_ok());
+        let mut at_bound = fine;
+        at_bound[3] = "1e8";
+        assert!(log_from_reader(&spec, row(at_bound).as_bytes(), "a.csv").is_ok());
+        for (i, value, column) in [
+            (3, "1e300", "p1_sensor_pa"),
+            (4, "-2e8", "p2_sensor_pa"),
+            (1, "1e9", "command1_pa"),
+            (6, "11", "x_m"),
+            (5, "10000000000000000", "encoder_counts"),
+            (0, "1e8", "t_s"),
+        ] {
+            let mut values = fine;
+            values[i] = value;
+            let message = log_from_reader(&spec, row(values).as_bytes(), "a.csv")
+                .expect_err(value)
+                .to_string();
+            for part in ["a.csv", "row 3", column, "plausibility bound"] {
+                assert!(message.contains(part), "{value}: {message}");
+            }
+        }
     }
 }
