@@ -144,3 +144,30 @@ fn a_step_on_orifice_chambers_is_physical_and_repeatable() {
     }
     assert_eq!(format!("{:?}", a.metrics), format!("{:?}", b.metrics));
 }
+
+/// Small orifices fill the chambers slower than the valve's 20 ms lag: the supervisor, whose
+/// pressure residual window is at least the orifices' response with orifice chambers, does
+/// not take that for a lost supply or a stuck valve (with the plain 50 ms window it tripped
+/// at 2e-8 to 6e-8 m²), and a real supply loss on the same rig still latches.
+#[test]
+fn the_supervisor_lets_small_orifices_fill_and_still_sees_a_supply_loss() {
+    let base = "[plant]\nrig = \"thesis_chapter_5\"\nchamber_model = \"orifice\"\n";
+    let tail = "[controller]\nscheme = \"smc2\"\ngains = \"table_4_1\"\n\
+        [trajectory]\nkind = \"step\"\ntarget_mm = 38.1\n[run]\nduration_s = 2.0\n";
+    for area in ["1e-9", "2e-8", "4e-8", "6e-8"] {
+        let text = format!("{base}orifice_fill_area_m2 = {area}\n{tail}");
+        let outcome = simulate(&text);
+        assert_eq!(outcome.metrics.fault, "none", "area {area}");
+    }
+    // The window is the orifices' response (2.2 s at 6e-8 m²): a loss at 0.5 s latches
+    // once the residual has lasted that long.
+    let faulted = format!(
+        "{base}orifice_fill_area_m2 = 6e-8\n{}[[faults]]\nkind = \"supply_loss\"\n\
+         supply_pa = 0.0\nstart_s = 0.5\n",
+        tail.replace("duration_s = 2.0", "duration_s = 6.0")
+    );
+    let outcome = simulate(&faulted);
+    assert_eq!(outcome.metrics.fault, "supply_loss");
+    let at = outcome.metrics.fault_time_s.unwrap();
+    assert!(at > 0.5 && at < 6.0, "{at}");
+}

@@ -139,6 +139,34 @@ impl PlantConfig {
         Some(a1.max(a2) * a1 * p_max / k)
     }
 
+    /// With orifice chambers, how long the slower chamber may take to follow its valve, s:
+    /// twice the longer of filling the largest chamber (`V = V_0 + A_1 L`) from vent to the
+    /// supply at the choked rate `alpha_in R T A_fill C1 P_s / (sqrt(T) V)` and exhausting it
+    /// from the supply to the end of choking (`P_atm / 0.528`) with the time constant
+    /// `V sqrt(T) / (alpha_out R T A_exh C1)` (Richer and Hurmuzlu's `alpha_in = 1.4`,
+    /// `alpha_out = 1`; the plant's `orifice` module has the equations); 0 with regulated
+    /// chambers. The supervisor's pressure residual window is at least this long
+    /// ([`super::SupervisorSection::supervisor`]): a chamber that fills slower than its valve's
+    /// lag is the orifice's, not a lost supply or a stuck valve.
+    pub fn orifice_response_s(&self) -> f64 {
+        if !self.orifice_chambers() {
+            return 0.0;
+        }
+        const ATMOSPHERE_PA: f64 = 101_325.0;
+        const RT: f64 = 287.05 * 293.15;
+        const CRITICAL_RATIO: f64 = 0.528_282;
+        // C1 / sqrt(T) of the standard orifice equation for air, s/m.
+        let c1 = (1.4 / 287.05 * (2.0f64 / 2.4).powf(2.4 / 0.4)).sqrt() / 293.15f64.sqrt();
+        let bore_area = core::f64::consts::PI / 4.0 * self.bore_diameter_m.powi(2);
+        let volume = self.with_lines_folded().dead_volume_m3() + bore_area * self.stroke_m;
+        let supply_abs = ATMOSPHERE_PA + self.orifice_supply_pa();
+        let fill_rate = 1.4 * RT * self.orifice_fill_area() * c1 * supply_abs / volume;
+        let fill_s = self.orifice_supply_pa() / fill_rate;
+        let exhaust_tau = volume / (RT * self.orifice_exhaust_area() * c1);
+        let exhaust_s = exhaust_tau * (CRITICAL_RATIO * supply_abs / ATMOSPHERE_PA).ln().max(0.0);
+        2.0 * fill_s.max(exhaust_s)
+    }
+
     /// The dead volume against the cushion's swept volume (orifice chambers).
     fn validate_cushion_volume(&self, check: &Check<'_>) -> Result<(), ConfigError> {
         let Some(swept) = self.cushion_swept_volume_m3() else {

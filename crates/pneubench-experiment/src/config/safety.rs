@@ -242,7 +242,13 @@ impl SupervisorSection {
             load_cell_range_n: p.load_cell_range_n,
             sensor_window_ticks: ticks(self.sensor_window_s).max(1),
             pressure_residual_pa: self.pressure_residual_pa,
-            pressure_residual_ticks: ticks(self.pressure_residual_window_s),
+            // Orifice chambers may follow slower than the valve's lag: the window is at least
+            // their response (0 stays off).
+            pressure_residual_ticks: ticks(if self.pressure_residual_window_s > 0.0 {
+                self.pressure_residual_window_s.max(p.orifice_response_s())
+            } else {
+                0.0
+            }),
             valve_time_constant_s: match p.valve {
                 pneubench_core::rig::ValveKind::Ideal => 0.0,
                 _ => p.valve_time_constant_s,
