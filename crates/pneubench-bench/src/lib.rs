@@ -7,6 +7,14 @@ pub const REALISTIC_2S: &str = "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_
     encoder_counts_per_inch = 2000\nstatic_friction_n = 0.9\n[controller]\nscheme = \"smc2\"\n\
     [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"sampled\"\nduration_s = 2.0\n";
 
+/// The stiffest accepted orifice chambers on the chapter 5 rig: the narrowest band (10 Pa),
+/// the widest orifices (1e-4 m²), a dead volume near its bound (4e-8 m³); scheme 2 with
+/// Table 4.1 gains, a 1.5 in step, 2 s (the plant's implicit step's benchmark).
+pub const ORIFICE_STIFF_2S: &str = "[plant]\nrig = \"thesis_chapter_5\"\nchamber_model = \"orifice\"\n\
+    orifice_proportional_band_pa = 10\norifice_fill_area_m2 = 1e-4\nchamber_dead_volume_m3 = 4e-8\n\
+    [controller]\nscheme = \"smc2\"\ngains = \"table_4_1\"\n[trajectory]\nkind = \"step\"\n\
+    target_mm = 38.1\n[run]\nduration_s = 2.0\n";
+
 /// The nominal model of the speed comparison: ideal valve, viscous plus Coulomb friction
 /// (static equal to Coulomb), scheme 2 with Table 4.1 gains, a 1.5 in step, 2 s, continuous.
 pub const NOMINAL_CONTINUOUS_2S: &str = "[plant]\nvalve = \"ideal\"\nencoder_counts_per_inch = 0\n\

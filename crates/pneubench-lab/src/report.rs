@@ -316,13 +316,31 @@ fn describe(run: &RunResult) -> String {
             c.plant.valve_dead_time_s * 1000.0
         ),
     };
+    let chambers = if c.plant.orifice_chambers() {
+        format!(
+            "orifice chambers (Richer and Hurmuzlu: fill area {:.3e} m&sup2;, exhaust area {:.3e} \
+             m&sup2;, proportional band {} Pa, supply {} Pa, dead volume {:.3e} m&sup3;)",
+            c.plant.orifice_fill_area(),
+            c.plant.orifice_exhaust_area(),
+            c.plant.orifice_band_pa(),
+            c.plant.orifice_supply_pa(),
+            c.plant.with_lines_folded().dead_volume_m3()
+        )
+    } else {
+        "regulated chambers (each at its valve's pressure, section 3.2)".to_string()
+    };
+    let chambers = if c.plant.trapped() {
+        format!("{chambers}, the idle chamber trapped behind its shut valve")
+    } else {
+        chambers
+    };
     let encoder = if c.plant.encoder_counts_per_inch > 0.0 {
         format!("encoder {} counts/in", c.plant.encoder_counts_per_inch)
     } else {
         "perfect position measurement".to_string()
     };
     format!(
-        "<p class=\"cfg\">{} control at {} Hz, {valve}, {encoder}; plant mass {:.3} kg, viscous {:.1} N&nbsp;s/m, \
+        "<p class=\"cfg\">{} control at {} Hz, {valve}, {chambers}, {encoder}; plant mass {:.3} kg, viscous {:.1} N&nbsp;s/m, \
          Coulomb {} N, static {} N; gains <code>{}</code>; the law's model: {:.3} kg, {:.1} N&nbsp;s/m, {} N; {} s runs.</p>",
         name_of(&c.run.control),
         c.run.control_rate_hz,

@@ -82,3 +82,44 @@ fn the_report_guides_its_reader() {
     assert!(t >= 0.95 * 0.41, "the case should enter the band late: {t}");
     assert!(html.contains("entered it only in the last 5 % of the run"));
 }
+
+/// Each case's settings line names its chamber model: the regulated chambers, or the orifice
+/// chambers with their areas, band, supply and dead volume (and a trapped idle chamber).
+#[test]
+fn the_settings_line_names_the_chamber_model() {
+    let text = r#"
+name = "chambers"
+[[cases]]
+name = "regulated"
+config = { run = { duration_s = 0.2 } }
+[[cases]]
+name = "orifice"
+config = { plant = { rig = "thesis_chapter_5", chamber_model = "orifice", orifice_fill_area_m2 = 3e-7, idle_chamber = "trapped" }, run = { duration_s = 0.2 } }
+"#;
+    let campaign = Campaign::from_toml_str(text, "<chambers>").unwrap();
+    let results = campaign.run(None, &|| {}).unwrap();
+    let info = ReportInfo {
+        command: "c".into(),
+        date: "d".into(),
+    };
+    let html = render(&campaign, &results, &info);
+    let settings: Vec<&str> = html
+        .split("<p class=\"cfg\">")
+        .skip(1)
+        .map(|s| s.split("</p>").next().unwrap())
+        .collect();
+    assert_eq!(settings.len(), 2, "{settings:?}");
+    assert!(
+        settings[0].contains("regulated chambers"),
+        "{}",
+        settings[0]
+    );
+    assert!(
+        settings[1].contains("orifice chambers")
+            && settings[1].contains("fill area 3.000e-7")
+            && settings[1].contains("band 20000 Pa")
+            && settings[1].contains("idle chamber trapped"),
+        "{}",
+        settings[1]
+    );
+}

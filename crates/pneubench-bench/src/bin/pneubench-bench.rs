@@ -1,7 +1,8 @@
 //! Timing helpers for `bench/compare.sh` and `bench/scaling.sh`.
 //!
-//! - `pneubench-bench time-run nominal|realistic N`: runs the 2 s experiment N times in this
-//!   process; prints `seconds_per_run=` (median) and `time_to_band_s=`.
+//! - `pneubench-bench time-run nominal|realistic|orifice_stiff N`: runs the 2 s experiment N
+//!   times in this process; prints `seconds_per_run=` (median) and `time_to_band_s=`
+//!   (`orifice_stiff`: the stiffest accepted orifice chambers, [`ORIFICE_STIFF_2S`]).
 //! - `pneubench-bench realistic-ratio N`: the realistic 2 s run with the exact plant step and
 //!   with the former 20 fixed sub-steps, interleaved run by run in this process, N each;
 //!   prints each median `seconds_per_run_*=` and `ratio_fixed20_over_exact=`.
@@ -19,13 +20,13 @@
 //!   each) on THREADS worker threads; prints `runs_per_s=`, `wall_s=` and the process's peak
 //!   resident memory `peak_rss_mib=` (VmHWM).
 
-use pneubench_bench::{NOMINAL_CONTINUOUS_2S, REALISTIC_2S, experiment};
+use pneubench_bench::{NOMINAL_CONTINUOUS_2S, ORIFICE_STIFF_2S, REALISTIC_2S, experiment};
 use pneubench_plant::PlantIntegrator;
 use std::time::Instant;
 
 fn usage() -> ! {
     eprintln!(
-        "usage: pneubench-bench time-run nominal|realistic N | continuous-ratio N | realistic-ratio N | \
+        "usage: pneubench-bench time-run nominal|realistic|orifice_stiff N | continuous-ratio N | realistic-ratio N | \
          plant-ratio N | bound-ratio N | scale RUNS THREADS"
     );
     std::process::exit(2)
@@ -89,6 +90,7 @@ fn main() {
             let text = match args.next().as_deref() {
                 Some("nominal") => NOMINAL_CONTINUOUS_2S,
                 Some("realistic") => REALISTIC_2S,
+                Some("orifice_stiff") => ORIFICE_STIFF_2S,
                 _ => usage(),
             };
             let n = number(args.next());
