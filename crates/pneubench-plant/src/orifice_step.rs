@@ -742,13 +742,7 @@ impl Plant {
                     Mode::Sliding(s) => {
                         g[0] = s * v;
                         g[1] = edge.map_or(1.0, |e| s * (e - x));
-                        g[2] = if x < 0.0 {
-                            -k * x - cs * v
-                        } else if x > stroke {
-                            k * (x - stroke) + cs * v
-                        } else {
-                            1.0
-                        };
+                        g[2] = crate::slide::cushion_kink((k, cs), stroke, x, v);
                         // The volumes' floors (deep in a cushion).
                         g[7] = dead + a1 * x - 1e-3 * dead;
                         g[8] = dead + a2 * (stroke - x) - 1e-3 * dead;

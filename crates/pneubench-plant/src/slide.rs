@@ -121,14 +121,7 @@ impl Plant {
             if let Some(e) = edge {
                 g[1] = s * (e - x);
             }
-            // The cushion's kink: where its damper would pull, its force is 0.
-            g[2] = if x < 0.0 {
-                -k * x - cs * v
-            } else if x > stroke {
-                k * (x - stroke) + cs * v
-            } else {
-                1.0
-            };
+            g[2] = cushion_kink((k, cs), stroke, x, v);
             g
         };
         let end = adaptive::integrate(accel, events, 3, (t, x0, v0), h, tolerance);
@@ -147,5 +140,17 @@ impl Plant {
             _ => {}
         }
         (end.t_s - t).max(f64::MIN_POSITIVE)
+    }
+}
+
+/// The cushion's kink as an event function: where its damper would pull, its force is 0
+/// (`k` and `cs` the end stop's stiffness and damping; 1 outside the cushions).
+pub(crate) fn cushion_kink((k, cs): (f64, f64), stroke: f64, x: f64, v: f64) -> f64 {
+    if x < 0.0 {
+        -k * x - cs * v
+    } else if x > stroke {
+        k * (x - stroke) + cs * v
+    } else {
+        1.0
     }
 }
