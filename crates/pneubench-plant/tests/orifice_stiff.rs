@@ -98,8 +98,7 @@ fn stiff_chambers_finish_in_bounded_steps_and_agree_with_a_tight_reference() {
     }
 }
 
-/// The stiff stretches are taken by the implicit step (the explicit one alone needed some
-/// 1e5 steps per tick here).
+/// On the stiffest accepted combination the stiff stretches are taken by the implicit step.
 #[test]
 fn the_stiffest_case_takes_implicit_steps() {
     let (plant, _) = run(parameters(1.0e-4, 10.0, 7.0e-8), 1e-10, 1000);
