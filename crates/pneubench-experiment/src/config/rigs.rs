@@ -7,7 +7,8 @@
 //!   friction 0.9 N, 2000 counts per inch, a 10-bit ADC, 300 Pa and 0.02 N sensor noise);
 //! - `thesis_chapter_5_vent_dead_time`: that rig with the valve whose 30 ms dead time applies
 //!   only on reopening from vent, its exhaust lag and vent threshold as `pneubench calibrate`
-//!   fitted them on the thesis's chapter 5 tables (the candidate it ranks first).
+//!   fitted them on the thesis's chapter 5 tables (one of the two candidates it ranks first
+//!   and cannot tell apart, with `orifice_vent_dead_time`).
 //!
 //! A rig's values stand under the `[plant]` keys of the config: a key given in `[plant]` (in
 //! any of the merged files) wins over the rig's.
