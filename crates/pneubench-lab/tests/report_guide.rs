@@ -29,15 +29,20 @@ where = { "plant.added_mass_kg" = 0.05 }
 time_to_band_s = { smc1 = 0.4, smc2 = 0.4 }
 "#;
 
-#[test]
-fn the_report_guides_its_reader() {
-    let campaign = Campaign::from_toml_str(CAMPAIGN, "<mine>").unwrap();
+/// The report of a campaign's text, run here.
+fn rendered(text: &str) -> String {
+    let campaign = Campaign::from_toml_str(text, "<test>").unwrap();
     let results = campaign.run(None, &|| {}).unwrap();
     let info = ReportInfo {
         command: "c".into(),
         date: "d".into(),
     };
-    let html = render(&campaign, &results, &info);
+    render(&campaign, &results, &info)
+}
+
+#[test]
+fn the_report_guides_its_reader() {
+    let html = rendered(CAMPAIGN);
     // Contents with links to every case, and the legend with the thesis's notation.
     for case in ["sweep", "faulty", "late"] {
         assert!(
@@ -96,13 +101,7 @@ config = { run = { duration_s = 0.2 } }
 name = "orifice"
 config = { plant = { rig = "thesis_chapter_5", chamber_model = "orifice", orifice_fill_area_m2 = 3e-7, idle_chamber = "trapped" }, run = { duration_s = 0.2 } }
 "#;
-    let campaign = Campaign::from_toml_str(text, "<chambers>").unwrap();
-    let results = campaign.run(None, &|| {}).unwrap();
-    let info = ReportInfo {
-        command: "c".into(),
-        date: "d".into(),
-    };
-    let html = render(&campaign, &results, &info);
+    let html = rendered(text);
     let settings: Vec<&str> = html
         .split("<p class=\"cfg\">")
         .skip(1)
