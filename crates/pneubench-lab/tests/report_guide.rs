@@ -42,7 +42,13 @@ fn rendered(text: &str) -> String {
 
 #[test]
 fn the_report_guides_its_reader() {
-    let html = rendered(CAMPAIGN);
+    let campaign = Campaign::from_toml_str(CAMPAIGN, "<mine>").unwrap();
+    let results = campaign.run(None, &|| {}).unwrap();
+    let info = ReportInfo {
+        command: "c".into(),
+        date: "d".into(),
+    };
+    let html = render(&campaign, &results, &info);
     // Contents with links to every case, and the legend with the thesis's notation.
     for case in ["sweep", "faulty", "late"] {
         assert!(
