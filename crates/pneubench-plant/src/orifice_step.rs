@@ -98,9 +98,9 @@ impl std::fmt::Display for IntegrationFailure {
             f,
             "the orifice chambers' integrator took {MAX_STEPS_PER_PIECE} steps in the control \
              period at t = {:.6} s and reached only {:.3e} s of its {:.3e} s: the chambers are \
-             stiffer than it resolves ([plant] orifice_proportional_band_pa, \
-             orifice_fill_area_m2, orifice_exhaust_area_m2, chamber_dead_volume_m3); the run \
-             stopped there",
+             stiffer than it resolves at this tolerance ([plant] orifice_proportional_band_pa, \
+             orifice_fill_area_m2, orifice_exhaust_area_m2, chamber_dead_volume_m3; [run] \
+             integrator_tolerance); the run stopped there",
             self.at_s, self.reached_s, self.piece_s
         )
     }
