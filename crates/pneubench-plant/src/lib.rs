@@ -66,6 +66,7 @@ pub mod orifice;
 mod orifice_implicit;
 mod orifice_step;
 pub mod rig;
+pub mod ros34pw2;
 pub mod sensors;
 mod slide;
 pub mod trapped;

@@ -29,42 +29,7 @@
 
 use crate::orifice_step::N;
 
-/// `gamma`, the diagonal of ROS34PW2.
-const GAMMA: f64 = 4.358_665_215_084_59e-1;
-/// Stage abscissae `c_i` (the row sums of `A`).
-pub(crate) const C: [f64; 4] = [0.0, 8.717_330_430_169_18e-1, 7.315_799_577_888_524e-1, 1.0];
-/// `a_ij`: where each stage evaluates `f`.
-const A: [[f64; 3]; 4] = [
-    [0.0, 0.0, 0.0],
-    [8.717_330_430_169_18e-1, 0.0, 0.0],
-    [8.445_706_001_536_942e-1, -1.129_906_423_648_418_5e-1, 0.0],
-    [0.0, 0.0, 1.0],
-];
-/// `g_ij` (`j < i`): the Jacobian's coupling of the stages.
-const G: [[f64; 3]; 4] = [
-    [0.0, 0.0, 0.0],
-    [-8.717_330_430_169_18e-1, 0.0, 0.0],
-    [-9.033_805_701_304_408e-1, 5.418_067_238_809_533e-2, 0.0],
-    [
-        2.421_238_070_609_535e-1,
-        -1.223_250_583_904_514_7,
-        5.452_602_553_351_021e-1,
-    ],
-];
-/// The third-order weights.
-const B: [f64; 4] = [
-    2.421_238_070_609_535e-1,
-    -1.223_250_583_904_514_7,
-    1.545_260_255_335_102,
-    4.358_665_215_084_59e-1,
-];
-/// The embedded second-order weights.
-const B_HAT: [f64; 4] = [
-    3.781_090_314_581_937e-1,
-    -9.604_229_221_242_318e-2,
-    0.5,
-    2.179_332_607_542_295e-1,
-];
+use crate::ros34pw2::{A, B, B2 as B_HAT, C, G, GAMMA};
 
 /// The linearisation at a step's start: `J = df/dy` and `f_t = df/dt`.
 #[derive(Debug, Clone, Copy)]

@@ -120,13 +120,14 @@ impl Check<'_> {
 }
 
 /// A number as an error shows it: Rust writes an `f64` with every digit of its integer part
-/// (`1e300` as 301 digits), so a number whose exponent form is shorter is written in it
-/// (`1e300`, `1e-15`); any other text is kept as it is.
+/// (`1e300` as 301 digits), so a number written in more than 16 characters whose exponent
+/// form is shorter is written in it (`1e300`, `1e-15`; `0.001` and `1500` stay); any other
+/// text is kept as it is.
 pub fn compact_number(text: String) -> String {
     match text.parse::<f64>() {
         Ok(v) if v.is_finite() => {
             let short = format!("{v:e}");
-            if short.len() < text.len() {
+            if text.len() > 16 && short.len() < text.len() {
                 short
             } else {
                 text
@@ -146,6 +147,8 @@ mod tests {
         assert_eq!(compact_number((-2.5e-15f64).to_string()), "-2.5e-15");
         assert_eq!(compact_number(0.25.to_string()), "0.25");
         assert_eq!(compact_number(1500.0.to_string()), "1500");
+        assert_eq!(compact_number(0.001.to_string()), "0.001");
+        assert_eq!(compact_number(1e15.to_string()), "1000000000000000");
         assert_eq!(compact_number("\"orifice\"".into()), "\"orifice\"");
         let e = Check { origin: "c.toml" }.fail("plant", "stroke_m", 1e300, "0.001 to 10");
         assert_eq!(
