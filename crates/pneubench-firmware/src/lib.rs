@@ -343,8 +343,8 @@ impl Firmware {
             Request::SetScheme { axis, scheme } => {
                 self.idle()?;
                 self.board.law.scheme = scheme;
-                // The linear baselines' gains do not travel over the wire: each scheme starts
-                // from its defaults (pneubench_core::linear::LinearGains::default_for).
+                // Each scheme starts from its linear defaults
+                // (pneubench_core::linear::LinearGains::default_for); `lgan` sets others.
                 self.board.linear = pneubench_core::linear::LinearController::new(
                     pneubench_core::linear::LinearGains::default_for(scheme),
                     self.board.period_s,
@@ -379,6 +379,20 @@ impl Firmware {
                 self.board.estimator = estimator
                     .to_estimator(period_s)
                     .ok_or(WireError::BadValue)?;
+                Ok(echo(axis))
+            }
+            Request::SetPredictor { axis, predictor } => {
+                self.idle()?;
+                self.board.predictor = predictor
+                    .to_predictor(self.board.period_s)
+                    .ok_or(WireError::BadValue)?;
+                Ok(echo(axis))
+            }
+            Request::SetLinearGains { axis, gains } => {
+                self.idle()?;
+                let gains = gains.to_gains().ok_or(WireError::BadValue)?;
+                self.board.linear =
+                    pneubench_core::linear::LinearController::new(gains, self.board.period_s);
                 Ok(echo(axis))
             }
             Request::SetBias {
@@ -526,6 +540,8 @@ fn echo_of(request: &Request, axis: u8) -> Reply {
         Request::SetGains { gains, .. } => Reply::Gains { axis, gains },
         Request::SetModel { model, .. } => Reply::Model { axis, model },
         Request::SetEstimator { estimator, .. } => Reply::Estimator { axis, estimator },
+        Request::SetPredictor { predictor, .. } => Reply::Predictor { axis, predictor },
+        Request::SetLinearGains { gains, .. } => Reply::LinearGains { axis, gains },
         Request::SetBias {
             bias_pa, min_pa, ..
         } => Reply::Bias {

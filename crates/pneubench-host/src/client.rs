@@ -368,6 +368,33 @@ impl<L: Link> Client<L> {
         })
     }
 
+    /// `pred`: the predictor of the predicting schemes (valve lag and dead time to the
+    /// microsecond, observer bandwidth to the mrad/s, static friction to the mN, and whether
+    /// the observer is extended).
+    pub fn set_predictor(
+        &mut self,
+        axis: u8,
+        predictor: &pneubench_core::predictor::Predictor,
+    ) -> Result<(), HostError> {
+        let predictor = pneubench_protocol::WirePredictor::from_predictor(predictor);
+        self.expect(Request::SetPredictor { axis, predictor }, |r| {
+            matches!(r, Reply::Predictor { .. }).then_some(())
+        })
+    }
+
+    /// `lgan`: the linear baselines' gains (to a thousandth of their units; the integral
+    /// zone to the micrometre). Sent after `schm`, which puts the scheme's defaults back.
+    pub fn set_linear_gains(
+        &mut self,
+        axis: u8,
+        gains: &pneubench_core::linear::LinearGains,
+    ) -> Result<(), HostError> {
+        let gains = pneubench_protocol::WireLinearGains::from_gains(gains);
+        self.expect(Request::SetLinearGains { axis, gains }, |r| {
+            matches!(r, Reply::LinearGains { .. }).then_some(())
+        })
+    }
+
     /// `tpts` in chunks, then `traj`: a point list (at most [`MAX_POINTS`] points).
     pub fn load_point_list(
         &mut self,

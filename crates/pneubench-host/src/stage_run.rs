@@ -57,8 +57,8 @@ fn check_axes<L: Link>(
     Ok(infos)
 }
 
-/// Configures axis `axis` from `experiment`: the law, its gains and model, the estimator and
-/// the trajectory (what [`crate::run_with`] sends for axis 0).
+/// Configures axis `axis` from `experiment`: the law, its gains and model, the estimator, the
+/// bias, the predictor, the linear baselines' gains and the trajectory (what [`crate::run_with`] sends for axis 0).
 pub(crate) fn configure<L: Link>(
     client: &mut Client<L>,
     axis: u8,
@@ -75,6 +75,8 @@ pub(crate) fn configure<L: Link>(
     client.set_model(axis, &model)?;
     client.set_estimator(axis, &experiment.estimator)?;
     client.set_bias(axis, experiment.bias.as_ref())?;
+    client.set_predictor(axis, &experiment.predictor)?;
+    client.set_linear_gains(axis, &experiment.linear.gains)?;
     let trajectory = wire_trajectory(&experiment.trajectory);
     match &trajectory {
         OwnedTrajectory::Points(points) => client.load_point_list(axis, points)?,

@@ -38,6 +38,6 @@ pub use reply::Reply;
 pub use request::Request;
 pub use sample::WireSample;
 pub use wire::{
-    AxisState, BoardInfo, BoardStatus, PointChunk, StreamMode, WireEstimator, WireGains, WireModel,
-    WirePoint, WireProgram, WireTrajectory,
+    AxisState, BoardInfo, BoardStatus, PointChunk, StreamMode, WireEstimator, WireGains,
+    WireLinearGains, WireModel, WirePoint, WirePredictor, WireProgram, WireTrajectory,
 };

@@ -112,7 +112,7 @@ rpcs! {
     INFO = "info" Get [I08] -> Post [I08, I08, I32, I32, I32, I16], "I08 axis", "I08 axis, I08 axes, I32 rate (mHz), I32 encoder resolution (pm per count), I32 max pressure (Pa), I16 trajectory buffer (points)", "what the board and the axis are";
     RATE = "rate" Post [I32] -> Post [I32], "I32 rate (mHz, > 0)", "echo", "control rate of the board; every axis idle";
     STRM = "strm" Post [I08, I16] -> Post [I08, I16], "I08 mode (0 off, 1 synchronous, 2 asynchronous), I16 decimation (ticks per sample, >= 1)", "echo", "streaming, for every axis";
-    SCHM = "schm" Post [I08, I08] -> Post [I08, I08], "I08 axis, I08 scheme (1, 2, 3; 4 predictor; 5 PID, 6 PVA; 7 discrete-time)", "echo", "control scheme; idle only (PID and PVA with their default gains)";
+    SCHM = "schm" Post [I08, I08] -> Post [I08, I08], "I08 axis, I08 scheme (1, 2, 3; 4 predictor; 5 PID, 6 PVA; 7 discrete-time)", "echo", "control scheme; idle only (PID and PVA with their default gains until `lgan`)";
     GAIN = "gain" Post [I08, I32, I32, I32, I32, I32] -> Post [I08, I32, I32, I32, I32, I32], "I08 axis, I32 lambda, k, boundary, exponent, zeta (u)", "echo", "gains, checked as the config checks them; idle only";
     MODL = "modl" Post [I08, I32, I32, I32] -> Post [I08, I32, I32, I32], "I08 axis, I32 mass (u kg), viscous (u N s/m), Coulomb (u N)", "echo", "the law's model, checked as the config checks it; idle only";
     VEST = "vest" Post [I08, I08, I32] -> Post [I08, I08, I32], "I08 axis, I08 estimator (1 difference, 2 filtered, 3 Levant differentiator, 4 observer), I32 parameter (2: cut-off, mHz; 3: Lipschitz constant of the acceleration, mm/s^3; 4: bandwidth, mrad/s; 1: 0)", "echo", "velocity estimator; idle only";
@@ -128,6 +128,8 @@ rpcs! {
     OLRN = "olrn" Post [I08, I08, I08, I32, I32, I32, I32] -> Post [I08, I08, I08, I32, I32, I32, I32], "I08 axis, I08 chamber (1, 2), I08 kind (1 step, 2 ramp, 3 PRBS-9 with one bit per step time), I32 from (Pa), I32 to (Pa), I32 step time (us), I32 duration (us)", "echo", "open-loop pressure program for identification: the chamber follows the program, the other is vented, samples stream as while running; the supervisor's limits stay on (no lock on settle, overshoot guard or lost-encoder check); ends by itself after the duration; idle only";
     DMDL = "dmdl" Get [I08] -> Post [I08, I32, I32, I32], "I08 axis", "I08 axis, I32 mass (u kg), viscous (u N s/m), Coulomb (u N)", "the law's default model: what the board was built with, whatever `modl` set since";
     BIAS = "bias" Post [I08, I32, I32] -> Post [I08, I32, I32], "I08 axis, I32 bias (Pa gauge; 0: off, one chamber driven and the other vented), I32 least pressure (Pa gauge; 0 with the bias off; 0 < least <= bias <= max pressure)", "echo", "bias-pressure mapping of the law's force (both chambers pressurised); idle only";
+    PRED = "pred" Post [I08, I32, I32, I32, I32, I08] -> Post [I08, I32, I32, I32, I32, I08], "I08 axis, I32 valve lag (us, 0 to 1e7), I32 dead time (us, 0 to 1e6; rounded to control periods, at most 127), I32 observer bandwidth (mrad/s, 1 to 1e7), I32 static friction (mN, 0 to 1e9), I08 extended observer (0, 1)", "echo", "the predictor of schemes 4 and 7 (reset at start), checked as the config checks it; idle only";
+    LGAN = "lgan" Post [I08, I32, I32, I32, I32, I32, I32, I32] -> Post [I08, I32, I32, I32, I32, I32, I32, I32], "I08 axis, I32 kp (mN/m), ki (mN/(m s)), kd (mN s/m), ka (mN s^2/m), integral limit (mN), integral zone (um), acceleration cut-off (mHz; > 0); each 0 to 1e9", "echo", "the linear baselines' gains (schemes 5 and 6), checked as the config checks them; idle only; `schm` puts the scheme's defaults back";
     RSET = "rset" Post [I08] -> Post [I08], "I08 axis", "I08 axis", "reset: stop any run, clear the run state (tick, program, sample, lock command) and put the rig back to its initial state (a homing step on a real board; the emulator restores its rig); refused while a fault is latched";
 }
 
@@ -164,6 +166,8 @@ pub const NAMESPACES: [Namespace; 3] = [
             rpc::DMDL,
             rpc::RSET,
             rpc::BIAS,
+            rpc::PRED,
+            rpc::LGAN,
         ],
     },
 ];

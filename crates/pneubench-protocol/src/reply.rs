@@ -12,8 +12,8 @@ use crate::namespace::namespace_of;
 use crate::request::Request;
 use crate::sample::WireSample;
 use crate::wire::{
-    Args, BoardInfo, BoardStatus, Bytes, StreamMode, WireEstimator, WireGains, WireModel,
-    WireProgram, WireTrajectory,
+    Args, BoardInfo, BoardStatus, Bytes, StreamMode, WireEstimator, WireGains, WireLinearGains,
+    WireModel, WirePredictor, WireProgram, WireTrajectory,
 };
 use pneubench_core::control::Scheme;
 
@@ -114,6 +114,20 @@ pub enum Reply {
         /// Estimator.
         estimator: WireEstimator,
     },
+    /// `pred` (echo).
+    Predictor {
+        /// Axis.
+        axis: u8,
+        /// Predictor.
+        predictor: WirePredictor,
+    },
+    /// `lgan` (echo).
+    LinearGains {
+        /// Axis.
+        axis: u8,
+        /// Gains.
+        gains: WireLinearGains,
+    },
     /// `bias` (echo).
     Bias {
         /// Axis.
@@ -198,6 +212,8 @@ impl Reply {
             Reply::DefaultModel { .. } => b"dmdl",
             Reply::Estimator { .. } => b"vest",
             Reply::Bias { .. } => b"bias",
+            Reply::Predictor { .. } => b"pred",
+            Reply::LinearGains { .. } => b"lgan",
             Reply::PointsLoaded { .. } => b"tpts",
             Reply::Trajectory { .. } => b"traj",
             Reply::Started { .. } => b"strt",
@@ -291,6 +307,14 @@ impl Reply {
                 min_pa,
             } => {
                 w.u8(axis)?.i32(bias_pa)?.i32(min_pa)?;
+            }
+            Reply::Predictor { axis, predictor } => {
+                w.u8(axis)?;
+                predictor.write(&mut w)?;
+            }
+            Reply::LinearGains { axis, gains } => {
+                w.u8(axis)?;
+                gains.write(&mut w)?;
             }
             Reply::PointsLoaded { axis, loaded } => {
                 w.u8(axis)?.u16(loaded)?;
@@ -422,6 +446,14 @@ fn decode_axis_reply(request: &Request, axis: u8, r: &mut Args<'_>) -> Result<Re
         Request::SetEstimator { .. } => Reply::Estimator {
             axis,
             estimator: WireEstimator::read(r)?,
+        },
+        Request::SetPredictor { .. } => Reply::Predictor {
+            axis,
+            predictor: WirePredictor::read(r)?,
+        },
+        Request::SetLinearGains { .. } => Reply::LinearGains {
+            axis,
+            gains: WireLinearGains::read(r)?,
         },
         Request::SetBias { .. } => Reply::Bias {
             axis,

@@ -6,7 +6,8 @@ use crate::error::WireError;
 use crate::frame::{Frame, FrameError};
 use crate::namespace::{RpcInfo, lookup, rpc};
 use crate::wire::{
-    Args, PointChunk, StreamMode, WireEstimator, WireGains, WireModel, WireProgram, WireTrajectory,
+    Args, PointChunk, StreamMode, WireEstimator, WireGains, WireLinearGains, WireModel,
+    WirePredictor, WireProgram, WireTrajectory,
 };
 use pneubench_core::control::Scheme;
 
@@ -99,6 +100,20 @@ pub enum Request {
         /// Least pressure of either chamber under the bias, Pa gauge (0 with the bias off).
         min_pa: i32,
     },
+    /// `pred`: the predictor of the predicting schemes (4 and 7).
+    SetPredictor {
+        /// Axis.
+        axis: u8,
+        /// Predictor.
+        predictor: WirePredictor,
+    },
+    /// `lgan`: the linear baselines' gains (PID and PVA).
+    SetLinearGains {
+        /// Axis.
+        axis: u8,
+        /// Gains.
+        gains: WireLinearGains,
+    },
     /// `tpts`: a chunk of the point list.
     LoadPoints {
         /// Axis.
@@ -180,6 +195,8 @@ impl Request {
             Request::DefaultModel { .. } => &rpc::DMDL,
             Request::SetEstimator { .. } => &rpc::VEST,
             Request::SetBias { .. } => &rpc::BIAS,
+            Request::SetPredictor { .. } => &rpc::PRED,
+            Request::SetLinearGains { .. } => &rpc::LGAN,
             Request::LoadPoints { .. } => &rpc::TPTS,
             Request::SetTrajectory { .. } => &rpc::TRAJ,
             Request::Start { .. } => &rpc::STRT,
@@ -204,6 +221,8 @@ impl Request {
             | Request::DefaultModel { axis }
             | Request::SetEstimator { axis, .. }
             | Request::SetBias { axis, .. }
+            | Request::SetPredictor { axis, .. }
+            | Request::SetLinearGains { axis, .. }
             | Request::LoadPoints { axis, .. }
             | Request::SetTrajectory { axis, .. }
             | Request::Start { axis }
@@ -263,6 +282,8 @@ impl Request {
             Request::SetGains { gains, .. } => gains.write(&mut w)?,
             Request::SetModel { model, .. } => model.write(&mut w)?,
             Request::SetEstimator { estimator, .. } => estimator.write(&mut w)?,
+            Request::SetPredictor { predictor, .. } => predictor.write(&mut w)?,
+            Request::SetLinearGains { gains, .. } => gains.write(&mut w)?,
             Request::SetBias {
                 bias_pa, min_pa, ..
             } => {
@@ -350,6 +371,14 @@ fn decode_axis_request(name: &[u8; 4], axis: u8, r: &mut Args<'_>) -> Result<Req
         b"vest" => Request::SetEstimator {
             axis,
             estimator: WireEstimator::read(r)?,
+        },
+        b"pred" => Request::SetPredictor {
+            axis,
+            predictor: WirePredictor::read(r)?,
+        },
+        b"lgan" => Request::SetLinearGains {
+            axis,
+            gains: WireLinearGains::read(r)?,
         },
         b"bias" => Request::SetBias {
             axis,

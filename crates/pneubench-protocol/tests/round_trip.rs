@@ -36,6 +36,32 @@ prop_compose! {
     }
 }
 
+prop_compose! {
+    fn predictor()(v in any::<[i32; 4]>(), extended in any::<bool>()) -> WirePredictor {
+        WirePredictor {
+            valve_time_constant_us: v[0],
+            dead_time_us: v[1],
+            observer_bandwidth_mrad_s: v[2],
+            static_friction_mn: v[3],
+            extended,
+        }
+    }
+}
+
+prop_compose! {
+    fn linear_gains()(v in any::<[i32; 7]>()) -> WireLinearGains {
+        WireLinearGains {
+            kp: v[0],
+            ki: v[1],
+            kd: v[2],
+            ka: v[3],
+            integral_limit_mn: v[4],
+            integral_zone_um: v[5],
+            acceleration_cutoff_mhz: v[6],
+        }
+    }
+}
+
 fn estimator() -> impl Strategy<Value = WireEstimator> {
     prop_oneof![
         Just(WireEstimator::Difference),
@@ -99,6 +125,9 @@ fn request() -> impl Strategy<Value = Request> {
         (axis(), scheme()).prop_map(|(axis, scheme)| Request::SetScheme { axis, scheme }),
         (axis(), gains()).prop_map(|(axis, gains)| Request::SetGains { axis, gains }),
         (axis(), model()).prop_map(|(axis, model)| Request::SetModel { axis, model }),
+        (axis(), predictor())
+            .prop_map(|(axis, predictor)| Request::SetPredictor { axis, predictor }),
+        (axis(), linear_gains()).prop_map(|(axis, gains)| Request::SetLinearGains { axis, gains }),
         (axis(), any::<i32>(), any::<i32>()).prop_map(|(axis, bias_pa, min_pa)| {
             Request::SetBias {
                 axis,
@@ -220,6 +249,14 @@ fn reply() -> impl Strategy<Value = (Reply, Request)> {
         (axis(), model()).prop_map(|(axis, model)| (
             Reply::Model { axis, model },
             Request::SetModel { axis, model }
+        )),
+        (axis(), predictor()).prop_map(|(axis, predictor)| (
+            Reply::Predictor { axis, predictor },
+            Request::SetPredictor { axis, predictor }
+        )),
+        (axis(), linear_gains()).prop_map(|(axis, gains)| (
+            Reply::LinearGains { axis, gains },
+            Request::SetLinearGains { axis, gains }
         )),
         (axis(), any::<i32>(), any::<i32>()).prop_map(|(axis, bias_pa, min_pa)| (
             Reply::Bias {

@@ -6,6 +6,8 @@ use crate::frame::{ArgWriter, FrameError};
 use crate::units::{from_micro, from_milli, to_micro, to_milli};
 use pneubench_core::control::{LawModel, SlidingModeGains};
 use pneubench_core::estimator::VelocityEstimator;
+use pneubench_core::linear::LinearGains;
+use pneubench_core::predictor::Predictor;
 
 /// Sliding-mode gains in micro-units: lambda (u 1/s), k, boundary (u m/s), exponent, zeta
 /// (u m/s^2).
@@ -109,6 +111,187 @@ impl WireModel {
             mass_ukg: r.i32()?,
             viscous_u_ns_per_m: r.i32()?,
             coulomb_un: r.i32()?,
+        })
+    }
+}
+
+/// `n / scale`, correctly rounded: a config value with no more decimals than the unit keeps
+/// comes back bit for bit (what a product with `1/scale` does not promise).
+fn scaled(value: i32, scale: f64) -> f64 {
+    f64::from(value) / scale
+}
+
+/// The predictor of the predicting schemes (4 and 7) in wire units (`pred`): valve lag (us),
+/// dead time (us; the board rounds it to control periods as
+/// [`Predictor::new`] does), observer bandwidth (mrad/s), static friction (mN), and whether
+/// the observer carries the disturbance state. Every value the config accepts fits: lag up to
+/// 10 s, dead time up to 1 s, bandwidth up to 1e4 rad/s, static friction up to 1e6 N.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct WirePredictor {
+    /// Valve time constant, us.
+    pub valve_time_constant_us: i32,
+    /// Valve dead time, us.
+    pub dead_time_us: i32,
+    /// Observer bandwidth, mrad/s.
+    pub observer_bandwidth_mrad_s: i32,
+    /// Static friction at rest, mN.
+    pub static_friction_mn: i32,
+    /// Whether the observer carries the disturbance state.
+    pub extended: bool,
+}
+
+/// The largest valve lag the board takes, us (the config's 10 s).
+pub const MAX_VALVE_TIME_CONSTANT_US: i32 = 10_000_000;
+/// The largest dead time the board takes, us (the config's 1 s).
+pub const MAX_DEAD_TIME_US: i32 = 1_000_000;
+/// The largest observer bandwidth the board takes, mrad/s (the config's 1e4 rad/s).
+pub const MAX_OBSERVER_BANDWIDTH_MRAD_S: i32 = 10_000_000;
+/// The largest static friction the board takes, mN (the config's 1e6 N).
+pub const MAX_STATIC_FRICTION_MN: i32 = 1_000_000_000;
+
+impl WirePredictor {
+    /// The core's predictor in wire units (its dead time as periods times the period).
+    pub fn from_predictor(p: &Predictor) -> Self {
+        Self {
+            valve_time_constant_us: to_micro(p.valve_time_constant_s),
+            dead_time_us: to_micro(p.dead_time_s()),
+            observer_bandwidth_mrad_s: to_milli(p.observer_bandwidth_rad_s),
+            static_friction_mn: to_milli(p.static_friction_n),
+            extended: p.extended,
+        }
+    }
+
+    /// A fresh predictor at a control period, or `None` where a value is outside what the
+    /// config accepts (lag and dead time `0..=` their maxima, bandwidth `1..=` its maximum,
+    /// static friction `0..=` its maximum).
+    pub fn to_predictor(self, period_s: f64) -> Option<Predictor> {
+        let usable = (0..=MAX_VALVE_TIME_CONSTANT_US).contains(&self.valve_time_constant_us)
+            && (0..=MAX_DEAD_TIME_US).contains(&self.dead_time_us)
+            && (1..=MAX_OBSERVER_BANDWIDTH_MRAD_S).contains(&self.observer_bandwidth_mrad_s)
+            && (0..=MAX_STATIC_FRICTION_MN).contains(&self.static_friction_mn);
+        if !usable {
+            return None;
+        }
+        let mut p = Predictor::new(
+            scaled(self.valve_time_constant_us, 1e6),
+            scaled(self.dead_time_us, 1e6),
+            period_s,
+        );
+        p.observer_bandwidth_rad_s = scaled(self.observer_bandwidth_mrad_s, 1e3);
+        p.static_friction_n = scaled(self.static_friction_mn, 1e3);
+        p.extended = self.extended;
+        Some(p)
+    }
+
+    pub(crate) fn write(&self, w: &mut ArgWriter<'_>) -> Result<(), FrameError> {
+        w.i32(self.valve_time_constant_us)?
+            .i32(self.dead_time_us)?
+            .i32(self.observer_bandwidth_mrad_s)?
+            .i32(self.static_friction_mn)?
+            .u8(u8::from(self.extended))?;
+        Ok(())
+    }
+
+    pub(crate) fn read(r: &mut Args<'_>) -> Result<Self, WireError> {
+        Ok(Self {
+            valve_time_constant_us: r.i32()?,
+            dead_time_us: r.i32()?,
+            observer_bandwidth_mrad_s: r.i32()?,
+            static_friction_mn: r.i32()?,
+            extended: r.bool()?,
+        })
+    }
+}
+
+/// The linear baselines' gains (PID, PVA) in milli-units (`lgan`): `kp` (mN/m), `ki`
+/// (mN/(m s)), `kd` (mN s/m), `ka` (mN s^2/m), integral limit (mN), integral zone (um),
+/// acceleration cut-off (mHz). Every value the config accepts fits (gains up to 1e6, the
+/// zone up to 1e6 mm, the cut-off up to 1e6 Hz); finer than a thousandth is rounded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct WireLinearGains {
+    /// Position gain, mN/m.
+    pub kp: i32,
+    /// Integral gain, mN/(m s).
+    pub ki: i32,
+    /// Velocity gain, mN s/m.
+    pub kd: i32,
+    /// Acceleration gain, mN s^2/m.
+    pub ka: i32,
+    /// Integral limit, mN.
+    pub integral_limit_mn: i32,
+    /// Integral zone, um.
+    pub integral_zone_um: i32,
+    /// Acceleration low-pass cut-off, mHz.
+    pub acceleration_cutoff_mhz: i32,
+}
+
+/// The largest linear gain the board takes, milli-units (the config's 1e6; the integral
+/// zone's 1e6 mm is 1e9 um too).
+pub const MAX_LINEAR_GAIN_MILLI: i32 = 1_000_000_000;
+
+impl WireLinearGains {
+    /// The core's gains in wire units.
+    pub fn from_gains(g: &LinearGains) -> Self {
+        Self {
+            kp: to_milli(g.kp),
+            ki: to_milli(g.ki),
+            kd: to_milli(g.kd),
+            ka: to_milli(g.ka),
+            integral_limit_mn: to_milli(g.integral_limit_n),
+            integral_zone_um: to_micro(g.integral_zone_m),
+            acceleration_cutoff_mhz: to_milli(g.acceleration_cutoff_hz),
+        }
+    }
+
+    /// The core's gains, or `None` where one is outside what the config accepts (each
+    /// `0..=` [`MAX_LINEAR_GAIN_MILLI`], the cut-off above 0).
+    pub fn to_gains(self) -> Option<LinearGains> {
+        let all = [
+            self.kp,
+            self.ki,
+            self.kd,
+            self.ka,
+            self.integral_limit_mn,
+            self.integral_zone_um,
+            self.acceleration_cutoff_mhz,
+        ];
+        if all.iter().any(|v| !(0..=MAX_LINEAR_GAIN_MILLI).contains(v))
+            || self.acceleration_cutoff_mhz == 0
+        {
+            return None;
+        }
+        let gains = LinearGains {
+            kp: scaled(self.kp, 1e3),
+            ki: scaled(self.ki, 1e3),
+            kd: scaled(self.kd, 1e3),
+            ka: scaled(self.ka, 1e3),
+            integral_limit_n: scaled(self.integral_limit_mn, 1e3),
+            integral_zone_m: scaled(self.integral_zone_um, 1e6),
+            acceleration_cutoff_hz: scaled(self.acceleration_cutoff_mhz, 1e3),
+        };
+        gains.validate().ok().map(|()| gains)
+    }
+
+    pub(crate) fn write(&self, w: &mut ArgWriter<'_>) -> Result<(), FrameError> {
+        w.i32(self.kp)?
+            .i32(self.ki)?
+            .i32(self.kd)?
+            .i32(self.ka)?
+            .i32(self.integral_limit_mn)?
+            .i32(self.integral_zone_um)?
+            .i32(self.acceleration_cutoff_mhz)?;
+        Ok(())
+    }
+
+    pub(crate) fn read(r: &mut Args<'_>) -> Result<Self, WireError> {
+        Ok(Self {
+            kp: r.i32()?,
+            ki: r.i32()?,
+            kd: r.i32()?,
+            ka: r.i32()?,
+            integral_limit_mn: r.i32()?,
+            integral_zone_um: r.i32()?,
+            acceleration_cutoff_mhz: r.i32()?,
         })
     }
 }
@@ -226,5 +409,109 @@ impl WireEstimator {
                 bandwidth_mrad_s: parameter,
             },
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A predictor with values a config writes (no finer than the units) comes back bit for
+    /// bit, its dead time in the same periods; values outside the config's limits are refused.
+    #[test]
+    fn the_predictor_survives_the_wire() {
+        let mut p = Predictor::new(0.05, 0.04, 1e-3);
+        p.observer_bandwidth_rad_s = 80.5;
+        p.static_friction_n = 1.25;
+        p.extended = true;
+        let wire = WirePredictor::from_predictor(&p);
+        assert_eq!(
+            wire,
+            WirePredictor {
+                valve_time_constant_us: 50_000,
+                dead_time_us: 40_000,
+                observer_bandwidth_mrad_s: 80_500,
+                static_friction_mn: 1_250,
+                extended: true,
+            }
+        );
+        assert_eq!(wire.to_predictor(1e-3), Some(p));
+        let limits = [
+            WirePredictor {
+                valve_time_constant_us: MAX_VALVE_TIME_CONSTANT_US + 1,
+                ..wire
+            },
+            WirePredictor {
+                dead_time_us: -1,
+                ..wire
+            },
+            WirePredictor {
+                dead_time_us: MAX_DEAD_TIME_US + 1,
+                ..wire
+            },
+            WirePredictor {
+                observer_bandwidth_mrad_s: 0,
+                ..wire
+            },
+            WirePredictor {
+                static_friction_mn: -1,
+                ..wire
+            },
+        ];
+        for bad in limits {
+            assert_eq!(bad.to_predictor(1e-3), None, "{bad:?}");
+        }
+    }
+
+    /// The linear gains come back bit for bit; a negative gain or a zero cut-off is refused.
+    #[test]
+    fn the_linear_gains_survive_the_wire() {
+        let g = LinearGains {
+            kp: 2500.5,
+            kd: 75.25,
+            integral_zone_m: 0.0015,
+            ..LinearGains::PVA
+        };
+        assert_eq!(WireLinearGains::from_gains(&g).to_gains(), Some(g));
+        let wire = WireLinearGains::from_gains(&g);
+        for bad in [
+            WireLinearGains { kd: -1, ..wire },
+            WireLinearGains {
+                acceleration_cutoff_mhz: 0,
+                ..wire
+            },
+            WireLinearGains {
+                integral_limit_mn: MAX_LINEAR_GAIN_MILLI + 1,
+                ..wire
+            },
+        ] {
+            assert_eq!(bad.to_gains(), None, "{bad:?}");
+        }
+    }
+
+    proptest! {
+        /// Every value in the config's range with no more decimals than the unit keeps
+        /// survives bit for bit (`n / 1000` and `n / 1e6` are correctly rounded both ways).
+        #[test]
+        fn config_values_survive_bit_for_bit(
+            gain in 0..=MAX_LINEAR_GAIN_MILLI,
+            lag in 0..=MAX_VALVE_TIME_CONSTANT_US,
+            dead_ms in 0..=127_i32,
+            bandwidth in 1..=MAX_OBSERVER_BANDWIDTH_MRAD_S,
+            friction in 0..=MAX_STATIC_FRICTION_MN,
+        ) {
+            let g = LinearGains {
+                kp: f64::from(gain) / 1e3,
+                acceleration_cutoff_hz: f64::from(gain.max(1)) / 1e3,
+                ..LinearGains::DEFAULT
+            };
+            prop_assert_eq!(WireLinearGains::from_gains(&g).to_gains(), Some(g));
+            let mut p = Predictor::new(f64::from(lag) / 1e6, f64::from(dead_ms) / 1e3, 1e-3);
+            p.observer_bandwidth_rad_s = f64::from(bandwidth) / 1e3;
+            p.static_friction_n = f64::from(friction) / 1e3;
+            let back = WirePredictor::from_predictor(&p).to_predictor(1e-3);
+            prop_assert_eq!(back, Some(p));
+        }
     }
 }

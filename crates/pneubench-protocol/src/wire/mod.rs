@@ -10,7 +10,11 @@ use pneubench_core::supervisor::FaultCode;
 mod law;
 mod motion;
 
-pub use law::{WireEstimator, WireGains, WireModel};
+pub use law::{
+    MAX_DEAD_TIME_US, MAX_LINEAR_GAIN_MILLI, MAX_OBSERVER_BANDWIDTH_MRAD_S, MAX_STATIC_FRICTION_MN,
+    MAX_VALVE_TIME_CONSTANT_US, WireEstimator, WireGains, WireLinearGains, WireModel,
+    WirePredictor,
+};
 pub use motion::{PointChunk, WirePoint, WireProgram, WireTrajectory};
 
 /// Points in one `tpts` frame: (251 - 4) / 8.
