@@ -412,6 +412,62 @@ mod cli {
         assert_eq!(rows.last().unwrap()[counts], last);
         let _ = std::fs::remove_dir_all(&dir);
     }
+
+    /// `host run` on a board process in lockstep of a predicting scheme (psmc, dsmc) whose
+    /// predictor's valve lag and dead time differ from the board's default (20 ms, 30 ms), and
+    /// of PID with its own `kp` and `kd`: the trace is the simulation's count for count (the
+    /// predictor over `pred`, the gains over `lgan`), and the keys matter (the simulation
+    /// without them is another run).
+    #[test]
+    fn host_runs_the_configs_predictor_and_linear_gains_on_a_board_process() {
+        let dir = std::env::temp_dir().join(format!("pneubench-host-pred-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (_board, url) = board(&["--listen", "127.0.0.1:0", "--pace", "lockstep"]);
+        let tail = "[trajectory]\ntarget_mm = 38.1\n[run]\nduration_s = 0.6\n";
+        let predictor = "model_valve_time_constant_s = 0.035\nmodel_valve_dead_time_s = 0.012\n";
+        for (scheme, keys) in [
+            ("psmc", predictor),
+            ("dsmc", predictor),
+            ("pid", "kp = 2500.0\nkd = 80.0\n"),
+        ] {
+            let text = format!("[controller]\nscheme = \"{scheme}\"\n{keys}{tail}");
+            let plain = format!("[controller]\nscheme = \"{scheme}\"\n{tail}");
+            let (ok, out, err, out_dir) = host_run(&url, &dir, &text);
+            assert!(ok, "{scheme}: {err}");
+            assert!(out.contains("(0 lost"), "{scheme}: {out}");
+            let trace = std::fs::read_to_string(out_dir.join("trace.csv")).unwrap();
+            let mut lines = trace.lines();
+            let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+            let counts = header.iter().position(|h| *h == "encoder_counts").unwrap();
+            let board: Vec<i64> = lines
+                .map(|l| l.split(',').nth(counts).unwrap().parse().unwrap())
+                .collect();
+            let simulate = |text: &str| -> Vec<i64> {
+                pneubench_sim::Experiment::from_config(
+                    &pneubench_sim::Config::from_toml_str(text, "<test>").unwrap(),
+                    "<test>",
+                )
+                .unwrap()
+                .simulate()
+                .trace
+                .rows
+                .iter()
+                .map(|r| r.encoder_counts)
+                .collect()
+            };
+            let simulated = simulate(&text);
+            assert_eq!(board.len(), simulated.len(), "{scheme}");
+            for (k, (b, s)) in board.iter().zip(&simulated).enumerate() {
+                assert_eq!(b, s, "{scheme}: tick {k}");
+            }
+            assert_ne!(
+                simulated,
+                simulate(&plain),
+                "{scheme}: the keys change the run"
+            );
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
 
 /// A bias pressure travels over Bowler (`bias`): the board's run is the simulation's, count

@@ -5,11 +5,13 @@ use super::*;
 use pneubench_core::board::{Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs};
 use pneubench_core::control::{GainPreset, Scheme};
 use pneubench_core::estimator::VelocityEstimator;
+use pneubench_core::linear::{LinearController, LinearGains};
+use pneubench_core::predictor::Predictor;
 use pneubench_core::program::{Chamber, ProgramKind};
 use pneubench_core::{RigParameters, SignalChain};
-use pneubench_protocol::WireEstimator;
 use pneubench_protocol::wire::{PointChunk, WirePoint};
 use pneubench_protocol::{Method, WireGains, WireProgram};
+use pneubench_protocol::{WireEstimator, WireLinearGains, WirePredictor};
 use std::vec::Vec;
 
 const MAC: [u8; 6] = [0x74, 0xf7, 0x26, 1, 1, 1];
@@ -136,6 +138,14 @@ fn every_request_is_answered() {
             bias_pa: 100_000,
             min_pa: 20_000,
         },
+        Request::SetPredictor {
+            axis: 0,
+            predictor: WirePredictor::from_predictor(&Predictor::new(0.05, 0.01, 1e-3)),
+        },
+        Request::SetLinearGains {
+            axis: 0,
+            gains: WireLinearGains::from_gains(&LinearGains::PVA),
+        },
         Request::LoadPoints {
             axis: 0,
             first: 0,
@@ -256,6 +266,106 @@ fn new_estimators_and_the_bias_take_effect() {
     )
     .unwrap();
     assert_eq!(fw.board.bias, None);
+}
+
+/// `pred` sets the predictor (lag, dead time in periods, bandwidth, static friction) and
+/// `lgan` the linear gains, each echoed; values outside the config's limits are refused with
+/// `BadValue` and change nothing; both are idle only; `schm` puts the scheme's linear defaults
+/// back.
+#[test]
+fn the_predictor_and_the_linear_gains_take_effect() {
+    let mut fw = firmware();
+    let mut p = Predictor::new(0.035, 0.012, 1e-3);
+    p.observer_bandwidth_rad_s = 80.0;
+    p.static_friction_n = 1.5;
+    let predictor = WirePredictor::from_predictor(&p);
+    assert_eq!(
+        send(&mut fw, Request::SetPredictor { axis: 0, predictor }),
+        Ok(Reply::Predictor { axis: 0, predictor })
+    );
+    assert_eq!(fw.board.predictor, p);
+    assert_eq!(fw.board.predictor.dead_time_ticks, 12);
+    for bad in [
+        WirePredictor {
+            dead_time_us: 1_000_001,
+            ..predictor
+        },
+        WirePredictor {
+            valve_time_constant_us: -1,
+            ..predictor
+        },
+        WirePredictor {
+            observer_bandwidth_mrad_s: 0,
+            ..predictor
+        },
+        WirePredictor {
+            static_friction_mn: -1,
+            ..predictor
+        },
+    ] {
+        assert_eq!(
+            send(
+                &mut fw,
+                Request::SetPredictor {
+                    axis: 0,
+                    predictor: bad
+                }
+            ),
+            Err(WireError::BadValue),
+            "{bad:?}"
+        );
+    }
+    assert_eq!(fw.board.predictor, p);
+    let g = LinearGains {
+        kp: 2500.0,
+        kd: 80.0,
+        ..LinearGains::DEFAULT
+    };
+    let gains = WireLinearGains::from_gains(&g);
+    assert_eq!(
+        send(&mut fw, Request::SetLinearGains { axis: 0, gains }),
+        Ok(Reply::LinearGains { axis: 0, gains })
+    );
+    assert_eq!(fw.board.linear, LinearController::new(g, 1e-3));
+    for bad in [
+        WireLinearGains { kp: -1, ..gains },
+        WireLinearGains {
+            acceleration_cutoff_mhz: 0,
+            ..gains
+        },
+    ] {
+        assert_eq!(
+            send(
+                &mut fw,
+                Request::SetLinearGains {
+                    axis: 0,
+                    gains: bad
+                }
+            ),
+            Err(WireError::BadValue),
+            "{bad:?}"
+        );
+    }
+    assert_eq!(fw.board.linear.gains, g);
+    send(&mut fw, Request::Start { axis: 0 }).unwrap();
+    assert_eq!(
+        send(&mut fw, Request::SetPredictor { axis: 0, predictor }),
+        Err(WireError::Busy)
+    );
+    assert_eq!(
+        send(&mut fw, Request::SetLinearGains { axis: 0, gains }),
+        Err(WireError::Busy)
+    );
+    send(&mut fw, Request::Stop { axis: 0 }).unwrap();
+    send(
+        &mut fw,
+        Request::SetScheme {
+            axis: 0,
+            scheme: Scheme::Pva,
+        },
+    )
+    .unwrap();
+    assert_eq!(fw.board.linear.gains, LinearGains::PVA);
 }
 
 #[test]
