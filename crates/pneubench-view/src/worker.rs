@@ -228,6 +228,9 @@ impl<L: Link> Worker<L> {
         client.set_gains(AXIS, &law.gains)?;
         client.set_model(AXIS, &model)?;
         client.set_estimator(AXIS, &experiment.estimator)?;
+        client.set_bias(AXIS, experiment.bias.as_ref())?;
+        client.set_predictor(AXIS, &experiment.predictor)?;
+        client.set_linear_gains(AXIS, &experiment.linear.gains)?;
         let trajectory = wire_trajectory(&experiment.trajectory);
         match &trajectory {
             OwnedTrajectory::Points(points) => client.load_point_list(AXIS, points)?,
