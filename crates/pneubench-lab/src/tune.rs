@@ -146,7 +146,8 @@ pub struct TuneResult {
     pub faulted_candidates: u64,
     /// The search bounds used, gain by gain.
     pub bounds: Vec<SearchBound>,
-    /// Tuned gains that ended on a search bound (each also a warning on the terminal).
+    /// The search's best gains that ended on a search bound (each also a warning on the
+    /// terminal), also when the baseline was kept instead.
     pub on_bounds: Vec<OnBound>,
     /// The held-out cases (never seen by the swarm) with the tuned gains; empty without a
     /// held-out set.
@@ -413,6 +414,7 @@ impl<'a> Tuner<'a> {
         // The swarm never sees the baseline: when it found nothing better on the tuning cases,
         // the baseline is what tuning returns (and says so), never gains that do worse.
         let kept_baseline = objective(&baseline_cases) < objective(&searched_cases);
+        let searched = tuned;
         let (tuned, tuned_cases) = if kept_baseline {
             (baseline, baseline_cases.clone())
         } else {
@@ -422,12 +424,10 @@ impl<'a> Tuner<'a> {
             Some(set) => (run_cases(set, &tuned), run_cases(set, &baseline)),
             None => (Vec::new(), Vec::new()),
         };
-        let core = tuned.to_core();
-        let on_bounds = if kept_baseline {
-            Vec::new()
-        } else {
-            bounds::on_bounds(&self.bounds, |p| p.of_gains(&core).unwrap_or(f64::NAN))
-        };
+        // The search's best on a bound is worth a warning whether or not it was kept: a box
+        // that is too tight is the likeliest reason the baseline won.
+        let core = searched.to_core();
+        let on_bounds = bounds::on_bounds(&self.bounds, |p| p.of_gains(&core).unwrap_or(f64::NAN));
         Ok(TuneResult {
             scheme: self.scheme,
             kept_baseline,

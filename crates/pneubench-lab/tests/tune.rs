@@ -65,7 +65,12 @@ fn a_search_that_finds_nothing_better_keeps_the_baseline() {
     assert!(result.kept_baseline, "{}", result.table());
     assert_eq!(result.tuned, result.baseline);
     assert_eq!(result.tuned_cost, result.baseline_cost);
-    assert!(result.on_bounds.is_empty());
+    // The search's best sat on its box, which is why it lost: still a warning.
+    assert!(
+        result.on_bounds.iter().any(|o| o.gain == "lambda"),
+        "{:?}",
+        result.on_bounds
+    );
     let warnings = result.warnings();
     assert!(
         warnings
