@@ -30,7 +30,7 @@ pub use run::{
     FaultEvent, HostRun, ModelSource, Observer, Progress, RunOptions, Streaming, run, run_observed,
     run_with, trace_row, wire_trajectory,
 };
-pub use stage_run::{StageRun, run_axes};
+pub use stage_run::{StageRun, configure, run_axes};
 
 use pneubench_protocol::WireError;
 

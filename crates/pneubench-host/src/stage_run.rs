@@ -58,8 +58,10 @@ fn check_axes<L: Link>(
 }
 
 /// Configures axis `axis` from `experiment`: the law, its gains and model, the estimator, the
-/// bias, the predictor, the linear baselines' gains and the trajectory (what [`crate::run_with`] sends for axis 0).
-pub(crate) fn configure<L: Link>(
+/// bias, the predictor, the linear baselines' gains and the trajectory (what [`crate::run_with`]
+/// sends for axis 0, and the view for its runs); returns the trajectory as the board holds it
+/// and the law's model used.
+pub fn configure<L: Link>(
     client: &mut Client<L>,
     axis: u8,
     experiment: &Resolved,

@@ -6,10 +6,10 @@
 use crate::snapshot::{Gains, Lateness, LivePoint, Snapshot};
 use pneubench_core::supervisor::FaultCode;
 use pneubench_core::{RigParameters, SignalChain, SlidingModeGains};
-use pneubench_host::{Client, FaultEvent, HostError, wire_trajectory};
+use pneubench_host::{Client, FaultEvent, HostError, ModelSource};
 use pneubench_link::Link;
 use pneubench_protocol::fault::Described;
-use pneubench_protocol::{AxisState, BoardStatus, StreamMode, WireSample, WireTrajectory};
+use pneubench_protocol::{AxisState, BoardStatus, StreamMode, WireSample};
 use pneubench_sim::{Experiment, OwnedTrajectory, Trace, TraceRow};
 use std::path::PathBuf;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError};
@@ -222,24 +222,9 @@ impl<L: Link> Worker<L> {
         }
         client.reset(AXIS)?;
         let period_s = client.set_rate_hz(1.0 / experiment.period_s)?;
-        let law = &experiment.law;
-        let model = client.default_model(AXIS)?;
-        client.set_scheme(AXIS, law.scheme)?;
-        client.set_gains(AXIS, &law.gains)?;
-        client.set_model(AXIS, &model)?;
-        client.set_estimator(AXIS, &experiment.estimator)?;
-        client.set_bias(AXIS, experiment.bias.as_ref())?;
-        client.set_predictor(AXIS, &experiment.predictor)?;
-        client.set_linear_gains(AXIS, &experiment.linear.gains)?;
-        let trajectory = wire_trajectory(&experiment.trajectory);
-        match &trajectory {
-            OwnedTrajectory::Points(points) => client.load_point_list(AXIS, points)?,
-            other => {
-                let wire = WireTrajectory::from_core(&other.as_core())
-                    .ok_or_else(|| HostError::Unsupported("trajectory not sendable".into()))?;
-                client.set_trajectory(AXIS, wire)?;
-            }
-        }
+        // The board's own model (the law's model comes from the board, as the view always did).
+        let (trajectory, _) =
+            pneubench_host::configure(client, AXIS, &experiment.resolved(), ModelSource::Board)?;
         client.set_stream(StreamMode::Asynchronous, 1)?;
         client.clear_async();
         let dropped_before = client.dropped_async();
