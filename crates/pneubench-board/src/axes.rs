@@ -28,7 +28,7 @@ use crate::{Emulator, Pace, ResetError, reset_rig_of};
 use pneubench_core::supervisor::FaultCode;
 use pneubench_firmware::Firmware;
 use pneubench_plant::SimulatedRig;
-use pneubench_protocol::{BROADCAST, Frame, Framing, Request, WireError};
+use pneubench_protocol::{BROADCAST, EVERY_AXIS, Frame, Framing, Request, WireError};
 use pneubench_sim::Experiment;
 
 /// Most axes of one board.
@@ -71,6 +71,8 @@ enum Route {
     Extra(usize),
     /// Axis 0's firmware, then (if it succeeded) every other axis.
     Everyone(Box<Request>),
+    /// `strt` of [`EVERY_AXIS`]: every axis starts in this period, or none does.
+    StartAll,
 }
 
 impl Emulator {
@@ -185,6 +187,7 @@ impl Emulator {
             return Route::First;
         };
         match decoded.axis() {
+            Some(EVERY_AXIS) if matches!(decoded, Request::Start { .. }) => Route::StartAll,
             Some(0) | None
                 if matches!(
                     decoded,
@@ -217,6 +220,24 @@ impl Emulator {
         }
         match self.route(request) {
             Route::First => self.firmware.handle(request),
+            Route::StartAll => {
+                let reply = self.firmware.handle(request);
+                if reply.as_ref().is_none_or(|f| &f.rpc == b"_err") {
+                    return reply;
+                }
+                for k in 0..self.extra.len() {
+                    let start = Request::Start { axis: k as u8 + 1 };
+                    if let Err(error) = self.extra[k].firmware.dispatch(&start) {
+                        // None starts: those already started stop before any tick ran.
+                        self.firmware.board.stop();
+                        for axis in &mut self.extra[..k] {
+                            axis.firmware.board.stop();
+                        }
+                        return self.extra[k].firmware.error_frame(request, error);
+                    }
+                }
+                reply
+            }
             Route::Extra(k) => {
                 self.firmware.board.supervisor.heartbeat();
                 let reply = self.extra[k].firmware.handle(request);

@@ -107,7 +107,7 @@ fn core_namespaces_and_errors() {
         );
         assert_eq!(
             client.namespaces().unwrap(),
-            ["bcs.core.*;0.3;;", "bcs.rpc.*;0.3;;", "pnb.bench.*;0.2;;"]
+            ["bcs.core.*;0.3;;", "bcs.rpc.*;0.3;;", "pnb.bench.*;0.3;;"]
         );
         let rpc = client.call(Method::Get, b"_rpc", &[2, 0]).unwrap();
         assert_eq!(&rpc.args()[..3], &[2, 0, 22]);

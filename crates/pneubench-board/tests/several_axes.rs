@@ -57,7 +57,14 @@ fn each_axis_runs_as_simulate_runs_it_in_one_tick() {
         assert_eq!(run.fault_axis, None);
         for (axis, (host, experiment)) in run.axes.iter().zip(&experiments).enumerate() {
             let simulated = experiment.simulate();
-            assert_eq!((host.lost, host.duplicated, host.reordered), (0, 0, 0));
+            assert_eq!(
+                (host.lost, host.duplicated, host.reordered),
+                (0, 0, 0),
+                "axis {axis}, {streaming:?}: {} rows, from t = {:?} to {:?}",
+                host.trace.rows.len(),
+                host.trace.rows.first().map(|r| r.t_s),
+                host.trace.rows.last().map(|r| r.t_s)
+            );
             assert_eq!(
                 host.trace.rows.len(),
                 simulated.trace.rows.len(),
@@ -99,7 +106,8 @@ fn requests_are_routed_by_axis_and_unknown_axes_refused() {
             let info = client.info(axis).unwrap();
             assert_eq!((info.axis, info.axes), (axis, 3));
         }
-        for axis in [3u8, 4, 255] {
+        for axis in [3u8, 4, 254] {
+            // (255 is every axis to `strt`: its own test is below.)
             for result in [
                 client.info(axis).map(|_| ()),
                 client.start(axis),
@@ -133,6 +141,43 @@ fn requests_are_routed_by_axis_and_unknown_axes_refused() {
 }
 
 #[test]
+fn a_start_of_every_axis_starts_all_in_one_period_or_none() {
+    let experiments = board_experiments(STAGE, "<stage>").unwrap();
+    let ((), board) = with_board(&experiments, Pace::Lockstep, |client| {
+        // Axis 1 already runs: the start of every axis is refused with its `Busy`, and the
+        // axes it had started before axis 1 stop again.
+        client.start(1).unwrap();
+        match client.start(pneubench_protocol::EVERY_AXIS) {
+            Err(HostError::Refused { error, .. }) => assert_eq!(error, WireError::Busy),
+            other => panic!("{other:?}"),
+        }
+        for axis in [0u8, 2] {
+            let status = client.status(axis).unwrap();
+            assert_ne!(
+                status.state,
+                pneubench_protocol::AxisState::Running,
+                "axis {axis}"
+            );
+        }
+        client.stop(1).unwrap();
+        // Idle, every axis starts, and all are on tick 0 of the same period.
+        client.start(pneubench_protocol::EVERY_AXIS).unwrap();
+        let ticks: Vec<_> = (0..3).map(|a| client.status(a).unwrap()).collect();
+        for status in &ticks {
+            assert_eq!(status.state, pneubench_protocol::AxisState::Running);
+            assert_eq!(status.tick, ticks[0].tick);
+        }
+        client.stop(pneubench_protocol::EVERY_AXIS).unwrap_err();
+        for axis in 0..3 {
+            client.stop(axis).unwrap();
+        }
+    });
+    for axis in 0..3 {
+        assert!(!board.axis(axis).unwrap().0.board.is_running());
+    }
+}
+
+#[test]
 fn a_fault_on_one_axis_stops_and_locks_every_axis_in_the_same_period() {
     // Axis 2 loses its supply at 0.3 s.
     let text = STAGE.to_string() + "[[axes.faults]]\nkind = \"supply_loss\"\nstart_s = 0.3\n";
@@ -143,6 +188,18 @@ fn a_fault_on_one_axis_stops_and_locks_every_axis_in_the_same_period() {
         let run =
             pneubench_host::run_axes(client, &resolved, &RunOptions::new(Streaming::Synchronous))
                 .unwrap();
+        // The board settles and locks on its own after the run (free-running in lockstep,
+        // at its own pace): wait for every axis's lock rather than race it.
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+        for axis in 0..3u8 {
+            while client.sample(axis).unwrap().status & pneubench_core::board::status::LOCKED == 0 {
+                assert!(
+                    std::time::Instant::now() < deadline,
+                    "axis {axis}: never locked"
+                );
+                std::thread::sleep(std::time::Duration::from_millis(1));
+            }
+        }
         (run, client.status(2).unwrap().fault_tick.unwrap())
     });
     assert_eq!(run.fault_axis, Some(2));

@@ -237,7 +237,9 @@ impl Firmware {
     /// Answers a decoded request.
     pub fn dispatch(&mut self, request: &Request) -> Result<Reply, WireError> {
         if let Some(axis) = request.axis() {
-            if axis != self.axis {
+            let every =
+                axis == pneubench_protocol::EVERY_AXIS && matches!(request, Request::Start { .. });
+            if axis != self.axis && !every {
                 return Err(WireError::NoSuchAxis);
             }
         }

@@ -539,15 +539,21 @@ fn busy_fault_buffer_and_axis_errors() {
             send(&mut fw, Request::Info { axis }),
             Err(WireError::NoSuchAxis)
         );
-        assert_eq!(
-            send(&mut fw, Request::Start { axis }),
-            Err(WireError::NoSuchAxis)
-        );
+        if axis != pneubench_protocol::EVERY_AXIS {
+            assert_eq!(
+                send(&mut fw, Request::Start { axis }),
+                Err(WireError::NoSuchAxis)
+            );
+        }
         assert_eq!(
             send(&mut fw, Request::Reset { axis }),
             Err(WireError::NoSuchAxis)
         );
     }
+    // The start of every axis is this board's axis 0 (and only `strt` takes that index).
+    send(&mut fw, Request::Start { axis: 255 }).unwrap();
+    assert!(fw.board.is_running());
+    send(&mut fw, Request::Stop { axis: 0 }).unwrap();
     send(&mut fw, Request::Start { axis: 0 }).unwrap();
     assert_eq!(
         send(

@@ -1,6 +1,6 @@
 //! A run of several axes of one board: each axis configured from its own experiment (law,
-//! estimator, trajectory; one control rate for the board), all started in one go (in
-//! lockstep, in the same control period), every axis's samples received and logged as
+//! estimator, trajectory; one control rate for the board), all started by one `strt` of
+//! [`EVERY_AXIS`] in the same control period, every axis's samples received and logged as
 //! [`crate::run`] logs one axis's.
 //!
 //! Samples: synchronous streaming asks `smpl` of every axis in turn, axis 0 first (in
@@ -16,7 +16,7 @@ use pneubench_core::supervisor::FaultCode;
 use pneubench_core::{RigParameters, SignalChain};
 use pneubench_experiment::{OwnedTrajectory, Resolved};
 use pneubench_link::Link;
-use pneubench_protocol::{StreamMode, WireSample, WireTrajectory};
+use pneubench_protocol::{EVERY_AXIS, StreamMode, WireError, WireSample, WireTrajectory};
 use std::time::Duration;
 
 /// A finished run of several axes.
@@ -127,9 +127,7 @@ pub fn run_axes<L: Link>(
     client.set_stream(mode, decimation)?;
     client.clear_async();
     let dropped_before = client.dropped_async();
-    for axis in 0..n as u8 {
-        client.start(axis)?;
-    }
+    start_every_axis(client, n as u8)?;
     let last_tick = experiments.iter().map(|e| e.periods).max().unwrap_or(0);
     let received = match receive(client, options, n, last_tick, decimation) {
         Err(HostError::Cancelled) => return Err(crate::run::stop_cancelled(client, n as u8)),
@@ -185,6 +183,25 @@ pub fn run_axes<L: Link>(
         axes,
         fault_axis: received.fault.map(|(a, _)| a),
     })
+}
+
+/// Starts axes `0..n` in one control period ([`EVERY_AXIS`]), so that every axis's run begins
+/// on the same tick; a board that does not know that index (`NoSuchAxis`) gets one `strt`
+/// per axis, and its loop may tick between them. One axis: its own `strt`.
+fn start_every_axis<L: Link>(client: &mut Client<L>, n: u8) -> Result<(), HostError> {
+    if n > 1 {
+        match client.start(EVERY_AXIS) {
+            Err(HostError::Refused {
+                error: WireError::NoSuchAxis,
+                ..
+            }) => {}
+            other => return other,
+        }
+    }
+    for axis in 0..n {
+        client.start(axis)?;
+    }
+    Ok(())
 }
 
 /// Samples per axis with (duplicated, reordered), and the first fault (axis, event).

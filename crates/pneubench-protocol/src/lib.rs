@@ -32,6 +32,11 @@ pub mod units;
 pub mod wire;
 
 pub use error::WireError;
+
+/// The axis index of a `strt` that starts every axis of the board in the same control period
+/// (a board of one axis takes it as its axis 0). Starting axes one request at a time lets
+/// the loop tick between them, so their runs would begin on different ticks.
+pub const EVERY_AXIS: u8 = 255;
 pub use frame::{BROADCAST, Frame, FrameError, Framing, MAX_ARGS_LEN, MAX_FRAME_LEN, Method};
 pub use parser::{Parser, ParserStats};
 pub use reply::Reply;

@@ -118,7 +118,7 @@ rpcs! {
     VEST = "vest" Post [I08, I08, I32] -> Post [I08, I08, I32], "I08 axis, I08 estimator (1 difference, 2 filtered, 3 Levant differentiator, 4 observer), I32 parameter (2: cut-off, mHz; 3: Lipschitz constant of the acceleration, mm/s^3; 4: bandwidth, mrad/s; 1: 0)", "echo", "velocity estimator; idle only";
     TRAJ = "traj" Post [I08, I08, I32, I32, I32] -> Post [I08, I08, I32, I32, I32], "I08 axis, I08 kind, I32 a, b, c: 1 step (a initial um, b target um, c step time us); 2 sine (a amplitude um, b frequency uHz, c offset um); 3 point list (a points used, b = c = 0)", "echo", "trajectory; idle only";
     TPTS = "tpts" Post [I08, I16, I08, STR] -> Post [I08, I16], "I08 axis, I16 first index, I08 count (<= 30), count x (I32 t (us), I32 position (um))", "I08 axis, I16 points loaded", "load point-list chunks, in order, into the 256-point buffer; idle only";
-    STRT = "strt" Post [I08] -> Post [I08], "I08 axis", "I08 axis", "start the law at tick 0 (refused while a fault is latched, or if the law's parameters are not usable)";
+    STRT = "strt" Post [I08] -> Post [I08], "I08 axis (255: every axis)", "I08 axis", "start the law at tick 0 (refused while a fault is latched, or if the law's parameters are not usable); axis 255 starts every axis of the board in the same period, or none (the first refusal is the reply)";
     STOP = "stop" Post [I08] -> Post [I08], "I08 axis", "I08 axis", "stop; the valves vent from the next tick";
     ABRT = "abrt" Critical [] -> Post [], "none", "none", "abort every axis: valves vented, lock engaged, fault 1 latched";
     SMPL = "smpl" Get [I08] -> Post [I08, I32, I32, I32, I32, I32, I32, I32, I32, I32, I32, I32, I08, I08], "I08 axis", "sample (below)", "the latest tick's sample (synchronous streaming; in lockstep it runs the tick); also sent by the board as ASYNC frames (byte 8 = 0x82) every `decimation` ticks while running";
@@ -144,7 +144,7 @@ pub const NAMESPACES: [Namespace; 3] = [
         rpcs: &[rpc::RPC, rpc::ARGS],
     },
     Namespace {
-        name: "pnb.bench.*;0.2;;",
+        name: "pnb.bench.*;0.3;;",
         rpcs: &[
             rpc::INFO,
             rpc::RATE,
