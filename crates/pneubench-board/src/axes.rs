@@ -161,13 +161,18 @@ impl Emulator {
         if self.extra.is_empty() {
             return frames;
         }
-        for (axis, slot) in self.extra.iter_mut().zip(frames.iter_mut()) {
+        for (k, (axis, slot)) in self.extra.iter_mut().zip(frames.iter_mut()).enumerate() {
             if axis.rig.period_s() != axis.firmware.board.period_s {
                 axis.rig.set_period_s(axis.firmware.board.period_s);
             }
             axis.firmware.board.sync_period();
             *slot = axis.firmware.tick(&mut axis.rig);
             axis.rig.advance();
+            if crate::latch_plant_failure(&mut axis.firmware, &axis.rig)
+                && self.events.plant_failure.is_none()
+            {
+                self.events.plant_failure = Some((k + 1, self.events.ticks));
+            }
         }
         if self.stage_fault() != FaultCode::None {
             for firmware in core::iter::once(&mut self.firmware)

@@ -177,6 +177,10 @@ pub struct Events {
     pub refused: u32,
     /// Frames dropped because the link could not take them.
     pub dropped_frames: u64,
+    /// The first axis whose simulated rig's integration gave up, and the period it did
+    /// ([`FaultCode::PlantFailure`]; the failure itself:
+    /// [`pneubench_plant::Plant::integration_failure`] of that axis's rig).
+    pub plant_failure: Option<(usize, u64)>,
 }
 
 /// Why [`Emulator::reset_rig`] refused.
@@ -305,6 +309,10 @@ impl Emulator {
         self.firmware.board.sync_period();
         let frame = self.firmware.tick(&mut self.rig);
         self.rig.advance();
+        if latch_plant_failure(&mut self.firmware, &self.rig) && self.events.plant_failure.is_none()
+        {
+            self.events.plant_failure = Some((0, self.events.ticks));
+        }
         let others = self.tick_extra_axes();
         let fault = self.stage_fault();
         self.events.fault = match (fault, self.events.fault) {
@@ -525,6 +533,18 @@ impl Emulator {
             }
         }
     }
+}
+
+/// Latches [`FaultCode::PlantFailure`] on `firmware` when its rig's integration has given up
+/// (the rig holds its state from then on: carrying on would run the law on a frozen rig as if
+/// nothing happened). `true` when it latched now.
+fn latch_plant_failure(firmware: &mut Firmware, rig: &SimulatedRig) -> bool {
+    let failed = rig.plant().integration_failure().is_some();
+    if failed && !firmware.board.has_fault() {
+        firmware.board.latch_fault(FaultCode::PlantFailure);
+        return true;
+    }
+    false
 }
 
 /// Whether a rig is still coming to rest: moving, chambers not vented, or a fitted lock not

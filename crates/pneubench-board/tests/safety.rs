@@ -325,3 +325,32 @@ fn runs_after_a_reset_repeat() {
     emulator.reset_rig(Some(0.05)).unwrap();
     assert_eq!(emulator.rig.plant().state().position_m, 0.05);
 }
+
+/// A simulated rig whose integration gives up (a tolerance far too tight for stiff orifice
+/// chambers) latches `plant_failure` on the board in that period: the run ends with a fault
+/// the host sees, never on a frozen rig that reads as if nothing happened.
+#[test]
+fn a_plant_that_gives_up_latches_plant_failure() {
+    let e = experiment(
+        "[plant]\nrig = \"thesis_chapter_5\"\nchamber_model = \"orifice\"\n\
+         orifice_proportional_band_pa = 100\norifice_fill_area_m2 = 1e-4\n\
+         orifice_exhaust_area_m2 = 1e-4\n[controller]\nscheme = \"smc2\"\n\
+         gains = \"table_4_1\"\n[trajectory]\ntarget_mm = 38.1\n\
+         [run]\nduration_s = 0.3\nintegrator_tolerance = 1e-13\n",
+    );
+    // `simulate` of the same config stops at t = 0.067 s with the failure.
+    let simulated = e.simulate();
+    assert!(simulated.metrics.plant_failure.is_some());
+    let board = Board::start(Emulator::new(&e, Framing::WithDataChecksum, Pace::Lockstep));
+    let run =
+        pneubench_host::run(&mut board.client(), &e.resolved(), Streaming::Synchronous).unwrap();
+    let emulator = board.stop();
+    let fault = run.fault.expect("a fault ends the run");
+    assert_eq!(fault.code, FaultCode::PlantFailure);
+    // The sample of the period after the failing one carries it.
+    let (axis, failed) = emulator.events().plant_failure.expect("recorded");
+    assert_eq!((axis, u64::from(fault.tick)), (0, failed + 1), "{fault:?}");
+    let (firmware, rig) = emulator.axis(0).unwrap();
+    assert!(rig.plant().integration_failure().is_some());
+    assert!(!firmware.board.is_running());
+}

@@ -130,6 +130,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         events.refused,
         events.dropped_frames
     )?;
+    if let Some((axis, tick)) = events.plant_failure {
+        let failure = emulator
+            .axis(axis)
+            .and_then(|(_, rig)| rig.plant().integration_failure());
+        if let Some(failure) = failure {
+            eprintln!(
+                "error: axis {axis}: the simulated rig failed in period {tick} \
+                 (fault plant_failure latched): {failure}"
+            );
+        }
+    }
     Ok(())
 }
 

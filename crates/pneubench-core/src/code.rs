@@ -44,7 +44,7 @@ impl TryFrom<u8> for Scheme {
 impl TryFrom<u8> for FaultCode {
     type Error = UnknownCode;
 
-    /// The fault of its code (0 is [`FaultCode::None`], 1 to 11 the faults).
+    /// The fault of its code (0 is [`FaultCode::None`], 1 to 12 the faults).
     fn try_from(code: u8) -> Result<Self, UnknownCode> {
         if code == FaultCode::None as u8 {
             return Ok(FaultCode::None);

@@ -64,11 +64,14 @@ pub enum FaultCode {
     StuckValve = 10,
     /// The rod slipped while locked.
     LockSlip = 11,
+    /// The emulated rig's integration gave up (its step budget ran out): latched by an
+    /// emulated board, never by the supervisor of a real one.
+    PlantFailure = 12,
 }
 
 impl FaultCode {
     /// All codes but `None`.
-    pub const ALL: [FaultCode; 11] = [
+    pub const ALL: [FaultCode; 12] = [
         FaultCode::Aborted,
         FaultCode::StrokeLimit,
         FaultCode::Overshoot,
@@ -80,6 +83,7 @@ impl FaultCode {
         FaultCode::SupplyLoss,
         FaultCode::StuckValve,
         FaultCode::LockSlip,
+        FaultCode::PlantFailure,
     ];
 
     /// The code's name (`stroke_limit`, ...).
@@ -97,6 +101,7 @@ impl FaultCode {
             FaultCode::SupplyLoss => "supply_loss",
             FaultCode::StuckValve => "stuck_valve",
             FaultCode::LockSlip => "lock_slip",
+            FaultCode::PlantFailure => "plant_failure",
         }
     }
 }

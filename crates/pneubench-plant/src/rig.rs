@@ -72,7 +72,7 @@ impl SimulatedRig {
     }
 
     /// Puts the rig back in the state [`SimulatedRig::new`] gave it, at `initial_position_m`
-    /// (`None`: the one it was built with): at rest, chambers and valves vented, lock open,
+    /// (`None`: the one it was built with), on the same integrator: at rest, chambers and valves vented, lock open,
     /// the sensor noise restarted from the seed, the fault schedule from t = 0. The control
     /// period stays the present one ([`SimulatedRig::set_period_s`]).
     pub fn reset(&mut self, initial_position_m: Option<f64>) {
@@ -84,6 +84,7 @@ impl SimulatedRig {
             position,
             self.seed,
         )
+        .with_integrator(self.integrator)
         .with_faults(std::mem::take(&mut self.faults));
         fresh.initial_position_m = self.initial_position_m;
         *self = fresh;
@@ -111,6 +112,7 @@ impl SimulatedRig {
             period_s / self.substeps as f64,
             state.position_m,
         );
+        self.plant.prepare_exact(period_s);
         if state.velocity_mps != 0.0 {
             self.plant.set_velocity_mps(state.velocity_mps);
         }
@@ -324,5 +326,30 @@ impl ValveOutputs for SimulatedRig {
 impl LockValve for SimulatedRig {
     fn set_engaged(&mut self, engaged: bool) {
         self.lock_engaged = engaged;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A reset (the board's `rset`, before every `host run`) keeps the integrator the rig was
+    /// built with: it had fallen back to the default, so a board ran a configured
+    /// `plant_integrator` or `integrator_tolerance` only until its first reset.
+    #[test]
+    fn a_reset_keeps_the_integrator() {
+        for integrator in [
+            PlantIntegrator::Adaptive { tolerance: 1e-7 },
+            PlantIntegrator::Exact { tolerance: 1e-12 },
+            PlantIntegrator::FixedStep { substeps: 7 },
+        ] {
+            let mut rig = SimulatedRig::new(PlantParameters::thesis(), 1e-3, 20, 0.02, 1)
+                .with_integrator(integrator);
+            rig.reset(None);
+            assert_eq!(rig.integrator(), integrator);
+            rig.set_period_s(2e-3);
+            rig.reset(Some(0.03));
+            assert_eq!(rig.integrator(), integrator);
+        }
     }
 }

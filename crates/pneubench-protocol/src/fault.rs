@@ -20,6 +20,9 @@ pub fn meaning(code: FaultCode) -> &'static str {
         FaultCode::SupplyLoss => "a chamber pressure is far below what its valve delivers",
         FaultCode::StuckValve => "a chamber pressure is far above what its valve delivers",
         FaultCode::LockSlip => "the rod slipped while locked",
+        FaultCode::PlantFailure => {
+            "the emulated rig's integration gave up (a simulator fault: the board's log says why)"
+        }
     }
 }
 

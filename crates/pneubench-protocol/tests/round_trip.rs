@@ -401,7 +401,7 @@ fn unknown_fault_bytes_are_errors_not_no_fault() {
     let sample = WireSample::default();
     let mut frame = Reply::Sample(sample).encode([0; 6]).unwrap();
     let mut args = frame.args().to_vec();
-    *args.last_mut().unwrap() = 12;
+    *args.last_mut().unwrap() = FaultCode::ALL.len() as u8 + 1;
     frame.set_args(&args).unwrap();
     assert_eq!(
         Reply::decode(&frame, &Request::Sample { axis: 0 }),

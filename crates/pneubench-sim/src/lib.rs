@@ -52,6 +52,7 @@ pub fn fault_meaning(name: &str) -> &'static str {
             "a chamber pressure stayed far above what its valve should deliver (valve stuck)"
         }
         "lock_slip" => "the rod slipped while locked",
+        "plant_failure" => "the emulated rig's integration gave up (see `plant_failure`)",
         _ => "an unknown fault code",
     }
 }
