@@ -62,16 +62,6 @@ fn lock(shared: &Mutex<Boards>) -> MutexGuard<'_, Boards> {
     shared.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
-/// One period of one board, as the emulator runs it.
-fn tick_board(board: &mut Emulator) {
-    if board.rig.period_s() != board.firmware.board.period_s {
-        board.rig.set_period_s(board.firmware.board.period_s);
-    }
-    board.firmware.board.sync_period();
-    let _ = board.firmware.tick(&mut board.rig);
-    board.rig.advance();
-}
-
 impl SimStage {
     /// One simulated board per experiment, axis 1 first.
     pub fn new(experiments: &[&Experiment]) -> Result<Self, PeriodMismatch> {
@@ -167,11 +157,8 @@ impl SimStage {
     pub fn tick(&self) {
         let mut boards = lock(&self.shared);
         for board in &mut boards.boards {
-            if board.axis_count() > 1 {
-                board.step();
-            } else {
-                tick_board(board);
-            }
+            // The emulator's own period (a rig that gives up latches `plant_failure`).
+            board.step();
         }
         let faulted = boards
             .boards
