@@ -142,6 +142,10 @@ impl Plant {
         self.rig.set_engaged(outputs.lock_engaged);
         self.rig.write_volts(outputs.volts);
         self.rig.advance();
+        if let Some(failure) = self.rig.plant().integration_failure() {
+            // As `simulate` does: the run stops with the reason, never on a frozen rig.
+            return Err(io::Error::other(failure.to_string()));
+        }
         self.tick += 1;
         self.cost_counts.push(outputs.cost_counts);
         Ok(outputs.running)
