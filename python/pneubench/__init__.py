@@ -198,8 +198,8 @@ def tune(
     held_out: Union[str, "os.PathLike[str]", None] = None,
     bounds: Optional[Dict[str, Tuple[float, float]]] = None,
 ) -> Tuned:
-    """Tunes ``scheme``'s gains (``"smc1"``, ``"smc2"``, ``"smc3"``) on the rig of ``config`` (a
-    dict, a TOML string or a path) over ``cases`` (a campaign file or a built-in's name; default
+    """Tunes ``scheme``'s gains (``"smc1"``, ``"smc2"``, ``"smc3"``, ``"psmc"``, ``"dsmc"``) on
+    the rig of ``config`` (a dict, a TOML string or a path) over ``cases`` (a campaign file or a built-in's name; default
     ``tune_robust``; ``tune_chapter_5`` the chapter 5 set), as ``pneubench tune CONFIG --scheme
     S`` does: the same seeded particle swarm and the same result. With ``out``, also writes the
     ``[controller]`` section there (through a temporary file and a rename). ``held_out`` is the

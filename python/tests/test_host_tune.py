@@ -61,7 +61,7 @@ def test_tune_matches_the_cli(cli, tmp_path):
 
 
 def test_tune_refuses_what_the_cli_refuses(cli, tmp_path):
-    with pytest.raises(ValueError, match="expected smc1, smc2 or smc3"):
+    with pytest.raises(ValueError, match="expected one of smc1, smc2, smc3, psmc, dsmc"):
         pneubench.tune(RIG, "pid")
     with pytest.raises(ValueError, match="particles 1: expected 2 to 10000"):
         pneubench.tune(RIG, "smc1", particles=1)
@@ -263,3 +263,19 @@ def test_ctrl_c_during_a_stream_stops_the_board(board, tmp_path, where):
     assert time.monotonic() - sent < 10, "the run went on after Ctrl-C"
     # A fresh connection (the script's has closed) finds the board stopped.
     assert_stopped(pneubench.connect(board))
+
+
+def test_tune_takes_the_predictor_and_discrete_laws_as_the_cli_does(cli, tmp_path):
+    rig = tmp_path / "rig.toml"
+    rig.write_text(RIG)
+    cases = tmp_path / "cases.toml"
+    cases.write_text(CASES)
+    budget = ("--particles", "3", "--iterations", "1", "--seed", "5", "--held-out", "none")
+    for scheme in ("psmc", "dsmc"):
+        printed = cli("tune", rig, "--scheme", scheme, "--cases", cases, *budget,
+                      "--out", tmp_path / f"{scheme}.toml", "--format", "json").stdout
+        tuned = pneubench.tune(rig, scheme, cases=cases, particles=3, iterations=1, seed=5,
+                               held_out="none")
+        assert tuned.result == json.loads(printed)
+        assert tuned.scheme == scheme
+        assert tuned.controller_toml == (tmp_path / f"{scheme}.toml").read_text()

@@ -55,6 +55,16 @@ pub const ROBUST: &str = include_str!("../campaigns/tune_robust.toml");
 /// The name of the default tuning case set as a built-in campaign.
 pub const ROBUST_NAME: &str = "tune_robust";
 
+/// The schemes `tune` searches the gains of (the sliding-mode laws; PID and PVA have gains of
+/// their own, `[controller] kp` and the rest, which it does not tune).
+pub const TUNABLE: [SchemeName; 5] = [
+    SchemeName::Smc1,
+    SchemeName::Smc2,
+    SchemeName::Smc3,
+    SchemeName::Psmc,
+    SchemeName::Dsmc,
+];
+
 /// The default held-out case set (`campaigns/tune_held_out.toml`): targets 12.7, 50.8 and
 /// 88.9 mm, known loads 0.2 and 0.7 kg, unknown loads 0.3 and 0.8 kg, dead times of 25 and 35 ms,
 /// friction 30 % below and 35 % above nominal, candidate plants the tuning set leaves out (the

@@ -94,14 +94,17 @@ fn held_out_text(held_out: Option<PathBuf>) -> PyResult<Option<(String, String)>
 }
 
 fn scheme_of(name: &str) -> PyResult<SchemeName> {
-    match name {
-        "smc1" => Ok(SchemeName::Smc1),
-        "smc2" => Ok(SchemeName::Smc2),
-        "smc3" => Ok(SchemeName::Smc3),
-        other => Err(pyo3::exceptions::PyValueError::new_err(format!(
-            "scheme {other:?}: expected smc1, smc2 or smc3"
-        ))),
-    }
+    let tunable = pneubench_lab::tune::TUNABLE;
+    tunable
+        .into_iter()
+        .find(|s| s.name() == name)
+        .ok_or_else(|| {
+            let names: Vec<_> = tunable.iter().map(|s| s.name()).collect();
+            pyo3::exceptions::PyValueError::new_err(format!(
+                "scheme {name:?}: expected one of {}",
+                names.join(", ")
+            ))
+        })
 }
 
 fn check_budget(particles: usize, iterations: u64) -> PyResult<()> {
