@@ -342,14 +342,19 @@ fn a_plant_that_gives_up_latches_plant_failure() {
     let simulated = e.simulate();
     assert!(simulated.metrics.plant_failure.is_some());
     let board = Board::start(Emulator::new(&e, Framing::WithDataChecksum, Pace::Lockstep));
-    let run =
-        pneubench_host::run(&mut board.client(), &e.resolved(), Streaming::Synchronous).unwrap();
+    let mut client = board.client();
+    let run = pneubench_host::run(&mut client, &e.resolved(), Streaming::Synchronous).unwrap();
+    let latched = client.status(0).unwrap().fault_tick;
+    drop(client);
     let emulator = board.stop();
     let fault = run.fault.expect("a fault ends the run");
     assert_eq!(fault.code, FaultCode::PlantFailure);
-    // The sample of the period after the failing one carries it.
+    // Latched in the period that failed. (The first faulted sample the host reads may be
+    // later: after a fault a board of one axis free-runs while its rig settles.)
     let (axis, failed) = emulator.events().plant_failure.expect("recorded");
-    assert_eq!((axis, u64::from(fault.tick)), (0, failed + 1), "{fault:?}");
+    assert_eq!(axis, 0);
+    assert!(u64::from(fault.tick) > failed, "{fault:?} after {failed}");
+    assert!(latched.is_some_and(|t| u64::from(t) <= u64::from(fault.tick)), "{latched:?}");
     let (firmware, rig) = emulator.axis(0).unwrap();
     assert!(rig.plant().integration_failure().is_some());
     assert!(!firmware.board.is_running());
