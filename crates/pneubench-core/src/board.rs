@@ -22,10 +22,14 @@
 //! schemes keep the predictor's own two-state observer; under Levant's differentiator the
 //! predictor starts each tick from the differentiator's position and velocity; under the
 //! observer the predictor's observer runs extended with a disturbance state at the
-//! estimator's bandwidth, and its velocity is what the other schemes get too.
+//! estimator's bandwidth, and its velocity is what the other schemes get too. Under edge
+//! timing the loop reads the encoder's capture ([`Encoder::read_edge_capture`]) and the
+//! predictor starts each tick from the edge-timing position and velocity, as from the
+//! differentiator's.
 
 use crate::bias::BiasPressure;
 use crate::control::{LawOutput, MeasuredState, SlidingModeLaw};
+pub use crate::edge_timing::EdgeCapture;
 use crate::estimator::VelocityEstimator;
 use crate::law_memo::LawMemo;
 use crate::linear::{LinearController, LinearGains};
@@ -38,6 +42,15 @@ use crate::trajectory::Trajectory;
 pub trait Encoder {
     /// The current count. Called once per tick, first.
     fn read_counts(&mut self) -> i64;
+
+    /// What the decoder's capture timer latched since the previous tick: the number of count
+    /// edges, the latest one's direction and its age at this read ([`EdgeCapture`]). `None`
+    /// (the default): no capture timer. Called once per tick, right after
+    /// [`Encoder::read_counts`], and only under the edge-timing estimator
+    /// ([`VelocityEstimator::EdgeTiming`]).
+    fn read_edge_capture(&mut self) -> Option<EdgeCapture> {
+        None
+    }
 }
 
 /// The two chamber pressure sensors.
@@ -360,8 +373,15 @@ impl BoardLoop {
     /// This tick's velocity estimate, m/s, and whether the estimator has set the predictor's
     /// state now (the observer and the differentiator; the predictor's own two-state observer
     /// otherwise, in [`Predictor::predict`]).
-    fn estimate(&mut self, position_m: f64) -> (f64, bool) {
+    fn estimate(&mut self, position_m: f64, capture: Option<EdgeCapture>) -> (f64, bool) {
+        let count_m = self.counts_to_m(1);
         match &mut self.estimator {
+            VelocityEstimator::EdgeTiming(e) => {
+                self.predictor.extended = false;
+                let e = e.update(position_m, count_m, capture);
+                self.predictor.set_estimate(&e);
+                (e.velocity_mps, true)
+            }
             VelocityEstimator::Observer {
                 bandwidth_rad_s, ..
             } => {
@@ -386,11 +406,15 @@ impl BoardLoop {
     /// One control period: read, compute, write. Returns what it did.
     pub fn tick<D: Devices>(&mut self, trajectory: &Trajectory<'_>, devices: &mut D) -> Sample {
         let encoder_counts = devices.read_counts();
+        let capture = match self.estimator {
+            VelocityEstimator::EdgeTiming(_) => devices.read_edge_capture(),
+            _ => None,
+        };
         let pressures_pa = devices.read_pa();
         let load_cell_n = devices.read_n();
         let position_m = self.counts_to_m(encoder_counts);
         let t_s = self.tick as f64 * self.period_s;
-        let (velocity_mps, estimated) = self.estimate(position_m);
+        let (velocity_mps, estimated) = self.estimate(position_m, capture);
         // The predictor starts from the estimator's state where it gave one.
         let estimated = estimated && position_m.is_finite();
         let reference = trajectory.sample(t_s);

@@ -16,6 +16,11 @@
 //!   valve's dead time and lag (the observer lives in the predictor, which holds the command
 //!   queue and the lag; see [`crate::predictor`] and [`crate::board`]). Alone, outside the
 //!   board loop, [`VelocityEstimator::update`] gives it the backward difference.
+//! - [`VelocityEstimator::EdgeTiming`]: the M/T method on the times of the encoder's count
+//!   edges that a capture timer latches ([`crate::edge_timing`]): counts moved over the time
+//!   between edges, exact boundary positions, within one timer period per edge. The board
+//!   loop reads the capture from its encoder ([`crate::board::Encoder::read_edge_capture`]);
+//!   alone, or from an encoder without the timer, it is the backward difference.
 //!
 //! The first call has no previous sample and returns 0 (the rig starts at rest).
 //!
@@ -64,6 +69,7 @@
 //! transient when the real `|f'''|` exceeds `L` (then it is not exact, and lags).
 
 use crate::control::{MeasuredState, sign};
+use crate::edge_timing::EdgeTimer;
 
 /// Levant's parameters for the second-order differentiator (2003): `lambda0`, `lambda1`,
 /// `lambda2`.
@@ -174,6 +180,8 @@ pub enum VelocityEstimator {
         /// The previous position, m (for the difference given alone).
         previous_m: Option<f64>,
     },
+    /// The M/T method on the encoder's edge times ([`crate::edge_timing`]).
+    EdgeTiming(EdgeTimer),
 }
 
 impl VelocityEstimator {
@@ -210,9 +218,15 @@ impl VelocityEstimator {
         }
     }
 
+    /// The edge-timing (M/T) estimator, rest after `timeout_s` without an edge.
+    pub fn edge_timing(period_s: f64, timeout_s: f64) -> Self {
+        Self::EdgeTiming(EdgeTimer::new(period_s, timeout_s))
+    }
+
     /// Takes this period's position and returns the velocity estimate, m/s.
     pub fn update(&mut self, position_m: f64) -> f64 {
         match self {
+            Self::EdgeTiming(e) => e.update(position_m, 0.0, None).velocity_mps,
             Self::Levant(d) => d.update(position_m).velocity_mps,
             Self::Difference {
                 period_s,
@@ -245,6 +259,7 @@ impl VelocityEstimator {
     pub fn reset(&mut self) {
         match self {
             Self::Levant(d) => d.reset(),
+            Self::EdgeTiming(e) => e.reset(),
             Self::Difference { previous_m, .. } | Self::Observer { previous_m, .. } => {
                 *previous_m = None
             }

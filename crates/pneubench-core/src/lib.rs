@@ -18,7 +18,10 @@
 //! - [`law_memo`]: a one-entry memo of the law for the board loop (the same output, bit for
 //!   bit, without evaluating it again on the same arguments);
 //! - [`estimator`]: velocity from encoder counts (the one-period difference, its low-pass,
-//!   Levant's robust exact differentiator; the board's model-based observer by name);
+//!   Levant's robust exact differentiator; the board's model-based observer by name; edge
+//!   timing);
+//! - [`edge_timing`]: velocity from the encoder's edge times (the M/T method on a capture
+//!   timer);
 //! - [`predictor`]: the observer (two-state, or extended with a disturbance force) and state
 //!   predictor of the predictor scheme (a dead time always in the loop);
 //! - [`program`]: open-loop pressure programs for identification;
@@ -48,6 +51,7 @@ pub mod braking;
 pub mod code;
 pub mod control;
 pub mod discrete;
+pub mod edge_timing;
 pub mod estimator;
 pub mod expected_pressure;
 pub mod law_memo;

@@ -58,6 +58,7 @@
 //! constant.
 
 pub mod adaptive;
+pub mod edges;
 pub mod exact;
 pub mod expsum;
 pub mod faults;

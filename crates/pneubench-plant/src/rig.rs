@@ -12,9 +12,18 @@
 //!
 //! A perfect encoder (`encoder_counts_per_m = 0`) reports nanometre counts:
 //! [`SimulatedRig::counts_per_m`] says which resolution the board must use.
+//!
+//! The encoder's capture timer ([`Encoder::read_edge_capture`]): from the first time the board
+//! reads it, each [`SimulatedRig::advance`] keeps the plant's position and velocity at the ends
+//! of its steps, and the next read solves the period's count edges on them
+//! ([`crate::edges`]). A rig whose board never reads it keeps nothing. Without a timer
+//! (`encoder_edge_timer_hz = 0`) or with a perfect encoder there is no capture (`None`); a
+//! lost encoder (the fault) latches no edges.
 
 use crate::{Fault, FaultKind, Plant, PlantIntegrator, PlantParameters, SensorReading, Sensors};
-use pneubench_core::board::{Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs};
+use pneubench_core::board::{
+    EdgeCapture, Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs,
+};
 use pneubench_core::signal_chain::SignalChain;
 
 /// Counts per metre of the stand-in for a perfect encoder (1 nm).
@@ -37,6 +46,14 @@ pub struct SimulatedRig {
     frozen_counts: Option<i64>,
     initial_position_m: f64,
     seed: u64,
+    edge_path: Option<EdgePath>,
+}
+
+/// The plant's position and velocity at the ends of the latest period's steps, m and m/s.
+#[derive(Debug, Clone, Default)]
+struct EdgePath {
+    step_s: f64,
+    states: Vec<(f64, f64)>,
 }
 
 impl SimulatedRig {
@@ -68,6 +85,7 @@ impl SimulatedRig {
             frozen_counts: None,
             initial_position_m,
             seed,
+            edge_path: None,
         }
     }
 
@@ -86,6 +104,7 @@ impl SimulatedRig {
         )
         .with_faults(std::mem::take(&mut self.faults));
         fresh.initial_position_m = self.initial_position_m;
+        fresh.edge_path = self.edge_path.take().map(|_| EdgePath::default());
         *self = fresh;
     }
 
@@ -116,6 +135,9 @@ impl SimulatedRig {
         }
         self.period_s = period_s;
         self.ticks = (t_s / period_s).round() as u64;
+        if let Some(path) = self.edge_path.as_mut() {
+            path.states.clear();
+        }
     }
 
     /// Schedules faults (each acts from its start time on).
@@ -278,6 +300,15 @@ impl SimulatedRig {
         }
         self.plant.set_lock_command(self.lock_engaged);
         let command = self.regulated_pa();
+        if let Some(path) = self.edge_path.as_mut() {
+            let s = self.plant.state();
+            path.states.clear();
+            path.states.push((s.position_m, s.velocity_mps));
+            path.step_s = match self.integrator {
+                PlantIntegrator::FixedStep { .. } => self.period_s / self.substeps as f64,
+                _ => self.period_s,
+            };
+        }
         match self.integrator {
             PlantIntegrator::Exact { tolerance } => {
                 self.plant
@@ -290,16 +321,66 @@ impl SimulatedRig {
             PlantIntegrator::FixedStep { .. } => {
                 for _ in 0..self.substeps {
                     self.plant.step(command);
+                    if let Some(path) = self.edge_path.as_mut() {
+                        let s = self.plant.state();
+                        path.states.push((s.position_m, s.velocity_mps));
+                    }
                 }
             }
         }
+        if let Some(path) = self.edge_path.as_mut()
+            && !matches!(self.integrator, PlantIntegrator::FixedStep { .. })
+        {
+            let s = self.plant.state();
+            path.states.push((s.position_m, s.velocity_mps));
+        }
         self.ticks += 1;
+    }
+}
+
+impl SimulatedRig {
+    /// The capture of the latest period's count edges ([`crate::edges`]; the module
+    /// documentation says when there is none).
+    pub fn edge_capture(&mut self) -> Option<EdgeCapture> {
+        let p = self.sensors.parameters();
+        let (cpm, timer_hz) = (p.encoder_counts_per_m, p.encoder_edge_timer_hz);
+        if !(cpm > 0.0 && timer_hz > 0.0) {
+            return None;
+        }
+        if self.edge_path.is_none() {
+            // From now on each advance keeps its path.
+            self.edge_path = Some(EdgePath::default());
+        }
+        if self.active().any(|k| k == FaultKind::EncoderLost) {
+            return Some(EdgeCapture::default());
+        }
+        let path = self.edge_path.as_ref()?;
+        let mut edges = 0u32;
+        let mut latest = None;
+        for (i, pair) in path.states.windows(2).enumerate() {
+            let ((x0, v0), (x1, v1)) = (pair[0], pair[1]);
+            let step = crate::edges::step_edges(x0, v0, x1, v1, path.step_s, cpm);
+            edges = edges.saturating_add(step.edges);
+            if let Some((t, up)) = step.latest {
+                latest = Some((i as f64 * path.step_s + t, up));
+            }
+        }
+        let span = path.step_s * path.states.len().saturating_sub(1) as f64;
+        Some(crate::edges::capture(
+            edges,
+            latest.map(|(t, up)| (span - t, up)),
+            timer_hz,
+        ))
     }
 }
 
 impl Encoder for SimulatedRig {
     fn read_counts(&mut self) -> i64 {
         self.read_sensors().encoder_counts
+    }
+
+    fn read_edge_capture(&mut self) -> Option<EdgeCapture> {
+        self.edge_capture()
     }
 }
 

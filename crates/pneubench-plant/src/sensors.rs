@@ -2,7 +2,9 @@
 //!
 //! - Encoder (US Digital EM1, 500 CPI strip in quadrature, 2000 counts/in): the count is
 //!   `floor(x * counts_per_m)`, so the reading lies up to one count (0.0127 mm) below the truth;
-//!   `counts_per_m = 0` gives a perfect position.
+//!   `counts_per_m = 0` gives a perfect position. Its decoder has a capture timer of
+//!   `encoder_edge_timer_hz` (default 1 MHz; 0: none) that latches the time of the latest count
+//!   edge ([`crate::edges`]).
 //! - Pressure sensors (PX309, 0 to 100 psig, 0 to 5 V) and load cell (LSB200, +-44.48 N,
 //!   +-10 V): true value plus Gaussian noise (standard deviation in SI units), to volts,
 //!   clipped to the output range, quantised by an ADC of `adc_bits` over that range
@@ -21,6 +23,9 @@ use pneubench_core::signal_chain::LinearSensor;
 pub struct SensorParameters {
     /// Encoder resolution, counts per metre (0: perfect measurement).
     pub encoder_counts_per_m: f64,
+    /// The encoder decoder's capture timer, Hz (0: none): the edge times it latches are
+    /// whole periods of it ([`crate::edges`]).
+    pub encoder_edge_timer_hz: f64,
     /// Pressure sensor transfer (range and full-scale voltage).
     pub pressure_sensor: LinearSensor,
     /// Pressure sensor noise standard deviation, Pa.
@@ -37,6 +42,7 @@ impl Default for SensorParameters {
     fn default() -> Self {
         Self {
             encoder_counts_per_m: 2000.0 / 0.0254,
+            encoder_edge_timer_hz: pneubench_core::edge_timing::DEFAULT_EDGE_TIMER_HZ,
             pressure_sensor: LinearSensor::PRESSURE_PX309,
             pressure_noise_pa: 0.0,
             load_cell: LinearSensor::LOAD_CELL_LSB200,

@@ -70,6 +70,7 @@ fn estimator() -> impl Strategy<Value = WireEstimator> {
             lipschitz_mm_per_s3
         }),
         any::<i32>().prop_map(|bandwidth_mrad_s| WireEstimator::Observer { bandwidth_mrad_s }),
+        any::<i32>().prop_map(|timeout_us| WireEstimator::EdgeTiming { timeout_us }),
     ]
 }
 

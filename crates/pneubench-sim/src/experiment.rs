@@ -141,6 +141,7 @@ pub fn plant_parameters(p: &PlantConfig, lock: &crate::config::LockConfig) -> Pl
         },
         sensors: SensorParameters {
             encoder_counts_per_m: p.encoder_counts_per_inch / 0.0254,
+            encoder_edge_timer_hz: p.encoder_edge_timer_hz,
             pressure_sensor: LinearSensor {
                 range: p.pressure_sensor_range_pa,
                 full_scale_v: p.pressure_sensor_full_scale_v,

@@ -27,6 +27,10 @@ pub enum EstimatorName {
     /// The board's model-based observer with a disturbance state
     /// ([`pneubench_core::predictor`]; `observer_bandwidth_rad_s`).
     Observer,
+    /// The M/T method on the encoder's edge times from its capture timer
+    /// ([`pneubench_core::edge_timing`]; `velocity_edge_timeout_s`, and the plant's
+    /// `encoder_edge_timer_hz`).
+    EdgeTiming,
 }
 
 /// `[controller]`: the law, its gains and its model.
@@ -112,6 +116,9 @@ pub struct ControllerConfig {
     pub velocity_filter_cutoff_hz: f64,
     /// Lipschitz constant of the acceleration Levant's differentiator assumes, m/s^3.
     pub velocity_lipschitz_m_per_s3: f64,
+    /// Edge timing: no count edge for this long reads as rest, s (speeds below one count per
+    /// timeout read zero).
+    pub velocity_edge_timeout_s: f64,
 }
 
 impl Default for ControllerConfig {
@@ -143,6 +150,7 @@ impl Default for ControllerConfig {
             velocity_estimator: EstimatorName::Difference,
             velocity_filter_cutoff_hz: 100.0,
             velocity_lipschitz_m_per_s3: pneubench_core::estimator::DEFAULT_LIPSCHITZ_M_PER_S3,
+            velocity_edge_timeout_s: pneubench_core::edge_timing::DEFAULT_EDGE_TIMEOUT_S,
         }
     }
 }
@@ -293,6 +301,9 @@ impl ControllerConfig {
             EstimatorName::Observer => {
                 VelocityEstimator::observer(period_s, self.observer_bandwidth_rad_s)
             }
+            EstimatorName::EdgeTiming => {
+                VelocityEstimator::edge_timing(period_s, self.velocity_edge_timeout_s)
+            }
         }
     }
 
@@ -350,6 +361,21 @@ impl ControllerConfig {
             self.velocity_lipschitz_m_per_s3,
             1.0e9,
         )?;
+        // The wire carries it in whole microseconds: at least one.
+        let timeout = check.positive(
+            CONTROLLER,
+            "velocity_edge_timeout_s",
+            self.velocity_edge_timeout_s,
+            10.0,
+        )?;
+        if timeout < 1e-6 {
+            return Err(check.fail(
+                CONTROLLER,
+                "velocity_edge_timeout_s",
+                format!("{timeout}"),
+                "a time from 1e-6 to 10 s",
+            ));
+        }
         for (key, value) in self.linear_gains().entries() {
             let (key, value) = match key {
                 "integral_zone_m" => ("integral_zone_mm", value * 1000.0),

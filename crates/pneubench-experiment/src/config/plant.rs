@@ -114,6 +114,9 @@ pub struct PlantConfig {
     pub orifice_proportional_band_pa: Option<f64>,
     /// Encoder resolution, counts per inch (0 = perfect).
     pub encoder_counts_per_inch: f64,
+    /// The encoder decoder's capture timer, Hz (0 = none): the resolution of the edge times
+    /// the `edge_timing` estimator reads (`pneubench_plant::edges`).
+    pub encoder_edge_timer_hz: f64,
     /// End-stop cushion stiffness, N/m.
     pub end_stop_stiffness_n_per_m: f64,
     /// End-stop cushion damping, N s/m.
@@ -173,6 +176,7 @@ impl Default for PlantConfig {
             orifice_supply_pressure_pa: None,
             orifice_proportional_band_pa: None,
             encoder_counts_per_inch: 2000.0,
+            encoder_edge_timer_hz: pneubench_core::edge_timing::DEFAULT_EDGE_TIMER_HZ,
             end_stop_stiffness_n_per_m: 1.0e5,
             end_stop_damping_ns_per_m: 50.0,
             pressure_sensor_range_pa: 689_476.0,
@@ -324,6 +328,12 @@ impl PlantConfig {
     }
 
     fn validate_sensors(&self, check: &Check<'_>) -> Result<(), ConfigError> {
+        check.non_negative(
+            PLANT,
+            "encoder_edge_timer_hz",
+            self.encoder_edge_timer_hz,
+            1.0e10,
+        )?;
         let range = check.positive(
             PLANT,
             "pressure_sensor_range_pa",

@@ -298,7 +298,8 @@ impl WireLinearGains {
 
 /// A velocity estimator (`vest`): I08 kind, I32 parameter (the cut-off in mHz for the
 /// filtered difference, the Lipschitz constant in mm/s^3 for Levant's differentiator, the
-/// bandwidth in mrad/s for the observer; 0 for the difference).
+/// bandwidth in mrad/s for the observer, the timeout in us for edge timing; 0 for the
+/// difference).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum WireEstimator {
     /// One-period backward difference.
@@ -317,6 +318,11 @@ pub enum WireEstimator {
     Observer {
         /// Bandwidth, mrad/s (> 0).
         bandwidth_mrad_s: i32,
+    },
+    /// Edge timing (the M/T method on the encoder's capture timer) with a timeout, us.
+    EdgeTiming {
+        /// No edge for this long reads as rest, us (> 0).
+        timeout_us: i32,
     },
 }
 
@@ -348,6 +354,9 @@ impl WireEstimator {
             } => WireEstimator::Observer {
                 bandwidth_mrad_s: to_milli(bandwidth_rad_s),
             },
+            VelocityEstimator::EdgeTiming(e) => WireEstimator::EdgeTiming {
+                timeout_us: to_micro(e.timeout_s),
+            },
         }
     }
 
@@ -365,6 +374,11 @@ impl WireEstimator {
             }
             WireEstimator::Observer { bandwidth_mrad_s } if bandwidth_mrad_s > 0 => {
                 VelocityEstimator::observer(period_s, from_milli(bandwidth_mrad_s))
+            }
+            WireEstimator::EdgeTiming { timeout_us } if timeout_us > 0 => {
+                // Divided, not multiplied by 1e-6: a timeout of whole microseconds comes back
+                // as the config wrote it (0.05, not 0.049999999999999996).
+                VelocityEstimator::edge_timing(period_s, f64::from(timeout_us) / 1e6)
             }
             _ => return None,
         })
@@ -388,6 +402,7 @@ impl WireEstimator {
             WireEstimator::Observer { bandwidth_mrad_s } => {
                 (EstimatorKind::Observer, bandwidth_mrad_s)
             }
+            WireEstimator::EdgeTiming { timeout_us } => (EstimatorKind::EdgeTiming, timeout_us),
         };
         w.u8(kind.code())?.i32(parameter)?;
         Ok(())
@@ -407,6 +422,9 @@ impl WireEstimator {
             },
             EstimatorKind::Observer => WireEstimator::Observer {
                 bandwidth_mrad_s: parameter,
+            },
+            EstimatorKind::EdgeTiming => WireEstimator::EdgeTiming {
+                timeout_us: parameter,
             },
         })
     }

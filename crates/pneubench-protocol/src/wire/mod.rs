@@ -176,6 +176,8 @@ wire_code!(
         Levant = 3,
         /// The model-based observer with a disturbance state.
         Observer = 4,
+        /// Edge timing: the M/T method on the encoder's capture timer.
+        EdgeTiming = 5,
     }
 );
 

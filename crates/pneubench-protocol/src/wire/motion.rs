@@ -304,6 +304,7 @@ mod tests {
         for estimator in [
             VelocityEstimator::levant(1e-3, 1000.0),
             VelocityEstimator::observer(1e-3, 120.0),
+            VelocityEstimator::edge_timing(1e-3, 0.05),
         ] {
             let wire = WireEstimator::from_estimator(&estimator);
             assert_eq!(wire.to_estimator(1e-3), Some(estimator));
@@ -322,6 +323,7 @@ mod tests {
                 bandwidth_mrad_s: -1,
             },
             WireEstimator::Filtered { cutoff_mhz: 0 },
+            WireEstimator::EdgeTiming { timeout_us: 0 },
         ] {
             assert_eq!(wire.to_estimator(1e-3), None);
         }
