@@ -124,6 +124,7 @@ impl Plant {
         let sensors = SensorFrame {
             tick: self.tick,
             counts: self.rig.read_counts(),
+            capture: self.rig.read_edge_capture(),
             pressures_pa: self.rig.read_pa(),
             load_cell_n: self.rig.read_n(),
         };

@@ -131,9 +131,10 @@ fn pil_step_equals_simulate_sampled_count_for_count() {
     assert!(stack > 0 && stack < figures["stack_reserved_bytes"].as_u64().unwrap());
 }
 
-/// The new velocity estimators (`vest` 3 and 4) and the bias pressure (`bias`) on the
-/// firmware: scheme 2 (the estimator's velocity in the law) with Levant's differentiator and
-/// with the observer, with both chambers biased, count for count. The observer runs in the
+/// The new velocity estimators (`vest` 3, 4 and 5) and the bias pressure (`bias`) on the
+/// firmware: scheme 2 (the estimator's velocity in the law) with Levant's differentiator, with
+/// the observer and with edge timing (the capture timer's latch carried in the sensor frame),
+/// with both chambers biased, count for count. The observer runs in the
 /// firmware's predictor, which assumes the thesis's 20 ms lag and 30 ms dead time: the config
 /// tells the simulation's the same (`model_valve_dead_time_s`; the plant has none).
 #[test]
@@ -141,6 +142,7 @@ fn pil_new_estimators_and_bias_equal_simulate() {
     for estimator in [
         "velocity_estimator = \"levant\"\n",
         "velocity_estimator = \"observer\"\n",
+        "velocity_estimator = \"edge_timing\"\n",
     ] {
         let dir = scratch("pil-estimators");
         let config = format!(
@@ -158,6 +160,31 @@ fn pil_new_estimators_and_bias_equal_simulate() {
         let moved = num(&sim[1000], "encoder_counts");
         assert!(moved > 1400.0, "{estimator}: the step moved {moved} counts");
     }
+}
+
+/// Edge timing under the predictor scheme on a 30 ms dead-time valve: the predictor starts
+/// from the edge-timing state, on the firmware as in `simulate`, count for count.
+#[test]
+fn pil_edge_timing_under_the_predictor_equals_simulate() {
+    let dir = scratch("pil-edge-psmc");
+    let config = "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\n\
+                  valve_dead_time_s = 0.03\nstatic_friction_n = 0.9\n\
+                  [controller]\nscheme = \"psmc\"\nvelocity_estimator = \"edge_timing\"\n\
+                  [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"sampled\"\nduration_s = 0.6\n";
+    let (pil, sim, _) = pil_and_simulate(&dir, config);
+    assert_eq!(pil.len(), 601, "a sample lost");
+    assert_eq!(pil.len(), sim.len());
+    for (p, s) in pil.iter().zip(&sim) {
+        let tick = &s["t_s"];
+        assert_eq!(p["encoder_counts"], s["encoder_counts"], "at {tick} s");
+        assert_eq!(p["fault_code"], s["fault_code"], "at {tick} s");
+        for key in ["valve1_v", "valve2_v"] {
+            let d = (num(p, key) - num(s, key)).abs();
+            assert!(d <= 1e-6, "{key} differs by {d} V at {tick} s");
+        }
+    }
+    let moved = num(&sim[600], "encoder_counts");
+    assert!(moved > 100.0, "the step moved {moved} counts");
 }
 
 /// Every law beyond the thesis's three on the firmware, count for count: the predictor and

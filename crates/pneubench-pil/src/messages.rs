@@ -1,7 +1,7 @@
 //! The messages of the PIL link and their payloads.
 
 use crate::frame::{Reader, Writer};
-use pneubench_core::board::BoardLoop;
+use pneubench_core::board::{BoardLoop, EdgeCapture};
 use pneubench_core::control::{LawModel, Scheme, SlidingModeGains, SlidingModeLaw};
 use pneubench_core::supervisor::{Supervisor, SupervisorConfig};
 use pneubench_core::{RigParameters, SignalChain, VelocityEstimator};
@@ -226,11 +226,14 @@ pub struct SensorFrame {
     pub pressures_pa: [f64; 2],
     /// Load cell, N.
     pub load_cell_n: f64,
+    /// What the encoder's capture timer latched since the previous tick (`None`: no timer).
+    pub capture: Option<EdgeCapture>,
 }
 
 impl SensorFrame {
-    /// Payload length.
-    pub const LEN: usize = 4 + 8 + 24;
+    /// Payload length: tick, count, pressures, load cell; then the capture: present (u8),
+    /// edges (u32), the latest edge's age (f64, s) and direction (u8, 1 up), zeros without.
+    pub const LEN: usize = 4 + 8 + 24 + 1 + 4 + 8 + 1;
 
     /// Writes the payload.
     pub fn write(&self, w: &mut Writer<'_>) {
@@ -239,17 +242,30 @@ impl SensorFrame {
             .f64(self.pressures_pa[0])
             .f64(self.pressures_pa[1])
             .f64(self.load_cell_n);
+        let c = self.capture.unwrap_or_default();
+        w.bool(self.capture.is_some())
+            .u32(c.edges)
+            .f64(c.latest_age_s)
+            .bool(c.latest_up);
     }
 
     /// Reads the payload.
     pub fn read(payload: &[u8]) -> Option<Self> {
         let mut r = Reader::new(payload);
-        let frame = Self {
+        let mut frame = Self {
             tick: r.u32()?,
             counts: r.i64()?,
             pressures_pa: [r.f64()?, r.f64()?],
             load_cell_n: r.f64()?,
+            capture: None,
         };
+        let present = r.bool()?;
+        let capture = EdgeCapture {
+            edges: r.u32()?,
+            latest_age_s: r.f64()?,
+            latest_up: r.bool()?,
+        };
+        frame.capture = present.then_some(capture);
         (r.remaining() == 0).then_some(frame)
     }
 }
@@ -530,13 +546,21 @@ mod tests {
 
     #[test]
     fn tick_frames_round_trip() {
-        let sensors = SensorFrame {
+        let mut sensors = SensorFrame {
             tick: 7,
             counts: -12,
             pressures_pa: [1.5, f64::MIN_POSITIVE],
             load_cell_n: -0.25,
+            capture: None,
         };
         let mut buf = [0u8; SensorFrame::LEN];
+        sensors.write(&mut Writer::new(&mut buf));
+        assert_eq!(SensorFrame::read(&buf), Some(sensors));
+        sensors.capture = Some(EdgeCapture {
+            edges: 3,
+            latest_age_s: 4.2e-4,
+            latest_up: false,
+        });
         sensors.write(&mut Writer::new(&mut buf));
         assert_eq!(SensorFrame::read(&buf), Some(sensors));
         let outputs = ActuatorFrame {

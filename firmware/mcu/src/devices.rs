@@ -1,11 +1,13 @@
 //! The board's devices behind the core's traits. The lock valve's pin is a real output of the
-//! machine ([`crate::hw::LockPin`]); the encoder, the ADC channels (pressure sensors, load
-//! cell) and the DAC channels (valves) are not modelled by QEMU's mps2-an386 and come through
-//! the processor-in-the-loop link instead: the tick reads the [`SensorFrame`] the plant sent
-//! and its outputs go back in the [`ActuatorFrame`].
+//! machine ([`crate::hw::LockPin`]); the encoder (with its capture timer's latch), the ADC
+//! channels (pressure sensors, load cell) and the DAC channels (valves) are not modelled by
+//! QEMU's mps2-an386 and come through the processor-in-the-loop link instead: the tick reads
+//! the [`SensorFrame`] the plant sent and its outputs go back in the [`ActuatorFrame`].
 
 use crate::hw::LockPin;
-use pneubench_core::board::{Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs};
+use pneubench_core::board::{
+    EdgeCapture, Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs,
+};
 use pneubench_pil::{ActuatorFrame, SensorFrame};
 
 /// One tick's devices: the plant's readings in, the outputs out.
@@ -22,6 +24,10 @@ pub struct PilDevices<'a> {
 impl Encoder for PilDevices<'_> {
     fn read_counts(&mut self) -> i64 {
         self.sensors.counts
+    }
+
+    fn read_edge_capture(&mut self) -> Option<EdgeCapture> {
+        self.sensors.capture
     }
 }
 
