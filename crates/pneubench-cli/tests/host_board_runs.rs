@@ -529,14 +529,16 @@ fn a_bias_pressure_runs_on_the_board_as_simulated() {
     });
 }
 
-/// The new velocity estimators travel over Bowler (`vest` 3 and 4): in lockstep the board's
-/// run is the simulation's, count for count, for a thesis scheme (the estimator's velocity)
-/// and for the discrete-time scheme (the predictor started from the estimator's state).
+/// The new velocity estimators travel over Bowler (`vest` 3, 4 and 5): in lockstep the
+/// board's run is the simulation's, count for count, for a thesis scheme (the estimator's
+/// velocity) and for the discrete-time scheme (the predictor started from the estimator's
+/// state). Edge timing reads the emulated rig's capture timer on the board's side.
 #[test]
 fn the_new_estimators_run_on_the_board_as_simulated() {
     for estimator in [
         "velocity_estimator = \"levant\"\nvelocity_lipschitz_m_per_s3 = 2000.0\n",
         "velocity_estimator = \"observer\"\nobserver_bandwidth_rad_s = 80.0\n",
+        "velocity_estimator = \"edge_timing\"\nvelocity_edge_timeout_s = 0.02\n",
     ] {
         for scheme in ["smc2", "dsmc"] {
             let e = experiment(&STEP.replace(
