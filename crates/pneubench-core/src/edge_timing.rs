@@ -207,7 +207,12 @@ mod tests {
             let mut previous = count(t0);
             for i in 1..=n {
                 let a = t0 + (i - 1) as f64 * T / n as f64;
-                let b = t0 + i as f64 * T / n as f64;
+                // The last point is the read's own time (the count the read reports).
+                let b = if i == n {
+                    t1
+                } else {
+                    t0 + i as f64 * T / n as f64
+                };
                 let c = count(b);
                 if c != previous {
                     let (mut lo, mut hi) = (a, b);
@@ -319,6 +324,69 @@ mod tests {
                 assert_eq!(e.velocity_mps, 0.0, "at {k}");
             }
         });
+    }
+
+    /// Against the one-period difference and Levant's differentiator (`L` = 100 and 1000
+    /// m/s^3) on the estimator module's signals (ramps of 1 and 50 mm/s, a sine of 2 Hz and 10
+    /// mm), quantized to 2000 counts/in at 1 kHz, worst velocity error from 1 s to 5 s, edge
+    /// timing with a 1 MHz timer: on the ramps under a twentieth of either, on the sine between
+    /// the differentiator at `L` = 100 and at 1000 (its lag at the turns), and below the
+    /// difference on all. (Printed with `--features std -- --nocapture`.)
+    #[test]
+    fn edge_timing_beats_the_difference_and_the_differentiator() {
+        use crate::estimator::VelocityEstimator;
+        use core::f64::consts::PI;
+        type Signal = (&'static str, fn(f64) -> f64, fn(f64) -> f64);
+        let signals: [Signal; 3] = [
+            ("ramp 1 mm/s", |t| 0.01 + 0.001 * t, |_| 0.001),
+            ("ramp 50 mm/s", |t| 0.01 + 0.05 * t, |_| 0.05),
+            (
+                "sine 2 Hz, 10 mm",
+                |t| 0.05 + 0.01 * libm::sin(4.0 * PI * t),
+                |t| 0.04 * PI * libm::cos(4.0 * PI * t),
+            ),
+        ];
+        for (name, x, v) in signals {
+            let mut estimators = [
+                VelocityEstimator::difference(T),
+                VelocityEstimator::levant(T, 100.0),
+                VelocityEstimator::levant(T, 1000.0),
+            ];
+            let mut edge = EdgeTimer::new(T, DEFAULT_EDGE_TIMEOUT_S);
+            let mut worst = [0.0f64; 4];
+            for k in 0..5000 {
+                let (c, capture) = read(&x, 1e6, k);
+                let position = c as f64 * Q;
+                let truth = v(k as f64 * T);
+                let mut estimates = [0.0; 4];
+                for (e, out) in estimators.iter_mut().zip(&mut estimates) {
+                    *out = e.update(position);
+                }
+                estimates[3] = edge.update(position, Q, Some(capture)).velocity_mps;
+                if k >= 1000 {
+                    for (w, e) in worst.iter_mut().zip(estimates) {
+                        *w = w.max((e - truth).abs());
+                    }
+                }
+            }
+            #[cfg(feature = "std")]
+            std::eprintln!(
+                "{name}: worst |v^ - v|, mm/s: difference {:.3}, levant 100 {:.3}, \
+                 levant 1000 {:.3}, edge timing {:.4}",
+                worst[0] * 1e3,
+                worst[1] * 1e3,
+                worst[2] * 1e3,
+                worst[3] * 1e3
+            );
+            assert!(worst[3] < 0.6 * worst[0], "{name}: {worst:?}");
+            if name.starts_with("ramp") {
+                assert!(worst[3] < 0.05 * worst[1].min(worst[2]), "{name}: {worst:?}");
+            } else {
+                // The window's lag near the sine's turns, where the speed is low and the
+                // window long: more than the differentiator at L = 100, less than at 1000.
+                assert!(worst[3] < worst[2] && worst[3] > worst[1], "{name}: {worst:?}");
+            }
+        }
     }
 
     /// Without a capture it is the backward difference; non-finite reads change nothing.

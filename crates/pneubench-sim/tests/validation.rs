@@ -56,6 +56,18 @@ fn invalid_values_in_unused_keys_are_refused() {
             "[controller] velocity_lipschitz_m_per_s3 = NaN",
         ),
         (
+            "[controller]\nvelocity_estimator = \"edge_timing\"\nvelocity_edge_timeout_s = 0\n",
+            "[controller] velocity_edge_timeout_s = 0",
+        ),
+        (
+            "[controller]\nvelocity_edge_timeout_s = 1e-7\n",
+            "[controller] velocity_edge_timeout_s = 0.0000001",
+        ),
+        (
+            "[plant]\nencoder_edge_timer_hz = -1\n",
+            "[plant] encoder_edge_timer_hz = -1",
+        ),
+        (
             "[trajectory]\nkind = \"step\"\namplitude_mm = nan\n",
             "[trajectory] amplitude_mm = NaN",
         ),
