@@ -380,11 +380,17 @@ mod tests {
             );
             assert!(worst[3] < 0.6 * worst[0], "{name}: {worst:?}");
             if name.starts_with("ramp") {
-                assert!(worst[3] < 0.05 * worst[1].min(worst[2]), "{name}: {worst:?}");
+                assert!(
+                    worst[3] < 0.05 * worst[1].min(worst[2]),
+                    "{name}: {worst:?}"
+                );
             } else {
                 // The window's lag near the sine's turns, where the speed is low and the
                 // window long: more than the differentiator at L = 100, less than at 1000.
-                assert!(worst[3] < worst[2] && worst[3] > worst[1], "{name}: {worst:?}");
+                assert!(
+                    worst[3] < worst[2] && worst[3] > worst[1],
+                    "{name}: {worst:?}"
+                );
             }
         }
     }
