@@ -162,47 +162,30 @@ fn pil_new_estimators_and_bias_equal_simulate() {
     }
 }
 
-/// Edge timing under the predictor scheme on a 30 ms dead-time valve: the predictor starts
-/// from the edge-timing state, on the firmware as in `simulate`, count for count.
-#[test]
-fn pil_edge_timing_under_the_predictor_equals_simulate() {
-    let dir = scratch("pil-edge-psmc");
-    let config = "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\n\
-                  valve_dead_time_s = 0.03\nstatic_friction_n = 0.9\n\
-                  [controller]\nscheme = \"psmc\"\nvelocity_estimator = \"edge_timing\"\n\
-                  [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"sampled\"\nduration_s = 0.6\n";
-    let (pil, sim, _) = pil_and_simulate(&dir, config);
-    assert_eq!(pil.len(), 601, "a sample lost");
-    assert_eq!(pil.len(), sim.len());
-    for (p, s) in pil.iter().zip(&sim) {
-        let tick = &s["t_s"];
-        assert_eq!(p["encoder_counts"], s["encoder_counts"], "at {tick} s");
-        assert_eq!(p["fault_code"], s["fault_code"], "at {tick} s");
-        for key in ["valve1_v", "valve2_v"] {
-            let d = (num(p, key) - num(s, key)).abs();
-            assert!(d <= 1e-6, "{key} differs by {d} V at {tick} s");
-        }
-    }
-    let moved = num(&sim[600], "encoder_counts");
-    assert!(moved > 100.0, "the step moved {moved} counts");
-}
-
 /// Every law beyond the thesis's three on the firmware, count for count: the predictor and
 /// discrete-time schemes on a 30 ms dead-time valve (the firmware predictor's own 20 ms lag
 /// and 30 ms dead time), the linear baselines with their default gains on the valve without
 /// one (with it, their default gains run into the stroke limit). The firmware had refused a
-/// board config with any of them (no ConfigAck).
+/// board config with any of them (no ConfigAck). And psmc under edge timing (`vest` 5): the
+/// predictor started from the edge-timing state, the capture carried in the sensor frame.
 #[test]
 fn pil_runs_every_law_as_simulate_does() {
-    for (scheme, dead_time) in [("psmc", 0.03), ("dsmc", 0.03), ("pid", 0.0), ("pva", 0.0)] {
-        let dir = scratch(&format!("pil-{scheme}"));
+    for (scheme, dead_time, estimator) in [
+        ("psmc", 0.03, "difference"),
+        ("dsmc", 0.03, "difference"),
+        ("pid", 0.0, "difference"),
+        ("pva", 0.0, "difference"),
+        ("psmc", 0.03, "edge_timing"),
+    ] {
+        let dir = scratch(&format!("pil-{scheme}-{estimator}"));
         let config = format!(
             "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\n\
              valve_dead_time_s = {dead_time}\nstatic_friction_n = 0.9\n\
-             [controller]\nscheme = \"{scheme}\"\n\
+             [controller]\nscheme = \"{scheme}\"\nvelocity_estimator = \"{estimator}\"\n\
              [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"sampled\"\nduration_s = 0.6\n"
         );
         let (pil, sim, _) = pil_and_simulate(&dir, &config);
+        let scheme = format!("{scheme} {estimator}");
         assert_eq!(pil.len(), 601, "{scheme}: a sample lost");
         assert_eq!(pil.len(), sim.len());
         for (p, s) in pil.iter().zip(&sim) {
