@@ -25,7 +25,9 @@
 //! v_k = (b_k - b_0) / (t_e - t_0),   then (b_0, t_0) = (b_k, t_e)
 //! ```
 //!
-//! A reversal at one boundary gives `b_k = b_0`, a velocity of zero, not a count's worth.
+//! A reversal at one boundary gives `b_k = b_0`, a velocity of zero, not a count's worth. The
+//! first edge after a rest gives the mean since the edge before it, small; the second gives
+//! the motion's own (after a start the estimate reads the speed from the second edge on).
 //! Between edges nothing is measured but a bound: since the latest edge the piston has stayed
 //! within one count, so its mean speed since then is below `q / (t_k - t_0)`; the estimate
 //! keeps its value clamped to that bound, and is zero once `t_k - t_0` exceeds the timeout
