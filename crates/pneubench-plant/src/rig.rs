@@ -433,4 +433,25 @@ mod tests {
             assert_eq!(rig.integrator(), integrator);
         }
     }
+
+    /// The encoder's capture costs nothing until the board reads it: no path is kept before
+    /// the first read; from it on every advance keeps one, and a reset keeps keeping it.
+    #[test]
+    fn the_capture_path_is_kept_only_once_read() {
+        let mut rig = SimulatedRig::new(PlantParameters::thesis(), 1e-3, 1, 0.02, 1);
+        rig.plant_mut().set_velocity_mps(0.05);
+        for _ in 0..5 {
+            rig.read_counts();
+            rig.advance();
+        }
+        assert!(rig.edge_path.is_none());
+        rig.read_counts();
+        assert_eq!(rig.read_edge_capture(), Some(EdgeCapture::default()));
+        rig.advance();
+        assert_eq!(rig.edge_path.as_ref().map(|p| p.states.len()), Some(2));
+        rig.read_counts();
+        assert!(rig.read_edge_capture().is_some_and(|c| c.edges > 0));
+        rig.reset(None);
+        assert!(rig.edge_path.as_ref().is_some_and(|p| p.states.is_empty()));
+    }
 }
