@@ -131,9 +131,10 @@ fn pil_step_equals_simulate_sampled_count_for_count() {
     assert!(stack > 0 && stack < figures["stack_reserved_bytes"].as_u64().unwrap());
 }
 
-/// The new velocity estimators (`vest` 3 and 4) and the bias pressure (`bias`) on the
-/// firmware: scheme 2 (the estimator's velocity in the law) with Levant's differentiator and
-/// with the observer, with both chambers biased, count for count. The observer runs in the
+/// The new velocity estimators (`vest` 3, 4 and 5) and the bias pressure (`bias`) on the
+/// firmware: scheme 2 (the estimator's velocity in the law) with Levant's differentiator, with
+/// the observer and with edge timing (the capture timer's latch carried in the sensor frame),
+/// with both chambers biased, count for count. The observer runs in the
 /// firmware's predictor, which assumes the thesis's 20 ms lag and 30 ms dead time: the config
 /// tells the simulation's the same (`model_valve_dead_time_s`; the plant has none).
 #[test]
@@ -141,6 +142,7 @@ fn pil_new_estimators_and_bias_equal_simulate() {
     for estimator in [
         "velocity_estimator = \"levant\"\n",
         "velocity_estimator = \"observer\"\n",
+        "velocity_estimator = \"edge_timing\"\n",
     ] {
         let dir = scratch("pil-estimators");
         let config = format!(
@@ -164,18 +166,26 @@ fn pil_new_estimators_and_bias_equal_simulate() {
 /// discrete-time schemes on a 30 ms dead-time valve (the firmware predictor's own 20 ms lag
 /// and 30 ms dead time), the linear baselines with their default gains on the valve without
 /// one (with it, their default gains run into the stroke limit). The firmware had refused a
-/// board config with any of them (no ConfigAck).
+/// board config with any of them (no ConfigAck). And psmc under edge timing (`vest` 5): the
+/// predictor started from the edge-timing state, the capture carried in the sensor frame.
 #[test]
 fn pil_runs_every_law_as_simulate_does() {
-    for (scheme, dead_time) in [("psmc", 0.03), ("dsmc", 0.03), ("pid", 0.0), ("pva", 0.0)] {
-        let dir = scratch(&format!("pil-{scheme}"));
+    for (scheme, dead_time, estimator) in [
+        ("psmc", 0.03, "difference"),
+        ("dsmc", 0.03, "difference"),
+        ("pid", 0.0, "difference"),
+        ("pva", 0.0, "difference"),
+        ("psmc", 0.03, "edge_timing"),
+    ] {
+        let dir = scratch(&format!("pil-{scheme}-{estimator}"));
         let config = format!(
             "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\n\
              valve_dead_time_s = {dead_time}\nstatic_friction_n = 0.9\n\
-             [controller]\nscheme = \"{scheme}\"\n\
+             [controller]\nscheme = \"{scheme}\"\nvelocity_estimator = \"{estimator}\"\n\
              [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"sampled\"\nduration_s = 0.6\n"
         );
         let (pil, sim, _) = pil_and_simulate(&dir, &config);
+        let scheme = format!("{scheme} {estimator}");
         assert_eq!(pil.len(), 601, "{scheme}: a sample lost");
         assert_eq!(pil.len(), sim.len());
         for (p, s) in pil.iter().zip(&sim) {
