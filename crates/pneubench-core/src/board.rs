@@ -17,6 +17,10 @@
 //! ([`crate::control::Scheme::is_discrete`]) takes the predictor's full state (position,
 //! velocity and the valve's force one dead time ahead) into [`crate::discrete::update`].
 //!
+//! Both predicting schemes read the reference through the predictor's preview
+//! ([`Predictor::preview_s`]): its mean over a window about the time one dead time ahead, the
+//! predictor scheme's acceleration feedforward a valve lag further.
+//!
 //! The velocity estimator ([`VelocityEstimator`]) gives the thesis's schemes and the linear
 //! baselines their velocity. Under the difference and the filtered difference the predicting
 //! schemes keep the predictor's own two-state observer; under Levant's differentiator the
@@ -264,6 +268,7 @@ impl BoardLoop {
             Predictor::new(old.valve_time_constant_s, old.dead_time_s(), self.period_s);
         self.predictor.observer_bandwidth_rad_s = old.observer_bandwidth_rad_s;
         self.predictor.static_friction_n = old.static_friction_n;
+        self.predictor.preview_s = old.preview_s;
         self.linear = LinearController::new(self.linear.gains, self.period_s);
     }
 
@@ -408,6 +413,7 @@ impl BoardLoop {
                     self.predictor.predict_state(position_m, &self.law.model)
                 };
                 let ahead = t_s + self.predictor.dead_time_s();
+                let h = self.predictor.preview_s;
                 crate::discrete::update(
                     &self.law.gains,
                     &self.law.model,
@@ -417,8 +423,8 @@ impl BoardLoop {
                         static_friction_n: self.predictor.static_friction_n,
                     },
                     &predicted,
-                    &trajectory.sample(ahead),
-                    &trajectory.sample(ahead + self.period_s),
+                    &trajectory.sample_mean(ahead, h),
+                    &trajectory.sample_mean(ahead + self.period_s, h),
                 )
             } else if self.law.scheme.predicts() {
                 let predicted = if estimated {
@@ -426,7 +432,7 @@ impl BoardLoop {
                 } else {
                     self.predictor.predict(position_m, &self.law.model)
                 };
-                let ahead = trajectory.sample(t_s + self.predictor.dead_time_s());
+                let ahead = self.predictor.previewed(trajectory, t_s);
                 self.memo.update(&self.law, &ahead, &predicted)
             } else if self.law.scheme.is_linear() {
                 self.linear.update(

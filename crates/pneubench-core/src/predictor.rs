@@ -47,6 +47,7 @@
 //! as it was and return the measured position.
 
 use crate::control::{LawModel, MeasuredState, sign};
+use crate::trajectory::{ReferenceState, Trajectory};
 
 /// The longest dead time the predictor holds, in control periods.
 pub const MAX_DELAY_TICKS: usize = 128;
@@ -76,6 +77,9 @@ pub struct Predictor {
     /// Whether the observer carries the disturbance state (module documentation; default
     /// false: the two-state observer).
     pub extended: bool,
+    /// Half-width `h` of the reference preview, s (module documentation; default
+    /// [`PREVIEW_S`]; 0: the reference one dead time ahead as sampled).
+    pub preview_s: f64,
     disturbance_n: f64,
 }
 
@@ -99,6 +103,15 @@ pub const STATIC_FRICTION_N: f64 = 0.9;
 /// Below this speed a predictor driven through [`Predictor::predict_state`] takes its model's
 /// piston as at rest, m/s (0.1 mm/s).
 pub const REST_SPEED_MPS: f64 = 1e-4;
+
+/// Default half-width of the reference preview, s ([`Predictor::preview_s`]): the thesis
+/// valve's 20 ms lag, the time the valve's force takes to follow a command, so that the
+/// acceleration a corner asks for, `V / 2h`, is spread over twice it.
+pub const PREVIEW_S: f64 = 0.02;
+
+/// The longest reference preview, s (one second: a window far longer than any valve's delay
+/// would cut a point list's corners by metres).
+pub const MAX_PREVIEW_S: f64 = 1.0;
 
 /// Default observer bandwidth, rad/s.
 pub const OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
@@ -130,6 +143,7 @@ impl Predictor {
             initialised: false,
             holds_static: false,
             extended: false,
+            preview_s: PREVIEW_S,
             disturbance_n: 0.0,
         }
     }
@@ -139,12 +153,31 @@ impl Predictor {
         self.dead_time_ticks.min(MAX_DELAY_TICKS - 1) as f64 * self.period_s
     }
 
+    /// The predictor scheme's reference at tick time `t_s` (module documentation): the mean
+    /// over `[t_s + t0 - h, t_s + t0 + h]`, its acceleration read a valve lag further ahead
+    /// where the preview is on; the reference at `t_s + t0` as sampled with `h = 0`.
+    pub fn previewed(&self, trajectory: &Trajectory<'_>, t_s: f64) -> ReferenceState {
+        let ahead = t_s + self.dead_time_s();
+        let h = self.preview_s;
+        let mean = trajectory.sample_mean(ahead, h);
+        if h > 0.0 && self.valve_time_constant_s > 0.0 {
+            let lagged = trajectory.sample_mean(ahead + self.valve_time_constant_s, h);
+            ReferenceState {
+                acceleration_mps2: lagged.acceleration_mps2,
+                ..mean
+            }
+        } else {
+            mean
+        }
+    }
+
     /// Forgets the state (valves vented, piston at rest where it will next be read).
     pub fn reset(&mut self) {
         *self = Self {
             observer_bandwidth_rad_s: self.observer_bandwidth_rad_s,
             static_friction_n: self.static_friction_n,
             extended: self.extended,
+            preview_s: self.preview_s,
             ..Self::new(
                 self.valve_time_constant_s,
                 self.dead_time_s(),
@@ -501,6 +534,106 @@ mod tests {
         assert!(worst_v < 0.004, "velocity off by {worst_v} m/s");
         let (_, plain_v) = run(false);
         assert!(plain_v > 2.0 * worst_v, "{plain_v} vs {worst_v}");
+    }
+
+    /// The discrete-time scheme on a plant that is its model without friction (lag 20 ms, a
+    /// perfect encoder) along a 50 mm/s ramp, with the plant's dead time `dead_s` and the
+    /// reference read `read_ahead_s` ahead with the preview `h`: the positions tick by tick.
+    fn dsmc_ramp(dead_s: f64, read_ahead_s: f64, h: f64) -> [f64; 1500] {
+        let model = LawModel {
+            coulomb_friction_n: 0.0,
+            ..MODEL
+        };
+        let gains = crate::control::GainPreset::Table4_1.gains(crate::control::Scheme::Dsmc);
+        let design = crate::discrete::DiscreteDesign {
+            valve_time_constant_s: 0.02,
+            period_s: 0.001,
+            static_friction_n: 0.0,
+        };
+        let points = [
+            crate::trajectory::TrajectoryPoint {
+                t_s: 0.2,
+                position_m: 0.0,
+            },
+            crate::trajectory::TrajectoryPoint {
+                t_s: 1.0,
+                position_m: 0.04,
+            },
+        ];
+        let ramp = Trajectory::Points(&points);
+        let mut law = Predictor::new(0.02, dead_s, 0.001);
+        law.static_friction_n = 0.0;
+        let plant = Predictor::new(0.02, dead_s, 0.001);
+        let d = plant.delay();
+        let mut state = (0.0, 0.0, 0.0);
+        let mut queue = [0.0; 1500];
+        let mut positions = [0.0; 1500];
+        for k in 0..1500 {
+            positions[k] = state.0;
+            let predicted = law.predict_state(state.0, &model);
+            let t = k as f64 * 0.001 + read_ahead_s;
+            let out = crate::discrete::update(
+                &gains,
+                &model,
+                &design,
+                &predicted,
+                &ramp.sample_mean(t, h),
+                &ramp.sample_mean(t + 0.001, h),
+            );
+            queue[k] = out.force_n;
+            law.push(out.force_n, &model);
+            let acting = if k >= d { queue[k - d] } else { 0.0 };
+            state = plant.advance(&model, state, acting);
+        }
+        positions
+    }
+
+    /// The reference preview's physics on the law's own model: reading the reference one
+    /// dead time ahead shifts the response back by the dead time (the loop with 30 ms of dead
+    /// time is the loop without it, tick for tick, where reading the reference now gives the
+    /// delay-free response 30 ms late); the preview's mean blends the ramp's start, so the
+    /// error through it stays near `V h / 4` where the bare corner leaves more than 0.3 mm
+    /// (the surface's slow pole); and past the corner the ramp is tracked with no steady error
+    /// (the model's feedforward of the ramp's velocity).
+    #[test]
+    fn the_preview_removes_the_dead_time_and_blends_a_ramp_start() {
+        let h = PREVIEW_S;
+        let free = dsmc_ramp(0.0, 0.0, h);
+        let previewed = dsmc_ramp(0.03, 0.03, h);
+        let late = dsmc_ramp(0.03, 0.0, h);
+        // Along the ramp (its end stops the piston, where the model's friction-free stop
+        // turns on the sign of a velocity near 0).
+        for k in 0..1000 {
+            assert!((previewed[k] - free[k]).abs() < 1e-9, "tick {k}");
+            if k >= 30 {
+                assert!((late[k] - free[k - 30]).abs() < 1e-9, "tick {k}");
+            }
+        }
+        let error = |x: &[f64; 1500], k: usize| {
+            let t = k as f64 * 0.001;
+            let reference = if t <= 0.2 { 0.0 } else { 0.05 * (t - 0.2) };
+            reference - x[k]
+        };
+        let worst = |x: &[f64; 1500], ticks: core::ops::Range<usize>| {
+            ticks.map(|k| libm::fabs(error(x, k))).fold(0.0, f64::max)
+        };
+        // Through the corner: the blend's own V h / 4 (0.25 mm), and little more.
+        assert!(
+            worst(&free, 150..400) < 0.3e-3,
+            "{}",
+            worst(&free, 150..400)
+        );
+        // The bare corner: the whole velocity jump on the surface.
+        let bare = dsmc_ramp(0.0, 0.0, 0.0);
+        assert!(
+            worst(&bare, 150..400) > 0.3e-3,
+            "{}",
+            worst(&bare, 150..400)
+        );
+        // Past the corner, before the end's blend: no steady error (under a micrometre from
+        // 0.5 s after the corner), where the bare corner's error is still decaying.
+        assert!(worst(&free, 700..975) < 1e-6, "{}", worst(&free, 700..975));
+        assert!(worst(&free, 700..975) < 0.1 * worst(&bare, 700..975));
     }
 
     #[test]

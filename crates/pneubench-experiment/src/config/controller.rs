@@ -106,6 +106,10 @@ pub struct ControllerConfig {
     pub bias_min_pressure_pa: Option<f64>,
     /// Bandwidth of the predictor scheme's observer, rad/s.
     pub observer_bandwidth_rad_s: f64,
+    /// Half-width of the predicting schemes' (psmc, dsmc) reference preview, s: they track the
+    /// mean of the reference over this window about the time one dead time ahead
+    /// ([`pneubench_core::predictor::Predictor::preview_s`]); 0 turns it off.
+    pub reference_preview_s: f64,
     /// Velocity estimator (sampled mode).
     pub velocity_estimator: EstimatorName,
     /// Cut-off of the filtered estimator, Hz.
@@ -140,6 +144,7 @@ impl Default for ControllerConfig {
             bias_pressure_pa: None,
             bias_min_pressure_pa: None,
             observer_bandwidth_rad_s: pneubench_core::predictor::OBSERVER_BANDWIDTH_RAD_S,
+            reference_preview_s: pneubench_core::predictor::PREVIEW_S,
             velocity_estimator: EstimatorName::Difference,
             velocity_filter_cutoff_hz: 100.0,
             velocity_lipschitz_m_per_s3: pneubench_core::estimator::DEFAULT_LIPSCHITZ_M_PER_S3,
@@ -203,6 +208,7 @@ impl ControllerConfig {
         let mut predictor = Predictor::new(lag, dead, period_s);
         predictor.observer_bandwidth_rad_s = self.observer_bandwidth_rad_s;
         predictor.static_friction_n = self.model_static_friction(plant);
+        predictor.preview_s = self.reference_preview_s;
         predictor
     }
 
@@ -337,6 +343,12 @@ impl ControllerConfig {
             "observer_bandwidth_rad_s",
             self.observer_bandwidth_rad_s,
             1.0e4,
+        )?;
+        check.non_negative(
+            CONTROLLER,
+            "reference_preview_s",
+            self.reference_preview_s,
+            pneubench_core::predictor::MAX_PREVIEW_S,
         )?;
         check.positive(
             CONTROLLER,
