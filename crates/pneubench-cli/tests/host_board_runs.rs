@@ -414,21 +414,27 @@ mod cli {
     }
 
     /// `host run` on a board process in lockstep of a predicting scheme (psmc, dsmc) whose
-    /// predictor's valve lag and dead time differ from the board's default (20 ms, 30 ms), and
-    /// of PID with its own `kp` and `kd`: the trace is the simulation's count for count (the
-    /// predictor over `pred`, the gains over `lgan`), and the keys matter (the simulation
+    /// predictor's valve lag and dead time differ from the board's default (20 ms, 30 ms), of
+    /// PID with its own `kp` and `kd`, and of psmc and dsmc along the sine with a reference
+    /// preview other than the default: the trace is the simulation's count for count (the
+    /// predictor over `pred`, the gains over `lgan`, the preview over `prvw`), and the keys matter (the simulation
     /// without them is another run).
     #[test]
     fn host_runs_the_configs_predictor_and_linear_gains_on_a_board_process() {
         let dir = std::env::temp_dir().join(format!("pneubench-host-pred-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let (_board, url) = board(&["--listen", "127.0.0.1:0", "--pace", "lockstep"]);
-        let tail = "[trajectory]\ntarget_mm = 38.1\n[run]\nduration_s = 0.6\n";
+        let step = "[trajectory]\ntarget_mm = 38.1\n[run]\nduration_s = 0.6\n";
+        // The sine of Table 5.14 under a preview other than the default 20 ms: over `prvw`.
+        let sine = "[trajectory]\nkind = \"sine\"\n[run]\nduration_s = 1.0\n";
         let predictor = "model_valve_time_constant_s = 0.035\nmodel_valve_dead_time_s = 0.012\n";
-        for (scheme, keys) in [
-            ("psmc", predictor),
-            ("dsmc", predictor),
-            ("pid", "kp = 2500.0\nkd = 80.0\n"),
+        let preview = "reference_preview_s = 0.035\n";
+        for (scheme, keys, tail) in [
+            ("psmc", predictor, step),
+            ("dsmc", predictor, step),
+            ("pid", "kp = 2500.0\nkd = 80.0\n", step),
+            ("psmc", preview, sine),
+            ("dsmc", preview, sine),
         ] {
             let text = format!("[controller]\nscheme = \"{scheme}\"\n{keys}{tail}");
             let plain = format!("[controller]\nscheme = \"{scheme}\"\n{tail}");

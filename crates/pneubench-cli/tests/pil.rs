@@ -198,6 +198,34 @@ fn pil_runs_every_law_as_simulate_does() {
     }
 }
 
+/// The reference preview on the firmware: psmc and dsmc along the sine of Table 5.14 on the
+/// 30 ms dead-time valve, with a preview other than the default (35 ms, over `prvw`), count
+/// for count with `simulate`.
+#[test]
+fn pil_runs_the_reference_preview_as_simulate_does() {
+    for scheme in ["psmc", "dsmc"] {
+        let dir = scratch(&format!("pil-preview-{scheme}"));
+        let config = format!(
+            "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\n\
+             valve_dead_time_s = 0.03\nstatic_friction_n = 0.9\n\
+             [controller]\nscheme = \"{scheme}\"\nreference_preview_s = 0.035\n\
+             [trajectory]\nkind = \"sine\"\n[run]\ncontrol = \"sampled\"\nduration_s = 0.6\n"
+        );
+        let (pil, sim, _) = pil_and_simulate(&dir, &config);
+        assert_eq!(pil.len(), 601, "{scheme}: a sample lost");
+        assert_eq!(pil.len(), sim.len());
+        for (p, s) in pil.iter().zip(&sim) {
+            let tick = &s["t_s"];
+            assert_eq!(
+                p["encoder_counts"], s["encoder_counts"],
+                "{scheme} at {tick} s"
+            );
+        }
+        let moved = num(&sim[600], "encoder_counts");
+        assert!(moved > 100.0, "{scheme}: the sine moved {moved} counts");
+    }
+}
+
 /// Faults injected into the plant: the firmware detects each at the tick the emulator's loop
 /// does, and ends in the same safe state (fault latched, valves vented, lock engaged).
 #[test]

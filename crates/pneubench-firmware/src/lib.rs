@@ -388,6 +388,14 @@ impl Firmware {
                     .ok_or(WireError::BadValue)?;
                 Ok(echo(axis))
             }
+            Request::SetPreview { axis, preview_us } => {
+                self.idle()?;
+                if !(0..=pneubench_protocol::wire::MAX_PREVIEW_US).contains(&preview_us) {
+                    return Err(WireError::BadValue);
+                }
+                self.board.predictor.preview_s = f64::from(preview_us) / 1e6;
+                Ok(echo(axis))
+            }
             Request::SetLinearGains { axis, gains } => {
                 self.idle()?;
                 let gains = gains.to_gains().ok_or(WireError::BadValue)?;
@@ -542,6 +550,7 @@ fn echo_of(request: &Request, axis: u8) -> Reply {
         Request::SetEstimator { estimator, .. } => Reply::Estimator { axis, estimator },
         Request::SetPredictor { predictor, .. } => Reply::Predictor { axis, predictor },
         Request::SetLinearGains { gains, .. } => Reply::LinearGains { axis, gains },
+        Request::SetPreview { preview_us, .. } => Reply::Preview { axis, preview_us },
         Request::SetBias {
             bias_pa, min_pa, ..
         } => Reply::Bias {

@@ -268,8 +268,8 @@ fn new_estimators_and_the_bias_take_effect() {
     assert_eq!(fw.board.bias, None);
 }
 
-/// `pred` sets the predictor (lag, dead time in periods, bandwidth, static friction) and
-/// `lgan` the linear gains, each echoed; values outside the config's limits are refused with
+/// `pred` sets the predictor (lag, dead time in periods, bandwidth, static friction), `prvw`
+/// its reference preview and `lgan` the linear gains, each echoed; values outside the config's limits are refused with
 /// `BadValue` and change nothing; both are idle only; `schm` puts the scheme's linear defaults
 /// back.
 #[test]
@@ -316,6 +316,37 @@ fn the_predictor_and_the_linear_gains_take_effect() {
         );
     }
     assert_eq!(fw.board.predictor, p);
+    // `prvw` sets the preview alone, to the microsecond; out of 0..=1 s it is refused.
+    assert_eq!(
+        send(
+            &mut fw,
+            Request::SetPreview {
+                axis: 0,
+                preview_us: 12_500
+            }
+        ),
+        Ok(Reply::Preview {
+            axis: 0,
+            preview_us: 12_500
+        })
+    );
+    assert_eq!(fw.board.predictor.preview_s, 0.0125);
+    for preview_us in [-1, 1_000_001] {
+        assert_eq!(
+            send(
+                &mut fw,
+                Request::SetPreview {
+                    axis: 0,
+                    preview_us
+                }
+            ),
+            Err(WireError::BadValue)
+        );
+    }
+    assert_eq!(fw.board.predictor.preview_s, 0.0125);
+    // `pred` puts the default preview back.
+    send(&mut fw, Request::SetPredictor { axis: 0, predictor }).unwrap();
+    assert_eq!(fw.board.predictor, p);
     let g = LinearGains {
         kp: 2500.0,
         kd: 80.0,
@@ -354,6 +385,16 @@ fn the_predictor_and_the_linear_gains_take_effect() {
     );
     assert_eq!(
         send(&mut fw, Request::SetLinearGains { axis: 0, gains }),
+        Err(WireError::Busy)
+    );
+    assert_eq!(
+        send(
+            &mut fw,
+            Request::SetPreview {
+                axis: 0,
+                preview_us: 0
+            }
+        ),
         Err(WireError::Busy)
     );
     send(&mut fw, Request::Stop { axis: 0 }).unwrap();

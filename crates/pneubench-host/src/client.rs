@@ -382,6 +382,15 @@ impl<L: Link> Client<L> {
         })
     }
 
+    /// `prvw`: the reference preview of the predicting schemes, to the microsecond. Sent after
+    /// `pred`, which puts the default back.
+    pub fn set_preview(&mut self, axis: u8, preview_s: f64) -> Result<(), HostError> {
+        let preview_us = pneubench_protocol::units::round_i32(preview_s * 1e6);
+        self.expect(Request::SetPreview { axis, preview_us }, |r| {
+            matches!(r, Reply::Preview { .. }).then_some(())
+        })
+    }
+
     /// `lgan`: the linear baselines' gains (to a thousandth of their units; the integral
     /// zone to the micrometre). Sent after `schm`, which puts the scheme's defaults back.
     pub fn set_linear_gains(

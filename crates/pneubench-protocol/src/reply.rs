@@ -128,6 +128,13 @@ pub enum Reply {
         /// Gains.
         gains: WireLinearGains,
     },
+    /// `prvw` (echo).
+    Preview {
+        /// Axis.
+        axis: u8,
+        /// Half-width of the preview's window, us.
+        preview_us: i32,
+    },
     /// `bias` (echo).
     Bias {
         /// Axis.
@@ -214,6 +221,7 @@ impl Reply {
             Reply::Bias { .. } => b"bias",
             Reply::Predictor { .. } => b"pred",
             Reply::LinearGains { .. } => b"lgan",
+            Reply::Preview { .. } => b"prvw",
             Reply::PointsLoaded { .. } => b"tpts",
             Reply::Trajectory { .. } => b"traj",
             Reply::Started { .. } => b"strt",
@@ -307,6 +315,9 @@ impl Reply {
                 min_pa,
             } => {
                 w.u8(axis)?.i32(bias_pa)?.i32(min_pa)?;
+            }
+            Reply::Preview { axis, preview_us } => {
+                w.u8(axis)?.i32(preview_us)?;
             }
             Reply::Predictor { axis, predictor } => {
                 w.u8(axis)?;
@@ -454,6 +465,10 @@ fn decode_axis_reply(request: &Request, axis: u8, r: &mut Args<'_>) -> Result<Re
         Request::SetLinearGains { .. } => Reply::LinearGains {
             axis,
             gains: WireLinearGains::read(r)?,
+        },
+        Request::SetPreview { .. } => Reply::Preview {
+            axis,
+            preview_us: r.i32()?,
         },
         Request::SetBias { .. } => Reply::Bias {
             axis,

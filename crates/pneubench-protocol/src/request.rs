@@ -107,6 +107,13 @@ pub enum Request {
         /// Predictor.
         predictor: WirePredictor,
     },
+    /// `prvw`: the reference preview of the predicting schemes (4 and 7).
+    SetPreview {
+        /// Axis.
+        axis: u8,
+        /// Half-width of the preview's window, us (0: off).
+        preview_us: i32,
+    },
     /// `lgan`: the linear baselines' gains (PID and PVA).
     SetLinearGains {
         /// Axis.
@@ -197,6 +204,7 @@ impl Request {
             Request::SetBias { .. } => &rpc::BIAS,
             Request::SetPredictor { .. } => &rpc::PRED,
             Request::SetLinearGains { .. } => &rpc::LGAN,
+            Request::SetPreview { .. } => &rpc::PRVW,
             Request::LoadPoints { .. } => &rpc::TPTS,
             Request::SetTrajectory { .. } => &rpc::TRAJ,
             Request::Start { .. } => &rpc::STRT,
@@ -223,6 +231,7 @@ impl Request {
             | Request::SetBias { axis, .. }
             | Request::SetPredictor { axis, .. }
             | Request::SetLinearGains { axis, .. }
+            | Request::SetPreview { axis, .. }
             | Request::LoadPoints { axis, .. }
             | Request::SetTrajectory { axis, .. }
             | Request::Start { axis }
@@ -284,6 +293,9 @@ impl Request {
             Request::SetEstimator { estimator, .. } => estimator.write(&mut w)?,
             Request::SetPredictor { predictor, .. } => predictor.write(&mut w)?,
             Request::SetLinearGains { gains, .. } => gains.write(&mut w)?,
+            Request::SetPreview { preview_us, .. } => {
+                w.i32(preview_us)?;
+            }
             Request::SetBias {
                 bias_pa, min_pa, ..
             } => {
@@ -379,6 +391,10 @@ fn decode_axis_request(name: &[u8; 4], axis: u8, r: &mut Args<'_>) -> Result<Req
         b"lgan" => Request::SetLinearGains {
             axis,
             gains: WireLinearGains::read(r)?,
+        },
+        b"prvw" => Request::SetPreview {
+            axis,
+            preview_us: r.i32()?,
         },
         b"bias" => Request::SetBias {
             axis,

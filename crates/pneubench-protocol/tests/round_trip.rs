@@ -128,6 +128,8 @@ fn request() -> impl Strategy<Value = Request> {
         (axis(), predictor())
             .prop_map(|(axis, predictor)| Request::SetPredictor { axis, predictor }),
         (axis(), linear_gains()).prop_map(|(axis, gains)| Request::SetLinearGains { axis, gains }),
+        (axis(), any::<i32>())
+            .prop_map(|(axis, preview_us)| Request::SetPreview { axis, preview_us }),
         (axis(), any::<i32>(), any::<i32>()).prop_map(|(axis, bias_pa, min_pa)| {
             Request::SetBias {
                 axis,
@@ -257,6 +259,10 @@ fn reply() -> impl Strategy<Value = (Reply, Request)> {
         (axis(), linear_gains()).prop_map(|(axis, gains)| (
             Reply::LinearGains { axis, gains },
             Request::SetLinearGains { axis, gains }
+        )),
+        (axis(), any::<i32>()).prop_map(|(axis, preview_us)| (
+            Reply::Preview { axis, preview_us },
+            Request::SetPreview { axis, preview_us }
         )),
         (axis(), any::<i32>(), any::<i32>()).prop_map(|(axis, bias_pa, min_pa)| (
             Reply::Bias {

@@ -148,6 +148,9 @@ pub const MAX_DEAD_TIME_US: i32 = 1_000_000;
 pub const MAX_OBSERVER_BANDWIDTH_MRAD_S: i32 = 10_000_000;
 /// The largest static friction the board takes, mN (the config's 1e6 N).
 pub const MAX_STATIC_FRICTION_MN: i32 = 1_000_000_000;
+/// The longest reference preview the board takes (`prvw`), us (the config's
+/// [`pneubench_core::predictor::MAX_PREVIEW_S`], 1 s).
+pub const MAX_PREVIEW_US: i32 = 1_000_000;
 
 impl WirePredictor {
     /// The core's predictor in wire units (its dead time as periods times the period).

@@ -11,9 +11,9 @@ mod law;
 mod motion;
 
 pub use law::{
-    MAX_DEAD_TIME_US, MAX_LINEAR_GAIN_MILLI, MAX_OBSERVER_BANDWIDTH_MRAD_S, MAX_STATIC_FRICTION_MN,
-    MAX_VALVE_TIME_CONSTANT_US, WireEstimator, WireGains, WireLinearGains, WireModel,
-    WirePredictor,
+    MAX_DEAD_TIME_US, MAX_LINEAR_GAIN_MILLI, MAX_OBSERVER_BANDWIDTH_MRAD_S, MAX_PREVIEW_US,
+    MAX_STATIC_FRICTION_MN, MAX_VALVE_TIME_CONSTANT_US, WireEstimator, WireGains, WireLinearGains,
+    WireModel, WirePredictor,
 };
 pub use motion::{PointChunk, WirePoint, WireProgram, WireTrajectory};
 
