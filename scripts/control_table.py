@@ -5,7 +5,8 @@ steady-state error, the worst ratio of time to band to the time-optimal bound an
 used; for the ramps and the sine the worst tracking RMS and maximum while the reference moves,
 the RMS over the metrics window and the final error. A value in parentheses is the worst over
 the runs that settled only, where some did not. A run whose velocity estimator is not the
-default difference counts as its own law, `scheme+estimator` (`psmc+levant`).
+default difference counts as its own law, `scheme+estimator` (`psmc+levant`), and so does a
+psmc or dsmc run whose reference preview is not the default 20 ms (`dsmc+preview 0 ms`).
 
     pneubench campaign control --out out/control --trace none
     python3 scripts/control_table.py out/control/results.json
@@ -63,10 +64,17 @@ def ordered(by_law):
     return sorted(by_law, key=key)
 
 
+PREVIEW_S = 0.02  # the default [controller] reference_preview_s
+
+
 def law_of(run):
-    estimator = run.get("config", {}).get("controller", {}).get("velocity_estimator",
-                                                                "difference")
-    return run["scheme"] if estimator == "difference" else f"{run['scheme']}+{estimator}"
+    controller = run.get("config", {}).get("controller", {})
+    estimator = controller.get("velocity_estimator", "difference")
+    law = run["scheme"] if estimator == "difference" else f"{run['scheme']}+{estimator}"
+    preview = controller.get("reference_preview_s", PREVIEW_S)
+    if run["scheme"] in ("psmc", "dsmc") and preview != PREVIEW_S:
+        law += f"+preview {preview * 1000:g} ms"
+    return law
 
 
 def main(path):

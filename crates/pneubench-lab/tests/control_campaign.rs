@@ -14,19 +14,25 @@ fn control() -> Campaign {
 #[test]
 fn every_law_runs_in_every_case() {
     let campaign = control();
-    assert_eq!(campaign.runs.len(), 9 * 84 + 2 * 21 + 2 * 7);
+    // Nine step cases of 12 runs a law, seven ramp cases of 3, seven sines of 1, and the
+    // ramps and the sine again for psmc and dsmc without the reference preview.
+    assert_eq!(campaign.runs.len(), 9 * 84 + 7 * 21 + 7 * 7 + 2 * 3 + 2);
     let mut laws: BTreeMap<&str, BTreeSet<String>> = BTreeMap::new();
     for run in &campaign.runs {
         laws.entry(run.case_name.as_str())
             .or_default()
             .insert(pneubench_sim::config::name_of(&run.scheme()));
     }
-    assert_eq!(laws.len(), 13);
+    assert_eq!(laws.len(), 25);
     for (case, set) in &laws {
-        let expected: BTreeSet<String> = ["smc1", "smc2", "smc3", "psmc", "pid", "pva", "dsmc"]
-            .into_iter()
-            .map(String::from)
-            .collect();
+        let expected: BTreeSet<String> = if case.ends_with("_no_preview") {
+            vec!["psmc", "dsmc"]
+        } else {
+            vec!["smc1", "smc2", "smc3", "psmc", "pid", "pva", "dsmc"]
+        }
+        .into_iter()
+        .map(String::from)
+        .collect();
         assert_eq!(set, &expected, "{case}");
     }
 }
@@ -63,4 +69,41 @@ fn the_bias_lets_dsmc_settle_on_the_trapped_idle_chamber() {
     };
     assert_eq!(settled("trapped_dead_time_unknown"), (0, 12));
     assert_eq!(settled("trapped_dead_time_unknown_bias"), (12, 12));
+}
+
+/// The ramps' goal of the control issue (RMS tracking error while the reference moves at or
+/// below 0.1 mm at 1, 10 and 50 mm/s) met by dsmc with its reference preview on the always-on
+/// dead-time rig, on the rig without the dead time, and on the twin's candidates it holds on
+/// (5 m lines, the vent dead-time rig, the trapped idle chamber under the bias); on the
+/// dead-time rig without the preview the 50 mm/s ramp's start leaves it above 0.1 mm.
+#[test]
+fn dsmc_tracks_the_ramps_within_a_tenth_of_a_millimetre() {
+    let campaign = control();
+    let worst = |case: &str| {
+        let runs: Vec<_> = campaign
+            .runs
+            .iter()
+            .filter(|r| r.case_name == case && r.id.ends_with("dsmc"))
+            .collect();
+        assert_eq!(runs.len(), 3, "{case}");
+        runs.iter()
+            .map(|r| {
+                let m = r.experiment.simulate().metrics;
+                assert_eq!(m.fault, "none", "{}", r.id);
+                m.tracking_rms_mm.expect("the ramp moves")
+            })
+            .fold(0.0f64, f64::max)
+    };
+    for case in [
+        "ramp_dead_time",
+        "ramp_lag",
+        "ramp_line",
+        "ramp_vent",
+        "ramp_trapped_bias",
+    ] {
+        let rms = worst(case);
+        assert!(rms <= 0.1, "{case}: worst tracking RMS {rms} mm");
+    }
+    let bare = worst("ramp_dead_time_no_preview");
+    assert!(bare > 0.1, "without the preview: {bare} mm");
 }
