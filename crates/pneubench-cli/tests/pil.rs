@@ -164,16 +164,26 @@ fn pil_new_estimators_and_bias_equal_simulate() {
 /// discrete-time schemes on a 30 ms dead-time valve (the firmware predictor's own 20 ms lag
 /// and 30 ms dead time), the linear baselines with their default gains on the valve without
 /// one (with it, their default gains run into the stroke limit). The firmware had refused a
-/// board config with any of them (no ConfigAck).
+/// board config with any of them (no ConfigAck). psmc and dsmc again along the sine of Table
+/// 5.14 with a reference preview other than the default (35 ms, over `prvw`).
 #[test]
 fn pil_runs_every_law_as_simulate_does() {
-    for (scheme, dead_time) in [("psmc", 0.03), ("dsmc", 0.03), ("pid", 0.0), ("pva", 0.0)] {
-        let dir = scratch(&format!("pil-{scheme}"));
+    let step = "[trajectory]\ntarget_mm = 38.1\n";
+    let sine = "reference_preview_s = 0.035\n[trajectory]\nkind = \"sine\"\n";
+    for (scheme, dead_time, tail) in [
+        ("psmc", 0.03, step),
+        ("dsmc", 0.03, step),
+        ("pid", 0.0, step),
+        ("pva", 0.0, step),
+        ("psmc", 0.03, sine),
+        ("dsmc", 0.03, sine),
+    ] {
+        let dir = scratch(&format!("pil-{scheme}-{}", tail.len()));
         let config = format!(
             "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\n\
              valve_dead_time_s = {dead_time}\nstatic_friction_n = 0.9\n\
-             [controller]\nscheme = \"{scheme}\"\n\
-             [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"sampled\"\nduration_s = 0.6\n"
+             [controller]\nscheme = \"{scheme}\"\n{tail}\
+             [run]\ncontrol = \"sampled\"\nduration_s = 0.6\n"
         );
         let (pil, sim, _) = pil_and_simulate(&dir, &config);
         assert_eq!(pil.len(), 601, "{scheme}: a sample lost");
@@ -194,35 +204,7 @@ fn pil_runs_every_law_as_simulate_does() {
             }
         }
         let moved = num(&sim[600], "encoder_counts");
-        assert!(moved > 100.0, "{scheme}: the step moved {moved} counts");
-    }
-}
-
-/// The reference preview on the firmware: psmc and dsmc along the sine of Table 5.14 on the
-/// 30 ms dead-time valve, with a preview other than the default (35 ms, over `prvw`), count
-/// for count with `simulate`.
-#[test]
-fn pil_runs_the_reference_preview_as_simulate_does() {
-    for scheme in ["psmc", "dsmc"] {
-        let dir = scratch(&format!("pil-preview-{scheme}"));
-        let config = format!(
-            "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\n\
-             valve_dead_time_s = 0.03\nstatic_friction_n = 0.9\n\
-             [controller]\nscheme = \"{scheme}\"\nreference_preview_s = 0.035\n\
-             [trajectory]\nkind = \"sine\"\n[run]\ncontrol = \"sampled\"\nduration_s = 0.6\n"
-        );
-        let (pil, sim, _) = pil_and_simulate(&dir, &config);
-        assert_eq!(pil.len(), 601, "{scheme}: a sample lost");
-        assert_eq!(pil.len(), sim.len());
-        for (p, s) in pil.iter().zip(&sim) {
-            let tick = &s["t_s"];
-            assert_eq!(
-                p["encoder_counts"], s["encoder_counts"],
-                "{scheme} at {tick} s"
-            );
-        }
-        let moved = num(&sim[600], "encoder_counts");
-        assert!(moved > 100.0, "{scheme}: the sine moved {moved} counts");
+        assert!(moved > 100.0, "{scheme}: the run moved {moved} counts");
     }
 }
 

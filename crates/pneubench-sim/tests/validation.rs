@@ -56,6 +56,14 @@ fn invalid_values_in_unused_keys_are_refused() {
             "[controller] velocity_lipschitz_m_per_s3 = NaN",
         ),
         (
+            "[controller]\nscheme = \"dsmc\"\nreference_preview_s = -0.01\n",
+            "[controller] reference_preview_s = -0.01",
+        ),
+        (
+            "[controller]\nscheme = \"psmc\"\nreference_preview_s = 2.0\n",
+            "[controller] reference_preview_s = 2",
+        ),
+        (
             "[trajectory]\nkind = \"step\"\namplitude_mm = nan\n",
             "[trajectory] amplitude_mm = NaN",
         ),
