@@ -28,6 +28,15 @@
 //! Per period the lag is exact for a held input, `f_{k+1} = u + (f_k - u) rho`,
 //! `rho = exp(-T / tau)`, with the mean force over the period `u + (f_k - u)(tau/T)(1 - rho)`
 //! driving the piston, exact for a constant force against viscous friction.
+//! Where the
+//! piston's speed reaches zero within the period (at `t1`, solved from the same exact
+//! solution), it stops there; it moves off again the other way for the rest of the period only
+//! where the drive exceeds the hold (Coulomb friction, or static friction where the model
+//! holds it), against the friction of the new direction. (A model that stopped the piston for
+//! the whole period at every reversal lost up to `F T / m` of speed each time, 0.12 m/s for
+//! 31 N on 0.268 kg: under a chattering command the observer's velocity then read about 0 while
+//! the piston moved at 25 mm/s, and psmc with the extended observer limit-cycled by 4 mm on the
+//! 10 mm/s ramp.)
 //!
 //! **The extended observer** ([`Predictor::extended`], the `observer` velocity estimator,
 //! [`crate::estimator::VelocityEstimator::Observer`]) adds a lumped disturbance force `d` to
@@ -246,24 +255,40 @@ impl Predictor {
             return (x, 0.0, f_next);
         }
         let dir = if v != 0.0 { sign(v) } else { sign(push) };
-        let net = push - dir * mu_c;
-        let (x_next, v_next) = if c > 0.0 {
-            let beta = c / m;
-            let terminal = net / c;
-            let decay = libm::exp(-beta * t);
-            (
-                x + terminal * t + (v - terminal) * (1.0 - decay) / beta,
-                terminal + (v - terminal) * decay,
-            )
-        } else {
-            (x + v * t + 0.5 * net / m * t * t, v + net / m * t)
+        let glide = |x: f64, v: f64, net: f64, t: f64| {
+            if c > 0.0 {
+                let beta = c / m;
+                let terminal = net / c;
+                let decay = libm::exp(-beta * t);
+                (
+                    x + terminal * t + (v - terminal) * (1.0 - decay) / beta,
+                    terminal + (v - terminal) * decay,
+                )
+            } else {
+                (x + v * t + 0.5 * net / m * t * t, v + net / m * t)
+            }
         };
-        // Friction stops the piston, it does not reverse it.
-        if sign(v_next) == -dir {
-            (x_next, 0.0, f_next)
-        } else {
-            (x_next, v_next, f_next)
+        let net = push - dir * mu_c;
+        let (x_next, v_next) = glide(x, v, net, t);
+        if sign(v_next) != -dir {
+            return (x_next, v_next, f_next);
         }
+        // Friction stops the piston at t1 within the period; it moves off again the other way
+        // only where the drive exceeds the hold.
+        let t1 = if c > 0.0 {
+            let terminal = net / c;
+            -libm::log(terminal / (terminal - v)) * m / c
+        } else {
+            -v * m / net
+        };
+        let t1 = if t1.is_finite() { t1.clamp(0.0, t) } else { t };
+        let (x1, _) = glide(x, v, net, t1);
+        if libm::fabs(push) <= hold || t1 >= t {
+            return (x1, 0.0, f_next);
+        }
+        let back = sign(push);
+        let (x2, v2) = glide(x1, 0.0, push - back * mu_c, t - t1);
+        (x2, v2, f_next)
     }
 
     /// Step 1 alone: corrects the observer with the encoder's `position_m` and returns its
@@ -634,6 +659,43 @@ mod tests {
         // 0.5 s after the corner), where the bare corner's error is still decaying.
         assert!(worst(&free, 700..975) < 1e-6, "{}", worst(&free, 700..975));
         assert!(worst(&free, 700..975) < 0.1 * worst(&bare, 700..975));
+    }
+
+    /// A push that reverses the piston within a period: the model stops it where its speed
+    /// reaches zero (the exact solution against viscous and Coulomb friction) and moves it off
+    /// the other way for the rest of the period, where a push within the friction leaves it
+    /// stopped there.
+    #[test]
+    fn a_reversal_within_a_period_stops_and_moves_off_again() {
+        let p = Predictor::new(0.0, 0.0, 0.001);
+        let (m, c, mu) = (
+            MODEL.mass_kg,
+            MODEL.viscous_friction_ns_per_m,
+            MODEL.coulomb_friction_n,
+        );
+        let exact = |x: f64, v: f64, net: f64, t: f64| {
+            let (beta, terminal) = (c / m, net / c);
+            let decay = libm::exp(-beta * t);
+            (
+                x + terminal * t + (v - terminal) * (1.0 - decay) / beta,
+                terminal + (v - terminal) * decay,
+            )
+        };
+        let (v0, u) = (0.02, -30.0);
+        // Stopping against friction forward (net u - mu_c), moving off with it backward.
+        let t1 = -libm::log((u - mu) / c / ((u - mu) / c - v0)) * m / c;
+        assert!(t1 > 0.0 && t1 < 0.001, "{t1}");
+        let (x1, v1) = exact(0.0, v0, u - mu, t1);
+        assert!(v1.abs() < 1e-12);
+        let (x2, v2) = exact(x1, 0.0, u + mu, 0.001 - t1);
+        let (x, v, _) = p.advance(&MODEL, (0.0, v0, 0.0), u);
+        assert!((x - x2).abs() < 1e-15 && (v - v2).abs() < 1e-12, "{x} {v}");
+        assert!(v < -0.05, "moved off the other way: {v}");
+        // Within the friction, it stays where it stopped.
+        let (x, v, _) = p.advance(&MODEL, (0.0, 0.001, 0.0), -0.5);
+        let t1 = -libm::log((-0.5 - mu) / c / ((-0.5 - mu) / c - 0.001)) * m / c;
+        assert_eq!(v, 0.0);
+        assert!((x - exact(0.0, 0.001, -0.5 - mu, t1).0).abs() < 1e-15);
     }
 
     #[test]
