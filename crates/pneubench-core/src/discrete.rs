@@ -90,22 +90,9 @@ fn step(
     } else {
         (u, u)
     };
-    let m = model.mass_kg;
-    let c = model.viscous_friction_ns_per_m;
     let net = f_mean + state.disturbance_n - friction;
-    let (x, v) = (state.position_m, state.velocity_mps);
-    if c > 0.0 {
-        let beta = c / m;
-        let terminal = net / c;
-        let decay = libm::exp(-beta * t);
-        (
-            x + terminal * t + (v - terminal) * (1.0 - decay) / beta,
-            terminal + (v - terminal) * decay,
-            f_next,
-        )
-    } else {
-        (x + v * t + 0.5 * net / m * t * t, v + net / m * t, f_next)
-    }
+    let (x, v) = crate::predictor::motion(model, state.position_m, state.velocity_mps, net, t);
+    (x, v, f_next)
 }
 
 /// Speed below which the law's friction blends from sliding to resting, m/s.

@@ -125,6 +125,23 @@ pub const MAX_PREVIEW_S: f64 = 1.0;
 /// Default observer bandwidth, rad/s.
 pub const OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
 
+/// The piston's position and speed after `t` from `(x, v)` under a constant net force `net_n`
+/// against the model's viscous friction (exact; no Coulomb friction, no stop).
+pub(crate) fn motion(model: &LawModel, x: f64, v: f64, net_n: f64, t: f64) -> (f64, f64) {
+    let (m, c) = (model.mass_kg, model.viscous_friction_ns_per_m);
+    if c > 0.0 {
+        let beta = c / m;
+        let terminal = net_n / c;
+        let decay = libm::exp(-beta * t);
+        (
+            x + terminal * t + (v - terminal) * (1.0 - decay) / beta,
+            terminal + (v - terminal) * decay,
+        )
+    } else {
+        (x + v * t + 0.5 * net_n / m * t * t, v + net_n / m * t)
+    }
+}
+
 impl Predictor {
     /// A predictor for a valve with lag `valve_time_constant_s` and dead time `dead_time_s`
     /// (rounded to periods, at most [`MAX_DELAY_TICKS`] - 1) at a control period `period_s`.
@@ -255,19 +272,7 @@ impl Predictor {
             return (x, 0.0, f_next);
         }
         let dir = if v != 0.0 { sign(v) } else { sign(push) };
-        let glide = |x: f64, v: f64, net: f64, t: f64| {
-            if c > 0.0 {
-                let beta = c / m;
-                let terminal = net / c;
-                let decay = libm::exp(-beta * t);
-                (
-                    x + terminal * t + (v - terminal) * (1.0 - decay) / beta,
-                    terminal + (v - terminal) * decay,
-                )
-            } else {
-                (x + v * t + 0.5 * net / m * t * t, v + net / m * t)
-            }
-        };
+        let glide = |x: f64, v: f64, net: f64, t: f64| motion(model, x, v, net, t);
         let net = push - dir * mu_c;
         let (x_next, v_next) = glide(x, v, net, t);
         if sign(v_next) != -dir {
