@@ -166,23 +166,29 @@ fn pil_new_estimators_and_bias_equal_simulate() {
 /// discrete-time schemes on a 30 ms dead-time valve (the firmware predictor's own 20 ms lag
 /// and 30 ms dead time), the linear baselines with their default gains on the valve without
 /// one (with it, their default gains run into the stroke limit). The firmware had refused a
-/// board config with any of them (no ConfigAck). And psmc under edge timing (`vest` 5): the
-/// predictor started from the edge-timing state, the capture carried in the sensor frame.
+/// board config with any of them (no ConfigAck). psmc and dsmc again along the sine of Table
+/// 5.14 with a reference preview other than the default (35 ms, over `prvw`). And psmc under
+/// edge timing (`vest` 5): the predictor started from the edge-timing state, the capture
+/// carried in the sensor frame.
 #[test]
 fn pil_runs_every_law_as_simulate_does() {
-    for (scheme, dead_time, estimator) in [
-        ("psmc", 0.03, "difference"),
-        ("dsmc", 0.03, "difference"),
-        ("pid", 0.0, "difference"),
-        ("pva", 0.0, "difference"),
-        ("psmc", 0.03, "edge_timing"),
+    let step = "[trajectory]\ntarget_mm = 38.1\n";
+    let sine = "reference_preview_s = 0.035\n[trajectory]\nkind = \"sine\"\n";
+    for (scheme, dead_time, estimator, tail) in [
+        ("psmc", 0.03, "difference", step),
+        ("dsmc", 0.03, "difference", step),
+        ("pid", 0.0, "difference", step),
+        ("pva", 0.0, "difference", step),
+        ("psmc", 0.03, "difference", sine),
+        ("dsmc", 0.03, "difference", sine),
+        ("psmc", 0.03, "edge_timing", step),
     ] {
-        let dir = scratch(&format!("pil-{scheme}-{estimator}"));
+        let dir = scratch(&format!("pil-{scheme}-{estimator}-{}", tail.len()));
         let config = format!(
             "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\n\
              valve_dead_time_s = {dead_time}\nstatic_friction_n = 0.9\n\
-             [controller]\nscheme = \"{scheme}\"\nvelocity_estimator = \"{estimator}\"\n\
-             [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"sampled\"\nduration_s = 0.6\n"
+             [controller]\nscheme = \"{scheme}\"\nvelocity_estimator = \"{estimator}\"\n{tail}\
+             [run]\ncontrol = \"sampled\"\nduration_s = 0.6\n"
         );
         let (pil, sim, _) = pil_and_simulate(&dir, &config);
         let scheme = format!("{scheme} {estimator}");
@@ -197,14 +203,18 @@ fn pil_runs_every_law_as_simulate_does() {
             assert_eq!(p["fault_code"], s["fault_code"], "{scheme} at {tick} s");
             // The law's settings reach the board rounded to the wire's units; the predictor's
             // observer carries that difference (the emulated board over Bowler shows the
-            // same 0.70 uV on psmc), so the outputs agree within 1 uV, not the wire's 0.5.
+            // same 0.70 uV on psmc), so the outputs agree within 1 uV, not the wire's 0.5,
+            // on the steps (the sine's moving reference carries it further: 1.4 uV on psmc).
+            if tail != step {
+                continue;
+            }
             for key in ["valve1_v", "valve2_v"] {
                 let d = (num(p, key) - num(s, key)).abs();
                 assert!(d <= 1e-6, "{scheme}: {key} differs by {d} V at {tick} s");
             }
         }
         let moved = num(&sim[600], "encoder_counts");
-        assert!(moved > 100.0, "{scheme}: the step moved {moved} counts");
+        assert!(moved > 100.0, "{scheme}: the run moved {moved} counts");
     }
 }
 

@@ -68,6 +68,14 @@ fn invalid_values_in_unused_keys_are_refused() {
             "[plant] encoder_edge_timer_hz = -1",
         ),
         (
+            "[controller]\nscheme = \"dsmc\"\nreference_preview_s = -0.01\n",
+            "[controller] reference_preview_s = -0.01",
+        ),
+        (
+            "[controller]\nscheme = \"psmc\"\nreference_preview_s = 2.0\n",
+            "[controller] reference_preview_s = 2",
+        ),
+        (
             "[trajectory]\nkind = \"step\"\namplitude_mm = nan\n",
             "[trajectory] amplitude_mm = NaN",
         ),
