@@ -142,16 +142,115 @@ impl BoundPlant {
     }
 
     /// The time-optimal bound of a rest-to-rest move from `from_m` to `to_m`, s.
+    ///
+    /// The bound is a pure function of the plant's numbers and the move, and every run of a
+    /// case (each seed of a campaign, each candidate of a tune: the gains do not enter it)
+    /// asks for the same one, so the latest few are kept in a process-wide memo keyed by the
+    /// bits of the model and the distance: a repeat costs a comparison instead of the search,
+    /// and gives the same bits.
     pub fn time_optimal_s(&self, from_m: f64, to_m: f64) -> Option<f64> {
         let distance = to_m - from_m;
         let direction = if distance < 0.0 { -1.0 } else { 1.0 };
-        self.model(direction).time_optimal_s(distance.abs())
+        let model = self.model(direction);
+        let key = memo_key(&model, distance.abs());
+        let lock = || BOUND_MEMO.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(found) = lock().find(&key) {
+            return found;
+        }
+        // Computed outside the lock: other threads go on meanwhile.
+        let bound = model.time_optimal_s(distance.abs());
+        lock().insert(key, bound);
+        bound
     }
 }
+
+/// How many bounds [`BoundPlant::time_optimal_s`] keeps (a campaign's cases are run case by
+/// case or a few at once on the worker threads).
+const MEMO_SLOTS: usize = 16;
+
+/// The bits of a bound's inputs.
+type MemoKey = [u64; 11];
+
+fn memo_key(m: &BoundModel, distance_m: f64) -> MemoKey {
+    [
+        m.mass_kg,
+        m.accelerate_force_n,
+        m.brake_force_n,
+        m.viscous_ns_per_m,
+        m.coulomb_n,
+        m.static_n,
+        m.constant_force_n,
+        m.lags_s[0],
+        m.lags_s[1],
+        m.dead_time_s,
+        distance_m,
+    ]
+    .map(f64::to_bits)
+}
+
+/// The latest bounds, oldest overwritten first.
+struct BoundMemo {
+    entries: [Option<(MemoKey, Option<f64>)>; MEMO_SLOTS],
+    next: usize,
+}
+
+impl BoundMemo {
+    fn find(&self, key: &MemoKey) -> Option<Option<f64>> {
+        self.entries
+            .iter()
+            .flatten()
+            .find(|(k, _)| k == key)
+            .map(|&(_, bound)| bound)
+    }
+
+    fn insert(&mut self, key: MemoKey, bound: Option<f64>) {
+        if self.find(&key).is_none() {
+            self.entries[self.next] = Some((key, bound));
+            self.next = (self.next + 1) % MEMO_SLOTS;
+        }
+    }
+}
+
+static BOUND_MEMO: std::sync::Mutex<BoundMemo> = std::sync::Mutex::new(BoundMemo {
+    entries: [None; MEMO_SLOTS],
+    next: 0,
+});
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The memo gives what the search gives, bit for bit, for plants and moves that differ
+    /// in one number, asked in turn and again after more than the memo holds.
+    #[test]
+    fn the_memo_gives_the_search_bit_for_bit() {
+        let base = plant();
+        let mut cases = Vec::new();
+        for i in 0..(MEMO_SLOTS + 4) {
+            let mut p = base;
+            p.mass_kg *= 1.0 + 0.01 * i as f64;
+            cases.push((p, 0.0, 0.0381));
+            cases.push((p, 0.0381, 0.0));
+        }
+        let mut spring = base;
+        spring.spring_force_n = 0.5;
+        cases.push((spring, 0.0, 0.0381));
+        cases.push((base, 0.01, 0.0381));
+        for _ in 0..2 {
+            for (p, from, to) in &cases {
+                let distance: f64 = to - from;
+                let direction = if distance < 0.0 { -1.0 } else { 1.0 };
+                let direct = p.model(direction).time_optimal_s(distance.abs());
+                let memo = p.time_optimal_s(*from, *to);
+                assert!(direct.is_some());
+                assert_eq!(memo.map(f64::to_bits), direct.map(f64::to_bits));
+            }
+        }
+        // Distinct inputs gave distinct bounds (the key told them apart).
+        let forward = |p: &BoundPlant| p.time_optimal_s(0.0, 0.0381).unwrap();
+        assert_ne!(forward(&cases[0].0), forward(&cases[2].0));
+        assert_ne!(forward(&base), forward(&spring));
+    }
 
     fn row(x_m: f64, p1_pa: f64, p2_pa: f64) -> TraceRow {
         TraceRow {
@@ -179,9 +278,9 @@ mod tests {
         assert_eq!(air_used_l(&[], &rig, 0.0), 0.0);
     }
 
-    #[test]
-    fn bound_of_the_thesis_rig_both_ways() {
-        let plant = BoundPlant {
+    /// The thesis rig with the fopdt valve (20 ms lag, 30 ms dead time).
+    fn plant() -> BoundPlant {
+        BoundPlant {
             rig: RigParameters::THESIS,
             mass_kg: 0.268,
             viscous_ns_per_m: [22.8; 2],
@@ -194,7 +293,12 @@ mod tests {
             valve_dead_time_s: 0.03,
             valve_exhaust_time_constant_s: 0.02,
             valve_line_delay_s: 0.0,
-        };
+        }
+    }
+
+    #[test]
+    fn bound_of_the_thesis_rig_both_ways() {
+        let plant = plant();
         let forward = plant.time_optimal_s(0.0, 0.0381).unwrap();
         assert!((forward - 0.0872).abs() < 3e-4, "{forward}");
         // Backward the rod side accelerates (smaller area) and the bore brakes: slower.
