@@ -547,7 +547,10 @@ impl Plant {
             } else if !valve.stuck {
                 let ceiling = valve.ceiling_pa();
                 valve.output_pa = end_value(tick, &law.0, h).clamp(0.0, ceiling);
-                valve.first_stage_pa = if law.1 == law.0 {
+                // Only the second-order valve has a first stage of its own (chamber_law
+                // gives every other model `(p, p)`); where its two laws coincide the value
+                // is the same either way. (Comparing the two sums was a tenth of the step.)
+                valve.first_stage_pa = if valve.kind != ValveKind::SecondOrder {
                     valve.output_pa
                 } else {
                     end_value(tick, &law.1, h).clamp(0.0, ceiling)
