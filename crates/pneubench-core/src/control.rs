@@ -301,6 +301,7 @@ pub struct SlidingModeLaw {
 pub use crate::law_parameters::LawParameterError;
 
 /// `sign(y)` with `sign(0) = 0`.
+#[inline]
 pub fn sign(y: f64) -> f64 {
     if y > 0.0 {
         1.0
@@ -312,6 +313,7 @@ pub fn sign(y: f64) -> f64 {
 }
 
 /// `sat(y)`: `y` inside `[-1, 1]`, `sign(y)` outside (eq. 4.9).
+#[inline]
 pub fn sat(y: f64) -> f64 {
     y.clamp(-1.0, 1.0)
 }

@@ -61,21 +61,25 @@ impl SignalChain {
     }
 
     /// The maximum pressure, Pa.
+    #[inline]
     pub fn max_pressure_pa(&self) -> f64 {
         self.max_pressure_pa
     }
 
     /// The bore-side piston area A1, m^2.
+    #[inline]
     pub fn bore_area_m2(&self) -> f64 {
         self.bore_area_m2
     }
 
     /// The rod-side piston area A2, m^2.
+    #[inline]
     pub fn rod_side_area_m2(&self) -> f64 {
         self.rod_side_area_m2
     }
 
     /// Force to the chamber pressures: one chamber driven, the other vented, clamped.
+    #[inline]
     pub fn force_to_pressures(&self, force_n: f64) -> ChamberCommand {
         let (wanted1, wanted2) = if force_n >= 0.0 {
             (force_n / self.bore_area_m2, 0.0)
@@ -97,17 +101,20 @@ impl SignalChain {
     }
 
     /// The force the two chamber pressures give on the piston, N (eq. 3.2).
+    #[inline]
     pub fn pressure_force_n(&self, chamber1_pa: f64, chamber2_pa: f64) -> f64 {
         chamber1_pa * self.bore_area_m2 - chamber2_pa * self.rod_side_area_m2
     }
 
     /// Pressure command to valve current, mA (clamped to 4 to 20 mA).
+    #[inline]
     pub fn pressure_to_current_ma(&self, pressure_pa: f64) -> f64 {
         let fraction = (pressure_pa / self.max_pressure_pa).clamp(0.0, 1.0);
         VALVE_CURRENT_MIN_MA + (VALVE_CURRENT_MAX_MA - VALVE_CURRENT_MIN_MA) * fraction
     }
 
     /// Valve current to the pressure it regulates to, Pa (below 4 mA: 0; above 20 mA: max).
+    #[inline]
     pub fn current_to_pressure_pa(&self, current_ma: f64) -> f64 {
         let fraction = ((current_ma - VALVE_CURRENT_MIN_MA)
             / (VALVE_CURRENT_MAX_MA - VALVE_CURRENT_MIN_MA))
@@ -119,22 +126,26 @@ impl SignalChain {
     }
 
     /// Pressure command to servo-board voltage, V.
+    #[inline]
     pub fn pressure_to_voltage_v(&self, pressure_pa: f64) -> f64 {
         current_to_voltage_v(self.pressure_to_current_ma(pressure_pa))
     }
 
     /// Servo-board voltage to the pressure the valve regulates to, Pa.
+    #[inline]
     pub fn voltage_to_pressure_pa(&self, voltage_v: f64) -> f64 {
         self.current_to_pressure_pa(voltage_to_current_ma(voltage_v))
     }
 }
 
 /// Converter current for a board voltage, mA (board output clamped to 0 to 10 V).
+#[inline]
 pub fn voltage_to_current_ma(voltage_v: f64) -> f64 {
     voltage_v.clamp(0.0, BOARD_OUTPUT_MAX_V) * CONVERTER_MA_PER_V
 }
 
 /// Board voltage that gives a converter current, V.
+#[inline]
 pub fn current_to_voltage_v(current_ma: f64) -> f64 {
     (current_ma / CONVERTER_MA_PER_V).clamp(0.0, BOARD_OUTPUT_MAX_V)
 }
@@ -165,6 +176,7 @@ impl LinearSensor {
     };
 
     /// The output voltage for a value, clipped to the output range.
+    #[inline]
     pub fn to_volts(&self, value: f64) -> f64 {
         let lowest = if self.bipolar {
             -self.full_scale_v
@@ -175,11 +187,13 @@ impl LinearSensor {
     }
 
     /// The value a voltage stands for.
+    #[inline]
     pub fn from_volts(&self, volts: f64) -> f64 {
         volts * self.range / self.full_scale_v
     }
 
     /// Whether a voltage is at (or past) the end of the output range.
+    #[inline]
     pub fn is_saturated(&self, volts: f64) -> bool {
         let lowest = if self.bipolar {
             -self.full_scale_v
@@ -191,6 +205,7 @@ impl LinearSensor {
 }
 
 /// Encoder counts to metres; `counts_per_m = 0` means a perfect position measurement.
+#[inline]
 pub fn counts_to_m(counts: i64, counts_per_m: f64) -> f64 {
     counts as f64 / counts_per_m
 }

@@ -56,6 +56,7 @@ pub enum Trajectory<'a> {
 
 impl Trajectory<'_> {
     /// The desired state at time `t_s`.
+    #[inline]
     pub fn sample(&self, t_s: f64) -> ReferenceState {
         match *self {
             Trajectory::Step {
