@@ -8,14 +8,22 @@ right-hand side), solved by:
 - numbalsoda (LSODA with a numba-compiled right-hand side, called from numba);
 - SUNDIALS CVODE (scikit-sundae, BDF, Python right-hand side);
 - pneubench (`[run] control = "continuous"`, its Rosenbrock integrator), in this process
-  through the Python package (`pneubench.simulate_many`, metrics only, one thread: the
-  per-run figure includes parsing the config and computing the metrics).
+  through the Python package, timed two ways: `pneubench.simulate_many` (metrics only, one
+  thread: the per-run figure includes parsing and validating the TOML config, building the
+  experiment and converting the metrics), and the prepared experiment run alone
+  (`pneubench._native._run_prepared`, the config parsed once beforehand, as numbalsoda's
+  right-hand side is compiled once beforehand; timed from Python around the call). Either
+  way a pneubench run computes more than the peers: the 24 trace columns at every 1 ms sample
+  (sensors, the law's output, valve volts), the metrics and the time-optimal bound; the
+  peers return the positions on the grid only.
 
 Accuracy first: a reference is numbalsoda at rtol 1e-12 (cross-checked against SciPy DOP853
 at rtol 1e-12). For every solver the loosest tolerance on a ladder whose `time_to_band_s`
 (the first time after which |error| stays within 0.1 mm, interpolated on the 1 kHz grid)
 agrees with the reference's within 1 us is used, and the whole trajectory's largest position
-error on the 1 kHz grid is reported beside it. Then the solvers are timed interleaved, round
+error on the 1 kHz grid is reported beside it. pneubench is also timed at equal trajectory
+error: the loosest tolerance whose largest position error on the grid is at or below
+numbalsoda's at its chosen tolerance. Then the solvers are timed interleaved, round
 by round, in this one process; one-off costs (imports, numba's JIT, the first call) are
 reported apart.
 
@@ -141,7 +149,12 @@ def pneubench_setup():
             t0 = time.perf_counter()
             pneubench.simulate_many([config] * runs, threads=1)
             return (time.perf_counter() - t0) / runs
-        return trajectory, timed
+
+        prepared = pneubench._native._prepare(config)
+
+        def run_prepared():
+            pneubench._native._run_prepared(prepared)
+        return trajectory, timed, run_prepared
 
     make(1e-6)[0]()
     TIMES["import pneubench + first call"] = time.perf_counter() - start
@@ -192,9 +205,9 @@ def main():
         "solvers": {},
     }
     chosen = {}
+    pb_ladder = [t for t in LADDER if 1e-10 <= t <= 1e-3]
     for name, make, ladder in [
-        ("pneubench (Rosenbrock, via Python)", lambda tol: make_pb(tol)[0],
-         [t for t in LADDER if 1e-10 <= t <= 1e-3]),
+        ("pneubench (Rosenbrock, via Python)", lambda tol: make_pb(tol)[0], pb_ladder),
         ("numbalsoda LSODA", make_nb, LADDER),
         ("SUNDIALS CVODE BDF (scikit-sundae)", make_cv, LADDER),
         ("SciPy LSODA", lambda tol: scipy_run("LSODA", tol), LADDER),
@@ -207,11 +220,33 @@ def main():
             chosen[name] = tol
         report["solvers"][name] = entry
 
+    # pneubench prepared (the Rust run alone), at the 1 us tolerance and at numbalsoda's
+    # trajectory error.
+    pb = report["solvers"]["pneubench (Rosenbrock, via Python)"]
+    if pb.get("tolerance") is not None:
+        name = "pneubench (Rosenbrock, prepared run)"
+        report["solvers"][name] = dict(pb)
+        chosen[name] = pb["tolerance"]
+    nb = report["solvers"]["numbalsoda LSODA"]
+    if nb.get("tolerance") is not None:
+        for tol in pb_ladder:
+            x = make_pb(tol)[0]()
+            dx = float(np.max(np.abs(x - reference)))
+            if dx <= nb["max_dx_m"]:
+                name = "pneubench (prepared, numbalsoda's max |dx|)"
+                report["solvers"][name] = {"tolerance": tol, "time_to_band_s": ttb(x),
+                                           "max_dx_m": dx}
+                chosen[name] = tol
+                break
+
     # Timing, interleaved round by round.
     samples = {name: [] for name in chosen}
+    prepared = {name: make_pb(tol)[2] for name, tol in chosen.items() if "prepared" in name}
     for _ in range(rounds):
         for name, tol in chosen.items():
-            if name.startswith("pneubench"):
+            if name in prepared:
+                samples[name].append(median_time(prepared[name], 200))
+            elif name.startswith("pneubench"):
                 samples[name].append(make_pb(tol)[1](200))
             elif name == "numbalsoda LSODA":
                 samples[name].append(median_time(make_nb(tol), 50))
@@ -226,13 +261,14 @@ def main():
         report["solvers"][name]["seconds_per_run"] = values[len(values) // 2]
     print(json.dumps(report, indent=1))
     ours = report["solvers"]["pneubench (Rosenbrock, via Python)"].get("seconds_per_run")
-    print(f"{'solver':<38} {'tol':>7} {'s per run':>11} {'ratio':>7} {'time_to_band_s':>16} {'max |dx| m':>11}")
+    print(f"load average {open('/proc/loadavg').read().split()[0]} at the end")
+    print(f"{'solver':<46} {'tol':>7} {'s per run':>11} {'ratio':>7} {'time_to_band_s':>16} {'max |dx| m':>11}")
     for name, e in report["solvers"].items():
         if e.get("tolerance") is None:
-            print(f"{name:<38} never within 1 us of the reference")
+            print(f"{name:<46} never within 1 us of the reference")
             continue
         ratio = e["seconds_per_run"] / ours if ours else math.nan
-        print(f"{name:<38} {e['tolerance']:>7.0e} {e['seconds_per_run']:>11.6f} {ratio:>7.2f} "
+        print(f"{name:<46} {e['tolerance']:>7.0e} {e['seconds_per_run']:>11.6f} {ratio:>7.2f} "
               f"{e['time_to_band_s']:>16.9f} {e['max_dx_m']:>11.2e}")
     print(f"reference time_to_band_s {ref_ttb:.9f} (DOP853 {ttb(check):.9f}, max |dx| between "
           f"them {report['reference']['max_dx_vs_dop853_m']:.1e} m)")

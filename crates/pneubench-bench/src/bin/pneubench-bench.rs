@@ -21,6 +21,14 @@
 //! - `pneubench-bench bound-ratio N`: the realistic run's time-optimal bound by the search
 //!   every run uses and by the former bisection, interleaved, N each; prints the medians,
 //!   `bound_ratio_bisecting_over_interpolating=` and whether both gave the same bits.
+//! - `pneubench-bench parts nominal|realistic N`: where a run's time goes, the parts timed
+//!   interleaved round by round in this process, N each, medians: `whole=` (`simulate`: the
+//!   run, its metrics, the air used and the time-optimal bound, the bound from the process's
+//!   memo after the first run), `run=` (the run and its trace rows alone), `metrics=` (the
+//!   metrics and the air used from the trace), `bound_search=` (the bound's search itself,
+//!   as the first run of a case pays it) and, for `nominal`, `integrator=` (the closed loop's
+//!   Rosenbrock integration to each 1 ms sample, the positions only: the work a peer ODE
+//!   solver does on the same grid, with no trace row, sensor or law output per sample).
 //! - `pneubench-bench scale RUNS THREADS`: a campaign of RUNS realistic 2 s runs (one seed
 //!   each) on THREADS worker threads; prints `runs_per_s=`, `wall_s=` and the process's peak
 //!   resident memory `peak_rss_mib=` (VmHWM).
@@ -33,7 +41,7 @@ fn usage() -> ! {
     eprintln!(
         "usage: pneubench-bench time-run nominal|realistic|orifice_stiff N | continuous-ratio N | \
          continuous-accuracy N | realistic-ratio N | \
-         plant-ratio N | bound-ratio N | scale RUNS THREADS"
+         plant-ratio N | bound-ratio N | parts nominal|realistic N | scale RUNS THREADS"
     );
     std::process::exit(2)
 }
@@ -261,6 +269,79 @@ fn main() {
                 bounds[1],
                 bounds[0].map(f64::to_bits) == bounds[1].map(f64::to_bits)
             );
+        }
+        Some("parts") => {
+            let nominal = match args.next().as_deref() {
+                Some("nominal") => true,
+                Some("realistic") => false,
+                _ => usage(),
+            };
+            let n = number(args.next());
+            let e = experiment(if nominal {
+                NOMINAL_CONTINUOUS_2S
+            } else {
+                REALISTIC_2S
+            });
+            let trajectory = e.trajectory.as_core();
+            let target = trajectory.final_position_m(e.duration_s());
+            let distance = target - e.initial_position_m;
+            let model = e
+                .bound_plant()
+                .model(if distance < 0.0 { -1.0 } else { 1.0 });
+            let trace = e.run();
+            let integrator = || {
+                let rig = e.rig();
+                let plant = rig.plant().clone();
+                let mut closed = pneubench_sim::rosenbrock::ClosedLoop::new(
+                    e.law,
+                    &trajectory,
+                    &plant,
+                    e.continuous.1,
+                );
+                let mut state = pneubench_sim::rosenbrock::LoopState::at_rest(
+                    e.initial_position_m,
+                    e.period_s / 20.0,
+                );
+                let mut x = Vec::with_capacity(e.periods as usize + 1);
+                x.push(state.x_m);
+                for k in 1..=e.periods {
+                    closed.advance_to(&mut state, k as f64 * e.period_s);
+                    x.push(state.x_m);
+                }
+                x
+            };
+            let names = ["whole", "run", "metrics", "bound_search", "integrator"];
+            let parts = if nominal { 5 } else { 4 };
+            let mut times: Vec<Vec<f64>> = vec![Vec::with_capacity(n); parts];
+            for _ in 0..n {
+                for (i, t) in times.iter_mut().enumerate() {
+                    let start = Instant::now();
+                    match i {
+                        0 => drop(std::hint::black_box(e.simulate())),
+                        1 => drop(std::hint::black_box(e.run())),
+                        2 => {
+                            std::hint::black_box(pneubench_experiment::metrics::compute(
+                                &trace.rows,
+                                &e.trajectory,
+                                e.initial_position_m,
+                                &e.metrics,
+                            ));
+                            std::hint::black_box(pneubench_experiment::effort::air_used_l(
+                                &trace.rows,
+                                &e.plant.rig,
+                                pneubench_experiment::effort::DEAD_VOLUME_M3,
+                            ));
+                        }
+                        3 => drop(std::hint::black_box(model.time_optimal_s(distance.abs()))),
+                        _ => drop(std::hint::black_box(integrator())),
+                    }
+                    t.push(start.elapsed().as_secs_f64());
+                }
+            }
+            for (name, t) in names.iter().zip(&mut times) {
+                t.sort_by(f64::total_cmp);
+                println!("{name}={:.6e}", t[n / 2]);
+            }
         }
         Some("scale") => {
             let (runs, threads) = (number(args.next()), number(args.next()));
