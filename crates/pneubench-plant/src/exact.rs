@@ -181,6 +181,7 @@ impl TickState {
     }
 
     /// `exp(-r h)`, from the cache when `h` is a whole period and `r` a valve rate.
+    #[inline]
     pub(crate) fn decay(&self, r: f64, h: f64) -> f64 {
         if h == self.period_s {
             for &(rate, factor) in &self.decays {
@@ -199,6 +200,7 @@ fn has_line(kind: ValveKind) -> bool {
 }
 
 /// `f(h)` with the tick's cached decays.
+#[inline]
 fn end_value(tick: Option<&TickState>, f: &ExpSum, h: f64) -> f64 {
     match tick {
         Some(tick) => f
@@ -220,6 +222,7 @@ pub(crate) fn integral(l: f64, t: f64) -> f64 {
 }
 
 /// One chamber's pressure law over a piece: `(p(t), q(t))` from `(p0, q0)` toward `u`.
+#[inline]
 pub(crate) fn chamber_law(valve: &crate::Valve, u: f64) -> (ExpSum, ExpSum) {
     let (p0, q0) = (valve.output_pa, valve.first_stage_pa);
     if valve.stuck {

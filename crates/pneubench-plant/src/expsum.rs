@@ -29,6 +29,7 @@ impl Default for ExpSum {
 
 impl ExpSum {
     /// The zero function.
+    #[inline]
     pub const fn new() -> Self {
         Self {
             c: [0.0; MAX_TERMS],
@@ -38,6 +39,7 @@ impl ExpSum {
     }
 
     /// A constant.
+    #[inline]
     pub fn constant(c: f64) -> Self {
         let mut s = Self::new();
         s.add(c, 0.0);
@@ -46,6 +48,7 @@ impl ExpSum {
 
     /// Adds `c exp(-r t)`; a rate already present takes the coefficient on. Panics past
     /// [`MAX_TERMS`] distinct rates (the plant never builds more).
+    #[inline]
     pub fn add(&mut self, c: f64, r: f64) {
         if c == 0.0 {
             return;
@@ -61,6 +64,7 @@ impl ExpSum {
     }
 
     /// `self + k other`.
+    #[inline]
     pub fn plus_scaled(mut self, k: f64, other: &ExpSum) -> Self {
         for i in 0..other.n {
             self.add(k * other.c[i], other.r[i]);
@@ -69,6 +73,7 @@ impl ExpSum {
     }
 
     /// The terms, `(coefficient, rate)`.
+    #[inline]
     pub fn terms(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
         self.c[..self.n]
             .iter()
@@ -77,6 +82,7 @@ impl ExpSum {
     }
 
     /// `g(t) = f(shift + t)`: the same function with its time origin moved to `shift`.
+    #[inline]
     pub fn shifted(&self, shift: f64) -> Self {
         if shift == 0.0 {
             return *self;
@@ -90,6 +96,7 @@ impl ExpSum {
 
     /// Bounds of `f` over `t >= 0`: the constant term plus or minus the other terms' sizes
     /// (each `exp(-r t)` lies in (0, 1]), `(low, high)`.
+    #[inline]
     pub fn bounds(&self) -> (f64, f64) {
         let (mut constant, mut spread) = (0.0, 0.0);
         for i in 0..self.n {
@@ -103,6 +110,7 @@ impl ExpSum {
     }
 
     /// `f(t)`.
+    #[inline]
     pub fn eval(&self, t: f64) -> f64 {
         let mut sum = 0.0;
         for i in 0..self.n {
@@ -116,6 +124,7 @@ impl ExpSum {
     }
 
     /// `f'(t)`.
+    #[inline]
     pub fn slope(&self, t: f64) -> f64 {
         let mut sum = 0.0;
         for i in 0..self.n {
