@@ -469,6 +469,13 @@ impl Plant {
         if self.parameters.chambers.orifice.is_some() {
             return self.orifice_piece(piece, tolerance);
         }
+        if !self.held_at_rest(&piece) {
+            self.general_piece(piece, tolerance, closed_form);
+        }
+    }
+
+    /// [`Plant::exact_piece`] by the sums, whatever the piece.
+    pub(crate) fn general_piece(&mut self, piece: Piece, tolerance: f64, closed_form: bool) {
         self.update_trapped(
             piece.targets,
             [self.valves[0].output_pa, self.valves[1].output_pa],
@@ -562,6 +569,96 @@ impl Plant {
         }
     }
 
+    /// The commonest piece, without building the sums: the piston stuck, ideal or fopdt valves
+    /// (neither stuck nor trapped), and the static band holding over the whole piece by the
+    /// bound of [`ExpSum::bounds`]. Each chamber's law is `u + (p0 - u) exp(-t/tau)`, so the
+    /// piston's sum has one constant and one decaying coefficient; they are accumulated here
+    /// as [`ExpSum::add`] accumulates them (a zero term skipped, the same order), so the bound
+    /// and the end pressures are the general path's to the bit. Returns `false`, having
+    /// changed nothing, where the general path must run (a breakaway may come).
+    fn held_at_rest(&mut self, piece: &Piece) -> bool {
+        if !self.state.stuck
+            || self.parameters.chambers.idle == crate::IdleChamber::Trapped
+            || self.any_trapped()
+        {
+            return false;
+        }
+        // The terms of one chamber's law: the constant u, the coefficient of exp(-t/tau).
+        let mut terms = [(0.0, None); 2];
+        for (i, valve) in self.valves.iter().enumerate() {
+            let u = piece.targets[i];
+            terms[i] = match valve.kind {
+                _ if valve.stuck => return false,
+                ValveKind::Ideal => (u, None),
+                ValveKind::Fopdt if valve.lag_s > 0.0 => {
+                    (u, Some((valve.output_pa - u, 1.0 / valve.lag_s)))
+                }
+                ValveKind::Fopdt => (u, None),
+                _ => return false,
+            };
+        }
+        // ExpSum::add: a zero coefficient is skipped, a rate already present sums into it.
+        let add = |slot: &mut Option<f64>, c: f64| {
+            if c != 0.0 {
+                *slot = Some(slot.map_or(c, |s| s + c));
+            }
+        };
+        let (mut constant, mut decaying) = (None, None);
+        let mut rate = None;
+        for (k, (u, lag)) in [self.bore_area_m2, -self.rod_side_area_m2]
+            .into_iter()
+            .zip(terms)
+        {
+            if u != 0.0 {
+                add(&mut constant, k * u);
+            }
+            if let Some((c, r)) = lag.filter(|(c, _)| *c != 0.0) {
+                if rate.is_some_and(|known| known != r) {
+                    return false; // two lags: the general path's three-term sum
+                }
+                rate = Some(r);
+                add(&mut decaying, k * c);
+            }
+        }
+        let p = &self.parameters;
+        let x = self.state.position_m;
+        let rest = -p.spring_force_n
+            + self.external_force_n
+            + self.end_stop_force_n(x, 0.0)
+            + self.trapped_force_n(x);
+        add(&mut constant, rest);
+        let (s_forward, s_backward) = (
+            p.friction.static_n(1.0, x) + piece.clamp_n,
+            p.friction.static_n(-1.0, x) + piece.clamp_n,
+        );
+        // ExpSum::bounds over the drive's terms (one of each kind at most).
+        let level = 0.0 + constant.unwrap_or(0.0);
+        let spread = 0.0 + decaying.map_or(0.0, f64::abs);
+        if !(level + spread <= s_forward && level - spread >= -s_backward) {
+            return false;
+        }
+        self.state.velocity_mps = 0.0;
+        let h = piece.length_s;
+        for (i, (u, lag)) in terms.into_iter().enumerate() {
+            // end_value's fold over the law's terms: the constant, then the decaying one.
+            let mut end = 0.0;
+            if u != 0.0 {
+                end += u;
+            }
+            if let Some((c, r)) = lag.filter(|(c, _)| *c != 0.0) {
+                let decay = match self.tick.as_ref() {
+                    Some(tick) => tick.decay(r, h),
+                    None => (-r * h).exp(),
+                };
+                end += c * decay;
+            }
+            let valve = &mut self.valves[i];
+            valve.output_pa = end.clamp(0.0, valve.ceiling_pa());
+            valve.first_stage_pa = valve.output_pa;
+        }
+        true
+    }
+
     /// The first breakaway in `(t, h]` of the piston at rest: the time from `t` and the
     /// direction, or `None` if it holds.
     fn breakaway(&self, piston: &ExpSum, t: f64, h: f64, clamp_n: f64) -> Option<(f64, f64)> {
@@ -595,5 +692,93 @@ impl Plant {
             (None, Some(b)) => Some((b, -1.0)),
             (Some(f), Some(b)) => Some(if f <= b { (f, 1.0) } else { (b, -1.0) }),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pneubench_core::rng::PortableRng;
+
+    /// A stuck piston's piece without the sums gives what the sums give, bit for bit, on
+    /// random pressures and targets around the static band (zero pressures, zero targets,
+    /// settled chambers, ideal valves, no lag, a clamp, a spring, an external force, a start
+    /// in the end stop's cushion, pieces shorter than a tick, with and without the tick's
+    /// cached decays), and it leaves the other pieces to the sums often.
+    #[test]
+    fn the_held_piece_is_the_general_path_bit_for_bit() {
+        let mut rng = PortableRng::seed_from_u64(11);
+        let mut uniform = || rng.next_f64();
+        let (mut held, mut general_only) = (0, 0);
+        for case in 0..6000 {
+            let mut parameters = PlantParameters::thesis();
+            parameters.valve.kind = if case % 5 == 0 {
+                ValveKind::Ideal
+            } else {
+                ValveKind::Fopdt
+            };
+            if case % 7 == 0 {
+                parameters.valve.time_constant_s = 0.0;
+            }
+            if case % 2 == 0 {
+                parameters.spring_force_n = 0.4 * uniform();
+            }
+            // Some starts pressed into the back cap's cushion (the end stop's force at rest).
+            let x0 = if case % 10 == 3 {
+                -1e-4 * uniform()
+            } else {
+                0.01 + 0.03 * uniform()
+            };
+            let mut plant = Plant::new(parameters, 0.001, x0);
+            if case % 3 == 1 {
+                plant.set_external_force_n(2.0 * uniform() - 1.0);
+            }
+            if case % 3 != 0 {
+                plant.prepare_exact(0.001);
+            }
+            let (a1, a2) = (plant.bore_area_m2, plant.rod_side_area_m2);
+            // Pressures whose force is within a few newtons of zero, some of them exactly 0.
+            let pressure = |f: &mut dyn FnMut() -> f64| {
+                let p1 = if f() < 0.2 { 0.0 } else { 3e5 * f() };
+                let p2 = ((a1 * p1 - 3.0 * (2.0 * f() - 1.0)) / a2).max(0.0);
+                if f() < 0.2 { [p1, 0.0] } else { [p1, p2] }
+            };
+            let start = pressure(&mut uniform);
+            let mut targets = pressure(&mut uniform);
+            if case % 4 == 1 {
+                targets = start;
+            }
+            for (valve, p) in plant.valves.iter_mut().zip(start) {
+                valve.output_pa = p;
+                valve.first_stage_pa = p;
+            }
+            plant.state.stuck = true;
+            plant.state.velocity_mps = 0.0;
+            let piece = Piece {
+                start_s: 0.0,
+                length_s: if case % 6 == 0 {
+                    0.001 * uniform()
+                } else {
+                    0.001
+                },
+                targets,
+                clamp_n: if case % 9 == 0 { 0.5 } else { 0.0 },
+            };
+            let mut general = plant.clone();
+            if plant.held_at_rest(&piece) {
+                held += 1;
+                general.general_piece(piece, 1e-10, true);
+                for (a, b) in plant.valves.iter().zip(&general.valves) {
+                    assert_eq!(a.output_pa.to_bits(), b.output_pa.to_bits(), "case {case}");
+                    assert_eq!(a.first_stage_pa.to_bits(), b.first_stage_pa.to_bits());
+                }
+                assert!(general.state.stuck, "case {case}");
+                assert_eq!(general.state.velocity_mps.to_bits(), 0);
+                assert_eq!(plant.state, general.state, "case {case}");
+            } else {
+                general_only += 1;
+            }
+        }
+        assert!(held > 1000 && general_only > 1000, "{held} {general_only}");
     }
 }
