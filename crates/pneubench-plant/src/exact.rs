@@ -620,17 +620,8 @@ impl Plant {
                 add(&mut decaying, k * c);
             }
         }
-        let p = &self.parameters;
-        let x = self.state.position_m;
-        let rest = -p.spring_force_n
-            + self.external_force_n
-            + self.end_stop_force_n(x, 0.0)
-            + self.trapped_force_n(x);
+        let (rest, s_forward, s_backward) = self.at_rest_n(piece.clamp_n);
         add(&mut constant, rest);
-        let (s_forward, s_backward) = (
-            p.friction.static_n(1.0, x) + piece.clamp_n,
-            p.friction.static_n(-1.0, x) + piece.clamp_n,
-        );
         // ExpSum::bounds over the drive's terms (one of each kind at most).
         let level = 0.0 + constant.unwrap_or(0.0);
         let spread = 0.0 + decaying.map_or(0.0, f64::abs);
@@ -659,20 +650,30 @@ impl Plant {
         true
     }
 
-    /// The first breakaway in `(t, h]` of the piston at rest: the time from `t` and the
-    /// direction, or `None` if it holds.
-    fn breakaway(&self, piston: &ExpSum, t: f64, h: f64, clamp_n: f64) -> Option<(f64, f64)> {
+    /// At rest here: the force on the piston besides the chambers' (spring, outside force,
+    /// end stop, trapped chambers), and the static band forward and backward with the lock's
+    /// `clamp_n`, N.
+    fn at_rest_n(&self, clamp_n: f64) -> (f64, f64, f64) {
         let p = &self.parameters;
         let x = self.state.position_m;
         let rest = -p.spring_force_n
             + self.external_force_n
             + self.end_stop_force_n(x, 0.0)
             + self.trapped_force_n(x);
-        let drive = piston.shifted(t).plus_scaled(1.0, &ExpSum::constant(rest));
-        let (s_forward, s_backward) = (
+        (
+            rest,
             p.friction.static_n(1.0, x) + clamp_n,
             p.friction.static_n(-1.0, x) + clamp_n,
-        );
+        )
+    }
+
+    /// The first breakaway in `(t, h]` of the piston at rest: the time from `t` and the
+    /// direction, or `None` if it holds.
+    fn breakaway(&self, piston: &ExpSum, t: f64, h: f64, clamp_n: f64) -> Option<(f64, f64)> {
+        let p = &self.parameters;
+        let x = self.state.position_m;
+        let (rest, s_forward, s_backward) = self.at_rest_n(clamp_n);
+        let drive = piston.shifted(t).plus_scaled(1.0, &ExpSum::constant(rest));
         // Most ticks: the force cannot leave the static band at all (a cheap bound).
         let (low, high) = drive.bounds();
         if high <= s_forward && low >= -s_backward {
