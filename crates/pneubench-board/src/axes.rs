@@ -18,8 +18,8 @@
 //! runs), `strm` (every axis streams its own samples, each ASYNC `smpl` under its index) and
 //! `abrt` (every axis aborted). Every request the board answers feeds every axis's watchdog. In
 //! lockstep with synchronous streaming, a `smpl` of axis 0 runs the tick while any axis runs;
-//! the other axes' `smpl` answer that tick's sample. After a fault such a board does not
-//! free-run to let its rigs settle while that host stays connected (a board of one axis does):
+//! the other axes' `smpl` answer that tick's sample. After a fault such a board (like a board
+//! of one axis) does not free-run to let its rigs settle while that host stays connected:
 //! the period that latched the fault stays the latest, so every axis's sample of it reaches
 //! the host whenever it asks, and the run is the same at every try; the rigs settle once the
 //! host goes or streams asynchronously.
@@ -166,13 +166,13 @@ impl Emulator {
                 axis.rig.set_period_s(axis.firmware.board.period_s);
             }
             axis.firmware.board.sync_period();
-            *slot = axis.firmware.tick(&mut axis.rig);
-            axis.rig.advance();
             if crate::latch_plant_failure(&mut axis.firmware, &axis.rig)
                 && self.events.plant_failure.is_none()
             {
                 self.events.plant_failure = Some((k + 1, self.events.ticks));
             }
+            *slot = axis.firmware.tick(&mut axis.rig);
+            axis.rig.advance();
         }
         if self.stage_fault() != FaultCode::None {
             for firmware in core::iter::once(&mut self.firmware)

@@ -10,9 +10,11 @@
 //!   run back to back) and reported by `stat` and at exit. A late wake-up delays when frames
 //!   leave, never what the physics or the samples are.
 //! - [`Pace::Lockstep`]: as fast as the host drives it: with synchronous streaming each `smpl`
-//!   request runs one tick and returns its sample; with asynchronous streaming the loop runs
-//!   free while started (or in the safe state after a fault), sending each due sample. Idle,
-//!   the rig does not advance.
+//!   request runs one tick and returns its sample (after a fault the board waits for that
+//!   host: the faulted sample stays the latest, so the run ends on the same tick at every
+//!   try, and the rig settles once the host streams otherwise or goes); with asynchronous
+//!   streaming the loop runs free while started (or in the safe state after a fault), sending
+//!   each due sample. Idle, the rig does not advance.
 //!
 //! Between ticks the board answers the frames that have arrived, at most [`REQUEST_BUDGET`] per
 //! control period: the rest wait, unread, in the link (the sender's buffer fills and it
@@ -177,8 +179,8 @@ pub struct Events {
     pub refused: u32,
     /// Frames dropped because the link could not take them.
     pub dropped_frames: u64,
-    /// The first axis whose simulated rig's integration gave up, and the period it did
-    /// ([`FaultCode::PlantFailure`]; the failure itself:
+    /// The first axis whose simulated rig's integration gave up, and the period that latched
+    /// [`FaultCode::PlantFailure`] (the next after the one that failed; the failure itself:
     /// [`pneubench_plant::Plant::integration_failure`] of that axis's rig).
     pub plant_failure: Option<(usize, u64)>,
 }
@@ -307,12 +309,12 @@ impl Emulator {
             self.rig.set_period_s(self.firmware.board.period_s);
         }
         self.firmware.board.sync_period();
-        let frame = self.firmware.tick(&mut self.rig);
-        self.rig.advance();
         if latch_plant_failure(&mut self.firmware, &self.rig) && self.events.plant_failure.is_none()
         {
             self.events.plant_failure = Some((0, self.events.ticks));
         }
+        let frame = self.firmware.tick(&mut self.rig);
+        self.rig.advance();
         let others = self.tick_extra_axes();
         let fault = self.stage_fault();
         self.events.fault = match (fault, self.events.fault) {
@@ -425,12 +427,11 @@ impl Emulator {
         });
         let running = board.is_running() || self.any_running();
         let faulted = board.has_fault() || self.stage_fault() != FaultCode::None;
-        // A board of several axes polled synchronously by a connected host settles when the
-        // host lets it (its `smpl` of axis 0) or goes: every axis's sample of the period that
-        // latched a fault stays readable, whenever the host asks (see `axes`).
-        let held = !self.extra.is_empty()
-            && connected
-            && self.firmware.stream_mode().0 == StreamMode::Synchronous;
+        // A board polled synchronously by a connected host settles when the host lets it
+        // (streams otherwise, or goes): the sample of the period that latched a fault (every
+        // axis's, on a board of several) stays the latest, whenever the host asks, so the
+        // host's run ends on the same tick at every try (see `axes`).
+        let held = connected && self.firmware.stream_mode().0 == StreamMode::Synchronous;
         (settling && !held) || (asynchronous && (running || faulted)) || (!connected && running)
     }
 
@@ -535,9 +536,10 @@ impl Emulator {
     }
 }
 
-/// Latches [`FaultCode::PlantFailure`] on `firmware` when its rig's integration has given up
-/// (the rig holds its state from then on: carrying on would run the law on a frozen rig as if
-/// nothing happened). `true` when it latched now.
+/// Latches [`FaultCode::PlantFailure`] on `firmware` when its rig's integration gave up in the
+/// period before (the rig holds its state from then on: carrying on would run the law on a
+/// frozen rig as if nothing happened), before the firmware's tick, so that this period's sample
+/// carries the fault. `true` when it latched now.
 fn latch_plant_failure(firmware: &mut Firmware, rig: &SimulatedRig) -> bool {
     let failed = rig.plant().integration_failure().is_some();
     if failed && !firmware.board.has_fault() {

@@ -349,12 +349,13 @@ fn a_plant_that_gives_up_latches_plant_failure() {
     let emulator = board.stop();
     let fault = run.fault.expect("a fault ends the run");
     assert_eq!(fault.code, FaultCode::PlantFailure);
-    // Latched in the period that failed. (The first faulted sample the host reads may be
-    // later: after a fault a board of one axis free-runs while its rig settles.)
-    let (axis, failed) = emulator.events().plant_failure.expect("recorded");
+    // Latched in the period after the one that failed (t = 0.067 s), whose sample carries it;
+    // the host's run ends on it (a board polled synchronously waits for its host after a
+    // fault), at every try.
+    let (axis, latched_in) = emulator.events().plant_failure.expect("recorded");
     assert_eq!(axis, 0);
-    assert!(u64::from(fault.tick) > failed, "{fault:?} after {failed}");
-    assert!(latched.is_some_and(|t| u64::from(t) <= u64::from(fault.tick)), "{latched:?}");
+    assert_eq!(u64::from(fault.tick), latched_in, "{fault:?}");
+    assert_eq!(latched, Some(fault.tick));
     let (firmware, rig) = emulator.axis(0).unwrap();
     assert!(rig.plant().integration_failure().is_some());
     assert!(!firmware.board.is_running());

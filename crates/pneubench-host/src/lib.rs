@@ -75,6 +75,19 @@ pub enum HostError {
     /// The board lacks what the run needs, or is in no state to run it.
     #[error("{0}")]
     Unsupported(String),
+    /// Synchronous streaming: the board answered `smpl` but its samples brought no new tick
+    /// for `waited_ms` while the run had more to go (a board that stopped ticking).
+    #[error(
+        "the board's samples stopped at tick {tick} for {waited_ms} ms before the run's end (tick {last_tick}): it no longer ticks"
+    )]
+    Stalled {
+        /// The newest tick received.
+        tick: u32,
+        /// The run's last tick.
+        last_tick: u64,
+        /// How long no new tick came, ms.
+        waited_ms: u128,
+    },
     /// The run was asked to end early ([`RunOptions::cancel`]); the board was told to stop.
     #[error("the run was interrupted; the board was told to stop (valves vented)")]
     Cancelled,

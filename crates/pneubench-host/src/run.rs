@@ -11,7 +11,7 @@ use pneubench_link::Link;
 use pneubench_protocol::units::{from_micro, micro_rounded};
 use pneubench_protocol::{StreamMode, WireSample};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// The axis the run drives (today's board has one).
 const AXIS: u8 = 0;
@@ -339,9 +339,19 @@ fn receive<L: Link>(
     let stall = Duration::from_secs(2).max(client.timeout * 4);
     let mut fault = None;
     let streaming = options.streaming;
+    let mut progressed = Instant::now();
     while newest.is_none_or(|t| u64::from(t) + u64::from(decimation) <= last_tick) {
         if options.cancelled() {
             return Err(HostError::Cancelled);
+        }
+        if let Some(tick) = newest
+            && progressed.elapsed() > stall
+        {
+            return Err(HostError::Stalled {
+                tick,
+                last_tick,
+                waited_ms: progressed.elapsed().as_millis(),
+            });
         }
         let sample = match streaming {
             Streaming::Synchronous => Some(client.sample(AXIS)?),
@@ -372,6 +382,7 @@ fn receive<L: Link>(
             newest = Some(tick);
         }
         samples.push(sample);
+        progressed = Instant::now();
         let received = samples.len() as u64;
         let expected = u64::from(newest.unwrap_or(tick)) / u64::from(decimation.max(1)) + 1;
         watch(

@@ -17,7 +17,7 @@ use pneubench_core::{RigParameters, SignalChain};
 use pneubench_experiment::{OwnedTrajectory, Resolved};
 use pneubench_link::Link;
 use pneubench_protocol::{EVERY_AXIS, StreamMode, WireError, WireSample, WireTrajectory};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// A finished run of several axes.
 #[derive(Debug, Clone, PartialEq)]
@@ -234,9 +234,19 @@ fn receive<L: Link>(
     let mut next_axis = 0usize;
     let mut idle_round = true;
     let streaming = options.streaming;
+    let mut progressed = Instant::now();
     while !done(&newest) {
         if options.cancelled() {
             return Err(HostError::Cancelled);
+        }
+        if progressed.elapsed() > stall
+            && let Some(tick) = newest.iter().flatten().max()
+        {
+            return Err(HostError::Stalled {
+                tick: *tick,
+                last_tick,
+                waited_ms: progressed.elapsed().as_millis(),
+            });
         }
         let sample = match streaming {
             Streaming::Synchronous => {
@@ -284,6 +294,7 @@ fn receive<L: Link>(
             newest[axis] = Some(tick);
         }
         samples.push(sample);
+        progressed = Instant::now();
         if sample.is_faulted() {
             return Ok(Received {
                 samples: out,
