@@ -360,3 +360,66 @@ fn a_plant_that_gives_up_latches_plant_failure() {
     assert!(rig.plant().integration_failure().is_some());
     assert!(!firmware.board.is_running());
 }
+
+/// A board that answers but stops ticking (its firmware answers `smpl` with the same sample
+/// from tick 50 on): a synchronous host run ends with `Stalled` after its stall time, never
+/// polls forever.
+#[test]
+fn a_host_run_on_a_board_that_stops_ticking_ends_stalled() {
+    let e = experiment("[run]\nduration_s = 1.0\n");
+    let (host, mut board_end) = memory_pair();
+    let mut emulator = Emulator::new(&e, Framing::WithDataChecksum, Pace::Lockstep);
+    let stop = Arc::new(AtomicBool::new(false));
+    let board = {
+        let stop = Arc::clone(&stop);
+        std::thread::spawn(move || {
+            let mut parser = Parser::new(Framing::WithDataChecksum);
+            let mut buf = [0u8; 512];
+            let mut ticks = 0;
+            board_end
+                .set_read_timeout(Duration::from_millis(5))
+                .unwrap();
+            while !stop.load(Ordering::Relaxed) {
+                let n = match board_end.read(&mut buf) {
+                    Ok(0) => break,
+                    Ok(n) => n,
+                    Err(_) => continue,
+                };
+                for &byte in &buf[..n] {
+                    let Some(request) = parser.push(byte) else {
+                        continue;
+                    };
+                    // The lockstep tick of a running `smpl`, until tick 50.
+                    if &request.rpc == b"smpl" && emulator.firmware.board.is_running() && ticks < 50
+                    {
+                        emulator.step();
+                        ticks += 1;
+                    }
+                    if let Some(reply) = emulator.handle_request(&request) {
+                        let mut bytes = [0u8; MAX_FRAME_LEN];
+                        let n = reply.encode(Framing::WithDataChecksum, &mut bytes).unwrap();
+                        board_end.write_all(&bytes[..n]).unwrap();
+                    }
+                }
+            }
+        })
+    };
+    let mut client = Client::new(host, Framing::WithDataChecksum);
+    client.timeout = Duration::from_millis(100);
+    let error =
+        pneubench_host::run(&mut client, &e.resolved(), Streaming::Synchronous).unwrap_err();
+    stop.store(true, Ordering::Relaxed);
+    drop(client);
+    board.join().unwrap();
+    // The newest tick the host saw, the run's end, and at least the stall time (2 s here).
+    let pneubench_host::HostError::Stalled {
+        tick,
+        last_tick,
+        waited_ms,
+    } = error
+    else {
+        panic!("{error}");
+    };
+    assert_eq!((tick, last_tick), (49, 1000));
+    assert!(waited_ms >= 2000, "{waited_ms} ms");
+}
