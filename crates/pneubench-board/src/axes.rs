@@ -166,11 +166,7 @@ impl Emulator {
                 axis.rig.set_period_s(axis.firmware.board.period_s);
             }
             axis.firmware.board.sync_period();
-            if crate::latch_plant_failure(&mut axis.firmware, &axis.rig)
-                && self.events.plant_failure.is_none()
-            {
-                self.events.plant_failure = Some((k + 1, self.events.ticks));
-            }
+            crate::latch_plant_failure(&mut axis.firmware, &axis.rig, &mut self.events, k + 1);
             *slot = axis.firmware.tick(&mut axis.rig);
             axis.rig.advance();
         }

@@ -309,10 +309,7 @@ impl Emulator {
             self.rig.set_period_s(self.firmware.board.period_s);
         }
         self.firmware.board.sync_period();
-        if latch_plant_failure(&mut self.firmware, &self.rig) && self.events.plant_failure.is_none()
-        {
-            self.events.plant_failure = Some((0, self.events.ticks));
-        }
+        latch_plant_failure(&mut self.firmware, &self.rig, &mut self.events, 0);
         let frame = self.firmware.tick(&mut self.rig);
         self.rig.advance();
         let others = self.tick_extra_axes();
@@ -539,14 +536,18 @@ impl Emulator {
 /// Latches [`FaultCode::PlantFailure`] on `firmware` when its rig's integration gave up in the
 /// period before (the rig holds its state from then on: carrying on would run the law on a
 /// frozen rig as if nothing happened), before the firmware's tick, so that this period's sample
-/// carries the fault. `true` when it latched now.
-fn latch_plant_failure(firmware: &mut Firmware, rig: &SimulatedRig) -> bool {
+/// carries the fault; the first axis to latch it is recorded in `events`.
+fn latch_plant_failure(
+    firmware: &mut Firmware,
+    rig: &SimulatedRig,
+    events: &mut Events,
+    axis: usize,
+) {
     let failed = rig.plant().integration_failure().is_some();
     if failed && !firmware.board.has_fault() {
         firmware.board.latch_fault(FaultCode::PlantFailure);
-        return true;
+        events.plant_failure.get_or_insert((axis, events.ticks));
     }
-    false
 }
 
 /// Whether a rig is still coming to rest: moving, chambers not vented, or a fitted lock not

@@ -324,6 +324,41 @@ struct Received {
     fault: Option<FaultEvent>,
 }
 
+/// How long a run waits for its next new sample: the asynchronous stream's wait, and the time
+/// after which a synchronous run whose samples stopped advancing ends ([`HostError::Stalled`]).
+pub(crate) struct Stall {
+    /// At most this long without a new sample, max(2 s, 4 request timeouts).
+    pub(crate) limit: Duration,
+    since: Instant,
+}
+
+impl Stall {
+    pub(crate) fn new<L: Link>(client: &Client<L>) -> Self {
+        Self {
+            limit: Duration::from_secs(2).max(client.timeout * 4),
+            since: Instant::now(),
+        }
+    }
+
+    /// A new sample arrived.
+    pub(crate) fn progressed(&mut self) {
+        self.since = Instant::now();
+    }
+
+    /// [`HostError::Stalled`] once no new sample came for longer than the limit, `newest` the
+    /// newest tick received (none yet: the start is still awaited, never a stall).
+    pub(crate) fn check(&self, newest: Option<u32>, last_tick: u64) -> Result<(), HostError> {
+        match newest {
+            Some(tick) if self.since.elapsed() > self.limit => Err(HostError::Stalled {
+                tick,
+                last_tick,
+                waited_ms: self.since.elapsed().as_millis(),
+            }),
+            _ => Ok(()),
+        }
+    }
+}
+
 /// Receives the run's samples, through `last_tick` or the first faulted one.
 fn receive<L: Link>(
     client: &mut Client<L>,
@@ -336,32 +371,23 @@ fn receive<L: Link>(
     let mut newest: Option<u32> = None;
     let (mut duplicated, mut reordered) = (0u64, 0u64);
     let mut seen = vec![false; last_tick as usize + 1];
-    let stall = Duration::from_secs(2).max(client.timeout * 4);
+    let mut stall = Stall::new(client);
     let mut fault = None;
     let streaming = options.streaming;
-    let mut progressed = Instant::now();
     while newest.is_none_or(|t| u64::from(t) + u64::from(decimation) <= last_tick) {
         if options.cancelled() {
             return Err(HostError::Cancelled);
         }
-        if let Some(tick) = newest
-            && progressed.elapsed() > stall
-        {
-            return Err(HostError::Stalled {
-                tick,
-                last_tick,
-                waited_ms: progressed.elapsed().as_millis(),
-            });
-        }
+        stall.check(newest, last_tick)?;
         let sample = match streaming {
             Streaming::Synchronous => Some(client.sample(AXIS)?),
-            Streaming::Asynchronous { .. } => client.next_sample(stall)?,
+            Streaming::Asynchronous { .. } => client.next_sample(stall.limit)?,
         };
         let Some(sample) = sample else {
             return Err(HostError::NoReply {
                 rpc: "smpl (stream)".into(),
                 attempts: 1,
-                timeout_ms: stall.as_millis(),
+                timeout_ms: stall.limit.as_millis(),
             });
         };
         if sample.axis != AXIS || (!sample.is_running() && !sample.is_faulted()) {
@@ -382,7 +408,7 @@ fn receive<L: Link>(
             newest = Some(tick);
         }
         samples.push(sample);
-        progressed = Instant::now();
+        stall.progressed();
         let received = samples.len() as u64;
         let expected = u64::from(newest.unwrap_or(tick)) / u64::from(decimation.max(1)) + 1;
         watch(

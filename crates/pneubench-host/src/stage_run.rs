@@ -17,7 +17,6 @@ use pneubench_core::{RigParameters, SignalChain};
 use pneubench_experiment::{OwnedTrajectory, Resolved};
 use pneubench_link::Link;
 use pneubench_protocol::{EVERY_AXIS, StreamMode, WireError, WireSample, WireTrajectory};
-use std::time::{Duration, Instant};
 
 /// A finished run of several axes.
 #[derive(Debug, Clone, PartialEq)]
@@ -223,7 +222,7 @@ fn receive<L: Link>(
         (0..n).map(|_| (Vec::new(), (0, 0))).collect();
     let mut seen = vec![vec![false; last_tick as usize + 1]; n];
     let mut newest: Vec<Option<u32>> = vec![None; n];
-    let stall = Duration::from_secs(2).max(client.timeout * 4);
+    let mut stall = crate::run::Stall::new(client);
     let done = |newest: &[Option<u32>]| {
         newest
             .iter()
@@ -234,20 +233,11 @@ fn receive<L: Link>(
     let mut next_axis = 0usize;
     let mut idle_round = true;
     let streaming = options.streaming;
-    let mut progressed = Instant::now();
     while !done(&newest) {
         if options.cancelled() {
             return Err(HostError::Cancelled);
         }
-        if progressed.elapsed() > stall
-            && let Some(tick) = newest.iter().flatten().max()
-        {
-            return Err(HostError::Stalled {
-                tick: *tick,
-                last_tick,
-                waited_ms: progressed.elapsed().as_millis(),
-            });
-        }
+        stall.check(newest.iter().flatten().max().copied(), last_tick)?;
         let sample = match streaming {
             Streaming::Synchronous => {
                 let axis = next_axis as u8;
@@ -264,13 +254,13 @@ fn receive<L: Link>(
                 }
                 Some(sample)
             }
-            Streaming::Asynchronous { .. } => client.next_sample(stall)?,
+            Streaming::Asynchronous { .. } => client.next_sample(stall.limit)?,
         };
         let Some(sample) = sample else {
             return Err(HostError::NoReply {
                 rpc: "smpl (stream)".into(),
                 attempts: 1,
-                timeout_ms: stall.as_millis(),
+                timeout_ms: stall.limit.as_millis(),
             });
         };
         let axis = usize::from(sample.axis);
@@ -294,7 +284,7 @@ fn receive<L: Link>(
             newest[axis] = Some(tick);
         }
         samples.push(sample);
-        progressed = Instant::now();
+        stall.progressed();
         if sample.is_faulted() {
             return Ok(Received {
                 samples: out,
