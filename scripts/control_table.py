@@ -6,7 +6,9 @@ used; for the ramps and the sine the worst tracking RMS and maximum while the re
 the RMS over the metrics window and the final error. A value in parentheses is the worst over
 the runs that settled only, where some did not. A run whose velocity estimator is not the
 default difference counts as its own law, `scheme+estimator` (`psmc+levant`), and so does a
-psmc or dsmc run whose reference preview is not the default 20 ms (`dsmc+preview 0 ms`).
+psmc or dsmc run whose reference preview is not the default 20 ms (`dsmc+preview 0 ms`), or
+that has the move profile (`dsmc+move`) or the mass estimate (`+mass`); a case `X_move` is
+shown with case `X`.
 
     pneubench campaign control --out out/control --trace none
     python3 scripts/control_table.py out/control/results.json
@@ -74,6 +76,10 @@ def law_of(run):
     preview = controller.get("reference_preview_s", PREVIEW_S)
     if run["scheme"] in ("psmc", "dsmc") and preview != PREVIEW_S:
         law += f"+preview {preview * 1000:g} ms"
+    if controller.get("move_acceleration_mps2", 0.0) > 0.0:
+        law += "+move"
+    if controller.get("mass_estimate", False):
+        law += "+mass"
     return law
 
 
@@ -81,7 +87,9 @@ def main(path):
     runs = json.load(open(path))["runs"]
     groups = {}
     for r in runs:
-        groups.setdefault(r["case"], {}).setdefault(law_of(r), []).append(r["metrics"])
+        # The `_move` cases are their plain case's runs with the move profile (law `+move`).
+        case = r["case"].removesuffix("_move")
+        groups.setdefault(case, {}).setdefault(law_of(r), []).append(r["metrics"])
     for case, by_law in groups.items():
         if case.startswith("ramp") or case.startswith("sine"):
             tracking(case, by_law)

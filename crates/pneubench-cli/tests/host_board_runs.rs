@@ -416,8 +416,10 @@ mod cli {
     /// `host run` on a board process in lockstep of a predicting scheme (psmc, dsmc) whose
     /// predictor's valve lag and dead time differ from the board's default (20 ms, 30 ms), of
     /// PID with its own `kp` and `kd`, and of psmc and dsmc along the sine with a reference
-    /// preview other than the default: the trace is the simulation's count for count (the
-    /// predictor over `pred`, the gains over `lgan`, the preview over `prvw`), and the keys matter (the simulation
+    /// preview other than the default, and of dsmc and psmc with a move profile (dsmc with the
+    /// mass estimate): the trace is the simulation's count for count (the predictor over
+    /// `pred`, the gains over `lgan`, the preview over `prvw`, the move profile and the mass
+    /// estimate over `mvpf`), and the keys matter (the simulation
     /// without them is another run).
     #[test]
     fn host_runs_the_configs_predictor_and_linear_gains_on_a_board_process() {
@@ -429,12 +431,20 @@ mod cli {
         let sine = "[trajectory]\nkind = \"sine\"\n[run]\nduration_s = 1.0\n";
         let predictor = "model_valve_time_constant_s = 0.035\nmodel_valve_dead_time_s = 0.012\n";
         let preview = "reference_preview_s = 0.035\n";
+        // The move profile and the mass estimate: over `mvpf`.
+        let moves = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\nmove_approach_m = 2.54e-5\nmass_estimate = true\n";
         for (scheme, keys, tail) in [
             ("psmc", predictor, step),
             ("dsmc", predictor, step),
             ("pid", "kp = 2500.0\nkd = 80.0\n", step),
             ("psmc", preview, sine),
             ("dsmc", preview, sine),
+            ("dsmc", moves, step),
+            (
+                "psmc",
+                "move_acceleration_mps2 = 15.0\nmove_speed_mps = 0.25\n",
+                step,
+            ),
         ] {
             let text = format!("[controller]\nscheme = \"{scheme}\"\n{keys}{tail}");
             let plain = format!("[controller]\nscheme = \"{scheme}\"\n{tail}");

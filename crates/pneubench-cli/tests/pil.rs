@@ -169,11 +169,14 @@ fn pil_new_estimators_and_bias_equal_simulate() {
 /// board config with any of them (no ConfigAck). psmc and dsmc again along the sine of Table
 /// 5.14 with a reference preview other than the default (35 ms, over `prvw`). And psmc under
 /// edge timing (`vest` 5): the predictor started from the edge-timing state, the capture
-/// carried in the sensor frame.
+/// carried in the sensor frame. And dsmc with the move profile and the mass estimate (over
+/// `mvpf`).
 #[test]
 fn pil_runs_every_law_as_simulate_does() {
     let step = "[trajectory]\ntarget_mm = 38.1\n";
     let sine = "reference_preview_s = 0.035\n[trajectory]\nkind = \"sine\"\n";
+    let moves = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\nmass_estimate = true\n\
+                 model_mass_kg = 0.268\n[trajectory]\ntarget_mm = 38.1\n";
     for (scheme, dead_time, estimator, tail) in [
         ("psmc", 0.03, "difference", step),
         ("dsmc", 0.03, "difference", step),
@@ -182,6 +185,7 @@ fn pil_runs_every_law_as_simulate_does() {
         ("psmc", 0.03, "difference", sine),
         ("dsmc", 0.03, "difference", sine),
         ("psmc", 0.03, "edge_timing", step),
+        ("dsmc", 0.03, "difference", moves),
     ] {
         let dir = scratch(&format!("pil-{scheme}-{estimator}-{}", tail.len()));
         let config = format!(

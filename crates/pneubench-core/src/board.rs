@@ -32,7 +32,7 @@
 //! differentiator's.
 
 use crate::bias::BiasPressure;
-use crate::control::{LawOutput, MeasuredState, SlidingModeLaw};
+use crate::control::{LawModel, LawOutput, MeasuredState, SlidingModeLaw};
 pub use crate::edge_timing::EdgeCapture;
 use crate::estimator::VelocityEstimator;
 use crate::law_memo::LawMemo;
@@ -408,6 +408,15 @@ impl BoardLoop {
         }
     }
 
+    /// The model the law and its predictor use: the law's, with the on-line mass estimate's
+    /// mass where it is on ([`Predictor::mass`]).
+    fn law_model(&self) -> LawModel {
+        LawModel {
+            mass_kg: self.predictor.mass.mass_kg(self.law.model.mass_kg),
+            ..self.law.model
+        }
+    }
+
     /// One control period: read, compute, write. Returns what it did.
     pub fn tick<D: Devices>(&mut self, trajectory: &Trajectory<'_>, devices: &mut D) -> Sample {
         let encoder_counts = devices.read_counts();
@@ -430,25 +439,34 @@ impl BoardLoop {
         let mut status = 0;
         let law = if self.running && self.open_loop_pa.is_none() {
             if self.law.scheme.is_discrete() {
+                // The mass the law moves: its model's, or the on-line estimate.
+                self.predictor.mass.update(
+                    position_m,
+                    self.chain
+                        .pressure_force_n(pressures_pa[0], pressures_pa[1]),
+                    velocity_mps,
+                    &self.law.model,
+                    self.period_s,
+                );
+                let model = self.law_model();
                 let predicted = if estimated {
                     self.predictor.hold_static();
-                    self.predictor.roll_state(&self.law.model)
+                    self.predictor.roll_state(&model)
                 } else {
-                    self.predictor.predict_state(position_m, &self.law.model)
+                    self.predictor.predict_state(position_m, &model)
                 };
                 let ahead = t_s + self.predictor.dead_time_s();
-                let h = self.predictor.preview_s;
                 crate::discrete::update(
                     &self.law.gains,
-                    &self.law.model,
+                    &model,
                     &crate::discrete::DiscreteDesign {
                         valve_time_constant_s: self.predictor.valve_time_constant_s,
                         period_s: self.period_s,
                         static_friction_n: self.predictor.static_friction_n,
                     },
                     &predicted,
-                    &trajectory.sample_mean(ahead, h),
-                    &trajectory.sample_mean(ahead + self.period_s, h),
+                    &self.predictor.reference(trajectory, ahead),
+                    &self.predictor.reference(trajectory, ahead + self.period_s),
                 )
             } else if self.law.scheme.predicts() {
                 let predicted = if estimated {
@@ -552,10 +570,11 @@ impl BoardLoop {
             self.supervisor.clamp_pa(wanted.chamber2_pa),
         ];
         self.supervisor.commanded(commanded_pa);
+        let model = self.law_model();
         self.predictor.push(
             self.chain
                 .pressure_force_n(commanded_pa[0], commanded_pa[1]),
-            &self.law.model,
+            &model,
         );
         let valve_volts = [
             self.chain.pressure_to_voltage_v(commanded_pa[0]),

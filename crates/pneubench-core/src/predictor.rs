@@ -56,6 +56,8 @@
 //! as it was and return the measured position.
 
 use crate::control::{LawModel, MeasuredState, sign};
+use crate::mass_estimate::MassEstimate;
+use crate::move_profile::MoveProfile;
 use crate::trajectory::{ReferenceState, Trajectory};
 
 /// The longest dead time the predictor holds, in control periods.
@@ -89,6 +91,12 @@ pub struct Predictor {
     /// Half-width `h` of the reference preview, s (module documentation; default
     /// [`PREVIEW_S`]; 0: the reference one dead time ahead as sampled).
     pub preview_s: f64,
+    /// The set-point move profile ([`crate::move_profile`]; default off): a step is tracked as
+    /// a path of bounded acceleration and speed.
+    pub move_profile: MoveProfile,
+    /// The on-line mass estimate of the discrete-time scheme ([`crate::mass_estimate`];
+    /// default off: the law's model mass).
+    pub mass: MassEstimate,
     disturbance_n: f64,
 }
 
@@ -170,6 +178,13 @@ impl Predictor {
             holds_static: false,
             extended: false,
             preview_s: PREVIEW_S,
+            move_profile: MoveProfile::OFF,
+            mass: MassEstimate::from_times(
+                false,
+                crate::mass_estimate::DEFAULT_WINDOW_S,
+                crate::mass_estimate::DEFAULT_MEMORY_S,
+                period_s,
+            ),
             disturbance_n: 0.0,
         }
     }
@@ -179,15 +194,35 @@ impl Predictor {
         self.dead_time_ticks.min(MAX_DELAY_TICKS - 1) as f64 * self.period_s
     }
 
+    /// The reference a predicting scheme tracks at `ahead_s` (a tick's time plus the dead
+    /// time): the mean over `[ahead_s - h, ahead_s + h]`, and a step, where the move profile
+    /// is on, as its move ([`crate::move_profile`]: the path starts at the step's time plus
+    /// `t0 + h`).
+    pub fn reference(&self, trajectory: &Trajectory<'_>, ahead_s: f64) -> ReferenceState {
+        let h = self.preview_s;
+        match *trajectory {
+            Trajectory::Step {
+                initial_m,
+                target_m,
+                start_s,
+            } if self.move_profile.is_on() => {
+                let start = start_s + self.dead_time_s() + h.max(0.0);
+                self.move_profile
+                    .sample_mean(initial_m, target_m, start, ahead_s, h)
+            }
+            _ => trajectory.sample_mean(ahead_s, h),
+        }
+    }
+
     /// The predictor scheme's reference at tick time `t_s` (module documentation): the mean
-    /// over `[t_s + t0 - h, t_s + t0 + h]`, its acceleration read a valve lag further ahead
-    /// where the preview is on; the reference at `t_s + t0` as sampled with `h = 0`.
+    /// over `[t_s + t0 - h, t_s + t0 + h]` ([`Predictor::reference`]), its acceleration read a
+    /// valve lag further ahead where the preview is on; the reference at `t_s + t0` as sampled
+    /// with `h = 0`.
     pub fn previewed(&self, trajectory: &Trajectory<'_>, t_s: f64) -> ReferenceState {
         let ahead = t_s + self.dead_time_s();
-        let h = self.preview_s;
-        let mean = trajectory.sample_mean(ahead, h);
-        if h > 0.0 && self.valve_time_constant_s > 0.0 {
-            let lagged = trajectory.sample_mean(ahead + self.valve_time_constant_s, h);
+        let mean = self.reference(trajectory, ahead);
+        if self.preview_s > 0.0 && self.valve_time_constant_s > 0.0 {
+            let lagged = self.reference(trajectory, ahead + self.valve_time_constant_s);
             ReferenceState {
                 acceleration_mps2: lagged.acceleration_mps2,
                 ..mean
@@ -199,11 +234,15 @@ impl Predictor {
 
     /// Forgets the state (valves vented, piston at rest where it will next be read).
     pub fn reset(&mut self) {
+        let mut mass = self.mass;
+        mass.reset();
         *self = Self {
+            mass,
             observer_bandwidth_rad_s: self.observer_bandwidth_rad_s,
             static_friction_n: self.static_friction_n,
             extended: self.extended,
             preview_s: self.preview_s,
+            move_profile: self.move_profile,
             ..Self::new(
                 self.valve_time_constant_s,
                 self.dead_time_s(),

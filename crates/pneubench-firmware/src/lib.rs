@@ -405,6 +405,13 @@ impl Firmware {
                     pneubench_core::linear::LinearController::new(gains, self.board.period_s);
                 Ok(echo(axis))
             }
+            Request::SetMoveProfile { axis, profile } => {
+                self.idle()?;
+                profile
+                    .apply(&mut self.board.predictor)
+                    .ok_or(WireError::BadValue)?;
+                Ok(echo(axis))
+            }
             Request::SetBias {
                 axis,
                 bias_pa,
@@ -553,6 +560,7 @@ fn echo_of(request: &Request, axis: u8) -> Reply {
         Request::SetPredictor { predictor, .. } => Reply::Predictor { axis, predictor },
         Request::SetLinearGains { gains, .. } => Reply::LinearGains { axis, gains },
         Request::SetPreview { preview_us, .. } => Reply::Preview { axis, preview_us },
+        Request::SetMoveProfile { profile, .. } => Reply::MoveProfile { axis, profile },
         Request::SetBias {
             bias_pa, min_pa, ..
         } => Reply::Bias {

@@ -344,9 +344,61 @@ fn the_predictor_and_the_linear_gains_take_effect() {
         );
     }
     assert_eq!(fw.board.predictor.preview_s, 0.0125);
-    // `pred` puts the default preview back.
+    // `mvpf` sets the move profile and the mass-estimate switch; a value out of range, or
+    // one of acceleration and speed 0 without the other, is refused and changes nothing.
+    let profile = pneubench_protocol::wire::WireMoveProfile {
+        acceleration_mm_s2: 20_000,
+        speed_um_s: 300_000,
+        approach_nm: 25_400,
+        mass_estimate: true,
+    };
+    assert_eq!(
+        send(&mut fw, Request::SetMoveProfile { axis: 0, profile }),
+        Ok(Reply::MoveProfile { axis: 0, profile })
+    );
+    let set = fw.board.predictor;
+    assert_eq!(set.move_profile.acceleration_mps2, 20.0);
+    assert_eq!(set.move_profile.speed_mps, 0.3);
+    assert_eq!(set.move_profile.approach_m, 2.54e-5);
+    assert!(set.mass.enabled);
+    for bad in [
+        pneubench_protocol::wire::WireMoveProfile {
+            speed_um_s: 0,
+            ..profile
+        },
+        pneubench_protocol::wire::WireMoveProfile {
+            acceleration_mm_s2: -1,
+            ..profile
+        },
+        pneubench_protocol::wire::WireMoveProfile {
+            speed_um_s: 10_000_001,
+            ..profile
+        },
+        pneubench_protocol::wire::WireMoveProfile {
+            approach_nm: 1_000_001,
+            ..profile
+        },
+    ] {
+        assert_eq!(
+            send(
+                &mut fw,
+                Request::SetMoveProfile {
+                    axis: 0,
+                    profile: bad
+                }
+            ),
+            Err(WireError::BadValue),
+            "{bad:?}"
+        );
+        assert_eq!(fw.board.predictor, set);
+    }
+    // `pred` puts the default preview and move profile back.
     send(&mut fw, Request::SetPredictor { axis: 0, predictor }).unwrap();
     assert_eq!(fw.board.predictor, p);
+    assert_eq!(
+        pneubench_protocol::wire::WireMoveProfile::from_predictor(&p),
+        pneubench_protocol::wire::WireMoveProfile::default()
+    );
     let g = LinearGains {
         kp: 2500.0,
         kd: 80.0,

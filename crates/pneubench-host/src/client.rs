@@ -391,6 +391,20 @@ impl<L: Link> Client<L> {
         })
     }
 
+    /// `mvpf`: the move profile (acceleration to the mm/s^2, speed to the um/s, approach margin
+    /// to the nanometre) and the mass-estimate switch of the predictor. Sent after `pred`,
+    /// which puts the defaults back.
+    pub fn set_move_profile(
+        &mut self,
+        axis: u8,
+        predictor: &pneubench_core::predictor::Predictor,
+    ) -> Result<(), HostError> {
+        let profile = pneubench_protocol::wire::WireMoveProfile::from_predictor(predictor);
+        self.expect(Request::SetMoveProfile { axis, profile }, |r| {
+            matches!(r, Reply::MoveProfile { .. }).then_some(())
+        })
+    }
+
     /// `lgan`: the linear baselines' gains (to a thousandth of their units; the integral
     /// zone to the micrometre). Sent after `schm`, which puts the scheme's defaults back.
     pub fn set_linear_gains(

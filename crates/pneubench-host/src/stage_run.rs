@@ -78,6 +78,7 @@ pub fn configure<L: Link>(
     client.set_bias(axis, experiment.bias.as_ref())?;
     client.set_predictor(axis, &experiment.predictor)?;
     client.set_preview(axis, experiment.predictor.preview_s)?;
+    client.set_move_profile(axis, &experiment.predictor)?;
     client.set_linear_gains(axis, &experiment.linear.gains)?;
     let trajectory = wire_trajectory(&experiment.trajectory);
     match &trajectory {

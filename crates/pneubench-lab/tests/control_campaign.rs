@@ -15,18 +15,24 @@ fn control() -> Campaign {
 fn every_law_runs_in_every_case() {
     let campaign = control();
     // Nine step cases of 12 runs a law, seven ramp cases of 3, seven sines of 1, and the
-    // ramps and the sine again for psmc and dsmc without the reference preview.
-    assert_eq!(campaign.runs.len(), 9 * 84 + 7 * 21 + 7 * 7 + 2 * 3 + 2);
+    // ramps and the sine again for psmc and dsmc without the reference preview; the nine step
+    // cases, the dead-time ramps and sine again for dsmc with the move profile.
+    assert_eq!(
+        campaign.runs.len(),
+        9 * 84 + 7 * 21 + 7 * 7 + 2 * 3 + 2 + 9 * 12 + 3 + 1
+    );
     let mut laws: BTreeMap<&str, BTreeSet<String>> = BTreeMap::new();
     for run in &campaign.runs {
         laws.entry(run.case_name.as_str())
             .or_default()
             .insert(pneubench_sim::config::name_of(&run.scheme()));
     }
-    assert_eq!(laws.len(), 25);
+    assert_eq!(laws.len(), 36);
     for (case, set) in &laws {
         let expected: BTreeSet<String> = if case.ends_with("_no_preview") {
             vec!["psmc", "dsmc"]
+        } else if case.ends_with("_move") {
+            vec!["dsmc"]
         } else {
             vec!["smc1", "smc2", "smc3", "psmc", "pid", "pva", "dsmc"]
         }
@@ -106,4 +112,58 @@ fn dsmc_tracks_the_ramps_within_a_tenth_of_a_millimetre() {
     }
     let bare = worst("ramp_dead_time_no_preview");
     assert!(bare > 0.1, "without the preview: {bare} mm");
+}
+
+/// The step goal of the control issue met by dsmc with the move profile and the mass estimate
+/// (`*_move` cases: 20 m/s^2, 0.3 m/s, lambda 60, zeta_s 1.2) on the always-on 30 ms dead-time
+/// rig with the load known and unknown (0 to 1 kg), on 5 m lines and on the trapped idle
+/// chamber under the bias: every step of 6.35, 38.1 and 69.85 mm settles in the 0.1 mm band
+/// with no overshoot beyond one count (12.7 um), within 3.5 times the time-optimal bound
+/// (the thesis's schemes settle none of these cases, and dsmc without the profile takes up to
+/// 14.3 times it). Its ramps and the sine on the dead-time rig stay within 0.1 mm RMS.
+#[test]
+fn dsmc_with_the_move_profile_settles_every_step_within_a_few_bounds() {
+    let campaign = control();
+    for case in [
+        "dead_time_known_move",
+        "dead_time_unknown_move",
+        "line_dead_time_unknown_move",
+        "trapped_dead_time_unknown_bias_move",
+    ] {
+        let runs: Vec<_> = campaign
+            .runs
+            .iter()
+            .filter(|r| r.case_name == case)
+            .collect();
+        assert_eq!(runs.len(), 12, "{case}");
+        for run in runs {
+            let m = run.experiment.simulate().metrics;
+            let t = m
+                .time_to_band_s
+                .unwrap_or_else(|| panic!("{} does not settle", run.id));
+            assert!(m.final_abs_error_mm <= 0.1, "{}", run.id);
+            let overshoot = m.overshoot_mm.expect("a step has an overshoot");
+            assert!(
+                overshoot <= 0.0127 + 1e-9,
+                "{}: overshoot {overshoot} mm",
+                run.id
+            );
+            let bound = m.time_optimal_bound_s.expect("a step has a bound");
+            assert!(t / bound < 3.5, "{}: {t} s is {} bounds", run.id, t / bound);
+        }
+    }
+    for run in campaign
+        .runs
+        .iter()
+        .filter(|r| r.case_name == "ramp_dead_time_move" || r.case_name == "sine_dead_time_move")
+    {
+        let m = run.experiment.simulate().metrics;
+        assert_eq!(m.fault, "none", "{}", run.id);
+        let rms = if run.case_name.starts_with("ramp") {
+            m.tracking_rms_mm.expect("the ramp moves")
+        } else {
+            m.rms_error_mm
+        };
+        assert!(rms <= 0.1, "{}: {rms} mm", run.id);
+    }
 }

@@ -131,6 +131,7 @@ rpcs! {
     PRED = "pred" Post [I08, I32, I32, I32, I32, I08] -> Post [I08, I32, I32, I32, I32, I08], "I08 axis, I32 valve lag (us, 0 to 1e7), I32 dead time (us, 0 to 1e6; rounded to control periods, at most 127), I32 observer bandwidth (mrad/s, 1 to 1e7), I32 static friction (mN, 0 to 1e9), I08 extended observer (0, 1)", "echo", "the predictor of schemes 4 and 7 (reset at start), checked as the config checks it; idle only";
     LGAN = "lgan" Post [I08, I32, I32, I32, I32, I32, I32, I32] -> Post [I08, I32, I32, I32, I32, I32, I32, I32], "I08 axis, I32 kp (mN/m), ki (mN/(m s)), kd (mN s/m), ka (mN s^2/m), integral limit (mN), integral zone (um), acceleration cut-off (mHz; > 0); each 0 to 1e9", "echo", "the linear baselines' gains (schemes 5 and 6), checked as the config checks them; idle only; `schm` puts the scheme's defaults back";
     PRVW = "prvw" Post [I08, I32] -> Post [I08, I32], "I08 axis, I32 reference preview half-width (us, 0 to 1e6; 0: off)", "echo", "the reference preview of schemes 4 and 7: the mean of the reference over this half-width about the time one dead time ahead; checked as the config checks it; idle only; `pred` puts the default (20 ms) back";
+    MVPF = "mvpf" Post [I08, I32, I32, I32, I08] -> Post [I08, I32, I32, I32, I08], "I08 axis, I32 move acceleration (mm/s^2, 0 to 1e7; 0: off), I32 move speed (um/s, 0 to 1e7; 0: off; both 0 or both above 0), I32 approach margin (nm, 0 to 1e6), I08 mass estimate (0, 1)", "echo", "the move profile of schemes 4 and 7 (a step tracked as a path of bounded acceleration and speed, ending the margin short of the target) and the on-line mass estimate of scheme 7; checked as the config checks it; idle only; `pred` puts the defaults (off, 12 700 nm, off) back";
     RSET = "rset" Post [I08] -> Post [I08], "I08 axis", "I08 axis", "reset: stop any run, clear the run state (tick, program, sample, lock command) and put the rig back to its initial state (a homing step on a real board; the emulator restores its rig); refused while a fault is latched";
 }
 
@@ -170,6 +171,7 @@ pub const NAMESPACES: [Namespace; 3] = [
             rpc::PRED,
             rpc::LGAN,
             rpc::PRVW,
+            rpc::MVPF,
         ],
     },
 ];

@@ -13,7 +13,7 @@ use crate::request::Request;
 use crate::sample::WireSample;
 use crate::wire::{
     Args, BoardInfo, BoardStatus, Bytes, StreamMode, WireEstimator, WireGains, WireLinearGains,
-    WireModel, WirePredictor, WireProgram, WireTrajectory,
+    WireModel, WireMoveProfile, WirePredictor, WireProgram, WireTrajectory,
 };
 use pneubench_core::control::Scheme;
 
@@ -136,6 +136,14 @@ pub enum Reply {
         preview_us: i32,
     },
     /// `bias` (echo).
+    /// `mvpf` (echo).
+    MoveProfile {
+        /// Axis.
+        axis: u8,
+        /// Move profile and mass estimate.
+        profile: WireMoveProfile,
+    },
+    /// `bias` (echo).
     Bias {
         /// Axis.
         axis: u8,
@@ -222,6 +230,7 @@ impl Reply {
             Reply::Predictor { .. } => b"pred",
             Reply::LinearGains { .. } => b"lgan",
             Reply::Preview { .. } => b"prvw",
+            Reply::MoveProfile { .. } => b"mvpf",
             Reply::PointsLoaded { .. } => b"tpts",
             Reply::Trajectory { .. } => b"traj",
             Reply::Started { .. } => b"strt",
@@ -308,6 +317,10 @@ impl Reply {
             Reply::Estimator { axis, estimator } => {
                 w.u8(axis)?;
                 estimator.write(&mut w)?;
+            }
+            Reply::MoveProfile { axis, profile } => {
+                w.u8(axis)?;
+                profile.write(&mut w)?;
             }
             Reply::Bias {
                 axis,
@@ -469,6 +482,10 @@ fn decode_axis_reply(request: &Request, axis: u8, r: &mut Args<'_>) -> Result<Re
         Request::SetPreview { .. } => Reply::Preview {
             axis,
             preview_us: r.i32()?,
+        },
+        Request::SetMoveProfile { .. } => Reply::MoveProfile {
+            axis,
+            profile: WireMoveProfile::read(r)?,
         },
         Request::SetBias { .. } => Reply::Bias {
             axis,

@@ -7,7 +7,7 @@ use crate::frame::{Frame, FrameError};
 use crate::namespace::{RpcInfo, lookup, rpc};
 use crate::wire::{
     Args, PointChunk, StreamMode, WireEstimator, WireGains, WireLinearGains, WireModel,
-    WirePredictor, WireProgram, WireTrajectory,
+    WireMoveProfile, WirePredictor, WireProgram, WireTrajectory,
 };
 use pneubench_core::control::Scheme;
 
@@ -114,6 +114,14 @@ pub enum Request {
         /// Half-width of the preview's window, us (0: off).
         preview_us: i32,
     },
+    /// `mvpf`: the move profile of the predicting schemes and the discrete-time scheme's mass
+    /// estimate.
+    SetMoveProfile {
+        /// Axis.
+        axis: u8,
+        /// Move profile and mass estimate.
+        profile: WireMoveProfile,
+    },
     /// `lgan`: the linear baselines' gains (PID and PVA).
     SetLinearGains {
         /// Axis.
@@ -205,6 +213,7 @@ impl Request {
             Request::SetPredictor { .. } => &rpc::PRED,
             Request::SetLinearGains { .. } => &rpc::LGAN,
             Request::SetPreview { .. } => &rpc::PRVW,
+            Request::SetMoveProfile { .. } => &rpc::MVPF,
             Request::LoadPoints { .. } => &rpc::TPTS,
             Request::SetTrajectory { .. } => &rpc::TRAJ,
             Request::Start { .. } => &rpc::STRT,
@@ -232,6 +241,7 @@ impl Request {
             | Request::SetPredictor { axis, .. }
             | Request::SetLinearGains { axis, .. }
             | Request::SetPreview { axis, .. }
+            | Request::SetMoveProfile { axis, .. }
             | Request::LoadPoints { axis, .. }
             | Request::SetTrajectory { axis, .. }
             | Request::Start { axis }
@@ -296,6 +306,7 @@ impl Request {
             Request::SetPreview { preview_us, .. } => {
                 w.i32(preview_us)?;
             }
+            Request::SetMoveProfile { profile, .. } => profile.write(&mut w)?,
             Request::SetBias {
                 bias_pa, min_pa, ..
             } => {
@@ -395,6 +406,10 @@ fn decode_axis_request(name: &[u8; 4], axis: u8, r: &mut Args<'_>) -> Result<Req
         b"prvw" => Request::SetPreview {
             axis,
             preview_us: r.i32()?,
+        },
+        b"mvpf" => Request::SetMoveProfile {
+            axis,
+            profile: WireMoveProfile::read(r)?,
         },
         b"bias" => Request::SetBias {
             axis,

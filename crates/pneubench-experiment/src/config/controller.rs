@@ -114,6 +114,18 @@ pub struct ControllerConfig {
     /// mean of the reference over this window about the time one dead time ahead
     /// ([`pneubench_core::predictor::Predictor::preview_s`]); 0 turns it off.
     pub reference_preview_s: f64,
+    /// The predicting schemes' (psmc, dsmc) move profile: a step is tracked as a path that
+    /// accelerates and brakes at this, m/s^2 ([`pneubench_core::move_profile`]); 0 turns the
+    /// profile off (a step is a jump).
+    pub move_acceleration_mps2: f64,
+    /// The move profile's cruising speed, m/s (0 turns the profile off).
+    pub move_speed_mps: f64,
+    /// The move profile's approach margin, m: the path ends this far short of the target,
+    /// which the reference then holds (default one count of the thesis's encoder, 1.27e-5).
+    pub move_approach_m: f64,
+    /// The discrete-time scheme (dsmc) estimates the moving mass on line from the pressures
+    /// and the encoder and uses it for the model's ([`pneubench_core::mass_estimate`]).
+    pub mass_estimate: bool,
     /// Velocity estimator (sampled mode).
     pub velocity_estimator: EstimatorName,
     /// Cut-off of the filtered estimator, Hz.
@@ -152,6 +164,10 @@ impl Default for ControllerConfig {
             bias_min_pressure_pa: None,
             observer_bandwidth_rad_s: pneubench_core::predictor::OBSERVER_BANDWIDTH_RAD_S,
             reference_preview_s: pneubench_core::predictor::PREVIEW_S,
+            move_acceleration_mps2: 0.0,
+            move_speed_mps: 0.0,
+            move_approach_m: pneubench_core::move_profile::APPROACH_M,
+            mass_estimate: false,
             velocity_estimator: EstimatorName::Difference,
             velocity_filter_cutoff_hz: 100.0,
             velocity_lipschitz_m_per_s3: pneubench_core::estimator::DEFAULT_LIPSCHITZ_M_PER_S3,
@@ -217,6 +233,12 @@ impl ControllerConfig {
         predictor.observer_bandwidth_rad_s = self.observer_bandwidth_rad_s;
         predictor.static_friction_n = self.model_static_friction(plant);
         predictor.preview_s = self.reference_preview_s;
+        predictor.move_profile = pneubench_core::move_profile::MoveProfile {
+            acceleration_mps2: self.move_acceleration_mps2,
+            speed_mps: self.move_speed_mps,
+            approach_m: self.move_approach_m,
+        };
+        predictor.mass.enabled = self.mass_estimate;
         predictor
     }
 
@@ -361,6 +383,36 @@ impl ControllerConfig {
             self.reference_preview_s,
             pneubench_core::predictor::MAX_PREVIEW_S,
         )?;
+        check.non_negative(
+            CONTROLLER,
+            "move_acceleration_mps2",
+            self.move_acceleration_mps2,
+            pneubench_core::move_profile::MAX_ACCELERATION_MPS2,
+        )?;
+        check.non_negative(
+            CONTROLLER,
+            "move_speed_mps",
+            self.move_speed_mps,
+            pneubench_core::move_profile::MAX_SPEED_MPS,
+        )?;
+        check.non_negative(
+            CONTROLLER,
+            "move_approach_m",
+            self.move_approach_m,
+            pneubench_core::move_profile::MAX_APPROACH_M,
+        )?;
+        if (self.move_acceleration_mps2 > 0.0) != (self.move_speed_mps > 0.0) {
+            return Err(check.fail(
+                CONTROLLER,
+                if self.move_speed_mps > 0.0 {
+                    "move_acceleration_mps2"
+                } else {
+                    "move_speed_mps"
+                },
+                "0".to_string(),
+                "above 0 where the other move key is (a move profile needs both; 0 for both turns it off)",
+            ));
+        }
         check.positive(
             CONTROLLER,
             "velocity_filter_cutoff_hz",

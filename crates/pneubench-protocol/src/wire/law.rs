@@ -206,6 +206,85 @@ impl WirePredictor {
     }
 }
 
+/// The move profile of the predicting schemes and the discrete-time scheme's mass estimate in
+/// wire units (`mvpf`): acceleration (mm/s^2), speed (um/s), approach margin (nm), and whether
+/// the mass is estimated on line. Every value the config accepts fits (acceleration up to
+/// [`pneubench_core::move_profile::MAX_ACCELERATION_MPS2`], speed up to
+/// [`pneubench_core::move_profile::MAX_SPEED_MPS`], margin up to
+/// [`pneubench_core::move_profile::MAX_APPROACH_M`]); finer than a unit is rounded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct WireMoveProfile {
+    /// Acceleration and braking of the path, mm/s^2 (0: off).
+    pub acceleration_mm_s2: i32,
+    /// Cruising speed of the path, um/s (0: off).
+    pub speed_um_s: i32,
+    /// Approach margin, nm.
+    pub approach_nm: i32,
+    /// Whether the discrete-time scheme estimates the moving mass.
+    pub mass_estimate: bool,
+}
+
+/// The largest move acceleration the board takes, mm/s^2.
+pub const MAX_MOVE_ACCELERATION_MM_S2: i32 = 10_000_000;
+/// The largest move speed the board takes, um/s.
+pub const MAX_MOVE_SPEED_UM_S: i32 = 10_000_000;
+/// The largest approach margin the board takes, nm.
+pub const MAX_APPROACH_NM: i32 = 1_000_000;
+
+impl Default for WireMoveProfile {
+    fn default() -> Self {
+        Self::from_predictor(&Predictor::new(0.0, 0.0, 1e-3))
+    }
+}
+
+impl WireMoveProfile {
+    /// A predictor's move profile and mass-estimate switch in wire units.
+    pub fn from_predictor(p: &Predictor) -> Self {
+        Self {
+            acceleration_mm_s2: to_milli(p.move_profile.acceleration_mps2),
+            speed_um_s: to_micro(p.move_profile.speed_mps),
+            approach_nm: crate::units::round_i32(p.move_profile.approach_m * 1e9),
+            mass_estimate: p.mass.enabled,
+        }
+    }
+
+    /// Sets them on a predictor, or `None` (the predictor unchanged) where a value is outside
+    /// what the config accepts, or only one of acceleration and speed is 0.
+    pub fn apply(self, p: &mut Predictor) -> Option<()> {
+        let usable = (0..=MAX_MOVE_ACCELERATION_MM_S2).contains(&self.acceleration_mm_s2)
+            && (0..=MAX_MOVE_SPEED_UM_S).contains(&self.speed_um_s)
+            && (0..=MAX_APPROACH_NM).contains(&self.approach_nm)
+            && (self.acceleration_mm_s2 > 0) == (self.speed_um_s > 0);
+        if !usable {
+            return None;
+        }
+        p.move_profile = pneubench_core::move_profile::MoveProfile {
+            acceleration_mps2: from_milli(self.acceleration_mm_s2),
+            speed_mps: from_micro(self.speed_um_s),
+            approach_m: f64::from(self.approach_nm) / 1e9,
+        };
+        p.mass.enabled = self.mass_estimate;
+        Some(())
+    }
+
+    pub(crate) fn write(&self, w: &mut ArgWriter<'_>) -> Result<(), FrameError> {
+        w.i32(self.acceleration_mm_s2)?
+            .i32(self.speed_um_s)?
+            .i32(self.approach_nm)?
+            .u8(u8::from(self.mass_estimate))?;
+        Ok(())
+    }
+
+    pub(crate) fn read(r: &mut Args<'_>) -> Result<Self, WireError> {
+        Ok(Self {
+            acceleration_mm_s2: r.i32()?,
+            speed_um_s: r.i32()?,
+            approach_nm: r.i32()?,
+            mass_estimate: r.bool()?,
+        })
+    }
+}
+
 /// The linear baselines' gains (PID, PVA) in milli-units (`lgan`): `kp` (mN/m), `ki`
 /// (mN/(m s)), `kd` (mN s/m), `ka` (mN s^2/m), integral limit (mN), integral zone (um),
 /// acceleration cut-off (mHz). Every value the config accepts fits (gains up to 1e6, the

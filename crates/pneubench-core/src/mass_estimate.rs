@@ -1,0 +1,256 @@
+//! An on-line estimate of the moving mass from the chamber pressures and the encoder (the
+//! discrete-time scheme's, not in the thesis), so that a load the law was not told of does not
+//! leave it braking a heavier piston with the force of a lighter one.
+//!
+//! A law that believes the bare piston (0.268 kg) and moves 1.268 kg commands 4.7 times too
+//! little force for every acceleration it asks for. Its surface then does not hold, and on a
+//! fast move it overshoots by millimetres (README "Move profile"). The board measures both
+//! sides of Newton's law every period: the pressure force `F_p = A_1 p_1 - A_2 p_2` (eq. 3.2,
+//! from the pressure sensors, so the valve's lag and dead time are in it) and the position.
+//!
+//! **Regression** (period `T`, window `W` periods, `k` the newest tick; SI). Over two adjacent
+//! windows the second difference of the position is the acceleration weighted by a triangle:
+//!
+//! ```text
+//! phi_k = x_k - 2 x_{k-W} + x_{k-2W} = T^2 sum_{j=k-2W}^{k-1} c_j a_j,
+//! c_j = W - |j - (k - W) + 1/2|          (sum c_j = W^2; exact for a constant a)
+//! y_k  = T^2 sum_j c_j F_j - c T sum_j c_j (x_{j+1} - x_j)   = m phi_k
+//! F_j  = (G_j + G_{j+1}) / 2,   G_j = F_p,j - mu_c sign(v_j)
+//! ```
+//!
+//! The period's force is the mean of its two ends' (the pressures are sampled at the ticks and
+//! change between them: a force rising 25 N in a 20 ms lag read at the period's start alone
+//! makes the mass 2.5 % light).
+//! with the law's viscous friction `c` (its work over each period from the travel, so no
+//! velocity estimate enters it) and Coulomb friction `mu_c` against the velocity estimate's
+//! sign `v_j`. Only windows
+//! in which the piston moved one way on every tick are used (static friction at rest, or a
+//! breakaway, is not the Coulomb friction of the model). Recursive least squares with
+//! forgetting `lambda` per period, from the prior of the law's model mass with weight `phi_0^2`:
+//!
+//! ```text
+//! P <- lambda P + phi^2,   Q <- lambda Q + phi y,   m_hat = Q / P    (clamped)
+//! ```
+//!
+//! **Accuracy.** A count of 12.7 um is the error of `phi` (three positions, at most about two
+//! counts); on a 20 m/s^2 move with a 10 ms window `phi` is 2 mm, so one move gives the mass to
+//! about 1 %. The friction the law assumes enters as its error over the force the move takes.
+//! The estimate is clamped to `[MIN_RATIO, MAX_RATIO]` times the model mass.
+
+/// The longest window, in periods.
+pub const MAX_WINDOW_TICKS: usize = 32;
+
+/// Default window, s (10 ms: ten periods at 1 kHz).
+pub const DEFAULT_WINDOW_S: f64 = 0.01;
+
+/// Default memory of the estimate (`T / (1 - lambda)`), s.
+pub const DEFAULT_MEMORY_S: f64 = 2.0;
+
+/// The smallest estimate, as a fraction of the model mass.
+pub const MIN_RATIO: f64 = 0.25;
+
+/// The largest estimate, as a multiple of the model mass.
+pub const MAX_RATIO: f64 = 20.0;
+
+/// The prior's weight, as the `phi` of one window, m (a move of 0.1 um of second difference:
+/// 1 m/s^2 over a 10 ms window is 100 um, so the first move outweighs the prior at once).
+pub const PRIOR_PHI_M: f64 = 1e-7;
+
+const HISTORY: usize = 2 * MAX_WINDOW_TICKS + 1;
+
+/// The estimator's settings and state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MassEstimate {
+    /// Whether the law uses the estimate (default false: the model mass).
+    pub enabled: bool,
+    /// Window `W`, periods (1 to [`MAX_WINDOW_TICKS`]).
+    pub window_ticks: usize,
+    /// Forgetting factor per period, `lambda` (0 to 1).
+    pub forgetting: f64,
+    positions: [f64; HISTORY],
+    forces: [f64; HISTORY],
+    head: usize,
+    filled: usize,
+    moving_ticks: usize,
+    direction: f64,
+    p: f64,
+    q: f64,
+    prior_mass_kg: f64,
+}
+
+impl Default for MassEstimate {
+    fn default() -> Self {
+        Self::new(false, 10, 1.0 - 1e-3 / DEFAULT_MEMORY_S)
+    }
+}
+
+impl MassEstimate {
+    /// An estimator (state empty), the window clamped to 1 to [`MAX_WINDOW_TICKS`] periods and
+    /// the forgetting factor to 0 to 1.
+    pub fn new(enabled: bool, window_ticks: usize, forgetting: f64) -> Self {
+        Self {
+            enabled,
+            window_ticks: window_ticks.clamp(1, MAX_WINDOW_TICKS),
+            forgetting: if forgetting.is_finite() {
+                forgetting.clamp(0.0, 1.0)
+            } else {
+                1.0
+            },
+            positions: [0.0; HISTORY],
+            forces: [0.0; HISTORY],
+            head: 0,
+            filled: 0,
+            moving_ticks: 0,
+            direction: 0.0,
+            p: 0.0,
+            q: 0.0,
+            prior_mass_kg: 0.0,
+        }
+    }
+
+    /// The settings of a config: window and memory in seconds at a period.
+    pub fn from_times(enabled: bool, window_s: f64, memory_s: f64, period_s: f64) -> Self {
+        let ticks = if period_s > 0.0 && window_s.is_finite() && window_s > 0.0 {
+            libm::round(window_s / period_s).clamp(1.0, MAX_WINDOW_TICKS as f64) as usize
+        } else {
+            1
+        };
+        let forgetting = if memory_s > 0.0 && period_s > 0.0 {
+            1.0 - (period_s / memory_s).min(1.0)
+        } else {
+            1.0
+        };
+        Self::new(enabled, ticks, forgetting)
+    }
+
+    /// Forgets every sample (the settings stay).
+    pub fn reset(&mut self) {
+        *self = Self::new(self.enabled, self.window_ticks, self.forgetting);
+    }
+
+    /// The mass the law should use, kg: the model's until the estimator is enabled and has seen
+    /// a move, the estimate (clamped) after.
+    pub fn mass_kg(&self, model_mass_kg: f64) -> f64 {
+        if !self.enabled || self.p <= 0.0 {
+            return model_mass_kg;
+        }
+        (self.q / self.p).clamp(MIN_RATIO * model_mass_kg, MAX_RATIO * model_mass_kg)
+    }
+
+    /// One period: the encoder position `x_m`, the pressure force `pressure_force_n`, the
+    /// velocity estimate `v_mps` and the law's model (its mass the prior, its friction the
+    /// one subtracted). Non-finite inputs are skipped (the history restarts).
+    pub fn update(
+        &mut self,
+        x_m: f64,
+        pressure_force_n: f64,
+        v_mps: f64,
+        model: &crate::control::LawModel,
+        period_s: f64,
+    ) {
+        if !self.enabled {
+            return;
+        }
+        let usable = x_m.is_finite()
+            && pressure_force_n.is_finite()
+            && v_mps.is_finite()
+            && period_s > 0.0;
+        if !usable {
+            self.filled = 0;
+            self.moving_ticks = 0;
+            return;
+        }
+        if self.prior_mass_kg == 0.0 && model.mass_kg > 0.0 {
+            self.prior_mass_kg = model.mass_kg;
+            self.p = PRIOR_PHI_M * PRIOR_PHI_M;
+            self.q = self.p * model.mass_kg;
+        }
+        let direction = crate::control::sign(v_mps);
+        if direction != 0.0 && direction == self.direction {
+            self.moving_ticks += 1;
+        } else {
+            self.moving_ticks = usize::from(direction != 0.0);
+        }
+        self.direction = direction;
+        let net = pressure_force_n - model.coulomb_friction_n * direction;
+        self.head = (self.head + 1) % HISTORY;
+        self.positions[self.head] = x_m;
+        self.forces[self.head] = net;
+        self.filled = (self.filled + 1).min(HISTORY);
+        let w = self.window_ticks;
+        self.p *= self.forgetting;
+        self.q *= self.forgetting;
+        if self.filled < 2 * w + 1 || self.moving_ticks < 2 * w + 1 {
+            return;
+        }
+        // Ticks back from the newest: x_k is 0, x_{k-W} is W, x_{k-2W} is 2W; the forces
+        // j = k-1 .. k-2W are 1 .. 2W back.
+        let back = |n: usize| (self.head + HISTORY - n) % HISTORY;
+        let phi =
+            self.positions[back(0)] - 2.0 * self.positions[back(w)] + self.positions[back(2 * w)];
+        let (mut weighted, mut travel) = (0.0, 0.0);
+        for n in 1..=2 * w {
+            // j = k - n; c_j = W - |W - n + 1/2|; the period's travel x_{j+1} - x_j.
+            let c = w as f64 - libm::fabs(w as f64 - n as f64 + 0.5);
+            weighted += c * 0.5 * (self.forces[back(n)] + self.forces[back(n - 1)]);
+            travel += c * (self.positions[back(n - 1)] - self.positions[back(n)]);
+        }
+        let y = period_s * (period_s * weighted - model.viscous_friction_ns_per_m * travel);
+        self.p += phi * phi;
+        self.q += phi * y;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::LawModel;
+
+    /// On a piston of 1.268 kg driven by a known force through the law's friction (viscous and
+    /// Coulomb), sampled exactly at 1 kHz, one accelerating move gives the mass to 0.1 %, the
+    /// estimator starting from the bare 0.268 kg; at rest nothing changes it.
+    #[test]
+    fn a_move_gives_the_mass() {
+        let model = LawModel::THESIS;
+        let (m, t) = (1.268, 1e-3);
+        let mut e = MassEstimate::from_times(true, 0.01, 2.0, t);
+        for _ in 0..50 {
+            e.update(0.0, 0.5, 0.0, &model, t);
+        }
+        assert_eq!(e.mass_kg(model.mass_kg), model.mass_kg);
+        let (mut x, mut v) = (0.0, 1e-3);
+        // Integrate finely; the force a smooth function of time.
+        for k in 0..80 {
+            let force = 20.0 + 10.0 * libm::sin(f64::from(k) * 0.05);
+            e.update(x, force, v, &model, t);
+            let sub = 1000;
+            for _ in 0..sub {
+                let dt = t / f64::from(sub);
+                let a =
+                    (force - model.viscous_friction_ns_per_m * v - model.coulomb_friction_n) / m;
+                x += v * dt + 0.5 * a * dt * dt;
+                v += a * dt;
+            }
+        }
+        let estimate = e.mass_kg(model.mass_kg);
+        assert!((estimate - m).abs() < 1e-3 * m, "{estimate}");
+    }
+
+    /// Bad samples restart the history without a panic; the clamps hold.
+    #[test]
+    fn bad_inputs_and_clamps() {
+        let model = LawModel::THESIS;
+        let mut e = MassEstimate::from_times(true, 0.01, 2.0, 1e-3);
+        e.update(f64::NAN, 1.0, 0.1, &model, 1e-3);
+        assert_eq!(e.mass_kg(model.mass_kg), model.mass_kg);
+        // A huge force for a tiny acceleration: clamped to MAX_RATIO times the model.
+        let mut x = 0.0;
+        for _ in 0..100 {
+            x += 1e-4 + x * 1e-2;
+            e.update(x, 1e6, 0.1, &model, 1e-3);
+        }
+        assert_eq!(e.mass_kg(model.mass_kg), model.mass_kg * MAX_RATIO);
+        let off = MassEstimate::default();
+        assert_eq!(off.mass_kg(0.3), 0.3);
+    }
+}

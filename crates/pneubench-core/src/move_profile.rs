@@ -1,0 +1,343 @@
+//! The set-point move profile of the predicting schemes (psmc, dsmc; not in the thesis): a step
+//! is tracked as a time-optimal-shaped move instead of as a jump.
+//!
+//! A step asks for the whole error at once. A linear sliding surface then brings the error in at
+//! its slow pole (dsmc's default surface: about 4.6 rad/s, so 1.4 s from 69.85 mm to the
+//! 0.1 mm band, 13 times the time-optimal bound), and a faster surface overshoots once the force
+//! saturates. The classic cure of servo drives (the proximate time-optimal servo's idea,
+//! Workman 1987; a trapezoidal velocity profile, the move of a point-to-point drive) is to
+//! hand the law a path it can follow: accelerate at `A`, cruise at `V`, brake at `A`, arriving
+//! with zero speed. The predicting schemes track a path to within a few hundredths of a
+//! millimetre (README "Reference preview"), so the move ends in the band.
+//!
+//! **The path** (distance `D = |x_1 - x_0|`, direction `s = sign(x_1 - x_0)`, local time `r`
+//! from the move's start; all SI):
+//!
+//! ```text
+//! t_a = min(V / A, sqrt(D / A)),   v_p = A t_a,   t_c = (D - A t_a^2) / v_p,   T = 2 t_a + t_c
+//! 0 <= r < t_a:            x = A r^2 / 2              v = A r          a = A
+//! t_a <= r < t_a + t_c:    x = A t_a^2 / 2 + v_p u    v = v_p          a = 0      (u = r - t_a)
+//! t_a + t_c <= r < T:      x = D - A q^2 / 2          v = A q          a = -A     (q = T - r)
+//! ```
+//!
+//! held at 0 before, the reference being `x_0 + s x`. The path covers `D - delta` and the
+//! reference then holds the target itself: the approach margin `delta` (default one count,
+//! [`APPROACH_M`]) makes the move arrive from short of the target. A path that ended on the
+//! target exactly left the piston landing one or two counts past it in some cases of the
+//! control campaign (the law tracks the braking with a lead of a few micrometres); from one
+//! count short it lands within one count, short or past. It is read through the
+//! same window mean as the preview of a point list ([`crate::trajectory`]): the mean over
+//! `[r - h, r + h]`, from the path's exact antiderivative `P(r) = integral_0^r x`, so the
+//! acceleration's jumps become ramps of jerk `A / 2h` that a lagging valve can follow, and the
+//! mean's velocity and acceleration are its exact derivatives.
+//!
+//! **When the move starts.** The predicting schemes read the reference one dead time `t0`
+//! ahead. The move's window mean starts to rise `h` before its start, so the path starts at
+//! `t_step + t0 + h` in that time: the law's reference leaves the old set-point at the step's
+//! time and no earlier, and the commands it sends then act `t0` later.
+//!
+//! **Choosing `A` and `V`** ([`MoveProfile`], README "Move profile"): `A` well inside what the
+//! valve's force gives the heaviest mass the law must move (the time-optimal bound's
+//! acceleration; a load the law does not know makes a path it cannot follow, and it then comes
+//! in late on its surface instead of on the path); `V` where the viscous friction `c V` still
+//! leaves force to brake. A zero acceleration or speed turns the profile off (steps are jumps,
+//! as for every other scheme).
+
+use crate::trajectory::ReferenceState;
+
+/// The largest move acceleration a config or the board takes, m/s^2 (a hundred times the
+/// thesis rig's bare-piston maximum).
+pub const MAX_ACCELERATION_MPS2: f64 = 1.0e4;
+
+/// The largest move speed a config or the board takes, m/s.
+pub const MAX_SPEED_MPS: f64 = 10.0;
+
+/// Default approach margin, m ([`MoveProfile::approach_m`]): one count of the thesis's 2000
+/// counts per inch.
+pub const APPROACH_M: f64 = 1.27e-5;
+
+/// The largest approach margin a config or the board takes, m.
+pub const MAX_APPROACH_M: f64 = 1e-3;
+
+/// The move profile's limits ([`crate::predictor::Predictor::move_profile`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MoveProfile {
+    /// The path's acceleration and braking `A`, m/s^2 (0: off).
+    pub acceleration_mps2: f64,
+    /// The path's cruising speed `V`, m/s (0: off).
+    pub speed_mps: f64,
+    /// The approach margin `delta`, m: the path ends this far short of the target, which the
+    /// reference then holds (module documentation).
+    pub approach_m: f64,
+}
+
+impl Default for MoveProfile {
+    fn default() -> Self {
+        Self::OFF
+    }
+}
+
+/// The path of one move in its own direction: position from the start, velocity, acceleration
+/// and the position's antiderivative at local time `r` (module documentation).
+#[derive(Debug, Clone, Copy)]
+struct Path {
+    distance_m: f64,
+    acceleration_mps2: f64,
+    peak_mps: f64,
+    accelerating_s: f64,
+    cruising_s: f64,
+    total_s: f64,
+    area_end: f64,
+}
+
+impl Path {
+    fn new(profile: &MoveProfile, distance_m: f64) -> Self {
+        let a = profile.acceleration_mps2;
+        let t_a = (profile.speed_mps / a).min(libm::sqrt(distance_m / a));
+        let peak = a * t_a;
+        let t_c = if peak > 0.0 {
+            ((distance_m - a * t_a * t_a) / peak).max(0.0)
+        } else {
+            0.0
+        };
+        Self {
+            distance_m,
+            acceleration_mps2: a,
+            peak_mps: peak,
+            accelerating_s: t_a,
+            cruising_s: t_c,
+            total_s: 2.0 * t_a + t_c,
+            area_end: 0.5 * a * t_a * t_a * t_c + 0.5 * peak * t_c * t_c + distance_m * t_a,
+        }
+    }
+
+    /// `(x, v, a, P)` at local time `r`.
+    fn at(&self, r: f64) -> (f64, f64, f64, f64) {
+        let (a, t_a, t_c) = (self.acceleration_mps2, self.accelerating_s, self.cruising_s);
+        if r <= 0.0 {
+            (0.0, 0.0, 0.0, 0.0)
+        } else if r < t_a {
+            (0.5 * a * r * r, a * r, a, a * r * r * r / 6.0)
+        } else if r < t_a + t_c {
+            let u = r - t_a;
+            (
+                0.5 * a * t_a * t_a + self.peak_mps * u,
+                self.peak_mps,
+                0.0,
+                a * t_a * t_a * t_a / 6.0 + 0.5 * a * t_a * t_a * u + 0.5 * self.peak_mps * u * u,
+            )
+        } else if r < self.total_s {
+            let q = self.total_s - r;
+            (
+                self.distance_m - 0.5 * a * q * q,
+                a * q,
+                -a,
+                self.area_end - (self.distance_m * q - a * q * q * q / 6.0),
+            )
+        } else {
+            (
+                self.distance_m,
+                0.0,
+                0.0,
+                self.area_end + self.distance_m * (r - self.total_s),
+            )
+        }
+    }
+}
+
+impl MoveProfile {
+    /// The profile off (steps are jumps), with the default approach margin.
+    pub const OFF: Self = Self {
+        acceleration_mps2: 0.0,
+        speed_mps: 0.0,
+        approach_m: APPROACH_M,
+    };
+
+    /// Whether the profile shapes steps (both limits above 0 and finite).
+    pub fn is_on(&self) -> bool {
+        self.acceleration_mps2 > 0.0
+            && self.speed_mps > 0.0
+            && self.acceleration_mps2.is_finite()
+            && self.speed_mps.is_finite()
+    }
+
+    /// The time the path of a move over `distance_m` takes (the approach margin short of
+    /// it), s (0 when the profile is off).
+    pub fn duration_s(&self, distance_m: f64) -> f64 {
+        if self.is_on() && distance_m > 0.0 && distance_m.is_finite() {
+            Path::new(self, (distance_m - self.approach_m.max(0.0)).max(0.0)).total_s
+        } else {
+            0.0
+        }
+    }
+
+    /// The reference of the move from `initial_m` to `target_m` whose path starts at
+    /// `start_s`, read at `t_s` through the window mean of half-width `half_width_s` (module
+    /// documentation; `h <= 0` reads the path itself). The old set-point before the window
+    /// reaches the path and the target, exactly, once it has passed it.
+    pub fn sample_mean(
+        &self,
+        initial_m: f64,
+        target_m: f64,
+        start_s: f64,
+        t_s: f64,
+        half_width_s: f64,
+    ) -> ReferenceState {
+        let hold = |position_m| ReferenceState {
+            position_m,
+            ..ReferenceState::default()
+        };
+        let distance = libm::fabs(target_m - initial_m);
+        let h = if half_width_s > 0.0 && half_width_s.is_finite() {
+            half_width_s
+        } else {
+            0.0
+        };
+        let r = t_s - start_s;
+        if !(distance > 0.0 && distance.is_finite() && r.is_finite()) || r + h <= 0.0 {
+            return hold(initial_m);
+        }
+        let approach = if self.approach_m > 0.0 && self.approach_m.is_finite() {
+            self.approach_m
+        } else {
+            0.0
+        };
+        let path = Path::new(self, (distance - approach).max(0.0));
+        if r - h >= path.total_s {
+            return hold(target_m);
+        }
+        let s = if target_m > initial_m { 1.0 } else { -1.0 };
+        let (x, v, a) = if h > 0.0 {
+            let (lo, hi) = (path.at(r - h), path.at(r + h));
+            (
+                (hi.3 - lo.3) / (2.0 * h),
+                (hi.0 - lo.0) / (2.0 * h),
+                (hi.1 - lo.1) / (2.0 * h),
+            )
+        } else {
+            let (x, v, a, _) = path.at(r);
+            (x, v, a)
+        };
+        ReferenceState {
+            position_m: initial_m + s * x,
+            velocity_mps: s * v,
+            acceleration_mps2: s * a,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PROFILE: MoveProfile = MoveProfile {
+        acceleration_mps2: 10.0,
+        speed_mps: 0.2,
+        approach_m: 0.0,
+    };
+
+    /// The path's phases: a cruise at `V` when the distance allows it (`D >= V^2 / A`), a
+    /// triangle otherwise, each taking `T` of the module documentation; continuous position,
+    /// velocity and antiderivative; and the antiderivative's slope is the position.
+    #[test]
+    fn the_path_is_continuous_and_takes_its_time() {
+        let long = Path::new(&PROFILE, 0.05);
+        assert!((long.total_s - (0.05 / 0.2 + 0.2 / 10.0)).abs() < 1e-15);
+        assert!((long.peak_mps - 0.2).abs() < 1e-15);
+        let short = Path::new(&PROFILE, 0.002);
+        assert!((short.total_s - 2.0 * libm::sqrt(0.002 / 10.0)).abs() < 1e-15);
+        assert_eq!(short.cruising_s, 0.0);
+        for path in [long, short] {
+            let edges = [
+                path.accelerating_s,
+                path.accelerating_s + path.cruising_s,
+                path.total_s,
+            ];
+            for edge in edges {
+                let (lo, hi) = (path.at(edge - 1e-12), path.at(edge + 1e-12));
+                assert!((lo.0 - hi.0).abs() < 1e-12 && (lo.1 - hi.1).abs() < 1e-10);
+                assert!((lo.3 - hi.3).abs() < 1e-12, "P jumps at {edge}");
+            }
+            assert_eq!(path.at(path.total_s).0, path.distance_m);
+            let d = 1e-7;
+            for k in 1..200 {
+                let r = path.total_s * f64::from(k) / 200.0 + 1e-4;
+                let (lo, mid, hi) = (path.at(r - d), path.at(r), path.at(r + d));
+                assert!(
+                    ((hi.3 - lo.3) / (2.0 * d) - mid.0).abs() < 1e-9,
+                    "P' at {r}"
+                );
+                assert!(
+                    ((hi.0 - lo.0) / (2.0 * d) - mid.1).abs() < 1e-7,
+                    "x' at {r}"
+                );
+            }
+        }
+    }
+
+    /// The window mean leaves the old set-point no earlier than the window reaches the path,
+    /// holds the target exactly once past it, moves in the step's direction with its
+    /// acceleration bounded by `A` and its velocity by `V`, and its velocity and acceleration
+    /// are the derivatives of its position.
+    #[test]
+    fn the_mean_is_bounded_and_differentiable() {
+        let (h, start) = (0.02, 0.5);
+        for (x0, x1) in [(0.0, 0.0381), (0.06985, 0.01)] {
+            let at = |t: f64| PROFILE.sample_mean(x0, x1, start, t, h);
+            assert_eq!(at(start - h).position_m, x0);
+            let end = start + PROFILE.duration_s(libm::fabs(x1 - x0)) + h;
+            assert_eq!(
+                at(end),
+                ReferenceState {
+                    position_m: x1,
+                    ..ReferenceState::default()
+                }
+            );
+            let d = 1e-6;
+            let mut t = start - h;
+            while t < end {
+                let (lo, mid, hi) = (at(t - d), at(t), at(t + d));
+                assert!(mid.velocity_mps.abs() <= 0.2 + 1e-12);
+                assert!(mid.acceleration_mps2.abs() <= 10.0 + 1e-9);
+                assert!(mid.velocity_mps * (x1 - x0) >= 0.0, "reverses at {t}");
+                assert!(
+                    ((hi.position_m - lo.position_m) / (2.0 * d) - mid.velocity_mps).abs() < 1e-8
+                );
+                assert!(
+                    ((hi.velocity_mps - lo.velocity_mps) / (2.0 * d) - mid.acceleration_mps2).abs()
+                        < 1e-4
+                );
+                t += 0.00037;
+            }
+        }
+        // With the approach margin the path ends one count short; then the target is held.
+        let margin = MoveProfile {
+            approach_m: APPROACH_M,
+            ..PROFILE
+        };
+        let end = start + margin.duration_s(0.0381);
+        let before = margin.sample_mean(0.0, 0.0381, start, end - 1e-9, 0.0);
+        assert!((before.position_m - (0.0381 - APPROACH_M)).abs() < 1e-12);
+        assert_eq!(
+            margin.sample_mean(0.0, 0.0381, start, end, 0.0).position_m,
+            0.0381
+        );
+        assert_eq!(
+            margin
+                .sample_mean(0.0, 0.0381, start, end + h, h)
+                .position_m,
+            0.0381
+        );
+        // Off, or no distance: the set-point itself.
+        let off = MoveProfile::default();
+        assert!(!off.is_on());
+        assert_eq!(
+            PROFILE.sample_mean(0.01, 0.01, 0.0, 0.3, h).position_m,
+            0.01
+        );
+        assert_eq!(
+            PROFILE.sample_mean(0.0, 0.01, 0.0, 0.0, 0.0).position_m,
+            0.0
+        );
+    }
+}
