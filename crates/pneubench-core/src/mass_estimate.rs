@@ -151,10 +151,8 @@ impl MassEstimate {
         if !self.enabled {
             return;
         }
-        let usable = x_m.is_finite()
-            && pressure_force_n.is_finite()
-            && v_mps.is_finite()
-            && period_s > 0.0;
+        let usable =
+            x_m.is_finite() && pressure_force_n.is_finite() && v_mps.is_finite() && period_s > 0.0;
         if !usable {
             self.filled = 0;
             self.moving_ticks = 0;
