@@ -7,8 +7,9 @@ the RMS over the metrics window and the final error. A value in parentheses is t
 the runs that settled only, where some did not. A run whose velocity estimator is not the
 default difference counts as its own law, `scheme+estimator` (`psmc+levant`), and so does a
 psmc or dsmc run whose reference preview is not the default 20 ms (`dsmc+preview 0 ms`), or
-that has the move profile (`dsmc+move`) or the mass estimate (`+mass`); a case `X_move` is
-shown with case `X`.
+that has the move profile (`dsmc+move`), the mass estimate (`+mass`), the measured force
+(`+pressure`) or a bias its case's name does not say (`+bias`); a case `X_move` is shown with
+case `X`.
 
     pneubench campaign control --out out/control --trace none
     python3 scripts/control_table.py out/control/results.json
@@ -80,6 +81,10 @@ def law_of(run):
         law += "+move"
     if controller.get("mass_estimate", False):
         law += "+mass"
+    if controller.get("measured_force", False):
+        law += "+pressure"
+    if "bias_pressure_pa" in controller and not run["case"].removesuffix("_move").endswith("_bias"):
+        law += "+bias"
     return law
 
 

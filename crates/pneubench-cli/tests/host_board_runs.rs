@@ -432,7 +432,7 @@ mod cli {
         let predictor = "model_valve_time_constant_s = 0.035\nmodel_valve_dead_time_s = 0.012\n";
         let preview = "reference_preview_s = 0.035\n";
         // The move profile and the mass estimate: over `mvpf`.
-        let moves = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\nmove_approach_m = 2.54e-5\nmass_estimate = true\n";
+        let moves = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\nmove_approach_m = 2.54e-5\nmass_estimate = true\nmeasured_force = true\n";
         for (scheme, keys, tail) in [
             ("psmc", predictor, step),
             ("dsmc", predictor, step),

@@ -176,6 +176,7 @@ fn pil_runs_every_law_as_simulate_does() {
     let step = "[trajectory]\ntarget_mm = 38.1\n";
     let sine = "reference_preview_s = 0.035\n[trajectory]\nkind = \"sine\"\n";
     let moves = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\nmass_estimate = true\n\
+                 measured_force = true\nbias_pressure_pa = 100000.0\n\
                  model_mass_kg = 0.268\n[trajectory]\ntarget_mm = 38.1\n";
     for (scheme, dead_time, estimator, tail) in [
         ("psmc", 0.03, "difference", step),

@@ -449,6 +449,12 @@ impl BoardLoop {
                     self.period_s,
                 );
                 let model = self.law_model();
+                if self.predictor.measured_force {
+                    self.predictor.set_force(
+                        self.chain
+                            .pressure_force_n(pressures_pa[0], pressures_pa[1]),
+                    );
+                }
                 let predicted = if estimated {
                     self.predictor.hold_static();
                     self.predictor.roll_state(&model)

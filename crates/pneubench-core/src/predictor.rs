@@ -97,6 +97,9 @@ pub struct Predictor {
     /// The on-line mass estimate of the discrete-time scheme ([`crate::mass_estimate`];
     /// default off: the law's model mass).
     pub mass: MassEstimate,
+    /// Whether the discrete-time scheme's force state is the measured pressure force
+    /// ([`Predictor::set_force`]) instead of the valve model's (default false).
+    pub measured_force: bool,
     disturbance_n: f64,
 }
 
@@ -113,6 +116,15 @@ pub struct PredictedState {
     /// N; 0 from [`Predictor::predict_state`].
     pub disturbance_n: f64,
 }
+
+/// The gate of the measured force ([`Predictor::set_force`]), N: a difference from the valve
+/// model's force within it is the sensors' (a step of the thesis's 10-bit pressure sensors is
+/// 673 Pa, 0.046 N on the bore; with 300 Pa of noise on each chamber the pressure force reads
+/// within about 0.1 N); beyond it, the valve not doing what the model says (a dead time on
+/// reopening from vent, a line). Taking the measured force whole left the final approach
+/// two to three counts past the target on three of the control campaign's rigs; gated at
+/// 0.25 N, none.
+pub const MEASURED_FORCE_GATE_N: f64 = 0.25;
 
 /// Default static friction of [`Predictor::static_friction_n`], N (thesis section 4.6).
 pub const STATIC_FRICTION_N: f64 = 0.9;
@@ -185,6 +197,7 @@ impl Predictor {
                 crate::mass_estimate::DEFAULT_MEMORY_S,
                 period_s,
             ),
+            measured_force: false,
             disturbance_n: 0.0,
         }
     }
@@ -243,6 +256,7 @@ impl Predictor {
             extended: self.extended,
             preview_s: self.preview_s,
             move_profile: self.move_profile,
+            measured_force: self.measured_force,
             ..Self::new(
                 self.valve_time_constant_s,
                 self.dead_time_s(),
@@ -434,6 +448,24 @@ impl Predictor {
             } else {
                 0.0
             },
+        }
+    }
+
+    /// Corrects the valve's force now toward a measured one, N (the pressure force of the
+    /// chamber sensors, where [`Predictor::measured_force`] is on): the part of the difference
+    /// beyond [`MEASURED_FORCE_GATE_N`] either way is taken, the rest (the sensors' noise and
+    /// quantization) left to the model. Non-finite values are ignored.
+    pub fn set_force(&mut self, force_n: f64) {
+        if force_n.is_finite() {
+            let d = force_n - self.force_n;
+            let g = MEASURED_FORCE_GATE_N;
+            self.force_n += if d > g {
+                d - g
+            } else if d < -g {
+                d + g
+            } else {
+                0.0
+            };
         }
     }
 

@@ -351,6 +351,7 @@ fn the_predictor_and_the_linear_gains_take_effect() {
         speed_um_s: 300_000,
         approach_nm: 25_400,
         mass_estimate: true,
+        measured_force: true,
     };
     assert_eq!(
         send(&mut fw, Request::SetMoveProfile { axis: 0, profile }),
@@ -360,7 +361,7 @@ fn the_predictor_and_the_linear_gains_take_effect() {
     assert_eq!(set.move_profile.acceleration_mps2, 20.0);
     assert_eq!(set.move_profile.speed_mps, 0.3);
     assert_eq!(set.move_profile.approach_m, 2.54e-5);
-    assert!(set.mass.enabled);
+    assert!(set.mass.enabled && set.measured_force);
     for bad in [
         pneubench_protocol::wire::WireMoveProfile {
             speed_um_s: 0,

@@ -114,29 +114,47 @@ fn dsmc_tracks_the_ramps_within_a_tenth_of_a_millimetre() {
     assert!(bare > 0.1, "without the preview: {bare} mm");
 }
 
-/// The step goal of the control issue met by dsmc with the move profile and the mass estimate
-/// (`*_move` cases: 20 m/s^2, 0.3 m/s, lambda 60, zeta_s 1.2) on the always-on 30 ms dead-time
-/// rig with the load known and unknown (0 to 1 kg), on 5 m lines and on the trapped idle
-/// chamber under the bias: every step of 6.35, 38.1 and 69.85 mm settles in the 0.1 mm band
-/// with no overshoot beyond one count (12.7 um), within 3.5 times the time-optimal bound
-/// (the thesis's schemes settle none of these cases, and dsmc without the profile takes up to
-/// 14.3 times it). Its ramps and the sine on the dead-time rig stay within 0.1 mm RMS.
+/// The step goal of the control issue met by dsmc with the move profile, the mass estimate, the
+/// force state from the pressure sensors and both chambers biased to 100 kPa (`*_move` cases:
+/// 20 m/s^2, 0.3 m/s, lambda 60, zeta_s 1.4) on every rig of the campaign: the always-on 30 ms
+/// dead-time rig with the load known and unknown (0 to 1 kg), the rig without the dead time, and
+/// the twin's candidates (the vent dead-time rig, the trapped idle chamber, 5 m lines; loads
+/// unknown). Every step of 6.35, 38.1 and 69.85 mm settles in the 0.1 mm band with no overshoot
+/// beyond one count (12.7 um), within 5 times the time-optimal bound, and on every rig where the
+/// thesis's three schemes settle every step, faster against the bound than the best of them
+/// (on the others they settle none or not all). Its ramps and the sine on the dead-time rig stay
+/// within 0.1 mm RMS.
 #[test]
-fn dsmc_with_the_move_profile_settles_every_step_within_a_few_bounds() {
+fn dsmc_with_the_move_profile_settles_every_step_below_the_thesis_laws() {
     let campaign = control();
-    for case in [
-        "dead_time_known_move",
-        "dead_time_unknown_move",
-        "line_dead_time_unknown_move",
-        "trapped_dead_time_unknown_bias_move",
-    ] {
+    let worst_ratio = |case: &str, scheme: &str| -> Option<f64> {
         let runs: Vec<_> = campaign
             .runs
             .iter()
-            .filter(|r| r.case_name == case)
+            .filter(|r| r.case_name == case && r.id.ends_with(scheme))
             .collect();
-        assert_eq!(runs.len(), 12, "{case}");
+        assert_eq!(runs.len(), 12, "{case} {scheme}");
+        let mut worst: f64 = 0.0;
         for run in runs {
+            let m = run.experiment.simulate().metrics;
+            let t = m.time_to_band_s.filter(|_| m.final_abs_error_mm <= 0.1)?;
+            worst = worst.max(t / m.time_optimal_bound_s.expect("a step has a bound"));
+        }
+        Some(worst)
+    };
+    for case in [
+        "dead_time_known",
+        "dead_time_unknown",
+        "lag_known",
+        "lag_unknown",
+        "vent_dead_time_unknown",
+        "trapped_dead_time_unknown",
+        "trapped_dead_time_unknown_bias",
+        "vent_dead_time_unknown_bias",
+        "line_dead_time_unknown",
+    ] {
+        let moves = format!("{case}_move");
+        for run in campaign.runs.iter().filter(|r| r.case_name == moves) {
             let m = run.experiment.simulate().metrics;
             let t = m
                 .time_to_band_s
@@ -149,8 +167,17 @@ fn dsmc_with_the_move_profile_settles_every_step_within_a_few_bounds() {
                 run.id
             );
             let bound = m.time_optimal_bound_s.expect("a step has a bound");
-            assert!(t / bound < 3.5, "{}: {t} s is {} bounds", run.id, t / bound);
+            assert!(t / bound < 5.0, "{}: {t} s is {} bounds", run.id, t / bound);
         }
+        let ours = worst_ratio(&moves, "dsmc").expect("every step settles");
+        let thesis = ["smc1", "smc2", "smc3"]
+            .iter()
+            .filter_map(|s| worst_ratio(case, s))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            ours < thesis,
+            "{case}: {ours} bounds against the thesis's best {thesis}"
+        );
     }
     for run in campaign
         .runs

@@ -126,6 +126,9 @@ pub struct ControllerConfig {
     /// The discrete-time scheme (dsmc) estimates the moving mass on line from the pressures
     /// and the encoder and uses it for the model's ([`pneubench_core::mass_estimate`]).
     pub mass_estimate: bool,
+    /// The discrete-time scheme (dsmc) takes its force state from the pressure sensors
+    /// (the pressure force) instead of from its valve model.
+    pub measured_force: bool,
     /// Velocity estimator (sampled mode).
     pub velocity_estimator: EstimatorName,
     /// Cut-off of the filtered estimator, Hz.
@@ -168,6 +171,7 @@ impl Default for ControllerConfig {
             move_speed_mps: 0.0,
             move_approach_m: pneubench_core::move_profile::APPROACH_M,
             mass_estimate: false,
+            measured_force: false,
             velocity_estimator: EstimatorName::Difference,
             velocity_filter_cutoff_hz: 100.0,
             velocity_lipschitz_m_per_s3: pneubench_core::estimator::DEFAULT_LIPSCHITZ_M_PER_S3,
@@ -239,6 +243,7 @@ impl ControllerConfig {
             approach_m: self.move_approach_m,
         };
         predictor.mass.enabled = self.mass_estimate;
+        predictor.measured_force = self.measured_force;
         predictor
     }
 

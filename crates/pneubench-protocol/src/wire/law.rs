@@ -207,8 +207,8 @@ impl WirePredictor {
 }
 
 /// The move profile of the predicting schemes and the discrete-time scheme's mass estimate in
-/// wire units (`mvpf`): acceleration (mm/s^2), speed (um/s), approach margin (nm), and whether
-/// the mass is estimated on line. Every value the config accepts fits (acceleration up to
+/// wire units (`mvpf`): acceleration (mm/s^2), speed (um/s), approach margin (nm), whether
+/// the mass is estimated on line, and whether the force state is the measured pressure force. Every value the config accepts fits (acceleration up to
 /// [`pneubench_core::move_profile::MAX_ACCELERATION_MPS2`], speed up to
 /// [`pneubench_core::move_profile::MAX_SPEED_MPS`], margin up to
 /// [`pneubench_core::move_profile::MAX_APPROACH_M`]); finer than a unit is rounded.
@@ -222,6 +222,8 @@ pub struct WireMoveProfile {
     pub approach_nm: i32,
     /// Whether the discrete-time scheme estimates the moving mass.
     pub mass_estimate: bool,
+    /// Whether the discrete-time scheme's force state follows the measured pressure force.
+    pub measured_force: bool,
 }
 
 /// The largest move acceleration the board takes, mm/s^2.
@@ -245,6 +247,7 @@ impl WireMoveProfile {
             speed_um_s: to_micro(p.move_profile.speed_mps),
             approach_nm: crate::units::round_i32(p.move_profile.approach_m * 1e9),
             mass_estimate: p.mass.enabled,
+            measured_force: p.measured_force,
         }
     }
 
@@ -264,6 +267,7 @@ impl WireMoveProfile {
             approach_m: f64::from(self.approach_nm) / 1e9,
         };
         p.mass.enabled = self.mass_estimate;
+        p.measured_force = self.measured_force;
         Some(())
     }
 
@@ -271,7 +275,8 @@ impl WireMoveProfile {
         w.i32(self.acceleration_mm_s2)?
             .i32(self.speed_um_s)?
             .i32(self.approach_nm)?
-            .u8(u8::from(self.mass_estimate))?;
+            .u8(u8::from(self.mass_estimate))?
+            .u8(u8::from(self.measured_force))?;
         Ok(())
     }
 
@@ -281,6 +286,7 @@ impl WireMoveProfile {
             speed_um_s: r.i32()?,
             approach_nm: r.i32()?,
             mass_estimate: r.bool()?,
+            measured_force: r.bool()?,
         })
     }
 }
