@@ -140,7 +140,7 @@ pub enum Reply {
     MoveProfile {
         /// Axis.
         axis: u8,
-        /// Move profile and mass estimate.
+        /// Move profile, mass estimate and measured force.
         profile: WireMoveProfile,
     },
     /// `bias` (echo).

@@ -119,7 +119,7 @@ pub enum Request {
     SetMoveProfile {
         /// Axis.
         axis: u8,
-        /// Move profile and mass estimate.
+        /// Move profile, mass estimate and measured force.
         profile: WireMoveProfile,
     },
     /// `lgan`: the linear baselines' gains (PID and PVA).
