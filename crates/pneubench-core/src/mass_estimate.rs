@@ -4,9 +4,10 @@
 //!
 //! A law that believes the bare piston (0.268 kg) and moves 1.268 kg commands 4.7 times too
 //! little force for every acceleration it asks for. Its surface then does not hold, and on a
-//! fast move it overshoots by millimetres (README "Move profile, mass estimate, measured force"). The board measures both
-//! sides of Newton's law every period: the pressure force `F_p = A_1 p_1 - A_2 p_2` (eq. 3.2,
-//! from the pressure sensors, so the valve's lag and dead time are in it) and the position.
+//! fast move it overshoots by millimetres (README "Move profile, mass estimate, measured
+//! force"). The board measures both sides of Newton's law every period: the pressure force
+//! `F_p = A_1 p_1 - A_2 p_2` (eq. 3.2, from the pressure sensors, so the valve's lag and dead
+//! time are in it) and the position.
 //!
 //! **Regression** (period `T`, window `W` periods, `k` the newest tick; SI). Over two adjacent
 //! windows the second difference of the position is the acceleration weighted by a triangle:

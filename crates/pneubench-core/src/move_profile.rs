@@ -36,12 +36,12 @@
 //! `t_step + t0 + h` in that time: the law's reference leaves the old set-point at the step's
 //! time and no earlier, and the commands it sends then act `t0` later.
 //!
-//! **Choosing `A` and `V`** ([`MoveProfile`], README "Move profile, mass estimate, measured force"): `A` well inside what the
-//! valve's force gives the heaviest mass the law must move (the time-optimal bound's
-//! acceleration; a load the law does not know makes a path it cannot follow, and it then comes
-//! in late on its surface instead of on the path); `V` where the viscous friction `c V` still
-//! leaves force to brake. A zero acceleration or speed turns the profile off (steps are jumps,
-//! as for every other scheme).
+//! **Choosing `A` and `V`** ([`MoveProfile`]; README "Move profile, mass estimate, measured
+//! force" gives a recipe and its figures): `A` well inside what the valve's force gives the
+//! heaviest mass the law must move, and `V` where the viscous friction `c V` still leaves force
+//! to brake. A load the law does not know makes a path it cannot follow until dsmc's mass
+//! estimate ([`crate::mass_estimate`]) has it. A zero acceleration or speed turns the profile
+//! off (steps are jumps, as for every other scheme).
 
 use crate::trajectory::ReferenceState;
 
