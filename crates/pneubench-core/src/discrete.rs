@@ -74,7 +74,36 @@ pub struct DiscreteDesign {
 }
 
 /// The one-period model of the module's documentation: `(x, v, f)` after `T` with `u` acting.
+#[cfg(test)]
 fn step(
+    design: &DiscreteDesign,
+    model: &LawModel,
+    state: &PredictedState,
+    friction: f64,
+    u: f64,
+) -> (f64, f64, f64) {
+    step_with(
+        &exponentials(design, model),
+        design,
+        model,
+        state,
+        friction,
+        u,
+    )
+}
+
+/// The valve lag's `rho = exp(-T / tau)` (0 without a lag) and the viscous decay over `T`.
+fn exponentials(design: &DiscreteDesign, model: &LawModel) -> (f64, f64) {
+    let (t, tau) = (design.period_s, design.valve_time_constant_s);
+    (
+        if tau > 0.0 { libm::exp(-t / tau) } else { 0.0 },
+        crate::predictor::viscous_decay(model, t),
+    )
+}
+
+/// [`step`] with its period's exponentials given ([`exponentials`]): the same bits.
+fn step_with(
+    (rho, decay): &(f64, f64),
     design: &DiscreteDesign,
     model: &LawModel,
     state: &PredictedState,
@@ -85,13 +114,13 @@ fn step(
     let tau = design.valve_time_constant_s;
     let f = state.force_n;
     let (f_next, f_mean) = if tau > 0.0 {
-        let rho = libm::exp(-t / tau);
         (u + (f - u) * rho, u + (f - u) * (tau / t) * (1.0 - rho))
     } else {
         (u, u)
     };
     let net = f_mean + state.disturbance_n - friction;
-    let (x, v) = crate::predictor::motion(model, state.position_m, state.velocity_mps, net, t);
+    let (x, v) =
+        crate::predictor::motion_with(model, state.position_m, state.velocity_mps, net, t, *decay);
     (x, v, f_next)
 }
 
@@ -148,8 +177,9 @@ fn solve(
     friction: f64,
     target: f64,
 ) -> (f64, f64, f64) {
+    let k = exponentials(design, model);
     let at = |u: f64| {
-        let (x, v, f) = step(design, model, state, friction, u);
+        let (x, v, f) = step_with(&k, design, model, state, friction, u);
         let a = acceleration(model, v, f, state.disturbance_n, friction);
         surface(gains, next, x, v, a)
     };

@@ -103,6 +103,13 @@ pub struct Predictor {
     disturbance_n: f64,
 }
 
+/// The exponentials of one period ([`Predictor::period`]).
+#[derive(Debug, Clone, Copy)]
+struct Period {
+    rho: f64,
+    decay: f64,
+}
+
 /// The full state predicted one dead time ahead ([`Predictor::predict_state`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PredictedState {
@@ -148,11 +155,35 @@ pub const OBSERVER_BANDWIDTH_RAD_S: f64 = 120.0;
 /// The piston's position and speed after `t` from `(x, v)` under a constant net force `net_n`
 /// against the model's viscous friction (exact; no Coulomb friction, no stop).
 pub(crate) fn motion(model: &LawModel, x: f64, v: f64, net_n: f64, t: f64) -> (f64, f64) {
+    motion_with(model, x, v, net_n, t, viscous_decay(model, t))
+}
+
+/// `exp(-c t / m)`, the viscous decay of [`motion`] over `t` (1 without viscous friction).
+#[inline]
+pub(crate) fn viscous_decay(model: &LawModel, t: f64) -> f64 {
+    let (m, c) = (model.mass_kg, model.viscous_friction_ns_per_m);
+    if c > 0.0 {
+        libm::exp(-(c / m) * t)
+    } else {
+        1.0
+    }
+}
+
+/// [`motion`] with its decay over `t` given ([`viscous_decay`]): the same bits, for a caller
+/// that steps many periods of the same length.
+#[inline]
+pub(crate) fn motion_with(
+    model: &LawModel,
+    x: f64,
+    v: f64,
+    net_n: f64,
+    t: f64,
+    decay: f64,
+) -> (f64, f64) {
     let (m, c) = (model.mass_kg, model.viscous_friction_ns_per_m);
     if c > 0.0 {
         let beta = c / m;
         let terminal = net_n / c;
-        let decay = libm::exp(-beta * t);
         (
             x + terminal * t + (v - terminal) * (1.0 - decay) / beta,
             terminal + (v - terminal) * decay,
@@ -288,13 +319,30 @@ impl Predictor {
         self.history.get(index).copied().unwrap_or(0.0)
     }
 
-    /// One period of the model from `(x, v, f)` with `u` acting: the new `(x, v, f)`.
-    fn advance(&self, model: &LawModel, state: (f64, f64, f64), u: f64) -> (f64, f64, f64) {
+    /// The period's constants of [`Predictor::advance`] for a model: the valve lag's `rho`
+    /// and the viscous decay (their exponentials, once for every period they serve).
+    fn period(&self, model: &LawModel) -> Period {
+        let (t, tau) = (self.period_s, self.valve_time_constant_s);
+        Period {
+            rho: if tau > 0.0 { libm::exp(-t / tau) } else { 0.0 },
+            decay: viscous_decay(model, t),
+        }
+    }
+
+    /// One period of the model from `(x, v, f)` with `u` acting: the new `(x, v, f)`
+    /// (`k` from [`Predictor::period`] for the same model).
+    fn advance(
+        &self,
+        k: &Period,
+        model: &LawModel,
+        state: (f64, f64, f64),
+        u: f64,
+    ) -> (f64, f64, f64) {
         let (x, v, f) = state;
         let t = self.period_s;
         let tau = self.valve_time_constant_s;
         let (f_next, f_mean) = if tau > 0.0 {
-            let rho = libm::exp(-t / tau);
+            let rho = k.rho;
             (u + (f - u) * rho, u + (f - u) * (tau / t) * (1.0 - rho))
         } else {
             (u, u)
@@ -327,7 +375,7 @@ impl Predictor {
         let dir = if v != 0.0 { sign(v) } else { sign(push) };
         let glide = |x: f64, v: f64, net: f64, t: f64| motion(model, x, v, net, t);
         let net = push - dir * mu_c;
-        let (x_next, v_next) = glide(x, v, net, t);
+        let (x_next, v_next) = motion_with(model, x, v, net, t, k.decay);
         if sign(v_next) != -dir {
             return (x_next, v_next, f_next);
         }
@@ -404,8 +452,9 @@ impl Predictor {
     /// [`Predictor::set_estimate`]): the state one dead time ahead.
     pub fn roll(&self, model: &LawModel) -> MeasuredState {
         let mut state = (self.position_m, self.velocity_mps, self.force_n);
+        let k = self.period(model);
         for j in 0..self.delay() {
-            state = self.advance(model, state, self.queued(j));
+            state = self.advance(&k, model, state, self.queued(j));
         }
         MeasuredState {
             position_m: state.0,
@@ -436,8 +485,9 @@ impl Predictor {
     /// [`Predictor::predict_state`] applies once that has been called.
     pub fn roll_state(&self, model: &LawModel) -> PredictedState {
         let mut state = (self.position_m, self.velocity_mps, self.force_n);
+        let k = self.period(model);
         for j in 0..self.delay() {
-            state = self.advance(model, state, self.queued(j));
+            state = self.advance(&k, model, state, self.queued(j));
         }
         PredictedState {
             position_m: state.0,
@@ -488,7 +538,9 @@ impl Predictor {
             self.history.get(back).copied().unwrap_or(0.0)
         };
         if self.initialised {
+            let k = self.period(model);
             let (x, v, f) = self.advance(
+                &k,
                 model,
                 (self.position_m, self.velocity_mps, self.force_n),
                 acting,
@@ -497,7 +549,8 @@ impl Predictor {
             self.velocity_mps = v;
             self.force_n = f;
         } else {
-            let (.., f) = self.advance(model, (0.0, 0.0, self.force_n), acting);
+            let k = self.period(model);
+            let (.., f) = self.advance(&k, model, (0.0, 0.0, self.force_n), acting);
             self.force_n = f;
         }
         self.head = (self.head + 1) % MAX_DELAY_TICKS;
@@ -540,7 +593,7 @@ mod tests {
             }
             predictor.push(u, &MODEL);
             let acting = if k >= d { queue[k - d] } else { 0.0 };
-            state = plant.advance(&MODEL, state, acting);
+            state = plant.advance(&plant.period(&MODEL), &MODEL, state, acting);
         }
         for k in 1..200 {
             let error = (predicted[k] - positions[k + d]).abs();
@@ -626,7 +679,7 @@ mod tests {
                     worst_d = worst_d.max((observer.disturbance_n() - 2.0).abs());
                     worst_v = worst_v.max((estimate.velocity_mps - state.1).abs());
                 }
-                state = plant.advance(&MODEL, state, acting + 2.0);
+                state = plant.advance(&plant.period(&MODEL), &MODEL, state, acting + 2.0);
             }
             (worst_d, worst_v)
         };
@@ -684,7 +737,7 @@ mod tests {
             queue[k] = out.force_n;
             law.push(out.force_n, &model);
             let acting = if k >= d { queue[k - d] } else { 0.0 };
-            state = plant.advance(&model, state, acting);
+            state = plant.advance(&plant.period(&model), &model, state, acting);
         }
         positions
     }
@@ -764,11 +817,11 @@ mod tests {
         let (x1, v1) = exact(0.0, v0, u - mu, t1);
         assert!(v1.abs() < 1e-12);
         let (x2, v2) = exact(x1, 0.0, u + mu, 0.001 - t1);
-        let (x, v, _) = p.advance(&MODEL, (0.0, v0, 0.0), u);
+        let (x, v, _) = p.advance(&p.period(&MODEL), &MODEL, (0.0, v0, 0.0), u);
         assert!((x - x2).abs() < 1e-15 && (v - v2).abs() < 1e-12, "{x} {v}");
         assert!(v < -0.05, "moved off the other way: {v}");
         // Within the friction, it stays where it stopped.
-        let (x, v, _) = p.advance(&MODEL, (0.0, 0.001, 0.0), -0.5);
+        let (x, v, _) = p.advance(&p.period(&MODEL), &MODEL, (0.0, 0.001, 0.0), -0.5);
         let t1 = -libm::log((-0.5 - mu) / c / ((-0.5 - mu) / c - 0.001)) * m / c;
         assert_eq!(v, 0.0);
         assert!((x - exact(0.0, 0.001, -0.5 - mu, t1).0).abs() < 1e-15);
