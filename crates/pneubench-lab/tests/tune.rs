@@ -269,6 +269,26 @@ fn the_robust_case_set_covers_what_it_says() {
             && (13.68..=31.92).contains(&c.plant.viscous_friction_ns_per_m)
     });
     assert!(frictions_in_range);
+    // Wherever the plant's friction is not the nominal 22.8 N s/m, 0.8 N, 0.9 N, the law keeps
+    // the nominal model (without the keys it would take the plant's own friction).
+    let nominal_model = |c: &&pneubench_sim::Config| {
+        c.controller.model_viscous_friction_ns_per_m == Some(22.8)
+            && c.controller.model_coulomb_friction_n == Some(0.8)
+            && c.controller.model_static_friction_n == Some(0.9)
+    };
+    let moved = |c: &&pneubench_sim::Config| {
+        c.plant.coulomb_friction_n != 0.8
+            || c.plant.static_friction_n != 0.9
+            || c.plant.viscous_friction_ns_per_m != 22.8
+    };
+    let held_out = Campaign::from_toml_str(HELD_OUT, "tune_held_out").unwrap();
+    for c in configs
+        .iter()
+        .copied()
+        .chain(held_out.runs.iter().map(|r| &r.config))
+    {
+        assert!(!moved(&c) || nominal_model(&c), "{:?}", c.plant);
+    }
     let valve = |c: &&pneubench_sim::Config| format!("{:?}", c.plant.valve);
     for kind in ["VentDeadTime", "SecondOrder", "Fopdt"] {
         assert!(configs.iter().any(|c| valve(c) == kind), "{kind}");
