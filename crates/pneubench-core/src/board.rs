@@ -425,6 +425,9 @@ impl BoardLoop {
             _ => None,
         };
         let pressures_pa = devices.read_pa();
+        let pressure_force_n = self
+            .chain
+            .pressure_force_n(pressures_pa[0], pressures_pa[1]);
         let load_cell_n = devices.read_n();
         let position_m = self.counts_to_m(encoder_counts);
         let t_s = self.tick as f64 * self.period_s;
@@ -442,18 +445,14 @@ impl BoardLoop {
                 // The mass the law moves: its model's, or the on-line estimate.
                 self.predictor.mass.update(
                     position_m,
-                    self.chain
-                        .pressure_force_n(pressures_pa[0], pressures_pa[1]),
+                    pressure_force_n,
                     velocity_mps,
                     &self.law.model,
                     self.period_s,
                 );
                 let model = self.law_model();
                 if self.predictor.measured_force {
-                    self.predictor.set_force(
-                        self.chain
-                            .pressure_force_n(pressures_pa[0], pressures_pa[1]),
-                    );
+                    self.predictor.set_force(pressure_force_n);
                 }
                 let predicted = if estimated {
                     self.predictor.hold_static();
@@ -515,9 +514,7 @@ impl BoardLoop {
                 pressures_pa,
                 load_cell_n,
                 force_n: law.force_n,
-                pressure_force_n: self
-                    .chain
-                    .pressure_force_n(pressures_pa[0], pressures_pa[1]),
+                pressure_force_n,
             },
             self.running,
         );

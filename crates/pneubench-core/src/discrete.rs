@@ -58,7 +58,7 @@
 //! allocation; non-finite inputs give `u = 0` with [`LawOutput::invalid_input`].
 
 use crate::control::{LawModel, LawOutput, SlidingModeGains, sat};
-use crate::predictor::PredictedState;
+use crate::predictor::{Period, PredictedState};
 use crate::trajectory::ReferenceState;
 
 /// The valve lag and control period the law is designed for.
@@ -82,28 +82,17 @@ fn step(
     friction: f64,
     u: f64,
 ) -> (f64, f64, f64) {
-    step_with(
-        &exponentials(design, model),
-        design,
-        model,
-        state,
-        friction,
-        u,
-    )
+    step_with(&period(design, model), design, model, state, friction, u)
 }
 
-/// The valve lag's `rho = exp(-T / tau)` (0 without a lag) and the viscous decay over `T`.
-fn exponentials(design: &DiscreteDesign, model: &LawModel) -> (f64, f64) {
-    let (t, tau) = (design.period_s, design.valve_time_constant_s);
-    (
-        if tau > 0.0 { libm::exp(-t / tau) } else { 0.0 },
-        crate::predictor::viscous_decay(model, t),
-    )
+/// The period's exponentials of the design: the predictor's own ([`Period::of`]).
+fn period(design: &DiscreteDesign, model: &LawModel) -> Period {
+    Period::of(design.period_s, design.valve_time_constant_s, model)
 }
 
-/// [`step`] with its period's exponentials given ([`exponentials`]): the same bits.
+/// [`step`] with its period's exponentials given ([`period`]): the same bits.
 fn step_with(
-    (rho, decay): &(f64, f64),
+    k: &Period,
     design: &DiscreteDesign,
     model: &LawModel,
     state: &PredictedState,
@@ -114,13 +103,14 @@ fn step_with(
     let tau = design.valve_time_constant_s;
     let f = state.force_n;
     let (f_next, f_mean) = if tau > 0.0 {
+        let rho = k.rho;
         (u + (f - u) * rho, u + (f - u) * (tau / t) * (1.0 - rho))
     } else {
         (u, u)
     };
     let net = f_mean + state.disturbance_n - friction;
     let (x, v) =
-        crate::predictor::motion_with(model, state.position_m, state.velocity_mps, net, t, *decay);
+        crate::predictor::motion_with(model, state.position_m, state.velocity_mps, net, t, k.decay);
     (x, v, f_next)
 }
 
@@ -177,7 +167,7 @@ fn solve(
     friction: f64,
     target: f64,
 ) -> (f64, f64, f64) {
-    let k = exponentials(design, model);
+    let k = period(design, model);
     let at = |u: f64| {
         let (x, v, f) = step_with(&k, design, model, state, friction, u);
         let a = acceleration(model, v, f, state.disturbance_n, friction);

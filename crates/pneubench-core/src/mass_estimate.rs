@@ -76,12 +76,12 @@ pub struct MassEstimate {
     direction: f64,
     p: f64,
     q: f64,
-    prior_mass_kg: f64,
+    primed: bool,
 }
 
 impl Default for MassEstimate {
     fn default() -> Self {
-        Self::new(false, 10, 1.0 - 1e-3 / DEFAULT_MEMORY_S)
+        Self::from_times(false, DEFAULT_WINDOW_S, DEFAULT_MEMORY_S, 1e-3)
     }
 }
 
@@ -105,7 +105,7 @@ impl MassEstimate {
             direction: 0.0,
             p: 0.0,
             q: 0.0,
-            prior_mass_kg: 0.0,
+            primed: false,
         }
     }
 
@@ -159,8 +159,8 @@ impl MassEstimate {
             self.moving_ticks = 0;
             return;
         }
-        if self.prior_mass_kg == 0.0 && model.mass_kg > 0.0 {
-            self.prior_mass_kg = model.mass_kg;
+        if !self.primed && model.mass_kg > 0.0 {
+            self.primed = true;
             self.p = PRIOR_PHI_M * PRIOR_PHI_M;
             self.q = self.p * model.mass_kg;
         }

@@ -161,11 +161,21 @@ impl MoveProfile {
             && self.speed_mps.is_finite()
     }
 
+    /// The approach margin in use, m: [`MoveProfile::approach_m`] where it is above 0 and
+    /// finite, 0 otherwise.
+    fn approach(&self) -> f64 {
+        if self.approach_m > 0.0 && self.approach_m.is_finite() {
+            self.approach_m
+        } else {
+            0.0
+        }
+    }
+
     /// The time the path of a move over `distance_m` takes (the approach margin short of
     /// it), s (0 when the profile is off).
     pub fn duration_s(&self, distance_m: f64) -> f64 {
         if self.is_on() && distance_m > 0.0 && distance_m.is_finite() {
-            Path::new(self, (distance_m - self.approach_m.max(0.0)).max(0.0)).total_s
+            Path::new(self, (distance_m - self.approach()).max(0.0)).total_s
         } else {
             0.0
         }
@@ -197,12 +207,7 @@ impl MoveProfile {
         if !(distance > 0.0 && distance.is_finite() && r.is_finite()) || r + h <= 0.0 {
             return hold(initial_m);
         }
-        let approach = if self.approach_m > 0.0 && self.approach_m.is_finite() {
-            self.approach_m
-        } else {
-            0.0
-        };
-        let path = Path::new(self, (distance - approach).max(0.0));
+        let path = Path::new(self, (distance - self.approach()).max(0.0));
         if r - h >= path.total_s {
             return hold(target_m);
         }

@@ -103,11 +103,29 @@ pub struct Predictor {
     disturbance_n: f64,
 }
 
-/// The exponentials of one period ([`Predictor::period`]).
+/// The exponentials of one period of the predictor's model and of the discrete-time scheme's
+/// ([`Period::of`]).
 #[derive(Debug, Clone, Copy)]
-struct Period {
-    rho: f64,
-    decay: f64,
+pub(crate) struct Period {
+    /// The valve lag's `rho = exp(-T / tau)` (0 without a lag).
+    pub(crate) rho: f64,
+    /// The viscous decay over `T` ([`viscous_decay`]).
+    pub(crate) decay: f64,
+}
+
+impl Period {
+    /// The exponentials of a period `period_s` through a valve lag `tau_s` for a model (once
+    /// for every period they serve).
+    pub(crate) fn of(period_s: f64, tau_s: f64, model: &LawModel) -> Self {
+        Self {
+            rho: if tau_s > 0.0 {
+                libm::exp(-period_s / tau_s)
+            } else {
+                0.0
+            },
+            decay: viscous_decay(model, period_s),
+        }
+    }
 }
 
 /// The full state predicted one dead time ahead ([`Predictor::predict_state`]).
@@ -322,11 +340,7 @@ impl Predictor {
     /// The period's constants of [`Predictor::advance`] for a model: the valve lag's `rho`
     /// and the viscous decay (their exponentials, once for every period they serve).
     fn period(&self, model: &LawModel) -> Period {
-        let (t, tau) = (self.period_s, self.valve_time_constant_s);
-        Period {
-            rho: if tau > 0.0 { libm::exp(-t / tau) } else { 0.0 },
-            decay: viscous_decay(model, t),
-        }
+        Period::of(self.period_s, self.valve_time_constant_s, model)
     }
 
     /// One period of the model from `(x, v, f)` with `u` acting: the new `(x, v, f)`
@@ -537,8 +551,8 @@ impl Predictor {
             let back = (self.head + MAX_DELAY_TICKS - self.delay()) % MAX_DELAY_TICKS;
             self.history.get(back).copied().unwrap_or(0.0)
         };
+        let k = self.period(model);
         if self.initialised {
-            let k = self.period(model);
             let (x, v, f) = self.advance(
                 &k,
                 model,
@@ -549,7 +563,6 @@ impl Predictor {
             self.velocity_mps = v;
             self.force_n = f;
         } else {
-            let k = self.period(model);
             let (.., f) = self.advance(&k, model, (0.0, 0.0, self.force_n), acting);
             self.force_n = f;
         }
