@@ -206,9 +206,10 @@ impl WirePredictor {
     }
 }
 
-/// The move profile of the predicting schemes and the discrete-time scheme's mass estimate in
-/// wire units (`mvpf`): acceleration (mm/s^2), speed (um/s), approach margin (nm), whether
-/// the mass is estimated on line, and whether the force state is the measured pressure force. Every value the config accepts fits (acceleration up to
+/// The move profile of the predicting schemes and the discrete-time scheme's mass estimate and
+/// measured force in wire units (`mvpf`): acceleration (mm/s^2), speed (um/s), approach margin
+/// (nm), whether the mass is estimated on line, and whether the force state follows the
+/// measured pressure force. Every value the config accepts fits (acceleration up to
 /// [`pneubench_core::move_profile::MAX_ACCELERATION_MPS2`], speed up to
 /// [`pneubench_core::move_profile::MAX_SPEED_MPS`], margin up to
 /// [`pneubench_core::move_profile::MAX_APPROACH_M`]); finer than a unit is rounded.
@@ -240,7 +241,8 @@ impl Default for WireMoveProfile {
 }
 
 impl WireMoveProfile {
-    /// A predictor's move profile and mass-estimate switch in wire units.
+    /// A predictor's move profile and its mass-estimate and measured-force switches in wire
+    /// units.
     pub fn from_predictor(p: &Predictor) -> Self {
         Self {
             acceleration_mm_s2: to_milli(p.move_profile.acceleration_mps2),
