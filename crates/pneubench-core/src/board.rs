@@ -33,6 +33,7 @@
 
 use crate::bias::BiasPressure;
 use crate::control::{LawModel, LawOutput, MeasuredState, SlidingModeLaw};
+use crate::dead_time_estimate::DeadTimeEstimate;
 pub use crate::edge_timing::EdgeCapture;
 use crate::estimator::VelocityEstimator;
 use crate::law_memo::LawMemo;
@@ -210,6 +211,10 @@ pub struct BoardLoop {
     /// The bias-pressure mapping of the law's force ([`crate::bias`]); `None` (the default):
     /// one chamber driven, the other vented ([`SignalChain::force_to_pressures`]).
     pub bias: Option<BiasPressure>,
+    /// The on-line dead-time estimate of the predicting schemes ([`crate::dead_time_estimate`];
+    /// default off; reset at start).
+    pub dead_time: DeadTimeEstimate,
+    dead_time_rho: f64,
     running: bool,
     starting: bool,
     lock_engaged: bool,
@@ -244,6 +249,8 @@ impl BoardLoop {
             predictor: Predictor::new(0.02, 0.03, period_s),
             linear: LinearController::new(LinearGains::DEFAULT, period_s),
             bias: None,
+            dead_time: DeadTimeEstimate::default(),
+            dead_time_rho: 0.0,
             running: false,
             starting: false,
             lock_engaged: false,
@@ -289,6 +296,13 @@ impl BoardLoop {
     pub fn start(&mut self) {
         self.estimator.reset();
         self.predictor.reset();
+        self.dead_time.reset();
+        let tau = self.predictor.valve_time_constant_s;
+        self.dead_time_rho = if tau > 0.0 {
+            libm::exp(-self.period_s / tau)
+        } else {
+            0.0
+        };
         self.linear.reset();
         self.tick = 0;
         self.running = true;
@@ -312,6 +326,7 @@ impl BoardLoop {
         self.supervisor = Supervisor::new(self.supervisor.config);
         self.estimator.reset();
         self.predictor.reset();
+        self.dead_time.reset();
         self.linear.reset();
         self.tick = 0;
         self.starting = false;
@@ -409,10 +424,14 @@ impl BoardLoop {
     }
 
     /// The model the law and its predictor use: the law's, with the on-line mass estimate's
-    /// mass where it is on ([`Predictor::mass`]).
+    /// mass and Coulomb friction where they are on ([`Predictor::mass`]).
     fn law_model(&self) -> LawModel {
         LawModel {
             mass_kg: self.predictor.mass.mass_kg(self.law.model.mass_kg),
+            coulomb_friction_n: self
+                .predictor
+                .mass
+                .coulomb_friction_n(self.law.model.coulomb_friction_n),
             ..self.law.model
         }
     }
@@ -440,7 +459,14 @@ impl BoardLoop {
             self.starting = false;
         }
         let mut status = 0;
-        let law = if self.running && self.open_loop_pa.is_none() {
+        let closed_loop = self.running && self.open_loop_pa.is_none();
+        if closed_loop && self.law.scheme.predicts() && self.dead_time.enabled {
+            self.dead_time
+                .measure(pressure_force_n, self.predictor.dead_time_ticks);
+            self.predictor
+                .set_estimated_dead_time(self.dead_time.ticks());
+        }
+        let law = if closed_loop {
             if self.law.scheme.is_discrete() {
                 // The mass the law moves: its model's, or the on-line estimate.
                 self.predictor.mass.update(
@@ -467,7 +493,11 @@ impl BoardLoop {
                     &crate::discrete::DiscreteDesign {
                         valve_time_constant_s: self.predictor.valve_time_constant_s,
                         period_s: self.period_s,
-                        static_friction_n: self.predictor.static_friction_n,
+                        static_friction_n: self.predictor.static_friction_n
+                            + self
+                                .predictor
+                                .mass
+                                .friction_correction_n(self.law.model.coulomb_friction_n),
                     },
                     &predicted,
                     &self.predictor.reference(trajectory, ahead),
@@ -574,11 +604,13 @@ impl BoardLoop {
         ];
         self.supervisor.commanded(commanded_pa);
         let model = self.law_model();
-        self.predictor.push(
-            self.chain
-                .pressure_force_n(commanded_pa[0], commanded_pa[1]),
-            &model,
-        );
+        let commanded_n = self
+            .chain
+            .pressure_force_n(commanded_pa[0], commanded_pa[1]);
+        self.predictor.push(commanded_n, &model);
+        if closed_loop && self.law.scheme.predicts() {
+            self.dead_time.command(commanded_n, self.dead_time_rho);
+        }
         let valve_volts = [
             self.chain.pressure_to_voltage_v(commanded_pa[0]),
             self.chain.pressure_to_voltage_v(commanded_pa[1]),

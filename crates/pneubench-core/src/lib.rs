@@ -50,6 +50,7 @@ pub mod bound;
 pub mod braking;
 pub mod code;
 pub mod control;
+pub mod dead_time_estimate;
 pub mod discrete;
 pub mod edge_timing;
 pub mod estimator;

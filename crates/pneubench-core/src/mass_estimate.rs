@@ -57,6 +57,17 @@ pub const MAX_RATIO: f64 = 20.0;
 /// 1 m/s^2 over a 10 ms window is 100 um, so the first move outweighs the prior at once).
 pub const PRIOR_PHI_M: f64 = 1e-7;
 
+/// The friction correction prior's weight, as the friction regressor `psi` of a window, s^2
+/// (one hundredth of a 10 ms window's at 1 kHz, `T^2 W^2 = 1e-4`).
+pub const PRIOR_PSI: f64 = 1e-6;
+
+/// The largest Coulomb friction estimate, as a multiple of the model's.
+pub const MAX_FRICTION_RATIO: f64 = 4.0;
+
+/// The Coulomb friction estimate's ceiling is at least this, N (a model without friction can
+/// still learn some).
+pub const MIN_FRICTION_CEILING_N: f64 = 1.0;
+
 const HISTORY: usize = 2 * MAX_WINDOW_TICKS + 1;
 
 /// The estimator's settings and state.
@@ -68,6 +79,9 @@ pub struct MassEstimate {
     pub window_ticks: usize,
     /// Forgetting factor per period, `lambda` (0 to 1).
     pub forgetting: f64,
+    /// Whether the Coulomb friction is estimated beside the mass (default false: the model's;
+    /// module documentation, "Friction").
+    pub friction: bool,
     positions: [f64; HISTORY],
     forces: [f64; HISTORY],
     head: usize,
@@ -76,6 +90,10 @@ pub struct MassEstimate {
     direction: f64,
     p: f64,
     q: f64,
+    /// The friction regression's other entries: `P_12`, `P_22`, `Q_2`.
+    p12: f64,
+    p22: f64,
+    q2: f64,
     primed: bool,
 }
 
@@ -103,8 +121,12 @@ impl MassEstimate {
             filled: 0,
             moving_ticks: 0,
             direction: 0.0,
+            friction: false,
             p: 0.0,
             q: 0.0,
+            p12: 0.0,
+            p22: 0.0,
+            q2: 0.0,
             primed: false,
         }
     }
@@ -126,7 +148,45 @@ impl MassEstimate {
 
     /// Forgets every sample (the settings stay).
     pub fn reset(&mut self) {
+        let friction = self.friction;
         *self = Self::new(self.enabled, self.window_ticks, self.forgetting);
+        self.friction = friction;
+    }
+
+    /// The mass and the Coulomb friction's correction `(m, delta)` of the two-parameter
+    /// regression, unclamped; `None` where it is singular.
+    fn joint(&self) -> Option<(f64, f64)> {
+        let det = self.p * self.p22 - self.p12 * self.p12;
+        if !(det > 0.0 && det.is_finite()) {
+            return None;
+        }
+        Some((
+            (self.p22 * self.q - self.p12 * self.q2) / det,
+            (self.p * self.q2 - self.p12 * self.q) / det,
+        ))
+    }
+
+    /// The Coulomb friction the law should use, N: the model's `coulomb_n` until the friction
+    /// estimate is on and has seen a move, the estimate after (clamped to 0 to
+    /// [`MAX_FRICTION_RATIO`] times the model's, at least [`MIN_FRICTION_CEILING_N`]).
+    pub fn coulomb_friction_n(&self, coulomb_n: f64) -> f64 {
+        self.friction_correction_n(coulomb_n) + coulomb_n
+    }
+
+    /// The estimate's correction to the model's Coulomb friction `coulomb_n`, N (0 until the
+    /// friction estimate is on and has seen a move; the clamp of
+    /// [`MassEstimate::coulomb_friction_n`]).
+    pub fn friction_correction_n(&self, coulomb_n: f64) -> f64 {
+        if !(self.enabled && self.friction) {
+            return 0.0;
+        }
+        match self.joint() {
+            Some((_, delta)) if delta.is_finite() => {
+                let ceiling = (MAX_FRICTION_RATIO * coulomb_n).max(MIN_FRICTION_CEILING_N);
+                (coulomb_n + delta).clamp(0.0, ceiling) - coulomb_n
+            }
+            _ => 0.0,
+        }
     }
 
     /// The mass the law should use, kg: the model's until the estimator is enabled and has seen
@@ -135,7 +195,15 @@ impl MassEstimate {
         if !self.enabled || self.p <= 0.0 {
             return model_mass_kg;
         }
-        (self.q / self.p).clamp(MIN_RATIO * model_mass_kg, MAX_RATIO * model_mass_kg)
+        let mass = if self.friction {
+            match self.joint() {
+                Some((m, _)) => m,
+                None => return model_mass_kg,
+            }
+        } else {
+            self.q / self.p
+        };
+        mass.clamp(MIN_RATIO * model_mass_kg, MAX_RATIO * model_mass_kg)
     }
 
     /// One period: the encoder position `x_m`, the pressure force `pressure_force_n`, the
@@ -163,6 +231,7 @@ impl MassEstimate {
             self.primed = true;
             self.p = PRIOR_PHI_M * PRIOR_PHI_M;
             self.q = self.p * model.mass_kg;
+            self.p22 = PRIOR_PSI * PRIOR_PSI;
         }
         let direction = crate::control::sign(v_mps);
         if direction != 0.0 && direction == self.direction {
@@ -179,6 +248,11 @@ impl MassEstimate {
         let w = self.window_ticks;
         self.p *= self.forgetting;
         self.q *= self.forgetting;
+        if self.friction {
+            self.p12 *= self.forgetting;
+            self.p22 *= self.forgetting;
+            self.q2 *= self.forgetting;
+        }
         if self.filled < 2 * w + 1 || self.moving_ticks < 2 * w + 1 {
             return;
         }
@@ -197,6 +271,14 @@ impl MassEstimate {
         let y = period_s * (period_s * weighted - model.viscous_friction_ns_per_m * travel);
         self.p += phi * phi;
         self.q += phi * y;
+        if self.friction {
+            // The Coulomb friction's regressor: T^2 sum_j c_j sign(v_j) = T^2 W^2 s, one
+            // direction s over both windows.
+            let psi = period_s * period_s * (w * w) as f64 * self.direction;
+            self.p12 += phi * psi;
+            self.p22 += psi * psi;
+            self.q2 += psi * y;
+        }
     }
 }
 

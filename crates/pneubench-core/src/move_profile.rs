@@ -69,6 +69,11 @@ pub struct MoveProfile {
     /// The approach margin `delta`, m: the path ends this far short of the target, which the
     /// reference then holds (module documentation).
     pub approach_m: f64,
+    /// The creep speed `v_c`, m/s (0: no creep): the path brakes to it `creep_m` before its
+    /// end and creeps there (module documentation). At most `V`.
+    pub creep_speed_mps: f64,
+    /// The creep distance, m (0: no creep).
+    pub creep_m: f64,
 }
 
 impl Default for MoveProfile {
@@ -77,15 +82,14 @@ impl Default for MoveProfile {
     }
 }
 
-/// The path of one move in its own direction: position from the start, velocity, acceleration
-/// and the position's antiderivative at local time `r` (module documentation).
+/// The path of one move in its own direction: up to five pieces of constant acceleration
+/// (accelerate, cruise, brake to the creep speed, creep, brake), each with its start's
+/// position, velocity and antiderivative (module documentation).
 #[derive(Debug, Clone, Copy)]
 struct Path {
     distance_m: f64,
-    acceleration_mps2: f64,
-    peak_mps: f64,
-    accelerating_s: f64,
-    cruising_s: f64,
+    /// Each piece's `(duration, acceleration, x, v, P)` at its start.
+    pieces: [(f64, f64, f64, f64, f64); 5],
     total_s: f64,
     area_end: f64,
 }
@@ -93,55 +97,79 @@ struct Path {
 impl Path {
     fn new(profile: &MoveProfile, distance_m: f64) -> Self {
         let a = profile.acceleration_mps2;
-        let t_a = (profile.speed_mps / a).min(libm::sqrt(distance_m / a));
-        let peak = a * t_a;
-        let t_c = if peak > 0.0 {
-            ((distance_m - a * t_a * t_a) / peak).max(0.0)
+        let (creep_v, creep_d) = profile.creep();
+        // The creep and the final braking from it need `v_c^2 / A` beyond the creep itself;
+        // a shorter move is a plain trapezoid (module documentation).
+        let creep_v = if creep_d > 0.0 && distance_m > creep_v * creep_v / a {
+            creep_v
         } else {
             0.0
         };
+        let creep_d = if creep_v > 0.0 {
+            creep_d.min(distance_m - creep_v * creep_v / a)
+        } else {
+            0.0
+        };
+        let rest = distance_m - creep_d;
+        let peak = profile.speed_mps.min(libm::sqrt(rest * a)).max(creep_v);
+        let t_a = peak / a;
+        let t_c = if peak > 0.0 {
+            ((rest - peak * peak / a) / peak).max(0.0)
+        } else {
+            0.0
+        };
+        let t_b = (peak - creep_v) / a;
+        let t_k = if creep_v > 0.0 { creep_d / creep_v } else { 0.0 };
+        let t_f = creep_v / a;
+        let mut pieces = [(0.0, 0.0, 0.0, 0.0, 0.0); 5];
+        let (mut x, mut v, mut area, mut total) = (0.0, 0.0, 0.0, 0.0);
+        for (piece, (d, acc)) in pieces
+            .iter_mut()
+            .zip([(t_a, a), (t_c, 0.0), (t_b, -a), (t_k, 0.0), (t_f, -a)])
+        {
+            *piece = (d, acc, x, v, area);
+            area += x * d + 0.5 * v * d * d + acc * d * d * d / 6.0;
+            x += v * d + 0.5 * acc * d * d;
+            v += acc * d;
+            total += d;
+        }
         Self {
             distance_m,
-            acceleration_mps2: a,
-            peak_mps: peak,
-            accelerating_s: t_a,
-            cruising_s: t_c,
-            total_s: 2.0 * t_a + t_c,
-            area_end: 0.5 * a * t_a * t_a * t_c + 0.5 * peak * t_c * t_c + distance_m * t_a,
+            pieces,
+            total_s: total,
+            area_end: area,
         }
     }
 
     /// `(x, v, a, P)` at local time `r`.
     fn at(&self, r: f64) -> (f64, f64, f64, f64) {
-        let (a, t_a, t_c) = (self.acceleration_mps2, self.accelerating_s, self.cruising_s);
         if r <= 0.0 {
-            (0.0, 0.0, 0.0, 0.0)
-        } else if r < t_a {
-            (0.5 * a * r * r, a * r, a, a * r * r * r / 6.0)
-        } else if r < t_a + t_c {
-            let u = r - t_a;
-            (
-                0.5 * a * t_a * t_a + self.peak_mps * u,
-                self.peak_mps,
-                0.0,
-                a * t_a * t_a * t_a / 6.0 + 0.5 * a * t_a * t_a * u + 0.5 * self.peak_mps * u * u,
-            )
-        } else if r < self.total_s {
-            let q = self.total_s - r;
-            (
-                self.distance_m - 0.5 * a * q * q,
-                a * q,
-                -a,
-                self.area_end - (self.distance_m * q - a * q * q * q / 6.0),
-            )
-        } else {
-            (
+            return (0.0, 0.0, 0.0, 0.0);
+        }
+        if r >= self.total_s {
+            return (
                 self.distance_m,
                 0.0,
                 0.0,
                 self.area_end + self.distance_m * (r - self.total_s),
-            )
+            );
         }
+        let (mut begin, mut last) = (0.0, self.pieces[4]);
+        for piece in self.pieces {
+            if r < begin + piece.0 {
+                last = piece;
+                break;
+            }
+            begin += piece.0;
+        }
+        let (_, acc, x0, v0, p0) = last;
+        let u = (r - begin).max(0.0);
+        (
+            x0 + v0 * u + 0.5 * acc * u * u,
+            v0 + acc * u,
+            acc,
+            p0 + x0 * u + 0.5 * v0 * u * u + acc * u * u * u / 6.0,
+        )
     }
 }
 
@@ -151,6 +179,8 @@ impl MoveProfile {
         acceleration_mps2: 0.0,
         speed_mps: 0.0,
         approach_m: APPROACH_M,
+        creep_speed_mps: 0.0,
+        creep_m: 0.0,
     };
 
     /// Whether the profile shapes steps (both limits above 0 and finite).
@@ -168,6 +198,17 @@ impl MoveProfile {
             self.approach_m
         } else {
             0.0
+        }
+    }
+
+    /// The creep in use, `(v_c, d_c)`: both where both are above 0 and finite, `v_c` at most
+    /// `V`; `(0, 0)` otherwise.
+    fn creep(&self) -> (f64, f64) {
+        let usable = |x: f64| x > 0.0 && x.is_finite();
+        if usable(self.creep_speed_mps) && usable(self.creep_m) {
+            (self.creep_speed_mps.min(self.speed_mps), self.creep_m)
+        } else {
+            (0.0, 0.0)
         }
     }
 
@@ -239,6 +280,8 @@ mod tests {
         acceleration_mps2: 10.0,
         speed_mps: 0.2,
         approach_m: 0.0,
+        creep_speed_mps: 0.0,
+        creep_m: 0.0,
     };
 
     /// The path's phases: a cruise at `V` when the distance allows it (`D >= V^2 / A`), a

@@ -101,6 +101,9 @@ pub struct Predictor {
     /// ([`Predictor::set_force`]) instead of the valve model's (default false).
     pub measured_force: bool,
     disturbance_n: f64,
+    /// The dead time in use where an estimate replaces [`Predictor::dead_time_ticks`]
+    /// ([`Predictor::set_estimated_dead_time`]; cleared by [`Predictor::reset`]).
+    estimated_ticks: Option<usize>,
 }
 
 /// The exponentials of one period of the predictor's model and of the discrete-time scheme's
@@ -248,12 +251,20 @@ impl Predictor {
             ),
             measured_force: false,
             disturbance_n: 0.0,
+            estimated_ticks: None,
         }
     }
 
     /// The dead time the law assumes, s.
     pub fn dead_time_s(&self) -> f64 {
-        self.dead_time_ticks.min(MAX_DELAY_TICKS - 1) as f64 * self.period_s
+        self.delay() as f64 * self.period_s
+    }
+
+    /// Replaces the dead time in use by an estimate, periods ([`crate::dead_time_estimate`]);
+    /// `None` goes back to [`Predictor::dead_time_ticks`]. The commands already queued serve
+    /// the new dead time at once.
+    pub fn set_estimated_dead_time(&mut self, ticks: Option<usize>) {
+        self.estimated_ticks = ticks;
     }
 
     /// The reference a predicting scheme tracks at `ahead_s` (a tick's time plus the dead
@@ -306,11 +317,8 @@ impl Predictor {
             preview_s: self.preview_s,
             move_profile: self.move_profile,
             measured_force: self.measured_force,
-            ..Self::new(
-                self.valve_time_constant_s,
-                self.dead_time_s(),
-                self.period_s,
-            )
+            dead_time_ticks: self.dead_time_ticks,
+            ..Self::new(self.valve_time_constant_s, 0.0, self.period_s)
         };
     }
 
@@ -328,7 +336,9 @@ impl Predictor {
     }
 
     fn delay(&self) -> usize {
-        self.dead_time_ticks.min(MAX_DELAY_TICKS - 1)
+        self.estimated_ticks
+            .unwrap_or(self.dead_time_ticks)
+            .min(MAX_DELAY_TICKS - 1)
     }
 
     /// The command acting `j` periods from now (`j < d`): `u_{k + j - d}`.

@@ -47,6 +47,8 @@ pub struct Experiment {
     /// The bias-pressure mapping of the law's force (sampled mode; `None`: one chamber
     /// vented).
     pub bias: Option<pneubench_core::bias::BiasPressure>,
+    /// The predicting schemes' on-line dead-time estimate (sampled mode; default off).
+    pub dead_time: pneubench_core::dead_time_estimate::DeadTimeEstimate,
     /// The tracking function.
     pub trajectory: OwnedTrajectory,
     /// Start position, m.
@@ -230,6 +232,7 @@ impl Experiment {
             predictor: r.predictor,
             linear: r.linear,
             bias: r.bias,
+            dead_time: r.dead_time,
             trajectory: r.trajectory,
             initial_position_m: r.initial_position_m,
             mode: r.mode,
@@ -255,6 +258,7 @@ impl Experiment {
             predictor: self.predictor,
             linear: self.linear,
             bias: self.bias,
+            dead_time: self.dead_time,
             estimator: self.estimator,
             trajectory: self.trajectory.clone(),
             initial_position_m: self.initial_position_m,
@@ -305,6 +309,7 @@ impl Experiment {
         board.predictor = self.predictor;
         board.linear = self.linear;
         board.bias = self.bias;
+        board.dead_time = self.dead_time;
         board.supervisor = Supervisor::new(self.supervisor);
         board
     }

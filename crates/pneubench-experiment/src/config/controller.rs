@@ -126,6 +126,23 @@ pub struct ControllerConfig {
     /// The discrete-time scheme (dsmc) estimates the moving mass on line from the pressures
     /// and the encoder and uses it for the model's ([`pneubench_core::mass_estimate`]).
     pub mass_estimate: bool,
+    /// With `mass_estimate`, the discrete-time scheme estimates the Coulomb friction beside
+    /// the mass and uses it for the model's ([`pneubench_core::mass_estimate`], "Friction").
+    pub friction_estimate: bool,
+    /// The predicting schemes (psmc, dsmc) estimate the valve's dead time on line from the
+    /// commands and the pressure sensors, between `dead_time_estimate_min_s` and
+    /// `dead_time_estimate_max_s` ([`pneubench_core::dead_time_estimate`]), and predict over it
+    /// instead of over `model_valve_dead_time_s` (where it starts).
+    pub dead_time_estimate: bool,
+    /// The shortest dead time the estimate considers, s.
+    pub dead_time_estimate_min_s: f64,
+    /// The longest dead time the estimate considers, s.
+    pub dead_time_estimate_max_s: f64,
+    /// The move profile's creep speed, m/s: the path brakes to it `move_creep_m` before the
+    /// target and creeps the rest ([`pneubench_core::move_profile`]); 0 (default): no creep.
+    pub move_creep_speed_mps: f64,
+    /// The move profile's creep distance, m (0, the default: no creep).
+    pub move_creep_m: f64,
     /// The discrete-time scheme (dsmc) takes its force state from the pressure sensors
     /// (the pressure force) instead of from its valve model.
     pub measured_force: bool,
@@ -171,6 +188,12 @@ impl Default for ControllerConfig {
             move_speed_mps: 0.0,
             move_approach_m: pneubench_core::move_profile::APPROACH_M,
             mass_estimate: false,
+            friction_estimate: false,
+            dead_time_estimate: false,
+            dead_time_estimate_min_s: 0.0,
+            dead_time_estimate_max_s: 0.06,
+            move_creep_speed_mps: 0.0,
+            move_creep_m: 0.0,
             measured_force: false,
             velocity_estimator: EstimatorName::Difference,
             velocity_filter_cutoff_hz: 100.0,
@@ -241,10 +264,27 @@ impl ControllerConfig {
             acceleration_mps2: self.move_acceleration_mps2,
             speed_mps: self.move_speed_mps,
             approach_m: self.move_approach_m,
+            creep_speed_mps: self.move_creep_speed_mps,
+            creep_m: self.move_creep_m,
         };
         predictor.mass.enabled = self.mass_estimate;
+        predictor.mass.friction = self.friction_estimate;
         predictor.measured_force = self.measured_force;
         predictor
+    }
+
+    /// The on-line dead-time estimate at a control period (off unless `dead_time_estimate`).
+    pub fn dead_time_estimate(
+        &self,
+        period_s: f64,
+    ) -> pneubench_core::dead_time_estimate::DeadTimeEstimate {
+        pneubench_core::dead_time_estimate::DeadTimeEstimate::from_times(
+            self.dead_time_estimate,
+            self.dead_time_estimate_min_s,
+            self.dead_time_estimate_max_s,
+            pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S,
+            period_s,
+        )
     }
 
     /// The static friction the discrete-time scheme assumes at rest, N: the key, or the

@@ -267,6 +267,7 @@ impl WireMoveProfile {
             acceleration_mps2: from_milli(self.acceleration_mm_s2),
             speed_mps: from_micro(self.speed_um_s),
             approach_m: f64::from(self.approach_nm) / 1e9,
+            ..p.move_profile
         };
         p.mass.enabled = self.mass_estimate;
         p.measured_force = self.measured_force;

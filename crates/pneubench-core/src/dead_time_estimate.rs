@@ -1,0 +1,229 @@
+//! An on-line estimate of the valve's dead time from the commands and the chamber pressures
+//! (the predicting schemes', not in the thesis), so that a predictor built for 30 ms does not
+//! brake 10 ms early or late on a valve whose dead time is 20 or 40 ms.
+//!
+//! The predictor ([`crate::predictor`]) rolls its model over the commands of one dead time.
+//! Where the valve's dead time is longer than the model's, the braking the law computes
+//! arrives late: at 0.3 m/s, 10 ms late is 3 mm of travel unbraked, and the move overshoots
+//! by up to 1.5 mm (README "Move profile, mass estimate, measured force"). The board reads the
+//! valve's output every period: the pressure force `F = A_1 p_1 - A_2 p_2` of the chamber
+//! sensors (eq. 3.2).
+//!
+//! **Estimate** (period `T`, the law's valve lag `tau`, `rho = exp(-T / tau)`; SI). For every
+//! candidate dead time `d` of `d_min ..= d_max` periods the estimator runs the law's valve model
+//! (eq. 3.9 after a dead time, as the predictor's) on the commands the board sent, and sums the
+//! squared error of its force against the measured one, with forgetting `lambda` per period:
+//!
+//! ```text
+//! f_d,k+1 = u_{k-d} + (f_d,k - u_{k-d}) rho          (after the command u_k is sent)
+//! J_d    <- lambda J_d + (F_k - f_d,k)^2              (each tick, F_k read before u_k)
+//! d^     =  argmin_d J_d                               (the current d^ kept on a tie)
+//! ```
+//!
+//! While the commands are steady every candidate's model force is the same and so is every
+//! cost's increment: the estimate moves only when the commands change, which is when the
+//! measured force tells dead times apart. It starts at the predictor's own dead time. Sensor
+//! noise adds the same to every cost where the candidates agree and a spread where they do
+//! not; a step of the command shows the dead time within a period or two of its arrival.
+//! Up to [`MAX_CANDIDATES`] candidates, no allocation; non-finite inputs are skipped.
+
+/// The most candidate dead times, periods (`d_max - d_min + 1`).
+pub const MAX_CANDIDATES: usize = 64;
+
+/// The longest dead time a candidate may have, periods (the predictor's queue).
+pub const MAX_TICKS: usize = crate::predictor::MAX_DELAY_TICKS - 1;
+
+/// Default memory of the costs (`T / (1 - lambda)`), s.
+pub const DEFAULT_MEMORY_S: f64 = 1.0;
+
+const HISTORY: usize = crate::predictor::MAX_DELAY_TICKS;
+
+/// The estimator's settings and state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeadTimeEstimate {
+    /// Whether the predictor uses the estimate (default false: its configured dead time).
+    pub enabled: bool,
+    /// Shortest candidate, periods.
+    pub min_ticks: usize,
+    /// Longest candidate, periods (at most [`MAX_TICKS`], and `min_ticks + MAX_CANDIDATES - 1`).
+    pub max_ticks: usize,
+    /// Forgetting factor per period (0 to 1).
+    pub forgetting: f64,
+    commands: [f64; HISTORY],
+    head: usize,
+    forces: [f64; MAX_CANDIDATES],
+    costs: [f64; MAX_CANDIDATES],
+    best: Option<usize>,
+}
+
+impl Default for DeadTimeEstimate {
+    fn default() -> Self {
+        Self::new(false, 0, 0, 1.0)
+    }
+}
+
+impl DeadTimeEstimate {
+    /// An estimator (state empty) over `min_ticks ..= max_ticks`, clamped to [`MAX_TICKS`] and
+    /// [`MAX_CANDIDATES`] candidates (a range given the wrong way round is swapped); the
+    /// forgetting factor clamped to 0 to 1.
+    pub fn new(enabled: bool, min_ticks: usize, max_ticks: usize, forgetting: f64) -> Self {
+        let (lo, hi) = if min_ticks <= max_ticks {
+            (min_ticks, max_ticks)
+        } else {
+            (max_ticks, min_ticks)
+        };
+        let lo = lo.min(MAX_TICKS);
+        let hi = hi.min(MAX_TICKS).min(lo + MAX_CANDIDATES - 1);
+        Self {
+            enabled,
+            min_ticks: lo,
+            max_ticks: hi,
+            forgetting: if forgetting.is_finite() {
+                forgetting.clamp(0.0, 1.0)
+            } else {
+                1.0
+            },
+            commands: [0.0; HISTORY],
+            head: 0,
+            forces: [0.0; MAX_CANDIDATES],
+            costs: [0.0; MAX_CANDIDATES],
+            best: None,
+        }
+    }
+
+    /// The settings of a config: the range and the memory in seconds at a period.
+    pub fn from_times(
+        enabled: bool,
+        min_s: f64,
+        max_s: f64,
+        memory_s: f64,
+        period_s: f64,
+    ) -> Self {
+        let ticks = |s: f64| {
+            if period_s > 0.0 && s.is_finite() && s > 0.0 {
+                libm::round(s / period_s).min(MAX_TICKS as f64) as usize
+            } else {
+                0
+            }
+        };
+        let forgetting = if memory_s > 0.0 && period_s > 0.0 {
+            1.0 - (period_s / memory_s).min(1.0)
+        } else {
+            1.0
+        };
+        Self::new(enabled, ticks(min_s), ticks(max_s), forgetting)
+    }
+
+    /// Forgets every sample (the settings stay).
+    pub fn reset(&mut self) {
+        *self = Self::new(self.enabled, self.min_ticks, self.max_ticks, self.forgetting);
+    }
+
+    /// The dead time the predictor should use, periods: `None` until the estimator is enabled
+    /// and has told the candidates apart (the predictor's own until then).
+    pub fn ticks(&self) -> Option<usize> {
+        if self.enabled { self.best } else { None }
+    }
+
+    /// Each tick, before the command: the measured pressure force `force_n`, N, and the
+    /// dead time in use, periods (the tie-breaker).
+    pub fn measure(&mut self, force_n: f64, current_ticks: usize) {
+        if !self.enabled || !force_n.is_finite() {
+            return;
+        }
+        let n = self.max_ticks - self.min_ticks + 1;
+        for (f, cost) in self.forces.iter().zip(self.costs.iter_mut()).take(n) {
+            let e = force_n - f;
+            *cost = self.forgetting * *cost + e * e;
+        }
+        // The current candidate holds unless another's cost is strictly lower.
+        let current = self.best.unwrap_or(current_ticks);
+        let (mut best, mut best_cost) = match current.checked_sub(self.min_ticks) {
+            Some(j) if j < n => (current, self.costs[j]),
+            _ => (current, f64::INFINITY),
+        };
+        for (j, &cost) in self.costs.iter().take(n).enumerate() {
+            if cost < best_cost {
+                best = self.min_ticks + j;
+                best_cost = cost;
+            }
+        }
+        if best != current || self.best.is_some() {
+            self.best = Some(best);
+        }
+    }
+
+    /// After the command: the force `force_n` the board commanded this tick, N, and the
+    /// valve lag's `rho = exp(-T / tau)` of the law's model (0 without a lag).
+    pub fn command(&mut self, force_n: f64, rho: f64) {
+        if !self.enabled {
+            return;
+        }
+        let u = if force_n.is_finite() { force_n } else { 0.0 };
+        self.head = (self.head + 1) % HISTORY;
+        self.commands[self.head] = u;
+        let n = self.max_ticks - self.min_ticks + 1;
+        for (j, f) in self.forces.iter_mut().take(n).enumerate() {
+            let d = self.min_ticks + j;
+            let acting = self.commands[(self.head + HISTORY - d) % HISTORY];
+            *f = acting + (*f - acting) * rho;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A valve of 20 ms lag and 37 ms dead time, commanded in steps: the estimate over 20 to
+    /// 40 ms finds 37 once the first step has arrived, with 0.1 N of measurement noise; before
+    /// it, and while the command is steady, it keeps the predictor's.
+    #[test]
+    fn a_step_shows_the_dead_time() {
+        let (t, tau, true_d) = (1e-3, 0.02, 37usize);
+        let rho = libm::exp(-t / tau);
+        let mut e = DeadTimeEstimate::from_times(true, 0.02, 0.04, 1.0, t);
+        assert_eq!((e.min_ticks, e.max_ticks), (20, 40));
+        let mut sent = [0.0; 400];
+        let mut valve = 0.0;
+        let mut rng = crate::rng::PortableRng::seed_from_u64(7);
+        for k in 0..400 {
+            // Noise of +-0.1 N on the reading.
+            let noise = 0.2 * (rng.next_f64() - 0.5);
+            e.measure(valve + noise, 30);
+            if k < 100 {
+                assert_eq!(e.ticks(), None, "moved at {k} on a steady command");
+            }
+            let u = if k < 100 {
+                0.0
+            } else if k < 250 {
+                10.0
+            } else {
+                -5.0
+            };
+            sent[k] = u;
+            e.command(u, rho);
+            let acting = if k >= true_d { sent[k - true_d] } else { 0.0 };
+            valve = acting + (valve - acting) * rho;
+        }
+        assert_eq!(e.ticks(), Some(true_d));
+        let mut off = e;
+        off.enabled = false;
+        assert_eq!(off.ticks(), None);
+        e.reset();
+        assert_eq!(e.ticks(), None);
+    }
+
+    /// Ranges out of order or too wide are clamped; non-finite readings are skipped.
+    #[test]
+    fn limits_and_bad_inputs() {
+        let e = DeadTimeEstimate::new(true, 500, 3, 2.0);
+        assert_eq!((e.min_ticks, e.max_ticks), (3, 3 + MAX_CANDIDATES - 1));
+        assert_eq!(e.forgetting, 1.0);
+        let mut e = DeadTimeEstimate::new(true, 0, 10, 0.99);
+        e.measure(f64::NAN, 5);
+        e.command(f64::INFINITY, 0.9);
+        assert_eq!(e.ticks(), None);
+        assert!(e.forces.iter().all(|f| f.is_finite()));
+    }
+}
