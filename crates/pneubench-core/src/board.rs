@@ -297,6 +297,7 @@ impl BoardLoop {
         self.estimator.reset();
         self.predictor.reset();
         self.dead_time.reset();
+        self.dead_time.vent_pa = self.supervisor.config.valve_vent_pressure_pa;
         let tau = self.predictor.valve_time_constant_s;
         self.dead_time_rho = if tau > 0.0 {
             libm::exp(-self.period_s / tau)
@@ -462,7 +463,7 @@ impl BoardLoop {
         let closed_loop = self.running && self.open_loop_pa.is_none();
         if closed_loop && self.law.scheme.predicts() && self.dead_time.enabled {
             self.dead_time
-                .measure(pressure_force_n, self.predictor.dead_time_ticks);
+                .measure(pressure_force_n, pressures_pa, self.predictor.dead_time_ticks);
             self.predictor
                 .set_estimated_dead_time(self.dead_time.ticks());
         }
@@ -476,6 +477,28 @@ impl BoardLoop {
                     &self.law.model,
                     self.period_s,
                 );
+                let tau = self.predictor.valve_time_constant_s;
+                let reaction = libm::round(self.predictor.dead_time_s() / self.period_s
+                    + 2.0 * tau / self.period_s) as usize;
+                self.predictor.mass.rest(
+                    encoder_counts,
+                    libm::fabs(reference.position_m - position_m) > self.band_m,
+                    reaction,
+                    self.period_s,
+                );
+                // Held still for longer than the observer's speed allows: at rest.
+                let count_m = if self.counts_per_m > 0.0 {
+                    1.0 / self.counts_per_m
+                } else {
+                    1e-6
+                };
+                let still_s = self.predictor.mass.rest_ticks() as f64 * self.period_s;
+                if self.predictor.mass.friction
+                    && self.predictor.mass.enabled
+                    && still_s * libm::fabs(self.predictor.velocity_mps()) > 2.0 * count_m
+                {
+                    self.predictor.settle(position_m);
+                }
                 let model = self.law_model();
                 if self.predictor.measured_force {
                     self.predictor.set_force(pressure_force_n);
@@ -494,10 +517,7 @@ impl BoardLoop {
                         valve_time_constant_s: self.predictor.valve_time_constant_s,
                         period_s: self.period_s,
                         static_friction_n: self.predictor.static_friction_n
-                            + self
-                                .predictor
-                                .mass
-                                .friction_correction_n(self.law.model.coulomb_friction_n),
+                            + self.predictor.mass.static_shift_n(),
                     },
                     &predicted,
                     &self.predictor.reference(trajectory, ahead),
@@ -609,7 +629,8 @@ impl BoardLoop {
             .pressure_force_n(commanded_pa[0], commanded_pa[1]);
         self.predictor.push(commanded_n, &model);
         if closed_loop && self.law.scheme.predicts() {
-            self.dead_time.command(commanded_n, self.dead_time_rho);
+            self.dead_time
+                .command(commanded_n, commanded_pa, self.dead_time_rho);
         }
         let valve_volts = [
             self.chain.pressure_to_voltage_v(commanded_pa[0]),

@@ -54,6 +54,10 @@ pub struct DeadTimeEstimate {
     forces: [f64; MAX_CANDIDATES],
     costs: [f64; MAX_CANDIDATES],
     best: Option<usize>,
+    /// The vent level, Pa gauge: a chamber commanded above it that reads at or below it is
+    /// reopening from vent (module documentation).
+    pub vent_pa: f64,
+    commanded_pa: [f64; 2],
 }
 
 impl Default for DeadTimeEstimate {
@@ -88,6 +92,8 @@ impl DeadTimeEstimate {
             forces: [0.0; MAX_CANDIDATES],
             costs: [0.0; MAX_CANDIDATES],
             best: None,
+            vent_pa: 0.0,
+            commanded_pa: [0.0; 2],
         }
     }
 
@@ -116,7 +122,10 @@ impl DeadTimeEstimate {
 
     /// Forgets every sample (the settings stay).
     pub fn reset(&mut self) {
-        *self = Self::new(self.enabled, self.min_ticks, self.max_ticks, self.forgetting);
+        *self = Self {
+            vent_pa: self.vent_pa,
+            ..Self::new(self.enabled, self.min_ticks, self.max_ticks, self.forgetting)
+        };
     }
 
     /// The dead time the predictor should use, periods: `None` until the estimator is enabled
@@ -125,13 +134,25 @@ impl DeadTimeEstimate {
         if self.enabled { self.best } else { None }
     }
 
-    /// Each tick, before the command: the measured pressure force `force_n`, N, and the
-    /// dead time in use, periods (the tie-breaker).
-    pub fn measure(&mut self, force_n: f64, current_ticks: usize) {
+    /// Each tick, before the command: the measured pressure force `force_n`, N, the chamber
+    /// pressures `pressures_pa` (Pa gauge) and the dead time in use, periods (the
+    /// tie-breaker).
+    pub fn measure(&mut self, force_n: f64, pressures_pa: [f64; 2], current_ticks: usize) {
         if !self.enabled || !force_n.is_finite() {
             return;
         }
         let n = self.max_ticks - self.min_ticks + 1;
+        let reopening = self
+            .commanded_pa
+            .iter()
+            .zip(pressures_pa)
+            .any(|(&cmd, p)| cmd > self.vent_pa && p <= self.vent_pa);
+        if reopening {
+            for f in self.forces.iter_mut().take(n) {
+                *f = force_n;
+            }
+            return;
+        }
         for (f, cost) in self.forces.iter().zip(self.costs.iter_mut()).take(n) {
             let e = force_n - f;
             *cost = self.forgetting * *cost + e * e;
@@ -153,12 +174,14 @@ impl DeadTimeEstimate {
         }
     }
 
-    /// After the command: the force `force_n` the board commanded this tick, N, and the
-    /// valve lag's `rho = exp(-T / tau)` of the law's model (0 without a lag).
-    pub fn command(&mut self, force_n: f64, rho: f64) {
+    /// After the command: the force `force_n` the board commanded this tick, N, its chamber
+    /// pressures `commanded_pa` (Pa gauge), and the valve lag's `rho = exp(-T / tau)` of the
+    /// law's model (0 without a lag).
+    pub fn command(&mut self, force_n: f64, commanded_pa: [f64; 2], rho: f64) {
         if !self.enabled {
             return;
         }
+        self.commanded_pa = commanded_pa;
         let u = if force_n.is_finite() { force_n } else { 0.0 };
         self.head = (self.head + 1) % HISTORY;
         self.commands[self.head] = u;
@@ -190,7 +213,7 @@ mod tests {
         for k in 0..400 {
             // Noise of +-0.1 N on the reading.
             let noise = 0.2 * (rng.next_f64() - 0.5);
-            e.measure(valve + noise, 30);
+            e.measure(valve + noise, [1e5, 1e5], 30);
             if k < 100 {
                 assert_eq!(e.ticks(), None, "moved at {k} on a steady command");
             }
@@ -202,7 +225,7 @@ mod tests {
                 -5.0
             };
             sent[k] = u;
-            e.command(u, rho);
+            e.command(u, [1e5, 1e5], rho);
             let acting = if k >= true_d { sent[k - true_d] } else { 0.0 };
             valve = acting + (valve - acting) * rho;
         }
@@ -221,8 +244,8 @@ mod tests {
         assert_eq!((e.min_ticks, e.max_ticks), (3, 3 + MAX_CANDIDATES - 1));
         assert_eq!(e.forgetting, 1.0);
         let mut e = DeadTimeEstimate::new(true, 0, 10, 0.99);
-        e.measure(f64::NAN, 5);
-        e.command(f64::INFINITY, 0.9);
+        e.measure(f64::NAN, [0.0; 2], 5);
+        e.command(f64::INFINITY, [0.0; 2], 0.9);
         assert_eq!(e.ticks(), None);
         assert!(e.forces.iter().all(|f| f.is_finite()));
     }

@@ -68,6 +68,13 @@ pub const MAX_FRICTION_RATIO: f64 = 4.0;
 /// still learn some).
 pub const MIN_FRICTION_CEILING_N: f64 = 1.0;
 
+/// The rate at which a piston stuck outside the band raises the static friction the law
+/// assumes, N/s ([`MassEstimate::rest`]).
+pub const STATIC_RATE_N_PER_S: f64 = 2.0;
+
+/// The most static friction learnt beyond the model's, N.
+pub const MAX_STATIC_EXCESS_N: f64 = 5.0;
+
 const HISTORY: usize = 2 * MAX_WINDOW_TICKS + 1;
 
 /// The estimator's settings and state.
@@ -95,6 +102,10 @@ pub struct MassEstimate {
     p22: f64,
     q2: f64,
     primed: bool,
+    last_counts: i64,
+    rest_ticks: usize,
+    static_excess_n: f64,
+    coulomb_model_n: f64,
 }
 
 impl Default for MassEstimate {
@@ -128,6 +139,10 @@ impl MassEstimate {
             p22: 0.0,
             q2: 0.0,
             primed: false,
+            last_counts: 0,
+            rest_ticks: 0,
+            static_excess_n: 0.0,
+            coulomb_model_n: 0.0,
         }
     }
 
@@ -206,6 +221,54 @@ impl MassEstimate {
         mass.clamp(MIN_RATIO * model_mass_kg, MAX_RATIO * model_mass_kg)
     }
 
+    /// The shift of the static friction the law and its predictor assume, N: the Coulomb
+    /// friction's correction ([`MassEstimate::friction_correction_n`], against the model's
+    /// of the latest [`MassEstimate::update`]) and what sticking taught
+    /// ([`MassEstimate::static_excess_n`]); 0 unless the friction estimate is on.
+    pub fn static_shift_n(&self) -> f64 {
+        if self.enabled && self.friction {
+            self.friction_correction_n(self.coulomb_model_n) + self.static_excess_n
+        } else {
+            0.0
+        }
+    }
+
+    /// The periods the piston has been held outside the band ([`MassEstimate::rest`]).
+    pub fn rest_ticks(&self) -> usize {
+        self.rest_ticks
+    }
+
+    /// The static friction learnt beyond the model's, N: 0 until the friction estimate is on
+    /// and the piston has stuck outside the band for longer than the law can react (module
+    /// documentation, "Friction").
+    pub fn static_excess_n(&self) -> f64 {
+        if self.enabled && self.friction {
+            self.static_excess_n
+        } else {
+            0.0
+        }
+    }
+
+    /// One period's sticking: the encoder `counts`, whether the piston is outside the band,
+    /// and the periods the law needs to see its command act (the dead time and two valve
+    /// lags). A piston held outside the band longer than that raises the static friction the
+    /// law assumes by [`STATIC_RATE_N_PER_S`] until it moves (at most [`MAX_STATIC_EXCESS_N`]).
+    pub fn rest(&mut self, counts: i64, outside_band: bool, reaction_ticks: usize, period_s: f64) {
+        if !(self.enabled && self.friction) {
+            return;
+        }
+        if counts == self.last_counts && outside_band {
+            self.rest_ticks += 1;
+        } else {
+            self.rest_ticks = 0;
+        }
+        self.last_counts = counts;
+        if self.rest_ticks > reaction_ticks && period_s > 0.0 {
+            self.static_excess_n =
+                (self.static_excess_n + STATIC_RATE_N_PER_S * period_s).min(MAX_STATIC_EXCESS_N);
+        }
+    }
+
     /// One period: the encoder position `x_m`, the pressure force `pressure_force_n`, the
     /// velocity estimate `v_mps` and the law's model (its mass the prior, its friction the
     /// one subtracted). Non-finite inputs are skipped (the history restarts).
@@ -220,6 +283,7 @@ impl MassEstimate {
         if !self.enabled {
             return;
         }
+        self.coulomb_model_n = model.coulomb_friction_n;
         let usable =
             x_m.is_finite() && pressure_force_n.is_finite() && v_mps.is_finite() && period_s > 0.0;
         if !usable {

@@ -98,34 +98,35 @@ impl Path {
     fn new(profile: &MoveProfile, distance_m: f64) -> Self {
         let a = profile.acceleration_mps2;
         let (creep_v, creep_d) = profile.creep();
-        // The creep and the final braking from it need `v_c^2 / A` beyond the creep itself;
-        // a shorter move is a plain trapezoid (module documentation).
-        let creep_v = if creep_d > 0.0 && distance_m > creep_v * creep_v / a {
-            creep_v
-        } else {
-            0.0
-        };
-        let creep_d = if creep_v > 0.0 {
-            creep_d.min(distance_m - creep_v * creep_v / a)
-        } else {
-            0.0
-        };
+        // The landing brakes from v_c to 0 over d_c at v_c^2 / (2 d_c); a move shorter than
+        // it, or one whose landing would brake harder than A, is a plain trapezoid.
+        let landing = creep_d > 0.0 && distance_m > creep_d && creep_v * creep_v / (2.0 * creep_d) < a;
+        let (creep_v, creep_d) = if landing { (creep_v, creep_d) } else { (0.0, 0.0) };
         let rest = distance_m - creep_d;
-        let peak = profile.speed_mps.min(libm::sqrt(rest * a)).max(creep_v);
+        // Accelerate to the peak, cruise, brake to v_c: v_p^2 / A - v_c^2 / (2 A) of travel.
+        let peak = profile
+            .speed_mps
+            .min(libm::sqrt(rest * a + 0.5 * creep_v * creep_v))
+            .max(creep_v);
         let t_a = peak / a;
+        let braking = (peak * peak - 0.5 * creep_v * creep_v) / a;
         let t_c = if peak > 0.0 {
-            ((rest - peak * peak / a) / peak).max(0.0)
+            ((rest - braking) / peak).max(0.0)
         } else {
             0.0
         };
         let t_b = (peak - creep_v) / a;
-        let t_k = if creep_v > 0.0 { creep_d / creep_v } else { 0.0 };
-        let t_f = creep_v / a;
+        let (t_k, a_k) = if landing {
+            (2.0 * creep_d / creep_v, -creep_v * creep_v / (2.0 * creep_d))
+        } else {
+            (0.0, 0.0)
+        };
+        let (t_f, a_f) = (0.0, -a);
         let mut pieces = [(0.0, 0.0, 0.0, 0.0, 0.0); 5];
         let (mut x, mut v, mut area, mut total) = (0.0, 0.0, 0.0, 0.0);
         for (piece, (d, acc)) in pieces
             .iter_mut()
-            .zip([(t_a, a), (t_c, 0.0), (t_b, -a), (t_k, 0.0), (t_f, -a)])
+            .zip([(t_a, a), (t_c, 0.0), (t_b, -a), (t_k, a_k), (t_f, a_f)])
         {
             *piece = (d, acc, x, v, area);
             area += x * d + 0.5 * v * d * d + acc * d * d * d / 6.0;

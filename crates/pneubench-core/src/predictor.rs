@@ -387,7 +387,7 @@ impl Predictor {
         // a held piston's estimate a little off zero.
         let (hold, at_rest) = if self.holds_static || self.extended {
             (
-                self.static_friction_n.max(mu_c),
+                (self.static_friction_n + self.mass.static_shift_n()).max(mu_c),
                 libm::fabs(v) < REST_SPEED_MPS,
             )
         } else {
@@ -541,6 +541,22 @@ impl Predictor {
                 0.0
             };
         }
+    }
+
+    /// Puts the observer's piston at rest at the encoder's `position_m`: where the encoder has
+    /// shown no count for longer than the observer's speed would have taken to move two (a
+    /// model that slides where the piston sticks keeps the observer's speed off zero, and the
+    /// law then waits for a motion that does not come). Non-finite positions are ignored.
+    pub fn settle(&mut self, position_m: f64) {
+        if position_m.is_finite() && self.initialised {
+            self.position_m = position_m;
+            self.velocity_mps = 0.0;
+        }
+    }
+
+    /// The observer's speed now, m/s.
+    pub fn velocity_mps(&self) -> f64 {
+        self.velocity_mps
     }
 
     /// Marks the predictor as driven by the discrete-time scheme: its model's piston at rest

@@ -138,6 +138,8 @@ pub struct ControllerConfig {
     pub dead_time_estimate_min_s: f64,
     /// The longest dead time the estimate considers, s.
     pub dead_time_estimate_max_s: f64,
+    /// The dead-time estimate's memory, s: its costs forget over this.
+    pub dead_time_estimate_memory_s: f64,
     /// The move profile's creep speed, m/s: the path brakes to it `move_creep_m` before the
     /// target and creeps the rest ([`pneubench_core::move_profile`]); 0 (default): no creep.
     pub move_creep_speed_mps: f64,
@@ -192,6 +194,7 @@ impl Default for ControllerConfig {
             dead_time_estimate: false,
             dead_time_estimate_min_s: 0.0,
             dead_time_estimate_max_s: 0.06,
+            dead_time_estimate_memory_s: pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S,
             move_creep_speed_mps: 0.0,
             move_creep_m: 0.0,
             measured_force: false,
@@ -282,7 +285,7 @@ impl ControllerConfig {
             self.dead_time_estimate,
             self.dead_time_estimate_min_s,
             self.dead_time_estimate_max_s,
-            pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S,
+            self.dead_time_estimate_memory_s,
             period_s,
         )
     }
