@@ -34,7 +34,7 @@ pub const MAX_CANDIDATES: usize = 64;
 pub const MAX_TICKS: usize = crate::predictor::MAX_DELAY_TICKS - 1;
 
 /// Default memory of the costs (`T / (1 - lambda)`), s.
-pub const DEFAULT_MEMORY_S: f64 = 1.0;
+pub const DEFAULT_MEMORY_S: f64 = 0.5;
 
 const HISTORY: usize = crate::predictor::MAX_DELAY_TICKS;
 

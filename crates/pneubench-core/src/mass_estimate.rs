@@ -37,6 +37,28 @@
 //! counts); on a 20 m/s^2 move with a 10 ms window `phi` is 2 mm, so one move gives the mass to
 //! about 1 %. The friction the law assumes enters as its error over the force the move takes.
 //! The estimate is clamped to `[MIN_RATIO, MAX_RATIO]` times the model mass.
+//!
+//! **Friction** ([`MassEstimate::friction`], `friction_estimate = true`). A Coulomb friction
+//! 40 % below the model's leaves the law braking with 0.3 N too little, and the move overshoots
+//! by up to 1.6 mm; 20 % above it, the piston stops short and stays there (README "A robust
+//! recipe"). The same windows then also estimate the correction `delta` of the Coulomb
+//! friction: with the model's `mu_c` already taken from `y`, and one direction `s` over both
+//! windows, its regressor is `psi = T^2 sum_j c_j s = T^2 W^2 s`, and
+//!
+//! ```text
+//! y = m phi + delta psi,    [P_11 P_12; P_12 P_22] <- lambda [..] + [phi; psi][phi psi],
+//! [Q_1; Q_2] <- lambda [..] + [phi; psi] y,    (m_hat, delta_hat) = P^-1 Q
+//! ```
+//!
+//! from the prior `delta = 0` of weight [`PRIOR_PSI`]`^2`. A cruise (`phi` near 0) gives the
+//! friction alone, an acceleration both. The law uses `mu_c + delta` (clamped to 0 to
+//! [`MAX_FRICTION_RATIO`] times the model's, at least [`MIN_FRICTION_CEILING_N`]), and shifts
+//! its static friction by the same `delta`. **Sticking:** static friction is not seen while
+//! sliding. A piston held outside the band (no count) for longer than the law needs to see its
+//! command act raises the static friction the law assumes by [`STATIC_RATE_N_PER_S`] until it
+//! breaks free ([`MassEstimate::rest`]); the board then also puts the observer's piston at rest
+//! ([`crate::predictor::Predictor::settle`]), whose model otherwise slides on where the piston
+//! sticks and holds the law waiting for it.
 
 /// The longest window, in periods.
 pub const MAX_WINDOW_TICKS: usize = 32;
@@ -379,6 +401,74 @@ mod tests {
         }
         let estimate = e.mass_kg(model.mass_kg);
         assert!((estimate - m).abs() < 1e-3 * m, "{estimate}");
+    }
+
+    /// With the friction estimate, the same kind of move on a piston whose Coulomb friction is
+    /// 0.48 N (the law's model: 0.8 N) gives the mass to 0.5 % and the friction to 0.01 N,
+    /// the force varied so that acceleration and cruise both occur; without it the mass is
+    /// biased by the friction's error.
+    #[test]
+    fn a_move_gives_the_friction_too() {
+        let model = LawModel::THESIS;
+        let (m, mu, t) = (0.5, 0.48, 1e-3);
+        let run = |friction: bool| {
+            let mut e = MassEstimate::from_times(true, 0.01, 2.0, t);
+            e.friction = friction;
+            let (mut x, mut v) = (0.0, 1e-3);
+            // The force a smooth function of time (as the chambers' pressures are), read at
+            // the ticks.
+            let force = |time: f64| 8.0 + 6.0 * libm::sin(60.0 * time);
+            for k in 0..300 {
+                e.update(x, force(f64::from(k) * t), v, &model, t);
+                let sub = 1000;
+                for i in 0..sub {
+                    let dt = t / f64::from(sub);
+                    let now = (f64::from(k) + f64::from(i) / f64::from(sub)) * t;
+                    let a = (force(now) - model.viscous_friction_ns_per_m * v - mu) / m;
+                    x += v * dt + 0.5 * a * dt * dt;
+                    v += a * dt;
+                }
+                assert!(v > 0.0, "the test's move reversed");
+            }
+            e
+        };
+        let e = run(true);
+        let (mass, coulomb) = (e.mass_kg(model.mass_kg), e.coulomb_friction_n(0.8));
+        assert!((mass - m).abs() < 5e-3 * m, "{mass}");
+        assert!((coulomb - mu).abs() < 0.01, "{coulomb}");
+        assert!((e.static_shift_n() - (mu - 0.8)).abs() < 0.01);
+        let plain = run(false);
+        let biased = plain.mass_kg(model.mass_kg);
+        assert!((biased - m).abs() > 4.0 * (mass - m).abs(), "{biased} against {mass}");
+        assert_eq!(plain.coulomb_friction_n(0.8), 0.8);
+        assert_eq!(plain.static_shift_n(), 0.0);
+    }
+
+    /// Sticking outside the band raises the static friction after the reaction time, at
+    /// [`STATIC_RATE_N_PER_S`], up to [`MAX_STATIC_EXCESS_N`]; a count or the band stops it,
+    /// and it is kept.
+    #[test]
+    fn sticking_teaches_the_static_friction() {
+        let mut e = MassEstimate::from_times(true, 0.01, 2.0, 1e-3);
+        e.friction = true;
+        for _ in 0..=50 {
+            e.rest(7, true, 50, 1e-3);
+        }
+        assert_eq!(e.static_excess_n(), 0.0);
+        for _ in 0..100 {
+            e.rest(7, true, 50, 1e-3);
+        }
+        assert!((e.static_excess_n() - 0.2).abs() < 1e-12);
+        e.rest(8, true, 50, 1e-3);
+        e.rest(8, false, 50, 1e-3);
+        assert_eq!(e.rest_ticks(), 0);
+        assert!((e.static_excess_n() - 0.2).abs() < 1e-12);
+        for _ in 0..10_000 {
+            e.rest(8, true, 50, 1e-3);
+        }
+        assert_eq!(e.static_excess_n(), MAX_STATIC_EXCESS_N);
+        e.friction = false;
+        assert_eq!(e.static_excess_n(), 0.0);
     }
 
     /// Bad samples restart the history without a panic; the clamps hold.

@@ -11,14 +11,28 @@
 //! millimetre (README "Reference preview"), so the move ends in the band.
 //!
 //! **The path** (distance `D = |x_1 - x_0|`, direction `s = sign(x_1 - x_0)`, local time `r`
-//! from the move's start; all SI):
+//! from the move's start; all SI). Four pieces of constant acceleration: accelerate at `A` to
+//! the peak `v_p`, cruise, brake at `A` to the landing speed `v_l`, and land: brake from `v_l`
+//! to rest at the constant `a_l = v_l^2 / (2 d_l)` over the last `d_l`. Without a landing
+//! (`v_l = d_l = 0`, the default) it is the trapezoid, braking at `A` to rest:
 //!
 //! ```text
-//! t_a = min(V / A, sqrt(D / A)),   v_p = A t_a,   t_c = (D - A t_a^2) / v_p,   T = 2 t_a + t_c
-//! 0 <= r < t_a:            x = A r^2 / 2              v = A r          a = A
-//! t_a <= r < t_a + t_c:    x = A t_a^2 / 2 + v_p u    v = v_p          a = 0      (u = r - t_a)
-//! t_a + t_c <= r < T:      x = D - A q^2 / 2          v = A q          a = -A     (q = T - r)
+//! R   = D - d_l                                    (what the first three pieces cover)
+//! v_p = max(v_l, min(V, sqrt(A R + v_l^2 / 2)))    (peak)
+//! t_a = v_p / A,   t_c = (R - (v_p^2 - v_l^2 / 2) / A) / v_p,   t_b = (v_p - v_l) / A
+//! t_l = 2 d_l / v_l,   a_l = v_l^2 / (2 d_l)
+//! x, v, P of each piece: x_0 + v_0 u + a u^2 / 2,  v_0 + a u,  P_0 + x_0 u + v_0 u^2 / 2 + a u^3 / 6
 //! ```
+//!
+//! A move no longer than `d_l`, or one whose landing would brake harder than `A`, has no
+//! landing. **Why a landing** (`move_landing_speed_mps`, `move_landing_m`): braking at `A`
+//! right down to rest asks the law to place the piston with the force the model says friction
+//! and the valve take. With the friction 40 % off the model, or a dead time 10 ms longer, that
+//! force is wrong by a few tenths of a newton for the last few tens of milliseconds, and the
+//! move ends a millimetre short or past. Over a landing of 3 mm from 20 mm/s (0.3 s) the mass
+//! and friction estimates ([`crate::mass_estimate`]) and the dead-time estimate
+//! ([`crate::dead_time_estimate`]) have converged before the end, and the little speed left
+//! costs little if the force is still off (README "A robust recipe").
 //!
 //! held at 0 before, the reference being `x_0 + s x`. The path covers `D - delta` and the
 //! reference then holds the target itself: the approach margin `delta` (default one count,
@@ -59,6 +73,9 @@ pub const APPROACH_M: f64 = 1.27e-5;
 /// The largest approach margin a config or the board takes, m.
 pub const MAX_APPROACH_M: f64 = 1e-3;
 
+/// The longest landing a config or the board takes, m.
+pub const MAX_LANDING_M: f64 = 0.1;
+
 /// The move profile's limits ([`crate::predictor::Predictor::move_profile`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MoveProfile {
@@ -69,11 +86,12 @@ pub struct MoveProfile {
     /// The approach margin `delta`, m: the path ends this far short of the target, which the
     /// reference then holds (module documentation).
     pub approach_m: f64,
-    /// The creep speed `v_c`, m/s (0: no creep): the path brakes to it `creep_m` before its
-    /// end and creeps there (module documentation). At most `V`.
-    pub creep_speed_mps: f64,
-    /// The creep distance, m (0: no creep).
-    pub creep_m: f64,
+    /// The landing speed `v_l`, m/s (0: no landing): the path brakes to it at `A` and then
+    /// lands at the gentler constant deceleration `v_l^2 / (2 d_l)` over its last
+    /// `landing_m` (module documentation). At most `V`.
+    pub landing_speed_mps: f64,
+    /// The landing distance `d_l`, m (0: no landing).
+    pub landing_m: f64,
 }
 
 impl Default for MoveProfile {
@@ -82,14 +100,14 @@ impl Default for MoveProfile {
     }
 }
 
-/// The path of one move in its own direction: up to five pieces of constant acceleration
-/// (accelerate, cruise, brake to the creep speed, creep, brake), each with its start's
-/// position, velocity and antiderivative (module documentation).
+/// The path of one move in its own direction: up to four pieces of constant acceleration
+/// (accelerate, cruise, brake, land), each with its start's position, velocity and
+/// antiderivative (module documentation).
 #[derive(Debug, Clone, Copy)]
 struct Path {
     distance_m: f64,
     /// Each piece's `(duration, acceleration, x, v, P)` at its start.
-    pieces: [(f64, f64, f64, f64, f64); 5],
+    pieces: [(f64, f64, f64, f64, f64); 4],
     total_s: f64,
     area_end: f64,
 }
@@ -97,36 +115,36 @@ struct Path {
 impl Path {
     fn new(profile: &MoveProfile, distance_m: f64) -> Self {
         let a = profile.acceleration_mps2;
-        let (creep_v, creep_d) = profile.creep();
-        // The landing brakes from v_c to 0 over d_c at v_c^2 / (2 d_c); a move shorter than
-        // it, or one whose landing would brake harder than A, is a plain trapezoid.
-        let landing = creep_d > 0.0 && distance_m > creep_d && creep_v * creep_v / (2.0 * creep_d) < a;
-        let (creep_v, creep_d) = if landing { (creep_v, creep_d) } else { (0.0, 0.0) };
-        let rest = distance_m - creep_d;
-        // Accelerate to the peak, cruise, brake to v_c: v_p^2 / A - v_c^2 / (2 A) of travel.
-        let peak = profile
-            .speed_mps
-            .min(libm::sqrt(rest * a + 0.5 * creep_v * creep_v))
-            .max(creep_v);
-        let t_a = peak / a;
-        let braking = (peak * peak - 0.5 * creep_v * creep_v) / a;
-        let t_c = if peak > 0.0 {
-            ((rest - braking) / peak).max(0.0)
-        } else {
-            0.0
-        };
-        let t_b = (peak - creep_v) / a;
-        let (t_k, a_k) = if landing {
-            (2.0 * creep_d / creep_v, -creep_v * creep_v / (2.0 * creep_d))
+        let (v_l, d_l) = profile.landing();
+        // A move no longer than the landing, or a landing that would brake harder than `A`,
+        // has none: the plain trapezoid.
+        let (v_l, d_l) = if d_l > 0.0 && distance_m > d_l && v_l * v_l / (2.0 * d_l) < a {
+            (v_l, d_l)
         } else {
             (0.0, 0.0)
         };
-        let (t_f, a_f) = (0.0, -a);
-        let mut pieces = [(0.0, 0.0, 0.0, 0.0, 0.0); 5];
+        let rest = distance_m - d_l;
+        let peak = profile
+            .speed_mps
+            .min(libm::sqrt(rest * a + 0.5 * v_l * v_l))
+            .max(v_l);
+        let t_a = peak / a;
+        let t_c = if peak > 0.0 {
+            ((rest - (peak * peak - 0.5 * v_l * v_l) / a) / peak).max(0.0)
+        } else {
+            0.0
+        };
+        let t_b = (peak - v_l) / a;
+        let (t_l, a_l) = if v_l > 0.0 {
+            (2.0 * d_l / v_l, -v_l * v_l / (2.0 * d_l))
+        } else {
+            (0.0, 0.0)
+        };
+        let mut pieces = [(0.0, 0.0, 0.0, 0.0, 0.0); 4];
         let (mut x, mut v, mut area, mut total) = (0.0, 0.0, 0.0, 0.0);
         for (piece, (d, acc)) in pieces
             .iter_mut()
-            .zip([(t_a, a), (t_c, 0.0), (t_b, -a), (t_k, a_k), (t_f, a_f)])
+            .zip([(t_a, a), (t_c, 0.0), (t_b, -a), (t_l, a_l)])
         {
             *piece = (d, acc, x, v, area);
             area += x * d + 0.5 * v * d * d + acc * d * d * d / 6.0;
@@ -155,7 +173,7 @@ impl Path {
                 self.area_end + self.distance_m * (r - self.total_s),
             );
         }
-        let (mut begin, mut last) = (0.0, self.pieces[4]);
+        let (mut begin, mut last) = (0.0, self.pieces[3]);
         for piece in self.pieces {
             if r < begin + piece.0 {
                 last = piece;
@@ -180,8 +198,8 @@ impl MoveProfile {
         acceleration_mps2: 0.0,
         speed_mps: 0.0,
         approach_m: APPROACH_M,
-        creep_speed_mps: 0.0,
-        creep_m: 0.0,
+        landing_speed_mps: 0.0,
+        landing_m: 0.0,
     };
 
     /// Whether the profile shapes steps (both limits above 0 and finite).
@@ -202,12 +220,12 @@ impl MoveProfile {
         }
     }
 
-    /// The creep in use, `(v_c, d_c)`: both where both are above 0 and finite, `v_c` at most
-    /// `V`; `(0, 0)` otherwise.
-    fn creep(&self) -> (f64, f64) {
+    /// The landing in use, `(v_l, d_l)`: both where both are above 0 and finite, `v_l` at
+    /// most `V`; `(0, 0)` otherwise.
+    fn landing(&self) -> (f64, f64) {
         let usable = |x: f64| x > 0.0 && x.is_finite();
-        if usable(self.creep_speed_mps) && usable(self.creep_m) {
-            (self.creep_speed_mps.min(self.speed_mps), self.creep_m)
+        if usable(self.landing_speed_mps) && usable(self.landing_m) {
+            (self.landing_speed_mps.min(self.speed_mps), self.landing_m)
         } else {
             (0.0, 0.0)
         }
@@ -281,32 +299,65 @@ mod tests {
         acceleration_mps2: 10.0,
         speed_mps: 0.2,
         approach_m: 0.0,
-        creep_speed_mps: 0.0,
-        creep_m: 0.0,
+        landing_speed_mps: 0.0,
+        landing_m: 0.0,
     };
 
-    /// The path's phases: a cruise at `V` when the distance allows it (`D >= V^2 / A`), a
-    /// triangle otherwise, each taking `T` of the module documentation; continuous position,
-    /// velocity and antiderivative; and the antiderivative's slope is the position.
+    /// The path's pieces: a cruise at `V` when the distance allows it (`D >= V^2 / A`), a
+    /// triangle otherwise, each taking `T` of the module documentation; with a landing, the
+    /// brake to `v_l` and the landing's `2 d_l / v_l`; continuous position, velocity and
+    /// antiderivative; the antiderivative's slope is the position and the position's the
+    /// velocity; the end is the distance at rest.
     #[test]
     fn the_path_is_continuous_and_takes_its_time() {
         let long = Path::new(&PROFILE, 0.05);
         assert!((long.total_s - (0.05 / 0.2 + 0.2 / 10.0)).abs() < 1e-15);
-        assert!((long.peak_mps - 0.2).abs() < 1e-15);
+        assert!((long.pieces[1].3 - 0.2).abs() < 1e-15, "peak");
         let short = Path::new(&PROFILE, 0.002);
         assert!((short.total_s - 2.0 * libm::sqrt(0.002 / 10.0)).abs() < 1e-15);
-        assert_eq!(short.cruising_s, 0.0);
-        for path in [long, short] {
-            let edges = [
-                path.accelerating_s,
-                path.accelerating_s + path.cruising_s,
-                path.total_s,
-            ];
-            for edge in edges {
+        assert_eq!(short.pieces[1].0, 0.0, "no cruise");
+        let landing = MoveProfile {
+            landing_speed_mps: 0.02,
+            landing_m: 0.003,
+            ..PROFILE
+        };
+        let landed = Path::new(&landing, 0.05);
+        // Accelerate 0.02 s, brake 0.018 s, land 0.3 s; the cruise covers the rest.
+        let braking = (0.2 * 0.2 - 0.5 * 0.02 * 0.02) / 10.0;
+        let cruise = (0.05 - 0.003 - braking) / 0.2;
+        assert!((landed.total_s - (0.02 + cruise + 0.018 + 0.3)).abs() < 1e-12);
+        assert!((landed.pieces[3].3 - 0.02).abs() < 1e-15, "lands from v_l");
+        assert!((landed.pieces[3].1 + 0.02 * 0.02 / 0.006).abs() < 1e-15);
+        let short_landing = Path::new(&landing, 0.004);
+        assert!(short_landing.pieces[3].0 > 0.0 && short_landing.pieces[1].0 < 1e-12);
+        // No longer than the landing, or a landing harder than A: the trapezoid.
+        for (profile, d) in [
+            (landing, 0.002),
+            (
+                MoveProfile {
+                    landing_speed_mps: 0.2,
+                    landing_m: 0.001,
+                    ..PROFILE
+                },
+                0.05,
+            ),
+        ] {
+            assert_eq!(Path::new(&profile, d).pieces[3].0, 0.0);
+            assert!(
+                (Path::new(&profile, d).total_s - Path::new(&PROFILE, d).total_s).abs() < 1e-15
+            );
+        }
+        for path in [long, short, landed, short_landing] {
+            let mut edge = 0.0;
+            for piece in path.pieces {
+                edge += piece.0;
                 let (lo, hi) = (path.at(edge - 1e-12), path.at(edge + 1e-12));
                 assert!((lo.0 - hi.0).abs() < 1e-12 && (lo.1 - hi.1).abs() < 1e-10);
                 assert!((lo.3 - hi.3).abs() < 1e-12, "P jumps at {edge}");
             }
+            assert!((edge - path.total_s).abs() < 1e-15);
+            let end = path.at(path.total_s - 1e-12);
+            assert!((end.0 - path.distance_m).abs() < 1e-12 && end.1.abs() < 1e-9);
             assert_eq!(path.at(path.total_s).0, path.distance_m);
             let d = 1e-7;
             for k in 1..200 {
@@ -320,6 +371,7 @@ mod tests {
                     ((hi.0 - lo.0) / (2.0 * d) - mid.1).abs() < 1e-7,
                     "x' at {r}"
                 );
+                assert!(mid.1 >= -1e-12 && mid.1 <= 0.2 + 1e-12);
             }
         }
     }
@@ -334,7 +386,8 @@ mod tests {
         for (x0, x1) in [(0.0, 0.0381), (0.06985, 0.01)] {
             let at = |t: f64| PROFILE.sample_mean(x0, x1, start, t, h);
             assert_eq!(at(start - h).position_m, x0);
-            let end = start + PROFILE.duration_s(libm::fabs(x1 - x0)) + h;
+            // (1e-9 s past the end, for the rounding of the pieces' sum.)
+            let end = start + PROFILE.duration_s(libm::fabs(x1 - x0)) + h + 1e-9;
             assert_eq!(
                 at(end),
                 ReferenceState {
@@ -368,12 +421,12 @@ mod tests {
         let before = margin.sample_mean(0.0, 0.0381, start, end - 1e-9, 0.0);
         assert!((before.position_m - (0.0381 - APPROACH_M)).abs() < 1e-12);
         assert_eq!(
-            margin.sample_mean(0.0, 0.0381, start, end, 0.0).position_m,
+            margin.sample_mean(0.0, 0.0381, start, end + 1e-9, 0.0).position_m,
             0.0381
         );
         assert_eq!(
             margin
-                .sample_mean(0.0, 0.0381, start, end + h, h)
+                .sample_mean(0.0, 0.0381, start, end + h + 1e-9, h)
                 .position_m,
             0.0381
         );

@@ -290,6 +290,40 @@ impl Config {
                 ),
             ));
         }
+        let c = &self.controller;
+        if c.dead_time_estimate {
+            let rate = self.run.control_rate_hz;
+            let (lo, hi) = (
+                (c.dead_time_estimate_min_s * rate).round(),
+                (c.dead_time_estimate_max_s * rate).round(),
+            );
+            let most = pneubench_core::dead_time_estimate::MAX_TICKS as f64;
+            if hi > most {
+                return Err(check.fail(
+                    "controller",
+                    "dead_time_estimate_max_s",
+                    c.dead_time_estimate_max_s,
+                    &format!(
+                        "at most {most} control periods (dead_time_estimate_max_s * [run] \
+                         control_rate_hz; got {hi})"
+                    ),
+                ));
+            }
+            let span = pneubench_core::dead_time_estimate::MAX_CANDIDATES as f64;
+            if hi - lo + 1.0 > span {
+                return Err(check.fail(
+                    "controller",
+                    "dead_time_estimate_max_s",
+                    c.dead_time_estimate_max_s,
+                    &format!(
+                        "at most {} control periods above dead_time_estimate_min_s ({span} \
+                         candidate dead times; got {})",
+                        span - 1.0,
+                        hi - lo
+                    ),
+                ));
+            }
+        }
         for (key, delay_s) in [
             ("valve_dead_time_s", plant.valve_dead_time_s),
             ("valve_line_delay_s", plant.line_delay_s()),

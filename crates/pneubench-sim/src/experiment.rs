@@ -348,7 +348,6 @@ impl Experiment {
                         board.supervisor.heartbeat();
                     }
                     let sample = board.tick(&trajectory, &mut rig);
-                    if std::env::var_os("PB_DEBUG").is_some() { eprintln!("DBG {:.3} dt {:.3} m {:.3} fc {:.3} xs {:.3}", sample.t_s, board.predictor.dead_time_s(), board.predictor.mass.mass_kg(0.268), board.predictor.mass.coulomb_friction_n(0.8), board.predictor.mass.static_excess_n()); if std::env::var_os("PB_DEBUG2").is_some() { eprintln!("LAW {:?}", sample.law); } }
                     rows.push(trace_row(&state, rig.reading(), &sample));
                     if k < self.periods {
                         rig.advance();

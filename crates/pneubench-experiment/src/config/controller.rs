@@ -140,11 +140,12 @@ pub struct ControllerConfig {
     pub dead_time_estimate_max_s: f64,
     /// The dead-time estimate's memory, s: its costs forget over this.
     pub dead_time_estimate_memory_s: f64,
-    /// The move profile's creep speed, m/s: the path brakes to it `move_creep_m` before the
-    /// target and creeps the rest ([`pneubench_core::move_profile`]); 0 (default): no creep.
-    pub move_creep_speed_mps: f64,
-    /// The move profile's creep distance, m (0, the default: no creep).
-    pub move_creep_m: f64,
+    /// The move profile's landing speed, m/s: the path brakes to it and lands over the last
+    /// `move_landing_m` at a constant, gentler deceleration ([`pneubench_core::move_profile`]);
+    /// 0 (the default): no landing. At most `move_speed_mps`.
+    pub move_landing_speed_mps: f64,
+    /// The move profile's landing distance, m (0, the default: no landing; both or neither).
+    pub move_landing_m: f64,
     /// The discrete-time scheme (dsmc) takes its force state from the pressure sensors
     /// (the pressure force) instead of from its valve model.
     pub measured_force: bool,
@@ -195,8 +196,8 @@ impl Default for ControllerConfig {
             dead_time_estimate_min_s: 0.0,
             dead_time_estimate_max_s: 0.06,
             dead_time_estimate_memory_s: pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S,
-            move_creep_speed_mps: 0.0,
-            move_creep_m: 0.0,
+            move_landing_speed_mps: 0.0,
+            move_landing_m: 0.0,
             measured_force: false,
             velocity_estimator: EstimatorName::Difference,
             velocity_filter_cutoff_hz: 100.0,
@@ -267,8 +268,8 @@ impl ControllerConfig {
             acceleration_mps2: self.move_acceleration_mps2,
             speed_mps: self.move_speed_mps,
             approach_m: self.move_approach_m,
-            creep_speed_mps: self.move_creep_speed_mps,
-            creep_m: self.move_creep_m,
+            landing_speed_mps: self.move_landing_speed_mps,
+            landing_m: self.move_landing_m,
         };
         predictor.mass.enabled = self.mass_estimate;
         predictor.mass.friction = self.friction_estimate;
@@ -461,6 +462,80 @@ impl ControllerConfig {
                 "above 0 where the other move key is (a move profile needs both; 0 for both turns it off)",
             ));
         }
+        check.non_negative(
+            CONTROLLER,
+            "move_landing_speed_mps",
+            self.move_landing_speed_mps,
+            pneubench_core::move_profile::MAX_SPEED_MPS,
+        )?;
+        check.non_negative(
+            CONTROLLER,
+            "move_landing_m",
+            self.move_landing_m,
+            pneubench_core::move_profile::MAX_LANDING_M,
+        )?;
+        if (self.move_landing_speed_mps > 0.0) != (self.move_landing_m > 0.0) {
+            return Err(check.fail(
+                CONTROLLER,
+                if self.move_landing_m > 0.0 {
+                    "move_landing_speed_mps"
+                } else {
+                    "move_landing_m"
+                },
+                "0".to_string(),
+                "above 0 where the other landing key is (a landing needs both; 0 for both turns it off)",
+            ));
+        }
+        if self.move_landing_speed_mps > 0.0 && !(self.move_landing_speed_mps <= self.move_speed_mps)
+        {
+            return Err(check.fail(
+                CONTROLLER,
+                "move_landing_speed_mps",
+                self.move_landing_speed_mps,
+                &format!(
+                    "at most move_speed_mps ({}): the landing is the end of a move profile",
+                    self.move_speed_mps
+                ),
+            ));
+        }
+        if self.friction_estimate && !self.mass_estimate {
+            return Err(check.fail(
+                CONTROLLER,
+                "friction_estimate",
+                "true",
+                "false unless mass_estimate = true (the friction is estimated in the mass \
+                 estimate's regression)",
+            ));
+        }
+        check.non_negative(
+            CONTROLLER,
+            "dead_time_estimate_min_s",
+            self.dead_time_estimate_min_s,
+            1.0,
+        )?;
+        check.non_negative(
+            CONTROLLER,
+            "dead_time_estimate_max_s",
+            self.dead_time_estimate_max_s,
+            1.0,
+        )?;
+        if self.dead_time_estimate_max_s < self.dead_time_estimate_min_s {
+            return Err(check.fail(
+                CONTROLLER,
+                "dead_time_estimate_max_s",
+                self.dead_time_estimate_max_s,
+                &format!(
+                    "at least dead_time_estimate_min_s ({})",
+                    self.dead_time_estimate_min_s
+                ),
+            ));
+        }
+        check.positive(
+            CONTROLLER,
+            "dead_time_estimate_memory_s",
+            self.dead_time_estimate_memory_s,
+            100.0,
+        )?;
         check.positive(
             CONTROLLER,
             "velocity_filter_cutoff_hz",
