@@ -289,6 +289,27 @@ impl BoardLoop {
         self.predictor.observer_bandwidth_rad_s = old.observer_bandwidth_rad_s;
         self.predictor.static_friction_n = old.static_friction_n;
         self.predictor.preview_s = old.preview_s;
+        self.predictor.extended = old.extended;
+        self.predictor.move_profile = old.move_profile;
+        self.predictor.measured_force = old.measured_force;
+        // The estimates keep their windows, ranges and memories in seconds.
+        let (mass, t0) = (old.mass, old.period_s);
+        self.predictor.mass = crate::mass_estimate::MassEstimate::from_times(
+            mass.enabled,
+            mass.window_ticks as f64 * t0,
+            t0 / (1.0 - mass.forgetting).max(f64::MIN_POSITIVE),
+            self.period_s,
+        );
+        self.predictor.mass.friction = mass.friction;
+        let dead = self.dead_time;
+        self.dead_time = DeadTimeEstimate::from_times(
+            dead.enabled,
+            dead.min_ticks as f64 * t0,
+            dead.max_ticks as f64 * t0,
+            t0 / (1.0 - dead.forgetting).max(f64::MIN_POSITIVE),
+            self.period_s,
+        );
+        self.dead_time.vent_pa = dead.vent_pa;
         self.linear = LinearController::new(self.linear.gains, self.period_s);
     }
 
