@@ -8,8 +8,9 @@ the runs that settled only, where some did not. A run whose velocity estimator i
 default difference counts as its own law, `scheme+estimator` (`psmc+levant`), and so does a
 psmc or dsmc run whose reference preview is not the default 20 ms (`dsmc+preview 0 ms`), or
 that has the move profile (`dsmc+move`), the mass estimate (`+mass`), the measured force
-(`+pressure`) or a bias its case's name does not say (`+bias`); a case `X_move` is shown with
-case `X`.
+(`+pressure`), the landing (`+landing`), the friction and dead-time estimates (`+friction`,
+`+dead time`) or a bias its case's name does not say (`+bias`); a case `X_move` or `X_robust`
+is shown with case `X`.
 
     pneubench campaign control --out out/control --trace none
     python3 scripts/control_table.py out/control/results.json
@@ -70,6 +71,10 @@ def ordered(by_law):
 PREVIEW_S = 0.02  # the default [controller] reference_preview_s
 
 
+def plain_case(case):
+    return case.removesuffix("_move").removesuffix("_robust")
+
+
 def law_of(run):
     controller = run.get("config", {}).get("controller", {})
     estimator = controller.get("velocity_estimator", "difference")
@@ -79,11 +84,17 @@ def law_of(run):
         law += f"+preview {preview * 1000:g} ms"
     if controller.get("move_acceleration_mps2", 0.0) > 0.0:
         law += "+move"
+    if controller.get("move_landing_m", 0.0) > 0.0:
+        law += "+landing"
     if controller.get("mass_estimate", False):
         law += "+mass"
+    if controller.get("friction_estimate", False):
+        law += "+friction"
+    if controller.get("dead_time_estimate", False):
+        law += "+dead time"
     if controller.get("measured_force", False):
         law += "+pressure"
-    if "bias_pressure_pa" in controller and not run["case"].removesuffix("_move").endswith("_bias"):
+    if "bias_pressure_pa" in controller and not plain_case(run["case"]).endswith("_bias"):
         law += "+bias"
     return law
 
@@ -92,8 +103,9 @@ def main(path):
     runs = json.load(open(path))["runs"]
     groups = {}
     for r in runs:
-        # The `_move` cases are their plain case's runs with the move profile (law `+move`).
-        case = r["case"].removesuffix("_move")
+        # The `_move` and `_robust` cases are their plain case's runs with the move profile
+        # (law `+move`) and the robust recipe.
+        case = plain_case(r["case"])
         groups.setdefault(case, {}).setdefault(law_of(r), []).append(r["metrics"])
     for case, by_law in groups.items():
         if case.startswith("ramp") or case.startswith("sine"):

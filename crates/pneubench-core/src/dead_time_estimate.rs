@@ -98,13 +98,7 @@ impl DeadTimeEstimate {
     }
 
     /// The settings of a config: the range and the memory in seconds at a period.
-    pub fn from_times(
-        enabled: bool,
-        min_s: f64,
-        max_s: f64,
-        memory_s: f64,
-        period_s: f64,
-    ) -> Self {
+    pub fn from_times(enabled: bool, min_s: f64, max_s: f64, memory_s: f64, period_s: f64) -> Self {
         let ticks = |s: f64| {
             if period_s > 0.0 && s.is_finite() && s > 0.0 {
                 libm::round(s / period_s).min(MAX_TICKS as f64) as usize
@@ -124,7 +118,12 @@ impl DeadTimeEstimate {
     pub fn reset(&mut self) {
         *self = Self {
             vent_pa: self.vent_pa,
-            ..Self::new(self.enabled, self.min_ticks, self.max_ticks, self.forgetting)
+            ..Self::new(
+                self.enabled,
+                self.min_ticks,
+                self.max_ticks,
+                self.forgetting,
+            )
         };
     }
 

@@ -16,10 +16,11 @@ fn every_law_runs_in_every_case() {
     let campaign = control();
     // Nine step cases of 12 runs a law, seven ramp cases of 3, seven sines of 1, and the
     // ramps and the sine again for psmc and dsmc without the reference preview; the nine step
-    // cases, the dead-time ramps and sine again for dsmc with the move profile.
+    // cases, the dead-time ramps and sine again for dsmc with the move profile, and once more
+    // with the robust recipe.
     assert_eq!(
         campaign.runs.len(),
-        9 * 84 + 7 * 21 + 7 * 7 + 2 * 3 + 2 + 9 * 12 + 3 + 1
+        9 * 84 + 7 * 21 + 7 * 7 + 2 * 3 + 2 + 2 * (9 * 12 + 3 + 1)
     );
     let mut laws: BTreeMap<&str, BTreeSet<String>> = BTreeMap::new();
     for run in &campaign.runs {
@@ -27,11 +28,11 @@ fn every_law_runs_in_every_case() {
             .or_default()
             .insert(pneubench_sim::config::name_of(&run.scheme()));
     }
-    assert_eq!(laws.len(), 36);
+    assert_eq!(laws.len(), 47);
     for (case, set) in &laws {
         let expected: BTreeSet<String> = if case.ends_with("_no_preview") {
             vec!["psmc", "dsmc"]
-        } else if case.ends_with("_move") {
+        } else if case.ends_with("_move") || case.ends_with("_robust") {
             vec!["dsmc"]
         } else {
             vec!["smc1", "smc2", "smc3", "psmc", "pid", "pva", "dsmc"]
@@ -127,48 +128,10 @@ fn dsmc_tracks_the_ramps_within_a_tenth_of_a_millimetre() {
 #[test]
 fn dsmc_with_the_move_profile_settles_every_step_below_the_thesis_laws() {
     let campaign = control();
-    let worst_ratio = |case: &str, scheme: &str| -> Option<f64> {
-        let runs: Vec<_> = campaign
-            .runs
-            .iter()
-            .filter(|r| r.case_name == case && r.id.ends_with(scheme))
-            .collect();
-        assert_eq!(runs.len(), 12, "{case} {scheme}");
-        let mut worst: f64 = 0.0;
-        for run in runs {
-            let m = run.experiment.simulate().metrics;
-            let t = m.time_to_band_s.filter(|_| m.final_abs_error_mm <= 0.1)?;
-            worst = worst.max(t / m.time_optimal_bound_s.expect("a step has a bound"));
-        }
-        Some(worst)
-    };
-    for case in [
-        "dead_time_known",
-        "dead_time_unknown",
-        "lag_known",
-        "lag_unknown",
-        "vent_dead_time_unknown",
-        "trapped_dead_time_unknown",
-        "trapped_dead_time_unknown_bias",
-        "vent_dead_time_unknown_bias",
-        "line_dead_time_unknown",
-    ] {
+    let worst_ratio = |case: &str, scheme: &str| worst_ratio(&campaign, case, scheme);
+    for case in STEP_CASES {
         let moves = format!("{case}_move");
-        for run in campaign.runs.iter().filter(|r| r.case_name == moves) {
-            let m = run.experiment.simulate().metrics;
-            let t = m
-                .time_to_band_s
-                .unwrap_or_else(|| panic!("{} does not settle", run.id));
-            assert!(m.final_abs_error_mm <= 0.1, "{}", run.id);
-            let overshoot = m.overshoot_mm.expect("a step has an overshoot");
-            assert!(
-                overshoot <= 0.0127 + 1e-9,
-                "{}: overshoot {overshoot} mm",
-                run.id
-            );
-            let bound = m.time_optimal_bound_s.expect("a step has a bound");
-            assert!(t / bound < 5.0, "{}: {t} s is {} bounds", run.id, t / bound);
-        }
+        settles_within_a_count(&campaign, &moves, 5.0);
         let ours = worst_ratio(&moves, "dsmc").expect("every step settles");
         let thesis = ["smc1", "smc2", "smc3"]
             .iter()
@@ -179,11 +142,99 @@ fn dsmc_with_the_move_profile_settles_every_step_below_the_thesis_laws() {
             "{case}: {ours} bounds against the thesis's best {thesis}"
         );
     }
-    for run in campaign
+    tracks_within_a_tenth(&campaign, "_move");
+}
+
+/// The robust recipe (the `*_robust` cases: the move profile with a landing, the friction and
+/// dead-time estimates beside the fast recipe's) settles every step of the nine step cases in
+/// the band with no more than one count past, under 11 times the bound (the landing's 0.3 s is
+/// the price of its robustness, `examples/dead_time_recipe.toml`), and tracks the dead-time
+/// ramps and the sine within 0.1 mm RMS.
+#[test]
+fn the_robust_recipe_settles_every_step_of_the_campaign() {
+    let campaign = control();
+    for case in STEP_CASES {
+        settles_within_a_count(&campaign, &format!("{case}_robust"), 11.0);
+    }
+    tracks_within_a_tenth(&campaign, "_robust");
+}
+
+/// The nine step cases of 12 steps and loads.
+const STEP_CASES: [&str; 9] = [
+    "dead_time_known",
+    "dead_time_unknown",
+    "lag_known",
+    "lag_unknown",
+    "vent_dead_time_unknown",
+    "trapped_dead_time_unknown",
+    "trapped_dead_time_unknown_bias",
+    "vent_dead_time_unknown_bias",
+    "line_dead_time_unknown",
+];
+
+/// The worst ratio of time to band to the bound of a scheme's twelve runs in a case, `None`
+/// where one does not end in the band.
+fn worst_ratio(campaign: &Campaign, case: &str, scheme: &str) -> Option<f64> {
+    let runs: Vec<_> = campaign
         .runs
         .iter()
-        .filter(|r| r.case_name == "ramp_dead_time_move" || r.case_name == "sine_dead_time_move")
-    {
+        .filter(|r| r.case_name == case && r.id.ends_with(scheme))
+        .collect();
+    assert_eq!(runs.len(), 12, "{case} {scheme}");
+    let mut worst: f64 = 0.0;
+    for run in runs {
+        let m = run.experiment.simulate().metrics;
+        let t = m.time_to_band_s.filter(|_| m.final_abs_error_mm <= 0.1)?;
+        worst = worst.max(t / m.time_optimal_bound_s.expect("a step has a bound"));
+    }
+    Some(worst)
+}
+
+/// Every run of a case settles in the band, no more than one count past, in less than
+/// `bounds` times its time-optimal bound.
+fn settles_within_a_count(campaign: &Campaign, case: &str, bounds: f64) {
+    let runs: Vec<_> = campaign
+        .runs
+        .iter()
+        .filter(|r| r.case_name == case)
+        .collect();
+    assert_eq!(runs.len(), 12, "{case}");
+    for run in runs {
+        let m = run.experiment.simulate().metrics;
+        let t = m
+            .time_to_band_s
+            .unwrap_or_else(|| panic!("{} does not settle", run.id));
+        assert!(m.final_abs_error_mm <= 0.1, "{}", run.id);
+        let overshoot = m.overshoot_mm.expect("a step has an overshoot");
+        assert!(
+            overshoot <= 0.0127 + 1e-9,
+            "{}: overshoot {overshoot} mm",
+            run.id
+        );
+        let bound = m.time_optimal_bound_s.expect("a step has a bound");
+        assert!(
+            t / bound < bounds,
+            "{}: {t} s is {} bounds",
+            run.id,
+            t / bound
+        );
+    }
+}
+
+/// The dead-time ramps and sine of the cases ending in `suffix` run without a fault and track
+/// within 0.1 mm RMS (the ramps while they move, the sine from 2 s).
+fn tracks_within_a_tenth(campaign: &Campaign, suffix: &str) {
+    let names = [
+        format!("ramp_dead_time{suffix}"),
+        format!("sine_dead_time{suffix}"),
+    ];
+    let runs: Vec<_> = campaign
+        .runs
+        .iter()
+        .filter(|r| names.contains(&r.case_name))
+        .collect();
+    assert_eq!(runs.len(), 4, "{suffix}");
+    for run in runs {
         let m = run.experiment.simulate().metrics;
         assert_eq!(m.fault, "none", "{}", run.id);
         let rms = if run.case_name.starts_with("ramp") {
