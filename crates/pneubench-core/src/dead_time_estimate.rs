@@ -25,6 +25,14 @@
 //! measured force tells dead times apart. It starts at the predictor's own dead time. Sensor
 //! noise adds the same to every cost where the candidates agree and a spread where they do
 //! not; a step of the command shows the dead time within a period or two of its arrival.
+//!
+//! **Reopening from vent** is not the loop's dead time: a valve whose chamber was vented waits
+//! before it regulates again (the vent candidate's `valve_vent_dead_time`, 30 ms on the
+//! calibrated rig), after which it follows with its lag alone. While a chamber commanded above
+//! the vent level [`DeadTimeEstimate::vent_pa`] (the supervisor's `valve_vent_pressure_pa`)
+//! reads at or below it, no cost accrues and every candidate's force restarts from the measured
+//! one. Without this, the first reopening of a run passed for a 30 ms dead time on the vent rig,
+//! whose loop has none once both chambers are biased, and short steps stuck outside the band.
 //! Up to [`MAX_CANDIDATES`] candidates, no allocation; non-finite inputs are skipped.
 
 /// The most candidate dead times, periods (`d_max - d_min + 1`).
@@ -234,6 +242,35 @@ mod tests {
         assert_eq!(off.ticks(), None);
         e.reset();
         assert_eq!(e.ticks(), None);
+    }
+
+    /// A valve without dead time that reopens from vent 30 ms after the first command (the
+    /// vent candidate's dead time): while the commanded chamber reads vented nothing is
+    /// learnt, and the steps after show no dead time, where the predictor was told 30 ms.
+    /// Without the gate (a vent level below every reading) the reopening passes for a dead
+    /// time.
+    #[test]
+    fn a_reopening_from_vent_is_not_a_dead_time() {
+        let (t, tau) = (1e-3, 0.02);
+        let rho = libm::exp(-t / tau);
+        let run = |vent_pa: f64| {
+            let mut e = DeadTimeEstimate::from_times(true, 0.0, 0.04, 0.5, t);
+            e.vent_pa = vent_pa;
+            let (mut valve, mut pressure) = (0.0, 0.0);
+            for k in 0..300usize {
+                e.measure(valve, [pressure, 0.0], 30);
+                // Forces 1e-4 N/Pa of chamber 1 (a bias of 1e5 Pa, then steps about it).
+                let u = if k < 150 { 10.0 } else { 14.0 };
+                e.command(u, [u * 1e4, 0.0], rho);
+                if k >= 30 {
+                    valve = u + (valve - u) * rho;
+                }
+                pressure = valve * 1e4;
+            }
+            e.ticks()
+        };
+        assert_eq!(run(2000.0), Some(0));
+        assert_ne!(run(-1.0), Some(0));
     }
 
     /// Ranges out of order or too wide are clamped; non-finite readings are skipped.

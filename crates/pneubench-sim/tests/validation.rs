@@ -117,6 +117,69 @@ fn invalid_values_in_unused_keys_are_refused() {
     }
 }
 
+/// The robust recipe's keys: a landing needs both keys and no more speed than the move's, the
+/// friction estimate needs the mass estimate, and the dead-time estimate's range is ordered,
+/// at most 64 candidates and 127 periods, its memory above 0.
+#[test]
+fn the_robust_recipes_keys_are_checked() {
+    let dsmc =
+        "[controller]\nscheme = \"dsmc\"\nmove_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\n";
+    for (extra, expected) in [
+        (
+            "move_landing_m = 0.003\n",
+            "[controller] move_landing_speed_mps = 0",
+        ),
+        (
+            "move_landing_speed_mps = 0.02\n",
+            "[controller] move_landing_m = 0",
+        ),
+        (
+            "move_landing_speed_mps = 0.5\nmove_landing_m = 0.003\n",
+            "[controller] move_landing_speed_mps = 0.5",
+        ),
+        (
+            "move_landing_speed_mps = 0.02\nmove_landing_m = 0.5\n",
+            "[controller] move_landing_m = 0.5",
+        ),
+        (
+            "move_landing_speed_mps = nan\nmove_landing_m = 0.003\n",
+            "[controller] move_landing_speed_mps = NaN",
+        ),
+        (
+            "friction_estimate = true\n",
+            "[controller] friction_estimate = true",
+        ),
+        (
+            "dead_time_estimate = true\ndead_time_estimate_min_s = 0.04\ndead_time_estimate_max_s = 0.02\n",
+            "[controller] dead_time_estimate_max_s = 0.02",
+        ),
+        (
+            "dead_time_estimate = true\ndead_time_estimate_max_s = 0.1\n",
+            "[controller] dead_time_estimate_max_s = 0.1",
+        ),
+        (
+            "dead_time_estimate = true\ndead_time_estimate_min_s = 0.1\ndead_time_estimate_max_s = 0.13\n",
+            "[controller] dead_time_estimate_max_s = 0.13",
+        ),
+        (
+            "dead_time_estimate_memory_s = 0\n",
+            "[controller] dead_time_estimate_memory_s = 0",
+        ),
+        (
+            "dead_time_estimate_min_s = -1\n",
+            "[controller] dead_time_estimate_min_s = -1",
+        ),
+    ] {
+        assert_refused(&format!("{dsmc}{extra}"), &[expected, "expected"]);
+    }
+    let recipe = format!(
+        "{dsmc}move_landing_speed_mps = 0.02\nmove_landing_m = 0.003\nmass_estimate = true\n\
+         friction_estimate = true\ndead_time_estimate = true\n"
+    );
+    let config = Config::from_toml_str(&recipe, "good.toml").unwrap();
+    assert!(Experiment::from_config(&config, "good.toml").is_ok());
+}
+
 /// Nothing that is accepted is written back as `nan` or `inf`.
 #[test]
 fn an_accepted_config_writes_back_finite_values() {
