@@ -446,7 +446,7 @@ impl BoardLoop {
     }
 
     /// The model the law and its predictor use: the law's, with the on-line mass estimate's
-    /// mass and Coulomb friction where they are on ([`Predictor::mass`]).
+    /// mass and friction where they are on ([`Predictor::mass`]).
     fn law_model(&self) -> LawModel {
         LawModel {
             mass_kg: self.predictor.mass.mass_kg(self.law.model.mass_kg),
@@ -454,6 +454,10 @@ impl BoardLoop {
                 .predictor
                 .mass
                 .coulomb_friction_n(self.law.model.coulomb_friction_n),
+            viscous_friction_ns_per_m: self
+                .predictor
+                .mass
+                .viscous_friction_ns_per_m(self.law.model.viscous_friction_ns_per_m),
             ..self.law.model
         }
     }

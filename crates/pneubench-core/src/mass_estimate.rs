@@ -83,7 +83,14 @@ pub const PRIOR_PHI_M: f64 = 1e-7;
 /// (one hundredth of a 10 ms window's at 1 kHz, `T^2 W^2 = 1e-4`).
 pub const PRIOR_PSI: f64 = 1e-6;
 
-/// The largest Coulomb friction estimate, as a multiple of the model's.
+/// The viscous friction correction prior's weight, as the regressor `chi` of a window, m s
+/// (one hundredth of a 10 ms window's at 0.1 m/s and 1 kHz, `T^2 W^2 |v| = 1e-5`).
+pub const PRIOR_CHI: f64 = 3e-6;
+
+/// The viscous friction estimate's ceiling is at least this, N s/m.
+pub const MIN_VISCOUS_CEILING_NS_PER_M: f64 = 10.0;
+
+/// The largest Coulomb or viscous friction estimate, as a multiple of the model's.
 pub const MAX_FRICTION_RATIO: f64 = 4.0;
 
 /// The Coulomb friction estimate's ceiling is at least this, N (a model without friction can
@@ -119,10 +126,10 @@ pub struct MassEstimate {
     direction: f64,
     p: f64,
     q: f64,
-    /// The friction regression's other entries: `P_12`, `P_22`, `Q_2`.
-    p12: f64,
-    p22: f64,
-    q2: f64,
+    /// The friction regression's information matrix (rows and columns: mass, Coulomb
+    /// correction, viscous correction) and vector; `P_11` and `Q_1` are `p` and `q`.
+    pf: [[f64; 3]; 3],
+    qf: [f64; 3],
     primed: bool,
     last_counts: i64,
     rest_ticks: usize,
@@ -157,9 +164,8 @@ impl MassEstimate {
             friction: false,
             p: 0.0,
             q: 0.0,
-            p12: 0.0,
-            p22: 0.0,
-            q2: 0.0,
+            pf: [[0.0; 3]; 3],
+            qf: [0.0; 3],
             primed: false,
             last_counts: 0,
             rest_ticks: 0,
@@ -190,17 +196,32 @@ impl MassEstimate {
         self.friction = friction;
     }
 
-    /// The mass and the Coulomb friction's correction `(m, delta)` of the two-parameter
-    /// regression, unclamped; `None` where it is singular.
-    fn joint(&self) -> Option<(f64, f64)> {
-        let det = self.p * self.p22 - self.p12 * self.p12;
+    /// The mass and the friction's corrections `[m, delta_c, delta_v]` of the three-parameter
+    /// regression, unclamped; `None` where it is singular (Cramer's rule on the symmetric
+    /// 3 x 3 information matrix).
+    fn joint(&self) -> Option<[f64; 3]> {
+        let mut a = self.pf;
+        a[0][0] = self.p;
+        let mut b = self.qf;
+        b[0] = self.q;
+        let det3 = |m: &[[f64; 3]; 3]| {
+            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+        };
+        let det = det3(&a);
         if !(det > 0.0 && det.is_finite()) {
             return None;
         }
-        Some((
-            (self.p22 * self.q - self.p12 * self.q2) / det,
-            (self.p * self.q2 - self.p12 * self.q) / det,
-        ))
+        let mut theta = [0.0; 3];
+        for (i, t) in theta.iter_mut().enumerate() {
+            let mut m = a;
+            for (row, value) in m.iter_mut().zip(b.iter_mut()) {
+                row[i] = *value;
+            }
+            *t = det3(&m) / det;
+        }
+        Some(theta)
     }
 
     /// The Coulomb friction the law should use, N: the model's `coulomb_n` until the friction
@@ -218,11 +239,28 @@ impl MassEstimate {
             return 0.0;
         }
         match self.joint() {
-            Some((_, delta)) if delta.is_finite() => {
+            Some([_, delta, _]) if delta.is_finite() => {
                 let ceiling = (MAX_FRICTION_RATIO * coulomb_n).max(MIN_FRICTION_CEILING_N);
                 (coulomb_n + delta).clamp(0.0, ceiling) - coulomb_n
             }
             _ => 0.0,
+        }
+    }
+
+    /// The viscous friction the law should use, N s/m: the model's `viscous_ns_per_m` until the
+    /// friction estimate is on and has seen a move, the estimate after (clamped to 0 to
+    /// [`MAX_FRICTION_RATIO`] times the model's, at least [`MIN_VISCOUS_CEILING_NS_PER_M`]).
+    pub fn viscous_friction_ns_per_m(&self, viscous_ns_per_m: f64) -> f64 {
+        if !(self.enabled && self.friction) {
+            return viscous_ns_per_m;
+        }
+        match self.joint() {
+            Some([_, _, delta]) if delta.is_finite() => {
+                let ceiling =
+                    (MAX_FRICTION_RATIO * viscous_ns_per_m).max(MIN_VISCOUS_CEILING_NS_PER_M);
+                (viscous_ns_per_m + delta).clamp(0.0, ceiling)
+            }
+            _ => viscous_ns_per_m,
         }
     }
 
@@ -234,7 +272,7 @@ impl MassEstimate {
         }
         let mass = if self.friction {
             match self.joint() {
-                Some((m, _)) => m,
+                Some([m, ..]) => m,
                 None => return model_mass_kg,
             }
         } else {
@@ -317,7 +355,8 @@ impl MassEstimate {
             self.primed = true;
             self.p = PRIOR_PHI_M * PRIOR_PHI_M;
             self.q = self.p * model.mass_kg;
-            self.p22 = PRIOR_PSI * PRIOR_PSI;
+            self.pf[1][1] = PRIOR_PSI * PRIOR_PSI;
+            self.pf[2][2] = PRIOR_CHI * PRIOR_CHI;
         }
         let direction = crate::control::sign(v_mps);
         if direction != 0.0 && direction == self.direction {
@@ -335,9 +374,14 @@ impl MassEstimate {
         self.p *= self.forgetting;
         self.q *= self.forgetting;
         if self.friction {
-            self.p12 *= self.forgetting;
-            self.p22 *= self.forgetting;
-            self.q2 *= self.forgetting;
+            for row in &mut self.pf {
+                for entry in row {
+                    *entry *= self.forgetting;
+                }
+            }
+            for entry in &mut self.qf {
+                *entry *= self.forgetting;
+            }
         }
         if self.filled < 2 * w + 1 || self.moving_ticks < 2 * w + 1 {
             return;
@@ -360,10 +404,18 @@ impl MassEstimate {
         if self.friction {
             // The Coulomb friction's regressor: T^2 sum_j c_j sign(v_j) = T^2 W^2 s, one
             // direction s over both windows.
+            // The viscous friction's: T sum_j c_j (x_{j+1} - x_j), its work in y.
             let psi = period_s * period_s * (w * w) as f64 * self.direction;
-            self.p12 += phi * psi;
-            self.p22 += psi * psi;
-            self.q2 += psi * y;
+            let chi = period_s * travel;
+            let r = [phi, psi, chi];
+            for (i, row) in self.pf.iter_mut().enumerate() {
+                for (j, entry) in row.iter_mut().enumerate() {
+                    *entry += r[i] * r[j];
+                }
+            }
+            for (entry, ri) in self.qf.iter_mut().zip(r) {
+                *entry += ri * y;
+            }
         }
     }
 }
