@@ -483,8 +483,11 @@ impl BoardLoop {
         let mut status = 0;
         let closed_loop = self.running && self.open_loop_pa.is_none();
         if closed_loop && self.law.scheme.predicts() && self.dead_time.enabled {
-            self.dead_time
-                .measure(pressure_force_n, pressures_pa, self.predictor.dead_time_ticks);
+            self.dead_time.measure(
+                pressure_force_n,
+                pressures_pa,
+                self.predictor.dead_time_ticks,
+            );
             self.predictor
                 .set_estimated_dead_time(self.dead_time.ticks());
         }
@@ -499,8 +502,9 @@ impl BoardLoop {
                     self.period_s,
                 );
                 let tau = self.predictor.valve_time_constant_s;
-                let reaction = libm::round(self.predictor.dead_time_s() / self.period_s
-                    + 2.0 * tau / self.period_s) as usize;
+                let reaction = libm::round(
+                    self.predictor.dead_time_s() / self.period_s + 2.0 * tau / self.period_s,
+                ) as usize;
                 self.predictor.mass.rest(
                     encoder_counts,
                     libm::fabs(reference.position_m - position_m) > self.band_m,

@@ -33,6 +33,9 @@ pub const MAX_CANDIDATES: usize = 64;
 /// The longest dead time a candidate may have, periods (the predictor's queue).
 pub const MAX_TICKS: usize = crate::predictor::MAX_DELAY_TICKS - 1;
 
+/// Default longest candidate dead time, s (the config's `dead_time_estimate_max_s`).
+pub const DEFAULT_MAX_S: f64 = 0.06;
+
 /// Default memory of the costs (`T / (1 - lambda)`), s.
 pub const DEFAULT_MEMORY_S: f64 = 0.5;
 
@@ -98,20 +101,8 @@ impl DeadTimeEstimate {
     }
 
     /// The settings of a config: the range and the memory in seconds at a period.
-    pub fn from_times(
-        enabled: bool,
-        min_s: f64,
-        max_s: f64,
-        memory_s: f64,
-        period_s: f64,
-    ) -> Self {
-        let ticks = |s: f64| {
-            if period_s > 0.0 && s.is_finite() && s > 0.0 {
-                libm::round(s / period_s).min(MAX_TICKS as f64) as usize
-            } else {
-                0
-            }
-        };
+    pub fn from_times(enabled: bool, min_s: f64, max_s: f64, memory_s: f64, period_s: f64) -> Self {
+        let ticks = |s: f64| Self::ticks_of(s, period_s).min(MAX_TICKS as f64) as usize;
         let forgetting = if memory_s > 0.0 && period_s > 0.0 {
             1.0 - (period_s / memory_s).min(1.0)
         } else {
@@ -120,11 +111,28 @@ impl DeadTimeEstimate {
         Self::new(enabled, ticks(min_s), ticks(max_s), forgetting)
     }
 
+    /// A dead time of `s` seconds in periods of `period_s`, rounded to the nearest and not
+    /// clamped (what [`DeadTimeEstimate::from_times`] clamps to [`MAX_TICKS`]; a board checks
+    /// a range against the limits with it): 0 for a time or a period that is not positive and
+    /// finite.
+    pub fn ticks_of(s: f64, period_s: f64) -> f64 {
+        if period_s > 0.0 && s.is_finite() && s > 0.0 {
+            libm::round(s / period_s)
+        } else {
+            0.0
+        }
+    }
+
     /// Forgets every sample (the settings stay).
     pub fn reset(&mut self) {
         *self = Self {
             vent_pa: self.vent_pa,
-            ..Self::new(self.enabled, self.min_ticks, self.max_ticks, self.forgetting)
+            ..Self::new(
+                self.enabled,
+                self.min_ticks,
+                self.max_ticks,
+                self.forgetting,
+            )
         };
     }
 

@@ -439,7 +439,10 @@ mod tests {
         assert!((e.static_shift_n() - (mu - 0.8)).abs() < 0.01);
         let plain = run(false);
         let biased = plain.mass_kg(model.mass_kg);
-        assert!((biased - m).abs() > 4.0 * (mass - m).abs(), "{biased} against {mass}");
+        assert!(
+            (biased - m).abs() > 4.0 * (mass - m).abs(),
+            "{biased} against {mass}"
+        );
         assert_eq!(plain.coulomb_friction_n(0.8), 0.8);
         assert_eq!(plain.static_shift_n(), 0.0);
     }

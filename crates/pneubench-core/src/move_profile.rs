@@ -142,9 +142,10 @@ impl Path {
         };
         let mut pieces = [(0.0, 0.0, 0.0, 0.0, 0.0); 4];
         let (mut x, mut v, mut area, mut total) = (0.0, 0.0, 0.0, 0.0);
-        for (piece, (d, acc)) in pieces
-            .iter_mut()
-            .zip([(t_a, a), (t_c, 0.0), (t_b, -a), (t_l, a_l)])
+        for (piece, (d, acc)) in
+            pieces
+                .iter_mut()
+                .zip([(t_a, a), (t_c, 0.0), (t_b, -a), (t_l, a_l)])
         {
             *piece = (d, acc, x, v, area);
             area += x * d + 0.5 * v * d * d + acc * d * d * d / 6.0;
@@ -421,7 +422,9 @@ mod tests {
         let before = margin.sample_mean(0.0, 0.0381, start, end - 1e-9, 0.0);
         assert!((before.position_m - (0.0381 - APPROACH_M)).abs() < 1e-12);
         assert_eq!(
-            margin.sample_mean(0.0, 0.0381, start, end + 1e-9, 0.0).position_m,
+            margin
+                .sample_mean(0.0, 0.0381, start, end + 1e-9, 0.0)
+                .position_m,
             0.0381
         );
         assert_eq!(

@@ -41,7 +41,10 @@ fn a_rate_change_keeps_the_predictors_settings() {
     assert_eq!(p.move_profile, profile);
     assert!(p.measured_force && p.extended && p.mass.enabled && p.mass.friction);
     assert_eq!(p.mass.window_ticks, 5, "10 ms at 500 Hz");
-    assert!((p.mass.forgetting - (1.0 - 2e-3 / 2.0)).abs() < 1e-12, "2 s memory");
+    assert!(
+        (p.mass.forgetting - (1.0 - 2e-3 / 2.0)).abs() < 1e-12,
+        "2 s memory"
+    );
     let d = board.dead_time;
     assert!(d.enabled);
     assert_eq!((d.min_ticks, d.max_ticks), (10, 20));

@@ -35,7 +35,7 @@ use pneubench_core::trajectory::{Trajectory, TrajectoryPoint};
 use pneubench_protocol::namespace::{NAMESPACES, lookup};
 use pneubench_protocol::reply::{MAX_NAME_LEN, MAX_TYPES_LEN};
 use pneubench_protocol::units::round_i32;
-use pneubench_protocol::wire::{Bytes, MAX_POINTS};
+use pneubench_protocol::wire::{Bytes, MAX_POINTS, WireEstimates};
 use pneubench_protocol::{
     AxisState, BROADCAST, BoardInfo, BoardStatus, Frame, Parser, Reply, Request, WireError,
     WireModel, WireSample, WireTrajectory,
@@ -385,9 +385,16 @@ impl Firmware {
             }
             Request::SetPredictor { axis, predictor } => {
                 self.idle()?;
-                self.board.predictor = predictor
-                    .to_predictor(self.board.period_s)
+                let period_s = self.board.period_s;
+                let mut p = predictor
+                    .to_predictor(period_s)
                     .ok_or(WireError::BadValue)?;
+                // A fresh predictor has the default move profile (`mvpf`, `mvld`); the
+                // friction and dead-time estimates go back to theirs too (`estm`).
+                WireEstimates::default()
+                    .apply(&mut p, &mut self.board.dead_time, period_s)
+                    .ok_or(WireError::BadValue)?;
+                self.board.predictor = p;
                 Ok(echo(axis))
             }
             Request::SetPreview { axis, preview_us } => {
@@ -409,6 +416,22 @@ impl Firmware {
                 self.idle()?;
                 profile
                     .apply(&mut self.board.predictor)
+                    .ok_or(WireError::BadValue)?;
+                Ok(echo(axis))
+            }
+            Request::SetLanding { axis, landing } => {
+                self.idle()?;
+                landing
+                    .apply(&mut self.board.predictor)
+                    .ok_or(WireError::BadValue)?;
+                Ok(echo(axis))
+            }
+            Request::SetEstimates { axis, estimates } => {
+                self.idle()?;
+                let period_s = self.board.period_s;
+                let board = &mut self.board;
+                estimates
+                    .apply(&mut board.predictor, &mut board.dead_time, period_s)
                     .ok_or(WireError::BadValue)?;
                 Ok(echo(axis))
             }
@@ -561,6 +584,8 @@ fn echo_of(request: &Request, axis: u8) -> Reply {
         Request::SetLinearGains { gains, .. } => Reply::LinearGains { axis, gains },
         Request::SetPreview { preview_us, .. } => Reply::Preview { axis, preview_us },
         Request::SetMoveProfile { profile, .. } => Reply::MoveProfile { axis, profile },
+        Request::SetLanding { landing, .. } => Reply::Landing { axis, landing },
+        Request::SetEstimates { estimates, .. } => Reply::Estimates { axis, estimates },
         Request::SetBias {
             bias_pa, min_pa, ..
         } => Reply::Bias {

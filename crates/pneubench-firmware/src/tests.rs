@@ -4,12 +4,15 @@ extern crate std;
 use super::*;
 use pneubench_core::board::{Encoder, LoadCell, LockValve, PressureSensors, ValveOutputs};
 use pneubench_core::control::{GainPreset, Scheme};
+use pneubench_core::dead_time_estimate::DeadTimeEstimate;
 use pneubench_core::estimator::VelocityEstimator;
 use pneubench_core::linear::{LinearController, LinearGains};
 use pneubench_core::predictor::Predictor;
 use pneubench_core::program::{Chamber, ProgramKind};
 use pneubench_core::{RigParameters, SignalChain};
-use pneubench_protocol::wire::{PointChunk, WirePoint};
+use pneubench_protocol::wire::{
+    PointChunk, WireEstimates, WireLanding, WireMoveProfile, WirePoint,
+};
 use pneubench_protocol::{Method, WireGains, WireProgram};
 use pneubench_protocol::{WireEstimator, WireLinearGains, WirePredictor};
 use std::vec::Vec;
@@ -145,6 +148,18 @@ fn every_request_is_answered() {
         Request::SetLinearGains {
             axis: 0,
             gains: WireLinearGains::from_gains(&LinearGains::PVA),
+        },
+        Request::SetMoveProfile {
+            axis: 0,
+            profile: WireMoveProfile::default(),
+        },
+        Request::SetLanding {
+            axis: 0,
+            landing: WireLanding::default(),
+        },
+        Request::SetEstimates {
+            axis: 0,
+            estimates: WireEstimates::default(),
         },
         Request::LoadPoints {
             axis: 0,
@@ -460,6 +475,220 @@ fn the_predictor_and_the_linear_gains_take_effect() {
     )
     .unwrap();
     assert_eq!(fw.board.linear.gains, LinearGains::PVA);
+}
+
+/// `mvld` sets the move profile's landing, `estm` the friction estimate and the dead-time
+/// estimate at the board's period, each echoed; values the config refuses are refused with
+/// `BadValue` and change nothing (a landing faster than the move, one of its two values 0, a
+/// range longer than the predictor's queue or wider than the candidates at the board's rate, a
+/// memory of 0, the friction estimate without the mass estimate); both are idle only; `pred`
+/// puts the defaults back.
+#[test]
+fn the_landing_and_the_estimates_take_effect() {
+    let mut fw = firmware();
+    let predictor = WirePredictor::from_predictor(&Predictor::new(0.02, 0.03, 1e-3));
+    send(&mut fw, Request::SetPredictor { axis: 0, predictor }).unwrap();
+    let fresh = (fw.board.predictor, fw.board.dead_time);
+    let profile = WireMoveProfile {
+        acceleration_mm_s2: 20_000,
+        speed_um_s: 300_000,
+        mass_estimate: true,
+        ..WireMoveProfile::default()
+    };
+    send(&mut fw, Request::SetMoveProfile { axis: 0, profile }).unwrap();
+    let landing = WireLanding {
+        speed_um_s: 20_000,
+        landing_nm: 3_000_000,
+    };
+    assert_eq!(
+        send(&mut fw, Request::SetLanding { axis: 0, landing }),
+        Ok(Reply::Landing { axis: 0, landing })
+    );
+    let set = fw.board.predictor;
+    assert_eq!(set.move_profile.landing_speed_mps, 0.02);
+    assert_eq!(set.move_profile.landing_m, 0.003);
+    for bad in [
+        WireLanding {
+            speed_um_s: 300_001,
+            ..landing
+        },
+        WireLanding {
+            speed_um_s: 0,
+            ..landing
+        },
+        WireLanding {
+            landing_nm: 0,
+            ..landing
+        },
+        WireLanding {
+            landing_nm: -1,
+            ..landing
+        },
+        WireLanding {
+            landing_nm: 100_000_001,
+            ..landing
+        },
+    ] {
+        assert_eq!(
+            send(
+                &mut fw,
+                Request::SetLanding {
+                    axis: 0,
+                    landing: bad
+                }
+            ),
+            Err(WireError::BadValue),
+            "{bad:?}"
+        );
+        assert_eq!(fw.board.predictor, set);
+    }
+    let estimates = WireEstimates {
+        friction: true,
+        dead_time: true,
+        dead_time_min_us: 10_000,
+        dead_time_max_us: 64_000,
+        memory_us: 500_000,
+    };
+    assert_eq!(
+        send(&mut fw, Request::SetEstimates { axis: 0, estimates }),
+        Ok(Reply::Estimates { axis: 0, estimates })
+    );
+    let estimated = DeadTimeEstimate::from_times(true, 0.01, 0.064, 0.5, 1e-3);
+    assert_eq!(fw.board.dead_time, estimated);
+    assert_eq!((estimated.min_ticks, estimated.max_ticks), (10, 64));
+    assert!(fw.board.predictor.mass.friction);
+    let set = (fw.board.predictor, fw.board.dead_time);
+    for bad in [
+        // 65 candidates (0 to 64 periods).
+        WireEstimates {
+            dead_time_min_us: 0,
+            ..estimates
+        },
+        // 128 periods: beyond the predictor's queue.
+        WireEstimates {
+            dead_time_min_us: 100_000,
+            dead_time_max_us: 128_000,
+            ..estimates
+        },
+        WireEstimates {
+            dead_time_max_us: 9_999,
+            ..estimates
+        },
+        WireEstimates {
+            dead_time_min_us: -1,
+            ..estimates
+        },
+        WireEstimates {
+            dead_time: false,
+            dead_time_max_us: 1_000_001,
+            ..estimates
+        },
+        WireEstimates {
+            memory_us: 0,
+            ..estimates
+        },
+        WireEstimates {
+            memory_us: 100_000_001,
+            ..estimates
+        },
+    ] {
+        assert_eq!(
+            send(
+                &mut fw,
+                Request::SetEstimates {
+                    axis: 0,
+                    estimates: bad
+                }
+            ),
+            Err(WireError::BadValue),
+            "{bad:?}"
+        );
+        assert_eq!((fw.board.predictor, fw.board.dead_time), set, "{bad:?}");
+    }
+    // With the estimate off the range is not checked against the periods (as the config).
+    let off = WireEstimates {
+        dead_time: false,
+        dead_time_min_us: 0,
+        dead_time_max_us: 500_000,
+        ..estimates
+    };
+    send(
+        &mut fw,
+        Request::SetEstimates {
+            axis: 0,
+            estimates: off,
+        },
+    )
+    .unwrap();
+    assert!(!fw.board.dead_time.enabled);
+    // The friction estimate needs the mass estimate.
+    send(
+        &mut fw,
+        Request::SetMoveProfile {
+            axis: 0,
+            profile: WireMoveProfile {
+                mass_estimate: false,
+                ..profile
+            },
+        },
+    )
+    .unwrap();
+    let set = (fw.board.predictor, fw.board.dead_time);
+    assert_eq!(
+        send(&mut fw, Request::SetEstimates { axis: 0, estimates }),
+        Err(WireError::BadValue)
+    );
+    assert_eq!((fw.board.predictor, fw.board.dead_time), set);
+    // At 2 kHz the same range is 20 to 128 periods: refused.
+    send(&mut fw, Request::SetMoveProfile { axis: 0, profile }).unwrap();
+    send(
+        &mut fw,
+        Request::SetRate {
+            rate_mhz: 2_000_000,
+        },
+    )
+    .unwrap();
+    assert_eq!(
+        send(&mut fw, Request::SetEstimates { axis: 0, estimates }),
+        Err(WireError::BadValue)
+    );
+    send(
+        &mut fw,
+        Request::SetRate {
+            rate_mhz: 1_000_000,
+        },
+    )
+    .unwrap();
+    send(&mut fw, Request::SetEstimates { axis: 0, estimates }).unwrap();
+    send(&mut fw, Request::SetLanding { axis: 0, landing }).unwrap();
+    // Idle only.
+    send(&mut fw, Request::Start { axis: 0 }).unwrap();
+    assert_eq!(
+        send(&mut fw, Request::SetLanding { axis: 0, landing }),
+        Err(WireError::Busy)
+    );
+    assert_eq!(
+        send(&mut fw, Request::SetEstimates { axis: 0, estimates }),
+        Err(WireError::Busy)
+    );
+    send(&mut fw, Request::Stop { axis: 0 }).unwrap();
+    // `pred` puts the defaults back: no landing, both estimates off, the config's range.
+    // The vent level the start took from the supervisor stays.
+    send(&mut fw, Request::SetPredictor { axis: 0, predictor }).unwrap();
+    let vent_pa = fw.board.supervisor.config.valve_vent_pressure_pa;
+    assert!(vent_pa > 0.0);
+    let mut defaults = fresh;
+    defaults.1.vent_pa = vent_pa;
+    assert_eq!((fw.board.predictor, fw.board.dead_time), defaults);
+    assert_eq!(
+        WireLanding::from_predictor(&fw.board.predictor),
+        WireLanding::default()
+    );
+    assert_eq!(
+        WireEstimates::from_settings(&fw.board.predictor, &fw.board.dead_time, 1e-3),
+        WireEstimates::default()
+    );
+    assert_eq!(WireEstimates::default().to_dead_time(1e-3), Some(fresh.1));
 }
 
 #[test]

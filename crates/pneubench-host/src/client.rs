@@ -405,6 +405,38 @@ impl<L: Link> Client<L> {
         })
     }
 
+    /// `mvld`: the landing at the end of the predictor's move profile (speed to the um/s,
+    /// distance to the nanometre). Sent after `mvpf`, whose move speed bounds the landing
+    /// speed.
+    pub fn set_landing(
+        &mut self,
+        axis: u8,
+        predictor: &pneubench_core::predictor::Predictor,
+    ) -> Result<(), HostError> {
+        let landing = pneubench_protocol::wire::WireLanding::from_predictor(predictor);
+        self.expect(Request::SetLanding { axis, landing }, |r| {
+            matches!(r, Reply::Landing { .. }).then_some(())
+        })
+    }
+
+    /// `estm`: the predictor's friction-estimate switch and the dead-time estimate, its range
+    /// as its periods of `period_s` (the period it was built at) to the microsecond, its
+    /// memory to the microsecond. Sent after `rate` (the board rounds the range to its periods)
+    /// and `mvpf` (the friction estimate needs the mass estimate).
+    pub fn set_estimates(
+        &mut self,
+        axis: u8,
+        predictor: &pneubench_core::predictor::Predictor,
+        dead_time: &pneubench_core::dead_time_estimate::DeadTimeEstimate,
+        period_s: f64,
+    ) -> Result<(), HostError> {
+        let estimates =
+            pneubench_protocol::wire::WireEstimates::from_settings(predictor, dead_time, period_s);
+        self.expect(Request::SetEstimates { axis, estimates }, |r| {
+            matches!(r, Reply::Estimates { .. }).then_some(())
+        })
+    }
+
     /// `lgan`: the linear baselines' gains (to a thousandth of their units; the integral
     /// zone to the micrometre). Sent after `schm`, which puts the scheme's defaults back.
     pub fn set_linear_gains(

@@ -57,7 +57,8 @@ fn check_axes<L: Link>(
 }
 
 /// Configures axis `axis` from `experiment`: the law, its gains and model, the estimator, the
-/// bias, the predictor, the linear baselines' gains and the trajectory (what [`crate::run_with`]
+/// bias, the predictor (its preview, move profile and landing, and the mass, friction and
+/// dead-time estimates), the linear baselines' gains and the trajectory (what [`crate::run_with`]
 /// sends for axis 0, and the view for its runs); returns the trajectory as the board holds it
 /// and the law's model used.
 pub fn configure<L: Link>(
@@ -79,6 +80,13 @@ pub fn configure<L: Link>(
     client.set_predictor(axis, &experiment.predictor)?;
     client.set_preview(axis, experiment.predictor.preview_s)?;
     client.set_move_profile(axis, &experiment.predictor)?;
+    client.set_landing(axis, &experiment.predictor)?;
+    client.set_estimates(
+        axis,
+        &experiment.predictor,
+        &experiment.dead_time,
+        experiment.period_s,
+    )?;
     client.set_linear_gains(axis, &experiment.linear.gains)?;
     let trajectory = wire_trajectory(&experiment.trajectory);
     match &trajectory {

@@ -12,8 +12,9 @@ use crate::namespace::namespace_of;
 use crate::request::Request;
 use crate::sample::WireSample;
 use crate::wire::{
-    Args, BoardInfo, BoardStatus, Bytes, StreamMode, WireEstimator, WireGains, WireLinearGains,
-    WireModel, WireMoveProfile, WirePredictor, WireProgram, WireTrajectory,
+    Args, BoardInfo, BoardStatus, Bytes, StreamMode, WireEstimates, WireEstimator, WireGains,
+    WireLanding, WireLinearGains, WireModel, WireMoveProfile, WirePredictor, WireProgram,
+    WireTrajectory,
 };
 use pneubench_core::control::Scheme;
 
@@ -135,13 +136,26 @@ pub enum Reply {
         /// Half-width of the preview's window, us.
         preview_us: i32,
     },
-    /// `bias` (echo).
     /// `mvpf` (echo).
     MoveProfile {
         /// Axis.
         axis: u8,
         /// Move profile, mass estimate and measured force.
         profile: WireMoveProfile,
+    },
+    /// `mvld` (echo).
+    Landing {
+        /// Axis.
+        axis: u8,
+        /// Landing speed and distance.
+        landing: WireLanding,
+    },
+    /// `estm` (echo).
+    Estimates {
+        /// Axis.
+        axis: u8,
+        /// Friction switch, dead-time switch, range and memory.
+        estimates: WireEstimates,
     },
     /// `bias` (echo).
     Bias {
@@ -231,6 +245,8 @@ impl Reply {
             Reply::LinearGains { .. } => b"lgan",
             Reply::Preview { .. } => b"prvw",
             Reply::MoveProfile { .. } => b"mvpf",
+            Reply::Landing { .. } => b"mvld",
+            Reply::Estimates { .. } => b"estm",
             Reply::PointsLoaded { .. } => b"tpts",
             Reply::Trajectory { .. } => b"traj",
             Reply::Started { .. } => b"strt",
@@ -321,6 +337,14 @@ impl Reply {
             Reply::MoveProfile { axis, profile } => {
                 w.u8(axis)?;
                 profile.write(&mut w)?;
+            }
+            Reply::Landing { axis, landing } => {
+                w.u8(axis)?;
+                landing.write(&mut w)?;
+            }
+            Reply::Estimates { axis, estimates } => {
+                w.u8(axis)?;
+                estimates.write(&mut w)?;
             }
             Reply::Bias {
                 axis,
@@ -486,6 +510,14 @@ fn decode_axis_reply(request: &Request, axis: u8, r: &mut Args<'_>) -> Result<Re
         Request::SetMoveProfile { .. } => Reply::MoveProfile {
             axis,
             profile: WireMoveProfile::read(r)?,
+        },
+        Request::SetLanding { .. } => Reply::Landing {
+            axis,
+            landing: WireLanding::read(r)?,
+        },
+        Request::SetEstimates { .. } => Reply::Estimates {
+            axis,
+            estimates: WireEstimates::read(r)?,
         },
         Request::SetBias { .. } => Reply::Bias {
             axis,

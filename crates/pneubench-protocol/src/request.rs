@@ -6,8 +6,8 @@ use crate::error::WireError;
 use crate::frame::{Frame, FrameError};
 use crate::namespace::{RpcInfo, lookup, rpc};
 use crate::wire::{
-    Args, PointChunk, StreamMode, WireEstimator, WireGains, WireLinearGains, WireModel,
-    WireMoveProfile, WirePredictor, WireProgram, WireTrajectory,
+    Args, PointChunk, StreamMode, WireEstimates, WireEstimator, WireGains, WireLanding,
+    WireLinearGains, WireModel, WireMoveProfile, WirePredictor, WireProgram, WireTrajectory,
 };
 use pneubench_core::control::Scheme;
 
@@ -122,6 +122,21 @@ pub enum Request {
         /// Move profile, mass estimate and measured force.
         profile: WireMoveProfile,
     },
+    /// `mvld`: the landing at the end of the move profile.
+    SetLanding {
+        /// Axis.
+        axis: u8,
+        /// Landing speed and distance.
+        landing: WireLanding,
+    },
+    /// `estm`: the discrete-time scheme's friction estimate and the predicting schemes'
+    /// dead-time estimate.
+    SetEstimates {
+        /// Axis.
+        axis: u8,
+        /// Friction switch, dead-time switch, range and memory.
+        estimates: WireEstimates,
+    },
     /// `lgan`: the linear baselines' gains (PID and PVA).
     SetLinearGains {
         /// Axis.
@@ -214,6 +229,8 @@ impl Request {
             Request::SetLinearGains { .. } => &rpc::LGAN,
             Request::SetPreview { .. } => &rpc::PRVW,
             Request::SetMoveProfile { .. } => &rpc::MVPF,
+            Request::SetLanding { .. } => &rpc::MVLD,
+            Request::SetEstimates { .. } => &rpc::ESTM,
             Request::LoadPoints { .. } => &rpc::TPTS,
             Request::SetTrajectory { .. } => &rpc::TRAJ,
             Request::Start { .. } => &rpc::STRT,
@@ -242,6 +259,8 @@ impl Request {
             | Request::SetLinearGains { axis, .. }
             | Request::SetPreview { axis, .. }
             | Request::SetMoveProfile { axis, .. }
+            | Request::SetLanding { axis, .. }
+            | Request::SetEstimates { axis, .. }
             | Request::LoadPoints { axis, .. }
             | Request::SetTrajectory { axis, .. }
             | Request::Start { axis }
@@ -307,6 +326,8 @@ impl Request {
                 w.i32(preview_us)?;
             }
             Request::SetMoveProfile { profile, .. } => profile.write(&mut w)?,
+            Request::SetLanding { landing, .. } => landing.write(&mut w)?,
+            Request::SetEstimates { estimates, .. } => estimates.write(&mut w)?,
             Request::SetBias {
                 bias_pa, min_pa, ..
             } => {
@@ -410,6 +431,14 @@ fn decode_axis_request(name: &[u8; 4], axis: u8, r: &mut Args<'_>) -> Result<Req
         b"mvpf" => Request::SetMoveProfile {
             axis,
             profile: WireMoveProfile::read(r)?,
+        },
+        b"mvld" => Request::SetLanding {
+            axis,
+            landing: WireLanding::read(r)?,
+        },
+        b"estm" => Request::SetEstimates {
+            axis,
+            estimates: WireEstimates::read(r)?,
         },
         b"bias" => Request::SetBias {
             axis,

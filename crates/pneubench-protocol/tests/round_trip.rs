@@ -4,7 +4,9 @@
 use pneubench_core::control::Scheme;
 use pneubench_core::program::{Chamber, ProgramKind};
 use pneubench_core::supervisor::FaultCode;
-use pneubench_protocol::wire::{Bytes, POINTS_PER_FRAME};
+use pneubench_protocol::wire::{
+    Bytes, POINTS_PER_FRAME, WireEstimates, WireLanding, WireMoveProfile,
+};
 use pneubench_protocol::*;
 use proptest::prelude::*;
 
@@ -58,6 +60,30 @@ prop_compose! {
             integral_limit_mn: v[4],
             integral_zone_um: v[5],
             acceleration_cutoff_mhz: v[6],
+        }
+    }
+}
+
+prop_compose! {
+    fn move_profile()(v in any::<[i32; 3]>(), b in any::<[bool; 2]>()) -> WireMoveProfile {
+        WireMoveProfile {
+            acceleration_mm_s2: v[0], speed_um_s: v[1], approach_nm: v[2],
+            mass_estimate: b[0], measured_force: b[1],
+        }
+    }
+}
+
+prop_compose! {
+    fn landing()(v in any::<[i32; 2]>()) -> WireLanding {
+        WireLanding { speed_um_s: v[0], landing_nm: v[1] }
+    }
+}
+
+prop_compose! {
+    fn estimates()(v in any::<[i32; 3]>(), b in any::<[bool; 2]>()) -> WireEstimates {
+        WireEstimates {
+            friction: b[0], dead_time: b[1], dead_time_min_us: v[0], dead_time_max_us: v[1],
+            memory_us: v[2],
         }
     }
 }
@@ -131,6 +157,11 @@ fn request() -> impl Strategy<Value = Request> {
         (axis(), linear_gains()).prop_map(|(axis, gains)| Request::SetLinearGains { axis, gains }),
         (axis(), any::<i32>())
             .prop_map(|(axis, preview_us)| Request::SetPreview { axis, preview_us }),
+        (axis(), move_profile())
+            .prop_map(|(axis, profile)| Request::SetMoveProfile { axis, profile }),
+        (axis(), landing()).prop_map(|(axis, landing)| Request::SetLanding { axis, landing }),
+        (axis(), estimates())
+            .prop_map(|(axis, estimates)| Request::SetEstimates { axis, estimates }),
         (axis(), any::<i32>(), any::<i32>()).prop_map(|(axis, bias_pa, min_pa)| {
             Request::SetBias {
                 axis,
@@ -264,6 +295,18 @@ fn reply() -> impl Strategy<Value = (Reply, Request)> {
         (axis(), any::<i32>()).prop_map(|(axis, preview_us)| (
             Reply::Preview { axis, preview_us },
             Request::SetPreview { axis, preview_us }
+        )),
+        (axis(), move_profile()).prop_map(|(axis, profile)| (
+            Reply::MoveProfile { axis, profile },
+            Request::SetMoveProfile { axis, profile }
+        )),
+        (axis(), landing()).prop_map(|(axis, landing)| (
+            Reply::Landing { axis, landing },
+            Request::SetLanding { axis, landing }
+        )),
+        (axis(), estimates()).prop_map(|(axis, estimates)| (
+            Reply::Estimates { axis, estimates },
+            Request::SetEstimates { axis, estimates }
         )),
         (axis(), any::<i32>(), any::<i32>()).prop_map(|(axis, bias_pa, min_pa)| (
             Reply::Bias {

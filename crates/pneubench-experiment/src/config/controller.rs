@@ -194,7 +194,7 @@ impl Default for ControllerConfig {
             friction_estimate: false,
             dead_time_estimate: false,
             dead_time_estimate_min_s: 0.0,
-            dead_time_estimate_max_s: 0.06,
+            dead_time_estimate_max_s: pneubench_core::dead_time_estimate::DEFAULT_MAX_S,
             dead_time_estimate_memory_s: pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S,
             move_landing_speed_mps: 0.0,
             move_landing_m: 0.0,
@@ -486,7 +486,8 @@ impl ControllerConfig {
                 "above 0 where the other landing key is (a landing needs both; 0 for both turns it off)",
             ));
         }
-        if self.move_landing_speed_mps > 0.0 && !(self.move_landing_speed_mps <= self.move_speed_mps)
+        if self.move_landing_speed_mps > 0.0
+            && !(self.move_landing_speed_mps <= self.move_speed_mps)
         {
             return Err(check.fail(
                 CONTROLLER,

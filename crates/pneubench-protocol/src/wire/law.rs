@@ -5,6 +5,7 @@ use crate::error::WireError;
 use crate::frame::{ArgWriter, FrameError};
 use crate::units::{from_micro, from_milli, to_micro, to_milli};
 use pneubench_core::control::{LawModel, SlidingModeGains};
+use pneubench_core::dead_time_estimate::DeadTimeEstimate;
 use pneubench_core::estimator::VelocityEstimator;
 use pneubench_core::linear::LinearGains;
 use pneubench_core::predictor::Predictor;
@@ -290,6 +291,192 @@ impl WireMoveProfile {
             approach_nm: r.i32()?,
             mass_estimate: r.bool()?,
             measured_force: r.bool()?,
+        })
+    }
+}
+
+/// The landing at the end of the move profile in wire units (`mvld`): landing speed (um/s) and
+/// landing distance (nm), both 0 (no landing, the default) or both above 0. Every value the
+/// config accepts fits (speed up to [`pneubench_core::move_profile::MAX_SPEED_MPS`], 1e7 um/s;
+/// distance up to [`pneubench_core::move_profile::MAX_LANDING_M`], 1e8 nm); finer than a unit
+/// is rounded (to the nearest, ties away from zero).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct WireLanding {
+    /// Landing speed `v_l`, um/s (0: no landing; at most the move speed).
+    pub speed_um_s: i32,
+    /// Landing distance `d_l`, nm (0: no landing).
+    pub landing_nm: i32,
+}
+
+/// The longest landing the board takes, nm ([`pneubench_core::move_profile::MAX_LANDING_M`]).
+pub const MAX_LANDING_NM: i32 = 100_000_000;
+
+impl WireLanding {
+    /// A predictor's landing in wire units.
+    pub fn from_predictor(p: &Predictor) -> Self {
+        Self {
+            speed_um_s: to_micro(p.move_profile.landing_speed_mps),
+            landing_nm: crate::units::round_i32(p.move_profile.landing_m * 1e9),
+        }
+    }
+
+    /// Sets it on a predictor, or `None` (the predictor unchanged) where a value is outside
+    /// what the config accepts: speed `0..=` [`MAX_MOVE_SPEED_UM_S`] and at most the
+    /// predictor's move speed (`mvpf` first), distance `0..=` [`MAX_LANDING_NM`], both 0 or
+    /// both above 0.
+    pub fn apply(self, p: &mut Predictor) -> Option<()> {
+        let speed_mps = from_micro(self.speed_um_s);
+        let usable = (0..=MAX_MOVE_SPEED_UM_S).contains(&self.speed_um_s)
+            && (0..=MAX_LANDING_NM).contains(&self.landing_nm)
+            && (self.speed_um_s > 0) == (self.landing_nm > 0)
+            && (self.speed_um_s == 0 || speed_mps <= p.move_profile.speed_mps);
+        if !usable {
+            return None;
+        }
+        p.move_profile.landing_speed_mps = speed_mps;
+        p.move_profile.landing_m = f64::from(self.landing_nm) / 1e9;
+        Some(())
+    }
+
+    pub(crate) fn write(&self, w: &mut ArgWriter<'_>) -> Result<(), FrameError> {
+        w.i32(self.speed_um_s)?.i32(self.landing_nm)?;
+        Ok(())
+    }
+
+    pub(crate) fn read(r: &mut Args<'_>) -> Result<Self, WireError> {
+        Ok(Self {
+            speed_um_s: r.i32()?,
+            landing_nm: r.i32()?,
+        })
+    }
+}
+
+/// The discrete-time scheme's friction estimate and the predicting schemes' dead-time estimate
+/// in wire units (`estm`): whether the Coulomb friction is estimated beside the mass (needs the
+/// mass estimate, `mvpf` first), whether the dead time is estimated on line, its shortest and
+/// longest candidate (us) and its memory (us). Every value the config accepts fits (the range
+/// 0 to 1 s, 1e6 us; the memory up to 100 s, 1e8 us); finer than a microsecond is rounded (to
+/// the nearest, ties away from zero). The board rounds the range to its control periods as
+/// [`DeadTimeEstimate::from_times`] does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct WireEstimates {
+    /// Whether the discrete-time scheme estimates the Coulomb friction.
+    pub friction: bool,
+    /// Whether the predicting schemes estimate the dead time.
+    pub dead_time: bool,
+    /// Shortest candidate dead time, us.
+    pub dead_time_min_us: i32,
+    /// Longest candidate dead time, us (at least the shortest).
+    pub dead_time_max_us: i32,
+    /// Memory of the dead-time estimate's costs, us (> 0).
+    pub memory_us: i32,
+}
+
+/// The longest candidate dead time the board takes, us (the config's 1 s).
+pub const MAX_DEAD_TIME_ESTIMATE_US: i32 = 1_000_000;
+/// The longest memory of the dead-time estimate the board takes, us (the config's 100 s).
+pub const MAX_DEAD_TIME_MEMORY_US: i32 = 100_000_000;
+
+impl Default for WireEstimates {
+    /// What `pred` puts back: both off, the config's default range (0 to 60 ms) and memory
+    /// ([`pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S`]).
+    fn default() -> Self {
+        Self {
+            friction: false,
+            dead_time: false,
+            dead_time_min_us: 0,
+            dead_time_max_us: to_micro(pneubench_core::dead_time_estimate::DEFAULT_MAX_S),
+            memory_us: to_micro(pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S),
+        }
+    }
+}
+
+impl WireEstimates {
+    /// A predictor's friction switch and a dead-time estimate at a control period in wire
+    /// units: the range as its periods times the period, the memory as `T / (1 - lambda)`
+    /// (saturated at [`MAX_DEAD_TIME_MEMORY_US`] for a forgetting factor of 1).
+    pub fn from_settings(p: &Predictor, dead_time: &DeadTimeEstimate, period_s: f64) -> Self {
+        let memory_s = period_s / (1.0 - dead_time.forgetting);
+        Self {
+            friction: p.mass.friction,
+            dead_time: dead_time.enabled,
+            dead_time_min_us: to_micro(dead_time.min_ticks as f64 * period_s),
+            dead_time_max_us: to_micro(dead_time.max_ticks as f64 * period_s),
+            memory_us: if memory_s.is_finite() {
+                to_micro(memory_s).min(MAX_DEAD_TIME_MEMORY_US)
+            } else {
+                MAX_DEAD_TIME_MEMORY_US
+            },
+        }
+    }
+
+    /// The dead-time estimate at a control period, or `None` where a value is outside what the
+    /// config accepts: the range `0..=` [`MAX_DEAD_TIME_ESTIMATE_US`] with the longest at least
+    /// the shortest, the memory `1..=` [`MAX_DEAD_TIME_MEMORY_US`], and, with the estimate on,
+    /// the longest at most [`pneubench_core::dead_time_estimate::MAX_TICKS`] periods and the
+    /// range at most [`pneubench_core::dead_time_estimate::MAX_CANDIDATES`] periods (both
+    /// rounded to the period first).
+    pub fn to_dead_time(self, period_s: f64) -> Option<DeadTimeEstimate> {
+        use pneubench_core::dead_time_estimate::{MAX_CANDIDATES, MAX_TICKS};
+        let (min_s, max_s) = (
+            from_micro(self.dead_time_min_us),
+            from_micro(self.dead_time_max_us),
+        );
+        let (lo, hi) = (
+            DeadTimeEstimate::ticks_of(min_s, period_s),
+            DeadTimeEstimate::ticks_of(max_s, period_s),
+        );
+        let usable = (0..=MAX_DEAD_TIME_ESTIMATE_US).contains(&self.dead_time_min_us)
+            && (self.dead_time_min_us..=MAX_DEAD_TIME_ESTIMATE_US).contains(&self.dead_time_max_us)
+            && (1..=MAX_DEAD_TIME_MEMORY_US).contains(&self.memory_us)
+            && (!self.dead_time
+                || (hi <= MAX_TICKS as f64 && hi - lo + 1.0 <= MAX_CANDIDATES as f64));
+        usable.then(|| {
+            DeadTimeEstimate::from_times(
+                self.dead_time,
+                min_s,
+                max_s,
+                from_micro(self.memory_us),
+                period_s,
+            )
+        })
+    }
+
+    /// Sets them on a predictor and a dead-time estimate at a control period, or `None` (both
+    /// unchanged) where [`WireEstimates::to_dead_time`] refuses them or the friction estimate
+    /// is asked without the predictor's mass estimate. The estimate's vent level is kept.
+    pub fn apply(
+        self,
+        p: &mut Predictor,
+        dead_time: &mut DeadTimeEstimate,
+        period_s: f64,
+    ) -> Option<()> {
+        let mut estimate = self.to_dead_time(period_s)?;
+        if self.friction && !p.mass.enabled {
+            return None;
+        }
+        p.mass.friction = self.friction;
+        estimate.vent_pa = dead_time.vent_pa;
+        *dead_time = estimate;
+        Some(())
+    }
+
+    pub(crate) fn write(&self, w: &mut ArgWriter<'_>) -> Result<(), FrameError> {
+        w.u8(u8::from(self.friction))?
+            .u8(u8::from(self.dead_time))?
+            .i32(self.dead_time_min_us)?
+            .i32(self.dead_time_max_us)?
+            .i32(self.memory_us)?;
+        Ok(())
+    }
+
+    pub(crate) fn read(r: &mut Args<'_>) -> Result<Self, WireError> {
+        Ok(Self {
+            friction: r.bool()?,
+            dead_time: r.bool()?,
+            dead_time_min_us: r.i32()?,
+            dead_time_max_us: r.i32()?,
+            memory_us: r.i32()?,
         })
     }
 }
