@@ -417,10 +417,13 @@ mod cli {
     /// predictor's valve lag and dead time differ from the board's default (20 ms, 30 ms), of
     /// PID with its own `kp` and `kd`, and of psmc and dsmc along the sine with a reference
     /// preview other than the default, and of dsmc and psmc with a move profile (dsmc with the
-    /// mass estimate): the trace is the simulation's count for count (the predictor over
-    /// `pred`, the gains over `lgan`, the preview over `prvw`, the move profile and the mass
-    /// estimate over `mvpf`), and the keys matter (the simulation
-    /// without them is another run).
+    /// mass estimate), and of dsmc with the robust recipe (landing, friction and dead-time
+    /// estimates): the trace is the simulation's count for count (the predictor over `pred`,
+    /// the gains over `lgan`, the preview over `prvw`, the move profile and the mass estimate
+    /// over `mvpf`, the landing over `mvld`, the friction and dead-time estimates over `estm`),
+    /// and the keys matter (the simulation without them, or without any one of the recipe's
+    /// landing, friction and dead-time keys, is another run). The runs share one board
+    /// process: each run's `pred` puts the defaults back for the next.
     #[test]
     fn host_runs_the_configs_predictor_and_linear_gains_on_a_board_process() {
         let dir = std::env::temp_dir().join(format!("pneubench-host-pred-{}", std::process::id()));
@@ -433,6 +436,10 @@ mod cli {
         let preview = "reference_preview_s = 0.035\n";
         // The move profile and the mass estimate: over `mvpf`.
         let moves = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\nmove_approach_m = 2.54e-5\nmass_estimate = true\nmeasured_force = true\n";
+        // The robust recipe: its landing over `mvld`, the friction and dead-time estimates
+        // over `estm`; the model's dead time 20 ms on the board's valve without one, so that
+        // the estimate has something to find.
+        let recipe = format!("{ROBUST_OLD}model_valve_dead_time_s = 0.02\n{ROBUST_NEW}");
         for (scheme, keys, tail) in [
             ("psmc", predictor, step),
             ("dsmc", predictor, step),
@@ -440,6 +447,7 @@ mod cli {
             ("psmc", preview, sine),
             ("dsmc", preview, sine),
             ("dsmc", moves, step),
+            ("dsmc", recipe.as_str(), step),
             (
                 "psmc",
                 "move_acceleration_mps2 = 15.0\nmove_speed_mps = 0.25\n",
@@ -481,9 +489,43 @@ mod cli {
                 simulate(&plain),
                 "{scheme}: the keys change the run"
             );
+            if keys == recipe {
+                // Each key `mvld` and `estm` carry changes the run: without any one of them
+                // (or all) it is another.
+                let without = |dropped: &[&str]| -> String {
+                    let kept: String = keys
+                        .lines()
+                        .filter(|l| !dropped.iter().any(|d| l.starts_with(d)))
+                        .map(|l| format!("{l}\n"))
+                        .collect();
+                    format!("[controller]\nscheme = \"{scheme}\"\n{kept}{tail}")
+                };
+                for dropped in [
+                    &["move_landing"][..],
+                    &["friction_estimate"],
+                    &["dead_time_estimate"],
+                    &["move_landing", "friction_estimate", "dead_time_estimate"],
+                ] {
+                    assert_ne!(
+                        simulated,
+                        simulate(&without(dropped)),
+                        "{scheme}: the run without {dropped:?} is the same"
+                    );
+                }
+            }
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
+
+    /// The robust recipe's keys that `mvpf`, `gain` and `bias` carry.
+    const ROBUST_OLD: &str = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\n\
+                              mass_estimate = true\nmeasured_force = true\n\
+                              bias_pressure_pa = 100000.0\nlambda = 60.0\nexponent = 1.4\n";
+    /// The robust recipe's keys that `mvld` and `estm` carry.
+    const ROBUST_NEW: &str = "move_landing_speed_mps = 0.02\nmove_landing_m = 0.003\n\
+                              friction_estimate = true\ndead_time_estimate = true\n\
+                              dead_time_estimate_min_s = 0.0\ndead_time_estimate_max_s = 0.06\n\
+                              dead_time_estimate_memory_s = 0.5\n";
 }
 
 /// A bias pressure travels over Bowler (`bias`): the board's run is the simulation's, count
