@@ -170,7 +170,9 @@ fn pil_new_estimators_and_bias_equal_simulate() {
 /// 5.14 with a reference preview other than the default (35 ms, over `prvw`). And psmc under
 /// edge timing (`vest` 5): the predictor started from the edge-timing state, the capture
 /// carried in the sensor frame. And dsmc with the move profile and the mass estimate (over
-/// `mvpf`).
+/// `mvpf`), and with the robust recipe: the landing (over `mvld`), the friction and dead-time
+/// estimates (over `estm`), the model's dead time 20 ms on the 30 ms valve; each of those
+/// keys changes the run (the simulation without it is another).
 #[test]
 fn pil_runs_every_law_as_simulate_does() {
     let step = "[trajectory]\ntarget_mm = 38.1\n";
@@ -178,6 +180,7 @@ fn pil_runs_every_law_as_simulate_does() {
     let moves = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\nmass_estimate = true\n\
                  measured_force = true\nbias_pressure_pa = 100000.0\n\
                  model_mass_kg = 0.268\n[trajectory]\ntarget_mm = 38.1\n";
+    let robust = format!("{ROBUST}[trajectory]\ntarget_mm = 38.1\n");
     for (scheme, dead_time, estimator, tail) in [
         ("psmc", 0.03, "difference", step),
         ("dsmc", 0.03, "difference", step),
@@ -187,6 +190,7 @@ fn pil_runs_every_law_as_simulate_does() {
         ("dsmc", 0.03, "difference", sine),
         ("psmc", 0.03, "edge_timing", step),
         ("dsmc", 0.03, "difference", moves),
+        ("dsmc", 0.03, "difference", robust.as_str()),
     ] {
         let dir = scratch(&format!("pil-{scheme}-{estimator}-{}", tail.len()));
         let config = format!(
@@ -220,8 +224,57 @@ fn pil_runs_every_law_as_simulate_does() {
         }
         let moved = num(&sim[600], "encoder_counts");
         assert!(moved > 100.0, "{scheme}: the run moved {moved} counts");
+        if tail == robust {
+            let counts = |config: &str| -> Vec<i64> {
+                pneubench_sim::Experiment::from_config(
+                    &pneubench_sim::Config::from_toml_str(config, "<test>").unwrap(),
+                    "<test>",
+                )
+                .unwrap()
+                .simulate()
+                .trace
+                .rows
+                .iter()
+                .map(|r| r.encoder_counts)
+                .collect()
+            };
+            let with = counts(&config);
+            let sampled: Vec<i64> = sim
+                .iter()
+                .map(|r| r["encoder_counts"].parse().unwrap())
+                .collect();
+            assert_eq!(with, sampled, "{scheme}: simulate in-process");
+            for dropped in [
+                &["move_landing"][..],
+                &["friction_estimate"],
+                &["dead_time_estimate"],
+                &["move_landing", "friction_estimate", "dead_time_estimate"],
+            ] {
+                let without: String = config
+                    .lines()
+                    .filter(|l| !dropped.iter().any(|d| l.starts_with(d)))
+                    .map(|l| format!("{l}\n"))
+                    .collect();
+                assert_ne!(
+                    with,
+                    counts(&without),
+                    "{scheme}: the run without {dropped:?} is the same"
+                );
+            }
+        }
     }
 }
+
+/// The robust recipe's controller keys for dsmc (move profile with a landing, the mass, friction
+/// and dead-time estimates, the measured force, the bias), with the model's dead time
+/// 10 ms short of the valve's.
+const ROBUST: &str = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\n\
+                      move_landing_speed_mps = 0.02\nmove_landing_m = 0.003\n\
+                      mass_estimate = true\nfriction_estimate = true\nmeasured_force = true\n\
+                      dead_time_estimate = true\ndead_time_estimate_min_s = 0.0\n\
+                      dead_time_estimate_max_s = 0.06\ndead_time_estimate_memory_s = 0.5\n\
+                      bias_pressure_pa = 100000.0\nlambda = 60.0\nexponent = 1.4\n\
+                      model_valve_dead_time_s = 0.02\n";
 
 /// Faults injected into the plant: the firmware detects each at the tick the emulator's loop
 /// does, and ends in the same safe state (fault latched, valves vented, lock engaged).
