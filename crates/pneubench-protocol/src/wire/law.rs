@@ -760,6 +760,69 @@ mod tests {
         }
     }
 
+    /// A config's landing and estimates come back bit for bit at the period they were built
+    /// at (the range in periods, the forgetting factor); the defaults are what `pred` puts
+    /// back; values the config refuses are refused and change nothing.
+    #[test]
+    fn the_landing_and_the_estimates_survive_the_wire() {
+        let mut p = Predictor::new(0.02, 0.03, 1e-3);
+        p.move_profile.speed_mps = 0.3;
+        p.move_profile.landing_speed_mps = 0.02;
+        p.move_profile.landing_m = 0.003;
+        p.mass.enabled = true;
+        p.mass.friction = true;
+        let landing = WireLanding::from_predictor(&p);
+        assert_eq!(
+            landing,
+            WireLanding {
+                speed_um_s: 20_000,
+                landing_nm: 3_000_000
+            }
+        );
+        let mut back = Predictor::new(0.02, 0.03, 1e-3);
+        back.move_profile.speed_mps = 0.3;
+        back.mass.enabled = true;
+        landing.apply(&mut back).unwrap();
+        assert_eq!(back.move_profile, p.move_profile);
+        for period_s in [1e-3, 1.0 / 700.0, 2e-4] {
+            let dead_time = DeadTimeEstimate::from_times(true, 0.004, 0.011, 0.35, period_s);
+            let wire = WireEstimates::from_settings(&p, &dead_time, period_s);
+            assert_eq!(wire.to_dead_time(period_s), Some(dead_time), "{period_s}");
+            let mut q = back;
+            q.mass.friction = false;
+            let mut d = DeadTimeEstimate::default();
+            wire.apply(&mut q, &mut d, period_s).unwrap();
+            assert_eq!((q, d), (p, dead_time));
+        }
+        // No forgetting (not a config's): the longest memory the board takes.
+        let forever = DeadTimeEstimate::new(false, 0, 0, 1.0);
+        assert_eq!(
+            WireEstimates::from_settings(&p, &forever, 1e-3).memory_us,
+            MAX_DEAD_TIME_MEMORY_US
+        );
+        // The config's defaults.
+        let fresh = Predictor::new(0.02, 0.03, 1e-3);
+        assert_eq!(WireLanding::from_predictor(&fresh), WireLanding::default());
+        let config_default = DeadTimeEstimate::from_times(
+            false,
+            0.0,
+            pneubench_core::dead_time_estimate::DEFAULT_MAX_S,
+            pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S,
+            1e-3,
+        );
+        assert_eq!(
+            WireEstimates::from_settings(&fresh, &config_default, 1e-3),
+            WireEstimates::default()
+        );
+        // Refused, nothing changed: the friction estimate without the mass estimate, a landing
+        // without a move profile.
+        let (mut q, mut d) = (fresh, config_default);
+        let wire = WireEstimates::from_settings(&p, &config_default, 1e-3);
+        assert_eq!(wire.apply(&mut q, &mut d, 1e-3), None);
+        assert_eq!(landing.apply(&mut q), None);
+        assert_eq!((q, d), (fresh, config_default));
+    }
+
     /// The linear gains come back bit for bit; a negative gain or a zero cut-off is refused.
     #[test]
     fn the_linear_gains_survive_the_wire() {
