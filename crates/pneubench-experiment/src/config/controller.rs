@@ -486,9 +486,7 @@ impl ControllerConfig {
                 "above 0 where the other landing key is (a landing needs both; 0 for both turns it off)",
             ));
         }
-        if self.move_landing_speed_mps > 0.0
-            && !(self.move_landing_speed_mps <= self.move_speed_mps)
-        {
+        if self.move_landing_speed_mps > 0.0 && self.move_landing_speed_mps > self.move_speed_mps {
             return Err(check.fail(
                 CONTROLLER,
                 "move_landing_speed_mps",
