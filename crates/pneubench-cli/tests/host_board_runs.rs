@@ -2,6 +2,8 @@
 //! (reset), a run that a fault ends names it and counts nothing after it as lost, the law's
 //! model comes from the board when asked, and the host's receive queue is bounded.
 
+mod common;
+
 use pneubench_board::{Emulator, Pace};
 use pneubench_core::supervisor::FaultCode;
 use pneubench_host::{Client, ModelSource, RunOptions, Streaming};
@@ -437,9 +439,8 @@ mod cli {
         // The move profile and the mass estimate: over `mvpf`.
         let moves = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\nmove_approach_m = 2.54e-5\nmass_estimate = true\nmeasured_force = true\n";
         // The robust recipe: its landing over `mvld`, the friction and dead-time estimates
-        // over `estm`; the model's dead time 20 ms on the board's valve without one, so that
-        // the estimate has something to find.
-        let recipe = format!("{ROBUST_OLD}model_valve_dead_time_s = 0.02\n{ROBUST_NEW}");
+        // over `estm` (the model's dead time 20 ms on the board's valve without one).
+        let recipe = super::common::ROBUST_RECIPE;
         for (scheme, keys, tail) in [
             ("psmc", predictor, step),
             ("dsmc", predictor, step),
@@ -447,7 +448,7 @@ mod cli {
             ("psmc", preview, sine),
             ("dsmc", preview, sine),
             ("dsmc", moves, step),
-            ("dsmc", recipe.as_str(), step),
+            ("dsmc", recipe, step),
             (
                 "psmc",
                 "move_acceleration_mps2 = 15.0\nmove_speed_mps = 0.25\n",
@@ -466,19 +467,7 @@ mod cli {
             let board: Vec<i64> = lines
                 .map(|l| l.split(',').nth(counts).unwrap().parse().unwrap())
                 .collect();
-            let simulate = |text: &str| -> Vec<i64> {
-                pneubench_sim::Experiment::from_config(
-                    &pneubench_sim::Config::from_toml_str(text, "<test>").unwrap(),
-                    "<test>",
-                )
-                .unwrap()
-                .simulate()
-                .trace
-                .rows
-                .iter()
-                .map(|r| r.encoder_counts)
-                .collect()
-            };
+            let simulate = super::common::simulated_counts;
             let simulated = simulate(&text);
             assert_eq!(board.len(), simulated.len(), "{scheme}");
             for (k, (b, s)) in board.iter().zip(&simulated).enumerate() {
@@ -490,42 +479,11 @@ mod cli {
                 "{scheme}: the keys change the run"
             );
             if keys == recipe {
-                // Each key `mvld` and `estm` carry changes the run: without any one of them
-                // (or all) it is another.
-                let without = |dropped: &[&str]| -> String {
-                    let kept: String = keys
-                        .lines()
-                        .filter(|l| !dropped.iter().any(|d| l.starts_with(d)))
-                        .map(|l| format!("{l}\n"))
-                        .collect();
-                    format!("[controller]\nscheme = \"{scheme}\"\n{kept}{tail}")
-                };
-                for dropped in [
-                    &["move_landing"][..],
-                    &["friction_estimate"],
-                    &["dead_time_estimate"],
-                    &["move_landing", "friction_estimate", "dead_time_estimate"],
-                ] {
-                    assert_ne!(
-                        simulated,
-                        simulate(&without(dropped)),
-                        "{scheme}: the run without {dropped:?} is the same"
-                    );
-                }
+                super::common::assert_the_recipes_new_keys_matter(&text, &simulated, scheme);
             }
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
-
-    /// The robust recipe's keys that `mvpf`, `gain` and `bias` carry.
-    const ROBUST_OLD: &str = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\n\
-                              mass_estimate = true\nmeasured_force = true\n\
-                              bias_pressure_pa = 100000.0\nlambda = 60.0\nexponent = 1.4\n";
-    /// The robust recipe's keys that `mvld` and `estm` carry.
-    const ROBUST_NEW: &str = "move_landing_speed_mps = 0.02\nmove_landing_m = 0.003\n\
-                              friction_estimate = true\ndead_time_estimate = true\n\
-                              dead_time_estimate_min_s = 0.0\ndead_time_estimate_max_s = 0.06\n\
-                              dead_time_estimate_memory_s = 0.5\n";
 }
 
 /// A bias pressure travels over Bowler (`bias`): the board's run is the simulation's, count

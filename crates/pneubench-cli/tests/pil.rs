@@ -3,7 +3,9 @@
 //! of the same config. QEMU is required: without it these tests fail, they do not skip.
 
 mod common;
-use common::{pneubench, scratch};
+use common::{
+    ROBUST_RECIPE, assert_the_recipes_new_keys_matter, pneubench, scratch, simulated_counts,
+};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -180,7 +182,7 @@ fn pil_runs_every_law_as_simulate_does() {
     let moves = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\nmass_estimate = true\n\
                  measured_force = true\nbias_pressure_pa = 100000.0\n\
                  model_mass_kg = 0.268\n[trajectory]\ntarget_mm = 38.1\n";
-    let robust = format!("{ROBUST}[trajectory]\ntarget_mm = 38.1\n");
+    let robust = format!("{ROBUST_RECIPE}[trajectory]\ntarget_mm = 38.1\n");
     for (scheme, dead_time, estimator, tail) in [
         ("psmc", 0.03, "difference", step),
         ("dsmc", 0.03, "difference", step),
@@ -225,56 +227,16 @@ fn pil_runs_every_law_as_simulate_does() {
         let moved = num(&sim[600], "encoder_counts");
         assert!(moved > 100.0, "{scheme}: the run moved {moved} counts");
         if tail == robust {
-            let counts = |config: &str| -> Vec<i64> {
-                pneubench_sim::Experiment::from_config(
-                    &pneubench_sim::Config::from_toml_str(config, "<test>").unwrap(),
-                    "<test>",
-                )
-                .unwrap()
-                .simulate()
-                .trace
-                .rows
-                .iter()
-                .map(|r| r.encoder_counts)
-                .collect()
-            };
-            let with = counts(&config);
+            let with = simulated_counts(&config);
             let sampled: Vec<i64> = sim
                 .iter()
                 .map(|r| r["encoder_counts"].parse().unwrap())
                 .collect();
             assert_eq!(with, sampled, "{scheme}: simulate in-process");
-            for dropped in [
-                &["move_landing"][..],
-                &["friction_estimate"],
-                &["dead_time_estimate"],
-                &["move_landing", "friction_estimate", "dead_time_estimate"],
-            ] {
-                let without: String = config
-                    .lines()
-                    .filter(|l| !dropped.iter().any(|d| l.starts_with(d)))
-                    .map(|l| format!("{l}\n"))
-                    .collect();
-                assert_ne!(
-                    with,
-                    counts(&without),
-                    "{scheme}: the run without {dropped:?} is the same"
-                );
-            }
+            assert_the_recipes_new_keys_matter(&config, &with, &scheme);
         }
     }
 }
-
-/// The robust recipe's controller keys for dsmc (move profile with a landing, the mass, friction
-/// and dead-time estimates, the measured force, the bias), with the model's dead time
-/// 10 ms short of the valve's.
-const ROBUST: &str = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\n\
-                      move_landing_speed_mps = 0.02\nmove_landing_m = 0.003\n\
-                      mass_estimate = true\nfriction_estimate = true\nmeasured_force = true\n\
-                      dead_time_estimate = true\ndead_time_estimate_min_s = 0.0\n\
-                      dead_time_estimate_max_s = 0.06\ndead_time_estimate_memory_s = 0.5\n\
-                      bias_pressure_pa = 100000.0\nlambda = 60.0\nexponent = 1.4\n\
-                      model_valve_dead_time_s = 0.02\n";
 
 /// Faults injected into the plant: the firmware detects each at the tick the emulator's loop
 /// does, and ends in the same safe state (fault latched, valves vented, lock engaged).

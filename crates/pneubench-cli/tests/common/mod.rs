@@ -94,3 +94,53 @@ pub fn request(
         .to_string();
     (code, body)
 }
+
+/// The encoder counts of an in-process `simulate` of a config.
+pub fn simulated_counts(config: &str) -> Vec<i64> {
+    pneubench_sim::Experiment::from_config(
+        &pneubench_sim::Config::from_toml_str(config, "<test>").unwrap(),
+        "<test>",
+    )
+    .unwrap()
+    .simulate()
+    .trace
+    .rows
+    .iter()
+    .map(|r| r.encoder_counts)
+    .collect()
+}
+
+/// The robust recipe's controller keys for dsmc (a move profile with a landing, the mass,
+/// friction and dead-time estimates, the measured force, the bias, its surface), with the
+/// model's dead time 20 ms, so that on a valve of another dead time the estimate has something
+/// to find.
+pub const ROBUST_RECIPE: &str = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\n\
+     move_landing_speed_mps = 0.02\nmove_landing_m = 0.003\n\
+     mass_estimate = true\nfriction_estimate = true\nmeasured_force = true\n\
+     dead_time_estimate = true\ndead_time_estimate_min_s = 0.0\n\
+     dead_time_estimate_max_s = 0.06\ndead_time_estimate_memory_s = 0.5\n\
+     bias_pressure_pa = 100000.0\nlambda = 60.0\nexponent = 1.4\n\
+     model_valve_dead_time_s = 0.02\n";
+
+/// Asserts that each of the robust recipe's keys that `mvld` and `estm` carry (the landing,
+/// the friction estimate, the dead-time estimate), and all of them together, change the run of
+/// `config`: `simulate` without them is another run than `counts`.
+pub fn assert_the_recipes_new_keys_matter(config: &str, counts: &[i64], what: &str) {
+    for dropped in [
+        &["move_landing"][..],
+        &["friction_estimate"],
+        &["dead_time_estimate"],
+        &["move_landing", "friction_estimate", "dead_time_estimate"],
+    ] {
+        let without: String = config
+            .lines()
+            .filter(|l| !dropped.iter().any(|d| l.starts_with(d)))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_ne!(
+            counts,
+            simulated_counts(&without),
+            "{what}: the run without {dropped:?} is the same"
+        );
+    }
+}
