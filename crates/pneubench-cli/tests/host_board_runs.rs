@@ -2,6 +2,8 @@
 //! (reset), a run that a fault ends names it and counts nothing after it as lost, the law's
 //! model comes from the board when asked, and the host's receive queue is bounded.
 
+mod common;
+
 use pneubench_board::{Emulator, Pace};
 use pneubench_core::supervisor::FaultCode;
 use pneubench_host::{Client, ModelSource, RunOptions, Streaming};
@@ -417,10 +419,13 @@ mod cli {
     /// predictor's valve lag and dead time differ from the board's default (20 ms, 30 ms), of
     /// PID with its own `kp` and `kd`, and of psmc and dsmc along the sine with a reference
     /// preview other than the default, and of dsmc and psmc with a move profile (dsmc with the
-    /// mass estimate): the trace is the simulation's count for count (the predictor over
-    /// `pred`, the gains over `lgan`, the preview over `prvw`, the move profile and the mass
-    /// estimate over `mvpf`), and the keys matter (the simulation
-    /// without them is another run).
+    /// mass estimate), and of dsmc with the robust recipe (landing, friction and dead-time
+    /// estimates): the trace is the simulation's count for count (the predictor over `pred`,
+    /// the gains over `lgan`, the preview over `prvw`, the move profile and the mass estimate
+    /// over `mvpf`, the landing over `mvld`, the friction and dead-time estimates over `estm`),
+    /// and the keys matter (the simulation without them, or without any one of the recipe's
+    /// landing, friction and dead-time keys, is another run). The runs share one board
+    /// process: each run's `pred` puts the defaults back for the next.
     #[test]
     fn host_runs_the_configs_predictor_and_linear_gains_on_a_board_process() {
         let dir = std::env::temp_dir().join(format!("pneubench-host-pred-{}", std::process::id()));
@@ -433,6 +438,9 @@ mod cli {
         let preview = "reference_preview_s = 0.035\n";
         // The move profile and the mass estimate: over `mvpf`.
         let moves = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\nmove_approach_m = 2.54e-5\nmass_estimate = true\nmeasured_force = true\n";
+        // The robust recipe: its landing over `mvld`, the friction and dead-time estimates
+        // over `estm` (the model's dead time 20 ms on the board's valve without one).
+        let recipe = super::common::ROBUST_RECIPE;
         for (scheme, keys, tail) in [
             ("psmc", predictor, step),
             ("dsmc", predictor, step),
@@ -440,6 +448,7 @@ mod cli {
             ("psmc", preview, sine),
             ("dsmc", preview, sine),
             ("dsmc", moves, step),
+            ("dsmc", recipe, step),
             (
                 "psmc",
                 "move_acceleration_mps2 = 15.0\nmove_speed_mps = 0.25\n",
@@ -458,19 +467,7 @@ mod cli {
             let board: Vec<i64> = lines
                 .map(|l| l.split(',').nth(counts).unwrap().parse().unwrap())
                 .collect();
-            let simulate = |text: &str| -> Vec<i64> {
-                pneubench_sim::Experiment::from_config(
-                    &pneubench_sim::Config::from_toml_str(text, "<test>").unwrap(),
-                    "<test>",
-                )
-                .unwrap()
-                .simulate()
-                .trace
-                .rows
-                .iter()
-                .map(|r| r.encoder_counts)
-                .collect()
-            };
+            let simulate = super::common::simulated_counts;
             let simulated = simulate(&text);
             assert_eq!(board.len(), simulated.len(), "{scheme}");
             for (k, (b, s)) in board.iter().zip(&simulated).enumerate() {
@@ -481,6 +478,9 @@ mod cli {
                 simulate(&plain),
                 "{scheme}: the keys change the run"
             );
+            if keys == recipe {
+                super::common::assert_the_recipes_new_keys_matter(&text, &simulated, scheme);
+            }
         }
         let _ = std::fs::remove_dir_all(&dir);
     }

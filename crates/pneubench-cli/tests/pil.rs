@@ -3,7 +3,9 @@
 //! of the same config. QEMU is required: without it these tests fail, they do not skip.
 
 mod common;
-use common::{pneubench, scratch};
+use common::{
+    ROBUST_RECIPE, assert_the_recipes_new_keys_matter, pneubench, scratch, simulated_counts,
+};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -170,7 +172,9 @@ fn pil_new_estimators_and_bias_equal_simulate() {
 /// 5.14 with a reference preview other than the default (35 ms, over `prvw`). And psmc under
 /// edge timing (`vest` 5): the predictor started from the edge-timing state, the capture
 /// carried in the sensor frame. And dsmc with the move profile and the mass estimate (over
-/// `mvpf`).
+/// `mvpf`), and with the robust recipe: the landing (over `mvld`), the friction and dead-time
+/// estimates (over `estm`), the model's dead time 20 ms on the 30 ms valve; each of those
+/// keys changes the run (the simulation without it is another).
 #[test]
 fn pil_runs_every_law_as_simulate_does() {
     let step = "[trajectory]\ntarget_mm = 38.1\n";
@@ -178,6 +182,7 @@ fn pil_runs_every_law_as_simulate_does() {
     let moves = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\nmass_estimate = true\n\
                  measured_force = true\nbias_pressure_pa = 100000.0\n\
                  model_mass_kg = 0.268\n[trajectory]\ntarget_mm = 38.1\n";
+    let robust = format!("{ROBUST_RECIPE}[trajectory]\ntarget_mm = 38.1\n");
     for (scheme, dead_time, estimator, tail) in [
         ("psmc", 0.03, "difference", step),
         ("dsmc", 0.03, "difference", step),
@@ -187,6 +192,7 @@ fn pil_runs_every_law_as_simulate_does() {
         ("dsmc", 0.03, "difference", sine),
         ("psmc", 0.03, "edge_timing", step),
         ("dsmc", 0.03, "difference", moves),
+        ("dsmc", 0.03, "difference", robust.as_str()),
     ] {
         let dir = scratch(&format!("pil-{scheme}-{estimator}-{}", tail.len()));
         let config = format!(
@@ -220,6 +226,15 @@ fn pil_runs_every_law_as_simulate_does() {
         }
         let moved = num(&sim[600], "encoder_counts");
         assert!(moved > 100.0, "{scheme}: the run moved {moved} counts");
+        if tail == robust {
+            let with = simulated_counts(&config);
+            let sampled: Vec<i64> = sim
+                .iter()
+                .map(|r| r["encoder_counts"].parse().unwrap())
+                .collect();
+            assert_eq!(with, sampled, "{scheme}: simulate in-process");
+            assert_the_recipes_new_keys_matter(&config, &with, &scheme);
+        }
     }
 }
 
