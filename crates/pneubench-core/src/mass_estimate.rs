@@ -40,25 +40,28 @@
 //!
 //! **Friction** ([`MassEstimate::friction`], `friction_estimate = true`). A Coulomb friction
 //! 40 % below the model's leaves the law braking with 0.3 N too little, and the move overshoots
-//! by up to 1.6 mm; 20 % above it, the piston stops short and stays there (README "A robust
-//! recipe"). The same windows then also estimate the correction `delta` of the Coulomb
-//! friction: with the model's `mu_c` already taken from `y`, and one direction `s` over both
-//! windows, its regressor is `psi = T^2 sum_j c_j s = T^2 W^2 s`, and
+//! by up to 1.6 mm; 20 % above it, the piston stops short and stays there; a viscous friction
+//! 40 % off is 2.7 N at 0.3 m/s (README "A robust recipe"). The same windows then also estimate
+//! the corrections `delta_c` of the Coulomb and `delta_v` of the viscous friction. With the
+//! model's `mu_c` and `c` already taken from `y`, and one direction `s` over both windows,
 //!
 //! ```text
-//! y = m phi + delta psi,    [P_11 P_12; P_12 P_22] <- lambda [..] + [phi; psi][phi psi],
-//! [Q_1; Q_2] <- lambda [..] + [phi; psi] y,    (m_hat, delta_hat) = P^-1 Q
+//! y = m phi + delta_c psi + delta_v chi,   psi = T^2 sum_j c_j s = T^2 W^2 s,
+//!                                          chi = T sum_j c_j (x_{j+1} - x_j)
+//! P <- lambda P + r r^T,   Q <- lambda Q + r y,   r = [phi, psi, chi],
+//! [m_hat, delta_c, delta_v] = P^-1 Q                  (3 x 3, Cramer's rule)
 //! ```
 //!
-//! from the prior `delta = 0` of weight [`PRIOR_PSI`]`^2`. A cruise (`phi` near 0) gives the
-//! friction alone, an acceleration both. The law uses `mu_c + delta` (clamped to 0 to
-//! [`MAX_FRICTION_RATIO`] times the model's, at least [`MIN_FRICTION_CEILING_N`]), and shifts
-//! its static friction by the same `delta`. **Sticking:** static friction is not seen while
-//! sliding. A piston held outside the band (no count) for longer than the law needs to see its
-//! command act raises the static friction the law assumes by [`STATIC_RATE_N_PER_S`] until it
-//! breaks free ([`MassEstimate::rest`]); the board then also puts the observer's piston at rest
-//! ([`crate::predictor::Predictor::settle`]), whose model otherwise slides on where the piston
-//! sticks and holds the law waiting for it.
+//! from the priors `delta = 0` of weights [`PRIOR_PSI`]`^2` and [`PRIOR_CHI`]`^2`. A cruise
+//! (`phi` near 0) gives the friction at one speed, the accelerations and the landing tell the
+//! two frictions and the mass apart. The law uses `mu_c + delta_c` and `c + delta_v` (clamped to
+//! 0 to [`MAX_FRICTION_RATIO`] times the model's, at least [`MIN_FRICTION_CEILING_N`] and
+//! [`MIN_VISCOUS_CEILING_NS_PER_M`]), and shifts its static friction by `delta_c`. **Sticking:**
+//! static friction is not seen while sliding. A piston held outside the band (no count) for
+//! longer than the law needs to see its command act raises the static friction the law assumes
+//! by [`STATIC_RATE_N_PER_S`] until it breaks free ([`MassEstimate::rest`]); the board then also
+//! puts the observer's piston at rest ([`crate::predictor::Predictor::settle`]), whose model
+//! otherwise slides on where the piston sticks and holds the law waiting for it.
 
 /// The longest window, in periods.
 pub const MAX_WINDOW_TICKS: usize = 32;
@@ -84,7 +87,9 @@ pub const PRIOR_PHI_M: f64 = 1e-7;
 pub const PRIOR_PSI: f64 = 1e-6;
 
 /// The viscous friction correction prior's weight, as the regressor `chi` of a window, m s
-/// (one hundredth of a 10 ms window's at 0.1 m/s and 1 kHz, `T^2 W^2 |v| = 1e-5`).
+/// (a tenth of a 10 ms window's at 0.3 m/s and 1 kHz, `T^2 W^2 |v| = 3e-5`: the weight of a
+/// hundredth of a window, enough to hold the estimate on a short move's few windows; README
+/// "A robust recipe" gives the sweep that chose it).
 pub const PRIOR_CHI: f64 = 3e-6;
 
 /// The viscous friction estimate's ceiling is at least this, N s/m.
@@ -455,14 +460,15 @@ mod tests {
         assert!((estimate - m).abs() < 1e-3 * m, "{estimate}");
     }
 
-    /// With the friction estimate, the same kind of move on a piston whose Coulomb friction is
-    /// 0.48 N (the law's model: 0.8 N) gives the mass to 0.5 % and the friction to 0.01 N,
-    /// the force varied so that acceleration and cruise both occur; without it the mass is
-    /// biased by the friction's error.
+    /// With the friction estimate, a move on a piston whose Coulomb friction is 0.48 N and
+    /// viscous friction 13.68 N s/m (the law's model: 0.8 N, 22.8 N s/m) gives the mass to
+    /// 0.5 %, the Coulomb friction to 0.01 N and the viscous to 0.2 N s/m from the model's
+    /// prior, the force varied so that the piston speeds up and slows down while moving one
+    /// way; without it the mass is biased by the frictions' error.
     #[test]
     fn a_move_gives_the_friction_too() {
         let model = LawModel::THESIS;
-        let (m, mu, t) = (0.5, 0.48, 1e-3);
+        let (m, mu, c, t) = (0.5, 0.48, 13.68, 1e-3);
         let run = |friction: bool| {
             let mut e = MassEstimate::from_times(true, 0.01, 2.0, t);
             e.friction = friction;
@@ -476,7 +482,7 @@ mod tests {
                 for i in 0..sub {
                     let dt = t / f64::from(sub);
                     let now = (f64::from(k) + f64::from(i) / f64::from(sub)) * t;
-                    let a = (force(now) - model.viscous_friction_ns_per_m * v - mu) / m;
+                    let a = (force(now) - c * v - mu) / m;
                     x += v * dt + 0.5 * a * dt * dt;
                     v += a * dt;
                 }
@@ -488,6 +494,8 @@ mod tests {
         let (mass, coulomb) = (e.mass_kg(model.mass_kg), e.coulomb_friction_n(0.8));
         assert!((mass - m).abs() < 5e-3 * m, "{mass}");
         assert!((coulomb - mu).abs() < 0.01, "{coulomb}");
+        let viscous = e.viscous_friction_ns_per_m(22.8);
+        assert!((viscous - c).abs() < 0.2, "{viscous}");
         assert!((e.static_shift_n() - (mu - 0.8)).abs() < 0.01);
         let plain = run(false);
         let biased = plain.mass_kg(model.mass_kg);
@@ -496,6 +504,7 @@ mod tests {
             "{biased} against {mass}"
         );
         assert_eq!(plain.coulomb_friction_n(0.8), 0.8);
+        assert_eq!(plain.viscous_friction_ns_per_m(22.8), 22.8);
         assert_eq!(plain.static_shift_n(), 0.0);
     }
 

@@ -292,10 +292,16 @@ impl Config {
         }
         let c = &self.controller;
         if c.dead_time_estimate {
-            let rate = self.run.control_rate_hz;
+            // Rounded to periods as the board rounds them.
+            let ticks = |s: f64| {
+                pneubench_core::dead_time_estimate::DeadTimeEstimate::ticks_of(
+                    s,
+                    self.run.period_s(),
+                )
+            };
             let (lo, hi) = (
-                (c.dead_time_estimate_min_s * rate).round(),
-                (c.dead_time_estimate_max_s * rate).round(),
+                ticks(c.dead_time_estimate_min_s),
+                ticks(c.dead_time_estimate_max_s),
             );
             let most = pneubench_core::dead_time_estimate::MAX_TICKS as f64;
             if hi > most {
@@ -305,7 +311,7 @@ impl Config {
                     c.dead_time_estimate_max_s,
                     &format!(
                         "at most {most} control periods (dead_time_estimate_max_s * [run] \
-                         control_rate_hz; got {hi})"
+                         control_rate_hz, rounded; got {hi})"
                     ),
                 ));
             }
