@@ -458,7 +458,6 @@ impl BoardLoop {
                 .predictor
                 .mass
                 .viscous_friction_ns_per_m(self.law.model.viscous_friction_ns_per_m),
-            ..self.law.model
         }
     }
 
