@@ -135,6 +135,9 @@ pub struct MassEstimate {
     /// correction, viscous correction) and vector; `P_11` and `Q_1` are `p` and `q`.
     pf: [[f64; 3]; 3],
     qf: [f64; 3],
+    /// The three-parameter solution of the latest update ([`MassEstimate::solve`]), read by
+    /// every accessor of a tick instead of solving again.
+    theta: Option<[f64; 3]>,
     primed: bool,
     last_counts: i64,
     rest_ticks: usize,
@@ -171,6 +174,7 @@ impl MassEstimate {
             q: 0.0,
             pf: [[0.0; 3]; 3],
             qf: [0.0; 3],
+            theta: None,
             primed: false,
             last_counts: 0,
             rest_ticks: 0,
@@ -205,6 +209,11 @@ impl MassEstimate {
     /// regression, unclamped; `None` where it is singular (Cramer's rule on the symmetric
     /// 3 x 3 information matrix).
     fn joint(&self) -> Option<[f64; 3]> {
+        self.theta
+    }
+
+    /// Solves the three-parameter regression ([`MassEstimate::joint`]).
+    fn solve(&self) -> Option<[f64; 3]> {
         let mut a = self.pf;
         a[0][0] = self.p;
         let mut b = self.qf;
@@ -421,6 +430,7 @@ impl MassEstimate {
             for (entry, ri) in self.qf.iter_mut().zip(r) {
                 *entry += ri * y;
             }
+            self.theta = self.solve();
         }
     }
 }
