@@ -19,7 +19,9 @@ const MAX_CANDIDATES: u64 = 1_000_000;
 /// Arguments of `tune`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The rig to tune on (`[plant]`, `[run]`, `[metrics]` of this config).
+    /// The rig to tune on (`[plant]`, `[run]`, `[metrics]` of this config); its `[controller]`
+    /// keys other than the scheme and the tuned gains (a move profile, the estimates, a bias)
+    /// are every case's defaults.
     config: PathBuf,
     /// The scheme whose gains to tune.
     #[arg(long, value_enum)]
