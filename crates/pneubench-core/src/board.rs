@@ -293,23 +293,8 @@ impl BoardLoop {
         self.predictor.move_profile = old.move_profile;
         self.predictor.measured_force = old.measured_force;
         // The estimates keep their windows, ranges and memories in seconds.
-        let (mass, t0) = (old.mass, old.period_s);
-        self.predictor.mass = crate::mass_estimate::MassEstimate::from_times(
-            mass.enabled,
-            mass.window_ticks as f64 * t0,
-            t0 / (1.0 - mass.forgetting).max(f64::MIN_POSITIVE),
-            self.period_s,
-        );
-        self.predictor.mass.friction = mass.friction;
-        let dead = self.dead_time;
-        self.dead_time = DeadTimeEstimate::from_times(
-            dead.enabled,
-            dead.min_ticks as f64 * t0,
-            dead.max_ticks as f64 * t0,
-            t0 / (1.0 - dead.forgetting).max(f64::MIN_POSITIVE),
-            self.period_s,
-        );
-        self.dead_time.vent_pa = dead.vent_pa;
+        self.predictor.mass = old.mass.at_period(old.period_s, self.period_s);
+        self.dead_time = self.dead_time.at_period(old.period_s, self.period_s);
         self.linear = LinearController::new(self.linear.gains, self.period_s);
     }
 
@@ -319,12 +304,8 @@ impl BoardLoop {
         self.predictor.reset();
         self.dead_time.reset();
         self.dead_time.vent_pa = self.supervisor.config.valve_vent_pressure_pa;
-        let tau = self.predictor.valve_time_constant_s;
-        self.dead_time_rho = if tau > 0.0 {
-            libm::exp(-self.period_s / tau)
-        } else {
-            0.0
-        };
+        self.dead_time_rho =
+            crate::predictor::lag_rho(self.period_s, self.predictor.valve_time_constant_s);
         self.linear.reset();
         self.tick = 0;
         self.running = true;
@@ -521,10 +502,7 @@ impl BoardLoop {
                     1e-6
                 };
                 let still_s = self.predictor.mass.rest_ticks() as f64 * self.period_s;
-                if self.predictor.mass.friction
-                    && self.predictor.mass.enabled
-                    && still_s * libm::fabs(self.predictor.velocity_mps()) > 2.0 * count_m
-                {
+                if still_s * libm::fabs(self.predictor.velocity_mps()) > 2.0 * count_m {
                     self.predictor.settle(position_m);
                 }
                 let model = self.law_model();
@@ -544,8 +522,7 @@ impl BoardLoop {
                     &crate::discrete::DiscreteDesign {
                         valve_time_constant_s: self.predictor.valve_time_constant_s,
                         period_s: self.period_s,
-                        static_friction_n: self.predictor.static_friction_n
-                            + self.predictor.mass.static_shift_n(),
+                        static_friction_n: self.predictor.static_friction_in_use_n(),
                     },
                     &predicted,
                     &self.predictor.reference(trajectory, ahead),

@@ -49,6 +49,21 @@ pub const DEFAULT_MEMORY_S: f64 = 0.5;
 
 const HISTORY: usize = crate::predictor::MAX_DELAY_TICKS;
 
+/// Why a range of candidate dead times does not fit ([`DeadTimeEstimate::range_error`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RangeError {
+    /// The longest is more than [`MAX_TICKS`] periods (it is, rounded).
+    TooLong {
+        /// The longest, periods.
+        ticks: f64,
+    },
+    /// The longest is more than [`MAX_CANDIDATES`] - 1 periods above the shortest.
+    TooWide {
+        /// Longest less shortest, periods.
+        span: f64,
+    },
+}
+
 /// The estimator's settings and state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DeadTimeEstimate {
@@ -111,12 +126,49 @@ impl DeadTimeEstimate {
     /// The settings of a config: the range and the memory in seconds at a period.
     pub fn from_times(enabled: bool, min_s: f64, max_s: f64, memory_s: f64, period_s: f64) -> Self {
         let ticks = |s: f64| Self::ticks_of(s, period_s).min(MAX_TICKS as f64) as usize;
-        let forgetting = if memory_s > 0.0 && period_s > 0.0 {
-            1.0 - (period_s / memory_s).min(1.0)
+        Self::new(
+            enabled,
+            ticks(min_s),
+            ticks(max_s),
+            crate::mass_estimate::forgetting_of(memory_s, period_s),
+        )
+    }
+
+    /// The same settings at another control period (the range and the memory kept in
+    /// seconds, the vent level kept), its state empty.
+    pub fn at_period(&self, from_s: f64, to_s: f64) -> Self {
+        Self {
+            vent_pa: self.vent_pa,
+            ..Self::from_times(
+                self.enabled,
+                self.min_ticks as f64 * from_s,
+                self.max_ticks as f64 * from_s,
+                self.memory_s(from_s),
+                to_s,
+            )
+        }
+    }
+
+    /// The memory of the costs at a period, s (infinite where nothing is forgotten).
+    pub fn memory_s(&self, period_s: f64) -> f64 {
+        crate::mass_estimate::memory_of(self.forgetting, period_s)
+    }
+
+    /// What a range of `min_s ..= max_s` at a period is outside of, once rounded to periods
+    /// ([`DeadTimeEstimate::ticks_of`]): `None` where it fits. The one rule of the config and
+    /// the board.
+    pub fn range_error(min_s: f64, max_s: f64, period_s: f64) -> Option<RangeError> {
+        let (lo, hi) = (
+            Self::ticks_of(min_s, period_s),
+            Self::ticks_of(max_s, period_s),
+        );
+        if hi > MAX_TICKS as f64 {
+            Some(RangeError::TooLong { ticks: hi })
+        } else if hi - lo + 1.0 > MAX_CANDIDATES as f64 {
+            Some(RangeError::TooWide { span: hi - lo })
         } else {
-            1.0
-        };
-        Self::new(enabled, ticks(min_s), ticks(max_s), forgetting)
+            None
+        }
     }
 
     /// A dead time of `s` seconds in periods of `period_s`, rounded to the nearest and not

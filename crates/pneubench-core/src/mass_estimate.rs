@@ -63,6 +63,23 @@
 //! puts the observer's piston at rest ([`crate::predictor::Predictor::settle`]), whose model
 //! otherwise slides on where the piston sticks and holds the law waiting for it.
 
+/// The forgetting factor per period of a recursive estimate whose memory is `memory_s` at a
+/// period `period_s`: `1 - T / M`, at least 0; 1 (nothing forgotten) where either is not
+/// positive.
+pub fn forgetting_of(memory_s: f64, period_s: f64) -> f64 {
+    if memory_s > 0.0 && period_s > 0.0 {
+        1.0 - (period_s / memory_s).min(1.0)
+    } else {
+        1.0
+    }
+}
+
+/// The memory of a forgetting factor per period, s: `T / (1 - lambda)` ([`forgetting_of`]'s
+/// inverse; infinite for 1).
+pub fn memory_of(forgetting: f64, period_s: f64) -> f64 {
+    period_s / (1.0 - forgetting)
+}
+
 /// The longest window, in periods.
 pub const MAX_WINDOW_TICKS: usize = 32;
 
@@ -190,12 +207,20 @@ impl MassEstimate {
         } else {
             1
         };
-        let forgetting = if memory_s > 0.0 && period_s > 0.0 {
-            1.0 - (period_s / memory_s).min(1.0)
-        } else {
-            1.0
-        };
-        Self::new(enabled, ticks, forgetting)
+        Self::new(enabled, ticks, forgetting_of(memory_s, period_s))
+    }
+
+    /// The same settings at another control period (the window and the memory kept in
+    /// seconds, the friction switch kept), its state empty.
+    pub fn at_period(&self, from_s: f64, to_s: f64) -> Self {
+        let mut e = Self::from_times(
+            self.enabled,
+            self.window_ticks as f64 * from_s,
+            memory_of(self.forgetting, from_s),
+            to_s,
+        );
+        e.friction = self.friction;
+        e
     }
 
     /// Forgets every sample (the settings stay).
@@ -208,11 +233,6 @@ impl MassEstimate {
     /// The mass and the friction's corrections `[m, delta_c, delta_v]` of the three-parameter
     /// regression, unclamped; `None` where it is singular (Cramer's rule on the symmetric
     /// 3 x 3 information matrix).
-    fn joint(&self) -> Option<[f64; 3]> {
-        self.theta
-    }
-
-    /// Solves the three-parameter regression ([`MassEstimate::joint`]).
     fn solve(&self) -> Option<[f64; 3]> {
         let mut a = self.pf;
         a[0][0] = self.p;
@@ -252,7 +272,7 @@ impl MassEstimate {
         if !(self.enabled && self.friction) {
             return 0.0;
         }
-        match self.joint() {
+        match self.theta {
             Some([_, delta, _]) if delta.is_finite() => {
                 let ceiling = (MAX_FRICTION_RATIO * coulomb_n).max(MIN_FRICTION_CEILING_N);
                 (coulomb_n + delta).clamp(0.0, ceiling) - coulomb_n
@@ -268,7 +288,7 @@ impl MassEstimate {
         if !(self.enabled && self.friction) {
             return viscous_ns_per_m;
         }
-        match self.joint() {
+        match self.theta {
             Some([_, _, delta]) if delta.is_finite() => {
                 let ceiling =
                     (MAX_FRICTION_RATIO * viscous_ns_per_m).max(MIN_VISCOUS_CEILING_NS_PER_M);
@@ -285,7 +305,7 @@ impl MassEstimate {
             return model_mass_kg;
         }
         let mass = if self.friction {
-            match self.joint() {
+            match self.theta {
                 Some([m, ..]) => m,
                 None => return model_mass_kg,
             }
@@ -307,7 +327,9 @@ impl MassEstimate {
         }
     }
 
-    /// The periods the piston has been held outside the band ([`MassEstimate::rest`]).
+    /// The periods the piston has been held outside the band ([`MassEstimate::rest`]; 0
+    /// unless the friction estimate is on, which the board's settling of the observer relies
+    /// on).
     pub fn rest_ticks(&self) -> usize {
         self.rest_ticks
     }

@@ -121,13 +121,18 @@ impl Period {
     /// for every period they serve).
     pub(crate) fn of(period_s: f64, tau_s: f64, model: &LawModel) -> Self {
         Self {
-            rho: if tau_s > 0.0 {
-                libm::exp(-period_s / tau_s)
-            } else {
-                0.0
-            },
+            rho: lag_rho(period_s, tau_s),
             decay: viscous_decay(model, period_s),
         }
+    }
+}
+
+/// The valve lag's decay over a period, `rho = exp(-T / tau)` (0 without a lag).
+pub(crate) fn lag_rho(period_s: f64, tau_s: f64) -> f64 {
+    if tau_s > 0.0 {
+        libm::exp(-period_s / tau_s)
+    } else {
+        0.0
     }
 }
 
@@ -260,6 +265,13 @@ impl Predictor {
         self.delay() as f64 * self.period_s
     }
 
+    /// The static friction the discrete-time scheme and this model's piston at rest assume,
+    /// N: [`Predictor::static_friction_n`] shifted by what the friction estimate learnt
+    /// ([`MassEstimate::static_shift_n`]; 0 with it off).
+    pub fn static_friction_in_use_n(&self) -> f64 {
+        self.static_friction_n + self.mass.static_shift_n()
+    }
+
     /// Replaces the dead time in use by an estimate, periods ([`crate::dead_time_estimate`]);
     /// `None` goes back to [`Predictor::dead_time_ticks`]. The commands already queued serve
     /// the new dead time at once.
@@ -387,7 +399,7 @@ impl Predictor {
         // a held piston's estimate a little off zero.
         let (hold, at_rest) = if self.holds_static || self.extended {
             (
-                (self.static_friction_n + self.mass.static_shift_n()).max(mu_c),
+                self.static_friction_in_use_n().max(mu_c),
                 libm::fabs(v) < REST_SPEED_MPS,
             )
         } else {

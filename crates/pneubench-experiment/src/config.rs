@@ -292,42 +292,39 @@ impl Config {
         }
         let c = &self.controller;
         if c.dead_time_estimate {
-            // Rounded to periods as the board rounds them.
-            let ticks = |s: f64| {
-                pneubench_core::dead_time_estimate::DeadTimeEstimate::ticks_of(
-                    s,
-                    self.run.period_s(),
-                )
-            };
-            let (lo, hi) = (
-                ticks(c.dead_time_estimate_min_s),
-                ticks(c.dead_time_estimate_max_s),
-            );
+            use pneubench_core::dead_time_estimate::{DeadTimeEstimate, RangeError};
             let most = pneubench_core::dead_time_estimate::MAX_TICKS as f64;
-            if hi > most {
-                return Err(check.fail(
-                    "controller",
-                    "dead_time_estimate_max_s",
-                    c.dead_time_estimate_max_s,
-                    &format!(
-                        "at most {most} control periods (dead_time_estimate_max_s * [run] \
-                         control_rate_hz, rounded; got {hi})"
-                    ),
-                ));
-            }
             let span = pneubench_core::dead_time_estimate::MAX_CANDIDATES as f64;
-            if hi - lo + 1.0 > span {
-                return Err(check.fail(
-                    "controller",
-                    "dead_time_estimate_max_s",
-                    c.dead_time_estimate_max_s,
-                    &format!(
-                        "at most {} control periods above dead_time_estimate_min_s ({span} \
-                         candidate dead times; got {})",
-                        span - 1.0,
-                        hi - lo
-                    ),
-                ));
+            // Rounded to periods as the board rounds them.
+            match DeadTimeEstimate::range_error(
+                c.dead_time_estimate_min_s,
+                c.dead_time_estimate_max_s,
+                self.run.period_s(),
+            ) {
+                Some(RangeError::TooLong { ticks: hi }) => {
+                    return Err(check.fail(
+                        "controller",
+                        "dead_time_estimate_max_s",
+                        c.dead_time_estimate_max_s,
+                        &format!(
+                            "at most {most} control periods (dead_time_estimate_max_s * [run] \
+                             control_rate_hz, rounded; got {hi})"
+                        ),
+                    ));
+                }
+                Some(RangeError::TooWide { span: got }) => {
+                    return Err(check.fail(
+                        "controller",
+                        "dead_time_estimate_max_s",
+                        c.dead_time_estimate_max_s,
+                        &format!(
+                            "at most {} control periods above dead_time_estimate_min_s ({span} \
+                             candidate dead times; got {got})",
+                            span - 1.0,
+                        ),
+                    ));
+                }
+                None => {}
             }
         }
         for (key, delay_s) in [

@@ -396,7 +396,7 @@ impl WireEstimates {
     /// units: the range as its periods times the period, the memory as `T / (1 - lambda)`
     /// (saturated at [`MAX_DEAD_TIME_MEMORY_US`] for a forgetting factor of 1).
     pub fn from_settings(p: &Predictor, dead_time: &DeadTimeEstimate, period_s: f64) -> Self {
-        let memory_s = period_s / (1.0 - dead_time.forgetting);
+        let memory_s = dead_time.memory_s(period_s);
         Self {
             friction: p.mass.friction,
             dead_time: dead_time.enabled,
@@ -417,20 +417,14 @@ impl WireEstimates {
     /// range at most [`pneubench_core::dead_time_estimate::MAX_CANDIDATES`] periods (both
     /// rounded to the period first).
     pub fn to_dead_time(self, period_s: f64) -> Option<DeadTimeEstimate> {
-        use pneubench_core::dead_time_estimate::{MAX_CANDIDATES, MAX_TICKS};
         let (min_s, max_s) = (
             from_micro(self.dead_time_min_us),
             from_micro(self.dead_time_max_us),
         );
-        let (lo, hi) = (
-            DeadTimeEstimate::ticks_of(min_s, period_s),
-            DeadTimeEstimate::ticks_of(max_s, period_s),
-        );
         let usable = (0..=MAX_DEAD_TIME_ESTIMATE_US).contains(&self.dead_time_min_us)
             && (self.dead_time_min_us..=MAX_DEAD_TIME_ESTIMATE_US).contains(&self.dead_time_max_us)
             && (1..=MAX_DEAD_TIME_MEMORY_US).contains(&self.memory_us)
-            && (!self.dead_time
-                || (hi <= MAX_TICKS as f64 && hi - lo + 1.0 <= MAX_CANDIDATES as f64));
+            && (!self.dead_time || DeadTimeEstimate::range_error(min_s, max_s, period_s).is_none());
         usable.then(|| {
             DeadTimeEstimate::from_times(
                 self.dead_time,
