@@ -17,7 +17,8 @@
 //! ```text
 //! f_d,k+1 = u_{k-d} + (f_d,k - u_{k-d}) rho          (after the command u_k is sent)
 //! J_d    <- lambda J_d + (F_k - f_d,k)^2              (each tick, F_k read before u_k)
-//! d^     =  argmin_d J_d                               (the current d^ kept on a tie)
+//! d*     =  argmin_d J_d                               (the current d^ kept on a tie)
+//! d^     <- d^ + sign(d* - d^)                         (one period a tick toward it)
 //! ```
 //!
 //! While the commands are steady every candidate's model force is the same and so is every
@@ -25,6 +26,20 @@
 //! measured force tells dead times apart. It starts at the predictor's own dead time. Sensor
 //! noise adds the same to every cost where the candidates agree and a spread where they do
 //! not; a step of the command shows the dead time within a period or two of its arrival.
+//!
+//! **One period a tick.** The estimate follows the least cost by at most one period a tick:
+//! a valve's dead time does not jump, and the first ticks of a move are little evidence. On the
+//! orifice chambers of Richer and Hurmuzlu (README "Candidate plant models"), which fill far
+//! slower than the law's lag, the force had hardly risen a few ticks into a move, and the
+//! least cost went from 0 to 24 periods on the first tick that told the candidates apart and
+//! on to 52 within twenty; an estimate that took it made the predictor count that many more
+//! ticks of push as still on the way, and the law braked the piston back into the
+//! stroke-limit fault (the control campaign's `orifice_vent_known_robust`, 4 of its 12 steps).
+//! Followed one period a tick, the estimate reached 10, the least cost fell back to 0 once the
+//! force rose, and all 12 steps settle; the drawn rigs of `examples/dead_time_recipe.toml` keep
+//! their yields within 3 % (README "A robust recipe"). Slower still (one period every 5 or 10
+//! ticks) held the 5 m lines back, whose long pneumatic delay the estimate must reach within a
+//! move (their 38.1 mm yield fell from 97 % to 75 and 43 %).
 //!
 //! **Reopening from vent** is not the loop's dead time: a valve whose chamber was vented waits
 //! before it regulates again (the vent candidate's `valve_vent_dead_time`, 30 ms on the
@@ -237,6 +252,13 @@ impl DeadTimeEstimate {
                 best_cost = cost;
             }
         }
+        // One period a tick toward the least cost: a valve's dead time does not jump, and a
+        // jump on the evidence of a few ticks is what threw the orifice chambers back.
+        let best = match best.cmp(&current) {
+            core::cmp::Ordering::Greater => current + 1,
+            core::cmp::Ordering::Less => current - 1,
+            core::cmp::Ordering::Equal => current,
+        };
         if best != current || self.best.is_some() {
             self.best = Some(best);
         }
@@ -303,6 +325,38 @@ mod tests {
         assert_eq!(off.ticks(), None);
         e.reset();
         assert_eq!(e.ticks(), None);
+    }
+
+    /// A chamber that reopens from vent 30 ms into a push ramped up from the first tick and
+    /// then fills far slower than the law's lag (a force rising at 0.3 s where the model has
+    /// 20 ms, no dead time), as the orifice chambers do: the least cost leaps across the
+    /// candidates, and the estimate follows it one period a tick.
+    #[test]
+    fn the_estimate_moves_one_period_a_tick() {
+        let (t, tau) = (1e-3, 0.02);
+        let rho = libm::exp(-t / tau);
+        let slow = libm::exp(-t / 0.3);
+        let mut e = DeadTimeEstimate::from_times(true, 0.0, 0.06, 0.5, t);
+        e.vent_pa = 2000.0;
+        let n = e.max_ticks - e.min_ticks + 1;
+        let (mut force, mut last, mut leap) = (0.0, 0, 0);
+        for k in 0..120usize {
+            let reading_pa = if k < 30 { 0.0 } else { 1e5 };
+            e.measure(force, [reading_pa, 0.0], 0);
+            // The least cost (the first of the lowest), as the estimate would have jumped to.
+            let least = (0..n).fold(0, |b, j| if e.costs[j] < e.costs[b] { j } else { b });
+            let now = e.ticks().unwrap_or(0);
+            assert!(now.abs_diff(last) <= 1, "moved from {last} to {now} at {k}");
+            leap = leap.max(least.abs_diff(last));
+            last = now;
+            let u = 3.0 * k as f64;
+            e.command(u, [1e5, 0.0], rho);
+            if k >= 30 {
+                force = u + (force - u) * slow;
+            }
+        }
+        assert!(leap > 10, "the least cost never leapt ({leap})");
+        assert!(last > 0);
     }
 
     /// A valve without dead time that reopens from vent 30 ms after the first command (the

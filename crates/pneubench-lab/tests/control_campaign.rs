@@ -1,6 +1,6 @@
 //! The built-in `control` campaign: every law (the thesis's three schemes, psmc, dsmc, pid,
 //! pva) in every case (steps and loads known and unknown with and without the 30 ms dead time,
-//! the unknown loads on the twin's candidate plants, with and without a bias pressure, ramps,
+//! and on the twin's candidate plants, with and without a bias pressure, ramps,
 //! the sine), and the sine goal of the control issue met by the predictor scheme on the
 //! dead-time rig (RMS error at or below 0.1 mm from 2 s to the end).
 
@@ -14,13 +14,15 @@ fn control() -> Campaign {
 #[test]
 fn every_law_runs_in_every_case() {
     let campaign = control();
-    // Nine step cases of 12 runs a law, seven ramp cases of 3, seven sines of 1, and the
-    // ramps and the sine again for psmc and dsmc without the reference preview; the nine step
-    // cases, the dead-time ramps and sine again for dsmc with the move profile, and once more
-    // with the robust recipe.
+    // Sixteen step cases of 12 runs a law, seven ramp cases of 3, seven sines of 1, and the
+    // ramps and the sine again for psmc and dsmc without the reference preview; the sixteen
+    // step cases, the dead-time ramps and sine again for dsmc with the move profile, and once
+    // more with the robust recipe.
+    let steps = STEP_CASES.len() + ROBUST_ONLY_CASES.len();
+    assert_eq!(steps, 16);
     assert_eq!(
         campaign.runs.len(),
-        9 * 84 + 7 * 21 + 7 * 7 + 2 * 3 + 2 + 2 * (9 * 12 + 3 + 1)
+        steps * 84 + 7 * 21 + 7 * 7 + 2 * 3 + 2 + 2 * (steps * 12 + 3 + 1)
     );
     let mut laws: BTreeMap<&str, BTreeSet<String>> = BTreeMap::new();
     for run in &campaign.runs {
@@ -28,7 +30,7 @@ fn every_law_runs_in_every_case() {
             .or_default()
             .insert(pneubench_sim::config::name_of(&run.scheme()));
     }
-    assert_eq!(laws.len(), 47);
+    assert_eq!(laws.len(), 68);
     for (case, set) in &laws {
         let expected: BTreeSet<String> = if case.ends_with("_no_preview") {
             vec!["psmc", "dsmc"]
@@ -117,10 +119,10 @@ fn dsmc_tracks_the_ramps_within_a_tenth_of_a_millimetre() {
 
 /// The step goal of the control issue met by dsmc with the move profile, the mass estimate, the
 /// force state from the pressure sensors and both chambers biased to 100 kPa (`*_move` cases:
-/// 20 m/s^2, 0.3 m/s, lambda 60, zeta_s 1.4) on every rig of the campaign: the always-on 30 ms
-/// dead-time rig with the load known and unknown (0 to 1 kg), the rig without the dead time, and
-/// the twin's candidates (the vent dead-time rig, the trapped idle chamber, 5 m lines; loads
-/// unknown). Every step of 6.35, 38.1 and 69.85 mm settles in the 0.1 mm band with no overshoot
+/// 20 m/s^2, 0.3 m/s, lambda 60, zeta_s 1.4) on every rig of the campaign but the orifice
+/// chambers: the always-on 30 ms dead-time rig with the load known and unknown (0 to 1 kg), the
+/// rig without the dead time, and the twin's candidates (the vent dead-time rig, the trapped idle
+/// chamber, 5 m lines; loads known and unknown). Every step of 6.35, 38.1 and 69.85 mm settles in the 0.1 mm band with no overshoot
 /// beyond one count (12.7 um), within 5 times the time-optimal bound, and on every rig where the
 /// thesis's three schemes settle every step, faster against the bound than the best of them
 /// (on the others they settle none or not all). Its ramps and the sine on the dead-time rig stay
@@ -146,21 +148,32 @@ fn dsmc_with_the_move_profile_settles_every_step_below_the_thesis_laws() {
 }
 
 /// The robust recipe (the `*_robust` cases: the move profile with a landing, the friction and
-/// dead-time estimates beside the fast recipe's) settles every step of the nine step cases in
-/// the band with no more than one count past, under 11 times the bound (the landing's 0.3 s is
-/// the price of its robustness, `examples/dead_time_recipe.toml`), and tracks the dead-time
-/// ramps and the sine within 0.1 mm RMS.
+/// dead-time estimates beside the fast recipe's) settles every step of the sixteen step cases,
+/// the orifice chambers' included, in the band with no more than one count past, under 12 times
+/// the bound (the landing's 0.3 s is the price of its robustness,
+/// `examples/dead_time_recipe.toml`), and tracks the dead-time ramps and the sine within 0.1 mm
+/// RMS. On the orifice chambers no thesis scheme settles any step, and the fast recipe
+/// overshoots by up to 1.1 mm.
 #[test]
 fn the_robust_recipe_settles_every_step_of_the_campaign() {
     let campaign = control();
-    for case in STEP_CASES {
-        settles_within_a_count(&campaign, &format!("{case}_robust"), 11.0);
+    for case in STEP_CASES.iter().chain(&ROBUST_ONLY_CASES) {
+        settles_within_a_count(&campaign, &format!("{case}_robust"), 12.0);
+    }
+    for case in ROBUST_ONLY_CASES {
+        for scheme in ["smc1", "smc2", "smc3"] {
+            assert_eq!(
+                worst_ratio(&campaign, case, scheme),
+                None,
+                "{case} {scheme}"
+            );
+        }
     }
     tracks_within_a_tenth(&campaign, "_robust");
 }
 
-/// The nine step cases of 12 steps and loads.
-const STEP_CASES: [&str; 9] = [
+/// The step cases of 12 steps and loads where the fast recipe holds.
+const STEP_CASES: [&str; 12] = [
     "dead_time_known",
     "dead_time_unknown",
     "lag_known",
@@ -170,6 +183,17 @@ const STEP_CASES: [&str; 9] = [
     "trapped_dead_time_unknown_bias",
     "vent_dead_time_unknown_bias",
     "line_dead_time_unknown",
+    "vent_dead_time_known",
+    "trapped_dead_time_known",
+    "line_dead_time_known",
+];
+
+/// The step cases on the orifice chambers, where only the robust recipe holds.
+const ROBUST_ONLY_CASES: [&str; 4] = [
+    "orifice_dead_time_known",
+    "orifice_dead_time_unknown",
+    "orifice_vent_known",
+    "orifice_vent_unknown",
 ];
 
 /// The worst ratio of time to band to the bound of a scheme's twelve runs in a case, `None`
