@@ -9,8 +9,8 @@ default difference counts as its own law, `scheme+estimator` (`psmc+levant`), an
 psmc or dsmc run whose reference preview is not the default 20 ms (`dsmc+preview 0 ms`), or
 that has the move profile (`dsmc+move`), the mass estimate (`+mass`), the measured force
 (`+pressure`), the landing (`+landing`), the friction and dead-time estimates (`+friction`,
-`+dead time`) or a bias its case's name does not say (`+bias`); a case `X_move` or `X_robust`
-is shown with case `X`.
+`+dead time`), the cascaded pressure loop (`+pressure loop`) or a bias its case's name does
+not say (`+bias`); a case `X_move`, `X_robust` or `X_cascade` is shown with case `X`.
 
     pneubench campaign control --out out/control --trace none
     python3 scripts/control_table.py out/control/results.json
@@ -72,7 +72,7 @@ PREVIEW_S = 0.02  # the default [controller] reference_preview_s
 
 
 def plain_case(case):
-    return case.removesuffix("_move").removesuffix("_robust")
+    return case.removesuffix("_move").removesuffix("_robust").removesuffix("_cascade")
 
 
 def law_of(run):
@@ -94,6 +94,9 @@ def law_of(run):
         law += "+dead time"
     if controller.get("measured_force", False):
         law += "+pressure"
+    if (controller.get("pressure_loop_gain", 0.0) > 0.0
+            or controller.get("pressure_loop_integral_per_s", 0.0) > 0.0):
+        law += "+pressure loop"
     if "bias_pressure_pa" in controller and not plain_case(run["case"]).endswith("_bias"):
         law += "+bias"
     return law
@@ -103,8 +106,8 @@ def main(path):
     runs = json.load(open(path))["runs"]
     groups = {}
     for r in runs:
-        # The `_move` and `_robust` cases are their plain case's runs with the move profile
-        # (law `+move`) and the robust recipe.
+        # The `_move`, `_robust` and `_cascade` cases are their plain case's runs with the move
+        # profile (law `+move`), the robust recipe and the cascaded pressure loop.
         case = plain_case(r["case"])
         groups.setdefault(case, {}).setdefault(law_of(r), []).append(r["metrics"])
     for case, by_law in groups.items():

@@ -32,6 +32,7 @@
 //! differentiator's.
 
 use crate::bias::BiasPressure;
+use crate::pressure_loop::PressureLoop;
 use crate::control::{LawModel, LawOutput, MeasuredState, SlidingModeLaw};
 use crate::dead_time_estimate::DeadTimeEstimate;
 pub use crate::edge_timing::EdgeCapture;
@@ -211,6 +212,10 @@ pub struct BoardLoop {
     /// The bias-pressure mapping of the law's force ([`crate::bias`]); `None` (the default):
     /// one chamber driven, the other vented ([`SignalChain::force_to_pressures`]).
     pub bias: Option<BiasPressure>,
+    /// The cascaded pressure loop under the law's chamber commands ([`crate::pressure_loop`]);
+    /// `None` (the default): the commands go to the valves as the law's mapping gives them.
+    /// Its sums are reset at start.
+    pub pressure_loop: Option<PressureLoop>,
     /// The on-line dead-time estimate of the predicting schemes ([`crate::dead_time_estimate`];
     /// default off; reset at start).
     pub dead_time: DeadTimeEstimate,
@@ -249,6 +254,7 @@ impl BoardLoop {
             predictor: Predictor::new(0.02, 0.03, period_s),
             linear: LinearController::new(LinearGains::DEFAULT, period_s),
             bias: None,
+            pressure_loop: None,
             dead_time: DeadTimeEstimate::default(),
             dead_time_rho: 0.0,
             running: false,
@@ -307,6 +313,9 @@ impl BoardLoop {
         self.dead_time_rho =
             crate::predictor::lag_rho(self.period_s, self.predictor.valve_time_constant_s);
         self.linear.reset();
+        if let Some(l) = self.pressure_loop.as_mut() {
+            l.reset();
+        }
         self.tick = 0;
         self.running = true;
         self.starting = true;
@@ -609,6 +618,24 @@ impl BoardLoop {
                 },
                 Default::default(),
             )
+        };
+        // The inner pressure loop corrects the law's chamber commands (not an open-loop
+        // command's, nor the vented ones of a stopped or faulted loop).
+        let wanted = match self.pressure_loop.as_mut() {
+            Some(l) if verdict.drive && self.open_loop_pa.is_none() => {
+                let [chamber1_pa, chamber2_pa] = l.command(
+                    [wanted.chamber1_pa, wanted.chamber2_pa],
+                    pressures_pa,
+                    self.period_s,
+                    self.supervisor.config.max_pressure_pa,
+                );
+                crate::signal_chain::ChamberCommand {
+                    chamber1_pa,
+                    chamber2_pa,
+                    ..wanted
+                }
+            }
+            _ => wanted,
         };
         if wanted.saturated {
             status |= status::SATURATED;

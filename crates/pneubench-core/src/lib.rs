@@ -62,6 +62,7 @@ pub mod mass_estimate;
 pub mod math;
 pub mod move_profile;
 pub mod predictor;
+pub mod pressure_loop;
 pub mod program;
 pub mod rig;
 pub mod rng;

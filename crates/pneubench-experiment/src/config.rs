@@ -365,6 +365,25 @@ impl Config {
             ));
         }
         if self.run.control == ControlMode::Continuous
+            && self.controller.pressure_loop().is_some()
+        {
+            return Err(check.fail(
+                "controller",
+                if self.controller.pressure_loop_gain > 0.0 {
+                    "pressure_loop_gain"
+                } else {
+                    "pressure_loop_integral_per_s"
+                },
+                if self.controller.pressure_loop_gain > 0.0 {
+                    self.controller.pressure_loop_gain
+                } else {
+                    self.controller.pressure_loop_integral_per_s
+                },
+                "0 in [run] control = \"continuous\" (the pressure loop reads the board's \
+                 sensors every period: it runs in \"sampled\" mode)",
+            ));
+        }
+        if self.run.control == ControlMode::Continuous
             && (!self.faults.is_empty() || self.lock.present)
         {
             return Err(check.fail(

@@ -26,6 +26,9 @@ pub struct Resolved {
     /// The bias-pressure mapping of the law's force, where `[controller] bias_pressure_pa`
     /// is set (sampled mode).
     pub bias: Option<pneubench_core::bias::BiasPressure>,
+    /// The cascaded pressure loop, where `[controller] pressure_loop_gain` or
+    /// `pressure_loop_integral_per_s` is above 0 (sampled mode).
+    pub pressure_loop: Option<pneubench_core::pressure_loop::PressureLoop>,
     /// The predicting schemes' on-line dead-time estimate, where `[controller]
     /// dead_time_estimate` is on (sampled mode).
     pub dead_time: pneubench_core::dead_time_estimate::DeadTimeEstimate,
@@ -71,6 +74,7 @@ impl Resolved {
             predictor: c.predictor(&plant, period_s),
             linear: pneubench_core::linear::LinearController::new(c.linear_gains(), period_s),
             bias: c.bias(),
+            pressure_loop: c.pressure_loop(),
             dead_time: c.dead_time_estimate(period_s),
             trajectory: config.trajectory.trajectory(),
             initial_position_m: config.trajectory.initial_position_mm / 1000.0,

@@ -17,12 +17,13 @@ fn every_law_runs_in_every_case() {
     // Sixteen step cases of 12 runs a law, seven ramp cases of 3, seven sines of 1, and the
     // ramps and the sine again for psmc and dsmc without the reference preview; the sixteen
     // step cases, the dead-time ramps and sine again for dsmc with the move profile, and once
-    // more with the robust recipe.
+    // more with the robust recipe; the sixteen step cases for pid and pva over the cascaded
+    // pressure loop.
     let steps = STEP_CASES.len() + ROBUST_ONLY_CASES.len();
     assert_eq!(steps, 16);
     assert_eq!(
         campaign.runs.len(),
-        steps * 84 + 7 * 21 + 7 * 7 + 2 * 3 + 2 + 2 * (steps * 12 + 3 + 1)
+        steps * 84 + 7 * 21 + 7 * 7 + 2 * 3 + 2 + 2 * (steps * 12 + 3 + 1) + steps * 24
     );
     let mut laws: BTreeMap<&str, BTreeSet<String>> = BTreeMap::new();
     for run in &campaign.runs {
@@ -30,12 +31,14 @@ fn every_law_runs_in_every_case() {
             .or_default()
             .insert(pneubench_sim::config::name_of(&run.scheme()));
     }
-    assert_eq!(laws.len(), 68);
+    assert_eq!(laws.len(), 84);
     for (case, set) in &laws {
         let expected: BTreeSet<String> = if case.ends_with("_no_preview") {
             vec!["psmc", "dsmc"]
         } else if case.ends_with("_move") || case.ends_with("_robust") {
             vec!["dsmc"]
+        } else if case.ends_with("_cascade") {
+            vec!["pid", "pva"]
         } else {
             vec!["smc1", "smc2", "smc3", "psmc", "pid", "pva", "dsmc"]
         }
@@ -170,6 +173,26 @@ fn the_robust_recipe_settles_every_step_of_the_campaign() {
         }
     }
     tracks_within_a_tenth(&campaign, "_robust");
+}
+
+/// The cascaded pressure loop under pid (gain 1, integral 50 1/s, the `*_cascade` cases): on
+/// the lag rig it shortens pid's worst time against the bound (the chamber follows faster than
+/// the valve's lag); on the always-on 30 ms dead-time rig neither baseline settles a step with
+/// it or without it (the inner loop cannot see past the dead time either).
+#[test]
+fn the_pressure_loop_is_a_baseline_for_the_lag_rig() {
+    let campaign = control();
+    for case in ["lag_known", "lag_unknown"] {
+        let plain = worst_ratio(&campaign, case, "pid").expect("pid settles the lag rig");
+        let cascade = worst_ratio(&campaign, &format!("{case}_cascade"), "pid")
+            .expect("pid over the pressure loop settles the lag rig");
+        assert!(cascade < plain, "{case}: {cascade} against {plain}");
+    }
+    for scheme in ["pid", "pva"] {
+        for case in ["dead_time_known", "dead_time_known_cascade"] {
+            assert_eq!(worst_ratio(&campaign, case, scheme), None, "{case} {scheme}");
+        }
+    }
 }
 
 /// The step cases of 12 steps and loads where the fast recipe holds.

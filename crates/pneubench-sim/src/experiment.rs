@@ -47,6 +47,9 @@ pub struct Experiment {
     /// The bias-pressure mapping of the law's force (sampled mode; `None`: one chamber
     /// vented).
     pub bias: Option<pneubench_core::bias::BiasPressure>,
+    /// The cascaded pressure loop under the law's chamber commands (sampled mode; `None`:
+    /// none).
+    pub pressure_loop: Option<pneubench_core::pressure_loop::PressureLoop>,
     /// The predicting schemes' on-line dead-time estimate (sampled mode; default off).
     pub dead_time: pneubench_core::dead_time_estimate::DeadTimeEstimate,
     /// The tracking function.
@@ -232,6 +235,7 @@ impl Experiment {
             predictor: r.predictor,
             linear: r.linear,
             bias: r.bias,
+            pressure_loop: r.pressure_loop,
             dead_time: r.dead_time,
             trajectory: r.trajectory,
             initial_position_m: r.initial_position_m,
@@ -258,6 +262,7 @@ impl Experiment {
             predictor: self.predictor,
             linear: self.linear,
             bias: self.bias,
+            pressure_loop: self.pressure_loop,
             dead_time: self.dead_time,
             estimator: self.estimator,
             trajectory: self.trajectory.clone(),
@@ -309,6 +314,7 @@ impl Experiment {
         board.predictor = self.predictor;
         board.linear = self.linear;
         board.bias = self.bias;
+        board.pressure_loop = self.pressure_loop;
         board.dead_time = self.dead_time;
         board.supervisor = Supervisor::new(self.supervisor);
         board

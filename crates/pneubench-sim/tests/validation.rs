@@ -180,6 +180,44 @@ fn the_robust_recipes_keys_are_checked() {
     assert!(Experiment::from_config(&config, "good.toml").is_ok());
 }
 
+/// The cascaded pressure loop's gains: finite, 0 to 100 and 0 to 1e4 1/s, and sampled mode
+/// only (the loop reads the board's sensors every period).
+#[test]
+fn the_pressure_loops_keys_are_checked() {
+    for (text, expected) in [
+        (
+            "[controller]\npressure_loop_gain = -1\n",
+            "[controller] pressure_loop_gain = -1",
+        ),
+        (
+            "[controller]\npressure_loop_gain = 101\n",
+            "[controller] pressure_loop_gain = 101",
+        ),
+        (
+            "[controller]\npressure_loop_gain = nan\n",
+            "[controller] pressure_loop_gain = NaN",
+        ),
+        (
+            "[controller]\npressure_loop_integral_per_s = 2e4\n",
+            "[controller] pressure_loop_integral_per_s = 20000",
+        ),
+        (
+            "[controller]\npressure_loop_gain = 1\n[run]\ncontrol = \"continuous\"\n",
+            "[controller] pressure_loop_gain = 1",
+        ),
+        (
+            "[controller]\npressure_loop_integral_per_s = 5\n[run]\ncontrol = \"continuous\"\n",
+            "[controller] pressure_loop_integral_per_s = 5",
+        ),
+    ] {
+        assert_refused(text, &[expected, "expected"]);
+    }
+    let good = "[controller]\nscheme = \"pid\"\npressure_loop_gain = 1\npressure_loop_integral_per_s = 50\n";
+    let config = Config::from_toml_str(good, "good.toml").unwrap();
+    let experiment = Experiment::from_config(&config, "good.toml").unwrap();
+    assert!(experiment.pressure_loop.is_some());
+}
+
 /// Nothing that is accepted is written back as `nan` or `inf`.
 #[test]
 fn an_accepted_config_writes_back_finite_values() {

@@ -146,6 +146,11 @@ pub struct ControllerConfig {
     pub move_landing_speed_mps: f64,
     /// The move profile's landing distance, m (0, the default: no landing; both or neither).
     pub move_landing_m: f64,
+    /// The cascaded pressure loop's proportional gain (dimensionless; 0, the default, with
+    /// `pressure_loop_integral_per_s` 0: no inner loop; [`pneubench_core::pressure_loop`]).
+    pub pressure_loop_gain: f64,
+    /// The cascaded pressure loop's integral rate, 1/s (default 0).
+    pub pressure_loop_integral_per_s: f64,
     /// The discrete-time scheme (dsmc) takes its force state from the pressure sensors
     /// (the pressure force) instead of from its valve model.
     pub measured_force: bool,
@@ -198,6 +203,8 @@ impl Default for ControllerConfig {
             dead_time_estimate_memory_s: pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S,
             move_landing_speed_mps: 0.0,
             move_landing_m: 0.0,
+            pressure_loop_gain: 0.0,
+            pressure_loop_integral_per_s: 0.0,
             measured_force: false,
             velocity_estimator: EstimatorName::Difference,
             velocity_filter_cutoff_hz: 100.0,
@@ -305,6 +312,16 @@ impl ControllerConfig {
             min_pa: self
                 .bias_min_pressure_pa
                 .unwrap_or(pneubench_core::bias::DEFAULT_MIN_PRESSURE_PA),
+        })
+    }
+
+    /// The cascaded pressure loop, where either of its gains is above 0.
+    pub fn pressure_loop(&self) -> Option<pneubench_core::pressure_loop::PressureLoop> {
+        (self.pressure_loop_gain > 0.0 || self.pressure_loop_integral_per_s > 0.0).then(|| {
+            pneubench_core::pressure_loop::PressureLoop::new(
+                self.pressure_loop_gain,
+                self.pressure_loop_integral_per_s,
+            )
         })
     }
 
@@ -574,6 +591,18 @@ impl ControllerConfig {
             }
         }
         self.validate_bias(check, plant)?;
+        check.non_negative(
+            CONTROLLER,
+            "pressure_loop_gain",
+            self.pressure_loop_gain,
+            pneubench_core::pressure_loop::MAX_GAIN,
+        )?;
+        check.non_negative(
+            CONTROLLER,
+            "pressure_loop_integral_per_s",
+            self.pressure_loop_integral_per_s,
+            pneubench_core::pressure_loop::MAX_INTEGRAL_PER_S,
+        )?;
         self.law(plant).validate().map_err(|e| {
             check.fail(
                 CONTROLLER,
