@@ -364,6 +364,17 @@ impl Config {
                  scheme dsmc is designed for the sampled loop: it runs in \"sampled\" mode)",
             ));
         }
+        if let (ControlMode::Continuous, Some(bias_pa)) =
+            (self.run.control, self.controller.bias_pressure_pa)
+        {
+            return Err(check.fail(
+                "controller",
+                "bias_pressure_pa",
+                bias_pa,
+                "absent in [run] control = \"continuous\" (the bias maps the board's command: \
+                 it runs in \"sampled\" mode)",
+            ));
+        }
         if self.run.control == ControlMode::Continuous
             && self.controller.pressure_loop().is_some()
         {

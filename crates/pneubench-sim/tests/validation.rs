@@ -181,7 +181,7 @@ fn the_robust_recipes_keys_are_checked() {
 }
 
 /// The cascaded pressure loop's gains: finite, 0 to 100 and 0 to 1e4 1/s, and sampled mode
-/// only (the loop reads the board's sensors every period).
+/// only (the loop reads the board's sensors every period); the bias pressure sampled mode only.
 #[test]
 fn the_pressure_loops_keys_are_checked() {
     for (text, expected) in [
@@ -208,6 +208,11 @@ fn the_pressure_loops_keys_are_checked() {
         (
             "[controller]\npressure_loop_integral_per_s = 5\n[run]\ncontrol = \"continuous\"\n",
             "[controller] pressure_loop_integral_per_s = 5",
+        ),
+        // The bias too is the board's (continuous mode used to ignore it).
+        (
+            "[controller]\nbias_pressure_pa = 100000\n[run]\ncontrol = \"continuous\"\n",
+            "[controller] bias_pressure_pa = 100000",
         ),
     ] {
         assert_refused(text, &[expected, "expected"]);
