@@ -32,7 +32,6 @@
 //! differentiator's.
 
 use crate::bias::BiasPressure;
-use crate::pressure_loop::PressureLoop;
 use crate::control::{LawModel, LawOutput, MeasuredState, SlidingModeLaw};
 use crate::dead_time_estimate::DeadTimeEstimate;
 pub use crate::edge_timing::EdgeCapture;
@@ -40,6 +39,7 @@ use crate::estimator::VelocityEstimator;
 use crate::law_memo::LawMemo;
 use crate::linear::{LinearController, LinearGains};
 use crate::predictor::Predictor;
+use crate::pressure_loop::PressureLoop;
 use crate::signal_chain::SignalChain;
 use crate::supervisor::{FaultCode, Inputs, Supervisor, SupervisorConfig};
 use crate::trajectory::Trajectory;

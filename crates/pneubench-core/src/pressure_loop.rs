@@ -131,7 +131,10 @@ mod tests {
                 p = rho * p + (1.0 - rho) * c;
                 let closed = r * (1.0 + gain) * (1.0 - rho) / (1.0 - pole)
                     * (1.0 - libm::pow(pole, k as f64));
-                assert!((p - closed).abs() < 1e-9 * r, "K {gain} k {k}: {p} {closed}");
+                assert!(
+                    (p - closed).abs() < 1e-9 * r,
+                    "K {gain} k {k}: {p} {closed}"
+                );
             }
             // The loop's steady state is the reference (the gain's (1 + K)(1 - rho) / (1 - pole)
             // is 1).
@@ -182,7 +185,13 @@ mod tests {
         l.reset();
         assert_eq!(l.sums, [0.0, 0.0]);
         assert!(PressureLoop::new(5.0, 10.0).is_valid());
-        for (g, i) in [(-1.0, 0.0), (0.0, -1.0), (f64::NAN, 0.0), (101.0, 0.0), (0.0, 2e4)] {
+        for (g, i) in [
+            (-1.0, 0.0),
+            (0.0, -1.0),
+            (f64::NAN, 0.0),
+            (101.0, 0.0),
+            (0.0, 2e4),
+        ] {
             assert!(!PressureLoop::new(g, i).is_valid(), "{g} {i}");
         }
     }

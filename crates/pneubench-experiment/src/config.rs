@@ -375,8 +375,7 @@ impl Config {
                  it runs in \"sampled\" mode)",
             ));
         }
-        if self.run.control == ControlMode::Continuous
-            && self.controller.pressure_loop().is_some()
+        if self.run.control == ControlMode::Continuous && self.controller.pressure_loop().is_some()
         {
             return Err(check.fail(
                 "controller",

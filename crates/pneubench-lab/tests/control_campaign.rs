@@ -14,13 +14,12 @@ fn control() -> Campaign {
 #[test]
 fn every_law_runs_in_every_case() {
     let campaign = control();
-    // Sixteen step cases of 12 runs a law, seven ramp cases of 3, seven sines of 1, and the
-    // ramps and the sine again for psmc and dsmc without the reference preview; the sixteen
-    // step cases, the dead-time ramps and sine again for dsmc with the move profile, and once
-    // more with the robust recipe; the sixteen step cases for pid and pva over the cascaded
-    // pressure loop.
-    let steps = STEP_CASES.len() + ROBUST_ONLY_CASES.len();
-    assert_eq!(steps, 16);
+    // Twenty-four step cases of 12 runs a law, seven ramp cases of 3, seven sines of 1, and
+    // the ramps and the sine again for psmc and dsmc without the reference preview; the step
+    // cases, the dead-time ramps and sine again for dsmc with the move profile, and once more
+    // with the robust recipe; the step cases for pid and pva over the cascaded pressure loop.
+    let steps = STEP_CASES.len() + ROBUST_ONLY_CASES.len() + OPEN_CASES.len();
+    assert_eq!(steps, 24);
     assert_eq!(
         campaign.runs.len(),
         steps * 84 + 7 * 21 + 7 * 7 + 2 * 3 + 2 + 2 * (steps * 12 + 3 + 1) + steps * 24
@@ -31,7 +30,7 @@ fn every_law_runs_in_every_case() {
             .or_default()
             .insert(pneubench_sim::config::name_of(&run.scheme()));
     }
-    assert_eq!(laws.len(), 84);
+    assert_eq!(laws.len(), 116);
     for (case, set) in &laws {
         let expected: BTreeSet<String> = if case.ends_with("_no_preview") {
             vec!["psmc", "dsmc"]
@@ -151,8 +150,9 @@ fn dsmc_with_the_move_profile_settles_every_step_below_the_thesis_laws() {
 }
 
 /// The robust recipe (the `*_robust` cases: the move profile with a landing, the friction and
-/// dead-time estimates beside the fast recipe's) settles every step of the sixteen step cases,
-/// the orifice chambers' included, in the band with no more than one count past, under 12 times
+/// dead-time estimates beside the fast recipe's) settles every step of the step cases but the
+/// second-order valve's and the back cap's ([`OPEN_CASES`]), the orifice chambers' included, in
+/// the band with no more than one count past, under 12 times
 /// the bound (the landing's 0.3 s is the price of its robustness,
 /// `examples/dead_time_recipe.toml`), and tracks the dead-time ramps and the sine within 0.1 mm
 /// RMS. On the orifice chambers no thesis scheme settles any step, and the fast recipe
@@ -190,13 +190,17 @@ fn the_pressure_loop_is_a_baseline_for_the_lag_rig() {
     }
     for scheme in ["pid", "pva"] {
         for case in ["dead_time_known", "dead_time_known_cascade"] {
-            assert_eq!(worst_ratio(&campaign, case, scheme), None, "{case} {scheme}");
+            assert_eq!(
+                worst_ratio(&campaign, case, scheme),
+                None,
+                "{case} {scheme}"
+            );
         }
     }
 }
 
 /// The step cases of 12 steps and loads where the fast recipe holds.
-const STEP_CASES: [&str; 12] = [
+const STEP_CASES: [&str; 14] = [
     "dead_time_known",
     "dead_time_unknown",
     "lag_known",
@@ -209,14 +213,29 @@ const STEP_CASES: [&str; 12] = [
     "vent_dead_time_known",
     "trapped_dead_time_known",
     "line_dead_time_known",
+    "vent_trapped_known",
+    "vent_trapped_unknown",
 ];
 
 /// The step cases on the orifice chambers, where only the robust recipe holds.
-const ROBUST_ONLY_CASES: [&str; 4] = [
+const ROBUST_ONLY_CASES: [&str; 6] = [
     "orifice_dead_time_known",
     "orifice_dead_time_unknown",
     "orifice_vent_known",
     "orifice_vent_unknown",
+    "orifice_lag_known",
+    "orifice_lag_unknown",
+];
+
+/// The step cases where neither recipe holds yet: the second-order valve with the 30 ms dead
+/// time (the robust recipe overshoots by up to 1 mm on some steps, the fast one settles 2 of
+/// 12) and the back cap's 0.9 N over the first 10 mm (every step of the robust recipe ends
+/// two to six counts past). Run, shown by `scripts/control_table.py`, not asserted.
+const OPEN_CASES: [&str; 4] = [
+    "second_order_dead_time_known",
+    "second_order_dead_time_unknown",
+    "back_cap_known",
+    "back_cap_unknown",
 ];
 
 /// The worst ratio of time to band to the bound of a scheme's twelve runs in a case, `None`
