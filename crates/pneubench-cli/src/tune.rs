@@ -1,5 +1,6 @@
 //! `pneubench tune CONFIG.toml --scheme smc1|smc2|smc3|psmc|dsmc [--cases FILE.toml] [--held-out
-//! FILE.toml|none] [--bound GAIN=LOW:HIGH ...] --out GAINS.toml [--format json]`.
+//! FILE.toml|none] [--bound GAIN=LOW:HIGH ...] --out GAINS.toml [--format json]` (GAIN a gain,
+//! or for psmc and dsmc a move-profile key).
 
 use crate::output::{Format, Transaction};
 use anyhow::Context;
@@ -40,7 +41,11 @@ pub struct Args {
     #[arg(long, value_name = "FILE|none")]
     held_out: Option<PathBuf>,
     /// A gain's search range, `GAIN=LOW:HIGH` (e.g. `k=5:200`; repeat for several gains), over
-    /// the defaults and the case set's `[bounds]` table.
+    /// the defaults and the case set's `[bounds]` table. For psmc and dsmc, GAIN may also be a
+    /// move-profile key (`move_acceleration_mps2`, `move_speed_mps`, `move_landing_speed_mps`,
+    /// `move_landing_m`; e.g. `move_landing_m=0.0005:0.005`), which is then searched with the
+    /// gains (none is unless named): its partner searched too or above 0 in CONFIG, and the
+    /// landing speed's upper bound at most the move speed's lower bound (or CONFIG's speed).
     #[arg(long = "bound", value_name = "GAIN=LOW:HIGH")]
     bounds: Vec<String>,
     /// Where to write the tuned `[controller]` gains.
@@ -49,7 +54,7 @@ pub struct Args {
     /// What to print: the tuned `[controller]` section and its table against Table 4.1 case by
     /// case (text), or one JSON object: scheme, tuned and baseline gains, their cases and
     /// costs, evaluations, faulted_candidates, bounds, on_bounds and the held-out cases and
-    /// costs (json).
+    /// costs, and `tuned_move` / `baseline_move` where a move key was searched (json).
     #[arg(long, value_enum, default_value = "text")]
     format: Format,
     /// Particles of the swarm.

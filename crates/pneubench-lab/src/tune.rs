@@ -2,7 +2,12 @@
 //!
 //! Particle swarm optimisation (argmin's `ParticleSwarm`, seeded) over the logarithms of the
 //! scheme's gains within search bounds ([`bounds`]: defaults, a case set's `[bounds]` table,
-//! `--bound GAIN=LOW:HIGH`; a tuned gain left on a bound is flagged in the result).
+//! `--bound GAIN=LOW:HIGH`; a tuned gain left on a bound is flagged in the result). For the
+//! predicting schemes (psmc, dsmc) a bound may also name a key of the move profile and its
+//! landing (`move_acceleration_mps2`, `move_speed_mps`, `move_landing_speed_mps`,
+//! `move_landing_m`; [`bounds::MoveKey`]), which the swarm then searches with the gains, every
+//! case taking the candidate's value; opt-in: without such a bound every case keeps CONFIG's
+//! move profile and the search is the gains' alone, bit for bit as before.
 //!
 //! **Objective** (worst case over the case set, with hard constraints). Each case's run has a
 //! *violation* ([`case_violation`], mm-like units, 0 when it meets every constraint):
@@ -42,7 +47,7 @@
 pub mod bounds;
 mod report;
 
-pub use bounds::{OnBound, SearchBound};
+pub use bounds::{MoveKey, OnBound, SearchBound};
 
 /// The default tuning case set (`campaigns/tune_robust.toml`, the built-in campaign
 /// `tune_robust`): 40 steps on the always-on dead-time rig with loads 0 and 1 kg known and 0.5
@@ -87,6 +92,8 @@ pub const OVERSHOOT_LIMIT_COUNTS: f64 = 1.0;
 use crate::campaign::{Campaign, CampaignError};
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::particleswarm::ParticleSwarm;
+use bounds::Knob;
+use pneubench_core::move_profile::MoveProfile;
 use pneubench_core::rng::PortableRng;
 use pneubench_core::{LawParameter, ParameterError, Scheme, SlidingModeGains};
 use pneubench_sim::config::{SchemeName, name_of};
@@ -107,6 +114,25 @@ pub struct Gains {
     pub exponent: f64,
     /// Scheme 3 constant-rate term.
     pub zeta: f64,
+}
+
+/// One searched move-profile key and its value.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MoveSetting {
+    /// The `[controller]` key (`move_landing_m`, ...).
+    pub key: &'static str,
+    /// Its value, in the key's unit (m/s^2, m/s or m).
+    pub value: f64,
+    #[serde(skip)]
+    move_key: MoveKey,
+}
+
+/// A candidate of the search: gains, and the values of the searched move keys (empty unless a
+/// bound names one; every case keeps its own move profile for the others).
+#[derive(Debug, Clone, PartialEq)]
+struct Candidate {
+    gains: Gains,
+    moves: Vec<MoveSetting>,
 }
 
 /// How one case went.
@@ -136,6 +162,14 @@ pub struct TuneResult {
     pub tuned: Gains,
     /// The Table 4.1 gains.
     pub baseline: Gains,
+    /// The tuned values of the searched move-profile keys, in search order (with the gains
+    /// when `kept_baseline`: then CONFIG's values); empty, and absent from the JSON, unless a
+    /// bound names a move key.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub tuned_move: Vec<MoveSetting>,
+    /// The same keys' values in CONFIG's `[controller]`, which the baseline runs with.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub baseline_move: Vec<MoveSetting>,
     /// Cases with the tuned gains.
     pub tuned_cases: Vec<CaseResult>,
     /// Cases with Table 4.1.
@@ -154,9 +188,9 @@ pub struct TuneResult {
     /// Evaluations in which a case tripped a supervisor fault (named per case in
     /// `metrics.fault`).
     pub faulted_candidates: u64,
-    /// The search bounds used, gain by gain.
+    /// The search bounds used, gain by gain (then the move keys searched).
     pub bounds: Vec<SearchBound>,
-    /// The search's best gains that ended on a search bound (each also a warning on the
+    /// The search's best gains and move keys that ended on a search bound (each also a warning on the
     /// terminal), also when the baseline was kept instead.
     pub on_bounds: Vec<OnBound>,
     /// The held-out cases (never seen by the swarm) with the tuned gains; empty without a
@@ -191,22 +225,29 @@ fn log_box(bounds: &[SearchBound]) -> (Vec<f64>, Vec<f64>) {
     bounds.iter().map(|b| (b.low.ln(), b.high.ln())).unzip()
 }
 
-/// The gains at a point of the swarm, clamped to their bounds in their own units, so that the
+/// The candidate at a point of the swarm: its gains (`base` for those not searched) and the
+/// searched move keys' values, each clamped to its bounds in its own units, so that the
 /// rounding of `exp(ln(x))` (0.1 comes back as 0.10000000000000002) never leaves a bound.
-fn gains_of(bounds: &[SearchBound], p: &[f64], base: Gains) -> Gains {
+fn candidate_of(bounds: &[SearchBound], p: &[f64], base: Gains) -> Candidate {
     let mut g = base;
+    let mut moves = Vec::new();
     for (bound, x) in bounds.iter().zip(p) {
         let value = x.exp().clamp(bound.low, bound.high);
-        match bound.parameter {
-            LawParameter::Lambda => g.lambda = value,
-            LawParameter::K => g.k = value,
-            LawParameter::Boundary => g.boundary = value,
-            LawParameter::Exponent => g.exponent = value,
-            LawParameter::Zeta => g.zeta = value,
-            _ => {}
+        match bound.knob {
+            Knob::Gain(LawParameter::Lambda) => g.lambda = value,
+            Knob::Gain(LawParameter::K) => g.k = value,
+            Knob::Gain(LawParameter::Boundary) => g.boundary = value,
+            Knob::Gain(LawParameter::Exponent) => g.exponent = value,
+            Knob::Gain(LawParameter::Zeta) => g.zeta = value,
+            Knob::Gain(_) => {}
+            Knob::Move(key) => moves.push(MoveSetting {
+                key: key.key(),
+                value,
+                move_key: key,
+            }),
         }
     }
-    g
+    Candidate { gains: g, moves }
 }
 
 impl Gains {
@@ -298,6 +339,8 @@ pub struct Tuner<'a> {
     defaults: toml::Table,
     bounds: Vec<SearchBound>,
     scheme: SchemeName,
+    /// CONFIG's move profile (the baseline's values of searched move keys).
+    config_profile: MoveProfile,
     progress: &'a (dyn Fn() + Sync),
     evaluations: std::sync::atomic::AtomicU64,
     faulted: std::sync::atomic::AtomicU64,
@@ -319,8 +362,12 @@ impl<'a> Tuner<'a> {
         let mut defaults: toml::Table = toml::from_str(config_toml)
             .map_err(|e: toml::de::Error| invalid(config_origin, e.to_string()))?;
         // The rig's own config is checked whole first.
-        Config::from_toml_str(config_toml, config_origin)
+        let config = Config::from_toml_str(config_toml, config_origin)
             .map_err(|e| invalid(config_origin, e.to_string()))?;
+        let config_profile = config
+            .controller
+            .predictor(&config.plant, 1e-3)
+            .move_profile;
         let controller = defaults
             .entry("controller")
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
@@ -330,7 +377,7 @@ impl<'a> Tuner<'a> {
         let mut bounds = bounds::default_bounds(scheme);
         let (cases, table) = case_set(&defaults, case_set_toml, case_set_origin)?;
         if let Some(table) = table {
-            bounds::apply_table(&mut bounds, &table, case_set_origin)?;
+            bounds::apply_table(&mut bounds, scheme, &table, case_set_origin)?;
         }
         Ok(Self {
             cases,
@@ -338,6 +385,7 @@ impl<'a> Tuner<'a> {
             defaults,
             bounds,
             scheme,
+            config_profile,
             progress,
             evaluations: std::sync::atomic::AtomicU64::new(0),
             faulted: std::sync::atomic::AtomicU64::new(0),
@@ -358,10 +406,32 @@ impl<'a> Tuner<'a> {
         Ok(self)
     }
 
-    /// Sets one gain's search range (a `--bound`, over the defaults and the case set's
-    /// `[bounds]`); refused, naming the gain, as [`bounds::set_bound`] says.
+    /// Sets one gain's or move key's search range (a `--bound`, over the defaults and the case
+    /// set's `[bounds]`); refused, naming the key, as [`bounds::set_bound`] says. The move keys'
+    /// bounds are checked against every case when the search starts
+    /// ([`bounds::check_move_bounds`]).
     pub fn set_bound(&mut self, gain: &str, low: f64, high: f64) -> Result<(), CampaignError> {
-        bounds::set_bound(&mut self.bounds, gain, low, high, "--bound", "--bound")
+        bounds::set_bound(
+            &mut self.bounds,
+            self.scheme,
+            gain,
+            low,
+            high,
+            "--bound",
+            "--bound",
+        )
+    }
+
+    /// Checks the searched move keys' bounds against every case's move profile, tuning and
+    /// held out ([`bounds::check_move_bounds`]); [`Tuner::tune`] does so first.
+    pub fn check_bounds(&self) -> Result<(), CampaignError> {
+        let cases = self
+            .cases
+            .runs
+            .iter()
+            .chain(self.held_out.iter().flat_map(|h| h.runs.iter()))
+            .map(|r| (r.id.as_str(), &r.experiment.predictor.move_profile));
+        bounds::check_move_bounds(&self.bounds, cases)
     }
 
     /// The search bounds in use.
@@ -381,9 +451,17 @@ impl<'a> Tuner<'a> {
         }
     }
 
-    /// Every case with `gains`.
+    /// Every case with `gains` (and each case's own move profile).
     pub fn evaluate(&self, gains: &Gains) -> Vec<CaseResult> {
-        let results = run_cases(&self.cases, gains);
+        self.evaluate_candidate(&Candidate {
+            gains: *gains,
+            moves: Vec::new(),
+        })
+    }
+
+    /// Every case with a candidate's gains and move keys.
+    fn evaluate_candidate(&self, candidate: &Candidate) -> Vec<CaseResult> {
+        let results = run_cases(&self.cases, candidate);
         (self.progress)();
         self.evaluations
             .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -394,9 +472,27 @@ impl<'a> Tuner<'a> {
         results
     }
 
-    /// Tunes within `budget`.
+    /// Tunes within `budget` (after [`Tuner::check_bounds`]).
     pub fn tune(&self, budget: Budget) -> Result<TuneResult, CampaignError> {
+        self.check_bounds()?;
         let baseline = self.baseline();
+        // The baseline keeps CONFIG's move profile: each case runs as its config says.
+        let baseline_move: Vec<MoveSetting> = self
+            .bounds
+            .iter()
+            .filter_map(|b| match b.knob {
+                Knob::Move(key) => Some(MoveSetting {
+                    key: key.key(),
+                    value: key.of(&self.config_profile),
+                    move_key: key,
+                }),
+                Knob::Gain(_) => None,
+            })
+            .collect();
+        let base = Candidate {
+            gains: baseline,
+            moves: Vec::new(),
+        };
         let problem = Objective {
             tuner: self,
             base: baseline,
@@ -412,37 +508,51 @@ impl<'a> Tuner<'a> {
         let best = state
             .get_best_param()
             .ok_or_else(|| invalid("tune", "the swarm found no candidate".into()))?;
-        let tuned = gains_of(&self.bounds, &best.position, baseline);
-        tuned.validate(self.scheme).map_err(|e| {
+        let tuned = candidate_of(&self.bounds, &best.position, baseline);
+        tuned.gains.validate(self.scheme).map_err(|e| {
             invalid(
                 "tune",
                 format!("the swarm's best gains are not usable: {e}"),
             )
         })?;
-        let searched_cases = self.evaluate(&tuned);
-        let baseline_cases = self.evaluate(&baseline);
+        let searched_cases = self.evaluate_candidate(&tuned);
+        let baseline_cases = self.evaluate_candidate(&base);
         // The swarm never sees the baseline: when it found nothing better on the tuning cases,
         // the baseline is what tuning returns (and says so), never gains that do worse.
         let kept_baseline = objective(&baseline_cases) < objective(&searched_cases);
-        let searched = tuned;
+        let searched = tuned.clone();
         let (tuned, tuned_cases) = if kept_baseline {
-            (baseline, baseline_cases.clone())
+            (base.clone(), baseline_cases.clone())
         } else {
             (tuned, searched_cases)
         };
         let (held_out_cases, held_out_baseline_cases) = match &self.held_out {
-            Some(set) => (run_cases(set, &tuned), run_cases(set, &baseline)),
+            Some(set) => (run_cases(set, &tuned), run_cases(set, &base)),
             None => (Vec::new(), Vec::new()),
         };
         // The search's best on a bound is worth a warning whether or not it was kept: a box
         // that is too tight is the likeliest reason the baseline won.
-        let core = searched.to_core();
-        let on_bounds = bounds::on_bounds(&self.bounds, |p| p.of_gains(&core).unwrap_or(f64::NAN));
+        let core = searched.gains.to_core();
+        let on_bounds = bounds::on_bounds(&self.bounds, |knob| match knob {
+            Knob::Gain(p) => p.of_gains(&core).unwrap_or(f64::NAN),
+            Knob::Move(key) => searched
+                .moves
+                .iter()
+                .find(|m| m.move_key == key)
+                .map_or(f64::NAN, |m| m.value),
+        });
+        let tuned_move = if kept_baseline {
+            baseline_move.clone()
+        } else {
+            tuned.moves
+        };
         Ok(TuneResult {
             scheme: self.scheme,
             kept_baseline,
-            tuned,
+            tuned: tuned.gains,
             baseline,
+            tuned_move,
+            baseline_move,
             tuned_cost: objective(&tuned_cases),
             baseline_cost: objective(&baseline_cases),
             tuned_feasible: feasible(&tuned_cases),
@@ -500,13 +610,18 @@ fn case_set(
     Ok((Campaign::from_toml_str(&text, origin)?, table))
 }
 
-/// Every run of `cases` with `gains`, in parallel.
-fn run_cases(cases: &Campaign, gains: &Gains) -> Vec<CaseResult> {
+/// Every run of `cases` with a candidate's gains and move keys, in parallel.
+fn run_cases(cases: &Campaign, candidate: &Candidate) -> Vec<CaseResult> {
+    let gains = &candidate.gains;
     cases
         .runs
         .par_iter()
         .map(|run| {
             let mut experiment = run.experiment.clone();
+            for m in &candidate.moves {
+                m.move_key
+                    .set(&mut experiment.predictor.move_profile, m.value);
+            }
             let g = &mut experiment.law.gains;
             (g.lambda, g.k, g.boundary, g.exponent, g.zeta) = (
                 gains.lambda,
@@ -545,12 +660,12 @@ impl CostFunction for Objective<'_, '_> {
     type Output = f64;
 
     fn cost(&self, p: &Self::Param) -> Result<f64, argmin::core::Error> {
-        let gains = gains_of(&self.tuner.bounds, p, self.base);
+        let candidate = candidate_of(&self.tuner.bounds, p, self.base);
         // A candidate the law refuses is never simulated, and costs as a non-finite one.
-        if gains.validate(self.tuner.scheme).is_err() {
+        if candidate.gains.validate(self.tuner.scheme).is_err() {
             return Ok(NON_FINITE);
         }
-        Ok(objective(&self.tuner.evaluate(&gains)))
+        Ok(objective(&self.tuner.evaluate_candidate(&candidate)))
     }
 }
 
@@ -585,7 +700,9 @@ mod tests {
             let ranges = bounds::default_bounds(scheme);
             for b in &ranges {
                 let range = pneubench_core::ParameterRange::closed(b.low, b.high);
-                let parameter = b.parameter;
+                let Knob::Gain(parameter) = b.knob else {
+                    panic!("{scheme:?}: a default bound on a move key")
+                };
                 assert!(
                     range.is_within(&parameter.accepted()),
                     "{scheme:?} {parameter}: {range} not within {}",
@@ -603,11 +720,14 @@ mod tests {
                 zeta: 1.0,
             };
             for corner in [&low, &high] {
-                let g = gains_of(&ranges, corner, base);
+                let g = candidate_of(&ranges, corner, base).gains;
                 assert_eq!(g.validate(scheme), Ok(()), "{scheme:?} {g:?}");
                 let core = g.to_core();
                 for b in &ranges {
-                    let value = b.parameter.of_gains(&core).unwrap();
+                    let Knob::Gain(parameter) = b.knob else {
+                        unreachable!()
+                    };
+                    let value = parameter.of_gains(&core).unwrap();
                     assert!(
                         (b.low..=b.high).contains(&value),
                         "{scheme:?} {} = {value}",

@@ -357,3 +357,184 @@ fn a_tiny_robust_tune_repeats_bit_for_bit() {
     assert_eq!(a.tuned_cases.len(), 40);
     assert_eq!(a.held_out_cases.len(), 29);
 }
+
+/// The robust recipe's move profile and estimates (README "A robust recipe") on the dead-time
+/// rig, 3 s runs: a landing of 3 mm from 20 mm/s.
+const RECIPE_RIG: &str = "[plant]\nrig = \"thesis_chapter_5\"\nvalve_dead_time_s = 0.03\n\
+    [controller]\nscheme = \"dsmc\"\nmove_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\n\
+    move_landing_speed_mps = 0.02\nmove_landing_m = 0.003\nmass_estimate = true\n\
+    friction_estimate = true\nmeasured_force = true\ndead_time_estimate = true\n\
+    bias_pressure_pa = 100000.0\n[run]\nduration_s = 3.0\n";
+
+/// One 6.35 mm step.
+const ONE_STEP: &str = "name = \"one\"\n[[cases]]\nname = \"step\"\n\
+    config = { trajectory = { target_mm = 6.35 } }\n";
+
+/// A search over the landing keys with the gains moves them within their bounds, runs every
+/// case with the candidate's landing (not CONFIG's), reports the keys in the table and the
+/// written section, and the section with CONFIG's other keys is a valid config.
+#[test]
+fn a_search_moves_the_landing_keys() {
+    let mut tuner = Tuner::new(
+        RECIPE_RIG,
+        "rig.toml",
+        ONE_STEP,
+        "one.toml",
+        SchemeName::Dsmc,
+        &|| {},
+    )
+    .unwrap();
+    tuner.set_bound("move_landing_m", 0.0005, 0.005).unwrap();
+    tuner
+        .set_bound("move_landing_speed_mps", 0.01, 0.1)
+        .unwrap();
+    let budget = Budget {
+        particles: 4,
+        iterations: 2,
+        seed: 2,
+    };
+    let result = tuner.tune(budget).unwrap();
+    let keys: Vec<&str> = result.tuned_move.iter().map(|m| m.key).collect();
+    assert_eq!(keys, ["move_landing_speed_mps", "move_landing_m"]);
+    let config: Vec<f64> = result.baseline_move.iter().map(|m| m.value).collect();
+    assert_eq!(config, [0.02, 0.003]);
+    assert!(!result.kept_baseline, "{}", result.table());
+    let (speed, landing) = (result.tuned_move[0].value, result.tuned_move[1].value);
+    assert!((0.01..=0.1).contains(&speed) && (0.0005..=0.005).contains(&landing));
+    assert_ne!((speed, landing), (0.02, 0.003), "the landing moved");
+    assert!(result.tuned_cost <= result.baseline_cost);
+    // The tuned cases ran the tuned landing: the same gains on CONFIG's landing run otherwise.
+    let on_config = tuner.evaluate(&result.tuned);
+    assert_ne!(on_config[0].metrics, result.tuned_cases[0].metrics);
+    // Reported: in the search bounds, the table and the written section.
+    let section = result.to_controller_toml();
+    assert!(
+        section.contains("move_landing_m 0.0005..0.005 (--bound)"),
+        "{section}"
+    );
+    assert!(
+        section.contains(&format!("move_landing_m = {landing:.6}")),
+        "{section}"
+    );
+    assert!(
+        result
+            .table()
+            .contains("move keys searched: move_landing_speed_mps")
+    );
+    let json = serde_json::to_value(&result).unwrap();
+    assert_eq!(json["tuned_move"][1]["key"], "move_landing_m");
+    // The section over CONFIG's [controller] is a config the CLI takes, with the tuned landing.
+    let mut rig: toml::Table = toml::from_str(RECIPE_RIG).unwrap();
+    let tuned: toml::Table = toml::from_str(&section).unwrap();
+    let controller = rig["controller"].as_table_mut().unwrap();
+    for (key, value) in tuned["controller"].as_table().unwrap() {
+        controller.insert(key.clone(), value.clone());
+    }
+    let merged =
+        pneubench_sim::Config::from_toml_str(&toml::to_string(&rig).unwrap(), "tuned").unwrap();
+    assert!((merged.controller.move_landing_m - landing).abs() < 1e-6);
+    // The same seed, the same search.
+    let again = tuner.tune(budget).unwrap();
+    assert_eq!(again.tuned_move, result.tuned_move);
+    assert_eq!(again.tuned, result.tuned);
+}
+
+/// A move-key bound the tuner cannot search is refused with an error naming the key: outside
+/// what the config takes, for a scheme without a move profile, half a landing, a landing
+/// faster than the move, and the same from a case set's `[bounds]`.
+#[test]
+fn a_bad_move_bound_is_refused_naming_it() {
+    let tuner = |rig: &str, cases: &str, scheme| {
+        Tuner::new(rig, "rig.toml", cases, "cases.toml", scheme, &|| {}).unwrap()
+    };
+    let budget = Budget {
+        particles: 2,
+        iterations: 0,
+        seed: 1,
+    };
+    let message = |e: pneubench_lab::CampaignError| e.to_string();
+    let mut t = tuner(RECIPE_RIG, ONE_STEP, SchemeName::Dsmc);
+    let e = message(t.set_bound("move_landing_m", 0.001, 0.5).unwrap_err());
+    assert!(e.contains("`move_landing_m`") && e.contains("0.1"), "{e}");
+    let mut t = tuner(RIG, CASES, SchemeName::Smc2);
+    let e = message(t.set_bound("move_landing_m", 0.001, 0.004).unwrap_err());
+    assert!(
+        e.contains("`move_landing_m`") && e.contains("psmc and dsmc"),
+        "{e}"
+    );
+    // CONFIG without a landing: searching its distance alone is half a landing.
+    let no_landing = RECIPE_RIG
+        .replace("move_landing_speed_mps = 0.02\n", "")
+        .replace("move_landing_m = 0.003\n", "");
+    let mut t = tuner(&no_landing, ONE_STEP, SchemeName::Dsmc);
+    t.set_bound("move_landing_m", 0.001, 0.004).unwrap();
+    let e = message(t.tune(budget).unwrap_err());
+    assert!(
+        e.contains("`move_landing_m`")
+            && e.contains("case `step")
+            && e.contains("move_landing_speed_mps is 0"),
+        "{e}"
+    );
+    // Both landing keys searched: accepted on the same CONFIG.
+    t.set_bound("move_landing_speed_mps", 0.01, 0.1).unwrap();
+    assert_eq!(t.check_bounds().map_err(message), Ok(()));
+    // A landing speed that can exceed the move speed (0.3 m/s).
+    let mut t = tuner(RECIPE_RIG, ONE_STEP, SchemeName::Dsmc);
+    t.set_bound("move_landing_speed_mps", 0.01, 0.5).unwrap();
+    let e = message(t.check_bounds().unwrap_err());
+    assert!(
+        e.contains("`move_landing_speed_mps`") && e.contains("move_speed_mps"),
+        "{e}"
+    );
+    // From the case set's [bounds].
+    let cases = format!("{ONE_STEP}[bounds]\nmove_landing_m = [0.0, 0.004]\n");
+    let e = Tuner::new(
+        RECIPE_RIG,
+        "rig.toml",
+        &cases,
+        "cases.toml",
+        SchemeName::Dsmc,
+        &|| {},
+    )
+    .err()
+    .map(message)
+    .expect("refused");
+    assert!(
+        e.contains("cases.toml") && e.contains("`move_landing_m`"),
+        "{e}"
+    );
+}
+
+/// Without a move-key bound nothing of the move profile is searched: the bounds are the
+/// gains' defaults, the result has no move keys (nor the JSON, nor the written section), and
+/// every case ran CONFIG's own move profile (the tuned cases are those of the tuned gains
+/// alone).
+#[test]
+fn without_a_move_bound_the_search_is_the_gains_alone() {
+    let tuner = Tuner::new(
+        RECIPE_RIG,
+        "rig.toml",
+        ONE_STEP,
+        "one.toml",
+        SchemeName::Dsmc,
+        &|| {},
+    )
+    .unwrap();
+    let result = tuner
+        .tune(Budget {
+            particles: 3,
+            iterations: 1,
+            seed: 4,
+        })
+        .unwrap();
+    assert_eq!(
+        result.bounds,
+        pneubench_lab::tune::bounds::default_bounds(SchemeName::Dsmc)
+    );
+    assert!(result.tuned_move.is_empty() && result.baseline_move.is_empty());
+    let json = serde_json::to_value(&result).unwrap();
+    assert!(json.get("tuned_move").is_none() && json.get("baseline_move").is_none());
+    assert!(!result.to_controller_toml().contains("move_"));
+    assert!(!result.table().contains("move keys"));
+    assert_eq!(tuner.evaluate(&result.tuned), result.tuned_cases);
+}

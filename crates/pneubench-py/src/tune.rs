@@ -138,7 +138,8 @@ fn check_budget(particles: usize, iterations: u64) -> PyResult<()> {
 /// as `--format json` prints it (a dict), the `[controller]` section the CLI writes to
 /// GAINS.toml, and its table against Table 4.1. `held_out` is the CLI's `--held-out` (`None`:
 /// the built-in `tune_held_out`; `"none"`: no held-out check; or a campaign file) and `bounds`
-/// its `--bound`s, as `(gain, low, high)` tuples. The search runs with the GIL released; Ctrl-C
+/// its `--bound`s, as `(gain, low, high)` tuples (for psmc and dsmc a gain may be a
+/// move-profile key, as the CLI's). The search runs with the GIL released; Ctrl-C
 /// stops it with `KeyboardInterrupt`.
 #[pyfunction]
 #[pyo3(signature = (config, scheme, cases=None, particles=24, iterations=25, seed=1, held_out=None, bounds=None))]

@@ -1,7 +1,7 @@
 //! The tuner's outputs: the `[controller]` section it writes and the text table it prints,
 //! the tuning cases and the held-out cases, tuned against Table 4.1, with the bound warnings.
 
-use super::{CaseResult, INFEASIBLE, TuneResult};
+use super::{CaseResult, INFEASIBLE, MoveSetting, TuneResult};
 use pneubench_sim::Metrics;
 use pneubench_sim::config::{SchemeName, name_of};
 
@@ -54,6 +54,9 @@ impl TuneResult {
             .map(|b| format!("{} {}..{} ({})", b.gain, b.low, b.high, b.origin))
             .collect();
         out += &format!("# Search bounds: {}.\n", bounds.join(", "));
+        if let Some(line) = self.move_line() {
+            out += &format!("# Move keys searched with the gains: {line}.\n");
+        }
         for warning in self.warnings() {
             out += &format!("# WARNING: {warning}.\n");
         }
@@ -73,7 +76,28 @@ impl TuneResult {
             }
             _ => {}
         }
+        // The searched move keys (none unless a bound named one).
+        for m in &self.tuned_move {
+            out += &format!("{} = {:.6}\n", m.key, m.value);
+        }
         out
+    }
+
+    /// The searched move keys, tuned against CONFIG's values: `move_landing_m 0.001234
+    /// (CONFIG 0.003)`, comma-separated; `None` when no move key was searched.
+    fn move_line(&self) -> Option<String> {
+        if self.tuned_move.is_empty() {
+            return None;
+        }
+        let pairs: Vec<String> = self
+            .tuned_move
+            .iter()
+            .zip(&self.baseline_move)
+            .map(|(t, b): (&MoveSetting, &MoveSetting)| {
+                format!("{} {:.6} (CONFIG {})", t.key, t.value, b.value)
+            })
+            .collect();
+        Some(pairs.join(", "))
     }
 
     /// A plain-text table, tuned against Table 4.1, case by case: the tuning cases, then the
@@ -86,6 +110,12 @@ impl TuneResult {
             baseline_label(self.scheme),
             verdict(self.baseline_cost)
         );
+        if let Some(line) = self.move_line() {
+            out += &format!(
+                "move keys searched: {line}; the {} column runs CONFIG's move keys\n",
+                baseline_label(self.scheme)
+            );
+        }
         out += &case_table(
             "case",
             baseline_label(self.scheme),
