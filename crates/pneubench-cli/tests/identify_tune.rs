@@ -176,6 +176,11 @@ fn tune_bounds_warnings_and_held_out() {
         ("zeta=1:2", "`zeta`: not a gain this scheme tunes"),
         ("k=5:2", "`k` = [5, 2]"),
         ("k=5", "expected GAIN=LOW:HIGH"),
+        // A move key, which smc1 has no profile for.
+        (
+            "move_landing_m=0.001:0.004",
+            "`move_landing_m`: not a gain this scheme tunes",
+        ),
     ] {
         let output = run(&["--bound", bound]);
         let stderr = String::from_utf8_lossy(&output.stderr);
