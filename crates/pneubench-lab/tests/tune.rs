@@ -370,20 +370,27 @@ const RECIPE_RIG: &str = "[plant]\nrig = \"thesis_chapter_5\"\nvalve_dead_time_s
 const ONE_STEP: &str = "name = \"one\"\n[[cases]]\nname = \"step\"\n\
     config = { trajectory = { target_mm = 6.35 } }\n";
 
-/// A search over the landing keys with the gains moves them within their bounds, runs every
-/// case with the candidate's landing (not CONFIG's), reports the keys in the table and the
-/// written section, and the section with CONFIG's other keys is a valid config.
-#[test]
-fn a_search_moves_the_landing_keys() {
-    let mut tuner = Tuner::new(
+fn no_progress() {}
+
+/// dsmc on [`RECIPE_RIG`] over [`ONE_STEP`].
+fn recipe_tuner() -> Tuner<'static> {
+    Tuner::new(
         RECIPE_RIG,
         "rig.toml",
         ONE_STEP,
         "one.toml",
         SchemeName::Dsmc,
-        &|| {},
+        &no_progress,
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// A search over the landing keys with the gains moves them within their bounds, runs every
+/// case with the candidate's landing (not CONFIG's), reports the keys in the table and the
+/// written section, and the section with CONFIG's other keys is a valid config.
+#[test]
+fn a_search_moves_the_landing_keys() {
+    let mut tuner = recipe_tuner();
     tuner.set_bound("move_landing_m", 0.0005, 0.005).unwrap();
     tuner
         .set_bound("move_landing_speed_mps", 0.01, 0.1)
@@ -511,15 +518,7 @@ fn a_bad_move_bound_is_refused_naming_it() {
 /// alone).
 #[test]
 fn without_a_move_bound_the_search_is_the_gains_alone() {
-    let tuner = Tuner::new(
-        RECIPE_RIG,
-        "rig.toml",
-        ONE_STEP,
-        "one.toml",
-        SchemeName::Dsmc,
-        &|| {},
-    )
-    .unwrap();
+    let tuner = recipe_tuner();
     let result = tuner
         .tune(Budget {
             particles: 3,
