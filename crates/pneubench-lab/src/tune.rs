@@ -190,8 +190,8 @@ pub struct TuneResult {
     pub faulted_candidates: u64,
     /// The search bounds used, gain by gain (then the move keys searched).
     pub bounds: Vec<SearchBound>,
-    /// The search's best gains and move keys that ended on a search bound (each also a warning on the
-    /// terminal), also when the baseline was kept instead.
+    /// The search's best gains and move keys that ended on a search bound (each also a
+    /// warning on the terminal), also when the baseline was kept instead.
     pub on_bounds: Vec<OnBound>,
     /// The held-out cases (never seen by the swarm) with the tuned gains; empty without a
     /// held-out set.
@@ -364,6 +364,7 @@ impl<'a> Tuner<'a> {
         // The rig's own config is checked whole first.
         let config = Config::from_toml_str(config_toml, config_origin)
             .map_err(|e| invalid(config_origin, e.to_string()))?;
+        // (The control period does not enter the move profile.)
         let config_profile = config
             .controller
             .predictor(&config.plant, 1e-3)
