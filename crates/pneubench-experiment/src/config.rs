@@ -364,6 +364,18 @@ impl Config {
                  scheme dsmc is designed for the sampled loop: it runs in \"sampled\" mode)",
             ));
         }
+        if self.run.control == ControlMode::Continuous
+            && self.controller.scheme == pneubench_core::Scheme::Psmc
+        {
+            return Err(check.fail(
+                "controller",
+                "scheme",
+                "\"psmc\"",
+                "a scheme without a predictor in [run] control = \"continuous\" (psmc predicts \
+                 over the commands the board sent: it runs in \"sampled\" mode; continuous \
+                 mode ran scheme 1 with psmc's gains)",
+            ));
+        }
         if let (ControlMode::Continuous, Some(bias_pa)) =
             (self.run.control, self.controller.bias_pressure_pa)
         {

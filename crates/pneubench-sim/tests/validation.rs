@@ -209,6 +209,11 @@ fn the_pressure_loops_keys_are_checked() {
             "[controller]\npressure_loop_integral_per_s = 5\n[run]\ncontrol = \"continuous\"\n",
             "[controller] pressure_loop_integral_per_s = 5",
         ),
+        // psmc's predictor is the board's (continuous mode ran scheme 1 with its gains).
+        (
+            "[controller]\nscheme = \"psmc\"\n[run]\ncontrol = \"continuous\"\n",
+            "[controller] scheme = \"psmc\"",
+        ),
         // The bias too is the board's (continuous mode used to ignore it).
         (
             "[controller]\nbias_pressure_pa = 100000\n[run]\ncontrol = \"continuous\"\n",
