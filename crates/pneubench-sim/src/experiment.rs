@@ -371,15 +371,24 @@ impl Experiment {
         }
     }
 
-    /// Whether continuous mode takes the Rosenbrock integrator: asked for, with ideal valves,
-    /// no faults and no lock (other rigs keep the fixed step).
+    /// Whether continuous mode takes the Rosenbrock integrator: asked for, with ideal valves
+    /// or first-order valves without dead time ([`Self::uses_valve_lag`]), no faults and no
+    /// lock (other rigs keep the fixed step).
     pub fn uses_rosenbrock(&self) -> bool {
         self.continuous.0 == ContinuousIntegratorName::Rosenbrock
-            && self.plant.valve.kind == ValveKind::Ideal
+            && (self.plant.valve.kind == ValveKind::Ideal || self.uses_valve_lag())
             && self.plant.chambers.idle == IdleChamber::Vented
             && self.plant.chambers.orifice.is_none()
             && self.faults.is_empty()
             && self.plant.lock.is_none()
+    }
+
+    /// Whether continuous mode's Rosenbrock path carries the chamber pressures in its state
+    /// ([`crate::rosenbrock_lag`]): the fopdt valve with a time constant above zero and no
+    /// dead time.
+    pub fn uses_valve_lag(&self) -> bool {
+        let valve = &self.plant.valve;
+        valve.kind == ValveKind::Fopdt && valve.time_constant_s > 0.0 && valve.dead_time_s == 0.0
     }
 
     fn run_continuous(
@@ -393,7 +402,17 @@ impl Experiment {
         let dt_s = self.period_s / substeps as f64;
         let mut estimator = self.estimator;
         let reference_plant = rig.plant().clone();
-        let mut integrator = self.uses_rosenbrock().then(|| {
+        let first_step_s = self.period_s / 20.0;
+        let mut lag = (self.uses_rosenbrock() && self.uses_valve_lag()).then(|| {
+            crate::rosenbrock_lag::LagLoop::new(
+                self.law,
+                trajectory,
+                &reference_plant,
+                self.continuous.1,
+                first_step_s,
+            )
+        });
+        let mut integrator = (self.uses_rosenbrock() && lag.is_none()).then(|| {
             crate::rosenbrock::ClosedLoop::new(
                 self.law,
                 trajectory,
@@ -402,7 +421,7 @@ impl Experiment {
             )
         });
         let mut loop_state =
-            crate::rosenbrock::LoopState::at_rest(self.initial_position_m, self.period_s / 20.0);
+            crate::rosenbrock::LoopState::at_rest(self.initial_position_m, first_step_s);
         // The law on the true state; force to the pressure each valve regulates to.
         let evaluate = |plant: &Plant, t_s: f64| {
             let state = plant.state();
@@ -430,11 +449,19 @@ impl Experiment {
             let state = *rig.plant().state();
             let reading = *rig.read_sensors();
             let estimated_velocity = estimator.update(reading.position_m);
-            let (reference, law, wanted, volts, regulated) = match (&integrator, next_law.take()) {
+            let rosenbrock = integrator.is_some() || lag.is_some();
+            let (reference, law, wanted, volts, regulated) = match (rosenbrock, next_law.take()) {
                 // The law evaluated once per sample (with the integrator's own `pow`).
-                (Some(integrator), law) => {
+                (true, law) => {
                     let law = law.unwrap_or_else(|| {
-                        integrator.law_output(t_s, state.position_m, state.velocity_mps)
+                        let (x, v) = (state.position_m, state.velocity_mps);
+                        match (&integrator, &lag) {
+                            (Some(integrator), _) => integrator.law_output(t_s, x, v),
+                            _ => lag
+                                .as_ref()
+                                .map(|l| l.law_output(t_s, x, v))
+                                .unwrap_or_default(),
+                        }
                     });
                     let wanted = chain.force_to_pressures(law.force_n);
                     let volts = [
@@ -444,7 +471,7 @@ impl Experiment {
                     // (No regulated pressures: the integrator regulates them itself.)
                     (trajectory.sample(t_s), law, wanted, volts, [0.0; 2])
                 }
-                (None, _) => evaluate(rig.plant(), t_s),
+                (false, _) => evaluate(rig.plant(), t_s),
             };
             rows.push(TraceRow {
                 t_s,
@@ -476,6 +503,13 @@ impl Experiment {
                 break;
             }
             let plant = rig.plant_mut();
+            if let Some(lag) = lag.as_mut() {
+                lag.advance_to((k + 1) as f64 * self.period_s);
+                let (next, law) = lag.plant_state(&state, self.period_s);
+                plant.set_state(next);
+                next_law = Some(law);
+                continue;
+            }
             if let Some(integrator) = integrator.as_mut() {
                 integrator.advance_to(&mut loop_state, (k + 1) as f64 * self.period_s);
                 let (next, law) = integrator.plant_state(&loop_state, &state, self.period_s);

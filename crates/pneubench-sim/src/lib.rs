@@ -16,6 +16,7 @@
 
 pub mod experiment;
 pub mod rosenbrock;
+pub mod rosenbrock_lag;
 pub use pneubench_experiment::{config, metrics, trace};
 
 pub use config::{Config, ConfigError};

@@ -53,7 +53,7 @@ use pneubench_plant::ros34pw2;
 /// Absolute floors of the error weights: position (m), velocity (m/s).
 const FLOOR: [f64; 2] = [0.01, 0.1];
 /// Width to which an event's time is bracketed, s.
-const EVENT_WIDTH_S: f64 = 1e-12;
+pub(crate) const EVENT_WIDTH_S: f64 = 1e-12;
 /// Number of event functions.
 const EVENTS: usize = 8;
 
@@ -67,9 +67,9 @@ fn ros34pw2_step(
     f0: [f64; 2],
     jac: [f64; 2],
     h: f64,
-    mut f: impl FnMut(f64, [f64; 2]) -> [f64; 2],
+    f: impl FnMut(f64, [f64; 2]) -> [f64; 2],
 ) -> ([f64; 2], [f64; 2], [[f64; 2]; 4]) {
-    use ros34pw2::*;
+    use ros34pw2::GAMMA;
     // W = I - gamma h J.
     let gh = GAMMA * h;
     let (w12, w21, w22) = (-gh, -gh * jac[0], 1.0 - gh * jac[1]);
@@ -82,16 +82,33 @@ fn ros34pw2_step(
         ];
         [(w22 * r[0] - w12 * r[1]) / det, (r[1] - w21 * r[0]) / det]
     };
-    let comb = |c: &[(f64, [f64; 2])]| {
-        let mut out = [0.0; 2];
+    ros34pw2_stages(t, y, f0, h, stage, f)
+}
+
+/// One ROS34PW2 step of length `h` for `y' = f(t, y)` on `N` states from `(t, y)` where
+/// `f = f0`, with `stage(f_i, g_i)` the stage solution `h W^-1 (f_i + J g_i)` (`W = I - gamma
+/// h J`, `J` the Jacobian approximation): the new state, the local-error estimate (the
+/// order-3 solution minus the order-2 one) and the stages. `f` is called three times.
+pub(crate) fn ros34pw2_stages<const N: usize>(
+    t: f64,
+    y: [f64; N],
+    f0: [f64; N],
+    h: f64,
+    stage: impl Fn([f64; N], [f64; N]) -> [f64; N],
+    mut f: impl FnMut(f64, [f64; N]) -> [f64; N],
+) -> ([f64; N], [f64; N], [[f64; N]; 4]) {
+    use ros34pw2::*;
+    let comb = |c: &[(f64, [f64; N])]| {
+        let mut out = [0.0; N];
         for (a, k) in c {
-            out[0] += a * k[0];
-            out[1] += a * k[1];
+            for i in 0..N {
+                out[i] += a * k[i];
+            }
         }
         out
     };
-    let plus = |a: [f64; 2], b: [f64; 2]| [a[0] + b[0], a[1] + b[1]];
-    let k1 = stage(f0, [0.0; 2]);
+    let plus = |a: [f64; N], b: [f64; N]| std::array::from_fn(|i| a[i] + b[i]);
+    let k1 = stage(f0, [0.0; N]);
     let f2 = f(t + C[1] * h, plus(y, comb(&[(A21, k1)])));
     let k2 = stage(f2, comb(&[(G21, k1)]));
     let f3 = f(t + C[2] * h, plus(y, comb(&[(A31, k1), (A32, k2)])));
@@ -100,9 +117,9 @@ fn ros34pw2_step(
     let k4 = stage(f4, comb(&[(G41, k1), (G42, k2), (G43, k3)]));
     let ks = [k1, k2, k3, k4];
     let mut out = y;
-    let mut err = [0.0; 2];
+    let mut err = [0.0; N];
     for (i, k) in ks.iter().enumerate() {
-        for c in 0..2 {
+        for c in 0..N {
             out[c] += B[i] * k[c];
             err[c] += (B[i] - B2[i]) * k[c];
         }
@@ -112,12 +129,13 @@ fn ros34pw2_step(
 
 /// The continuous extension of a ROS34PW2 step from `y0` with stages `ks`, at the fraction
 /// `theta` in `[0, 1]` of the step.
-fn dense(theta: f64, y0: [f64; 2], ks: &[[f64; 2]; 4]) -> [f64; 2] {
+pub(crate) fn dense<const N: usize>(theta: f64, y0: [f64; N], ks: &[[f64; N]; 4]) -> [f64; N] {
     let mut out = y0;
     for (k, bi) in ks.iter().zip(&ros34pw2::BI) {
         let w = theta * (bi[0] + theta * (bi[1] + theta * bi[2]));
-        out[0] += w * k[0];
-        out[1] += w * k[1];
+        for i in 0..N {
+            out[i] += w * k[i];
+        }
     }
     out
 }
@@ -156,18 +174,18 @@ struct Segment {
 
 /// The closed loop of continuous mode with the ideal valve.
 pub struct ClosedLoop<'a> {
-    law: SlidingModeLaw,
-    chain: SignalChain,
-    trajectory: &'a Trajectory<'a>,
-    params: PlantParameters,
-    plant: &'a Plant,
-    bore_area_m2: f64,
-    rod_area_m2: f64,
+    pub(crate) law: SlidingModeLaw,
+    pub(crate) chain: SignalChain,
+    pub(crate) trajectory: &'a Trajectory<'a>,
+    pub(crate) params: PlantParameters,
+    pub(crate) plant: &'a Plant,
+    pub(crate) bore_area_m2: f64,
+    pub(crate) rod_area_m2: f64,
     /// The law's force at which the pressures clip, forward and backward, N.
-    saturation_n: (f64, f64),
-    tolerance: f64,
+    pub(crate) saturation_n: (f64, f64),
+    pub(crate) tolerance: f64,
     /// The reference's kinks (times at which it jumps or its slope does), increasing.
-    breakpoints: Vec<f64>,
+    pub(crate) breakpoints: Vec<f64>,
     /// Accepted steps, rejected steps, event iterations, right-hand side evaluations (for
     /// tests and benchmarks).
     pub counts: [u64; 4],
@@ -303,7 +321,7 @@ impl<'a> ClosedLoop<'a> {
     }
 
     /// The law's force and its partial derivatives `(u, du/dx, du/dv, s)` on the true state.
-    fn law(&self, t: f64, x: f64, v: f64) -> (f64, f64, f64, f64) {
+    pub(crate) fn law(&self, t: f64, x: f64, v: f64) -> (f64, f64, f64, f64) {
         let out = self.law_output(t, x, v);
         let g = self.law.gains;
         let m = self.law.model.mass_kg;
@@ -531,7 +549,7 @@ impl<'a> ClosedLoop<'a> {
     }
 
     /// The first breakpoint of the reference after `t`, if any.
-    fn next_breakpoint(&self, t: f64) -> Option<f64> {
+    pub(crate) fn next_breakpoint(&self, t: f64) -> Option<f64> {
         let i = self.breakpoints.partition_point(|&b| b <= t);
         self.breakpoints.get(i).copied()
     }
@@ -676,7 +694,7 @@ impl<'a> ClosedLoop<'a> {
 }
 
 /// Whether event `i` crossed from `g0` to `g1` (the velocity event only downwards).
-fn crossed(g0: f64, g1: f64, i: usize) -> bool {
+pub(crate) fn crossed(g0: f64, g1: f64, i: usize) -> bool {
     if i == 0 {
         g0 >= 0.0 && g1 < 0.0
     } else {
@@ -685,9 +703,9 @@ fn crossed(g0: f64, g1: f64, i: usize) -> bool {
 }
 
 /// The event function that crossed first over a step (by linear interpolation), if any.
-fn first_crossing(g0: &[f64; EVENTS], g1: &[f64; EVENTS]) -> Option<usize> {
+pub(crate) fn first_crossing<const E: usize>(g0: &[f64; E], g1: &[f64; E]) -> Option<usize> {
     let mut first: Option<(usize, f64)> = None;
-    for i in 0..EVENTS {
+    for i in 0..E {
         if crossed(g0[i], g1[i], i) {
             let theta = g0[i] / (g0[i] - g1[i]);
             if first.is_none_or(|(_, best)| theta < best) {

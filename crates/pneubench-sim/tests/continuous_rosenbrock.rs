@@ -129,11 +129,24 @@ fn same_config_gives_the_same_run_bit_for_bit() {
     assert_eq!(experiment(&text).simulate(), experiment(&text).simulate());
 }
 
+/// The fopdt valve without dead time takes the Rosenbrock path (its lag in the state,
+/// `tests/continuous_valve_lag.rs`); with a dead time, or the second-order valve, the fixed
+/// step.
 #[test]
-fn rigs_outside_the_ideal_valve_keep_the_fixed_step() {
-    let fopdt = nominal("smc2", 38.1, 0.9, "").replace("\"ideal\"", "\"fopdt\"");
-    let o = experiment(&fopdt).simulate();
-    assert_eq!(o.metrics.plant_integrator, "fixed_step_continuous");
+fn valves_outside_the_rosenbrock_path_keep_the_fixed_step() {
+    let valve = |v: &str| nominal("smc2", 38.1, 0.9, "").replace("\"ideal\"", v);
+    for (kind, integrator) in [
+        ("\"fopdt\"", "rosenbrock"),
+        (
+            "\"fopdt\"\nvalve_dead_time_s = 0.005",
+            "fixed_step_continuous",
+        ),
+        ("\"second_order\"", "fixed_step_continuous"),
+        ("\"vent_dead_time\"", "fixed_step_continuous"),
+    ] {
+        let o = experiment(&valve(kind)).simulate();
+        assert_eq!(o.metrics.plant_integrator, integrator, "{kind}");
+    }
 }
 
 #[test]

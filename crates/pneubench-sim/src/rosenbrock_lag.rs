@@ -1,0 +1,524 @@
+//! Continuous mode's closed loop with the first-order valves of eq. 3.9 without dead time
+//! (`valve = "fopdt"`, `valve_dead_time_s = 0`, the realistic rig's valve), integrated by the
+//! same ROS34PW2 method as the ideal valve's loop ([`crate::rosenbrock`]) with the chamber
+//! pressures in the state.
+//!
+//! The state is `y = (x, v, p1, p2)` (m, m/s, Pa, Pa). Each valve regulates its chamber toward
+//! the target `u_i = clamp(K w_i(u(t, x, v)), 0, P_max)` with the lag `tau` (thesis eq. 3.9,
+//! `t0 = 0`), where `u` is the sliding-mode law on the true state, `w = (max(u, 0) / A1,
+//! max(-u, 0) / A2)` the signal chain's split of the force into the chamber pressures (each
+//! clipped to the chain's full scale) and `K`, `P_max` the valve's gain and limit; the target
+//! is limited before the lag, as in the plant's exact step ([`pneubench_plant::exact`]; the
+//! fixed-step valve clips its output instead, the same while `K w` stays in range, as with
+//! the unit gain). While sliding in direction `d = ±1`:
+//!
+//! ```text
+//! x'  = v
+//! m v' = A1 p1 - A2 p2 - F_spring + F_end(x, v) - d F_c(d, x) - (c_v(d) + c_damper) v
+//! p_i' = (u_i(t, x, v) - p_i) / tau
+//! ```
+//!
+//! and while stuck (`v = 0`) `x' = v' = 0` with the same pressure equations at `v = 0`. The
+//! piston breaks away when `|D| > max(F_s(push, x), F_c(push, x))`, `D = A1 p1 - A2 p2 -
+//! F_spring + F_end(x, 0)` (the pressures are continuous, so the sliding force at `v = 0+` is
+//! `|D| - F_c`: with a static friction below the Coulomb one the piston stays stuck).
+//!
+//! The Jacobian is analytic: the piston rows as for the ideal valve with `dv'/dp1 = A1 / m`,
+//! `dv'/dp2 = -A2 / m`, the pressure rows `dp_i'/dx = (du_i/du)(du/dx) / tau` (and the same in
+//! `v`) with `du_1/du = K / A1` for `u > 0`, `du_2/du = -K / A2` for `u < 0` in the linear
+//! zone (0 where clipped), `dp_i'/dp_i = -1 / tau`; the 4x4 stage matrix `I - gamma h J` is
+//! solved by Gaussian elimination with partial pivoting.
+//!
+//! The events are those of the ideal loop (stop, boundary-layer edges, saturation edges,
+//! stroke ends, back-cap zone edge) plus `u = 0`, where the force passes from one chamber to
+//! the other (the targets have a kink there, the ideal valve's force `A1 u_1 - A2 u_2 = u`
+//! does not), and, while stuck, breakaway (the margin above as an event function, located
+//! like the others, so the pressures' lag is integrated through the stuck phase and no
+//! breakaway between sample points is missed). The error weights are those of the ideal
+//! loop for `x` and `v` and `tol (|p| + 1e5 Pa)` for the pressures.
+
+use crate::rosenbrock::{ClosedLoop, EVENT_WIDTH_S, crossed, dense, first_crossing};
+use pneubench_core::Trajectory;
+use pneubench_core::control::{LawOutput, SlidingModeLaw, sign};
+use pneubench_plant::{Plant, PlantState};
+
+/// Absolute floors of the error weights: position (m), velocity (m/s), pressures (Pa).
+const FLOOR: [f64; 4] = [0.01, 0.1, 1e5, 1e5];
+/// Number of event functions.
+const EVENTS: usize = 9;
+
+/// The right-hand side at one point, its Jacobian and the event functions.
+#[derive(Debug, Clone, Copy)]
+struct Point {
+    f: [f64; 4],
+    jac: [[f64; 4]; 4],
+    events: [f64; EVENTS],
+    /// The direction of the driving force at rest (±1, 0 when it vanishes).
+    push: f64,
+}
+
+/// Where the integration stands.
+#[derive(Debug, Clone, Copy)]
+struct Cursor {
+    t: f64,
+    y: [f64; 4],
+    /// Sliding direction (±1), 0 while stuck.
+    d: f64,
+    /// The next step's proposed length, s.
+    h: f64,
+    /// The right-hand side at `(t, y)` in direction `d`.
+    p: Option<Point>,
+}
+
+/// The last accepted step, for the dense output.
+#[derive(Debug, Clone, Copy)]
+struct Segment {
+    t0: f64,
+    t1: f64,
+    y0: [f64; 4],
+    ks: [[f64; 4]; 4],
+    d: f64,
+}
+
+/// The loop's state at a sample point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LagState {
+    /// Time, s.
+    pub t_s: f64,
+    /// Position (m), velocity (m/s), chamber pressures (Pa).
+    pub y: [f64; 4],
+    /// Sliding direction (±1), or 0 while stuck.
+    pub direction: f64,
+}
+
+/// The closed loop of continuous mode with first-order valves (no dead time).
+pub struct LagLoop<'a> {
+    base: ClosedLoop<'a>,
+    /// `1 / tau`, 1/s.
+    rate: f64,
+    /// Accepted steps, rejected steps, event iterations, right-hand side evaluations (for
+    /// tests and benchmarks).
+    pub counts: [u64; 4],
+    cursor: Cursor,
+    segment: Option<Segment>,
+    sample: LagState,
+}
+
+/// `W k = r` for the 4x4 `W` by Gaussian elimination with partial pivoting.
+fn solve4(mut w: [[f64; 4]; 4], mut r: [f64; 4]) -> [f64; 4] {
+    for c in 0..4 {
+        let pivot = (c..4)
+            .max_by(|&a, &b| w[a][c].abs().total_cmp(&w[b][c].abs()))
+            .unwrap_or(c);
+        w.swap(c, pivot);
+        r.swap(c, pivot);
+        let (pivot_row, pivot_r) = (w[c], r[c]);
+        for row in c + 1..4 {
+            let f = w[row][c] / pivot_row[c];
+            if f != 0.0 {
+                for (a, b) in w[row][c..].iter_mut().zip(&pivot_row[c..]) {
+                    *a -= f * b;
+                }
+                r[row] -= f * pivot_r;
+            }
+        }
+    }
+    let mut out = [0.0; 4];
+    for c in (0..4).rev() {
+        let mut acc = r[c];
+        for k in c + 1..4 {
+            acc -= w[c][k] * out[k];
+        }
+        out[c] = acc / w[c][c];
+    }
+    out
+}
+
+impl<'a> LagLoop<'a> {
+    /// The loop of a law on a plant with first-order valves (time constant above zero), for
+    /// a trajectory, from the plant's state (at rest) at t = 0 with a first step of `h_s`.
+    pub fn new(
+        law: SlidingModeLaw,
+        trajectory: &'a Trajectory<'a>,
+        plant: &'a Plant,
+        tolerance: f64,
+        h_s: f64,
+    ) -> Self {
+        let base = ClosedLoop::new(law, trajectory, plant, tolerance);
+        let state = plant.state();
+        let y = [state.position_m, 0.0, state.chamber1_pa, state.chamber2_pa];
+        Self {
+            rate: 1.0 / base.params.valve.time_constant_s,
+            base,
+            counts: [0; 4],
+            cursor: Cursor {
+                t: 0.0,
+                y,
+                d: 0.0,
+                h: h_s,
+                p: None,
+            },
+            segment: None,
+            sample: LagState {
+                t_s: 0.0,
+                y,
+                direction: 0.0,
+            },
+        }
+    }
+
+    /// The law's output on the true state `(x, v)` at `t` (as [`ClosedLoop::law_output`]).
+    pub fn law_output(&self, t: f64, x: f64, v: f64) -> LawOutput {
+        self.base.law_output(t, x, v)
+    }
+
+    /// The loop's state at the last sample point.
+    pub fn state(&self) -> &LagState {
+        &self.sample
+    }
+
+    /// The plant's state at the last sample point, reached `period_s` after `before`, and
+    /// the law's output there.
+    pub fn plant_state(&self, before: &PlantState, period_s: f64) -> (PlantState, LawOutput) {
+        let s = &self.sample;
+        let [x, v, p1, p2] = s.y;
+        let law = self.law_output(s.t_s, x, v);
+        let plant = PlantState {
+            t_s: s.t_s,
+            position_m: x,
+            velocity_mps: v,
+            acceleration_mps2: (v - before.velocity_mps) / period_s,
+            stuck: s.direction == 0.0,
+            chamber1_pa: p1,
+            chamber2_pa: p2,
+            piston_force_n: p1 * self.base.bore_area_m2 - p2 * self.base.rod_area_m2,
+            end_stop_force_n: self.base.plant.end_stop_force_at_n(x, v),
+            lock_engaged: false,
+        };
+        (plant, law)
+    }
+
+    /// The right-hand side in direction `d` (0: stuck).
+    fn point(&mut self, t: f64, y: [f64; 4], d: f64) -> Point {
+        self.counts[3] += 1;
+        let b = &self.base;
+        let p = &b.params;
+        let [x, v, p1, p2] = y;
+        // At a move-off (v = 0) the law's `mu_c sign(v)` takes the sliding direction, as the
+        // plant's friction does (as for the ideal valve).
+        // While stuck the velocity is zero (the law's `mu_c sign(v)` off).
+        let v_law = if d == 0.0 {
+            0.0
+        } else if v == 0.0 {
+            d * f64::MIN_POSITIVE
+        } else {
+            v
+        };
+        let (u, du_dx, du_dv, s) = b.law(t, x, v_law);
+        let (target, linear) = b.pressures(u);
+        let gain = p.valve.gain;
+        let (g1, g2) = match (linear, u > 0.0, u < 0.0) {
+            (true, true, _) => (gain / b.bore_area_m2, 0.0),
+            (true, _, true) => (0.0, -gain / b.rod_area_m2),
+            _ => (0.0, 0.0),
+        };
+        let r = self.rate;
+        let rows = [
+            [g1 * du_dx * r, g1 * du_dv * r, -r, 0.0],
+            [g2 * du_dx * r, g2 * du_dv * r, 0.0, -r],
+        ];
+        let fp = [(target[0] - p1) * r, (target[1] - p2) * r];
+        let pressure_n = p1 * b.bore_area_m2 - p2 * b.rod_area_m2;
+        let fr = &p.friction;
+        let (sat_fwd, sat_back) = b.saturation_n;
+        let bl = b.law.gains.boundary;
+        let law_events = [s / bl - 1.0, s / bl + 1.0, u - sat_fwd, u - sat_back, u];
+        if d == 0.0 {
+            let driving = pressure_n - p.spring_force_n + b.plant.end_stop_force_at_n(x, 0.0);
+            let push = sign(driving);
+            let margin = driving.abs() - fr.static_n(push, x).max(fr.coulomb_n(push, x));
+            let mut events = [1.0; EVENTS];
+            events[0] = -margin;
+            events[1..6].copy_from_slice(&law_events);
+            return Point {
+                f: [0.0, 0.0, fp[0], fp[1]],
+                jac: [[0.0; 4], [0.0; 4], rows[0], rows[1]],
+                events,
+                push,
+            };
+        }
+        let end = b.plant.end_stop_force_at_n(x, v);
+        let stroke = p.rig.stroke_m;
+        let (k_end, c_end) = if (x < 0.0 || x > stroke) && end != 0.0 {
+            (p.end_stop_stiffness_n_per_m, p.end_stop_damping_ns_per_m)
+        } else {
+            (0.0, 0.0)
+        };
+        let c = fr.viscous_ns_per_m(d) + p.damper_ns_per_m;
+        let zone = fr.back_cap_zone_m;
+        let dcoul_dx = if fr.back_cap_extra_n != 0.0 && zone > 0.0 && x > 0.0 && x < zone {
+            -fr.back_cap_extra_n / zone
+        } else {
+            0.0
+        };
+        let mass = p.total_mass_kg();
+        let force = pressure_n - p.spring_force_n + end - d * fr.coulomb_n(d, x) - c * v;
+        let mut events = [0.0; EVENTS];
+        events[0] = d * v;
+        events[1..6].copy_from_slice(&law_events);
+        events[6..].copy_from_slice(&[x, x - stroke, if zone > 0.0 { x - zone } else { 1.0 }]);
+        Point {
+            f: [v, force / mass, fp[0], fp[1]],
+            jac: [
+                [0.0, 1.0, 0.0, 0.0],
+                [
+                    (-k_end - d * dcoul_dx) / mass,
+                    (-c_end - c) / mass,
+                    b.bore_area_m2 / mass,
+                    -b.rod_area_m2 / mass,
+                ],
+                rows[0],
+                rows[1],
+            ],
+            events,
+            push: d,
+        }
+    }
+
+    /// One ROS34PW2 step of length `h` from `(t, y)` whose right-hand side is `p0`: the new
+    /// state, the scaled error norm and the stages.
+    fn step(
+        &mut self,
+        t: f64,
+        y: [f64; 4],
+        p0: &Point,
+        h: f64,
+        d: f64,
+    ) -> ([f64; 4], f64, [[f64; 4]; 4]) {
+        let gh = pneubench_plant::ros34pw2::GAMMA * h;
+        let jac = p0.jac;
+        let w: [[f64; 4]; 4] = std::array::from_fn(|i| {
+            std::array::from_fn(|j| f64::from(u8::from(i == j)) - gh * jac[i][j])
+        });
+        let stage = |fi: [f64; 4], g: [f64; 4]| {
+            let r = std::array::from_fn(|i| {
+                h * (fi[i] + (0..4).map(|j| jac[i][j] * g[j]).sum::<f64>())
+            });
+            solve4(w, r)
+        };
+        let (mut out, mut e, mut ks) =
+            crate::rosenbrock::ros34pw2_stages(t, y, p0.f, h, stage, |ts, ys| {
+                self.point(ts, ys, d).f
+            });
+        if d == 0.0 {
+            // Stuck: the piston's rows are zero; the elimination's round-off is dropped so
+            // that `x` and `v` stay exactly at rest.
+            (out[0], out[1], e[0], e[1]) = (y[0], 0.0, 0.0, 0.0);
+            for k in &mut ks {
+                (k[0], k[1]) = (0.0, 0.0);
+            }
+        }
+        let mut err = 0.0f64;
+        for i in 0..4 {
+            let weight = self.base.tolerance * (out[i].abs().max(y[i].abs()) + FLOOR[i]);
+            err = err.max((e[i] / weight).abs());
+        }
+        (out, err, ks)
+    }
+
+    /// Advances to the sample point `t_end` (not before the previous one), in at most a
+    /// million steps from there (a bound against a runaway, far above need), and returns the
+    /// loop's state there.
+    pub fn advance_to(&mut self, t_end: f64) -> LagState {
+        let mut cur = self.cursor;
+        let mut guard = 0u32;
+        while cur.t < t_end && guard < 1_000_000 {
+            guard += 1;
+            self.advance(&mut cur);
+        }
+        let y = match self.segment {
+            // Past the sample point: the last step spans it.
+            Some(s) if cur.t > t_end && s.t0 <= t_end && t_end <= s.t1 => {
+                let h = s.t1 - s.t0;
+                let theta = if h > 0.0 { (t_end - s.t0) / h } else { 1.0 };
+                (dense(theta, s.y0, &s.ks), s.d)
+            }
+            _ => (cur.y, cur.d),
+        };
+        self.cursor = cur;
+        self.sample = LagState {
+            t_s: t_end,
+            y: y.0,
+            direction: y.1,
+        };
+        self.sample
+    }
+
+    /// One accepted step (shortened to end at the reference's next kink or just past an
+    /// event), or a breakaway at the cursor.
+    fn advance(&mut self, cur: &mut Cursor) {
+        let (t, y, d) = (cur.t, cur.y, cur.d);
+        let p0 = match cur.p {
+            Some(p) => p,
+            None => self.point(t, y, d),
+        };
+        if d == 0.0 && p0.events[0] < 0.0 {
+            // Stuck with the margin already positive: move off in the push's direction.
+            (cur.d, cur.p) = (p0.push, None);
+            return;
+        }
+        let proposal = cur.h;
+        let limit = self.base.next_breakpoint(t);
+        let mut h = proposal.max(1e-14);
+        let mut clipped = false;
+        if let Some(b) = limit.filter(|&b| b - t <= h) {
+            h = b - t;
+            clipped = true;
+        }
+        loop {
+            let (y1, err, ks) = self.step(t, y, &p0, h, d);
+            if (err.is_nan() || err > 1.0) && h > 1e-13 {
+                self.counts[1] += 1;
+                let shrink = if err.is_finite() {
+                    (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 0.9)
+                } else {
+                    0.2
+                };
+                h *= shrink;
+                clipped = false;
+                continue;
+            }
+            let t1 = if clipped {
+                limit.unwrap_or(t + h)
+            } else {
+                t + h
+            };
+            // At a kink of the reference, the events are checked on its left limit.
+            let t_left = if clipped {
+                t1 - 4.0 * f64::EPSILON * t1.abs()
+            } else {
+                t1
+            };
+            let p1 = self.point(t_left, y1, d);
+            if let Some(i) = first_crossing(&p0.events, &p1.events) {
+                let (h_event, y_event, p_event, ks) = self.locate(t, y, &p0, h, d, i);
+                self.segment = Some(Segment {
+                    t0: t,
+                    t1: t + h_event,
+                    y0: y,
+                    ks,
+                    d,
+                });
+                (cur.t, cur.y, cur.h, cur.p) = (t + h_event, y_event, h, Some(p_event));
+                if i == 0 {
+                    self.switch(cur);
+                }
+                return;
+            }
+            self.counts[0] += 1;
+            let grow = if err > 0.0 {
+                (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
+            } else {
+                5.0
+            };
+            // A step cut short at a kink keeps the proposal it was cut from.
+            let next = if clipped && grow >= 1.0 {
+                proposal.max(h * grow)
+            } else {
+                h * grow
+            };
+            self.segment = Some(Segment {
+                t0: t,
+                t1,
+                y0: y,
+                ks,
+                d,
+            });
+            let p = if clipped { self.point(t1, y1, d) } else { p1 };
+            (cur.t, cur.y, cur.h, cur.p) = (t1, y1, next.max(1e-9), Some(p));
+            return;
+        }
+    }
+
+    /// A stop (sliding) or a breakaway (stuck) located at the cursor: stuck, or sliding in
+    /// the direction of the push.
+    fn switch(&mut self, cur: &mut Cursor) {
+        cur.y[1] = 0.0;
+        let rest = self.point(cur.t, cur.y, 0.0);
+        if rest.events[0] < 0.0 {
+            (cur.d, cur.p) = (rest.push, None);
+        } else {
+            (cur.d, cur.p) = (0.0, Some(rest));
+        }
+    }
+
+    /// Illinois iteration on the step length for event `i`, which crosses within `h`: the
+    /// shortest step that ends past it (within `EVENT_WIDTH_S`), its end state, the
+    /// right-hand side there and its stages.
+    fn locate(
+        &mut self,
+        t: f64,
+        y: [f64; 4],
+        p0: &Point,
+        h: f64,
+        d: f64,
+        i: usize,
+    ) -> (f64, [f64; 4], Point, [[f64; 4]; 4]) {
+        let (mut lo, mut hi) = (0.0, h);
+        let mut glo = p0.events[i];
+        let (mut y_hi, _, mut k_hi) = self.step(t, y, p0, h, d);
+        let mut p_hi = self.point(t + h, y_hi, d);
+        let mut ghi = p_hi.events[i];
+        let mut side = 0i8;
+        let mut iterations = 0;
+        while hi - lo > EVENT_WIDTH_S && iterations < 60 {
+            iterations += 1;
+            self.counts[2] += 1;
+            let mid = (lo * ghi - hi * glo) / (ghi - glo);
+            let mid = if mid > lo && mid < hi {
+                mid
+            } else {
+                0.5 * (lo + hi)
+            };
+            let (ym, _, km) = self.step(t, y, p0, mid, d);
+            let pm = self.point(t + mid, ym, d);
+            let g = pm.events[i];
+            if crossed(glo, g, i) {
+                (hi, ghi, y_hi, p_hi, k_hi) = (mid, g, ym, pm, km);
+                if side == 1 {
+                    glo *= 0.5;
+                }
+                side = 1;
+            } else {
+                (lo, glo) = (mid, g);
+                if side == -1 {
+                    ghi *= 0.5;
+                }
+                side = -1;
+            }
+        }
+        self.counts[0] += 1;
+        (hi, y_hi, p_hi, k_hi)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::solve4;
+
+    #[test]
+    fn solve4_inverts_a_matrix_that_needs_pivoting() {
+        let w = [
+            [0.0, 2.0, 1.0, 0.0],
+            [1.0, 0.0, 0.0, 3.0],
+            [4.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 5.0, 1.0],
+        ];
+        let x = [1.0, -2.0, 0.5, 3.0];
+        let r = std::array::from_fn(|i| (0..4).map(|j| w[i][j] * x[j]).sum());
+        let got = solve4(w, r);
+        for i in 0..4 {
+            assert!((got[i] - x[i]).abs() < 1e-14, "{got:?}");
+        }
+    }
+}
