@@ -384,11 +384,11 @@ impl Experiment {
     }
 
     /// Whether continuous mode's Rosenbrock path carries the chamber pressures in its state
-    /// ([`crate::rosenbrock_lag`]): the fopdt valve with a time constant above zero and no
-    /// dead time.
+    /// ([`crate::rosenbrock_lag`]): the fopdt valve with a time constant above zero, with or
+    /// without dead time.
     pub fn uses_valve_lag(&self) -> bool {
         let valve = &self.plant.valve;
-        valve.kind == ValveKind::Fopdt && valve.time_constant_s > 0.0 && valve.dead_time_s == 0.0
+        valve.kind == ValveKind::Fopdt && valve.time_constant_s > 0.0
     }
 
     fn run_continuous(

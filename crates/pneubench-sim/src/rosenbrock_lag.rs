@@ -1,6 +1,6 @@
-//! Continuous mode's closed loop with the first-order valves of eq. 3.9 without dead time
-//! (`valve = "fopdt"`, `valve_dead_time_s = 0`, the realistic rig's valve), integrated by the
-//! same ROS34PW2 method as the ideal valve's loop ([`crate::rosenbrock`]) with the chamber
+//! Continuous mode's closed loop with the first-order valves of eq. 3.9 (`valve = "fopdt"`,
+//! with or without dead time; without, the realistic rig's valve), integrated by the same
+//! ROS34PW2 method as the ideal valve's loop ([`crate::rosenbrock`]) with the chamber
 //! pressures in the state.
 //!
 //! The state is `y = (x, v, p1, p2)` (m, m/s, Pa, Pa). Each valve regulates its chamber toward
@@ -33,14 +33,34 @@
 //! stroke ends, back-cap zone edge) plus `u = 0`, where the force passes from one chamber to
 //! the other (the targets have a kink there, the ideal valve's force `A1 u_1 - A2 u_2 = u`
 //! does not), and, while stuck, breakaway (the margin above as an event function, located
-//! like the others, so the pressures' lag is integrated through the stuck phase and no
-//! breakaway between sample points is missed). The error weights are those of the ideal
-//! loop for `x` and `v` and `tol (|p| + 1e5 Pa)` for the pressures.
+//! like the others on every step: the pressures' lag is integrated through the stuck phase,
+//! so breakaway is not looked for at the sample points alone). The error weights are those
+//! of the ideal loop for `x` and `v` and `tol (|p| + 1e5 Pa)` for the pressures.
+//!
+//! ## Dead time
+//!
+//! With a dead time `t0 > 0` the target is the law's of `t0` ago, `p_i' = (u_i(t - t0) -
+//! p_i) / tau` with `u_i(s) = clamp(K w_i(u(s, x(s), v(s))), 0, P_max)` for `s >= 0` and 0
+//! before (the valve's line starts with zero targets, as the plant's does): a delay
+//! differential equation whose delayed term is a known function of the past. Every step is
+//! at most `t0` long, so the delayed argument of each stage lies in the accepted past, read
+//! from the accepted steps' continuous extension (the steps no later stage can reach are
+//! dropped). The delayed target does not depend on the state now, so the pressure rows of
+//! the Jacobian are `-1 / tau` on the diagonal alone. Its kinks are known in advance, `t0`
+//! after their cause, and become breakpoints (steps end there, seeing the left limit): the
+//! line's start at `t0`, the reference's kinks, each stop and breakaway (the law's `mu_c
+//! sign(v)` jumps there) and each crossing of the law's event functions along the accepted
+//! solution (boundary-layer edges, saturation edges, `u = 0`; located on the step's
+//! continuous extension by Illinois iteration to 1e-12 s), so with a dead time those are not
+//! events of the step itself. The cost grows as `1 / t0` once `t0` is shorter than the steps
+//! the tolerance alone would take.
 
 use crate::rosenbrock::{ClosedLoop, EVENT_WIDTH_S, crossed, dense, first_crossing};
 use pneubench_core::Trajectory;
 use pneubench_core::control::{LawOutput, SlidingModeLaw, sign};
+use pneubench_plant::valve::ValveKind;
 use pneubench_plant::{Plant, PlantState};
+use std::collections::VecDeque;
 
 /// Absolute floors of the error weights: position (m), velocity (m/s), pressures (Pa).
 const FLOOR: [f64; 4] = [0.01, 0.1, 1e5, 1e5];
@@ -91,7 +111,7 @@ pub struct LagState {
     pub direction: f64,
 }
 
-/// The closed loop of continuous mode with first-order valves (no dead time).
+/// The closed loop of continuous mode with first-order valves (with or without dead time).
 pub struct LagLoop<'a> {
     base: ClosedLoop<'a>,
     /// `1 / tau`, 1/s.
@@ -100,7 +120,15 @@ pub struct LagLoop<'a> {
     /// tests and benchmarks).
     pub counts: [u64; 4],
     cursor: Cursor,
-    segment: Option<Segment>,
+    /// The accepted steps whose span the delayed target may still read (the last one only
+    /// without dead time), for the dense output.
+    history: VecDeque<Segment>,
+    /// The valve's dead time `t0`, s (0: none).
+    delay_s: f64,
+    /// With a dead time: the kinks of the delayed target ahead (the reference's kinks, the
+    /// start of the line at `t0`, and each kink of the law's target along the solution, all
+    /// `t0` later), increasing.
+    pending: VecDeque<f64>,
     sample: LagState,
 }
 
@@ -135,8 +163,9 @@ fn solve4(mut w: [[f64; 4]; 4], mut r: [f64; 4]) -> [f64; 4] {
 }
 
 impl<'a> LagLoop<'a> {
-    /// The loop of a law on a plant with first-order valves (time constant above zero), for
-    /// a trajectory, from the plant's state (at rest) at t = 0 with a first step of `h_s`.
+    /// The loop of a law on a plant with first-order valves (time constant above zero; the
+    /// fopdt valve's dead time if any), for a trajectory, from the plant's state (at rest) at
+    /// t = 0 with a first step of `h_s`.
     pub fn new(
         law: SlidingModeLaw,
         trajectory: &'a Trajectory<'a>,
@@ -147,8 +176,23 @@ impl<'a> LagLoop<'a> {
         let base = ClosedLoop::new(law, trajectory, plant, tolerance);
         let state = plant.state();
         let y = [state.position_m, 0.0, state.chamber1_pa, state.chamber2_pa];
+        let valve = &base.params.valve;
+        let delay_s = if valve.kind == ValveKind::Fopdt {
+            valve.dead_time_s.max(0.0)
+        } else {
+            0.0
+        };
+        let mut pending = VecDeque::new();
+        if delay_s > 0.0 {
+            pending.push_back(delay_s);
+            pending.extend(base.breakpoints.iter().map(|b| b + delay_s));
+            pending.make_contiguous().sort_by(f64::total_cmp);
+        }
         Self {
-            rate: 1.0 / base.params.valve.time_constant_s,
+            rate: 1.0 / valve.time_constant_s,
+            delay_s,
+            pending,
+            history: VecDeque::new(),
             base,
             counts: [0; 4],
             cursor: Cursor {
@@ -158,7 +202,6 @@ impl<'a> LagLoop<'a> {
                 h: h_s,
                 p: None,
             },
-            segment: None,
             sample: LagState {
                 t_s: 0.0,
                 y,
@@ -198,6 +241,144 @@ impl<'a> LagLoop<'a> {
         (plant, law)
     }
 
+    /// The law's event functions for the force `u` and sliding variable `s`: the boundary
+    /// layer's edges, the saturation edges, the chambers' split at `u = 0`.
+    fn law_events(&self, u: f64, s: f64) -> [f64; 5] {
+        let (sat_fwd, sat_back) = self.base.saturation_n;
+        let bl = self.base.law.gains.boundary;
+        [s / bl - 1.0, s / bl + 1.0, u - sat_fwd, u - sat_back, u]
+    }
+
+    /// The law's output at `t` on the state `y` in direction `d` (0: stuck), with the
+    /// velocity conventions of the right-hand side.
+    fn law_on(&self, t: f64, y: [f64; 4], d: f64) -> LawOutput {
+        let v = if d == 0.0 {
+            0.0
+        } else if y[1] == 0.0 {
+            d * f64::MIN_POSITIVE
+        } else {
+            y[1]
+        };
+        self.base.law_output(t, y[0], v)
+    }
+
+    /// The solution at a past time `s` (at most the start of the step under way) and its
+    /// direction, from the accepted steps' dense output; where one step ends and the next
+    /// begins, the next one's (the right limit: a stop's or a breakaway's new direction).
+    fn past(&self, s: f64) -> ([f64; 4], f64) {
+        let i = self.history.partition_point(|seg| seg.t1 <= s);
+        match self.history.get(i).or(self.history.back()) {
+            Some(seg) => {
+                let h = seg.t1 - seg.t0;
+                let theta = if h > 0.0 {
+                    ((s - seg.t0) / h).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                (dense(theta, seg.y0, &seg.ks), seg.d)
+            }
+            None => (self.cursor.y, self.cursor.d),
+        }
+    }
+
+    /// The valves' targets `t0` ago (0 before the line has filled: the valves start with a
+    /// line of zero targets, as the plant's do), Pa.
+    fn delayed_target(&self, t: f64) -> [f64; 2] {
+        let s = t - self.delay_s;
+        if s < 0.0 {
+            return [0.0; 2];
+        }
+        let (y, d) = self.past(s);
+        self.base.pressures(self.law_on(s, y, d).force_n).0
+    }
+
+    /// Records an accepted step (with a dead time: the kinks of the law's target along it,
+    /// `t0` later, as breakpoints ahead; the steps no delayed argument can reach dropped).
+    fn record(&mut self, seg: Segment) {
+        if self.delay_s == 0.0 {
+            self.history.clear();
+            self.history.push_back(seg);
+            return;
+        }
+        while self
+            .history
+            .front()
+            .is_some_and(|f| f.t1 < seg.t0 - self.delay_s)
+        {
+            self.history.pop_front();
+        }
+        self.history.push_back(seg);
+        let events_at = |this: &Self, theta: f64| {
+            let y = dense(theta, seg.y0, &seg.ks);
+            let out = this.law_on(seg.t0 + theta * (seg.t1 - seg.t0), y, seg.d);
+            this.law_events(out.force_n, out.sliding_variable)
+        };
+        let (g0, g1) = (events_at(self, 0.0), events_at(self, 1.0));
+        let h = seg.t1 - seg.t0;
+        for i in 0..5 {
+            if !crossed(g0[i], g1[i], 1) {
+                continue;
+            }
+            // Illinois iteration on the step's fraction.
+            let (mut lo, mut hi, mut glo, mut ghi) = (0.0, 1.0, g0[i], g1[i]);
+            let mut side = 0i8;
+            let mut iterations = 0;
+            while (hi - lo) * h > EVENT_WIDTH_S && iterations < 60 {
+                iterations += 1;
+                self.counts[2] += 1;
+                let mid = (lo * ghi - hi * glo) / (ghi - glo);
+                let mid = if mid > lo && mid < hi {
+                    mid
+                } else {
+                    0.5 * (lo + hi)
+                };
+                let g = events_at(self, mid)[i];
+                if crossed(glo, g, 1) {
+                    (hi, ghi) = (mid, g);
+                    if side == 1 {
+                        glo *= 0.5;
+                    }
+                    side = 1;
+                } else {
+                    (lo, glo) = (mid, g);
+                    if side == -1 {
+                        ghi *= 0.5;
+                    }
+                    side = -1;
+                }
+            }
+            self.push_breakpoint(seg.t0 + hi * h + self.delay_s);
+        }
+    }
+
+    /// A stop or breakaway at `t`: with a dead time, the law's target jumps there (its
+    /// `mu_c sign(v)` term), so the delayed target does `t0` later.
+    fn push_switch(&mut self, t: f64) {
+        if self.delay_s > 0.0 {
+            self.push_breakpoint(t + self.delay_s);
+        }
+    }
+
+    /// A breakpoint of the delayed target ahead, s.
+    fn push_breakpoint(&mut self, t: f64) {
+        let i = self.pending.partition_point(|&b| b < t);
+        if self.pending.get(i) != Some(&t) {
+            self.pending.insert(i, t);
+        }
+    }
+
+    /// The first kink of the right-hand side's time dependence after `t`, if any: the
+    /// reference's without dead time, the delayed target's with one.
+    fn next_breakpoint(&mut self, t: f64) -> Option<f64> {
+        if self.delay_s == 0.0 {
+            return self.base.next_breakpoint(t);
+        }
+        while self.pending.front().is_some_and(|&b| b <= t) {
+            self.pending.pop_front();
+        }
+        self.pending.front().copied()
+    }
+
     /// The right-hand side in direction `d` (0: stuck).
     fn point(&mut self, t: f64, y: [f64; 4], d: f64) -> Point {
         self.counts[3] += 1;
@@ -214,25 +395,31 @@ impl<'a> LagLoop<'a> {
         } else {
             v
         };
-        let (u, du_dx, du_dv, s) = b.law(t, x, v_law);
-        let (target, linear) = b.pressures(u);
-        let gain = p.valve.gain;
-        let (g1, g2) = match (linear, u > 0.0, u < 0.0) {
-            (true, true, _) => (gain / b.bore_area_m2, 0.0),
-            (true, _, true) => (0.0, -gain / b.rod_area_m2),
-            _ => (0.0, 0.0),
-        };
         let r = self.rate;
-        let rows = [
-            [g1 * du_dx * r, g1 * du_dv * r, -r, 0.0],
-            [g2 * du_dx * r, g2 * du_dv * r, 0.0, -r],
-        ];
+        let (target, rows, law_events) = if self.delay_s > 0.0 {
+            // The delayed target is a known function of the past: no dependence on the
+            // state now, and its kinks are breakpoints, not events.
+            let target = self.delayed_target(t);
+            let rows = [[0.0, 0.0, -r, 0.0], [0.0, 0.0, 0.0, -r]];
+            (target, rows, [1.0; 5])
+        } else {
+            let (u, du_dx, du_dv, s) = b.law(t, x, v_law);
+            let (target, linear) = b.pressures(u);
+            let gain = p.valve.gain;
+            let (g1, g2) = match (linear, u > 0.0, u < 0.0) {
+                (true, true, _) => (gain / b.bore_area_m2, 0.0),
+                (true, _, true) => (0.0, -gain / b.rod_area_m2),
+                _ => (0.0, 0.0),
+            };
+            let rows = [
+                [g1 * du_dx * r, g1 * du_dv * r, -r, 0.0],
+                [g2 * du_dx * r, g2 * du_dv * r, 0.0, -r],
+            ];
+            (target, rows, self.law_events(u, s))
+        };
         let fp = [(target[0] - p1) * r, (target[1] - p2) * r];
         let pressure_n = p1 * b.bore_area_m2 - p2 * b.rod_area_m2;
         let fr = &p.friction;
-        let (sat_fwd, sat_back) = b.saturation_n;
-        let bl = b.law.gains.boundary;
-        let law_events = [s / bl - 1.0, s / bl + 1.0, u - sat_fwd, u - sat_back, u];
         if d == 0.0 {
             let driving = pressure_n - p.spring_force_n + b.plant.end_stop_force_at_n(x, 0.0);
             let push = sign(driving);
@@ -295,6 +482,20 @@ impl<'a> LagLoop<'a> {
         h: f64,
         d: f64,
     ) -> ([f64; 4], f64, [[f64; 4]; 4]) {
+        self.step_before(t, y, p0, h, d, f64::INFINITY)
+    }
+
+    /// [`Self::step`] with the right-hand side evaluated at no later time than `t_cap` (the
+    /// left limit of a breakpoint the step ends at).
+    fn step_before(
+        &mut self,
+        t: f64,
+        y: [f64; 4],
+        p0: &Point,
+        h: f64,
+        d: f64,
+        t_cap: f64,
+    ) -> ([f64; 4], f64, [[f64; 4]; 4]) {
         let gh = pneubench_plant::ros34pw2::GAMMA * h;
         let jac = p0.jac;
         let w: [[f64; 4]; 4] = std::array::from_fn(|i| {
@@ -308,7 +509,7 @@ impl<'a> LagLoop<'a> {
         };
         let (mut out, mut e, mut ks) =
             crate::rosenbrock::ros34pw2_stages(t, y, p0.f, h, stage, |ts, ys| {
-                self.point(ts, ys, d).f
+                self.point(ts.min(t_cap), ys, d).f
             });
         if d == 0.0 {
             // Stuck: the piston's rows are zero; the elimination's round-off is dropped so
@@ -336,7 +537,7 @@ impl<'a> LagLoop<'a> {
             guard += 1;
             self.advance(&mut cur);
         }
-        let y = match self.segment {
+        let y = match self.history.back().copied() {
             // Past the sample point: the last step spans it.
             Some(s) if cur.t > t_end && s.t0 <= t_end && t_end <= s.t1 => {
                 let h = s.t1 - s.t0;
@@ -365,18 +566,28 @@ impl<'a> LagLoop<'a> {
         if d == 0.0 && p0.events[0] < 0.0 {
             // Stuck with the margin already positive: move off in the push's direction.
             (cur.d, cur.p) = (p0.push, None);
+            self.push_switch(t);
             return;
         }
         let proposal = cur.h;
-        let limit = self.base.next_breakpoint(t);
+        let limit = self.next_breakpoint(t);
         let mut h = proposal.max(1e-14);
+        if self.delay_s > 0.0 {
+            // The delayed argument stays in the accepted past.
+            h = h.min(self.delay_s);
+        }
         let mut clipped = false;
         if let Some(b) = limit.filter(|&b| b - t <= h) {
             h = b - t;
             clipped = true;
         }
         loop {
-            let (y1, err, ks) = self.step(t, y, &p0, h, d);
+            // A step ending at a breakpoint sees the right-hand side's left limit there.
+            let cap = match limit {
+                Some(b) if clipped => b - 4.0 * f64::EPSILON * b.abs(),
+                _ => f64::INFINITY,
+            };
+            let (y1, err, ks) = self.step_before(t, y, &p0, h, d, cap);
             if (err.is_nan() || err > 1.0) && h > 1e-13 {
                 self.counts[1] += 1;
                 let shrink = if err.is_finite() {
@@ -402,7 +613,7 @@ impl<'a> LagLoop<'a> {
             let p1 = self.point(t_left, y1, d);
             if let Some(i) = first_crossing(&p0.events, &p1.events) {
                 let (h_event, y_event, p_event, ks) = self.locate(t, y, &p0, h, d, i);
-                self.segment = Some(Segment {
+                self.record(Segment {
                     t0: t,
                     t1: t + h_event,
                     y0: y,
@@ -427,7 +638,7 @@ impl<'a> LagLoop<'a> {
             } else {
                 h * grow
             };
-            self.segment = Some(Segment {
+            self.record(Segment {
                 t0: t,
                 t1,
                 y0: y,
@@ -443,6 +654,7 @@ impl<'a> LagLoop<'a> {
     /// A stop (sliding) or a breakaway (stuck) located at the cursor: stuck, or sliding in
     /// the direction of the push.
     fn switch(&mut self, cur: &mut Cursor) {
+        self.push_switch(cur.t);
         cur.y[1] = 0.0;
         let rest = self.point(cur.t, cur.y, 0.0);
         if rest.events[0] < 0.0 {

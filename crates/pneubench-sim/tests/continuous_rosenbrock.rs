@@ -129,16 +129,17 @@ fn same_config_gives_the_same_run_bit_for_bit() {
     assert_eq!(experiment(&text).simulate(), experiment(&text).simulate());
 }
 
-/// The fopdt valve without dead time takes the Rosenbrock path (its lag in the state,
-/// `tests/continuous_valve_lag.rs`); with a dead time, or the second-order valve, the fixed
-/// step.
+/// The fopdt valve, with or without dead time, takes the Rosenbrock path (its lag in the
+/// state, `tests/continuous_valve_lag.rs`); the second-order and vent-dead-time valves, and
+/// the fopdt valve without a lag, the fixed step.
 #[test]
 fn valves_outside_the_rosenbrock_path_keep_the_fixed_step() {
     let valve = |v: &str| nominal("smc2", 38.1, 0.9, "").replace("\"ideal\"", v);
     for (kind, integrator) in [
         ("\"fopdt\"", "rosenbrock"),
+        ("\"fopdt\"\nvalve_dead_time_s = 0.005", "rosenbrock"),
         (
-            "\"fopdt\"\nvalve_dead_time_s = 0.005",
+            "\"fopdt\"\nvalve_time_constant_s = 0",
             "fixed_step_continuous",
         ),
         ("\"second_order\"", "fixed_step_continuous"),

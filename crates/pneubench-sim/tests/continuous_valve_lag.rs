@@ -1,7 +1,7 @@
 //! Continuous mode's Rosenbrock integrator with the first-order valve in its state (`valve =
-//! "fopdt"`, no dead time, the realistic rig's valve): against itself at a tight tolerance,
-//! against the fixed step converging toward it as its sub-steps grow, and the lag against
-//! its closed form.
+//! "fopdt"`: without dead time, the realistic rig's valve, and with one): against itself at a
+//! tight tolerance, against the fixed step converging toward it as its sub-steps grow, and
+//! the lag (and its dead time) against their closed form.
 
 use pneubench_sim::{Config, Experiment, Outcome};
 
@@ -13,8 +13,13 @@ fn experiment(text: &str) -> Experiment {
 /// The realistic rig's valve (20 ms lag, no dead time) without quantisation, in continuous
 /// mode, 2 s.
 fn realistic(scheme: &str, target_mm: f64, static_n: f64, run: &str) -> String {
+    with_dead_time(scheme, target_mm, static_n, 0.0, run)
+}
+
+/// [`realistic`] with the valve's dead time `dead_s`.
+fn with_dead_time(scheme: &str, target_mm: f64, static_n: f64, dead_s: f64, run: &str) -> String {
     format!(
-        "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\nvalve_dead_time_s = 0\n\
+        "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\nvalve_dead_time_s = {dead_s}\n\
          encoder_counts_per_inch = 0\nstatic_friction_n = {static_n}\nadc_bits = 0\n\
          [controller]\nscheme = \"{scheme}\"\n[trajectory]\ntarget_mm = {target_mm}\n\
          [run]\ncontrol = \"continuous\"\nduration_s = 2.0\n{run}\n"
@@ -87,15 +92,21 @@ fn whole_trajectory_agrees_with_tight_and_converging_references() {
 }
 
 /// With the piston held (a static friction above the largest pressure force) and a step
-/// reference the law's command is constant, so each chamber follows eq. 3.9's lag in closed
-/// form from vented: `p(t) = u (1 - exp(-t / tau))`, to 1e-9 relative (of `u`) on every row
-/// at the tight tolerance and to 1e-6 at the default one (measured, forward and backward:
-/// 5.9e-11 and 5.3e-7).
+/// reference the law's command is constant, so each chamber follows eq. 3.9 in closed form
+/// from vented: `p(t) = u (1 - exp(-(t - t0) / tau))` after the dead time `t0`, 0 before
+/// it, to 1e-9 relative (of `u`) on every row at the tight tolerance and to 1e-6 at the
+/// default one (measured, forward and backward, without and with a dead time of 10.5 ms, not
+/// a whole number of periods: at most 5.9e-11 and 5.3e-7).
 #[test]
 fn chamber_pressure_follows_the_lag_in_closed_form() {
-    for (run, bound) in [("continuous_tolerance = 1e-10", 1e-9), ("", 1e-6)] {
+    for (run, bound, dead) in [
+        ("continuous_tolerance = 1e-10", 1e-9, 0.0),
+        ("", 1e-6, 0.0),
+        ("continuous_tolerance = 1e-10", 1e-9, 0.0105),
+        ("", 1e-6, 0.0105),
+    ] {
         for target in [80.0, 20.0] {
-            let text = realistic("smc2", target, 200.0, run)
+            let text = with_dead_time("smc2", target, 200.0, dead, run)
                 .replace("duration_s = 2.0", "duration_s = 0.2")
                 .replace("[trajectory]", "[trajectory]\ninitial_position_mm = 50");
             let o = experiment(&text).simulate();
@@ -107,18 +118,87 @@ fn chamber_pressure_follows_the_lag_in_closed_form() {
             let mut worst = 0.0f64;
             for row in rows {
                 assert!(row.stuck, "t = {}: moved", row.t_s);
-                let lag = 1.0 - (-row.t_s / 0.02).exp();
+                let lag = if row.t_s < dead {
+                    0.0
+                } else {
+                    1.0 - (-(row.t_s - dead) / 0.02).exp()
+                };
                 for (i, p) in [row.p1_pa, row.p2_pa].into_iter().enumerate() {
                     worst = worst.max((p - command[i] * lag).abs() / scale);
                 }
             }
-            assert!(worst <= bound, "{run} {target}: relative error {worst:e}");
+            assert!(
+                worst <= bound,
+                "{run} {target} {dead}: relative error {worst:e}"
+            );
         }
     }
 }
 
+/// The default tolerance against 1e-10 and the fixed step at 20, 200, 2000 sub-steps against
+/// 1e-10, with a dead time `dead_s`: the largest position gaps allowed (default, fixed step
+/// at 2000), and whether `time_to_band_s` is compared (within 0.1 ms).
+fn dead_time_case(dead_s: f64, bounds: (f64, f64), band: bool) {
+    for scheme in ["smc1", "smc2", "smc3"] {
+        let text = |run: &str| with_dead_time(scheme, 38.1, 0.9, dead_s, run);
+        let tight = experiment(&text("continuous_tolerance = 1e-10")).simulate();
+        let ours = experiment(&text("")).simulate();
+        assert_eq!(ours.metrics.plant_integrator, "rosenbrock");
+        let gap = max_position_gap(&ours, &tight);
+        assert!(gap < bounds.0, "{dead_s} {scheme}: position gap {gap:e} m");
+        if band {
+            let dt = (ttb(&ours) - ttb(&tight)).abs();
+            assert!(dt < 1e-4, "{dead_s} {scheme}: time_to_band by {dt} s");
+        }
+        let mut previous = f64::INFINITY;
+        for substeps in [20, 200, 2000] {
+            let run = experiment(&text(&fixed(substeps))).simulate();
+            let gap = max_position_gap(&run, &tight);
+            assert!(
+                gap < previous / 5.0,
+                "{dead_s} {scheme} {substeps} sub-steps: gap {gap:e} m after {previous:e} m"
+            );
+            previous = gap;
+        }
+        assert!(
+            previous < bounds.1,
+            "{dead_s} {scheme}: fixed step gap {previous:e} m"
+        );
+        if band {
+            let run = experiment(&text(&fixed(2000))).simulate();
+            let dt = (ttb(&run) - ttb(&tight)).abs();
+            assert!(
+                dt < 1e-4,
+                "{dead_s} {scheme}: fixed step time_to_band by {dt} s"
+            );
+        }
+    }
+}
+
+/// A 1 ms dead time (the loop still settles into the band): the default tolerance within
+/// 1e-7 m of 1e-10 over the whole run (measured 9.8e-9 to 2.7e-8 m, `time_to_band_s` within
+/// 0.7 us); the fixed step converging at first order (measured at 20, 200, 2000 sub-steps:
+/// about 1e-4, 1e-5, 1e-6 m), at 2000 within 2e-6 m and 0.1 ms (measured up to 1.2e-6 m and
+/// 30 us).
+#[test]
+fn dead_time_of_one_period_agrees_with_tight_and_converging_references() {
+    dead_time_case(0.001, (1e-7, 2e-6), true);
+}
+
+/// The thesis's measured 30 ms dead time, with which every scheme keeps oscillating (no
+/// `time_to_band_s`): the whole run's positions, the default tolerance within 5e-6 m of 1e-10
+/// (measured 7.3e-8 to 1.2e-6 m, the gap growing with the oscillation), the fixed step
+/// converging at first order (measured about 1e-3, 1e-4, 1e-5 m), at 2000 sub-steps within
+/// 5e-5 m (measured up to 1.4e-5 m).
+#[test]
+fn thesis_dead_time_agrees_with_tight_and_converging_references() {
+    dead_time_case(0.03, (5e-6, 5e-5), false);
+}
+
 #[test]
 fn same_config_gives_the_same_run_bit_for_bit() {
-    let text = realistic("smc2", 38.1, 0.9, "");
-    assert_eq!(experiment(&text).simulate(), experiment(&text).simulate());
+    for dead in [0.0, 0.03] {
+        let text = with_dead_time("smc2", 38.1, 0.9, dead, "");
+        assert_eq!(experiment(&text).simulate(), experiment(&text).simulate());
+    }
 }
