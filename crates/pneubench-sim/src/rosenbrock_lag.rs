@@ -132,32 +132,45 @@ pub struct LagLoop<'a> {
     sample: LagState,
 }
 
-/// `W k = r` for the 4x4 `W` by Gaussian elimination with partial pivoting.
-fn solve4(mut w: [[f64; 4]; 4], mut r: [f64; 4]) -> [f64; 4] {
+/// The LU factors of the 4x4 `W` by Gaussian elimination with partial pivoting: `U` on and
+/// above the diagonal, the multipliers below it, and the rows' order.
+fn lu4(mut w: [[f64; 4]; 4]) -> ([[f64; 4]; 4], [usize; 4]) {
+    let mut order = [0, 1, 2, 3];
     for c in 0..4 {
         let pivot = (c..4)
             .max_by(|&a, &b| w[a][c].abs().total_cmp(&w[b][c].abs()))
             .unwrap_or(c);
         w.swap(c, pivot);
-        r.swap(c, pivot);
-        let (pivot_row, pivot_r) = (w[c], r[c]);
-        for row in c + 1..4 {
-            let f = w[row][c] / pivot_row[c];
+        order.swap(c, pivot);
+        let pivot_row = w[c];
+        for row in w.iter_mut().skip(c + 1) {
+            let f = row[c] / pivot_row[c];
+            row[c] = f;
             if f != 0.0 {
-                for (a, b) in w[row][c..].iter_mut().zip(&pivot_row[c..]) {
+                for (a, b) in row[c + 1..].iter_mut().zip(&pivot_row[c + 1..]) {
                     *a -= f * b;
                 }
-                r[row] -= f * pivot_r;
             }
+        }
+    }
+    (w, order)
+}
+
+/// `W k = r` from the factors of [`lu4`].
+fn lu_solve(lu: &[[f64; 4]; 4], order: &[usize; 4], r: [f64; 4]) -> [f64; 4] {
+    let mut y: [f64; 4] = std::array::from_fn(|i| r[order[i]]);
+    for c in 0..4 {
+        for row in c + 1..4 {
+            y[row] -= lu[row][c] * y[c];
         }
     }
     let mut out = [0.0; 4];
     for c in (0..4).rev() {
-        let mut acc = r[c];
+        let mut acc = y[c];
         for k in c + 1..4 {
-            acc -= w[c][k] * out[k];
+            acc -= lu[c][k] * out[k];
         }
-        out[c] = acc / w[c][c];
+        out[c] = acc / lu[c][c];
     }
     out
 }
@@ -501,11 +514,12 @@ impl<'a> LagLoop<'a> {
         let w: [[f64; 4]; 4] = std::array::from_fn(|i| {
             std::array::from_fn(|j| f64::from(u8::from(i == j)) - gh * jac[i][j])
         });
+        let (lu, order) = lu4(w);
         let stage = |fi: [f64; 4], g: [f64; 4]| {
             let r = std::array::from_fn(|i| {
                 h * (fi[i] + (0..4).map(|j| jac[i][j] * g[j]).sum::<f64>())
             });
-            solve4(w, r)
+            lu_solve(&lu, &order, r)
         };
         let (mut out, mut e, mut ks) =
             crate::rosenbrock::ros34pw2_stages(t, y, p0.f, h, stage, |ts, ys| {
@@ -716,10 +730,10 @@ impl<'a> LagLoop<'a> {
 
 #[cfg(test)]
 mod tests {
-    use super::solve4;
+    use super::{lu_solve, lu4};
 
     #[test]
-    fn solve4_inverts_a_matrix_that_needs_pivoting() {
+    fn lu_solves_a_system_that_needs_pivoting() {
         let w = [
             [0.0, 2.0, 1.0, 0.0],
             [1.0, 0.0, 0.0, 3.0],
@@ -728,7 +742,8 @@ mod tests {
         ];
         let x = [1.0, -2.0, 0.5, 3.0];
         let r = std::array::from_fn(|i| (0..4).map(|j| w[i][j] * x[j]).sum());
-        let got = solve4(w, r);
+        let (lu, order) = lu4(w);
+        let got = lu_solve(&lu, &order, r);
         for i in 0..4 {
             assert!((got[i] - x[i]).abs() < 1e-14, "{got:?}");
         }

@@ -15,6 +15,13 @@
 //!   accepted): the largest position gap on the 1 kHz grid `max_dx_m=`, `time_to_band_s=`
 //!   and its gap `dttb_s=`, the integrator's accepted and rejected steps, event iterations
 //!   and right-hand side evaluations, and the median `seconds_per_run=` of N runs.
+//! - `pneubench-bench continuous-lag DEAD_S N`: the realistic rig's 2 s run
+//!   ([`REALISTIC_2S`]) in continuous mode with the fopdt valve's dead time `DEAD_S` (0: the
+//!   realistic rig's own valve), by the Rosenbrock integrator at each `continuous_tolerance`
+//!   from 1e-4 to 1e-9 and by the fixed step at 20, 200 and 2000 sub-steps, against the
+//!   Rosenbrock run at 1e-10: one line each with the largest position gap on the 1 kHz grid
+//!   `max_dx_m=`, `time_to_band_s=` and its gap `dttb_s=`, and the median `seconds_per_run=`
+//!   of N runs, all the cases timed interleaved run by run in this process.
 //! - `pneubench-bench plant-ratio N`: the plant alone, replaying the realistic run's held
 //!   valve commands (2000 ticks) into the exact step and into 20 fixed sub-steps per tick,
 //!   interleaved, N each; prints the medians and `plant_ratio_fixed20_over_exact=`.
@@ -40,7 +47,7 @@ use std::time::Instant;
 fn usage() -> ! {
     eprintln!(
         "usage: pneubench-bench time-run nominal|realistic|orifice_stiff N | continuous-ratio N | \
-         continuous-accuracy N | realistic-ratio N | \
+         continuous-accuracy N | continuous-lag DEAD_S N | realistic-ratio N | \
          plant-ratio N | bound-ratio N | parts nominal|realistic N | scale RUNS THREADS"
     );
     std::process::exit(2)
@@ -183,6 +190,68 @@ fn main() {
                      evaluations={evaluations} seconds_per_run={:.6e}",
                     ttb.zip(ttb_ref).map_or(f64::NAN, |(a, b)| a - b),
                     times[n / 2]
+                );
+            }
+        }
+        Some("continuous-lag") => {
+            let dead_s: f64 = args
+                .next()
+                .and_then(|t| t.parse().ok())
+                .filter(|d: &f64| *d >= 0.0)
+                .unwrap_or_else(|| usage());
+            let n = number(args.next());
+            let base = format!(
+                "{}continuous_integrator = ",
+                REALISTIC_2S
+                    .replace("control = \"sampled\"", "control = \"continuous\"")
+                    .replace(
+                        "valve_time_constant_s = 0.02\n",
+                        &format!("valve_time_constant_s = 0.02\nvalve_dead_time_s = {dead_s}\n"),
+                    )
+            );
+            let reference = experiment(&format!(
+                "{base}\"rosenbrock\"\ncontinuous_tolerance = 1e-10\n"
+            ))
+            .simulate();
+            let mut cases: Vec<(String, pneubench_sim::Experiment)> =
+                [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9]
+                    .into_iter()
+                    .map(|tol| {
+                        let text =
+                            format!("{base}\"rosenbrock\"\ncontinuous_tolerance = {tol:e}\n");
+                        (format!("rosenbrock tolerance={tol:e}"), experiment(&text))
+                    })
+                    .collect();
+            for substeps in [20, 200, 2000] {
+                let text = format!("{base}\"fixed_step\"\nintegrator_substeps = {substeps}\n");
+                cases.push((format!("fixed_step substeps={substeps}"), experiment(&text)));
+            }
+            let mut times = vec![Vec::with_capacity(n); cases.len()];
+            for _ in 0..n {
+                for (i, (_, e)) in cases.iter().enumerate() {
+                    let start = Instant::now();
+                    std::hint::black_box(e.simulate());
+                    times[i].push(start.elapsed().as_secs_f64());
+                }
+            }
+            let ttb_ref = reference.metrics.time_to_band_s;
+            println!("reference rosenbrock tolerance=1e-10 time_to_band_s={ttb_ref:?}");
+            for ((name, e), mut t) in cases.iter().zip(times) {
+                t.sort_by(f64::total_cmp);
+                let o = e.simulate();
+                let max_dx = o
+                    .trace
+                    .rows
+                    .iter()
+                    .zip(&reference.trace.rows)
+                    .map(|(a, b)| (a.x_m - b.x_m).abs())
+                    .fold(0.0, f64::max);
+                let ttb = o.metrics.time_to_band_s;
+                println!(
+                    "{name} max_dx_m={max_dx:.2e} time_to_band_s={ttb:?} dttb_s={:.2e} \
+                     seconds_per_run={:.6e}",
+                    ttb.zip(ttb_ref).map_or(f64::NAN, |(a, b)| a - b),
+                    t[n / 2]
                 );
             }
         }
