@@ -63,7 +63,8 @@ pub struct Experiment {
     pub substeps: u32,
     /// How the plant is advanced between ticks in sampled mode.
     pub plant_integrator: PlantIntegrator,
-    /// Continuous mode's integrator and its tolerance ([`crate::rosenbrock`]).
+    /// Continuous mode's integrator and its tolerance ([`crate::rosenbrock`],
+    /// [`crate::rosenbrock_lag`]).
     pub continuous: (ContinuousIntegratorName, f64),
     /// Sensor-noise seed.
     pub seed: u64,

@@ -3,7 +3,8 @@
 //! right-hand side.
 //!
 //! The state is `y = (x, v)` (m, m/s). With the ideal valve each chamber's pressure is the
-//! pressure the law's force is regulated to, so the closed loop is the ODE
+//! pressure the law's force is regulated to (the fopdt valve's loop, with the chamber
+//! pressures in the state, is [`crate::rosenbrock_lag`]), so the closed loop is the ODE
 //!
 //! ```text
 //! x' = v
