@@ -384,12 +384,17 @@ impl Experiment {
             && self.plant.lock.is_none()
     }
 
-    /// Whether continuous mode's Rosenbrock path carries the chamber pressures in its state
+    /// Whether continuous mode's Rosenbrock path carries the valves' states in its own
     /// ([`crate::rosenbrock_lag`]): the fopdt valve with a time constant above zero, with or
-    /// without dead time.
+    /// without dead time, and the second-order valve with both time constants above zero.
     pub fn uses_valve_lag(&self) -> bool {
         let valve = &self.plant.valve;
-        valve.kind == ValveKind::Fopdt && valve.time_constant_s > 0.0
+        valve.time_constant_s > 0.0
+            && match valve.kind {
+                ValveKind::Fopdt => true,
+                ValveKind::SecondOrder => valve.dead_time_s > 0.0,
+                ValveKind::Ideal | ValveKind::VentDeadTime => false,
+            }
     }
 
     fn run_continuous(
@@ -405,7 +410,7 @@ impl Experiment {
         let reference_plant = rig.plant().clone();
         let first_step_s = self.period_s / 20.0;
         let mut lag = (self.uses_rosenbrock() && self.uses_valve_lag()).then(|| {
-            crate::rosenbrock_lag::LagLoop::new(
+            crate::rosenbrock_lag::ValveLoop::new(
                 self.law,
                 trajectory,
                 &reference_plant,

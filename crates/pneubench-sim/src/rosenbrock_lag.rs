@@ -1,7 +1,7 @@
 //! Continuous mode's closed loop with the first-order valves of eq. 3.9 (`valve = "fopdt"`,
-//! with or without dead time; without, the realistic rig's valve), integrated by the same
-//! ROS34PW2 method as the ideal valve's loop ([`crate::rosenbrock`]) with the chamber
-//! pressures in the state.
+//! with or without dead time; without, the realistic rig's valve) and the second-order valve
+//! of eqs. 3.10 to 3.12 (`valve = "second_order"`), integrated by the same ROS34PW2 method as
+//! the ideal valve's loop ([`crate::rosenbrock`]) with the valves' states in the state.
 //!
 //! The state is `y = (x, v, p1, p2)` (m, m/s, Pa, Pa). Each valve regulates its chamber toward
 //! the target `u_i = clamp(K w_i(u(t, x, v)), 0, P_max)` with the lag `tau` (thesis eq. 3.9,
@@ -37,6 +37,16 @@
 //! so breakaway is not looked for at the sample points alone). The error weights are those
 //! of the ideal loop for `x` and `v` and `tol (|p| + 1e5 Pa)` for the pressures.
 //!
+//! ## The second-order valve
+//!
+//! Two lags in cascade per chamber (the plant's [`pneubench_plant::valve`] and exact step):
+//! the first stage `q_i' = (u_i - q_i) / tau` toward the same target, the chamber `p_i' =
+//! (q_i - p_i) / t0` (`t0` = `valve_dead_time_s`, the second time constant, above zero), both
+//! from vented. The state is `y = (x, v, q1, q2, p1, p2)`; the law's derivative enters the
+//! `q` rows as it enters the pressure rows above, the `p` rows are `dp_i'/dq_i = 1 / t0`,
+//! `dp_i'/dp_i = -1 / t0`; the 6x6 stage matrix is factorised the same way, the first stages'
+//! error weights are the pressures'.
+//!
 //! ## Dead time
 //!
 //! With a dead time `t0 > 0` the target is the law's of `t0` ago, `p_i' = (u_i(t - t0) -
@@ -62,16 +72,23 @@ use pneubench_plant::valve::ValveKind;
 use pneubench_plant::{Plant, PlantState};
 use std::collections::VecDeque;
 
-/// Absolute floors of the error weights: position (m), velocity (m/s), pressures (Pa).
-const FLOOR: [f64; 4] = [0.01, 0.1, 1e5, 1e5];
+/// The absolute floor of state `i`'s error weight: position (m), velocity (m/s), pressures
+/// (Pa).
+fn floor(i: usize) -> f64 {
+    match i {
+        0 => 0.01,
+        1 => 0.1,
+        _ => 1e5,
+    }
+}
 /// Number of event functions.
 const EVENTS: usize = 9;
 
 /// The right-hand side at one point, its Jacobian and the event functions.
 #[derive(Debug, Clone, Copy)]
-struct Point {
-    f: [f64; 4],
-    jac: [[f64; 4]; 4],
+struct Point<const N: usize> {
+    f: [f64; N],
+    jac: [[f64; N]; N],
     events: [f64; EVENTS],
     /// The direction of the driving force at rest (±1, 0 when it vanishes).
     push: f64,
@@ -79,65 +96,69 @@ struct Point {
 
 /// Where the integration stands.
 #[derive(Debug, Clone, Copy)]
-struct Cursor {
+struct Cursor<const N: usize> {
     t: f64,
-    y: [f64; 4],
+    y: [f64; N],
     /// Sliding direction (±1), 0 while stuck.
     d: f64,
     /// The next step's proposed length, s.
     h: f64,
     /// The right-hand side at `(t, y)` in direction `d`.
-    p: Option<Point>,
+    p: Option<Point<N>>,
 }
 
 /// The last accepted step, for the dense output.
 #[derive(Debug, Clone, Copy)]
-struct Segment {
+struct Segment<const N: usize> {
     t0: f64,
     t1: f64,
-    y0: [f64; 4],
-    ks: [[f64; 4]; 4],
+    y0: [f64; N],
+    ks: [[f64; N]; 4],
     d: f64,
 }
 
 /// The loop's state at a sample point.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LagState {
+pub struct LagState<const N: usize> {
     /// Time, s.
     pub t_s: f64,
-    /// Position (m), velocity (m/s), chamber pressures (Pa).
-    pub y: [f64; 4],
+    /// Position (m), velocity (m/s), the second-order valves' first stages (Pa, `N = 6`
+    /// only), chamber pressures (Pa).
+    pub y: [f64; N],
     /// Sliding direction (±1), or 0 while stuck.
     pub direction: f64,
 }
 
-/// The closed loop of continuous mode with first-order valves (with or without dead time).
-pub struct LagLoop<'a> {
+/// The closed loop of continuous mode with first-order valves (`N = 4`: `(x, v, p1, p2)`,
+/// with or without dead time) or second-order valves (`N = 6`: `(x, v, q1, q2, p1, p2)`).
+pub struct LagLoop<'a, const N: usize> {
     base: ClosedLoop<'a>,
     /// `1 / tau`, 1/s.
     rate: f64,
+    /// The second-order valve's `1 / t0`, 1/s (0 for the fopdt valve).
+    second_rate: f64,
     /// Accepted steps, rejected steps, event iterations, right-hand side evaluations (for
     /// tests and benchmarks).
     pub counts: [u64; 4],
-    cursor: Cursor,
+    cursor: Cursor<N>,
     /// The accepted steps whose span the delayed target may still read (the last one only
     /// without dead time), for the dense output.
-    history: VecDeque<Segment>,
+    history: VecDeque<Segment<N>>,
     /// The valve's dead time `t0`, s (0: none).
     delay_s: f64,
     /// With a dead time: the kinks of the delayed target ahead (the reference's kinks, the
     /// start of the line at `t0`, and each kink of the law's target along the solution, all
     /// `t0` later), increasing.
     pending: VecDeque<f64>,
-    sample: LagState,
+    sample: LagState<N>,
 }
 
 /// The LU factors of the 4x4 `W` by Gaussian elimination with partial pivoting: `U` on and
 /// above the diagonal, the multipliers below it, and the rows' order.
-fn lu4(mut w: [[f64; 4]; 4]) -> ([[f64; 4]; 4], [usize; 4]) {
-    let mut order = [0, 1, 2, 3];
-    for c in 0..4 {
-        let pivot = (c..4)
+fn lu<const N: usize>(mut w: [[f64; N]; N]) -> ([[f64; N]; N], [usize; N]) {
+    let mut order: [usize; N] = std::array::from_fn(|i| i);
+    for c in 0..N {
+        let pivot = (c..N)
             .max_by(|&a, &b| w[a][c].abs().total_cmp(&w[b][c].abs()))
             .unwrap_or(c);
         w.swap(c, pivot);
@@ -157,17 +178,17 @@ fn lu4(mut w: [[f64; 4]; 4]) -> ([[f64; 4]; 4], [usize; 4]) {
 }
 
 /// `W k = r` from the factors of [`lu4`].
-fn lu_solve(lu: &[[f64; 4]; 4], order: &[usize; 4], r: [f64; 4]) -> [f64; 4] {
-    let mut y: [f64; 4] = std::array::from_fn(|i| r[order[i]]);
-    for c in 0..4 {
-        for row in c + 1..4 {
+fn lu_solve<const N: usize>(lu: &[[f64; N]; N], order: &[usize; N], r: [f64; N]) -> [f64; N] {
+    let mut y: [f64; N] = std::array::from_fn(|i| r[order[i]]);
+    for c in 0..N {
+        for row in c + 1..N {
             y[row] -= lu[row][c] * y[c];
         }
     }
-    let mut out = [0.0; 4];
-    for c in (0..4).rev() {
+    let mut out = [0.0; N];
+    for c in (0..N).rev() {
         let mut acc = y[c];
-        for k in c + 1..4 {
+        for k in c + 1..N {
             acc -= lu[c][k] * out[k];
         }
         out[c] = acc / lu[c][c];
@@ -175,10 +196,11 @@ fn lu_solve(lu: &[[f64; 4]; 4], order: &[usize; 4], r: [f64; 4]) -> [f64; 4] {
     out
 }
 
-impl<'a> LagLoop<'a> {
-    /// The loop of a law on a plant with first-order valves (time constant above zero; the
-    /// fopdt valve's dead time if any), for a trajectory, from the plant's state (at rest) at
-    /// t = 0 with a first step of `h_s`.
+impl<'a, const N: usize> LagLoop<'a, N> {
+    /// The loop of a law on a plant with first-order valves (`N = 4`; time constant above
+    /// zero, the fopdt valve's dead time if any) or second-order ones (`N = 6`; both time
+    /// constants above zero), for a trajectory, from the plant's state (at rest, the valves
+    /// vented) at t = 0 with a first step of `h_s`. Panics if `N` does not fit the valve.
     pub fn new(
         law: SlidingModeLaw,
         trajectory: &'a Trajectory<'a>,
@@ -188,8 +210,19 @@ impl<'a> LagLoop<'a> {
     ) -> Self {
         let base = ClosedLoop::new(law, trajectory, plant, tolerance);
         let state = plant.state();
-        let y = [state.position_m, 0.0, state.chamber1_pa, state.chamber2_pa];
+        // The first stages (second-order valve) start where the plant's do, vented.
+        let mut y = [0.0; N];
+        (y[0], y[N - 2], y[N - 1]) = (state.position_m, state.chamber1_pa, state.chamber2_pa);
         let valve = &base.params.valve;
+        assert!(
+            N == if valve.kind == ValveKind::SecondOrder {
+                6
+            } else {
+                4
+            },
+            "{N} states for the {:?} valve",
+            valve.kind
+        );
         let delay_s = if valve.kind == ValveKind::Fopdt {
             valve.dead_time_s.max(0.0)
         } else {
@@ -203,6 +236,7 @@ impl<'a> LagLoop<'a> {
         }
         Self {
             rate: 1.0 / valve.time_constant_s,
+            second_rate: if N == 6 { 1.0 / valve.dead_time_s } else { 0.0 },
             delay_s,
             pending,
             history: VecDeque::new(),
@@ -229,7 +263,7 @@ impl<'a> LagLoop<'a> {
     }
 
     /// The loop's state at the last sample point.
-    pub fn state(&self) -> &LagState {
+    pub fn state(&self) -> &LagState<N> {
         &self.sample
     }
 
@@ -237,7 +271,7 @@ impl<'a> LagLoop<'a> {
     /// the law's output there.
     pub fn plant_state(&self, before: &PlantState, period_s: f64) -> (PlantState, LawOutput) {
         let s = &self.sample;
-        let [x, v, p1, p2] = s.y;
+        let (x, v, p1, p2) = (s.y[0], s.y[1], s.y[N - 2], s.y[N - 1]);
         let law = self.law_output(s.t_s, x, v);
         let plant = PlantState {
             t_s: s.t_s,
@@ -264,7 +298,7 @@ impl<'a> LagLoop<'a> {
 
     /// The law's output at `t` on the state `y` in direction `d` (0: stuck), with the
     /// velocity conventions of the right-hand side.
-    fn law_on(&self, t: f64, y: [f64; 4], d: f64) -> LawOutput {
+    fn law_on(&self, t: f64, y: [f64; N], d: f64) -> LawOutput {
         let v = if d == 0.0 {
             0.0
         } else if y[1] == 0.0 {
@@ -278,7 +312,7 @@ impl<'a> LagLoop<'a> {
     /// The solution at a past time `s` (at most the start of the step under way) and its
     /// direction, from the accepted steps' dense output; where one step ends and the next
     /// begins, the next one's (the right limit: a stop's or a breakaway's new direction).
-    fn past(&self, s: f64) -> ([f64; 4], f64) {
+    fn past(&self, s: f64) -> ([f64; N], f64) {
         let i = self.history.partition_point(|seg| seg.t1 <= s);
         match self.history.get(i).or(self.history.back()) {
             Some(seg) => {
@@ -307,7 +341,7 @@ impl<'a> LagLoop<'a> {
 
     /// Records an accepted step (with a dead time: the kinks of the law's target along it,
     /// `t0` later, as breakpoints ahead; the steps no delayed argument can reach dropped).
-    fn record(&mut self, seg: Segment) {
+    fn record(&mut self, seg: Segment<N>) {
         if self.delay_s == 0.0 {
             self.history.clear();
             self.history.push_back(seg);
@@ -393,14 +427,14 @@ impl<'a> LagLoop<'a> {
     }
 
     /// The right-hand side in direction `d` (0: stuck).
-    fn point(&mut self, t: f64, y: [f64; 4], d: f64) -> Point {
+    fn point(&mut self, t: f64, y: [f64; N], d: f64) -> Point<N> {
         self.counts[3] += 1;
         let b = &self.base;
         let p = &b.params;
-        let [x, v, p1, p2] = y;
+        let (x, v, p1, p2) = (y[0], y[1], y[N - 2], y[N - 1]);
         // At a move-off (v = 0) the law's `mu_c sign(v)` takes the sliding direction, as the
-        // plant's friction does (as for the ideal valve).
-        // While stuck the velocity is zero (the law's `mu_c sign(v)` off).
+        // plant's friction does (as for the ideal valve); while stuck the velocity is zero
+        // (the law's `mu_c sign(v)` off).
         let v_law = if d == 0.0 {
             0.0
         } else if v == 0.0 {
@@ -408,13 +442,11 @@ impl<'a> LagLoop<'a> {
         } else {
             v
         };
-        let r = self.rate;
-        let (target, rows, law_events) = if self.delay_s > 0.0 {
+        // The targets, their derivatives in `x` and `v`, the law's events.
+        let (target, slopes, law_events) = if self.delay_s > 0.0 {
             // The delayed target is a known function of the past: no dependence on the
             // state now, and its kinks are breakpoints, not events.
-            let target = self.delayed_target(t);
-            let rows = [[0.0, 0.0, -r, 0.0], [0.0, 0.0, 0.0, -r]];
-            (target, rows, [1.0; 5])
+            (self.delayed_target(t), [[0.0; 2]; 2], [1.0; 5])
         } else {
             let (u, du_dx, du_dv, s) = b.law(t, x, v_law);
             let (target, linear) = b.pressures(u);
@@ -424,13 +456,24 @@ impl<'a> LagLoop<'a> {
                 (true, _, true) => (0.0, -gain / b.rod_area_m2),
                 _ => (0.0, 0.0),
             };
-            let rows = [
-                [g1 * du_dx * r, g1 * du_dv * r, -r, 0.0],
-                [g2 * du_dx * r, g2 * du_dv * r, 0.0, -r],
-            ];
-            (target, rows, self.law_events(u, s))
+            let slopes = [[g1 * du_dx, g1 * du_dv], [g2 * du_dx, g2 * du_dv]];
+            (target, slopes, self.law_events(u, s))
         };
-        let fp = [(target[0] - p1) * r, (target[1] - p2) * r];
+        let mut f = [0.0; N];
+        let mut jac = [[0.0; N]; N];
+        let (r, r2) = (self.rate, self.second_rate);
+        for i in 0..2 {
+            // The stage the target drives (the chamber, or the second-order valve's first
+            // stage), and the second stage fed by it.
+            let a = 2 + i;
+            f[a] = (target[i] - y[a]) * r;
+            (jac[a][0], jac[a][1], jac[a][a]) = (slopes[i][0] * r, slopes[i][1] * r, -r);
+            if N == 6 {
+                let c = 4 + i;
+                f[c] = (y[a] - y[c]) * r2;
+                (jac[c][a], jac[c][c]) = (r2, -r2);
+            }
+        }
         let pressure_n = p1 * b.bore_area_m2 - p2 * b.rod_area_m2;
         let fr = &p.friction;
         if d == 0.0 {
@@ -441,8 +484,8 @@ impl<'a> LagLoop<'a> {
             events[0] = -margin;
             events[1..6].copy_from_slice(&law_events);
             return Point {
-                f: [0.0, 0.0, fp[0], fp[1]],
-                jac: [[0.0; 4], [0.0; 4], rows[0], rows[1]],
+                f,
+                jac,
                 events,
                 push,
             };
@@ -467,19 +510,13 @@ impl<'a> LagLoop<'a> {
         events[0] = d * v;
         events[1..6].copy_from_slice(&law_events);
         events[6..].copy_from_slice(&[x, x - stroke, if zone > 0.0 { x - zone } else { 1.0 }]);
+        (f[0], f[1]) = (v, force / mass);
+        jac[0][1] = 1.0;
+        (jac[1][0], jac[1][1]) = ((-k_end - d * dcoul_dx) / mass, (-c_end - c) / mass);
+        (jac[1][N - 2], jac[1][N - 1]) = (b.bore_area_m2 / mass, -b.rod_area_m2 / mass);
         Point {
-            f: [v, force / mass, fp[0], fp[1]],
-            jac: [
-                [0.0, 1.0, 0.0, 0.0],
-                [
-                    (-k_end - d * dcoul_dx) / mass,
-                    (-c_end - c) / mass,
-                    b.bore_area_m2 / mass,
-                    -b.rod_area_m2 / mass,
-                ],
-                rows[0],
-                rows[1],
-            ],
+            f,
+            jac,
             events,
             push: d,
         }
@@ -490,11 +527,11 @@ impl<'a> LagLoop<'a> {
     fn step(
         &mut self,
         t: f64,
-        y: [f64; 4],
-        p0: &Point,
+        y: [f64; N],
+        p0: &Point<N>,
         h: f64,
         d: f64,
-    ) -> ([f64; 4], f64, [[f64; 4]; 4]) {
+    ) -> ([f64; N], f64, [[f64; N]; 4]) {
         self.step_before(t, y, p0, h, d, f64::INFINITY)
     }
 
@@ -503,21 +540,21 @@ impl<'a> LagLoop<'a> {
     fn step_before(
         &mut self,
         t: f64,
-        y: [f64; 4],
-        p0: &Point,
+        y: [f64; N],
+        p0: &Point<N>,
         h: f64,
         d: f64,
         t_cap: f64,
-    ) -> ([f64; 4], f64, [[f64; 4]; 4]) {
+    ) -> ([f64; N], f64, [[f64; N]; 4]) {
         let gh = pneubench_plant::ros34pw2::GAMMA * h;
         let jac = p0.jac;
-        let w: [[f64; 4]; 4] = std::array::from_fn(|i| {
+        let w: [[f64; N]; N] = std::array::from_fn(|i| {
             std::array::from_fn(|j| f64::from(u8::from(i == j)) - gh * jac[i][j])
         });
-        let (lu, order) = lu4(w);
-        let stage = |fi: [f64; 4], g: [f64; 4]| {
+        let (lu, order) = lu(w);
+        let stage = |fi: [f64; N], g: [f64; N]| {
             let r = std::array::from_fn(|i| {
-                h * (fi[i] + (0..4).map(|j| jac[i][j] * g[j]).sum::<f64>())
+                h * (fi[i] + (0..N).map(|j| jac[i][j] * g[j]).sum::<f64>())
             });
             lu_solve(&lu, &order, r)
         };
@@ -534,8 +571,8 @@ impl<'a> LagLoop<'a> {
             }
         }
         let mut err = 0.0f64;
-        for i in 0..4 {
-            let weight = self.base.tolerance * (out[i].abs().max(y[i].abs()) + FLOOR[i]);
+        for i in 0..N {
+            let weight = self.base.tolerance * (out[i].abs().max(y[i].abs()) + floor(i));
             err = err.max((e[i] / weight).abs());
         }
         (out, err, ks)
@@ -544,7 +581,7 @@ impl<'a> LagLoop<'a> {
     /// Advances to the sample point `t_end` (not before the previous one), in at most a
     /// million steps from there (a bound against a runaway, far above need), and returns the
     /// loop's state there.
-    pub fn advance_to(&mut self, t_end: f64) -> LagState {
+    pub fn advance_to(&mut self, t_end: f64) -> LagState<N> {
         let mut cur = self.cursor;
         let mut guard = 0u32;
         while cur.t < t_end && guard < 1_000_000 {
@@ -571,7 +608,7 @@ impl<'a> LagLoop<'a> {
 
     /// One accepted step (shortened to end at the reference's next kink or just past an
     /// event), or a breakaway at the cursor.
-    fn advance(&mut self, cur: &mut Cursor) {
+    fn advance(&mut self, cur: &mut Cursor<N>) {
         let (t, y, d) = (cur.t, cur.y, cur.d);
         let p0 = match cur.p {
             Some(p) => p,
@@ -667,7 +704,7 @@ impl<'a> LagLoop<'a> {
 
     /// A stop (sliding) or a breakaway (stuck) located at the cursor: stuck, or sliding in
     /// the direction of the push.
-    fn switch(&mut self, cur: &mut Cursor) {
+    fn switch(&mut self, cur: &mut Cursor<N>) {
         self.push_switch(cur.t);
         cur.y[1] = 0.0;
         let rest = self.point(cur.t, cur.y, 0.0);
@@ -684,12 +721,12 @@ impl<'a> LagLoop<'a> {
     fn locate(
         &mut self,
         t: f64,
-        y: [f64; 4],
-        p0: &Point,
+        y: [f64; N],
+        p0: &Point<N>,
         h: f64,
         d: f64,
         i: usize,
-    ) -> (f64, [f64; 4], Point, [[f64; 4]; 4]) {
+    ) -> (f64, [f64; N], Point<N>, [[f64; N]; 4]) {
         let (mut lo, mut hi) = (0.0, h);
         let mut glo = p0.events[i];
         let (mut y_hi, _, mut k_hi) = self.step(t, y, p0, h, d);
@@ -728,9 +765,74 @@ impl<'a> LagLoop<'a> {
     }
 }
 
+/// The valve loop of a config: [`LagLoop`] with 4 states (fopdt) or 6 (second order).
+#[allow(
+    clippy::large_enum_variant,
+    reason = "one per run, the variants within 15 %"
+)]
+pub enum ValveLoop<'a> {
+    /// The fopdt valve: `(x, v, p1, p2)`.
+    FirstOrder(LagLoop<'a, 4>),
+    /// The second-order valve: `(x, v, q1, q2, p1, p2)`, `q` the first stages.
+    SecondOrder(LagLoop<'a, 6>),
+}
+
+impl<'a> ValveLoop<'a> {
+    /// The loop for the plant's valve (fopdt or second order), as [`LagLoop::new`].
+    pub fn new(
+        law: SlidingModeLaw,
+        trajectory: &'a Trajectory<'a>,
+        plant: &'a Plant,
+        tolerance: f64,
+        h_s: f64,
+    ) -> Self {
+        if plant.parameters().valve.kind == ValveKind::SecondOrder {
+            Self::SecondOrder(LagLoop::new(law, trajectory, plant, tolerance, h_s))
+        } else {
+            Self::FirstOrder(LagLoop::new(law, trajectory, plant, tolerance, h_s))
+        }
+    }
+
+    /// As [`LagLoop::law_output`].
+    pub fn law_output(&self, t: f64, x: f64, v: f64) -> LawOutput {
+        match self {
+            Self::FirstOrder(l) => l.law_output(t, x, v),
+            Self::SecondOrder(l) => l.law_output(t, x, v),
+        }
+    }
+
+    /// As [`LagLoop::advance_to`], without the state.
+    pub fn advance_to(&mut self, t_end: f64) {
+        match self {
+            Self::FirstOrder(l) => {
+                l.advance_to(t_end);
+            }
+            Self::SecondOrder(l) => {
+                l.advance_to(t_end);
+            }
+        }
+    }
+
+    /// As [`LagLoop::plant_state`].
+    pub fn plant_state(&self, before: &PlantState, period_s: f64) -> (PlantState, LawOutput) {
+        match self {
+            Self::FirstOrder(l) => l.plant_state(before, period_s),
+            Self::SecondOrder(l) => l.plant_state(before, period_s),
+        }
+    }
+
+    /// As [`LagLoop::counts`].
+    pub fn counts(&self) -> [u64; 4] {
+        match self {
+            Self::FirstOrder(l) => l.counts,
+            Self::SecondOrder(l) => l.counts,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use super::{lu_solve, lu4};
+    use super::{lu, lu_solve};
 
     #[test]
     fn lu_solves_a_system_that_needs_pivoting() {
@@ -742,8 +844,8 @@ mod tests {
         ];
         let x = [1.0, -2.0, 0.5, 3.0];
         let r = std::array::from_fn(|i| (0..4).map(|j| w[i][j] * x[j]).sum());
-        let (lu, order) = lu4(w);
-        let got = lu_solve(&lu, &order, r);
+        let (factors, order) = lu(w);
+        let got = lu_solve(&factors, &order, r);
         for i in 0..4 {
             assert!((got[i] - x[i]).abs() < 1e-14, "{got:?}");
         }

@@ -129,9 +129,10 @@ fn same_config_gives_the_same_run_bit_for_bit() {
     assert_eq!(experiment(&text).simulate(), experiment(&text).simulate());
 }
 
-/// The fopdt valve, with or without dead time, takes the Rosenbrock path (its lag in the
-/// state, `tests/continuous_valve_lag.rs`); the second-order and vent-dead-time valves, and
-/// the fopdt valve without a lag, the fixed step.
+/// The fopdt valve, with or without dead time, and the second-order valve take the
+/// Rosenbrock path (their lags in the state, `tests/continuous_valve_lag.rs`); the
+/// vent-dead-time valve, the fopdt valve without a lag and the second-order valve without
+/// its second lag (`valve_dead_time_s = 0`, the default) the fixed step.
 #[test]
 fn valves_outside_the_rosenbrock_path_keep_the_fixed_step() {
     let valve = |v: &str| nominal("smc2", 38.1, 0.9, "").replace("\"ideal\"", v);
@@ -143,6 +144,7 @@ fn valves_outside_the_rosenbrock_path_keep_the_fixed_step() {
             "fixed_step_continuous",
         ),
         ("\"second_order\"", "fixed_step_continuous"),
+        ("\"second_order\"\nvalve_dead_time_s = 0.03", "rosenbrock"),
         ("\"vent_dead_time\"", "fixed_step_continuous"),
     ] {
         let o = experiment(&valve(kind)).simulate();

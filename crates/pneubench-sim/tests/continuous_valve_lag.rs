@@ -1,7 +1,8 @@
-//! Continuous mode's Rosenbrock integrator with the first-order valve in its state (`valve =
-//! "fopdt"`: without dead time, the realistic rig's valve, and with one): against itself at a
-//! tight tolerance, against the fixed step converging toward it as its sub-steps grow, and
-//! the lag (and its dead time) against their closed form.
+//! Continuous mode's Rosenbrock integrator with the valves' states in its own (`valve =
+//! "fopdt"`: without dead time, the realistic rig's valve, and with one; `valve =
+//! "second_order"`): against itself at a tight tolerance, against the fixed step converging
+//! toward it as its sub-steps grow, and the lags (and the dead time) against their closed
+//! form.
 
 use pneubench_sim::{Config, Experiment, Outcome};
 
@@ -18,8 +19,21 @@ fn realistic(scheme: &str, target_mm: f64, static_n: f64, run: &str) -> String {
 
 /// [`realistic`] with the valve's dead time `dead_s`.
 fn with_dead_time(scheme: &str, target_mm: f64, static_n: f64, dead_s: f64, run: &str) -> String {
+    with_valve("fopdt", scheme, target_mm, static_n, dead_s, run)
+}
+
+/// [`realistic`] with the valve `valve` and its `valve_dead_time_s` (the fopdt valve's dead
+/// time, the second-order valve's second time constant).
+fn with_valve(
+    valve: &str,
+    scheme: &str,
+    target_mm: f64,
+    static_n: f64,
+    dead_s: f64,
+    run: &str,
+) -> String {
     format!(
-        "[plant]\nvalve = \"fopdt\"\nvalve_time_constant_s = 0.02\nvalve_dead_time_s = {dead_s}\n\
+        "[plant]\nvalve = \"{valve}\"\nvalve_time_constant_s = 0.02\nvalve_dead_time_s = {dead_s}\n\
          encoder_counts_per_inch = 0\nstatic_friction_n = {static_n}\nadc_bits = 0\n\
          [controller]\nscheme = \"{scheme}\"\n[trajectory]\ntarget_mm = {target_mm}\n\
          [run]\ncontrol = \"continuous\"\nduration_s = 2.0\n{run}\n"
@@ -139,8 +153,13 @@ fn chamber_pressure_follows_the_lag_in_closed_form() {
 /// 1e-10, with a dead time `dead_s`: the largest position gaps allowed (default, fixed step
 /// at 2000), and whether `time_to_band_s` is compared (within 0.1 ms).
 fn dead_time_case(dead_s: f64, bounds: (f64, f64), band: bool) {
+    valve_case("fopdt", dead_s, bounds, band);
+}
+
+/// [`dead_time_case`] for the valve `valve`.
+fn valve_case(valve: &str, dead_s: f64, bounds: (f64, f64), band: bool) {
     for scheme in ["smc1", "smc2", "smc3"] {
-        let text = |run: &str| with_dead_time(scheme, 38.1, 0.9, dead_s, run);
+        let text = |run: &str| with_valve(valve, scheme, 38.1, 0.9, dead_s, run);
         let tight = experiment(&text("continuous_tolerance = 1e-10")).simulate();
         let ours = experiment(&text("")).simulate();
         assert_eq!(ours.metrics.plant_integrator, "rosenbrock");
@@ -195,10 +214,65 @@ fn thesis_dead_time_agrees_with_tight_and_converging_references() {
     dead_time_case(0.03, (5e-6, 5e-5), false);
 }
 
+/// The second-order valve (eqs. 3.10 to 3.12, two lags in cascade, 20 ms and `t0`) with
+/// `t0 = 1 ms` (the loop settles into the band): the default tolerance within 1e-7 m and 0.1
+/// ms of 1e-10 (measured 8.7e-9 to 2.1e-8 m, `time_to_band_s` within 1.1 us); the fixed step
+/// converging at first order (measured about 1e-4, 1e-5, 1e-6 m at 20, 200, 2000 sub-steps),
+/// at 2000 within 2e-6 m and 0.1 ms (measured up to 1.2e-6 m and 29 us).
+#[test]
+fn second_order_valve_agrees_with_tight_and_converging_references() {
+    valve_case("second_order", 0.001, (1e-7, 2e-6), true);
+}
+
+/// The second-order valve with the thesis's 30 ms as its second lag (every scheme keeps
+/// oscillating): the default tolerance within 1e-6 m of 1e-10 over the whole run (measured
+/// 1.0e-7 to 2.3e-7 m), the fixed step converging at first order (measured about 8e-4,
+/// 8e-5, 8e-6 m), at 2000 sub-steps within 2e-5 m (measured up to 9.3e-6 m).
+#[test]
+fn second_order_valve_of_the_thesis_agrees_with_tight_and_converging_references() {
+    valve_case("second_order", 0.03, (1e-6, 2e-5), false);
+}
+
+/// A held piston under a constant command (as in
+/// [`chamber_pressure_follows_the_lag_in_closed_form`]) behind the second-order valve: from
+/// vented, `p(t) = u + C exp(-t / tau) - (u + C) exp(-t / t0)` with `C = -u tau / (tau -
+/// t0)` (the exact plant step's form), to 1e-9 relative on every row at 1e-10 and 1e-6 at
+/// the default tolerance (measured, forward and backward: at most 6.2e-11 and 5.8e-7).
+#[test]
+fn second_order_chamber_pressure_follows_its_closed_form() {
+    let (tau, t0) = (0.02, 0.03);
+    for (run, bound) in [("continuous_tolerance = 1e-10", 1e-9), ("", 1e-6)] {
+        for target in [80.0, 20.0] {
+            let text = with_valve("second_order", "smc2", target, 200.0, t0, run)
+                .replace("duration_s = 2.0", "duration_s = 0.3")
+                .replace("[trajectory]", "[trajectory]\ninitial_position_mm = 50");
+            let o = experiment(&text).simulate();
+            assert_eq!(o.metrics.plant_integrator, "rosenbrock");
+            let rows = &o.trace.rows;
+            let command = [rows[0].p1_cmd_pa, rows[0].p2_cmd_pa];
+            let scale = command[0].max(command[1]);
+            assert!(scale > 1e5, "{command:?}");
+            let mut worst = 0.0f64;
+            for row in rows {
+                assert!(row.stuck, "t = {}: moved", row.t_s);
+                for (i, p) in [row.p1_pa, row.p2_pa].into_iter().enumerate() {
+                    let u = command[i];
+                    let c = -u * tau / (tau - t0);
+                    let expected = u + c * (-row.t_s / tau).exp() - (u + c) * (-row.t_s / t0).exp();
+                    worst = worst.max((p - expected).abs() / scale);
+                }
+            }
+            assert!(worst <= bound, "{run} {target}: relative error {worst:e}");
+        }
+    }
+}
+
 #[test]
 fn same_config_gives_the_same_run_bit_for_bit() {
     for dead in [0.0, 0.03] {
         let text = with_dead_time("smc2", 38.1, 0.9, dead, "");
         assert_eq!(experiment(&text).simulate(), experiment(&text).simulate());
     }
+    let text = with_valve("second_order", "smc2", 38.1, 0.9, 0.03, "");
+    assert_eq!(experiment(&text).simulate(), experiment(&text).simulate());
 }
