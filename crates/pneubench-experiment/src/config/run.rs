@@ -43,8 +43,8 @@ pub enum PlantIntegratorName {
 pub enum ContinuousIntegratorName {
     /// Adaptive linearly implicit Rosenbrock-W method (ROS34PW2, order 3) with the analytic
     /// Jacobian and dense output, error control at `continuous_tolerance` and event location
-    /// at every kink of the right-hand side (ideal and fopdt valves without faults or lock;
-    /// other rigs take the fixed step).
+    /// at every kink of the right-hand side (ideal, fopdt and second-order valves without
+    /// faults or lock; other rigs take the fixed step).
     Rosenbrock,
     /// The former explicit fixed step, `integrator_substeps` steps per period (a reference).
     FixedStep,
