@@ -385,13 +385,17 @@ impl Experiment {
     }
 
     /// Whether continuous mode's Rosenbrock path carries the valves' states in its own
-    /// ([`crate::rosenbrock_lag`]): the fopdt valve with a time constant above zero, with or
-    /// without dead time, and the second-order valve with both time constants above zero.
+    /// ([`crate::rosenbrock_lag`]): the fopdt valve with a time constant above zero, without
+    /// dead time or with one of at least a hundredth of the control period (its steps are at
+    /// most the dead time long: a shorter one keeps the fixed step, which bounds the work),
+    /// and the second-order valve with both time constants above zero.
     pub fn uses_valve_lag(&self) -> bool {
         let valve = &self.plant.valve;
         valve.time_constant_s > 0.0
             && match valve.kind {
-                ValveKind::Fopdt => true,
+                ValveKind::Fopdt => {
+                    valve.dead_time_s == 0.0 || valve.dead_time_s >= self.period_s / 100.0
+                }
                 ValveKind::SecondOrder => valve.dead_time_s > 0.0,
                 ValveKind::Ideal | ValveKind::VentDeadTime => false,
             }

@@ -129,16 +129,22 @@ fn same_config_gives_the_same_run_bit_for_bit() {
     assert_eq!(experiment(&text).simulate(), experiment(&text).simulate());
 }
 
-/// The fopdt valve, with or without dead time, and the second-order valve take the
-/// Rosenbrock path (their lags in the state, `tests/continuous_valve_lag.rs`); the
-/// vent-dead-time valve, the fopdt valve without a lag and the second-order valve without
-/// its second lag (`valve_dead_time_s = 0`, the default) the fixed step.
+/// The fopdt valve, without dead time or with one of at least a hundredth of the period, and
+/// the second-order valve take the Rosenbrock path (their lags in the state,
+/// `tests/continuous_valve_lag.rs`); the vent-dead-time valve, the fopdt valve without a lag
+/// or with a shorter dead time, and the second-order valve without its second lag
+/// (`valve_dead_time_s = 0`, the default) the fixed step.
 #[test]
 fn valves_outside_the_rosenbrock_path_keep_the_fixed_step() {
     let valve = |v: &str| nominal("smc2", 38.1, 0.9, "").replace("\"ideal\"", v);
     for (kind, integrator) in [
         ("\"fopdt\"", "rosenbrock"),
         ("\"fopdt\"\nvalve_dead_time_s = 0.005", "rosenbrock"),
+        ("\"fopdt\"\nvalve_dead_time_s = 0.00001", "rosenbrock"),
+        (
+            "\"fopdt\"\nvalve_dead_time_s = 0.000009",
+            "fixed_step_continuous",
+        ),
         (
             "\"fopdt\"\nvalve_time_constant_s = 0",
             "fixed_step_continuous",
