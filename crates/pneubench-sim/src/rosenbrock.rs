@@ -656,42 +656,66 @@ impl<'a> ClosedLoop<'a> {
         d: f64,
         i: usize,
     ) -> (f64, [f64; 2], Point, [[f64; 2]; 4]) {
-        let (mut lo, mut hi) = (0.0, h);
-        let mut glo = p0.events[i];
-        let (mut y_hi, _, mut k_hi) = self.step(t, y, p0, h, d);
-        let mut p_hi = self.point(t + h, y_hi, d);
-        let mut ghi = p_hi.events[i];
-        let mut side = 0i8;
-        let mut iterations = 0;
-        while hi - lo > EVENT_WIDTH_S && iterations < 60 {
-            iterations += 1;
-            self.counts[2] += 1;
-            let mid = (lo * ghi - hi * glo) / (ghi - glo);
-            let mid = if mid > lo && mid < hi {
-                mid
-            } else {
-                0.5 * (lo + hi)
-            };
-            let (ym, _, km) = self.step(t, y, p0, mid, d);
-            let pm = self.point(t + mid, ym, d);
-            let g = pm.events[i];
-            if crossed(glo, g, i) {
-                (hi, ghi, y_hi, p_hi, k_hi) = (mid, g, ym, pm, km);
-                if side == 1 {
-                    glo *= 0.5;
-                }
-                side = 1;
-            } else {
-                (lo, glo) = (mid, g);
-                if side == -1 {
-                    ghi *= 0.5;
-                }
-                side = -1;
-            }
-        }
+        let (y_hi, _, k_hi) = self.step(t, y, p0, h, d);
+        let p_hi = self.point(t + h, y_hi, d);
+        let (hi, last, iterations) = illinois(
+            (0.0, h),
+            (p0.events[i], p_hi.events[i]),
+            EVENT_WIDTH_S,
+            |g0, g1| crossed(g0, g1, i),
+            |mid| {
+                let (ym, _, km) = self.step(t, y, p0, mid, d);
+                let pm = self.point(t + mid, ym, d);
+                (pm.events[i], (ym, pm, km))
+            },
+        );
+        self.counts[2] += iterations;
+        let (y_hi, p_hi, k_hi) = last.unwrap_or((y_hi, p_hi, k_hi));
         self.counts[0] += 1;
         (hi, y_hi, p_hi, k_hi)
     }
+}
+
+/// Illinois iteration (regula falsi with the stale end's value halved) on the bracket
+/// `(lo, hi)` of a crossing, with the values `(g_lo, g_hi)` at its ends: `probe(m)` gives
+/// the value at `m` and what the caller keeps of that point, `crossed(g_lo, g)` whether `m`
+/// is past the crossing. The bracket shrinks to `width` (at most 60 iterations). Returns
+/// the end past the crossing, what `probe` gave there (none if the end never moved) and
+/// the iterations.
+pub(crate) fn illinois<P>(
+    (mut lo, mut hi): (f64, f64),
+    (mut glo, mut ghi): (f64, f64),
+    width: f64,
+    crossed: impl Fn(f64, f64) -> bool,
+    mut probe: impl FnMut(f64) -> (f64, P),
+) -> (f64, Option<P>, u64) {
+    let mut side = 0i8;
+    let mut iterations = 0;
+    let mut last = None;
+    while hi - lo > width && iterations < 60 {
+        iterations += 1;
+        let mid = (lo * ghi - hi * glo) / (ghi - glo);
+        let mid = if mid > lo && mid < hi {
+            mid
+        } else {
+            0.5 * (lo + hi)
+        };
+        let (g, kept) = probe(mid);
+        if crossed(glo, g) {
+            (hi, ghi, last) = (mid, g, Some(kept));
+            if side == 1 {
+                glo *= 0.5;
+            }
+            side = 1;
+        } else {
+            (lo, glo) = (mid, g);
+            if side == -1 {
+                ghi *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    (hi, last, iterations)
 }
 
 /// Whether event `i` crossed from `g0` to `g1` (the velocity event only downwards).

@@ -65,7 +65,7 @@
 //! events of the step itself. The cost grows as `1 / t0` once `t0` is shorter than the steps
 //! the tolerance alone would take.
 
-use crate::rosenbrock::{ClosedLoop, EVENT_WIDTH_S, crossed, dense, first_crossing};
+use crate::rosenbrock::{ClosedLoop, EVENT_WIDTH_S, crossed, dense, first_crossing, illinois};
 use pneubench_core::Trajectory;
 use pneubench_core::control::{LawOutput, SlidingModeLaw, sign};
 use pneubench_plant::valve::ValveKind;
@@ -367,33 +367,14 @@ impl<'a, const N: usize> LagLoop<'a, N> {
                 continue;
             }
             // Illinois iteration on the step's fraction.
-            let (mut lo, mut hi, mut glo, mut ghi) = (0.0, 1.0, g0[i], g1[i]);
-            let mut side = 0i8;
-            let mut iterations = 0;
-            while (hi - lo) * h > EVENT_WIDTH_S && iterations < 60 {
-                iterations += 1;
-                self.counts[2] += 1;
-                let mid = (lo * ghi - hi * glo) / (ghi - glo);
-                let mid = if mid > lo && mid < hi {
-                    mid
-                } else {
-                    0.5 * (lo + hi)
-                };
-                let g = events_at(self, mid)[i];
-                if crossed(glo, g, 1) {
-                    (hi, ghi) = (mid, g);
-                    if side == 1 {
-                        glo *= 0.5;
-                    }
-                    side = 1;
-                } else {
-                    (lo, glo) = (mid, g);
-                    if side == -1 {
-                        ghi *= 0.5;
-                    }
-                    side = -1;
-                }
-            }
+            let (hi, _, iterations) = illinois(
+                (0.0, 1.0),
+                (g0[i], g1[i]),
+                EVENT_WIDTH_S / h,
+                |a, b| crossed(a, b, 1),
+                |mid| (events_at(self, mid)[i], ()),
+            );
+            self.counts[2] += iterations;
             self.push_breakpoint(seg.t0 + hi * h + self.delay_s);
         }
     }
@@ -727,39 +708,21 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         d: f64,
         i: usize,
     ) -> (f64, [f64; N], Point<N>, [[f64; N]; 4]) {
-        let (mut lo, mut hi) = (0.0, h);
-        let mut glo = p0.events[i];
-        let (mut y_hi, _, mut k_hi) = self.step(t, y, p0, h, d);
-        let mut p_hi = self.point(t + h, y_hi, d);
-        let mut ghi = p_hi.events[i];
-        let mut side = 0i8;
-        let mut iterations = 0;
-        while hi - lo > EVENT_WIDTH_S && iterations < 60 {
-            iterations += 1;
-            self.counts[2] += 1;
-            let mid = (lo * ghi - hi * glo) / (ghi - glo);
-            let mid = if mid > lo && mid < hi {
-                mid
-            } else {
-                0.5 * (lo + hi)
-            };
-            let (ym, _, km) = self.step(t, y, p0, mid, d);
-            let pm = self.point(t + mid, ym, d);
-            let g = pm.events[i];
-            if crossed(glo, g, i) {
-                (hi, ghi, y_hi, p_hi, k_hi) = (mid, g, ym, pm, km);
-                if side == 1 {
-                    glo *= 0.5;
-                }
-                side = 1;
-            } else {
-                (lo, glo) = (mid, g);
-                if side == -1 {
-                    ghi *= 0.5;
-                }
-                side = -1;
-            }
-        }
+        let (y_hi, _, k_hi) = self.step(t, y, p0, h, d);
+        let p_hi = self.point(t + h, y_hi, d);
+        let (hi, last, iterations) = illinois(
+            (0.0, h),
+            (p0.events[i], p_hi.events[i]),
+            EVENT_WIDTH_S,
+            |g0, g1| crossed(g0, g1, i),
+            |mid| {
+                let (ym, _, km) = self.step(t, y, p0, mid, d);
+                let pm = self.point(t + mid, ym, d);
+                (pm.events[i], (ym, pm, km))
+            },
+        );
+        self.counts[2] += iterations;
+        let (y_hi, p_hi, k_hi) = last.unwrap_or((y_hi, p_hi, k_hi));
         self.counts[0] += 1;
         (hi, y_hi, p_hi, k_hi)
     }
