@@ -575,12 +575,7 @@ impl<'a> ClosedLoop<'a> {
             let (y1, err, ks) = self.step(t, y, &p0, h, d);
             if (err.is_nan() || err > 1.0) && h > 1e-13 {
                 self.counts[1] += 1;
-                let shrink = if err.is_finite() {
-                    (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 0.9)
-                } else {
-                    0.2
-                };
-                h *= shrink;
+                h *= shrink(err);
                 clipped = false;
                 continue;
             }
@@ -612,11 +607,7 @@ impl<'a> ClosedLoop<'a> {
                 return;
             }
             self.counts[0] += 1;
-            let grow = if err > 0.0 {
-                (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
-            } else {
-                5.0
-            };
+            let grow = grow(err);
             // A step cut short at a kink keeps the proposal it was cut from.
             let next = if clipped && grow >= 1.0 {
                 proposal.max(h * grow)
@@ -673,6 +664,26 @@ impl<'a> ClosedLoop<'a> {
         let (y_hi, p_hi, k_hi) = last.unwrap_or((y_hi, p_hi, k_hi));
         self.counts[0] += 1;
         (hi, y_hi, p_hi, k_hi)
+    }
+}
+
+/// The factor a rejected step of scaled error `err` (above 1, or not a number) shrinks by:
+/// `0.9 err^(-1/3)` within `[0.2, 0.9]`.
+pub(crate) fn shrink(err: f64) -> f64 {
+    if err.is_finite() {
+        (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 0.9)
+    } else {
+        0.2
+    }
+}
+
+/// The factor the step after an accepted one of scaled error `err` grows by: `0.9
+/// err^(-1/3)` within `[0.2, 5]`.
+pub(crate) fn grow(err: f64) -> f64 {
+    if err > 0.0 {
+        (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
+    } else {
+        5.0
     }
 }
 

@@ -65,7 +65,9 @@
 //! events of the step itself. The cost grows as `1 / t0` once `t0` is shorter than the steps
 //! the tolerance alone would take.
 
-use crate::rosenbrock::{ClosedLoop, EVENT_WIDTH_S, crossed, dense, first_crossing, illinois};
+use crate::rosenbrock::{
+    ClosedLoop, EVENT_WIDTH_S, crossed, dense, first_crossing, grow, illinois, shrink,
+};
 use pneubench_core::Trajectory;
 use pneubench_core::control::{LawOutput, SlidingModeLaw, sign};
 use pneubench_plant::valve::ValveKind;
@@ -622,12 +624,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             let (y1, err, ks) = self.step_before(t, y, &p0, h, d, cap);
             if (err.is_nan() || err > 1.0) && h > 1e-13 {
                 self.counts[1] += 1;
-                let shrink = if err.is_finite() {
-                    (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 0.9)
-                } else {
-                    0.2
-                };
-                h *= shrink;
+                h *= shrink(err);
                 clipped = false;
                 continue;
             }
@@ -659,11 +656,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
                 return;
             }
             self.counts[0] += 1;
-            let grow = if err > 0.0 {
-                (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
-            } else {
-                5.0
-            };
+            let grow = grow(err);
             // A step cut short at a kink keeps the proposal it was cut from.
             let next = if clipped && grow >= 1.0 {
                 proposal.max(h * grow)
