@@ -650,7 +650,10 @@ impl<'a, const N: usize> LagLoop<'a, N> {
                     d,
                 });
                 (cur.t, cur.y, cur.h, cur.p) = (t + h_event, y_event, h, Some(p_event));
-                if i == 0 {
+                // Another event located where the stop (or breakaway) is, past it too: the
+                // law's `mu_c sign(v)` makes `u` jump where `v` changes sign, so `u = 0` or a
+                // saturation edge may be crossed there first by interpolation.
+                if i == 0 || p_event.events[0] < 0.0 {
                     self.switch(cur);
                 }
                 return;

@@ -276,3 +276,30 @@ fn same_config_gives_the_same_run_bit_for_bit() {
     let text = with_valve("second_order", "smc2", 38.1, 0.9, 0.03, "");
     assert_eq!(experiment(&text).simulate(), experiment(&text).simulate());
 }
+
+/// The chapter 4 sine (20 s) behind the realistic rig's valve and behind the second-order
+/// valve (20 + 30 ms): velocity reversals inside the friction band, with the pressures
+/// lagging. At each reversal the law's `mu_c sign(v)` makes its force jump, across `u = 0`:
+/// that event, crossed by interpolation first, must still end in a stop (before that was
+/// handled, the 1e-10 run slid through the 5 s reversal with the friction's direction wrong,
+/// 8.5e-5 m off every other run). The runs end, every row within 1e-7 m of the 1e-10
+/// solution with the fopdt valve (measured, each scheme: 3.9e-9 to 2.6e-8 m) and 5e-6 m with
+/// the second-order one (1.2e-6 to 2.2e-6 m, the gap growing with the oscillation and
+/// shrinking tenfold per tenfold tighter tolerance).
+#[test]
+fn sine_reversals_behind_the_valves_agree_with_the_tight_tolerance() {
+    for (valve, t0, bound) in [("fopdt", 0.0, 1e-7), ("second_order", 0.03, 5e-6)] {
+        for scheme in ["smc1", "smc2", "smc3"] {
+            let text = |run: &str| {
+                with_valve(valve, scheme, 38.1, 0.8, t0, run)
+                    .replace("target_mm = 38.1", "kind = \"sine\"")
+                    .replace("duration_s = 2.0", "duration_s = 20.0")
+            };
+            let ours = experiment(&text("")).simulate();
+            let tight = experiment(&text("continuous_tolerance = 1e-10")).simulate();
+            assert_eq!(ours.trace.rows.len(), 20_001);
+            let gap = max_position_gap(&ours, &tight);
+            assert!(gap < bound, "{valve} {scheme}: sine position gap {gap:e} m");
+        }
+    }
+}
