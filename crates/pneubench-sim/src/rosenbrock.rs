@@ -3,7 +3,8 @@
 //! right-hand side.
 //!
 //! The state is `y = (x, v)` (m, m/s). With the ideal valve each chamber's pressure is the
-//! pressure the law's force is regulated to, so the closed loop is the ODE
+//! pressure the law's force is regulated to (the fopdt valve's loop, with the chamber
+//! pressures in the state, is [`crate::rosenbrock_lag`]), so the closed loop is the ODE
 //!
 //! ```text
 //! x' = v
@@ -53,7 +54,7 @@ use pneubench_plant::ros34pw2;
 /// Absolute floors of the error weights: position (m), velocity (m/s).
 const FLOOR: [f64; 2] = [0.01, 0.1];
 /// Width to which an event's time is bracketed, s.
-const EVENT_WIDTH_S: f64 = 1e-12;
+pub(crate) const EVENT_WIDTH_S: f64 = 1e-12;
 /// Number of event functions.
 const EVENTS: usize = 8;
 
@@ -67,9 +68,9 @@ fn ros34pw2_step(
     f0: [f64; 2],
     jac: [f64; 2],
     h: f64,
-    mut f: impl FnMut(f64, [f64; 2]) -> [f64; 2],
+    f: impl FnMut(f64, [f64; 2]) -> [f64; 2],
 ) -> ([f64; 2], [f64; 2], [[f64; 2]; 4]) {
-    use ros34pw2::*;
+    use ros34pw2::GAMMA;
     // W = I - gamma h J.
     let gh = GAMMA * h;
     let (w12, w21, w22) = (-gh, -gh * jac[0], 1.0 - gh * jac[1]);
@@ -82,16 +83,33 @@ fn ros34pw2_step(
         ];
         [(w22 * r[0] - w12 * r[1]) / det, (r[1] - w21 * r[0]) / det]
     };
-    let comb = |c: &[(f64, [f64; 2])]| {
-        let mut out = [0.0; 2];
+    ros34pw2_stages(t, y, f0, h, stage, f)
+}
+
+/// One ROS34PW2 step of length `h` for `y' = f(t, y)` on `N` states from `(t, y)` where
+/// `f = f0`, with `stage(f_i, g_i)` the stage solution `h W^-1 (f_i + J g_i)` (`W = I - gamma
+/// h J`, `J` the Jacobian approximation): the new state, the local-error estimate (the
+/// order-3 solution minus the order-2 one) and the stages. `f` is called three times.
+pub(crate) fn ros34pw2_stages<const N: usize>(
+    t: f64,
+    y: [f64; N],
+    f0: [f64; N],
+    h: f64,
+    stage: impl Fn([f64; N], [f64; N]) -> [f64; N],
+    mut f: impl FnMut(f64, [f64; N]) -> [f64; N],
+) -> ([f64; N], [f64; N], [[f64; N]; 4]) {
+    use ros34pw2::*;
+    let comb = |c: &[(f64, [f64; N])]| {
+        let mut out = [0.0; N];
         for (a, k) in c {
-            out[0] += a * k[0];
-            out[1] += a * k[1];
+            for i in 0..N {
+                out[i] += a * k[i];
+            }
         }
         out
     };
-    let plus = |a: [f64; 2], b: [f64; 2]| [a[0] + b[0], a[1] + b[1]];
-    let k1 = stage(f0, [0.0; 2]);
+    let plus = |a: [f64; N], b: [f64; N]| std::array::from_fn(|i| a[i] + b[i]);
+    let k1 = stage(f0, [0.0; N]);
     let f2 = f(t + C[1] * h, plus(y, comb(&[(A21, k1)])));
     let k2 = stage(f2, comb(&[(G21, k1)]));
     let f3 = f(t + C[2] * h, plus(y, comb(&[(A31, k1), (A32, k2)])));
@@ -100,9 +118,9 @@ fn ros34pw2_step(
     let k4 = stage(f4, comb(&[(G41, k1), (G42, k2), (G43, k3)]));
     let ks = [k1, k2, k3, k4];
     let mut out = y;
-    let mut err = [0.0; 2];
+    let mut err = [0.0; N];
     for (i, k) in ks.iter().enumerate() {
-        for c in 0..2 {
+        for c in 0..N {
             out[c] += B[i] * k[c];
             err[c] += (B[i] - B2[i]) * k[c];
         }
@@ -112,12 +130,13 @@ fn ros34pw2_step(
 
 /// The continuous extension of a ROS34PW2 step from `y0` with stages `ks`, at the fraction
 /// `theta` in `[0, 1]` of the step.
-fn dense(theta: f64, y0: [f64; 2], ks: &[[f64; 2]; 4]) -> [f64; 2] {
+pub(crate) fn dense<const N: usize>(theta: f64, y0: [f64; N], ks: &[[f64; N]; 4]) -> [f64; N] {
     let mut out = y0;
     for (k, bi) in ks.iter().zip(&ros34pw2::BI) {
         let w = theta * (bi[0] + theta * (bi[1] + theta * bi[2]));
-        out[0] += w * k[0];
-        out[1] += w * k[1];
+        for i in 0..N {
+            out[i] += w * k[i];
+        }
     }
     out
 }
@@ -156,18 +175,18 @@ struct Segment {
 
 /// The closed loop of continuous mode with the ideal valve.
 pub struct ClosedLoop<'a> {
-    law: SlidingModeLaw,
-    chain: SignalChain,
-    trajectory: &'a Trajectory<'a>,
-    params: PlantParameters,
-    plant: &'a Plant,
-    bore_area_m2: f64,
-    rod_area_m2: f64,
+    pub(crate) law: SlidingModeLaw,
+    pub(crate) chain: SignalChain,
+    pub(crate) trajectory: &'a Trajectory<'a>,
+    pub(crate) params: PlantParameters,
+    pub(crate) plant: &'a Plant,
+    pub(crate) bore_area_m2: f64,
+    pub(crate) rod_area_m2: f64,
     /// The law's force at which the pressures clip, forward and backward, N.
-    saturation_n: (f64, f64),
-    tolerance: f64,
+    pub(crate) saturation_n: (f64, f64),
+    pub(crate) tolerance: f64,
     /// The reference's kinks (times at which it jumps or its slope does), increasing.
-    breakpoints: Vec<f64>,
+    pub(crate) breakpoints: Vec<f64>,
     /// Accepted steps, rejected steps, event iterations, right-hand side evaluations (for
     /// tests and benchmarks).
     pub counts: [u64; 4],
@@ -303,7 +322,7 @@ impl<'a> ClosedLoop<'a> {
     }
 
     /// The law's force and its partial derivatives `(u, du/dx, du/dv, s)` on the true state.
-    fn law(&self, t: f64, x: f64, v: f64) -> (f64, f64, f64, f64) {
+    pub(crate) fn law(&self, t: f64, x: f64, v: f64) -> (f64, f64, f64, f64) {
         let out = self.law_output(t, x, v);
         let g = self.law.gains;
         let m = self.law.model.mass_kg;
@@ -531,7 +550,7 @@ impl<'a> ClosedLoop<'a> {
     }
 
     /// The first breakpoint of the reference after `t`, if any.
-    fn next_breakpoint(&self, t: f64) -> Option<f64> {
+    pub(crate) fn next_breakpoint(&self, t: f64) -> Option<f64> {
         let i = self.breakpoints.partition_point(|&b| b <= t);
         self.breakpoints.get(i).copied()
     }
@@ -556,12 +575,7 @@ impl<'a> ClosedLoop<'a> {
             let (y1, err, ks) = self.step(t, y, &p0, h, d);
             if (err.is_nan() || err > 1.0) && h > 1e-13 {
                 self.counts[1] += 1;
-                let shrink = if err.is_finite() {
-                    (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 0.9)
-                } else {
-                    0.2
-                };
-                h *= shrink;
+                h *= shrink(err);
                 clipped = false;
                 continue;
             }
@@ -593,11 +607,7 @@ impl<'a> ClosedLoop<'a> {
                 return;
             }
             self.counts[0] += 1;
-            let grow = if err > 0.0 {
-                (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
-            } else {
-                5.0
-            };
+            let grow = grow(err);
             // A step cut short at a kink keeps the proposal it was cut from.
             let next = if clipped && grow >= 1.0 {
                 proposal.max(h * grow)
@@ -637,46 +647,90 @@ impl<'a> ClosedLoop<'a> {
         d: f64,
         i: usize,
     ) -> (f64, [f64; 2], Point, [[f64; 2]; 4]) {
-        let (mut lo, mut hi) = (0.0, h);
-        let mut glo = p0.events[i];
-        let (mut y_hi, _, mut k_hi) = self.step(t, y, p0, h, d);
-        let mut p_hi = self.point(t + h, y_hi, d);
-        let mut ghi = p_hi.events[i];
-        let mut side = 0i8;
-        let mut iterations = 0;
-        while hi - lo > EVENT_WIDTH_S && iterations < 60 {
-            iterations += 1;
-            self.counts[2] += 1;
-            let mid = (lo * ghi - hi * glo) / (ghi - glo);
-            let mid = if mid > lo && mid < hi {
-                mid
-            } else {
-                0.5 * (lo + hi)
-            };
-            let (ym, _, km) = self.step(t, y, p0, mid, d);
-            let pm = self.point(t + mid, ym, d);
-            let g = pm.events[i];
-            if crossed(glo, g, i) {
-                (hi, ghi, y_hi, p_hi, k_hi) = (mid, g, ym, pm, km);
-                if side == 1 {
-                    glo *= 0.5;
-                }
-                side = 1;
-            } else {
-                (lo, glo) = (mid, g);
-                if side == -1 {
-                    ghi *= 0.5;
-                }
-                side = -1;
-            }
-        }
+        let (y_hi, _, k_hi) = self.step(t, y, p0, h, d);
+        let p_hi = self.point(t + h, y_hi, d);
+        let (hi, last, iterations) = illinois(
+            (0.0, h),
+            (p0.events[i], p_hi.events[i]),
+            EVENT_WIDTH_S,
+            |g0, g1| crossed(g0, g1, i),
+            |mid| {
+                let (ym, _, km) = self.step(t, y, p0, mid, d);
+                let pm = self.point(t + mid, ym, d);
+                (pm.events[i], (ym, pm, km))
+            },
+        );
+        self.counts[2] += iterations;
+        let (y_hi, p_hi, k_hi) = last.unwrap_or((y_hi, p_hi, k_hi));
         self.counts[0] += 1;
         (hi, y_hi, p_hi, k_hi)
     }
 }
 
+/// The factor a rejected step of scaled error `err` (above 1, or not a number) shrinks by:
+/// `0.9 err^(-1/3)` within `[0.2, 0.9]`.
+pub(crate) fn shrink(err: f64) -> f64 {
+    if err.is_finite() {
+        (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 0.9)
+    } else {
+        0.2
+    }
+}
+
+/// The factor the step after an accepted one of scaled error `err` grows by: `0.9
+/// err^(-1/3)` within `[0.2, 5]`.
+pub(crate) fn grow(err: f64) -> f64 {
+    if err > 0.0 {
+        (0.9 * err.powf(-1.0 / 3.0)).clamp(0.2, 5.0)
+    } else {
+        5.0
+    }
+}
+
+/// Illinois iteration (regula falsi with the stale end's value halved) on the bracket
+/// `(lo, hi)` of a crossing, with the values `(g_lo, g_hi)` at its ends: `probe(m)` gives
+/// the value at `m` and what the caller keeps of that point, `crossed(g_lo, g)` whether `m`
+/// is past the crossing. The bracket shrinks to `width` (at most 60 iterations). Returns
+/// the end past the crossing, what `probe` gave there (none if the end never moved) and
+/// the iterations.
+pub(crate) fn illinois<P>(
+    (mut lo, mut hi): (f64, f64),
+    (mut glo, mut ghi): (f64, f64),
+    width: f64,
+    crossed: impl Fn(f64, f64) -> bool,
+    mut probe: impl FnMut(f64) -> (f64, P),
+) -> (f64, Option<P>, u64) {
+    let mut side = 0i8;
+    let mut iterations = 0;
+    let mut last = None;
+    while hi - lo > width && iterations < 60 {
+        iterations += 1;
+        let mid = (lo * ghi - hi * glo) / (ghi - glo);
+        let mid = if mid > lo && mid < hi {
+            mid
+        } else {
+            0.5 * (lo + hi)
+        };
+        let (g, kept) = probe(mid);
+        if crossed(glo, g) {
+            (hi, ghi, last) = (mid, g, Some(kept));
+            if side == 1 {
+                glo *= 0.5;
+            }
+            side = 1;
+        } else {
+            (lo, glo) = (mid, g);
+            if side == -1 {
+                ghi *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    (hi, last, iterations)
+}
+
 /// Whether event `i` crossed from `g0` to `g1` (the velocity event only downwards).
-fn crossed(g0: f64, g1: f64, i: usize) -> bool {
+pub(crate) fn crossed(g0: f64, g1: f64, i: usize) -> bool {
     if i == 0 {
         g0 >= 0.0 && g1 < 0.0
     } else {
@@ -685,9 +739,9 @@ fn crossed(g0: f64, g1: f64, i: usize) -> bool {
 }
 
 /// The event function that crossed first over a step (by linear interpolation), if any.
-fn first_crossing(g0: &[f64; EVENTS], g1: &[f64; EVENTS]) -> Option<usize> {
+pub(crate) fn first_crossing<const E: usize>(g0: &[f64; E], g1: &[f64; E]) -> Option<usize> {
     let mut first: Option<(usize, f64)> = None;
-    for i in 0..EVENTS {
+    for i in 0..E {
         if crossed(g0[i], g1[i], i) {
             let theta = g0[i] / (g0[i] - g1[i]);
             if first.is_none_or(|(_, best)| theta < best) {

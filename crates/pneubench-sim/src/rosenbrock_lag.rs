@@ -1,0 +1,812 @@
+//! Continuous mode's closed loop with the first-order valves of eq. 3.9 (`valve = "fopdt"`,
+//! with or without dead time; without, the realistic rig's valve) and the second-order valve
+//! of eqs. 3.10 to 3.12 (`valve = "second_order"`), integrated by the same ROS34PW2 method as
+//! the ideal valve's loop ([`crate::rosenbrock`]) with the valves' states in the state.
+//!
+//! The state is `y = (x, v, p1, p2)` (m, m/s, Pa, Pa). Each valve regulates its chamber toward
+//! the target `u_i = clamp(K w_i(u(t, x, v)), 0, P_max)` with the lag `tau` (thesis eq. 3.9,
+//! `t0 = 0`), where `u` is the sliding-mode law on the true state, `w = (max(u, 0) / A1,
+//! max(-u, 0) / A2)` the signal chain's split of the force into the chamber pressures (each
+//! clipped to the chain's full scale) and `K`, `P_max` the valve's gain and limit; the target
+//! is limited before the lag, as in the plant's exact step ([`pneubench_plant::exact`]; the
+//! fixed-step valve clips its output instead, the same while `K w` stays in range, as with
+//! the unit gain). While sliding in direction `d = ±1`:
+//!
+//! ```text
+//! x'  = v
+//! m v' = A1 p1 - A2 p2 - F_spring + F_end(x, v) - d F_c(d, x) - (c_v(d) + c_damper) v
+//! p_i' = (u_i(t, x, v) - p_i) / tau
+//! ```
+//!
+//! and while stuck (`v = 0`) `x' = v' = 0` with the same pressure equations at `v = 0`. The
+//! piston breaks away when `|D| > max(F_s(push, x), F_c(push, x))`, `D = A1 p1 - A2 p2 -
+//! F_spring + F_end(x, 0)` (the pressures are continuous, so the sliding force at `v = 0+` is
+//! `|D| - F_c`: with a static friction below the Coulomb one the piston stays stuck).
+//!
+//! The Jacobian is analytic: the piston rows as for the ideal valve with `dv'/dp1 = A1 / m`,
+//! `dv'/dp2 = -A2 / m`, the pressure rows `dp_i'/dx = (du_i/du)(du/dx) / tau` (and the same in
+//! `v`) with `du_1/du = K / A1` for `u > 0`, `du_2/du = -K / A2` for `u < 0` in the linear
+//! zone (0 where clipped), `dp_i'/dp_i = -1 / tau`; the 4x4 stage matrix `I - gamma h J` is
+//! solved by Gaussian elimination with partial pivoting.
+//!
+//! The events are those of the ideal loop (stop, boundary-layer edges, saturation edges,
+//! stroke ends, back-cap zone edge) plus `u = 0`, where the force passes from one chamber to
+//! the other (the targets have a kink there, the ideal valve's force `A1 u_1 - A2 u_2 = u`
+//! does not), and, while stuck, breakaway (the margin above as an event function, located
+//! like the others on every step: the pressures' lag is integrated through the stuck phase,
+//! so breakaway is not looked for at the sample points alone). The error weights are those
+//! of the ideal loop for `x` and `v` and `tol (|p| + 1e5 Pa)` for the pressures.
+//!
+//! ## The second-order valve
+//!
+//! Two lags in cascade per chamber (the plant's [`pneubench_plant::valve`] and exact step):
+//! the first stage `q_i' = (u_i - q_i) / tau` toward the same target, the chamber `p_i' =
+//! (q_i - p_i) / t0` (`t0` = `valve_dead_time_s`, the second time constant, above zero), both
+//! from vented. The state is `y = (x, v, q1, q2, p1, p2)`; the law's derivative enters the
+//! `q` rows as it enters the pressure rows above, the `p` rows are `dp_i'/dq_i = 1 / t0`,
+//! `dp_i'/dp_i = -1 / t0`; the 6x6 stage matrix is factorised the same way, the first stages'
+//! error weights are the pressures'.
+//!
+//! ## Dead time
+//!
+//! With a dead time `t0 > 0` the target is the law's of `t0` ago, `p_i' = (u_i(t - t0) -
+//! p_i) / tau` with `u_i(s) = clamp(K w_i(u(s, x(s), v(s))), 0, P_max)` for `s >= 0` and 0
+//! before (the valve's line starts with zero targets, as the plant's does): a delay
+//! differential equation whose delayed term is a known function of the past. Every step is
+//! at most `t0` long, so the delayed argument of each stage lies in the accepted past, read
+//! from the accepted steps' continuous extension (the steps no later stage can reach are
+//! dropped). The delayed target does not depend on the state now, so the pressure rows of
+//! the Jacobian are `-1 / tau` on the diagonal alone. Its kinks are known in advance, `t0`
+//! after their cause, and become breakpoints (steps end there, seeing the left limit): the
+//! line's start at `t0`, the reference's kinks, each stop and breakaway (the law's `mu_c
+//! sign(v)` jumps there) and each crossing of the law's event functions along the accepted
+//! solution (boundary-layer edges, saturation edges, `u = 0`; located on the step's
+//! continuous extension by Illinois iteration to 1e-12 s), so with a dead time those are not
+//! events of the step itself. The cost grows as `1 / t0` once `t0` is shorter than the steps
+//! the tolerance alone would take.
+
+use crate::rosenbrock::{
+    ClosedLoop, EVENT_WIDTH_S, crossed, dense, first_crossing, grow, illinois, shrink,
+};
+use pneubench_core::Trajectory;
+use pneubench_core::control::{LawOutput, SlidingModeLaw, sign};
+use pneubench_plant::valve::ValveKind;
+use pneubench_plant::{Plant, PlantState};
+use std::collections::VecDeque;
+
+/// The absolute floor of state `i`'s error weight: position (m), velocity (m/s), pressures
+/// (Pa).
+fn floor(i: usize) -> f64 {
+    match i {
+        0 => 0.01,
+        1 => 0.1,
+        _ => 1e5,
+    }
+}
+/// Number of event functions.
+const EVENTS: usize = 9;
+
+/// The right-hand side at one point, its Jacobian and the event functions.
+#[derive(Debug, Clone, Copy)]
+struct Point<const N: usize> {
+    f: [f64; N],
+    jac: [[f64; N]; N],
+    events: [f64; EVENTS],
+    /// The direction of the driving force at rest (±1, 0 when it vanishes).
+    push: f64,
+}
+
+/// Where the integration stands.
+#[derive(Debug, Clone, Copy)]
+struct Cursor<const N: usize> {
+    t: f64,
+    y: [f64; N],
+    /// Sliding direction (±1), 0 while stuck.
+    d: f64,
+    /// The next step's proposed length, s.
+    h: f64,
+    /// The right-hand side at `(t, y)` in direction `d`.
+    p: Option<Point<N>>,
+}
+
+/// The last accepted step, for the dense output.
+#[derive(Debug, Clone, Copy)]
+struct Segment<const N: usize> {
+    t0: f64,
+    t1: f64,
+    y0: [f64; N],
+    ks: [[f64; N]; 4],
+    d: f64,
+}
+
+/// The loop's state at a sample point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LagState<const N: usize> {
+    /// Time, s.
+    pub t_s: f64,
+    /// Position (m), velocity (m/s), the second-order valves' first stages (Pa, `N = 6`
+    /// only), chamber pressures (Pa).
+    pub y: [f64; N],
+    /// Sliding direction (±1), or 0 while stuck.
+    pub direction: f64,
+}
+
+/// The closed loop of continuous mode with first-order valves (`N = 4`: `(x, v, p1, p2)`,
+/// with or without dead time) or second-order valves (`N = 6`: `(x, v, q1, q2, p1, p2)`).
+pub struct LagLoop<'a, const N: usize> {
+    base: ClosedLoop<'a>,
+    /// `1 / tau`, 1/s.
+    rate: f64,
+    /// The second-order valve's `1 / t0`, 1/s (0 for the fopdt valve).
+    second_rate: f64,
+    /// Accepted steps, rejected steps, event iterations, right-hand side evaluations (for
+    /// tests and benchmarks).
+    pub counts: [u64; 4],
+    cursor: Cursor<N>,
+    /// The accepted steps whose span the delayed target may still read (the last one only
+    /// without dead time), for the dense output.
+    history: VecDeque<Segment<N>>,
+    /// The valve's dead time `t0`, s (0: none).
+    delay_s: f64,
+    /// With a dead time: the kinks of the delayed target ahead (the reference's kinks, the
+    /// start of the line at `t0`, and each kink of the law's target along the solution, all
+    /// `t0` later), increasing.
+    pending: VecDeque<f64>,
+    sample: LagState<N>,
+}
+
+/// The LU factors of the 4x4 `W` by Gaussian elimination with partial pivoting: `U` on and
+/// above the diagonal, the multipliers below it, and the rows' order.
+fn lu<const N: usize>(mut w: [[f64; N]; N]) -> ([[f64; N]; N], [usize; N]) {
+    let mut order: [usize; N] = std::array::from_fn(|i| i);
+    for c in 0..N {
+        let pivot = (c..N)
+            .max_by(|&a, &b| w[a][c].abs().total_cmp(&w[b][c].abs()))
+            .unwrap_or(c);
+        w.swap(c, pivot);
+        order.swap(c, pivot);
+        let pivot_row = w[c];
+        for row in w.iter_mut().skip(c + 1) {
+            let f = row[c] / pivot_row[c];
+            row[c] = f;
+            if f != 0.0 {
+                for (a, b) in row[c + 1..].iter_mut().zip(&pivot_row[c + 1..]) {
+                    *a -= f * b;
+                }
+            }
+        }
+    }
+    (w, order)
+}
+
+/// `W k = r` from the factors of [`lu4`].
+fn lu_solve<const N: usize>(lu: &[[f64; N]; N], order: &[usize; N], r: [f64; N]) -> [f64; N] {
+    let mut y: [f64; N] = std::array::from_fn(|i| r[order[i]]);
+    for c in 0..N {
+        for row in c + 1..N {
+            y[row] -= lu[row][c] * y[c];
+        }
+    }
+    let mut out = [0.0; N];
+    for c in (0..N).rev() {
+        let mut acc = y[c];
+        for k in c + 1..N {
+            acc -= lu[c][k] * out[k];
+        }
+        out[c] = acc / lu[c][c];
+    }
+    out
+}
+
+impl<'a, const N: usize> LagLoop<'a, N> {
+    /// The loop of a law on a plant with first-order valves (`N = 4`; time constant above
+    /// zero, the fopdt valve's dead time if any) or second-order ones (`N = 6`; both time
+    /// constants above zero), for a trajectory, from the plant's state (at rest, the valves
+    /// vented) at t = 0 with a first step of `h_s`. Panics if `N` does not fit the valve.
+    pub fn new(
+        law: SlidingModeLaw,
+        trajectory: &'a Trajectory<'a>,
+        plant: &'a Plant,
+        tolerance: f64,
+        h_s: f64,
+    ) -> Self {
+        let base = ClosedLoop::new(law, trajectory, plant, tolerance);
+        let state = plant.state();
+        // The first stages (second-order valve) start where the plant's do, vented.
+        let mut y = [0.0; N];
+        (y[0], y[N - 2], y[N - 1]) = (state.position_m, state.chamber1_pa, state.chamber2_pa);
+        let valve = &base.params.valve;
+        assert!(
+            N == if valve.kind == ValveKind::SecondOrder {
+                6
+            } else {
+                4
+            },
+            "{N} states for the {:?} valve",
+            valve.kind
+        );
+        let delay_s = if valve.kind == ValveKind::Fopdt {
+            valve.dead_time_s.max(0.0)
+        } else {
+            0.0
+        };
+        let mut pending = VecDeque::new();
+        if delay_s > 0.0 {
+            pending.push_back(delay_s);
+            pending.extend(base.breakpoints.iter().map(|b| b + delay_s));
+            pending.make_contiguous().sort_by(f64::total_cmp);
+        }
+        Self {
+            rate: 1.0 / valve.time_constant_s,
+            second_rate: if N == 6 { 1.0 / valve.dead_time_s } else { 0.0 },
+            delay_s,
+            pending,
+            history: VecDeque::new(),
+            base,
+            counts: [0; 4],
+            cursor: Cursor {
+                t: 0.0,
+                y,
+                d: 0.0,
+                h: h_s,
+                p: None,
+            },
+            sample: LagState {
+                t_s: 0.0,
+                y,
+                direction: 0.0,
+            },
+        }
+    }
+
+    /// The law's output on the true state `(x, v)` at `t` (as [`ClosedLoop::law_output`]).
+    pub fn law_output(&self, t: f64, x: f64, v: f64) -> LawOutput {
+        self.base.law_output(t, x, v)
+    }
+
+    /// The loop's state at the last sample point.
+    pub fn state(&self) -> &LagState<N> {
+        &self.sample
+    }
+
+    /// The plant's state at the last sample point, reached `period_s` after `before`, and
+    /// the law's output there.
+    pub fn plant_state(&self, before: &PlantState, period_s: f64) -> (PlantState, LawOutput) {
+        let s = &self.sample;
+        let (x, v, p1, p2) = (s.y[0], s.y[1], s.y[N - 2], s.y[N - 1]);
+        let law = self.law_output(s.t_s, x, v);
+        let plant = PlantState {
+            t_s: s.t_s,
+            position_m: x,
+            velocity_mps: v,
+            acceleration_mps2: (v - before.velocity_mps) / period_s,
+            stuck: s.direction == 0.0,
+            chamber1_pa: p1,
+            chamber2_pa: p2,
+            piston_force_n: p1 * self.base.bore_area_m2 - p2 * self.base.rod_area_m2,
+            end_stop_force_n: self.base.plant.end_stop_force_at_n(x, v),
+            lock_engaged: false,
+        };
+        (plant, law)
+    }
+
+    /// The law's event functions for the force `u` and sliding variable `s`: the boundary
+    /// layer's edges, the saturation edges, the chambers' split at `u = 0`.
+    fn law_events(&self, u: f64, s: f64) -> [f64; 5] {
+        let (sat_fwd, sat_back) = self.base.saturation_n;
+        let bl = self.base.law.gains.boundary;
+        [s / bl - 1.0, s / bl + 1.0, u - sat_fwd, u - sat_back, u]
+    }
+
+    /// The law's output at `t` on the state `y` in direction `d` (0: stuck), with the
+    /// velocity conventions of the right-hand side.
+    fn law_on(&self, t: f64, y: [f64; N], d: f64) -> LawOutput {
+        let v = if d == 0.0 {
+            0.0
+        } else if y[1] == 0.0 {
+            d * f64::MIN_POSITIVE
+        } else {
+            y[1]
+        };
+        self.base.law_output(t, y[0], v)
+    }
+
+    /// The solution at a past time `s` (at most the start of the step under way) and its
+    /// direction, from the accepted steps' dense output; where one step ends and the next
+    /// begins, the next one's (the right limit: a stop's or a breakaway's new direction).
+    fn past(&self, s: f64) -> ([f64; N], f64) {
+        let i = self.history.partition_point(|seg| seg.t1 <= s);
+        match self.history.get(i).or(self.history.back()) {
+            Some(seg) => {
+                let h = seg.t1 - seg.t0;
+                let theta = if h > 0.0 {
+                    ((s - seg.t0) / h).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                (dense(theta, seg.y0, &seg.ks), seg.d)
+            }
+            None => (self.cursor.y, self.cursor.d),
+        }
+    }
+
+    /// The valves' targets `t0` ago (0 before the line has filled: the valves start with a
+    /// line of zero targets, as the plant's do), Pa.
+    fn delayed_target(&self, t: f64) -> [f64; 2] {
+        let s = t - self.delay_s;
+        if s < 0.0 {
+            return [0.0; 2];
+        }
+        let (y, d) = self.past(s);
+        self.base.pressures(self.law_on(s, y, d).force_n).0
+    }
+
+    /// Records an accepted step (with a dead time: the kinks of the law's target along it,
+    /// `t0` later, as breakpoints ahead; the steps no delayed argument can reach dropped).
+    fn record(&mut self, seg: Segment<N>) {
+        if self.delay_s == 0.0 {
+            self.history.clear();
+            self.history.push_back(seg);
+            return;
+        }
+        while self
+            .history
+            .front()
+            .is_some_and(|f| f.t1 < seg.t0 - self.delay_s)
+        {
+            self.history.pop_front();
+        }
+        self.history.push_back(seg);
+        let events_at = |this: &Self, theta: f64| {
+            let y = dense(theta, seg.y0, &seg.ks);
+            let out = this.law_on(seg.t0 + theta * (seg.t1 - seg.t0), y, seg.d);
+            this.law_events(out.force_n, out.sliding_variable)
+        };
+        let (g0, g1) = (events_at(self, 0.0), events_at(self, 1.0));
+        let h = seg.t1 - seg.t0;
+        for i in 0..5 {
+            if !crossed(g0[i], g1[i], 1) {
+                continue;
+            }
+            // Illinois iteration on the step's fraction.
+            let (hi, _, iterations) = illinois(
+                (0.0, 1.0),
+                (g0[i], g1[i]),
+                EVENT_WIDTH_S / h,
+                |a, b| crossed(a, b, 1),
+                |mid| (events_at(self, mid)[i], ()),
+            );
+            self.counts[2] += iterations;
+            self.push_breakpoint(seg.t0 + hi * h + self.delay_s);
+        }
+    }
+
+    /// A stop or breakaway at `t`: with a dead time, the law's target jumps there (its
+    /// `mu_c sign(v)` term), so the delayed target does `t0` later.
+    fn push_switch(&mut self, t: f64) {
+        if self.delay_s > 0.0 {
+            self.push_breakpoint(t + self.delay_s);
+        }
+    }
+
+    /// A breakpoint of the delayed target ahead, s.
+    fn push_breakpoint(&mut self, t: f64) {
+        let i = self.pending.partition_point(|&b| b < t);
+        if self.pending.get(i) != Some(&t) {
+            self.pending.insert(i, t);
+        }
+    }
+
+    /// The first kink of the right-hand side's time dependence after `t`, if any: the
+    /// reference's without dead time, the delayed target's with one.
+    fn next_breakpoint(&mut self, t: f64) -> Option<f64> {
+        if self.delay_s == 0.0 {
+            return self.base.next_breakpoint(t);
+        }
+        while self.pending.front().is_some_and(|&b| b <= t) {
+            self.pending.pop_front();
+        }
+        self.pending.front().copied()
+    }
+
+    /// The right-hand side in direction `d` (0: stuck).
+    fn point(&mut self, t: f64, y: [f64; N], d: f64) -> Point<N> {
+        self.counts[3] += 1;
+        let b = &self.base;
+        let p = &b.params;
+        let (x, v, p1, p2) = (y[0], y[1], y[N - 2], y[N - 1]);
+        // At a move-off (v = 0) the law's `mu_c sign(v)` takes the sliding direction, as the
+        // plant's friction does (as for the ideal valve); while stuck the velocity is zero
+        // (the law's `mu_c sign(v)` off).
+        let v_law = if d == 0.0 {
+            0.0
+        } else if v == 0.0 {
+            d * f64::MIN_POSITIVE
+        } else {
+            v
+        };
+        // The targets, their derivatives in `x` and `v`, the law's events.
+        let (target, slopes, law_events) = if self.delay_s > 0.0 {
+            // The delayed target is a known function of the past: no dependence on the
+            // state now, and its kinks are breakpoints, not events.
+            (self.delayed_target(t), [[0.0; 2]; 2], [1.0; 5])
+        } else {
+            let (u, du_dx, du_dv, s) = b.law(t, x, v_law);
+            let (target, linear) = b.pressures(u);
+            let gain = p.valve.gain;
+            let (g1, g2) = match (linear, u > 0.0, u < 0.0) {
+                (true, true, _) => (gain / b.bore_area_m2, 0.0),
+                (true, _, true) => (0.0, -gain / b.rod_area_m2),
+                _ => (0.0, 0.0),
+            };
+            let slopes = [[g1 * du_dx, g1 * du_dv], [g2 * du_dx, g2 * du_dv]];
+            (target, slopes, self.law_events(u, s))
+        };
+        let mut f = [0.0; N];
+        let mut jac = [[0.0; N]; N];
+        let (r, r2) = (self.rate, self.second_rate);
+        for i in 0..2 {
+            // The stage the target drives (the chamber, or the second-order valve's first
+            // stage), and the second stage fed by it.
+            let a = 2 + i;
+            f[a] = (target[i] - y[a]) * r;
+            (jac[a][0], jac[a][1], jac[a][a]) = (slopes[i][0] * r, slopes[i][1] * r, -r);
+            if N == 6 {
+                let c = 4 + i;
+                f[c] = (y[a] - y[c]) * r2;
+                (jac[c][a], jac[c][c]) = (r2, -r2);
+            }
+        }
+        let pressure_n = p1 * b.bore_area_m2 - p2 * b.rod_area_m2;
+        let fr = &p.friction;
+        if d == 0.0 {
+            let driving = pressure_n - p.spring_force_n + b.plant.end_stop_force_at_n(x, 0.0);
+            let push = sign(driving);
+            let margin = driving.abs() - fr.static_n(push, x).max(fr.coulomb_n(push, x));
+            let mut events = [1.0; EVENTS];
+            events[0] = -margin;
+            events[1..6].copy_from_slice(&law_events);
+            return Point {
+                f,
+                jac,
+                events,
+                push,
+            };
+        }
+        let end = b.plant.end_stop_force_at_n(x, v);
+        let stroke = p.rig.stroke_m;
+        let (k_end, c_end) = if (x < 0.0 || x > stroke) && end != 0.0 {
+            (p.end_stop_stiffness_n_per_m, p.end_stop_damping_ns_per_m)
+        } else {
+            (0.0, 0.0)
+        };
+        let c = fr.viscous_ns_per_m(d) + p.damper_ns_per_m;
+        let zone = fr.back_cap_zone_m;
+        let dcoul_dx = if fr.back_cap_extra_n != 0.0 && zone > 0.0 && x > 0.0 && x < zone {
+            -fr.back_cap_extra_n / zone
+        } else {
+            0.0
+        };
+        let mass = p.total_mass_kg();
+        let force = pressure_n - p.spring_force_n + end - d * fr.coulomb_n(d, x) - c * v;
+        let mut events = [0.0; EVENTS];
+        events[0] = d * v;
+        events[1..6].copy_from_slice(&law_events);
+        events[6..].copy_from_slice(&[x, x - stroke, if zone > 0.0 { x - zone } else { 1.0 }]);
+        (f[0], f[1]) = (v, force / mass);
+        jac[0][1] = 1.0;
+        (jac[1][0], jac[1][1]) = ((-k_end - d * dcoul_dx) / mass, (-c_end - c) / mass);
+        (jac[1][N - 2], jac[1][N - 1]) = (b.bore_area_m2 / mass, -b.rod_area_m2 / mass);
+        Point {
+            f,
+            jac,
+            events,
+            push: d,
+        }
+    }
+
+    /// One ROS34PW2 step of length `h` from `(t, y)` whose right-hand side is `p0`: the new
+    /// state, the scaled error norm and the stages.
+    fn step(
+        &mut self,
+        t: f64,
+        y: [f64; N],
+        p0: &Point<N>,
+        h: f64,
+        d: f64,
+    ) -> ([f64; N], f64, [[f64; N]; 4]) {
+        self.step_before(t, y, p0, h, d, f64::INFINITY)
+    }
+
+    /// [`Self::step`] with the right-hand side evaluated at no later time than `t_cap` (the
+    /// left limit of a breakpoint the step ends at).
+    fn step_before(
+        &mut self,
+        t: f64,
+        y: [f64; N],
+        p0: &Point<N>,
+        h: f64,
+        d: f64,
+        t_cap: f64,
+    ) -> ([f64; N], f64, [[f64; N]; 4]) {
+        let gh = pneubench_plant::ros34pw2::GAMMA * h;
+        let jac = p0.jac;
+        let w: [[f64; N]; N] = std::array::from_fn(|i| {
+            std::array::from_fn(|j| f64::from(u8::from(i == j)) - gh * jac[i][j])
+        });
+        let (lu, order) = lu(w);
+        let stage = |fi: [f64; N], g: [f64; N]| {
+            let r = std::array::from_fn(|i| {
+                h * (fi[i] + (0..N).map(|j| jac[i][j] * g[j]).sum::<f64>())
+            });
+            lu_solve(&lu, &order, r)
+        };
+        let (mut out, mut e, mut ks) =
+            crate::rosenbrock::ros34pw2_stages(t, y, p0.f, h, stage, |ts, ys| {
+                self.point(ts.min(t_cap), ys, d).f
+            });
+        if d == 0.0 {
+            // Stuck: the piston's rows are zero; the elimination's round-off is dropped so
+            // that `x` and `v` stay exactly at rest.
+            (out[0], out[1], e[0], e[1]) = (y[0], 0.0, 0.0, 0.0);
+            for k in &mut ks {
+                (k[0], k[1]) = (0.0, 0.0);
+            }
+        }
+        let mut err = 0.0f64;
+        for i in 0..N {
+            let weight = self.base.tolerance * (out[i].abs().max(y[i].abs()) + floor(i));
+            err = err.max((e[i] / weight).abs());
+        }
+        (out, err, ks)
+    }
+
+    /// Advances to the sample point `t_end` (not before the previous one), in at most a
+    /// million steps from there (a bound against a runaway, far above need), and returns the
+    /// loop's state there.
+    pub fn advance_to(&mut self, t_end: f64) -> LagState<N> {
+        let mut cur = self.cursor;
+        let mut guard = 0u32;
+        while cur.t < t_end && guard < 1_000_000 {
+            guard += 1;
+            self.advance(&mut cur);
+        }
+        let y = match self.history.back().copied() {
+            // Past the sample point: the last step spans it.
+            Some(s) if cur.t > t_end && s.t0 <= t_end && t_end <= s.t1 => {
+                let h = s.t1 - s.t0;
+                let theta = if h > 0.0 { (t_end - s.t0) / h } else { 1.0 };
+                (dense(theta, s.y0, &s.ks), s.d)
+            }
+            _ => (cur.y, cur.d),
+        };
+        self.cursor = cur;
+        self.sample = LagState {
+            t_s: t_end,
+            y: y.0,
+            direction: y.1,
+        };
+        self.sample
+    }
+
+    /// One accepted step (shortened to end at the reference's next kink or just past an
+    /// event), or a breakaway at the cursor.
+    fn advance(&mut self, cur: &mut Cursor<N>) {
+        let (t, y, d) = (cur.t, cur.y, cur.d);
+        let p0 = match cur.p {
+            Some(p) => p,
+            None => self.point(t, y, d),
+        };
+        if d == 0.0 && p0.events[0] < 0.0 {
+            // Stuck with the margin already positive: move off in the push's direction.
+            (cur.d, cur.p) = (p0.push, None);
+            self.push_switch(t);
+            return;
+        }
+        let proposal = cur.h;
+        let limit = self.next_breakpoint(t);
+        let mut h = proposal.max(1e-14);
+        if self.delay_s > 0.0 {
+            // The delayed argument stays in the accepted past.
+            h = h.min(self.delay_s);
+        }
+        let mut clipped = false;
+        if let Some(b) = limit.filter(|&b| b - t <= h) {
+            h = b - t;
+            clipped = true;
+        }
+        loop {
+            // A step ending at a breakpoint sees the right-hand side's left limit there.
+            let cap = match limit {
+                Some(b) if clipped => b - 4.0 * f64::EPSILON * b.abs(),
+                _ => f64::INFINITY,
+            };
+            let (y1, err, ks) = self.step_before(t, y, &p0, h, d, cap);
+            if (err.is_nan() || err > 1.0) && h > 1e-13 {
+                self.counts[1] += 1;
+                h *= shrink(err);
+                clipped = false;
+                continue;
+            }
+            let t1 = if clipped {
+                limit.unwrap_or(t + h)
+            } else {
+                t + h
+            };
+            // At a kink of the reference, the events are checked on its left limit.
+            let t_left = if clipped {
+                t1 - 4.0 * f64::EPSILON * t1.abs()
+            } else {
+                t1
+            };
+            let p1 = self.point(t_left, y1, d);
+            if let Some(i) = first_crossing(&p0.events, &p1.events) {
+                let (h_event, y_event, p_event, ks) = self.locate(t, y, &p0, h, d, i);
+                self.record(Segment {
+                    t0: t,
+                    t1: t + h_event,
+                    y0: y,
+                    ks,
+                    d,
+                });
+                (cur.t, cur.y, cur.h, cur.p) = (t + h_event, y_event, h, Some(p_event));
+                // Another event located where the stop (or breakaway) is, past it too: the
+                // law's `mu_c sign(v)` makes `u` jump where `v` changes sign, so `u = 0` or a
+                // saturation edge may be crossed there first by interpolation.
+                if i == 0 || p_event.events[0] < 0.0 {
+                    self.switch(cur);
+                }
+                return;
+            }
+            self.counts[0] += 1;
+            let grow = grow(err);
+            // A step cut short at a kink keeps the proposal it was cut from.
+            let next = if clipped && grow >= 1.0 {
+                proposal.max(h * grow)
+            } else {
+                h * grow
+            };
+            self.record(Segment {
+                t0: t,
+                t1,
+                y0: y,
+                ks,
+                d,
+            });
+            let p = if clipped { self.point(t1, y1, d) } else { p1 };
+            (cur.t, cur.y, cur.h, cur.p) = (t1, y1, next.max(1e-9), Some(p));
+            return;
+        }
+    }
+
+    /// A stop (sliding) or a breakaway (stuck) located at the cursor: stuck, or sliding in
+    /// the direction of the push.
+    fn switch(&mut self, cur: &mut Cursor<N>) {
+        self.push_switch(cur.t);
+        cur.y[1] = 0.0;
+        let rest = self.point(cur.t, cur.y, 0.0);
+        if rest.events[0] < 0.0 {
+            (cur.d, cur.p) = (rest.push, None);
+        } else {
+            (cur.d, cur.p) = (0.0, Some(rest));
+        }
+    }
+
+    /// Illinois iteration on the step length for event `i`, which crosses within `h`: the
+    /// shortest step that ends past it (within `EVENT_WIDTH_S`), its end state, the
+    /// right-hand side there and its stages.
+    fn locate(
+        &mut self,
+        t: f64,
+        y: [f64; N],
+        p0: &Point<N>,
+        h: f64,
+        d: f64,
+        i: usize,
+    ) -> (f64, [f64; N], Point<N>, [[f64; N]; 4]) {
+        let (y_hi, _, k_hi) = self.step(t, y, p0, h, d);
+        let p_hi = self.point(t + h, y_hi, d);
+        let (hi, last, iterations) = illinois(
+            (0.0, h),
+            (p0.events[i], p_hi.events[i]),
+            EVENT_WIDTH_S,
+            |g0, g1| crossed(g0, g1, i),
+            |mid| {
+                let (ym, _, km) = self.step(t, y, p0, mid, d);
+                let pm = self.point(t + mid, ym, d);
+                (pm.events[i], (ym, pm, km))
+            },
+        );
+        self.counts[2] += iterations;
+        let (y_hi, p_hi, k_hi) = last.unwrap_or((y_hi, p_hi, k_hi));
+        self.counts[0] += 1;
+        (hi, y_hi, p_hi, k_hi)
+    }
+}
+
+/// The valve loop of a config: [`LagLoop`] with 4 states (fopdt) or 6 (second order).
+#[allow(
+    clippy::large_enum_variant,
+    reason = "one per run, the variants within 15 %"
+)]
+pub enum ValveLoop<'a> {
+    /// The fopdt valve: `(x, v, p1, p2)`.
+    FirstOrder(LagLoop<'a, 4>),
+    /// The second-order valve: `(x, v, q1, q2, p1, p2)`, `q` the first stages.
+    SecondOrder(LagLoop<'a, 6>),
+}
+
+impl<'a> ValveLoop<'a> {
+    /// The loop for the plant's valve (fopdt or second order), as [`LagLoop::new`].
+    pub fn new(
+        law: SlidingModeLaw,
+        trajectory: &'a Trajectory<'a>,
+        plant: &'a Plant,
+        tolerance: f64,
+        h_s: f64,
+    ) -> Self {
+        if plant.parameters().valve.kind == ValveKind::SecondOrder {
+            Self::SecondOrder(LagLoop::new(law, trajectory, plant, tolerance, h_s))
+        } else {
+            Self::FirstOrder(LagLoop::new(law, trajectory, plant, tolerance, h_s))
+        }
+    }
+
+    /// As [`LagLoop::law_output`].
+    pub fn law_output(&self, t: f64, x: f64, v: f64) -> LawOutput {
+        match self {
+            Self::FirstOrder(l) => l.law_output(t, x, v),
+            Self::SecondOrder(l) => l.law_output(t, x, v),
+        }
+    }
+
+    /// As [`LagLoop::advance_to`], without the state.
+    pub fn advance_to(&mut self, t_end: f64) {
+        match self {
+            Self::FirstOrder(l) => {
+                l.advance_to(t_end);
+            }
+            Self::SecondOrder(l) => {
+                l.advance_to(t_end);
+            }
+        }
+    }
+
+    /// As [`LagLoop::plant_state`].
+    pub fn plant_state(&self, before: &PlantState, period_s: f64) -> (PlantState, LawOutput) {
+        match self {
+            Self::FirstOrder(l) => l.plant_state(before, period_s),
+            Self::SecondOrder(l) => l.plant_state(before, period_s),
+        }
+    }
+
+    /// As [`LagLoop::counts`].
+    pub fn counts(&self) -> [u64; 4] {
+        match self {
+            Self::FirstOrder(l) => l.counts,
+            Self::SecondOrder(l) => l.counts,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{lu, lu_solve};
+
+    #[test]
+    fn lu_solves_a_system_that_needs_pivoting() {
+        let w = [
+            [0.0, 2.0, 1.0, 0.0],
+            [1.0, 0.0, 0.0, 3.0],
+            [4.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 5.0, 1.0],
+        ];
+        let x = [1.0, -2.0, 0.5, 3.0];
+        let r = std::array::from_fn(|i| (0..4).map(|j| w[i][j] * x[j]).sum());
+        let (factors, order) = lu(w);
+        let got = lu_solve(&factors, &order, r);
+        for i in 0..4 {
+            assert!((got[i] - x[i]).abs() < 1e-14, "{got:?}");
+        }
+    }
+}

@@ -1,0 +1,305 @@
+//! Continuous mode's Rosenbrock integrator with the valves' states in its own (`valve =
+//! "fopdt"`: without dead time, the realistic rig's valve, and with one; `valve =
+//! "second_order"`): against itself at a tight tolerance, against the fixed step converging
+//! toward it as its sub-steps grow, and the lags (and the dead time) against their closed
+//! form.
+
+use pneubench_sim::{Config, Experiment, Outcome};
+
+fn experiment(text: &str) -> Experiment {
+    let config = Config::from_toml_str(text, "<test>").expect("config parses");
+    Experiment::from_config(&config, "<test>").expect("config is valid")
+}
+
+/// The realistic rig's valve (20 ms lag, no dead time) without quantisation, in continuous
+/// mode, 2 s.
+fn realistic(scheme: &str, target_mm: f64, static_n: f64, run: &str) -> String {
+    with_dead_time(scheme, target_mm, static_n, 0.0, run)
+}
+
+/// [`realistic`] with the valve's dead time `dead_s`.
+fn with_dead_time(scheme: &str, target_mm: f64, static_n: f64, dead_s: f64, run: &str) -> String {
+    with_valve("fopdt", scheme, target_mm, static_n, dead_s, run)
+}
+
+/// [`realistic`] with the valve `valve` and its `valve_dead_time_s` (the fopdt valve's dead
+/// time, the second-order valve's second time constant).
+fn with_valve(
+    valve: &str,
+    scheme: &str,
+    target_mm: f64,
+    static_n: f64,
+    dead_s: f64,
+    run: &str,
+) -> String {
+    format!(
+        "[plant]\nvalve = \"{valve}\"\nvalve_time_constant_s = 0.02\nvalve_dead_time_s = {dead_s}\n\
+         encoder_counts_per_inch = 0\nstatic_friction_n = {static_n}\nadc_bits = 0\n\
+         [controller]\nscheme = \"{scheme}\"\n[trajectory]\ntarget_mm = {target_mm}\n\
+         [run]\ncontrol = \"continuous\"\nduration_s = 2.0\n{run}\n"
+    )
+}
+
+fn fixed(substeps: u32) -> String {
+    format!("continuous_integrator = \"fixed_step\"\nintegrator_substeps = {substeps}")
+}
+
+fn max_position_gap(a: &Outcome, b: &Outcome) -> f64 {
+    assert_eq!(a.trace.rows.len(), b.trace.rows.len());
+    a.trace
+        .rows
+        .iter()
+        .zip(&b.trace.rows)
+        .map(|(p, q)| (p.x_m - q.x_m).abs())
+        .fold(0.0, f64::max)
+}
+
+fn ttb(o: &Outcome) -> f64 {
+    o.metrics.time_to_band_s.expect("reaches the band")
+}
+
+/// At the default tolerance (1e-6) the whole trajectory is within 5e-8 m of the 1e-10
+/// solution and `time_to_band_s` within 0.1 ms of it (measured on the 38.1 mm step: 3.8e-9
+/// to 8.0e-9 m, under 3 us); the fixed step converges to the 1e-10 solution at first order
+/// (measured 38.1 mm gaps at 20, 200, 2000 sub-steps: 1.3e-5, 1.3e-6, 1.3e-7 m for each
+/// scheme), so each tenfold refinement shrinks its gap at least fivefold, and at 2000
+/// sub-steps it is within 5e-7 m and 0.1 ms.
+#[test]
+fn whole_trajectory_agrees_with_tight_and_converging_references() {
+    for scheme in ["smc1", "smc2", "smc3"] {
+        for (target, static_n) in [(6.35, 0.9), (38.1, 0.9), (69.85, 0.8)] {
+            let tight = experiment(&realistic(
+                scheme,
+                target,
+                static_n,
+                "continuous_tolerance = 1e-10",
+            ))
+            .simulate();
+            let ours = experiment(&realistic(scheme, target, static_n, "")).simulate();
+            assert_eq!(ours.metrics.plant_integrator, "rosenbrock");
+            let gap = max_position_gap(&ours, &tight);
+            assert!(gap < 5e-8, "{scheme} {target}: position gap {gap:e} m");
+            let dt = (ttb(&ours) - ttb(&tight)).abs();
+            assert!(dt < 1e-4, "{scheme} {target}: time_to_band by {dt} s");
+            if target != 38.1 {
+                continue;
+            }
+            let mut previous = f64::INFINITY;
+            for substeps in [20, 200, 2000] {
+                let run =
+                    experiment(&realistic(scheme, target, static_n, &fixed(substeps))).simulate();
+                assert_eq!(run.metrics.plant_integrator, "fixed_step_continuous");
+                let gap = max_position_gap(&run, &tight);
+                assert!(
+                    gap < previous / 5.0,
+                    "{scheme} {substeps} sub-steps: gap {gap:e} m after {previous:e} m"
+                );
+                previous = gap;
+                if substeps == 2000 {
+                    assert!(gap < 5e-7, "{scheme}: fixed step gap {gap:e} m");
+                    let dt = (ttb(&run) - ttb(&tight)).abs();
+                    assert!(dt < 1e-4, "{scheme}: fixed step time_to_band by {dt} s");
+                }
+            }
+        }
+    }
+}
+
+/// With the piston held (a static friction above the largest pressure force) and a step
+/// reference the law's command is constant, so each chamber follows eq. 3.9 in closed form
+/// from vented: `p(t) = u (1 - exp(-(t - t0) / tau))` after the dead time `t0`, 0 before
+/// it, to 1e-9 relative (of `u`) on every row at the tight tolerance and to 1e-6 at the
+/// default one (measured, forward and backward, without and with a dead time of 10.5 ms, not
+/// a whole number of periods: at most 5.9e-11 and 5.3e-7).
+#[test]
+fn chamber_pressure_follows_the_lag_in_closed_form() {
+    for (run, bound, dead) in [
+        ("continuous_tolerance = 1e-10", 1e-9, 0.0),
+        ("", 1e-6, 0.0),
+        ("continuous_tolerance = 1e-10", 1e-9, 0.0105),
+        ("", 1e-6, 0.0105),
+    ] {
+        for target in [80.0, 20.0] {
+            let text = with_dead_time("smc2", target, 200.0, dead, run)
+                .replace("duration_s = 2.0", "duration_s = 0.2")
+                .replace("[trajectory]", "[trajectory]\ninitial_position_mm = 50");
+            let o = experiment(&text).simulate();
+            assert_eq!(o.metrics.plant_integrator, "rosenbrock");
+            let rows = &o.trace.rows;
+            let command = [rows[0].p1_cmd_pa, rows[0].p2_cmd_pa];
+            assert!(command[0].max(command[1]) > 1e5, "{command:?}");
+            let scale = command[0].max(command[1]);
+            let mut worst = 0.0f64;
+            for row in rows {
+                assert!(row.stuck, "t = {}: moved", row.t_s);
+                let lag = if row.t_s < dead {
+                    0.0
+                } else {
+                    1.0 - (-(row.t_s - dead) / 0.02).exp()
+                };
+                for (i, p) in [row.p1_pa, row.p2_pa].into_iter().enumerate() {
+                    worst = worst.max((p - command[i] * lag).abs() / scale);
+                }
+            }
+            assert!(
+                worst <= bound,
+                "{run} {target} {dead}: relative error {worst:e}"
+            );
+        }
+    }
+}
+
+/// The default tolerance against 1e-10 and the fixed step at 20, 200, 2000 sub-steps against
+/// 1e-10, with a dead time `dead_s`: the largest position gaps allowed (default, fixed step
+/// at 2000), and whether `time_to_band_s` is compared (within 0.1 ms).
+fn dead_time_case(dead_s: f64, bounds: (f64, f64), band: bool) {
+    valve_case("fopdt", dead_s, bounds, band);
+}
+
+/// [`dead_time_case`] for the valve `valve`.
+fn valve_case(valve: &str, dead_s: f64, bounds: (f64, f64), band: bool) {
+    for scheme in ["smc1", "smc2", "smc3"] {
+        let text = |run: &str| with_valve(valve, scheme, 38.1, 0.9, dead_s, run);
+        let tight = experiment(&text("continuous_tolerance = 1e-10")).simulate();
+        let ours = experiment(&text("")).simulate();
+        assert_eq!(ours.metrics.plant_integrator, "rosenbrock");
+        let gap = max_position_gap(&ours, &tight);
+        assert!(gap < bounds.0, "{dead_s} {scheme}: position gap {gap:e} m");
+        if band {
+            let dt = (ttb(&ours) - ttb(&tight)).abs();
+            assert!(dt < 1e-4, "{dead_s} {scheme}: time_to_band by {dt} s");
+        }
+        let mut previous = f64::INFINITY;
+        for substeps in [20, 200, 2000] {
+            let run = experiment(&text(&fixed(substeps))).simulate();
+            let gap = max_position_gap(&run, &tight);
+            assert!(
+                gap < previous / 5.0,
+                "{dead_s} {scheme} {substeps} sub-steps: gap {gap:e} m after {previous:e} m"
+            );
+            previous = gap;
+        }
+        assert!(
+            previous < bounds.1,
+            "{dead_s} {scheme}: fixed step gap {previous:e} m"
+        );
+        if band {
+            let run = experiment(&text(&fixed(2000))).simulate();
+            let dt = (ttb(&run) - ttb(&tight)).abs();
+            assert!(
+                dt < 1e-4,
+                "{dead_s} {scheme}: fixed step time_to_band by {dt} s"
+            );
+        }
+    }
+}
+
+/// A 1 ms dead time (the loop still settles into the band): the default tolerance within
+/// 1e-7 m of 1e-10 over the whole run (measured 9.8e-9 to 2.7e-8 m, `time_to_band_s` within
+/// 0.7 us); the fixed step converging at first order (measured at 20, 200, 2000 sub-steps:
+/// about 1e-4, 1e-5, 1e-6 m), at 2000 within 2e-6 m and 0.1 ms (measured up to 1.2e-6 m and
+/// 30 us).
+#[test]
+fn dead_time_of_one_period_agrees_with_tight_and_converging_references() {
+    dead_time_case(0.001, (1e-7, 2e-6), true);
+}
+
+/// The thesis's measured 30 ms dead time, with which every scheme keeps oscillating (no
+/// `time_to_band_s`): the whole run's positions, the default tolerance within 5e-6 m of 1e-10
+/// (measured 7.3e-8 to 1.2e-6 m, the gap growing with the oscillation), the fixed step
+/// converging at first order (measured about 1e-3, 1e-4, 1e-5 m), at 2000 sub-steps within
+/// 5e-5 m (measured up to 1.4e-5 m).
+#[test]
+fn thesis_dead_time_agrees_with_tight_and_converging_references() {
+    dead_time_case(0.03, (5e-6, 5e-5), false);
+}
+
+/// The second-order valve (eqs. 3.10 to 3.12, two lags in cascade, 20 ms and `t0`) with
+/// `t0 = 1 ms` (the loop settles into the band): the default tolerance within 1e-7 m and 0.1
+/// ms of 1e-10 (measured 8.7e-9 to 2.1e-8 m, `time_to_band_s` within 1.1 us); the fixed step
+/// converging at first order (measured about 1e-4, 1e-5, 1e-6 m at 20, 200, 2000 sub-steps),
+/// at 2000 within 2e-6 m and 0.1 ms (measured up to 1.2e-6 m and 29 us).
+#[test]
+fn second_order_valve_agrees_with_tight_and_converging_references() {
+    valve_case("second_order", 0.001, (1e-7, 2e-6), true);
+}
+
+/// The second-order valve with the thesis's 30 ms as its second lag (every scheme keeps
+/// oscillating): the default tolerance within 1e-6 m of 1e-10 over the whole run (measured
+/// 1.0e-7 to 2.3e-7 m), the fixed step converging at first order (measured about 8e-4,
+/// 8e-5, 8e-6 m), at 2000 sub-steps within 2e-5 m (measured up to 9.3e-6 m).
+#[test]
+fn second_order_valve_of_the_thesis_agrees_with_tight_and_converging_references() {
+    valve_case("second_order", 0.03, (1e-6, 2e-5), false);
+}
+
+/// A held piston under a constant command (as in
+/// [`chamber_pressure_follows_the_lag_in_closed_form`]) behind the second-order valve: from
+/// vented, `p(t) = u + C exp(-t / tau) - (u + C) exp(-t / t0)` with `C = -u tau / (tau -
+/// t0)` (the exact plant step's form), to 1e-9 relative on every row at 1e-10 and 1e-6 at
+/// the default tolerance (measured, forward and backward: at most 6.2e-11 and 5.8e-7).
+#[test]
+fn second_order_chamber_pressure_follows_its_closed_form() {
+    let (tau, t0) = (0.02, 0.03);
+    for (run, bound) in [("continuous_tolerance = 1e-10", 1e-9), ("", 1e-6)] {
+        for target in [80.0, 20.0] {
+            let text = with_valve("second_order", "smc2", target, 200.0, t0, run)
+                .replace("duration_s = 2.0", "duration_s = 0.3")
+                .replace("[trajectory]", "[trajectory]\ninitial_position_mm = 50");
+            let o = experiment(&text).simulate();
+            assert_eq!(o.metrics.plant_integrator, "rosenbrock");
+            let rows = &o.trace.rows;
+            let command = [rows[0].p1_cmd_pa, rows[0].p2_cmd_pa];
+            let scale = command[0].max(command[1]);
+            assert!(scale > 1e5, "{command:?}");
+            let mut worst = 0.0f64;
+            for row in rows {
+                assert!(row.stuck, "t = {}: moved", row.t_s);
+                for (i, p) in [row.p1_pa, row.p2_pa].into_iter().enumerate() {
+                    let u = command[i];
+                    let c = -u * tau / (tau - t0);
+                    let expected = u + c * (-row.t_s / tau).exp() - (u + c) * (-row.t_s / t0).exp();
+                    worst = worst.max((p - expected).abs() / scale);
+                }
+            }
+            assert!(worst <= bound, "{run} {target}: relative error {worst:e}");
+        }
+    }
+}
+
+#[test]
+fn same_config_gives_the_same_run_bit_for_bit() {
+    for dead in [0.0, 0.03] {
+        let text = with_dead_time("smc2", 38.1, 0.9, dead, "");
+        assert_eq!(experiment(&text).simulate(), experiment(&text).simulate());
+    }
+    let text = with_valve("second_order", "smc2", 38.1, 0.9, 0.03, "");
+    assert_eq!(experiment(&text).simulate(), experiment(&text).simulate());
+}
+
+/// The chapter 4 sine (20 s) behind the realistic rig's valve and behind the second-order
+/// valve (20 + 30 ms): velocity reversals inside the friction band, with the pressures
+/// lagging. At each reversal the law's `mu_c sign(v)` makes its force jump, across `u = 0`:
+/// that event, crossed by interpolation first, must still end in a stop (before that was
+/// handled, the 1e-10 run slid through the 5 s reversal with the friction's direction wrong,
+/// 8.5e-5 m off every other run). The runs end, every row within 1e-7 m of the 1e-10
+/// solution with the fopdt valve (measured, each scheme: 3.9e-9 to 2.6e-8 m) and 5e-6 m with
+/// the second-order one (1.2e-6 to 2.2e-6 m, the gap growing with the oscillation and
+/// shrinking tenfold per tenfold tighter tolerance).
+#[test]
+fn sine_reversals_behind_the_valves_agree_with_the_tight_tolerance() {
+    for (valve, t0, bound) in [("fopdt", 0.0, 1e-7), ("second_order", 0.03, 5e-6)] {
+        for scheme in ["smc1", "smc2", "smc3"] {
+            let text = |run: &str| {
+                with_valve(valve, scheme, 38.1, 0.8, t0, run)
+                    .replace("target_mm = 38.1", "kind = \"sine\"")
+                    .replace("duration_s = 2.0", "duration_s = 20.0")
+            };
+            let ours = experiment(&text("")).simulate();
+            let tight = experiment(&text("continuous_tolerance = 1e-10")).simulate();
+            assert_eq!(ours.trace.rows.len(), 20_001);
+            let gap = max_position_gap(&ours, &tight);
+            assert!(gap < bound, "{valve} {scheme}: sine position gap {gap:e} m");
+        }
+    }
+}
