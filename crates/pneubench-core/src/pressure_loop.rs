@@ -212,7 +212,7 @@ mod tests {
                 sent[k] = c;
                 let acting = if k >= d { sent[k - d] } else { 0.0 };
                 p = rho * p + (1.0 - rho) * acting;
-                if !(p.abs() < 1e12) {
+                if !p.is_finite() || p.abs() >= 1e12 {
                     return true;
                 }
                 if k > 3000 {
