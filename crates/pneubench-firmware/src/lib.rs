@@ -456,6 +456,27 @@ impl Firmware {
                 };
                 Ok(echo(axis))
             }
+            Request::SetPressureLoop {
+                axis,
+                gain_milli,
+                integral_milli_per_s,
+            } => {
+                self.idle()?;
+                self.board.pressure_loop = match (gain_milli, integral_milli_per_s) {
+                    (0, 0) => None,
+                    _ => {
+                        let l = pneubench_core::pressure_loop::PressureLoop::new(
+                            pneubench_protocol::units::from_milli(gain_milli),
+                            pneubench_protocol::units::from_milli(integral_milli_per_s),
+                        );
+                        if !l.is_valid() {
+                            return Err(WireError::BadValue);
+                        }
+                        Some(l)
+                    }
+                };
+                Ok(echo(axis))
+            }
             Request::LoadPoints {
                 axis,
                 first,
@@ -592,6 +613,15 @@ fn echo_of(request: &Request, axis: u8) -> Reply {
             axis,
             bias_pa,
             min_pa,
+        },
+        Request::SetPressureLoop {
+            gain_milli,
+            integral_milli_per_s,
+            ..
+        } => Reply::PressureLoop {
+            axis,
+            gain_milli,
+            integral_milli_per_s,
         },
         Request::SetTrajectory { trajectory, .. } => Reply::Trajectory { axis, trajectory },
         _ => Reply::Error(WireError::NoSuchRpc),

@@ -141,6 +141,11 @@ fn every_request_is_answered() {
             bias_pa: 100_000,
             min_pa: 20_000,
         },
+        Request::SetPressureLoop {
+            axis: 0,
+            gain_milli: 1000,
+            integral_milli_per_s: 50_000,
+        },
         Request::SetPredictor {
             axis: 0,
             predictor: WirePredictor::from_predictor(&Predictor::new(0.05, 0.01, 1e-3)),
@@ -281,6 +286,67 @@ fn new_estimators_and_the_bias_take_effect() {
     )
     .unwrap();
     assert_eq!(fw.board.bias, None);
+}
+
+/// `prlp` sets the cascaded pressure loop (gain and integral rate in thousandths) and echoes
+/// it; both 0 turn it off; values outside the config's limits (0 to 100, 0 to 1e4 1/s) are
+/// refused with `BadValue` and change nothing, as is any change while running; `pred` leaves
+/// it as it is.
+#[test]
+fn the_pressure_loop_is_set_checked_and_idle_only() {
+    let mut fw = firmware();
+    assert_eq!(fw.board.pressure_loop, None);
+    let set = |gain_milli, integral_milli_per_s| Request::SetPressureLoop {
+        axis: 0,
+        gain_milli,
+        integral_milli_per_s,
+    };
+    assert_eq!(
+        send(&mut fw, set(1500, 50_000)),
+        Ok(Reply::PressureLoop {
+            axis: 0,
+            gain_milli: 1500,
+            integral_milli_per_s: 50_000
+        })
+    );
+    let loop_on = Some(pneubench_core::pressure_loop::PressureLoop::new(1.5, 50.0));
+    assert_eq!(fw.board.pressure_loop, loop_on);
+    // The limits themselves are accepted; one thousandth beyond either, or below 0, is not.
+    send(&mut fw, set(100_000, 10_000_000)).unwrap();
+    send(&mut fw, set(0, 10_000_000)).unwrap();
+    send(&mut fw, set(1500, 50_000)).unwrap();
+    for (gain_milli, integral_milli_per_s) in [
+        (100_001, 0),
+        (-1, 0),
+        (1000, 10_000_001),
+        (1000, -1),
+        (i32::MIN, i32::MAX),
+    ] {
+        assert_eq!(
+            send(&mut fw, set(gain_milli, integral_milli_per_s)),
+            Err(WireError::BadValue),
+            "{gain_milli} {integral_milli_per_s}"
+        );
+        assert_eq!(fw.board.pressure_loop, loop_on);
+    }
+    // The predictor's reset leaves it (as it leaves the bias).
+    send(
+        &mut fw,
+        Request::SetPredictor {
+            axis: 0,
+            predictor: WirePredictor::from_predictor(&Predictor::new(0.02, 0.03, 1e-3)),
+        },
+    )
+    .unwrap();
+    assert_eq!(fw.board.pressure_loop, loop_on);
+    send(&mut fw, Request::Start { axis: 0 }).unwrap();
+    for request in [set(0, 0), set(2000, 0)] {
+        assert_eq!(send(&mut fw, request), Err(WireError::Busy));
+        assert_eq!(fw.board.pressure_loop, loop_on);
+    }
+    send(&mut fw, Request::Stop { axis: 0 }).unwrap();
+    send(&mut fw, set(0, 0)).unwrap();
+    assert_eq!(fw.board.pressure_loop, None);
 }
 
 /// `pred` sets the predictor (lag, dead time in periods, bandwidth, static friction), `prvw`

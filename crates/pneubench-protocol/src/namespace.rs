@@ -134,6 +134,7 @@ rpcs! {
     MVPF = "mvpf" Post [I08, I32, I32, I32, I08, I08] -> Post [I08, I32, I32, I32, I08, I08], "I08 axis, I32 move acceleration (mm/s^2, 0 to 1e7; 0: off), I32 move speed (um/s, 0 to 1e7; 0: off; both 0 or both above 0), I32 approach margin (nm, 0 to 1e6), I08 mass estimate (0, 1), I08 measured force (0, 1)", "echo", "the move profile of schemes 4 and 7 (a step tracked as a path of bounded acceleration and speed, ending the margin short of the target), and scheme 7's on-line mass estimate and force state from the pressure sensors; checked as the config checks it; idle only; `pred` puts the defaults (off, 12 700 nm, off, off) back";
     MVLD = "mvld" Post [I08, I32, I32] -> Post [I08, I32, I32], "I08 axis, I32 landing speed (um/s, 0 to 1e7; 0: no landing; at most the move speed of `mvpf`), I32 landing distance (nm, 0 to 1e8; both 0 or both above 0)", "echo", "the landing at the end of the move profile of schemes 4 and 7 (the path brakes to the landing speed and covers the landing distance at a constant, gentler deceleration); checked as the config checks it; idle only; after `mvpf`; `pred` puts the default (no landing) back";
     ESTM = "estm" Post [I08, I08, I08, I32, I32, I32] -> Post [I08, I08, I08, I32, I32, I32], "I08 axis, I08 friction estimate (0, 1; 1 needs the mass estimate of `mvpf`), I08 dead-time estimate (0, 1), I32 shortest dead time (us, 0 to 1e6), I32 longest dead time (us, shortest to 1e6), I32 memory (us, 1 to 1e8); with the estimate on, the longest at most 127 control periods and at most 64 candidates (longest - shortest + 1; both rounded to control periods)", "echo", "scheme 7's Coulomb friction estimate beside its mass estimate, and the on-line dead-time estimate of schemes 4 and 7 (the predictor's dead time taken from the candidate whose valve model best explains the pressure force); checked as the config checks it at the board's rate; idle only; after `rate` and `mvpf`; `pred` puts the defaults (off, off, 0, 60 000 us, 500 000 us) back";
+    PRLP = "prlp" Post [I08, I32, I32] -> Post [I08, I32, I32], "I08 axis, I32 gain (thousandths, 0 to 100 000), I32 integral rate (thousandths of 1/s, 0 to 1e7); both 0: off", "echo", "the cascaded pressure loop under the law's chamber commands (an inner PI loop per chamber on the pressure sensors; its sums reset at start), checked as the config checks it; idle only; `pred` leaves it as it is";
     RSET = "rset" Post [I08] -> Post [I08], "I08 axis", "I08 axis", "reset: stop any run, clear the run state (tick, program, sample, lock command) and put the rig back to its initial state (a homing step on a real board; the emulator restores its rig); refused while a fault is latched";
 }
 
@@ -176,6 +177,7 @@ pub const NAMESPACES: [Namespace; 3] = [
             rpc::MVPF,
             rpc::MVLD,
             rpc::ESTM,
+            rpc::PRLP,
         ],
     },
 ];

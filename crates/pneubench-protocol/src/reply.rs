@@ -166,6 +166,15 @@ pub enum Reply {
         /// Least pressure, Pa gauge.
         min_pa: i32,
     },
+    /// `prlp` (echo).
+    PressureLoop {
+        /// Axis.
+        axis: u8,
+        /// Proportional gain, thousandths (0 with the integral rate 0: off).
+        gain_milli: i32,
+        /// Integral rate, thousandths of 1/s.
+        integral_milli_per_s: i32,
+    },
     /// `tpts`: points now loaded.
     PointsLoaded {
         /// Axis.
@@ -241,6 +250,7 @@ impl Reply {
             Reply::DefaultModel { .. } => b"dmdl",
             Reply::Estimator { .. } => b"vest",
             Reply::Bias { .. } => b"bias",
+            Reply::PressureLoop { .. } => b"prlp",
             Reply::Predictor { .. } => b"pred",
             Reply::LinearGains { .. } => b"lgan",
             Reply::Preview { .. } => b"prvw",
@@ -352,6 +362,13 @@ impl Reply {
                 min_pa,
             } => {
                 w.u8(axis)?.i32(bias_pa)?.i32(min_pa)?;
+            }
+            Reply::PressureLoop {
+                axis,
+                gain_milli,
+                integral_milli_per_s,
+            } => {
+                w.u8(axis)?.i32(gain_milli)?.i32(integral_milli_per_s)?;
             }
             Reply::Preview { axis, preview_us } => {
                 w.u8(axis)?.i32(preview_us)?;
@@ -523,6 +540,11 @@ fn decode_axis_reply(request: &Request, axis: u8, r: &mut Args<'_>) -> Result<Re
             axis,
             bias_pa: r.i32()?,
             min_pa: r.i32()?,
+        },
+        Request::SetPressureLoop { .. } => Reply::PressureLoop {
+            axis,
+            gain_milli: r.i32()?,
+            integral_milli_per_s: r.i32()?,
         },
         Request::LoadPoints { .. } => Reply::PointsLoaded {
             axis,

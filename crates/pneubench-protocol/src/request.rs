@@ -100,6 +100,15 @@ pub enum Request {
         /// Least pressure of either chamber under the bias, Pa gauge (0 with the bias off).
         min_pa: i32,
     },
+    /// `prlp`: the cascaded pressure loop under the law's chamber commands.
+    SetPressureLoop {
+        /// Axis.
+        axis: u8,
+        /// Proportional gain, thousandths (0 with the integral rate 0: off).
+        gain_milli: i32,
+        /// Integral rate, thousandths of 1/s.
+        integral_milli_per_s: i32,
+    },
     /// `pred`: the predictor of the predicting schemes (4 and 7).
     SetPredictor {
         /// Axis.
@@ -225,6 +234,7 @@ impl Request {
             Request::DefaultModel { .. } => &rpc::DMDL,
             Request::SetEstimator { .. } => &rpc::VEST,
             Request::SetBias { .. } => &rpc::BIAS,
+            Request::SetPressureLoop { .. } => &rpc::PRLP,
             Request::SetPredictor { .. } => &rpc::PRED,
             Request::SetLinearGains { .. } => &rpc::LGAN,
             Request::SetPreview { .. } => &rpc::PRVW,
@@ -255,6 +265,7 @@ impl Request {
             | Request::DefaultModel { axis }
             | Request::SetEstimator { axis, .. }
             | Request::SetBias { axis, .. }
+            | Request::SetPressureLoop { axis, .. }
             | Request::SetPredictor { axis, .. }
             | Request::SetLinearGains { axis, .. }
             | Request::SetPreview { axis, .. }
@@ -332,6 +343,13 @@ impl Request {
                 bias_pa, min_pa, ..
             } => {
                 w.i32(bias_pa)?.i32(min_pa)?;
+            }
+            Request::SetPressureLoop {
+                gain_milli,
+                integral_milli_per_s,
+                ..
+            } => {
+                w.i32(gain_milli)?.i32(integral_milli_per_s)?;
             }
             Request::LoadPoints { first, points, .. } => {
                 w.u16(first)?;
@@ -444,6 +462,11 @@ fn decode_axis_request(name: &[u8; 4], axis: u8, r: &mut Args<'_>) -> Result<Req
             axis,
             bias_pa: r.i32()?,
             min_pa: r.i32()?,
+        },
+        b"prlp" => Request::SetPressureLoop {
+            axis,
+            gain_milli: r.i32()?,
+            integral_milli_per_s: r.i32()?,
         },
         b"tpts" => Request::LoadPoints {
             axis,

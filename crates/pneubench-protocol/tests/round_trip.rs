@@ -169,6 +169,13 @@ fn request() -> impl Strategy<Value = Request> {
                 min_pa,
             }
         }),
+        (axis(), any::<i32>(), any::<i32>()).prop_map(
+            |(axis, gain_milli, integral_milli_per_s)| Request::SetPressureLoop {
+                axis,
+                gain_milli,
+                integral_milli_per_s,
+            }
+        ),
         axis().prop_map(|axis| Request::DefaultModel { axis }),
         (axis(), estimator())
             .prop_map(|(axis, estimator)| Request::SetEstimator { axis, estimator }),
@@ -320,6 +327,20 @@ fn reply() -> impl Strategy<Value = (Reply, Request)> {
                 min_pa
             }
         )),
+        (axis(), any::<i32>(), any::<i32>()).prop_map(
+            |(axis, gain_milli, integral_milli_per_s)| (
+                Reply::PressureLoop {
+                    axis,
+                    gain_milli,
+                    integral_milli_per_s
+                },
+                Request::SetPressureLoop {
+                    axis,
+                    gain_milli,
+                    integral_milli_per_s
+                }
+            )
+        ),
         (axis(), model()).prop_map(|(axis, model)| (
             Reply::DefaultModel { axis, model },
             Request::DefaultModel { axis }
