@@ -110,7 +110,7 @@ fn core_namespaces_and_errors() {
             ["bcs.core.*;0.3;;", "bcs.rpc.*;0.3;;", "pnb.bench.*;0.3;;"]
         );
         let rpc = client.call(Method::Get, b"_rpc", &[2, 0]).unwrap();
-        assert_eq!(&rpc.args()[..3], &[2, 0, 26]);
+        assert_eq!(&rpc.args()[..3], &[2, 0, 27]);
         assert_eq!(&rpc.args()[3..7], b"info");
         assert_eq!(rpc.id, 1, "answered by namespace 1");
         let args = client.call(Method::Get, b"args", &[2, 3]).unwrap();

@@ -420,12 +420,14 @@ mod cli {
     /// PID with its own `kp` and `kd`, and of psmc and dsmc along the sine with a reference
     /// preview other than the default, and of dsmc and psmc with a move profile (dsmc with the
     /// mass estimate), and of dsmc with the robust recipe (landing, friction and dead-time
-    /// estimates): the trace is the simulation's count for count (the predictor over `pred`,
-    /// the gains over `lgan`, the preview over `prvw`, the move profile and the mass estimate
-    /// over `mvpf`, the landing over `mvld`, the friction and dead-time estimates over `estm`),
-    /// and the keys matter (the simulation without them, or without any one of the recipe's
-    /// landing, friction and dead-time keys, is another run). The runs share one board
-    /// process: each run's `pred` puts the defaults back for the next.
+    /// estimates), and of PID over the cascaded pressure loop: the trace is the simulation's
+    /// count for count (the predictor over `pred`, the gains over `lgan`, the preview over
+    /// `prvw`, the move profile and the mass estimate over `mvpf`, the landing over `mvld`, the
+    /// friction and dead-time estimates over `estm`, the pressure loop over `prlp`), and the
+    /// keys matter (the simulation without them, or without any one of the recipe's landing,
+    /// friction and dead-time keys, is another run). The runs share one board process: each
+    /// run's `pred` puts the defaults back for the next, and its `prlp` turns the loop off for
+    /// the run after PID's.
     #[test]
     fn host_runs_the_configs_predictor_and_linear_gains_on_a_board_process() {
         let dir = std::env::temp_dir().join(format!("pneubench-host-pred-{}", std::process::id()));
@@ -449,6 +451,7 @@ mod cli {
             ("dsmc", preview, sine),
             ("dsmc", moves, step),
             ("dsmc", recipe, step),
+            ("pid", super::common::PRESSURE_LOOP, step),
             (
                 "psmc",
                 "move_acceleration_mps2 = 15.0\nmove_speed_mps = 0.25\n",
@@ -542,6 +545,58 @@ fn a_bias_pressure_runs_on_the_board_as_simulated() {
         client.stop(0).unwrap();
         client.set_bias(0, Some(&bias)).unwrap();
         client.set_bias(0, None).unwrap();
+    });
+}
+
+/// The cascaded pressure loop travels over Bowler (`prlp`): PID over it on the board is the
+/// simulation's run count for count, and another run than PID without it; a plain run after it
+/// turns the loop off again (the simulation's plain run, count for count). The setting is idle
+/// only, and one outside the config's limits is refused with the board's words.
+#[test]
+fn a_pressure_loop_runs_on_the_board_as_simulated() {
+    let pid = STEP.replace("scheme = \"smc2\"\n", "scheme = \"pid\"\n");
+    let cascaded = experiment(&pid.replace(
+        "scheme = \"pid\"\n",
+        &format!("scheme = \"pid\"\n{}", common::PRESSURE_LOOP),
+    ));
+    let plain = experiment(&pid);
+    assert!(cascaded.pressure_loop.is_some() && plain.pressure_loop.is_none());
+    let simulated = cascaded.simulate();
+    let uncascaded = plain.simulate();
+    let counts = |rows: &[pneubench_experiment::TraceRow]| -> Vec<i64> {
+        rows.iter().map(|r| r.encoder_counts).collect()
+    };
+    assert_ne!(
+        counts(&simulated.trace.rows),
+        counts(&uncascaded.trace.rows),
+        "the loop changes the run"
+    );
+    with_board("", |client| {
+        for (e, sim) in [(&cascaded, &simulated), (&plain, &uncascaded)] {
+            let run = pneubench_host::run(client, &e.resolved(), Streaming::Synchronous).unwrap();
+            assert_eq!(counts(&run.trace.rows), counts(&sim.trace.rows));
+        }
+        let good = pneubench_core::pressure_loop::PressureLoop::new(1.0, 50.0);
+        for bad in [
+            pneubench_core::pressure_loop::PressureLoop::new(100.001, 0.0),
+            pneubench_core::pressure_loop::PressureLoop::new(1.0, 10_000.001),
+            pneubench_core::pressure_loop::PressureLoop::new(-0.001, 0.0),
+        ] {
+            let message = client
+                .set_pressure_loop(0, Some(&bad))
+                .unwrap_err()
+                .to_string();
+            assert!(message.contains("out of range"), "{bad:?}: {message}");
+        }
+        client.start(0).unwrap();
+        let message = client
+            .set_pressure_loop(0, Some(&good))
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("not while running"), "{message}");
+        client.stop(0).unwrap();
+        client.set_pressure_loop(0, Some(&good)).unwrap();
+        client.set_pressure_loop(0, None).unwrap();
     });
 }
 

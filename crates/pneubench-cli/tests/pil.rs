@@ -4,7 +4,8 @@
 
 mod common;
 use common::{
-    ROBUST_RECIPE, assert_the_recipes_new_keys_matter, pneubench, scratch, simulated_counts,
+    PRESSURE_LOOP, ROBUST_RECIPE, assert_the_pressure_loop_matters,
+    assert_the_recipes_new_keys_matter, pneubench, scratch, simulated_counts,
 };
 
 use std::path::{Path, PathBuf};
@@ -173,8 +174,9 @@ fn pil_new_estimators_and_bias_equal_simulate() {
 /// edge timing (`vest` 5): the predictor started from the edge-timing state, the capture
 /// carried in the sensor frame. And dsmc with the move profile and the mass estimate (over
 /// `mvpf`), and with the robust recipe: the landing (over `mvld`), the friction and dead-time
-/// estimates (over `estm`), the model's dead time 20 ms on the 30 ms valve; each of those
-/// keys changes the run (the simulation without it is another).
+/// estimates (over `estm`), the model's dead time 20 ms on the 30 ms valve; and pid over the
+/// cascaded pressure loop (over `prlp`); each of those keys changes the run (the simulation
+/// without it is another).
 #[test]
 fn pil_runs_every_law_as_simulate_does() {
     let step = "[trajectory]\ntarget_mm = 38.1\n";
@@ -183,6 +185,7 @@ fn pil_runs_every_law_as_simulate_does() {
                  measured_force = true\nbias_pressure_pa = 100000.0\n\
                  model_mass_kg = 0.268\n[trajectory]\ntarget_mm = 38.1\n";
     let robust = format!("{ROBUST_RECIPE}[trajectory]\ntarget_mm = 38.1\n");
+    let cascade = format!("{PRESSURE_LOOP}{step}");
     for (scheme, dead_time, estimator, tail) in [
         ("psmc", 0.03, "difference", step),
         ("dsmc", 0.03, "difference", step),
@@ -193,6 +196,7 @@ fn pil_runs_every_law_as_simulate_does() {
         ("psmc", 0.03, "edge_timing", step),
         ("dsmc", 0.03, "difference", moves),
         ("dsmc", 0.03, "difference", robust.as_str()),
+        ("pid", 0.0, "difference", cascade.as_str()),
     ] {
         let dir = scratch(&format!("pil-{scheme}-{estimator}-{}", tail.len()));
         let config = format!(
@@ -216,7 +220,7 @@ fn pil_runs_every_law_as_simulate_does() {
             // observer carries that difference (the emulated board over Bowler shows the
             // same 0.70 uV on psmc), so the outputs agree within 1 uV, not the wire's 0.5,
             // on the steps (the sine's moving reference carries it further: 1.4 uV on psmc).
-            if tail != step {
+            if tail != step && tail != cascade {
                 continue;
             }
             for key in ["valve1_v", "valve2_v"] {
@@ -226,14 +230,18 @@ fn pil_runs_every_law_as_simulate_does() {
         }
         let moved = num(&sim[600], "encoder_counts");
         assert!(moved > 100.0, "{scheme}: the run moved {moved} counts");
-        if tail == robust {
+        if tail == robust || tail == cascade {
             let with = simulated_counts(&config);
             let sampled: Vec<i64> = sim
                 .iter()
                 .map(|r| r["encoder_counts"].parse().unwrap())
                 .collect();
             assert_eq!(with, sampled, "{scheme}: simulate in-process");
-            assert_the_recipes_new_keys_matter(&config, &with, &scheme);
+            if tail == robust {
+                assert_the_recipes_new_keys_matter(&config, &with, &scheme);
+            } else {
+                assert_the_pressure_loop_matters(&config, &with, &scheme);
+            }
         }
     }
 }

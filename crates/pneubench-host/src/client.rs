@@ -355,6 +355,29 @@ impl<L: Link> Client<L> {
         )
     }
 
+    /// `prlp`: the cascaded pressure loop under the law's chamber commands (`None`: off). The
+    /// gain and the integral rate travel rounded to the thousandth.
+    pub fn set_pressure_loop(
+        &mut self,
+        axis: u8,
+        pressure_loop: Option<&pneubench_core::pressure_loop::PressureLoop>,
+    ) -> Result<(), HostError> {
+        let (gain_milli, integral_milli_per_s) = pressure_loop.map_or((0, 0), |l| {
+            (
+                pneubench_protocol::units::to_milli(l.gain),
+                pneubench_protocol::units::to_milli(l.integral_per_s),
+            )
+        });
+        self.expect(
+            Request::SetPressureLoop {
+                axis,
+                gain_milli,
+                integral_milli_per_s,
+            },
+            |r| matches!(r, Reply::PressureLoop { .. }).then_some(()),
+        )
+    }
+
     /// `vest`: the velocity estimator (a filtered one by its cut-off, the differentiator by
     /// its Lipschitz constant, the observer by its bandwidth).
     pub fn set_estimator(

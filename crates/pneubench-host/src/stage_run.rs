@@ -57,10 +57,10 @@ fn check_axes<L: Link>(
 }
 
 /// Configures axis `axis` from `experiment`: the law, its gains and model, the estimator, the
-/// bias, the predictor (its preview, move profile and landing, and the mass, friction and
-/// dead-time estimates), the linear baselines' gains and the trajectory (what [`crate::run_with`]
-/// sends for axis 0, and the view for its runs); returns the trajectory as the board holds it
-/// and the law's model used.
+/// bias, the pressure loop, the predictor (its preview, move profile and landing, and the mass,
+/// friction and dead-time estimates), the linear baselines' gains and the trajectory (what
+/// [`crate::run_with`] sends for axis 0, and the view for its runs); returns the trajectory as
+/// the board holds it and the law's model used.
 pub fn configure<L: Link>(
     client: &mut Client<L>,
     axis: u8,
@@ -77,6 +77,7 @@ pub fn configure<L: Link>(
     client.set_model(axis, &model)?;
     client.set_estimator(axis, &experiment.estimator)?;
     client.set_bias(axis, experiment.bias.as_ref())?;
+    client.set_pressure_loop(axis, experiment.pressure_loop.as_ref())?;
     client.set_predictor(axis, &experiment.predictor)?;
     client.set_preview(axis, experiment.predictor.preview_s)?;
     client.set_move_profile(axis, &experiment.predictor)?;

@@ -144,3 +144,23 @@ pub fn assert_the_recipes_new_keys_matter(config: &str, counts: &[i64], what: &s
         );
     }
 }
+
+/// The cascaded pressure loop's keys (`prlp` over Bowler): a gain of 1 and an integral rate of
+/// 50 1/s, both exact in the wire's thousandths.
+pub const PRESSURE_LOOP: &str = "pressure_loop_gain = 1.0\npressure_loop_integral_per_s = 50.0\n";
+
+/// Asserts that the pressure loop's keys change the run of `config`: `simulate` without them is
+/// another run than `counts`.
+pub fn assert_the_pressure_loop_matters(config: &str, counts: &[i64], what: &str) {
+    let without: String = config
+        .lines()
+        .filter(|l| !l.starts_with("pressure_loop_"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(without, config, "{what}: the config has no pressure loop");
+    assert_ne!(
+        counts,
+        simulated_counts(&without),
+        "{what}: the run without the pressure loop is the same"
+    );
+}
