@@ -290,8 +290,8 @@ fn new_estimators_and_the_bias_take_effect() {
 
 /// `prlp` sets the cascaded pressure loop (gain and integral rate in thousandths) and echoes
 /// it; both 0 turn it off; values outside the config's limits (0 to 100, 0 to 1e4 1/s) are
-/// refused with `BadValue` and change nothing, as is any change while running; `pred` leaves
-/// it as it is.
+/// refused with `BadValue` and change nothing, as is any change while running; `pred` and
+/// `rset` leave it as it is.
 #[test]
 fn the_pressure_loop_is_set_checked_and_idle_only() {
     let mut fw = firmware();
@@ -338,6 +338,9 @@ fn the_pressure_loop_is_set_checked_and_idle_only() {
         },
     )
     .unwrap();
+    assert_eq!(fw.board.pressure_loop, loop_on);
+    // So does the reset (a setting, not run state).
+    send(&mut fw, Request::Reset { axis: 0 }).unwrap();
     assert_eq!(fw.board.pressure_loop, loop_on);
     send(&mut fw, Request::Start { axis: 0 }).unwrap();
     for request in [set(0, 0), set(2000, 0)] {
