@@ -5,6 +5,7 @@
 mod common;
 
 use pneubench_board::{Emulator, Pace};
+use pneubench_core::pressure_loop::PressureLoop;
 use pneubench_core::supervisor::FaultCode;
 use pneubench_host::{Client, ModelSource, RunOptions, Streaming};
 use pneubench_protocol::{AxisState, Framing};
@@ -576,23 +577,23 @@ fn a_pressure_loop_runs_on_the_board_as_simulated() {
             let run = pneubench_host::run(client, &e.resolved(), Streaming::Synchronous).unwrap();
             assert_eq!(counts(&run.trace.rows), counts(&sim.trace.rows));
         }
-        let good = pneubench_core::pressure_loop::PressureLoop::new(1.0, 50.0);
-        for bad in [
-            pneubench_core::pressure_loop::PressureLoop::new(100.001, 0.0),
-            pneubench_core::pressure_loop::PressureLoop::new(1.0, 10_000.001),
-            pneubench_core::pressure_loop::PressureLoop::new(-0.001, 0.0),
-        ] {
-            let message = client
-                .set_pressure_loop(0, Some(&bad))
+        let refusal = |client: &mut Client<_>, l: PressureLoop| {
+            client
+                .set_pressure_loop(0, Some(&l))
                 .unwrap_err()
-                .to_string();
+                .to_string()
+        };
+        let good = PressureLoop::new(1.0, 50.0);
+        for bad in [
+            PressureLoop::new(100.001, 0.0),
+            PressureLoop::new(1.0, 10_000.001),
+            PressureLoop::new(-0.001, 0.0),
+        ] {
+            let message = refusal(client, bad);
             assert!(message.contains("out of range"), "{bad:?}: {message}");
         }
         client.start(0).unwrap();
-        let message = client
-            .set_pressure_loop(0, Some(&good))
-            .unwrap_err()
-            .to_string();
+        let message = refusal(client, good);
         assert!(message.contains("not while running"), "{message}");
         client.stop(0).unwrap();
         client.set_pressure_loop(0, Some(&good)).unwrap();
