@@ -104,11 +104,28 @@ pub struct Predictor {
     /// The dead time in use where an estimate replaces [`Predictor::dead_time_ticks`]
     /// ([`Predictor::set_estimated_dead_time`]; cleared by [`Predictor::reset`]).
     estimated_ticks: Option<usize>,
+    memo: PeriodMemo,
+}
+
+/// The last [`Period`] that [`Predictor::push`] computed and the bits of what it was computed
+/// from (the period, the lag, the model's mass and viscous friction): every tick pushes, and
+/// the model changes only where an estimate moves it. A cache, not state: it compares equal
+/// whatever it holds.
+#[derive(Debug, Clone, Copy, Default)]
+struct PeriodMemo {
+    key: Option<[u64; 4]>,
+    period: Period,
+}
+
+impl PartialEq for PeriodMemo {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 /// The exponentials of one period of the predictor's model and of the discrete-time scheme's
 /// ([`Period::of`]).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Period {
     /// The valve lag's `rho = exp(-T / tau)` (0 without a lag).
     pub(crate) rho: f64,
@@ -257,6 +274,7 @@ impl Predictor {
             measured_force: false,
             disturbance_n: 0.0,
             estimated_ticks: None,
+            memo: PeriodMemo::default(),
         }
     }
 
@@ -589,7 +607,23 @@ impl Predictor {
             let back = (self.head + MAX_DELAY_TICKS - self.delay()) % MAX_DELAY_TICKS;
             self.history.get(back).copied().unwrap_or(0.0)
         };
-        let k = self.period(model);
+        let key = [
+            self.period_s.to_bits(),
+            self.valve_time_constant_s.to_bits(),
+            model.mass_kg.to_bits(),
+            model.viscous_friction_ns_per_m.to_bits(),
+        ];
+        let k = match self.memo.key {
+            Some(held) if held == key => self.memo.period,
+            _ => {
+                let k = self.period(model);
+                self.memo = PeriodMemo {
+                    key: Some(key),
+                    period: k,
+                };
+                k
+            }
+        };
         if self.initialised {
             let (x, v, f) = self.advance(
                 &k,
