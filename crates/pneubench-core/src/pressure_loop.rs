@@ -102,10 +102,12 @@ impl PressureLoop {
             let trial = r + self.gain * e + integral * (*sum + e);
             let clamped = trial.clamp(0.0, max_pa);
             // Integrate only where the command is free, or where the error pulls it back.
-            if clamped == trial || (trial > max_pa && e < 0.0) || (trial < 0.0 && e > 0.0) {
+            *c = if clamped == trial || (trial > max_pa && e < 0.0) || (trial < 0.0 && e > 0.0) {
                 *sum += e;
-            }
-            *c = (r + self.gain * e + integral * *sum).clamp(0.0, max_pa);
+                clamped
+            } else {
+                (r + self.gain * e + integral * *sum).clamp(0.0, max_pa)
+            };
         }
         out
     }

@@ -389,18 +389,19 @@ impl Config {
         }
         if self.run.control == ControlMode::Continuous && self.controller.pressure_loop().is_some()
         {
+            let c = &self.controller;
+            let (key, value) = if c.pressure_loop_gain > 0.0 {
+                ("pressure_loop_gain", c.pressure_loop_gain)
+            } else {
+                (
+                    "pressure_loop_integral_per_s",
+                    c.pressure_loop_integral_per_s,
+                )
+            };
             return Err(check.fail(
                 "controller",
-                if self.controller.pressure_loop_gain > 0.0 {
-                    "pressure_loop_gain"
-                } else {
-                    "pressure_loop_integral_per_s"
-                },
-                if self.controller.pressure_loop_gain > 0.0 {
-                    self.controller.pressure_loop_gain
-                } else {
-                    self.controller.pressure_loop_integral_per_s
-                },
+                key,
+                value,
                 "0 in [run] control = \"continuous\" (the pressure loop reads the board's \
                  sensors every period: it runs in \"sampled\" mode)",
             ));

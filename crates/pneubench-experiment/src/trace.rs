@@ -139,6 +139,16 @@ pub enum TraceError {
 }
 
 impl Trace {
+    /// The largest gap between this run's true positions (`x_m`) and `other`'s, row by row
+    /// over the rows both have, m (0 where either has none).
+    pub fn max_position_gap(&self, other: &Trace) -> f64 {
+        self.rows
+            .iter()
+            .zip(&other.rows)
+            .map(|(p, q)| (p.x_m - q.x_m).abs())
+            .fold(0.0, f64::max)
+    }
+
     /// Writes the trace as CSV with a header row.
     pub fn write_csv(&self, path: &Path) -> Result<(), TraceError> {
         let wrap = |cause| TraceError::Csv {

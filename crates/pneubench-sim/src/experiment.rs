@@ -17,7 +17,7 @@ use crate::config::{
 };
 use crate::trace::{Trace, TraceRow};
 use pneubench_core::board::BoardLoop;
-use pneubench_core::control::{SlidingModeGains, SlidingModeLaw};
+use pneubench_core::control::{LawOutput, SlidingModeGains, SlidingModeLaw};
 use pneubench_core::signal_chain::{LinearSensor, SignalChain};
 use pneubench_core::supervisor::{Supervisor, SupervisorConfig};
 use pneubench_core::{MeasuredState, RigParameters, Trajectory, VelocityEstimator};
@@ -419,25 +419,27 @@ impl Experiment {
         let mut estimator = self.estimator;
         let reference_plant = rig.plant().clone();
         let first_step_s = self.period_s / 20.0;
-        let mut lag = (self.uses_rosenbrock() && self.uses_valve_lag()).then(|| {
-            crate::rosenbrock_lag::ValveLoop::new(
-                self.law,
-                trajectory,
-                &reference_plant,
-                self.continuous.1,
-                first_step_s,
-            )
+        let mut rosenbrock = self.uses_rosenbrock().then(|| {
+            if self.uses_valve_lag() {
+                Rosenbrock::Lag(crate::rosenbrock_lag::ValveLoop::new(
+                    self.law,
+                    trajectory,
+                    &reference_plant,
+                    self.continuous.1,
+                    first_step_s,
+                ))
+            } else {
+                Rosenbrock::Ideal(
+                    crate::rosenbrock::ClosedLoop::new(
+                        self.law,
+                        trajectory,
+                        &reference_plant,
+                        self.continuous.1,
+                    ),
+                    crate::rosenbrock::LoopState::at_rest(self.initial_position_m, first_step_s),
+                )
+            }
         });
-        let mut integrator = (self.uses_rosenbrock() && lag.is_none()).then(|| {
-            crate::rosenbrock::ClosedLoop::new(
-                self.law,
-                trajectory,
-                &reference_plant,
-                self.continuous.1,
-            )
-        });
-        let mut loop_state =
-            crate::rosenbrock::LoopState::at_rest(self.initial_position_m, first_step_s);
         // The law on the true state; force to the pressure each valve regulates to.
         let evaluate = |plant: &Plant, t_s: f64| {
             let state = plant.state();
@@ -465,19 +467,11 @@ impl Experiment {
             let state = *rig.plant().state();
             let reading = *rig.read_sensors();
             let estimated_velocity = estimator.update(reading.position_m);
-            let rosenbrock = integrator.is_some() || lag.is_some();
-            let (reference, law, wanted, volts, regulated) = match (rosenbrock, next_law.take()) {
+            let (reference, law, wanted, volts, regulated) = match (&rosenbrock, next_law.take()) {
                 // The law evaluated once per sample (with the integrator's own `pow`).
-                (true, law) => {
+                (Some(rosenbrock), law) => {
                     let law = law.unwrap_or_else(|| {
-                        let (x, v) = (state.position_m, state.velocity_mps);
-                        match (&integrator, &lag) {
-                            (Some(integrator), _) => integrator.law_output(t_s, x, v),
-                            _ => lag
-                                .as_ref()
-                                .map(|l| l.law_output(t_s, x, v))
-                                .unwrap_or_default(),
-                        }
+                        rosenbrock.law_output(t_s, state.position_m, state.velocity_mps)
                     });
                     let wanted = chain.force_to_pressures(law.force_n);
                     let volts = [
@@ -487,7 +481,7 @@ impl Experiment {
                     // (No regulated pressures: the integrator regulates them itself.)
                     (trajectory.sample(t_s), law, wanted, volts, [0.0; 2])
                 }
-                (false, _) => evaluate(rig.plant(), t_s),
+                (None, _) => evaluate(rig.plant(), t_s),
             };
             rows.push(TraceRow {
                 t_s,
@@ -519,16 +513,9 @@ impl Experiment {
                 break;
             }
             let plant = rig.plant_mut();
-            if let Some(lag) = lag.as_mut() {
-                lag.advance_to((k + 1) as f64 * self.period_s);
-                let (next, law) = lag.plant_state(&state, self.period_s);
-                plant.set_state(next);
-                next_law = Some(law);
-                continue;
-            }
-            if let Some(integrator) = integrator.as_mut() {
-                integrator.advance_to(&mut loop_state, (k + 1) as f64 * self.period_s);
-                let (next, law) = integrator.plant_state(&loop_state, &state, self.period_s);
+            if let Some(rosenbrock) = rosenbrock.as_mut() {
+                let (next, law) =
+                    rosenbrock.advance_to((k + 1) as f64 * self.period_s, &state, self.period_s);
                 plant.set_state(next);
                 next_law = Some(law);
                 continue;
@@ -537,6 +524,48 @@ impl Experiment {
             for j in 1..substeps {
                 let (.., regulated) = evaluate(plant, t_s + j as f64 * dt_s);
                 plant.step(regulated);
+            }
+        }
+    }
+}
+
+/// Continuous mode's Rosenbrock loop: the ideal valve's, with its loop state apart
+/// ([`crate::rosenbrock`]), or the one that carries the valves' states
+/// ([`crate::rosenbrock_lag`]).
+#[allow(clippy::large_enum_variant)] // one value on the stack per run: no allocation
+enum Rosenbrock<'a> {
+    Ideal(
+        crate::rosenbrock::ClosedLoop<'a>,
+        crate::rosenbrock::LoopState,
+    ),
+    Lag(crate::rosenbrock_lag::ValveLoop<'a>),
+}
+
+impl Rosenbrock<'_> {
+    /// The law's output on the state `(x, v)` at `t`, with the loop's own `pow`.
+    fn law_output(&self, t: f64, x: f64, v: f64) -> LawOutput {
+        match self {
+            Self::Ideal(integrator, _) => integrator.law_output(t, x, v),
+            Self::Lag(lag) => lag.law_output(t, x, v),
+        }
+    }
+
+    /// Integrates to `t_end`, then the plant's state there (from `before`, the state a period
+    /// earlier) and the law's output on it.
+    fn advance_to(
+        &mut self,
+        t_end: f64,
+        before: &pneubench_plant::PlantState,
+        period_s: f64,
+    ) -> (pneubench_plant::PlantState, LawOutput) {
+        match self {
+            Self::Ideal(integrator, state) => {
+                integrator.advance_to(state, t_end);
+                integrator.plant_state(state, before, period_s)
+            }
+            Self::Lag(lag) => {
+                lag.advance_to(t_end);
+                lag.plant_state(before, period_s)
             }
         }
     }

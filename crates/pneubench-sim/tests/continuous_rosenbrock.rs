@@ -19,12 +19,7 @@ fn nominal(scheme: &str, target_mm: f64, static_n: f64, run: &str) -> String {
 
 fn max_position_gap(a: &Outcome, b: &Outcome) -> f64 {
     assert_eq!(a.trace.rows.len(), b.trace.rows.len());
-    a.trace
-        .rows
-        .iter()
-        .zip(&b.trace.rows)
-        .map(|(p, q)| (p.x_m - q.x_m).abs())
-        .fold(0.0, f64::max)
+    a.trace.max_position_gap(&b.trace)
 }
 
 /// The chapter 4 cases of the closed-loop tests: each scheme, short, nominal and long steps.

@@ -46,12 +46,7 @@ fn fixed(substeps: u32) -> String {
 
 fn max_position_gap(a: &Outcome, b: &Outcome) -> f64 {
     assert_eq!(a.trace.rows.len(), b.trace.rows.len());
-    a.trace
-        .rows
-        .iter()
-        .zip(&b.trace.rows)
-        .map(|(p, q)| (p.x_m - q.x_m).abs())
-        .fold(0.0, f64::max)
+    a.trace.max_position_gap(&b.trace)
 }
 
 fn ttb(o: &Outcome) -> f64 {

@@ -154,13 +154,7 @@ fn fixed_step_converges_to_the_exact_step_in_the_cushion() {
         let fixed = simulate(&format!(
             "{text}\nplant_integrator = \"fixed_step\"\nintegrator_substeps = {substeps}"
         ));
-        exact
-            .trace
-            .rows
-            .iter()
-            .zip(&fixed.trace.rows)
-            .map(|(a, b)| (a.x_m - b.x_m).abs())
-            .fold(0.0, f64::max)
+        exact.trace.max_position_gap(&fixed.trace)
     };
     let (e1, e3, e10) = (error(1000), error(3000), error(10_000));
     assert!(e1 > 1e-11, "the cushion is reached: {e1:e}");

@@ -76,16 +76,6 @@ fn peak_rss_mib() -> f64 {
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
-/// The largest gap between two runs' true positions on their common sample grid, m.
-fn max_position_gap(a: &pneubench_sim::Outcome, b: &pneubench_sim::Outcome) -> f64 {
-    a.trace
-        .rows
-        .iter()
-        .zip(&b.trace.rows)
-        .map(|(p, q)| (p.x_m - q.x_m).abs())
-        .fold(0.0, f64::max)
-}
-
 /// Runs two experiments `n` times each, interleaved run by run in this process, and prints
 /// each median `seconds_per_run_NAME=`, `ratio_B_over_A=` and both `time_to_band_s`.
 fn interleaved(
@@ -165,7 +155,7 @@ fn main() {
             for tol in [1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9] {
                 let e = with_tol(tol);
                 let o = e.simulate();
-                let max_dx = max_position_gap(&o, &reference);
+                let max_dx = o.trace.max_position_gap(&reference.trace);
                 // The same loop driven directly, for its step counts.
                 let rig = e.rig();
                 let trajectory = e.trajectory.as_core();
@@ -250,7 +240,7 @@ fn main() {
             for ((name, e), mut t) in cases.iter().zip(times) {
                 t.sort_by(f64::total_cmp);
                 let o = e.simulate();
-                let max_dx = max_position_gap(&o, &reference);
+                let max_dx = o.trace.max_position_gap(&reference.trace);
                 let ttb = o.metrics.time_to_band_s;
                 println!(
                     "{name} max_dx_m={max_dx:.2e} time_to_band_s={ttb:?} dttb_s={:.2e} \
