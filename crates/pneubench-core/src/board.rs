@@ -186,6 +186,69 @@ pub fn rescaled(config: &SupervisorConfig, period_s: f64) -> SupervisorConfig {
     c
 }
 
+/// The in-position hold's state ([`crate::move_profile`], "The hold").
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Hold {
+    counts: i64,
+    still_ticks: u64,
+    /// The held force, N, and the reference it was taken at, m.
+    held: Option<(f64, f64)>,
+}
+
+impl Hold {
+    /// This tick's law output: the law's, or the held force in its place.
+    #[allow(clippy::too_many_arguments)]
+    fn apply(
+        &mut self,
+        law: LawOutput,
+        profile: &crate::move_profile::MoveProfile,
+        counts: i64,
+        position_m: f64,
+        reference: &crate::trajectory::ReferenceState,
+        ahead: &crate::trajectory::ReferenceState,
+        measured_n: f64,
+        static_n: f64,
+        period_s: f64,
+    ) -> LawOutput {
+        if !(profile.hold_s > 0.0 && profile.hold_band_m > 0.0) {
+            return law;
+        }
+        if counts == self.counts {
+            self.still_ticks = self.still_ticks.saturating_add(1);
+        } else {
+            self.counts = counts;
+            self.still_ticks = 0;
+            self.held = None;
+        }
+        // A nanometre of slack: a count's position, a multiple of 12.7 um, is not exact in
+        // binary.
+        let band = profile.hold_band_m + 1e-9;
+        let near = libm::fabs(reference.position_m - position_m) <= band;
+        // At rest now and as far ahead as the law looks (a move the law already sees coming
+        // lets the hold go).
+        let resting = reference.velocity_mps == 0.0
+            && ahead.velocity_mps == 0.0
+            && libm::fabs(ahead.position_m - reference.position_m) <= band;
+        if let Some((_, at_m)) = self.held
+            && (!near || !resting || libm::fabs(reference.position_m - at_m) > band)
+        {
+            self.held = None;
+        }
+        let still = self.still_ticks as f64 * period_s >= profile.hold_s;
+        if self.held.is_none() && near && resting && still && measured_n.is_finite() {
+            // Half the law's static friction back from the push toward the target: a piston
+            // stuck at the edge of breaking free is held from the middle of its static band.
+            let error = reference.position_m - position_m;
+            let back = crate::control::sign(error) * 0.5 * static_n;
+            self.held = Some((measured_n - back, reference.position_m));
+        }
+        match self.held {
+            Some((force_n, _)) => LawOutput { force_n, ..law },
+            None => law,
+        }
+    }
+}
+
 /// The loop's settings and state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BoardLoop {
@@ -220,6 +283,7 @@ pub struct BoardLoop {
     /// default off; reset at start).
     pub dead_time: DeadTimeEstimate,
     dead_time_rho: f64,
+    hold: Hold,
     running: bool,
     starting: bool,
     lock_engaged: bool,
@@ -257,6 +321,7 @@ impl BoardLoop {
             pressure_loop: None,
             dead_time: DeadTimeEstimate::default(),
             dead_time_rho: 0.0,
+            hold: Hold::default(),
             running: false,
             starting: false,
             lock_engaged: false,
@@ -316,6 +381,7 @@ impl BoardLoop {
         if let Some(l) = self.pressure_loop.as_mut() {
             l.reset();
         }
+        self.hold = Hold::default();
         self.tick = 0;
         self.running = true;
         self.starting = true;
@@ -568,6 +634,25 @@ impl BoardLoop {
             }
         } else {
             LawOutput::default()
+        };
+        let law = if closed_loop && self.predictor.move_profile.is_on() {
+            // The reference as far ahead as a predicting law reads it, and a period more.
+            let ahead = trajectory.sample(
+                t_s + self.predictor.dead_time_s() + self.predictor.preview_s + self.period_s,
+            );
+            self.hold.apply(
+                law,
+                &self.predictor.move_profile,
+                encoder_counts,
+                position_m,
+                &reference,
+                &ahead,
+                pressure_force_n,
+                self.predictor.static_friction_in_use_n(),
+                self.period_s,
+            )
+        } else {
+            law
         };
         let verdict = self.supervisor.tick(
             &Inputs {

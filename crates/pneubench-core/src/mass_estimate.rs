@@ -56,8 +56,47 @@
 //! (`phi` near 0) gives the friction at one speed, the accelerations and the landing tell the
 //! two frictions and the mass apart. The law uses `mu_c + delta_c` and `c + delta_v` (clamped to
 //! 0 to [`MAX_FRICTION_RATIO`] times the model's, at least [`MIN_FRICTION_CEILING_N`] and
-//! [`MIN_VISCOUS_CEILING_NS_PER_M`]), and shifts its static friction by `delta_c`. **Sticking:**
-//! static friction is not seen while sliding. A piston held outside the band (no count) for
+//! [`MIN_VISCOUS_CEILING_NS_PER_M`]), and shifts its static friction by `delta_c` (with the
+//! slope below, by the correction at the newest position).
+//!
+//! **Friction along the stroke** ([`MassEstimate::slope`], `friction_estimate_slope`, on by
+//! default). A cylinder's seals do not rub alike over the stroke: the thesis's rig had more
+//! friction near the back cap (section 5.3; the twin's `fopdt_20ms_back_cap` candidate, 0.9 N
+//! more at the cap falling to none over 10 mm). A constant correction learnt over a move that
+//! starts there is the friction of the path's mean, too high where the move lands, and the
+//! landing slid 2 to 6 counts past (the control campaign's `back_cap_*_robust`). With the
+//! slope the Coulomb correction is linear in the encoder position `x`, `delta_c + g x`, a
+//! fourth regressor beside the three:
+//!
+//! ```text
+//! omega = T^2 s sum_j c_j (x_j + x_{j+1}) / 2         (the friction's work at each position)
+//! r = [phi, psi, chi, omega],  [m_hat, delta_c, delta_v, g] = P^-1 Q     (4 x 4, Cholesky)
+//! ```
+//!
+//! and the law uses `mu_c + delta_c + g x` at the newest position. The slope's prior `g = 0`
+//! of weight [`PRIOR_OMEGA`]`^2` is kept whatever is forgotten (`P_gg <- f P_gg + (1 - f)
+//! PRIOR_OMEGA^2 + omega^2`, `f` the period's forgetting), so moves that do not tell the slope
+//! from the constant leave it at 0. Nor is it used until the windows tell it from the other
+//! three: its information beyond theirs (the Schur complement of the slope in `P`, the last
+//! pivot of the Cholesky factor, squared) must be at least [`SLOPE_EVIDENCE`] times its
+//! prior's, else the three-parameter solution is taken. On a sine the acceleration is
+//! `-omega^2` times the position about its middle, so a friction linear in the position is
+//! indistinguishable from mass: without this the slope wandered with the noise and the sine of
+//! Table 5.14 tracked at 0.19 mm RMS instead of 0.03.
+//!
+//! **Memory over travel** ([`MassEstimate::travel_m`], `friction_estimate_travel_m`, 20 mm by
+//! default; 0: none). A line fitted to friction that is not linear (a zone of 10 mm, then
+//! none) is wrong at the far end: fitted over a 70 mm move it carried 0.1 N of the zone to
+//! the landing, which slid 5 counts past. The friction regression (its four rows, the mass's
+//! included) therefore also forgets over the travel: each period's factor is
+//! `f = lambda exp(-|x_k - x_{k-1}| / L)`, so what it knows is the friction of about the last
+//! `L` of the path. It forgets as it learns, on the periods that give it a window: held
+//! still (at rest, sticking, or turning), it keeps what it knows, where a forgetting of the
+//! rest alone would let the kept prior of the slope pull the slope to 0 while the piston
+//! waits. The mass of the regression without the friction (`friction_estimate = false`)
+//! forgets every period over time alone, as before.
+//!
+//! **Sticking:** static friction is not seen while sliding. A piston held outside the band (no count) for
 //! longer than the law needs to see its command act raises the static friction the law assumes
 //! by [`STATIC_RATE_N_PER_S`] until it breaks free ([`MassEstimate::rest`]); the board then also
 //! puts the observer's piston at rest ([`crate::predictor::Predictor::settle`]), whose model
@@ -109,6 +148,19 @@ pub const PRIOR_PSI: f64 = 1e-6;
 /// "A robust recipe" gives the sweep that chose it).
 pub const PRIOR_CHI: f64 = 3e-6;
 
+/// The friction slope's prior weight, as the slope regressor `omega` of a window, s^2 m (a
+/// hundredth of a 10 ms window's at 1 kHz 10 mm from the encoder's zero, `T^2 W^2 x = 1e-6`).
+/// It is never forgotten (module documentation, "Friction along the stroke").
+pub const PRIOR_OMEGA: f64 = 3e-7;
+
+/// How much more than its prior the windows must tell of the friction slope before the law
+/// uses it ([`MassEstimate::solve`]; module documentation, "Friction along the stroke").
+pub const SLOPE_EVIDENCE: (f64, f64) = (2.0, 4.0);
+
+/// Default memory of the friction regression over travel, m (module documentation, "Memory
+/// over travel").
+pub const DEFAULT_TRAVEL_M: f64 = 0.02;
+
 /// The viscous friction estimate's ceiling is at least this, N s/m.
 pub const MIN_VISCOUS_CEILING_NS_PER_M: f64 = 10.0;
 
@@ -140,6 +192,12 @@ pub struct MassEstimate {
     /// Whether the Coulomb friction is estimated beside the mass (default false: the model's;
     /// module documentation, "Friction").
     pub friction: bool,
+    /// Whether the friction estimate's Coulomb correction is linear in the position (default
+    /// true; module documentation, "Friction along the stroke").
+    pub slope: bool,
+    /// The friction regression's memory over travel `L`, m (default [`DEFAULT_TRAVEL_M`]; 0,
+    /// negative or not finite: none; module documentation, "Memory over travel").
+    pub travel_m: f64,
     positions: [f64; HISTORY],
     forces: [f64; HISTORY],
     head: usize,
@@ -149,12 +207,13 @@ pub struct MassEstimate {
     p: f64,
     q: f64,
     /// The friction regression's information matrix (rows and columns: mass, Coulomb
-    /// correction, viscous correction) and vector; `P_11` and `Q_1` are `p` and `q`.
-    pf: [[f64; 3]; 3],
-    qf: [f64; 3],
-    /// The three-parameter solution of the latest update ([`MassEstimate::solve`]), read by
-    /// every accessor of a tick instead of solving again.
-    theta: Option<[f64; 3]>,
+    /// correction, viscous correction, slope) and vector, forgotten over time and travel.
+    pf: [[f64; 4]; 4],
+    qf: [f64; 4],
+    /// The four-parameter solution of the latest update ([`MassEstimate::solve`]; the slope 0
+    /// without [`MassEstimate::slope`]), read by every accessor of a tick instead of solving
+    /// again.
+    theta: Option<[f64; 4]>,
     primed: bool,
     last_counts: i64,
     rest_ticks: usize,
@@ -187,10 +246,12 @@ impl MassEstimate {
             moving_ticks: 0,
             direction: 0.0,
             friction: false,
+            slope: true,
+            travel_m: DEFAULT_TRAVEL_M,
             p: 0.0,
             q: 0.0,
-            pf: [[0.0; 3]; 3],
-            qf: [0.0; 3],
+            pf: [[0.0; 4]; 4],
+            qf: [0.0; 4],
             theta: None,
             primed: false,
             last_counts: 0,
@@ -220,42 +281,86 @@ impl MassEstimate {
             to_s,
         );
         e.friction = self.friction;
+        e.slope = self.slope;
+        e.travel_m = self.travel_m;
         e
     }
 
     /// Forgets every sample (the settings stay).
     pub fn reset(&mut self) {
-        let friction = self.friction;
+        let (friction, slope, travel_m) = (self.friction, self.slope, self.travel_m);
         *self = Self::new(self.enabled, self.window_ticks, self.forgetting);
         self.friction = friction;
+        self.slope = slope;
+        self.travel_m = travel_m;
     }
 
-    /// The mass and the friction's corrections `[m, delta_c, delta_v]` of the three-parameter
-    /// regression, unclamped; `None` where it is singular (Cramer's rule on the symmetric
-    /// 3 x 3 information matrix).
-    fn solve(&self) -> Option<[f64; 3]> {
-        let mut a = self.pf;
-        a[0][0] = self.p;
-        let mut b = self.qf;
-        b[0] = self.q;
-        let det3 = |m: &[[f64; 3]; 3]| {
-            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-        };
-        let det = det3(&a);
-        if !(det > 0.0 && det.is_finite()) {
-            return None;
-        }
-        let mut theta = [0.0; 3];
-        for (i, t) in theta.iter_mut().enumerate() {
-            let mut m = a;
-            for (row, value) in m.iter_mut().zip(b.iter_mut()) {
-                row[i] = *value;
+    /// The mass, the friction's corrections and the slope `[m, delta_c, delta_v, g]` of the
+    /// friction regression, unclamped (the slope 0 without [`MassEstimate::slope`]); `None`
+    /// where the information matrix is not positive definite (Cholesky, `P = L L^T`).
+    fn solve(&self) -> Option<[f64; 4]> {
+        if self.slope {
+            // The slope only where the windows tell it from the rest: the information about
+            // it beyond what the other three explain (the Schur complement, `L_33^2`) at
+            // least SLOPE_EVIDENCE times its prior's. On a sine the acceleration is
+            // -omega^2 times the position, so a friction linear in the position looks like
+            // mass and the slope is not seen.
+            let (four, schur) = self.solve_n(4)?;
+            let (three, _) = self.solve_n(3)?;
+            let evidence = schur / (PRIOR_OMEGA * PRIOR_OMEGA);
+            let w = ((evidence - SLOPE_EVIDENCE.0) / (SLOPE_EVIDENCE.1 - SLOPE_EVIDENCE.0))
+                .clamp(0.0, 1.0);
+            let mut theta = [0.0; 4];
+            for (t, (a, b)) in theta.iter_mut().zip(three.iter().zip(&four)) {
+                *t = a + w * (b - a);
             }
-            *t = det3(&m) / det;
+            return Some(theta);
         }
-        Some(theta)
+        self.solve_n(3).map(|(theta, _)| theta)
+    }
+
+    /// [`MassEstimate::solve`] over the first `n` parameters (3 or 4; the others 0), with the
+    /// last pivot squared (the Schur complement of the last parameter's information).
+    fn solve_n(&self, n: usize) -> Option<([f64; 4], f64)> {
+        let mut l = [[0.0; 4]; 4];
+        for i in 0..n {
+            for j in 0..=i {
+                let mut sum = self.pf[i][j];
+                for (a, b) in l[i].iter().zip(&l[j]).take(j) {
+                    sum -= a * b;
+                }
+                if i == j {
+                    if !(sum > 0.0 && sum.is_finite()) {
+                        return None;
+                    }
+                    l[i][i] = libm::sqrt(sum);
+                } else {
+                    l[i][j] = sum / l[j][j];
+                }
+            }
+        }
+        // L z = Q, then L^T theta = z.
+        let mut z = [0.0; 4];
+        for i in 0..n {
+            let mut sum = self.qf[i];
+            for k in 0..i {
+                sum -= l[i][k] * z[k];
+            }
+            z[i] = sum / l[i][i];
+        }
+        let mut theta = [0.0; 4];
+        for i in (0..n).rev() {
+            let mut sum = z[i];
+            for k in i + 1..n {
+                sum -= l[k][i] * theta[k];
+            }
+            theta[i] = sum / l[i][i];
+        }
+        let schur = l[n - 1][n - 1] * l[n - 1][n - 1];
+        theta
+            .iter()
+            .all(|t| t.is_finite())
+            .then_some((theta, schur))
     }
 
     /// The Coulomb friction the law should use, N: the model's `coulomb_n` until the friction
@@ -273,9 +378,14 @@ impl MassEstimate {
             return 0.0;
         }
         match self.theta {
-            Some([_, delta, _]) if delta.is_finite() => {
+            Some([_, delta, _, slope]) => {
                 let ceiling = (MAX_FRICTION_RATIO * coulomb_n).max(MIN_FRICTION_CEILING_N);
-                (coulomb_n + delta).clamp(0.0, ceiling) - coulomb_n
+                let here = delta + slope * self.positions[self.head];
+                if here.is_finite() {
+                    (coulomb_n + here).clamp(0.0, ceiling) - coulomb_n
+                } else {
+                    0.0
+                }
             }
             _ => 0.0,
         }
@@ -289,7 +399,7 @@ impl MassEstimate {
             return viscous_ns_per_m;
         }
         match self.theta {
-            Some([_, _, delta]) if delta.is_finite() => {
+            Some([_, _, delta, _]) if delta.is_finite() => {
                 let ceiling =
                     (MAX_FRICTION_RATIO * viscous_ns_per_m).max(MIN_VISCOUS_CEILING_NS_PER_M);
                 (viscous_ns_per_m + delta).clamp(0.0, ceiling)
@@ -391,8 +501,11 @@ impl MassEstimate {
             self.primed = true;
             self.p = PRIOR_PHI_M * PRIOR_PHI_M;
             self.q = self.p * model.mass_kg;
+            self.pf[0][0] = self.p;
+            self.qf[0] = self.q;
             self.pf[1][1] = PRIOR_PSI * PRIOR_PSI;
             self.pf[2][2] = PRIOR_CHI * PRIOR_CHI;
+            self.pf[3][3] = PRIOR_OMEGA * PRIOR_OMEGA;
         }
         let direction = crate::control::sign(v_mps);
         if direction != 0.0 && direction == self.direction {
@@ -409,16 +522,6 @@ impl MassEstimate {
         let w = self.window_ticks;
         self.p *= self.forgetting;
         self.q *= self.forgetting;
-        if self.friction {
-            for row in &mut self.pf {
-                for entry in row {
-                    *entry *= self.forgetting;
-                }
-            }
-            for entry in &mut self.qf {
-                *entry *= self.forgetting;
-            }
-        }
         if self.filled < 2 * w + 1 || self.moving_ticks < 2 * w + 1 {
             return;
         }
@@ -443,7 +546,32 @@ impl MassEstimate {
             // The viscous friction's: T sum_j c_j (x_{j+1} - x_j), its work in y.
             let psi = period_s * period_s * (w * w) as f64 * self.direction;
             let chi = period_s * travel;
-            let r = [phi, psi, chi];
+            // The slope's: T^2 s sum_j c_j (x_j + x_{j+1}) / 2.
+            let mut at = 0.0;
+            for n in 1..=2 * w {
+                let c = w as f64 - libm::fabs(w as f64 - n as f64 + 0.5);
+                at += c * 0.5 * (self.positions[back(n)] + self.positions[back(n - 1)]);
+            }
+            let omega = period_s * period_s * self.direction * at;
+            let r = [phi, psi, chi, omega];
+            // It forgets as it learns: over time and over the period's travel, on the periods
+            // that give it a window (held still, it keeps what it knows).
+            let factor = if self.travel_m > 0.0 && self.travel_m.is_finite() {
+                let step = libm::fabs(self.positions[back(0)] - self.positions[back(1)]);
+                self.forgetting * libm::exp(-step / self.travel_m)
+            } else {
+                self.forgetting
+            };
+            for row in &mut self.pf {
+                for entry in row {
+                    *entry *= factor;
+                }
+            }
+            for entry in &mut self.qf {
+                *entry *= factor;
+            }
+            // The slope's prior is kept whatever is forgotten.
+            self.pf[3][3] += (1.0 - factor) * PRIOR_OMEGA * PRIOR_OMEGA;
             for (i, row) in self.pf.iter_mut().enumerate() {
                 for (j, entry) in row.iter_mut().enumerate() {
                     *entry += r[i] * r[j];
@@ -538,6 +666,81 @@ mod tests {
         assert_eq!(plain.coulomb_friction_n(0.8), 0.8);
         assert_eq!(plain.viscous_friction_ns_per_m(22.8), 22.8);
         assert_eq!(plain.static_shift_n(), 0.0);
+    }
+
+    /// A piston of 0.5 kg driven by a smooth force (as the chambers' pressures are) through
+    /// viscous friction and a Coulomb friction that falls along the stroke, as the back cap's
+    /// zone of the twin's candidate: 0.9 N more at x = 0, falling linearly to none at
+    /// `zone_m`; sampled exactly at 1 kHz for 300 periods (about 50 mm). The estimator, its
+    /// settings, and the friction at the end.
+    fn zone_move(slope: bool, travel_m: f64, zone_m: f64) -> (MassEstimate, f64) {
+        let model = LawModel::THESIS;
+        let (m, c, t) = (0.5, 22.8, 1e-3);
+        let zone = |x: f64| 0.8 + 0.9 * (1.0 - x / zone_m).max(0.0);
+        let mut e = MassEstimate::from_times(true, 0.01, 2.0, t);
+        e.friction = true;
+        e.slope = slope;
+        e.travel_m = travel_m;
+        let (mut x, mut v) = (0.0, 1e-3);
+        let force = |time: f64| 8.0 + 6.0 * libm::sin(60.0 * time);
+        for k in 0..300 {
+            e.update(x, force(f64::from(k) * t), v, &model, t);
+            let sub = 1000;
+            for i in 0..sub {
+                let dt = t / f64::from(sub);
+                let now = (f64::from(k) + f64::from(i) / f64::from(sub)) * t;
+                let a = (force(now) - c * v - zone(x)) / m;
+                x += v * dt + 0.5 * a * dt * dt;
+                v += a * dt;
+            }
+            assert!(v > 0.0, "the test's move reversed");
+        }
+        (e, zone(x))
+    }
+
+    /// A move inside the zone: with the slope the friction the law uses at the end is the
+    /// friction there (within 0.05 N); a constant correction is the move's mean, 0.5 N too
+    /// high where the move ends (the overshoot the module documentation traces).
+    #[test]
+    fn friction_along_the_stroke_is_learnt() {
+        let (with, here) = zone_move(true, 0.0, 0.1);
+        let (without, _) = zone_move(false, 0.0, 0.1);
+        let sloped = with.coulomb_friction_n(0.8);
+        let flat = without.coulomb_friction_n(0.8);
+        assert!((sloped - here).abs() < 0.05, "{sloped} against {here}");
+        assert!(flat - here > 0.3, "{flat} against {here}");
+        // The static friction the law assumes moves with it.
+        assert!((with.static_shift_n() - (sloped - 0.8)).abs() < 1e-12);
+    }
+
+    /// Past a zone of 10 mm a line fitted over the whole move carries the zone to the far end;
+    /// the memory over travel forgets it: 40 mm past the zone the friction the law uses is the
+    /// plain 0.8 N within 0.05 N with 20 mm of memory, and twice as far off without.
+    #[test]
+    fn the_memory_over_travel_forgets_the_zone() {
+        let (forgetting, here) = zone_move(true, DEFAULT_TRAVEL_M, 0.01);
+        let (keeping, _) = zone_move(true, 0.0, 0.01);
+        assert_eq!(here, 0.8);
+        let near = forgetting.coulomb_friction_n(0.8);
+        let far = keeping.coulomb_friction_n(0.8);
+        assert!((near - here).abs() < 0.05, "{near}");
+        assert!(
+            (far - here).abs() > 2.0 * (near - here).abs(),
+            "{far} against {near}"
+        );
+    }
+
+    /// Held still, the friction regression keeps what it knows (it forgets as it learns):
+    /// two seconds at rest after the zone's move leave the friction the law uses unchanged.
+    #[test]
+    fn at_rest_the_friction_is_kept() {
+        let (mut e, _) = zone_move(true, DEFAULT_TRAVEL_M, 0.1);
+        let before = e.coulomb_friction_n(0.8);
+        let x = e.positions[e.head];
+        for _ in 0..2000 {
+            e.update(x, 0.5, 0.0, &LawModel::THESIS, 1e-3);
+        }
+        assert_eq!(e.coulomb_friction_n(0.8), before);
     }
 
     /// Sticking outside the band raises the static friction after the reaction time, at

@@ -45,6 +45,23 @@
 //! acceleration's jumps become ramps of jerk `A / 2h` that a lagging valve can follow, and the
 //! mean's velocity and acceleration are its exact derivatives.
 //!
+//! **The hold** (`move_hold_s`, `move_hold_band_m`; off by default). Landed, the piston
+//! rests on static friction a count or two from the target, and the law goes on reading the
+//! same count: its command wanders with the sensor noise, the lines' pressure waves and its
+//! own estimates, by a few tenths of a newton over seconds, until a crest breaks the piston
+//! free and it slides past (the robust recipe's late overshoots, 1 to 3 s after the band:
+//! two counts on 5 m lines and on the second-order valve). An in-position hold, as servo
+//! drives have: once the encoder has read the same count for `hold_s`, within `hold_band_m`
+//! of a reference at rest (now and as far ahead as the law reads it: the dead time and the
+//! preview), the board commands the pressure force it measures that tick, less
+//! half the law's static friction in the direction of the target, instead of the law's,
+//! until the count changes, the piston is outside the band, or the reference, now or ahead,
+//! moves. The measured force holds the piston, but it may be the force that is about
+//! to break it free (a piston stuck short of the target is pushed toward it): half the
+//! static friction back from it is still inside the static band, from its edge or from its
+//! middle, and far from breaking free either way. The law, its
+//! predictor and its estimates run on, fed the held command.
+//!
 //! **When the move starts.** The predicting schemes read the reference one dead time `t0`
 //! ahead. The move's window mean starts to rise `h` before its start, so the path starts at
 //! `t_step + t0 + h` in that time: the law's reference leaves the old set-point at the step's
@@ -92,7 +109,20 @@ pub struct MoveProfile {
     pub landing_speed_mps: f64,
     /// The landing distance `d_l`, m (0: no landing).
     pub landing_m: f64,
+    /// The hold's stillness, s (0: no hold): once the encoder has read the same count this
+    /// long within [`MoveProfile::hold_band_m`] of a resting reference, the board holds the
+    /// force the chambers then give (module documentation, "The hold").
+    pub hold_s: f64,
+    /// The hold's band, m: how near the resting reference the piston must stand for the hold
+    /// to take it, and how far the reference may move before the hold lets go.
+    pub hold_band_m: f64,
 }
+
+/// The longest hold stillness a config or the board takes, s.
+pub const MAX_HOLD_S: f64 = 10.0;
+
+/// The widest hold band a config or the board takes, m.
+pub const MAX_HOLD_BAND_M: f64 = 1e-3;
 
 impl Default for MoveProfile {
     fn default() -> Self {
@@ -201,6 +231,8 @@ impl MoveProfile {
         approach_m: APPROACH_M,
         landing_speed_mps: 0.0,
         landing_m: 0.0,
+        hold_s: 0.0,
+        hold_band_m: 0.0,
     };
 
     /// Whether the profile shapes steps (both limits above 0 and finite).
@@ -302,6 +334,8 @@ mod tests {
         approach_m: 0.0,
         landing_speed_mps: 0.0,
         landing_m: 0.0,
+        hold_s: 0.0,
+        hold_band_m: 0.0,
     };
 
     /// The path's pieces: a cruise at `V` when the distance allows it (`D >= V^2 / A`), a

@@ -29,17 +29,23 @@ fn a_rate_change_keeps_the_predictors_settings() {
         approach_m: 2.54e-5,
         landing_speed_mps: 0.02,
         landing_m: 0.003,
+        hold_s: 0.05,
+        hold_band_m: 2.54e-5,
     };
     board.predictor.move_profile = profile;
     board.predictor.measured_force = true;
     board.predictor.extended = true;
     board.predictor.mass.enabled = true;
     board.predictor.mass.friction = true;
+    board.predictor.mass.slope = false;
+    board.predictor.mass.travel_m = 0.015;
     board.dead_time = DeadTimeEstimate::from_times(true, 0.02, 0.04, 0.5, 1e-3);
     board.set_period_s(2e-3);
     let p = &board.predictor;
     assert_eq!(p.move_profile, profile);
     assert!(p.measured_force && p.extended && p.mass.enabled && p.mass.friction);
+    assert!(!p.mass.slope);
+    assert_eq!(p.mass.travel_m, 0.015);
     assert_eq!(p.mass.window_ticks, 5, "10 ms at 500 Hz");
     assert!(
         (p.mass.forgetting - (1.0 - 2e-3 / 2.0)).abs() < 1e-12,

@@ -568,6 +568,8 @@ fn the_landing_and_the_estimates_take_effect() {
     let landing = WireLanding {
         speed_um_s: 20_000,
         landing_nm: 3_000_000,
+        hold_us: 50_000,
+        hold_band_nm: 25_400,
     };
     assert_eq!(
         send(&mut fw, Request::SetLanding { axis: 0, landing }),
@@ -576,7 +578,21 @@ fn the_landing_and_the_estimates_take_effect() {
     let set = fw.board.predictor;
     assert_eq!(set.move_profile.landing_speed_mps, 0.02);
     assert_eq!(set.move_profile.landing_m, 0.003);
+    assert_eq!(set.move_profile.hold_s, 0.05);
+    assert_eq!(set.move_profile.hold_band_m, 2.54e-5);
     for bad in [
+        WireLanding {
+            hold_us: -1,
+            ..landing
+        },
+        WireLanding {
+            hold_us: 10_000_001,
+            ..landing
+        },
+        WireLanding {
+            hold_band_nm: 1_000_001,
+            ..landing
+        },
         WireLanding {
             speed_um_s: 300_001,
             ..landing
@@ -617,6 +633,8 @@ fn the_landing_and_the_estimates_take_effect() {
         dead_time_min_us: 10_000,
         dead_time_max_us: 64_000,
         memory_us: 500_000,
+        friction_slope: false,
+        friction_travel_um: 15_000,
     };
     assert_eq!(
         send(&mut fw, Request::SetEstimates { axis: 0, estimates }),
@@ -626,6 +644,8 @@ fn the_landing_and_the_estimates_take_effect() {
     assert_eq!(fw.board.dead_time, estimated);
     assert_eq!((estimated.min_ticks, estimated.max_ticks), (10, 64));
     assert!(fw.board.predictor.mass.friction);
+    assert!(!fw.board.predictor.mass.slope);
+    assert_eq!(fw.board.predictor.mass.travel_m, 0.015);
     let set = (fw.board.predictor, fw.board.dead_time);
     for bad in [
         // 65 candidates (0 to 64 periods).
@@ -658,6 +678,14 @@ fn the_landing_and_the_estimates_take_effect() {
         },
         WireEstimates {
             memory_us: 100_000_001,
+            ..estimates
+        },
+        WireEstimates {
+            friction_travel_um: -1,
+            ..estimates
+        },
+        WireEstimates {
+            friction_travel_um: 10_000_001,
             ..estimates
         },
     ] {

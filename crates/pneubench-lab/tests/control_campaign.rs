@@ -18,7 +18,7 @@ fn every_law_runs_in_every_case() {
     // the ramps and the sine again for psmc and dsmc without the reference preview; the step
     // cases, the dead-time ramps and sine again for dsmc with the move profile, and once more
     // with the robust recipe; the step cases for pid and pva over the cascaded pressure loop.
-    let steps = STEP_CASES.len() + ROBUST_ONLY_CASES.len() + OPEN_CASES.len();
+    let steps = STEP_CASES.len() + ROBUST_ONLY_CASES.len();
     assert_eq!(steps, 24);
     assert_eq!(
         campaign.runs.len(),
@@ -149,21 +149,23 @@ fn dsmc_with_the_move_profile_settles_every_step_below_the_thesis_laws() {
     tracks_within_a_tenth(&campaign, "_move");
 }
 
-/// The robust recipe (the `*_robust` cases: the move profile with a landing, the friction and
-/// dead-time estimates beside the fast recipe's) settles every step of the step cases but the
-/// second-order valve's and the back cap's ([`OPEN_CASES`]), the orifice chambers' included, in
-/// the band with no more than one count past, under 12 times
-/// the bound (the landing's 0.3 s is the price of its robustness,
-/// `examples/dead_time_recipe.toml`), and tracks the dead-time ramps and the sine within 0.1 mm
-/// RMS. On the orifice chambers no thesis scheme settles any step, and the fast recipe
-/// overshoots by up to 1.1 mm.
+/// The robust recipe (the `*_robust` cases: a gentler move profile with a landing and the
+/// in-position hold, the friction (along the stroke) and dead-time estimates beside the fast
+/// recipe's) settles every step of the 24 step cases, the orifice chambers', the second-order
+/// valve's and the back cap's included, in the
+/// band with no more than one count past, under 14 times the bound (the landing's 0.3 s is the
+/// price of its robustness, `examples/dead_time_recipe.toml`), and tracks the dead-time ramps
+/// and the sine within 0.1 mm RMS. On the orifice chambers no thesis scheme settles any step.
 #[test]
 fn the_robust_recipe_settles_every_step_of_the_campaign() {
     let campaign = control();
     for case in STEP_CASES.iter().chain(&ROBUST_ONLY_CASES) {
-        settles_within_a_count(&campaign, &format!("{case}_robust"), 12.0);
+        settles_within_a_count(&campaign, &format!("{case}_robust"), 14.0);
     }
-    for case in ROBUST_ONLY_CASES {
+    for case in ROBUST_ONLY_CASES
+        .iter()
+        .filter(|c| c.starts_with("orifice"))
+    {
         for scheme in ["smc1", "smc2", "smc3"] {
             assert_eq!(
                 worst_ratio(&campaign, case, scheme),
@@ -217,21 +219,17 @@ const STEP_CASES: [&str; 14] = [
     "vent_trapped_unknown",
 ];
 
-/// The step cases on the orifice chambers, where only the robust recipe holds.
-const ROBUST_ONLY_CASES: [&str; 6] = [
+/// The step cases where only the robust recipe holds: the orifice chambers (where no thesis
+/// scheme settles any step and the fast recipe overshoots by up to 1.1 mm), the second-order
+/// valve (the fast recipe settles 2 of 12) and the back cap's 0.9 N over the first 10 mm (the
+/// fast recipe stops 0.8 mm short on 4 of 12).
+const ROBUST_ONLY_CASES: [&str; 10] = [
     "orifice_dead_time_known",
     "orifice_dead_time_unknown",
     "orifice_vent_known",
     "orifice_vent_unknown",
     "orifice_lag_known",
     "orifice_lag_unknown",
-];
-
-/// The step cases where neither recipe holds yet: the second-order valve with the 30 ms dead
-/// time (the robust recipe overshoots by up to 1 mm on some steps, the fast one settles 2 of
-/// 12) and the back cap's 0.9 N over the first 10 mm (every step of the robust recipe ends
-/// two to six counts past). Run, shown by `scripts/control_table.py`, not asserted.
-const OPEN_CASES: [&str; 4] = [
     "second_order_dead_time_known",
     "second_order_dead_time_unknown",
     "back_cap_known",

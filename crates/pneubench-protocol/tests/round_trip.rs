@@ -74,16 +74,16 @@ prop_compose! {
 }
 
 prop_compose! {
-    fn landing()(v in any::<[i32; 2]>()) -> WireLanding {
-        WireLanding { speed_um_s: v[0], landing_nm: v[1] }
+    fn landing()(v in any::<[i32; 4]>()) -> WireLanding {
+        WireLanding { speed_um_s: v[0], landing_nm: v[1], hold_us: v[2], hold_band_nm: v[3] }
     }
 }
 
 prop_compose! {
-    fn estimates()(v in any::<[i32; 3]>(), b in any::<[bool; 2]>()) -> WireEstimates {
+    fn estimates()(v in any::<[i32; 4]>(), b in any::<[bool; 3]>()) -> WireEstimates {
         WireEstimates {
             friction: b[0], dead_time: b[1], dead_time_min_us: v[0], dead_time_max_us: v[1],
-            memory_us: v[2],
+            memory_us: v[2], friction_slope: b[2], friction_travel_um: v[3],
         }
     }
 }

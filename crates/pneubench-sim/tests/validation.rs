@@ -169,12 +169,30 @@ fn the_robust_recipes_keys_are_checked() {
             "dead_time_estimate_min_s = -1\n",
             "[controller] dead_time_estimate_min_s = -1",
         ),
+        (
+            "friction_estimate_travel_m = -0.02\n",
+            "[controller] friction_estimate_travel_m = -0.02",
+        ),
+        (
+            "friction_estimate_travel_m = 11\n",
+            "[controller] friction_estimate_travel_m = 11",
+        ),
+        ("move_hold_s = 11\n", "[controller] move_hold_s = 11"),
+        (
+            "move_hold_band_m = 0.002\n",
+            "[controller] move_hold_band_m = 0.002",
+        ),
     ] {
         assert_refused(&format!("{dsmc}{extra}"), &[expected, "expected"]);
     }
+    assert_refused(
+        "[controller]\nscheme = \"dsmc\"\nmove_hold_s = 0.05\n",
+        &["[controller] move_hold_s = 0.05", "move profile"],
+    );
     let recipe = format!(
         "{dsmc}move_landing_speed_mps = 0.02\nmove_landing_m = 0.003\nmass_estimate = true\n\
-         friction_estimate = true\ndead_time_estimate = true\n"
+         friction_estimate = true\ndead_time_estimate = true\nmove_hold_s = 0.05\n\
+         friction_estimate_slope = false\nfriction_estimate_travel_m = 0.0\n"
     );
     let config = Config::from_toml_str(&recipe, "good.toml").unwrap();
     assert!(Experiment::from_config(&config, "good.toml").is_ok());

@@ -129,6 +129,12 @@ pub struct ControllerConfig {
     /// With `mass_estimate`, the discrete-time scheme estimates the Coulomb friction beside
     /// the mass and uses it for the model's ([`pneubench_core::mass_estimate`], "Friction").
     pub friction_estimate: bool,
+    /// With `friction_estimate`, the Coulomb friction's correction is linear in the position
+    /// (default true; [`pneubench_core::mass_estimate`], "Friction along the stroke").
+    pub friction_estimate_slope: bool,
+    /// With `friction_estimate`, the friction regression's memory over travel, m (default
+    /// 0.02; 0: none; at most 10; [`pneubench_core::mass_estimate`], "Memory over travel").
+    pub friction_estimate_travel_m: f64,
     /// The predicting schemes (psmc, dsmc) estimate the valve's dead time on line from the
     /// commands and the pressure sensors, between `dead_time_estimate_min_s` and
     /// `dead_time_estimate_max_s` ([`pneubench_core::dead_time_estimate`]), and predict over it
@@ -146,6 +152,12 @@ pub struct ControllerConfig {
     pub move_landing_speed_mps: f64,
     /// The move profile's landing distance, m (0, the default: no landing; both or neither).
     pub move_landing_m: f64,
+    /// The move profile's in-position hold: the stillness after which the board holds the
+    /// measured force near a resting reference, s (0, the default: no hold; at most 10;
+    /// [`pneubench_core::move_profile`], "The hold").
+    pub move_hold_s: f64,
+    /// The hold's band, m (default two counts of the thesis's encoder, 2.54e-5; at most 1e-3).
+    pub move_hold_band_m: f64,
     /// The cascaded pressure loop's proportional gain (dimensionless; 0, the default, with
     /// `pressure_loop_integral_per_s` 0: no inner loop; [`pneubench_core::pressure_loop`]).
     pub pressure_loop_gain: f64,
@@ -197,12 +209,16 @@ impl Default for ControllerConfig {
             move_approach_m: pneubench_core::move_profile::APPROACH_M,
             mass_estimate: false,
             friction_estimate: false,
+            friction_estimate_slope: true,
+            friction_estimate_travel_m: pneubench_core::mass_estimate::DEFAULT_TRAVEL_M,
             dead_time_estimate: false,
             dead_time_estimate_min_s: 0.0,
             dead_time_estimate_max_s: pneubench_core::dead_time_estimate::DEFAULT_MAX_S,
             dead_time_estimate_memory_s: pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S,
             move_landing_speed_mps: 0.0,
             move_landing_m: 0.0,
+            move_hold_s: 0.0,
+            move_hold_band_m: 2.54e-5,
             pressure_loop_gain: 0.0,
             pressure_loop_integral_per_s: 0.0,
             measured_force: false,
@@ -277,9 +293,13 @@ impl ControllerConfig {
             approach_m: self.move_approach_m,
             landing_speed_mps: self.move_landing_speed_mps,
             landing_m: self.move_landing_m,
+            hold_s: self.move_hold_s,
+            hold_band_m: self.move_hold_band_m,
         };
         predictor.mass.enabled = self.mass_estimate;
         predictor.mass.friction = self.friction_estimate;
+        predictor.mass.slope = self.friction_estimate_slope;
+        predictor.mass.travel_m = self.friction_estimate_travel_m;
         predictor.measured_force = self.measured_force;
         predictor
     }
@@ -491,6 +511,29 @@ impl ControllerConfig {
             self.move_landing_m,
             pneubench_core::move_profile::MAX_LANDING_M,
         )?;
+        check.non_negative(
+            CONTROLLER,
+            "move_hold_s",
+            self.move_hold_s,
+            pneubench_core::move_profile::MAX_HOLD_S,
+        )?;
+        check.non_negative(
+            CONTROLLER,
+            "move_hold_band_m",
+            self.move_hold_band_m,
+            pneubench_core::move_profile::MAX_HOLD_BAND_M,
+        )?;
+        if self.move_hold_s > 0.0
+            && !(self.move_acceleration_mps2 > 0.0 && self.move_speed_mps > 0.0)
+        {
+            return Err(check.fail(
+                CONTROLLER,
+                "move_hold_s",
+                self.move_hold_s,
+                "0 unless move_acceleration_mps2 and move_speed_mps are above 0 (the hold is the \
+                 end of a move profile)",
+            ));
+        }
         if (self.move_landing_speed_mps > 0.0) != (self.move_landing_m > 0.0) {
             return Err(check.fail(
                 CONTROLLER,
@@ -523,6 +566,12 @@ impl ControllerConfig {
                  estimate's regression)",
             ));
         }
+        check.non_negative(
+            CONTROLLER,
+            "friction_estimate_travel_m",
+            self.friction_estimate_travel_m,
+            10.0,
+        )?;
         check.non_negative(
             CONTROLLER,
             "dead_time_estimate_min_s",

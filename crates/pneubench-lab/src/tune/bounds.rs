@@ -558,6 +558,8 @@ mod tests {
             approach_m: 1.27e-5,
             landing_speed_mps: 0.02,
             landing_m: 0.003,
+            hold_s: 0.0,
+            hold_band_m: 0.0,
         };
         let no_landing = MoveProfile {
             landing_speed_mps: 0.0,

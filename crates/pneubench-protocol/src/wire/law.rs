@@ -295,18 +295,33 @@ impl WireMoveProfile {
     }
 }
 
-/// The landing at the end of the move profile in wire units (`mvld`): landing speed (um/s) and
-/// landing distance (nm), both 0 (no landing, the default) or both above 0. Every value the
-/// config accepts fits (speed up to [`pneubench_core::move_profile::MAX_SPEED_MPS`], 1e7 um/s;
-/// distance up to [`pneubench_core::move_profile::MAX_LANDING_M`], 1e8 nm); finer than a unit
-/// is rounded (to the nearest, ties away from zero).
+/// The end of the move profile in wire units (`mvld`): landing speed (um/s) and landing
+/// distance (nm), both 0 (no landing, the default) or both above 0; then the in-position
+/// hold's stillness (us, 0: no hold) and band (nm). Every value the config accepts fits (speed
+/// up to [`pneubench_core::move_profile::MAX_SPEED_MPS`], 1e7 um/s; distance up to
+/// [`pneubench_core::move_profile::MAX_LANDING_M`], 1e8 nm; the hold up to
+/// [`pneubench_core::move_profile::MAX_HOLD_S`], 1e7 us, its band up to
+/// [`pneubench_core::move_profile::MAX_HOLD_BAND_M`], 1e6 nm); finer than a unit is rounded
+/// (to the nearest, ties away from zero).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub struct WireLanding {
     /// Landing speed `v_l`, um/s (0: no landing; at most the move speed).
     pub speed_um_s: i32,
     /// Landing distance `d_l`, nm (0: no landing).
     pub landing_nm: i32,
+    /// The hold's stillness, us (0: no hold).
+    pub hold_us: i32,
+    /// The hold's band, nm.
+    pub hold_band_nm: i32,
 }
+
+/// The longest hold stillness the board takes, us
+/// ([`pneubench_core::move_profile::MAX_HOLD_S`]).
+pub const MAX_HOLD_US: i32 = 10_000_000;
+
+/// The widest hold band the board takes, nm
+/// ([`pneubench_core::move_profile::MAX_HOLD_BAND_M`]).
+pub const MAX_HOLD_BAND_NM: i32 = 1_000_000;
 
 /// The longest landing the board takes, nm ([`pneubench_core::move_profile::MAX_LANDING_M`]).
 pub const MAX_LANDING_NM: i32 = 100_000_000;
@@ -317,29 +332,38 @@ impl WireLanding {
         Self {
             speed_um_s: to_micro(p.move_profile.landing_speed_mps),
             landing_nm: crate::units::round_i32(p.move_profile.landing_m * 1e9),
+            hold_us: to_micro(p.move_profile.hold_s),
+            hold_band_nm: crate::units::round_i32(p.move_profile.hold_band_m * 1e9),
         }
     }
 
     /// Sets it on a predictor, or `None` (the predictor unchanged) where a value is outside
     /// what the config accepts: speed `0..=` [`MAX_MOVE_SPEED_UM_S`] and at most the
     /// predictor's move speed (`mvpf` first), distance `0..=` [`MAX_LANDING_NM`], both 0 or
-    /// both above 0.
+    /// both above 0; the hold `0..=` [`MAX_HOLD_US`], its band `0..=` [`MAX_HOLD_BAND_NM`].
     pub fn apply(self, p: &mut Predictor) -> Option<()> {
         let speed_mps = from_micro(self.speed_um_s);
         let usable = (0..=MAX_MOVE_SPEED_UM_S).contains(&self.speed_um_s)
             && (0..=MAX_LANDING_NM).contains(&self.landing_nm)
             && (self.speed_um_s > 0) == (self.landing_nm > 0)
-            && (self.speed_um_s == 0 || speed_mps <= p.move_profile.speed_mps);
+            && (self.speed_um_s == 0 || speed_mps <= p.move_profile.speed_mps)
+            && (0..=MAX_HOLD_US).contains(&self.hold_us)
+            && (0..=MAX_HOLD_BAND_NM).contains(&self.hold_band_nm);
         if !usable {
             return None;
         }
         p.move_profile.landing_speed_mps = speed_mps;
         p.move_profile.landing_m = f64::from(self.landing_nm) / 1e9;
+        p.move_profile.hold_s = from_micro(self.hold_us);
+        p.move_profile.hold_band_m = f64::from(self.hold_band_nm) / 1e9;
         Some(())
     }
 
     pub(crate) fn write(&self, w: &mut ArgWriter<'_>) -> Result<(), FrameError> {
-        w.i32(self.speed_um_s)?.i32(self.landing_nm)?;
+        w.i32(self.speed_um_s)?
+            .i32(self.landing_nm)?
+            .i32(self.hold_us)?
+            .i32(self.hold_band_nm)?;
         Ok(())
     }
 
@@ -347,6 +371,8 @@ impl WireLanding {
         Ok(Self {
             speed_um_s: r.i32()?,
             landing_nm: r.i32()?,
+            hold_us: r.i32()?,
+            hold_band_nm: r.i32()?,
         })
     }
 }
@@ -354,10 +380,12 @@ impl WireLanding {
 /// The discrete-time scheme's friction estimate and the predicting schemes' dead-time estimate
 /// in wire units (`estm`): whether the Coulomb friction is estimated beside the mass (needs the
 /// mass estimate, `mvpf` first), whether the dead time is estimated on line, its shortest and
-/// longest candidate (us) and its memory (us). Every value the config accepts fits (the range
-/// 0 to 1 s, 1e6 us; the memory up to 100 s, 1e8 us); finer than a microsecond is rounded (to
-/// the nearest, ties away from zero). The board rounds the range to its control periods as
-/// [`DeadTimeEstimate::from_times`] does.
+/// longest candidate (us) and its memory (us), then whether the friction's correction is
+/// linear in the position and the friction regression's memory over travel (um, 0: none).
+/// Every value the config accepts fits (the range 0 to 1 s, 1e6 us; the memory up to 100 s,
+/// 1e8 us; the travel up to 10 m, 1e7 um); finer than a microsecond or a micrometre is
+/// rounded (to the nearest, ties away from zero). The board rounds the range to its control
+/// periods as [`DeadTimeEstimate::from_times`] does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct WireEstimates {
     /// Whether the discrete-time scheme estimates the Coulomb friction.
@@ -370,7 +398,16 @@ pub struct WireEstimates {
     pub dead_time_max_us: i32,
     /// Memory of the dead-time estimate's costs, us (> 0).
     pub memory_us: i32,
+    /// Whether the friction estimate's Coulomb correction is linear in the position.
+    pub friction_slope: bool,
+    /// The friction regression's memory over travel, um (0: none; at most
+    /// [`MAX_FRICTION_TRAVEL_UM`]).
+    pub friction_travel_um: i32,
 }
+
+/// The longest memory over travel of the friction estimate the board takes, um (the config's
+/// 10 m).
+pub const MAX_FRICTION_TRAVEL_UM: i32 = 10_000_000;
 
 /// The longest candidate dead time the board takes, us (the config's 1 s).
 pub const MAX_DEAD_TIME_ESTIMATE_US: i32 = 1_000_000;
@@ -379,7 +416,8 @@ pub const MAX_DEAD_TIME_MEMORY_US: i32 = 100_000_000;
 
 impl Default for WireEstimates {
     /// What `pred` puts back: both off, the config's default range (0 to 60 ms) and memory
-    /// ([`pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S`]).
+    /// ([`pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S`]), the friction's slope on and
+    /// its memory over travel [`pneubench_core::mass_estimate::DEFAULT_TRAVEL_M`].
     fn default() -> Self {
         Self {
             friction: false,
@@ -387,6 +425,8 @@ impl Default for WireEstimates {
             dead_time_min_us: 0,
             dead_time_max_us: to_micro(pneubench_core::dead_time_estimate::DEFAULT_MAX_S),
             memory_us: to_micro(pneubench_core::dead_time_estimate::DEFAULT_MEMORY_S),
+            friction_slope: true,
+            friction_travel_um: to_micro(pneubench_core::mass_estimate::DEFAULT_TRAVEL_M),
         }
     }
 }
@@ -406,6 +446,12 @@ impl WireEstimates {
                 to_micro(memory_s).min(MAX_DEAD_TIME_MEMORY_US)
             } else {
                 MAX_DEAD_TIME_MEMORY_US
+            },
+            friction_slope: p.mass.slope,
+            friction_travel_um: if p.mass.travel_m.is_finite() && p.mass.travel_m > 0.0 {
+                to_micro(p.mass.travel_m).min(MAX_FRICTION_TRAVEL_UM)
+            } else {
+                0
             },
         }
     }
@@ -437,8 +483,9 @@ impl WireEstimates {
     }
 
     /// Sets them on a predictor and a dead-time estimate at a control period, or `None` (both
-    /// unchanged) where [`WireEstimates::to_dead_time`] refuses them or the friction estimate
-    /// is asked without the predictor's mass estimate. The estimate's vent level is kept.
+    /// unchanged) where [`WireEstimates::to_dead_time`] refuses them, the memory over travel is
+    /// outside `0..=` [`MAX_FRICTION_TRAVEL_UM`], or the friction estimate is asked without the
+    /// predictor's mass estimate. The estimate's vent level is kept.
     pub fn apply(
         self,
         p: &mut Predictor,
@@ -446,10 +493,14 @@ impl WireEstimates {
         period_s: f64,
     ) -> Option<()> {
         let mut estimate = self.to_dead_time(period_s)?;
-        if self.friction && !p.mass.enabled {
+        if (self.friction && !p.mass.enabled)
+            || !(0..=MAX_FRICTION_TRAVEL_UM).contains(&self.friction_travel_um)
+        {
             return None;
         }
         p.mass.friction = self.friction;
+        p.mass.slope = self.friction_slope;
+        p.mass.travel_m = from_micro(self.friction_travel_um);
         estimate.vent_pa = dead_time.vent_pa;
         *dead_time = estimate;
         Some(())
@@ -460,7 +511,9 @@ impl WireEstimates {
             .u8(u8::from(self.dead_time))?
             .i32(self.dead_time_min_us)?
             .i32(self.dead_time_max_us)?
-            .i32(self.memory_us)?;
+            .i32(self.memory_us)?
+            .u8(u8::from(self.friction_slope))?
+            .i32(self.friction_travel_um)?;
         Ok(())
     }
 
@@ -471,6 +524,8 @@ impl WireEstimates {
             dead_time_min_us: r.i32()?,
             dead_time_max_us: r.i32()?,
             memory_us: r.i32()?,
+            friction_slope: r.bool()?,
+            friction_travel_um: r.i32()?,
         })
     }
 }
@@ -763,14 +818,20 @@ mod tests {
         p.move_profile.speed_mps = 0.3;
         p.move_profile.landing_speed_mps = 0.02;
         p.move_profile.landing_m = 0.003;
+        p.move_profile.hold_s = 0.05;
+        p.move_profile.hold_band_m = 2.54e-5;
         p.mass.enabled = true;
         p.mass.friction = true;
+        p.mass.slope = false;
+        p.mass.travel_m = 0.015;
         let landing = WireLanding::from_predictor(&p);
         assert_eq!(
             landing,
             WireLanding {
                 speed_um_s: 20_000,
-                landing_nm: 3_000_000
+                landing_nm: 3_000_000,
+                hold_us: 50_000,
+                hold_band_nm: 25_400,
             }
         );
         let mut back = Predictor::new(0.02, 0.03, 1e-3);
@@ -784,6 +845,8 @@ mod tests {
             assert_eq!(wire.to_dead_time(period_s), Some(dead_time), "{period_s}");
             let mut q = back;
             q.mass.friction = false;
+            q.mass.slope = true;
+            q.mass.travel_m = 0.0;
             let mut d = DeadTimeEstimate::default();
             wire.apply(&mut q, &mut d, period_s).unwrap();
             assert_eq!((q, d), (p, dead_time));
@@ -815,6 +878,18 @@ mod tests {
         assert_eq!(wire.apply(&mut q, &mut d, 1e-3), None);
         assert_eq!(landing.apply(&mut q), None);
         assert_eq!((q, d), (fresh, config_default));
+        // A memory over travel the config refuses (negative, over 10 m), nothing changed.
+        let mut with_mass = fresh;
+        with_mass.mass.enabled = true;
+        for travel in [-1, MAX_FRICTION_TRAVEL_UM + 1] {
+            let (mut q, mut d) = (with_mass, config_default);
+            let wire = WireEstimates {
+                friction_travel_um: travel,
+                ..WireEstimates::default()
+            };
+            assert_eq!(wire.apply(&mut q, &mut d, 1e-3), None, "{travel}");
+            assert_eq!((q, d), (with_mass, config_default));
+        }
     }
 
     /// The linear gains come back bit for bit; a negative gain or a zero cut-off is refused.
