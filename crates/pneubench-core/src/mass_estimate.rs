@@ -632,22 +632,7 @@ mod tests {
         let run = |friction: bool| {
             let mut e = MassEstimate::from_times(true, 0.01, 2.0, t);
             e.friction = friction;
-            let (mut x, mut v) = (0.0, 1e-3);
-            // The force a smooth function of time (as the chambers' pressures are), read at
-            // the ticks.
-            let force = |time: f64| 8.0 + 6.0 * libm::sin(60.0 * time);
-            for k in 0..300 {
-                e.update(x, force(f64::from(k) * t), v, &model, t);
-                let sub = 1000;
-                for i in 0..sub {
-                    let dt = t / f64::from(sub);
-                    let now = (f64::from(k) + f64::from(i) / f64::from(sub)) * t;
-                    let a = (force(now) - c * v - mu) / m;
-                    x += v * dt + 0.5 * a * dt * dt;
-                    v += a * dt;
-                }
-                assert!(v > 0.0, "the test's move reversed");
-            }
+            drive(&mut e, m, c, |_| mu);
             e
         };
         let e = run(true);
@@ -674,13 +659,21 @@ mod tests {
     /// `zone_m`; sampled exactly at 1 kHz for 300 periods (about 50 mm). The estimator, its
     /// settings, and the friction at the end.
     fn zone_move(slope: bool, travel_m: f64, zone_m: f64) -> (MassEstimate, f64) {
-        let model = LawModel::THESIS;
-        let (m, c, t) = (0.5, 22.8, 1e-3);
         let zone = |x: f64| 0.8 + 0.9 * (1.0 - x / zone_m).max(0.0);
-        let mut e = MassEstimate::from_times(true, 0.01, 2.0, t);
+        let mut e = MassEstimate::from_times(true, 0.01, 2.0, 1e-3);
         e.friction = true;
         e.slope = slope;
         e.travel_m = travel_m;
+        let x = drive(&mut e, 0.5, 22.8, zone);
+        (e, zone(x))
+    }
+
+    /// 300 periods of 1 ms of a piston of `m` kg from 1 mm/s, driven by a force that is a
+    /// smooth function of time (as the chambers' pressures are), read at the ticks, through
+    /// the viscous friction `c` and the Coulomb friction `friction(x)`, integrated in 1000
+    /// sub-steps a period; the law's model the thesis's. The final position.
+    fn drive(e: &mut MassEstimate, m: f64, c: f64, friction: impl Fn(f64) -> f64) -> f64 {
+        let (model, t) = (LawModel::THESIS, 1e-3);
         let (mut x, mut v) = (0.0, 1e-3);
         let force = |time: f64| 8.0 + 6.0 * libm::sin(60.0 * time);
         for k in 0..300 {
@@ -689,13 +682,13 @@ mod tests {
             for i in 0..sub {
                 let dt = t / f64::from(sub);
                 let now = (f64::from(k) + f64::from(i) / f64::from(sub)) * t;
-                let a = (force(now) - c * v - zone(x)) / m;
+                let a = (force(now) - c * v - friction(x)) / m;
                 x += v * dt + 0.5 * a * dt * dt;
                 v += a * dt;
             }
             assert!(v > 0.0, "the test's move reversed");
         }
-        (e, zone(x))
+        x
     }
 
     /// A move inside the zone: with the slope the friction the law uses at the end is the

@@ -110,12 +110,15 @@ pub fn simulated_counts(config: &str) -> Vec<i64> {
     .collect()
 }
 
-/// The robust recipe's controller keys for dsmc (a move profile with a landing, the mass,
-/// friction and dead-time estimates, the measured force, the bias, its surface), with the
-/// model's dead time 20 ms, so that on a valve of another dead time the estimate has something
-/// to find.
+/// The robust recipe's controller keys for dsmc (a move profile with a landing and the hold,
+/// the mass, friction and dead-time estimates, the measured force, the bias, its surface), with
+/// the model's dead time 20 ms, so that on a valve of another dead time the estimate has
+/// something to find, and the hold's band and the friction's memory over travel off their
+/// defaults, so that a board left at its defaults would run another run.
 pub const ROBUST_RECIPE: &str = "move_acceleration_mps2 = 20.0\nmove_speed_mps = 0.3\n\
      move_landing_speed_mps = 0.02\nmove_landing_m = 0.003\n\
+     move_hold_s = 0.02\nmove_hold_band_m = 3.81e-5\n\
+     friction_estimate_travel_m = 0.015\n\
      mass_estimate = true\nfriction_estimate = true\nmeasured_force = true\n\
      dead_time_estimate = true\ndead_time_estimate_min_s = 0.0\n\
      dead_time_estimate_max_s = 0.06\ndead_time_estimate_memory_s = 0.5\n\
@@ -123,14 +126,22 @@ pub const ROBUST_RECIPE: &str = "move_acceleration_mps2 = 20.0\nmove_speed_mps =
      model_valve_dead_time_s = 0.02\n";
 
 /// Asserts that each of the robust recipe's keys that `mvld` and `estm` carry (the landing,
-/// the friction estimate, the dead-time estimate), and all of them together, change the run of
-/// `config`: `simulate` without them is another run than `counts`.
+/// the hold, the friction estimate and its memory over travel, the dead-time estimate), and all
+/// of them together, change the run of `config`: `simulate` without them is another run than
+/// `counts`.
 pub fn assert_the_recipes_new_keys_matter(config: &str, counts: &[i64], what: &str) {
     for dropped in [
         &["move_landing"][..],
+        &["move_hold"],
         &["friction_estimate"],
+        &["friction_estimate_travel_m"],
         &["dead_time_estimate"],
-        &["move_landing", "friction_estimate", "dead_time_estimate"],
+        &[
+            "move_landing",
+            "move_hold",
+            "friction_estimate",
+            "dead_time_estimate",
+        ],
     ] {
         let without: String = config
             .lines()
