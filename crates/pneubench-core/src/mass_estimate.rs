@@ -78,11 +78,15 @@
 //! PRIOR_OMEGA^2 + omega^2`, `f` the period's forgetting), so moves that do not tell the slope
 //! from the constant leave it at 0. Nor is it used until the windows tell it from the other
 //! three: its information beyond theirs (the Schur complement of the slope in `P`, the last
-//! pivot of the Cholesky factor, squared) must be at least [`SLOPE_EVIDENCE`] times its
-//! prior's, else the three-parameter solution is taken. On a sine the acceleration is
-//! `-omega^2` times the position about its middle, so a friction linear in the position is
-//! indistinguishable from mass: without this the slope wandered with the noise and the sine of
-//! Table 5.14 tracked at 0.19 mm RMS instead of 0.03.
+//! pivot of the Cholesky factor, squared) is weighed against its prior's: below 2 times
+//! ([`SLOPE_EVIDENCE`]) the three-parameter solution is taken, from 4 times the four-parameter
+//! one, and in between a blend of the two (a switch flickering between them tracked the sine
+//! at 0.33 mm RMS). On a sine the acceleration is `-omega^2` times the position about its
+//! middle, so a friction linear in the position is hard to tell from mass: with the slope always
+//! used it wandered with the noise and the sine of Table 5.14 tracked at 0.19 mm RMS instead of
+//! 0.03. Gated so, the control campaign's steps miss one count in 2 of 192 cases over eight
+//! seeds (always used: 10; gated from 2 to 10 times: 17), but the sine still tracks at 0.20 mm
+//! with the slope: the robust recipe turns it off for tracking (README "A robust recipe").
 //!
 //! **Memory over travel** ([`MassEstimate::travel_m`], `friction_estimate_travel_m`, 20 mm by
 //! default; 0: none). A line fitted to friction that is not linear (a zone of 10 mm, then
@@ -154,7 +158,8 @@ pub const PRIOR_CHI: f64 = 3e-6;
 pub const PRIOR_OMEGA: f64 = 3e-7;
 
 /// How much more than its prior the windows must tell of the friction slope before the law
-/// uses it ([`MassEstimate::solve`]; module documentation, "Friction along the stroke").
+/// uses it, blended from the first figure to the second (module documentation, "Friction along
+/// the stroke").
 pub const SLOPE_EVIDENCE: (f64, f64) = (2.0, 4.0);
 
 /// Default memory of the friction regression over travel, m (module documentation, "Memory

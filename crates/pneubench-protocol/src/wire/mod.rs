@@ -12,10 +12,11 @@ mod motion;
 
 pub use law::{
     MAX_APPROACH_NM, MAX_DEAD_TIME_ESTIMATE_US, MAX_DEAD_TIME_MEMORY_US, MAX_DEAD_TIME_US,
-    MAX_LANDING_NM, MAX_LINEAR_GAIN_MILLI, MAX_MOVE_ACCELERATION_MM_S2, MAX_MOVE_SPEED_UM_S,
-    MAX_OBSERVER_BANDWIDTH_MRAD_S, MAX_PREVIEW_US, MAX_STATIC_FRICTION_MN,
-    MAX_VALVE_TIME_CONSTANT_US, WireEstimates, WireEstimator, WireGains, WireLanding,
-    WireLinearGains, WireModel, WireMoveProfile, WirePredictor,
+    MAX_FRICTION_TRAVEL_UM, MAX_HOLD_BAND_NM, MAX_HOLD_US, MAX_LANDING_NM, MAX_LINEAR_GAIN_MILLI,
+    MAX_MOVE_ACCELERATION_MM_S2, MAX_MOVE_SPEED_UM_S, MAX_OBSERVER_BANDWIDTH_MRAD_S,
+    MAX_PREVIEW_US, MAX_STATIC_FRICTION_MN, MAX_VALVE_TIME_CONSTANT_US, WireEstimates,
+    WireEstimator, WireGains, WireLanding, WireLinearGains, WireModel, WireMoveProfile,
+    WirePredictor,
 };
 pub use motion::{PointChunk, WirePoint, WireProgram, WireTrajectory};
 
