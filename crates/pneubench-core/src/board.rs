@@ -196,7 +196,8 @@ struct Hold {
 }
 
 impl Hold {
-    /// This tick's law output: the law's, or the held force in its place.
+    /// This tick's law output: the law's, or the held force in its place (for a profile that
+    /// [`crate::move_profile::MoveProfile::holds`]).
     #[allow(clippy::too_many_arguments)]
     fn apply(
         &mut self,
@@ -210,9 +211,6 @@ impl Hold {
         static_n: f64,
         period_s: f64,
     ) -> LawOutput {
-        if !(profile.hold_s > 0.0 && profile.hold_band_m > 0.0) {
-            return law;
-        }
         if counts == self.counts {
             self.still_ticks = self.still_ticks.saturating_add(1);
         } else {
@@ -635,7 +633,7 @@ impl BoardLoop {
         } else {
             LawOutput::default()
         };
-        let law = if closed_loop && self.predictor.move_profile.is_on() {
+        let law = if closed_loop && self.predictor.move_profile.holds() {
             // The reference as far ahead as a predicting law reads it, and a period more.
             let ahead = trajectory.sample(
                 t_s + self.predictor.dead_time_s() + self.predictor.preview_s + self.period_s,

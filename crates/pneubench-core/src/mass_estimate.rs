@@ -304,29 +304,32 @@ impl MassEstimate {
     /// friction regression, unclamped (the slope 0 without [`MassEstimate::slope`]); `None`
     /// where the information matrix is not positive definite (Cholesky, `P = L L^T`).
     fn solve(&self) -> Option<[f64; 4]> {
-        if self.slope {
-            // The slope only where the windows tell it from the rest: the information about
-            // it beyond what the other three explain (the Schur complement, `L_33^2`) at
-            // least SLOPE_EVIDENCE times its prior's. On a sine the acceleration is
-            // -omega^2 times the position, so a friction linear in the position looks like
-            // mass and the slope is not seen.
-            let (four, schur) = self.solve_n(4)?;
-            let (three, _) = self.solve_n(3)?;
-            let evidence = schur / (PRIOR_OMEGA * PRIOR_OMEGA);
-            let w = ((evidence - SLOPE_EVIDENCE.0) / (SLOPE_EVIDENCE.1 - SLOPE_EVIDENCE.0))
-                .clamp(0.0, 1.0);
-            let mut theta = [0.0; 4];
-            for (t, (a, b)) in theta.iter_mut().zip(three.iter().zip(&four)) {
-                *t = a + w * (b - a);
-            }
-            return Some(theta);
+        let n = if self.slope { 4 } else { 3 };
+        let l = self.factor(n)?;
+        let three = Self::substitute(&l, &self.qf, 3);
+        if !self.slope {
+            return three;
         }
-        self.solve_n(3).map(|(theta, _)| theta)
+        // The slope only where the windows tell it from the rest: the information about it
+        // beyond what the other three explain (the Schur complement, `L_33^2`) weighed
+        // against its prior's. On a sine the acceleration is -omega^2 times the position, so
+        // a friction linear in the position looks like mass and the slope is not seen. The
+        // three-parameter solution is the same factor's leading block.
+        let four = Self::substitute(&l, &self.qf, 4)?;
+        let three = three?;
+        let evidence = l[3][3] * l[3][3] / (PRIOR_OMEGA * PRIOR_OMEGA);
+        let w =
+            ((evidence - SLOPE_EVIDENCE.0) / (SLOPE_EVIDENCE.1 - SLOPE_EVIDENCE.0)).clamp(0.0, 1.0);
+        let mut theta = [0.0; 4];
+        for (t, (a, b)) in theta.iter_mut().zip(three.iter().zip(&four)) {
+            *t = a + w * (b - a);
+        }
+        Some(theta)
     }
 
-    /// [`MassEstimate::solve`] over the first `n` parameters (3 or 4; the others 0), with the
-    /// last pivot squared (the Schur complement of the last parameter's information).
-    fn solve_n(&self, n: usize) -> Option<([f64; 4], f64)> {
+    /// The Cholesky factor `L` (`P = L L^T`) of the information matrix's leading `n x n`
+    /// block; `None` where it is not positive definite.
+    fn factor(&self, n: usize) -> Option<[[f64; 4]; 4]> {
         let mut l = [[0.0; 4]; 4];
         for i in 0..n {
             for j in 0..=i {
@@ -344,10 +347,16 @@ impl MassEstimate {
                 }
             }
         }
-        // L z = Q, then L^T theta = z.
+        Some(l)
+    }
+
+    /// The solution over the first `n` parameters (the others 0) of `L L^T theta = Q` for a
+    /// factor [`MassEstimate::factor`] of at least `n` rows: `L z = Q`, then `L^T theta = z`;
+    /// `None` where it is not finite.
+    fn substitute(l: &[[f64; 4]; 4], q: &[f64; 4], n: usize) -> Option<[f64; 4]> {
         let mut z = [0.0; 4];
         for i in 0..n {
-            let mut sum = self.qf[i];
+            let mut sum = q[i];
             for k in 0..i {
                 sum -= l[i][k] * z[k];
             }
@@ -361,11 +370,7 @@ impl MassEstimate {
             }
             theta[i] = sum / l[i][i];
         }
-        let schur = l[n - 1][n - 1] * l[n - 1][n - 1];
-        theta
-            .iter()
-            .all(|t| t.is_finite())
-            .then_some((theta, schur))
+        theta.iter().all(|t| t.is_finite()).then_some(theta)
     }
 
     /// The Coulomb friction the law should use, N: the model's `coulomb_n` until the friction
@@ -535,12 +540,16 @@ impl MassEstimate {
         let back = |n: usize| (self.head + HISTORY - n) % HISTORY;
         let phi =
             self.positions[back(0)] - 2.0 * self.positions[back(w)] + self.positions[back(2 * w)];
-        let (mut weighted, mut travel) = (0.0, 0.0);
+        let (mut weighted, mut travel, mut at) = (0.0, 0.0, 0.0);
         for n in 1..=2 * w {
-            // j = k - n; c_j = W - |W - n + 1/2|; the period's travel x_{j+1} - x_j.
+            // j = k - n; c_j = W - |W - n + 1/2|; the period's travel x_{j+1} - x_j, and (for
+            // the friction's slope) its mean position.
             let c = w as f64 - libm::fabs(w as f64 - n as f64 + 0.5);
             weighted += c * 0.5 * (self.forces[back(n)] + self.forces[back(n - 1)]);
             travel += c * (self.positions[back(n - 1)] - self.positions[back(n)]);
+            if self.friction {
+                at += c * 0.5 * (self.positions[back(n)] + self.positions[back(n - 1)]);
+            }
         }
         let y = period_s * (period_s * weighted - model.viscous_friction_ns_per_m * travel);
         self.p += phi * phi;
@@ -552,11 +561,6 @@ impl MassEstimate {
             let psi = period_s * period_s * (w * w) as f64 * self.direction;
             let chi = period_s * travel;
             // The slope's: T^2 s sum_j c_j (x_j + x_{j+1}) / 2.
-            let mut at = 0.0;
-            for n in 1..=2 * w {
-                let c = w as f64 - libm::fabs(w as f64 - n as f64 + 0.5);
-                at += c * 0.5 * (self.positions[back(n)] + self.positions[back(n - 1)]);
-            }
             let omega = period_s * period_s * self.direction * at;
             let r = [phi, psi, chi, omega];
             // It forgets as it learns: over time and over the period's travel, on the periods

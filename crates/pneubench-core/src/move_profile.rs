@@ -235,6 +235,12 @@ impl MoveProfile {
         hold_band_m: 0.0,
     };
 
+    /// Whether the profile holds a landed piston ([`MoveProfile::hold_s`] and
+    /// [`MoveProfile::hold_band_m`] above 0; module documentation, "The hold").
+    pub fn holds(&self) -> bool {
+        self.is_on() && self.hold_s > 0.0 && self.hold_band_m > 0.0
+    }
+
     /// Whether the profile shapes steps (both limits above 0 and finite).
     pub fn is_on(&self) -> bool {
         self.acceleration_mps2 > 0.0
