@@ -15,7 +15,10 @@ right-hand side), solved by:
   right-hand side is compiled once beforehand; timed from Python around the call). Either
   way a pneubench run computes more than the peers: the 24 trace columns at every 1 ms sample
   (sensors, the law's output, valve volts), the metrics and the time-optimal bound; the
-  peers return the positions on the grid only.
+  peers return the positions on the grid only. So a third way: the solve alone
+  (`pneubench.solve`, prepared: `pneubench._native._solve_prepared`), the positions and
+  velocities on the grid and nothing else, the same positions as the run's bit for bit: the
+  peers' own work.
 
 Accuracy first: a reference is numbalsoda at rtol 1e-12 (cross-checked against SciPy DOP853
 at rtol 1e-12). For every solver the loosest tolerance on a ladder whose `time_to_band_s`
@@ -61,7 +64,8 @@ duration_s = 2.0
 continuous_tolerance = {tol}
 """
 
-LADDER = [1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12]
+# Three rungs a decade (5, 2, 1), for every solver alike.
+LADDER = [m * 10.0**e for e in range(-3, -13, -1) for m in (5, 2, 1)]
 
 
 def scipy_run(method, rtol):
@@ -154,7 +158,10 @@ def pneubench_setup():
 
         def run_prepared():
             pneubench._native._run_prepared(prepared)
-        return trajectory, timed, run_prepared
+
+        def solve_prepared():
+            pneubench._native._solve_prepared(prepared)
+        return trajectory, timed, run_prepared, solve_prepared
 
     make(1e-6)[0]()
     TIMES["import pneubench + first call"] = time.perf_counter() - start
@@ -239,9 +246,18 @@ def main():
                 chosen[name] = tol
                 break
 
+    # The solve alone (`pneubench.solve`: the positions and velocities on the grid, no trace
+    # row, law output per sample or metrics; the same positions as the run's, bit for bit),
+    # at the same two tolerances.
+    for name in [n for n in chosen if "prepared" in n]:
+        solve = name.replace("prepared run", "solve alone").replace("prepared,", "solve alone,")
+        report["solvers"][solve] = dict(report["solvers"][name])
+        chosen[solve] = chosen[name]
+
     # Timing, interleaved round by round.
     samples = {name: [] for name in chosen}
     prepared = {name: make_pb(tol)[2] for name, tol in chosen.items() if "prepared" in name}
+    prepared.update({name: make_pb(tol)[3] for name, tol in chosen.items() if "solve" in name})
     for _ in range(rounds):
         for name, tol in chosen.items():
             if name in prepared:

@@ -41,6 +41,7 @@ __all__ = [
     "identify_fit",
     "simulate",
     "simulate_many",
+    "solve",
     "tune",
 ]
 
@@ -126,6 +127,18 @@ def simulate(config: ConfigLike, seed: Optional[int] = None) -> Run:
     metrics.json. Raises :class:`ConfigError` for a bad config.
     """
     return Run(*_native.simulate(config, seed))
+
+
+def solve(config: ConfigLike, seed: Optional[int] = None) -> Dict[str, Any]:
+    """The closed loop's true position and velocity at every control period, and nothing
+    else: a dict ``{"t_s", "x_m", "v_mps"}`` of numpy arrays, the same values as the
+    ``t_s``, ``x_m`` and ``v_mps`` columns of :func:`simulate`'s trace, with no trace row,
+    sensor model, law output per sample or metrics computed (the work a general ODE solver's
+    call does on the same grid). Continuous mode on its Rosenbrock path only (``[run] control
+    = "continuous"``; README "How the plant is integrated" says which configs take it);
+    raises :class:`RunError` for any other config, :class:`ConfigError` for a bad one.
+    """
+    return _native.solve(config, seed)[0]
 
 
 def simulate_many(

@@ -141,3 +141,37 @@ def test_campaign_matches_the_cli(cli, tmp_path):
     again = pneubench.campaign(file, threads=1)
     assert all(np.array_equal(again[k], results[k], equal_nan=True) if not isinstance(again[k], list)
                else again[k] == results[k] for k in results)
+
+
+@pytest.mark.parametrize(
+    "plant",
+    [
+        'rig = "thesis_chapter_4"',
+        'valve = "fopdt"\nvalve_time_constant_s = 0.02',
+    ],
+)
+def test_solve_is_the_runs_position_and_velocity(plant):
+    """solve gives the t_s, x_m and v_mps columns of simulate's trace, bit for bit."""
+    config = (
+        f"[plant]\n{plant}\n[controller]\nscheme = \"smc2\"\n"
+        '[run]\ncontrol = "continuous"\nduration_s = 0.5\n'
+    )
+    states = pneubench.solve(config)
+    trace = pneubench.simulate(config).trace
+    assert sorted(states) == ["t_s", "v_mps", "x_m"]
+    for name in states:
+        assert states[name].dtype == np.float64
+        assert np.array_equal(states[name].view(np.uint64), trace[name].view(np.uint64)), name
+    assert states["x_m"][-1] > 0.01
+
+
+def test_solve_refuses_what_its_path_does_not_integrate():
+    """Sampled mode and the fixed step have no state grid: RunError says where to go."""
+    for config in (
+        "[run]\nduration_s = 0.1\n",
+        '[run]\ncontrol = "continuous"\ncontinuous_integrator = "fixed_step"\nduration_s = 0.1\n',
+    ):
+        with pytest.raises(pneubench.RunError, match="continuous mode on its Rosenbrock path"):
+            pneubench.solve(config)
+    with pytest.raises(pneubench.ConfigError):
+        pneubench.solve("[run]\nduration_s = -1\n")

@@ -111,6 +111,66 @@ fn simulate<'py>(
     Ok((trace, metrics, EffectiveConfig { config }, seconds))
 }
 
+/// The state grid of a run ([`Experiment::solve_states`]) as a dict of numpy arrays, or
+/// the error that says why the config has none.
+fn state_dict<'py>(
+    py: Python<'py>,
+    grid: Option<pneubench_sim::StateGrid>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let Some(grid) = grid else {
+        return Err(RunError::new_err(
+            "solve takes continuous mode on its Rosenbrock path (`[run] control = \"continuous\"`, \
+             `continuous_integrator = \"rosenbrock\"`, a valve and chambers that path integrates: \
+             README \"How the plant is integrated\"); simulate runs every other config",
+        ));
+    };
+    let dict = PyDict::new(py);
+    dict.set_item("t_s", numpy::PyArray1::from_vec(py, grid.t_s))?;
+    dict.set_item("x_m", numpy::PyArray1::from_vec(py, grid.x_m))?;
+    dict.set_item("v_mps", numpy::PyArray1::from_vec(py, grid.v_mps))?;
+    Ok(dict)
+}
+
+/// solve(config, seed=None) -> (dict, float)
+///
+/// The closed loop's true position and velocity at every control period and nothing else
+/// (continuous mode's Rosenbrock path; no trace, no metrics), the GIL released, and the
+/// solve's own time in seconds.
+#[pyfunction]
+#[pyo3(signature = (config, seed=None))]
+fn solve<'py>(
+    py: Python<'py>,
+    config: &Bound<'py, PyAny>,
+    seed: Option<u64>,
+) -> PyResult<(Bound<'py, PyDict>, f64)> {
+    let (_, experiment) = experiment_of(config, seed, None)?;
+    let (grid, seconds) = py.detach(|| {
+        guarded(|| {
+            let started = Instant::now();
+            let grid = experiment.solve_states();
+            (grid, started.elapsed().as_secs_f64())
+        })
+    })?;
+    Ok((state_dict(py, grid)?, seconds))
+}
+
+/// _solve_prepared(prepared) -> float
+///
+/// [`solve`] of a prepared experiment, its grid dropped: returns the solve's own time in
+/// seconds (the benchmark's counterpart of a peer ODE solver's call, `bench/peers.py`).
+#[pyfunction(name = "_solve_prepared")]
+fn solve_prepared(py: Python<'_>, prepared: &Prepared) -> PyResult<f64> {
+    py.detach(|| {
+        guarded(|| {
+            let started = Instant::now();
+            let grid = prepared.experiment.solve_states();
+            let seconds = started.elapsed().as_secs_f64();
+            grid.map(|_| seconds)
+        })
+    })?
+    .ok_or_else(|| RunError::new_err("solve takes continuous mode on its Rosenbrock path"))
+}
+
 /// A validated experiment, held for the overhead benchmark (`bench/python_overhead.py`):
 /// `_run_prepared` runs it alone, with no conversion on either side of the run.
 #[pyclass(module = "pneubench._native", frozen)]
@@ -247,6 +307,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Prepared>()?;
     m.add_function(wrap_pyfunction!(prepare, m)?)?;
     m.add_function(wrap_pyfunction!(run_prepared, m)?)?;
+    m.add_function(wrap_pyfunction!(solve, m)?)?;
+    m.add_function(wrap_pyfunction!(solve_prepared, m)?)?;
     m.add_function(wrap_pyfunction!(campaign::campaign, m)?)?;
     m.add_function(wrap_pyfunction!(campaign::identify_fit, m)?)?;
     m.add_function(wrap_pyfunction!(tune::tune, m)?)?;

@@ -407,6 +407,56 @@ impl Experiment {
             }
     }
 
+    /// Continuous mode's Rosenbrock loop for this experiment's law, tolerance and valve, from
+    /// `plant` at rest (the caller checks [`Self::uses_rosenbrock`]).
+    fn rosenbrock<'a>(&self, trajectory: &'a Trajectory<'a>, plant: &'a Plant) -> Rosenbrock<'a> {
+        let first_step_s = self.period_s / 20.0;
+        if self.uses_valve_lag() {
+            Rosenbrock::Lag(crate::rosenbrock_lag::ValveLoop::new(
+                self.law,
+                trajectory,
+                plant,
+                self.continuous.1,
+                first_step_s,
+            ))
+        } else {
+            Rosenbrock::Ideal(
+                crate::rosenbrock::ClosedLoop::new(self.law, trajectory, plant, self.continuous.1),
+                crate::rosenbrock::LoopState::at_rest(self.initial_position_m, first_step_s),
+            )
+        }
+    }
+
+    /// The closed loop's true position and velocity at every control period, and nothing
+    /// else: continuous mode's Rosenbrock integration to each sample, with no trace row, no
+    /// sensor reading, no law output per sample and no metrics (the work a general ODE
+    /// solver's call does on the same grid; `pneubench.solve` of the Python package). The same
+    /// bits as the `x_m` and `v_mps` columns of [`Self::run`]. `None` for a config that does
+    /// not take the Rosenbrock path ([`Self::uses_rosenbrock`]: sampled mode, or a continuous
+    /// configuration on the fixed step).
+    pub fn solve_states(&self) -> Option<StateGrid> {
+        if self.mode != ControlMode::Continuous || !self.uses_rosenbrock() {
+            return None;
+        }
+        let trajectory = self.trajectory.as_core();
+        let plant = self.rig().plant().clone();
+        let mut rosenbrock = self.rosenbrock(&trajectory, &plant);
+        let rows = self.periods as usize + 1;
+        let mut grid = StateGrid {
+            t_s: Vec::with_capacity(rows),
+            x_m: Vec::with_capacity(rows),
+            v_mps: Vec::with_capacity(rows),
+        };
+        let start = plant.state();
+        grid.push(0.0, start.position_m, start.velocity_mps);
+        for k in 1..=self.periods {
+            let t_s = k as f64 * self.period_s;
+            let (x, v) = rosenbrock.advance_state(t_s);
+            grid.push(t_s, x, v);
+        }
+        Some(grid)
+    }
+
     fn run_continuous(
         &self,
         rig: &mut SimulatedRig,
@@ -418,28 +468,9 @@ impl Experiment {
         let dt_s = self.period_s / substeps as f64;
         let mut estimator = self.estimator;
         let reference_plant = rig.plant().clone();
-        let first_step_s = self.period_s / 20.0;
-        let mut rosenbrock = self.uses_rosenbrock().then(|| {
-            if self.uses_valve_lag() {
-                Rosenbrock::Lag(crate::rosenbrock_lag::ValveLoop::new(
-                    self.law,
-                    trajectory,
-                    &reference_plant,
-                    self.continuous.1,
-                    first_step_s,
-                ))
-            } else {
-                Rosenbrock::Ideal(
-                    crate::rosenbrock::ClosedLoop::new(
-                        self.law,
-                        trajectory,
-                        &reference_plant,
-                        self.continuous.1,
-                    ),
-                    crate::rosenbrock::LoopState::at_rest(self.initial_position_m, first_step_s),
-                )
-            }
-        });
+        let mut rosenbrock = self
+            .uses_rosenbrock()
+            .then(|| self.rosenbrock(trajectory, &reference_plant));
         // The law on the true state; force to the pressure each valve regulates to.
         let evaluate = |plant: &Plant, t_s: f64| {
             let state = plant.state();
@@ -541,7 +572,41 @@ enum Rosenbrock<'a> {
     Lag(crate::rosenbrock_lag::ValveLoop<'a>),
 }
 
+/// The true position and velocity of the closed loop on the control grid
+/// ([`Experiment::solve_states`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StateGrid {
+    /// Sample times, s (every control period from 0 to the duration).
+    pub t_s: Vec<f64>,
+    /// Piston position at each sample, m.
+    pub x_m: Vec<f64>,
+    /// Piston velocity at each sample, m/s.
+    pub v_mps: Vec<f64>,
+}
+
+impl StateGrid {
+    fn push(&mut self, t_s: f64, x_m: f64, v_mps: f64) {
+        self.t_s.push(t_s);
+        self.x_m.push(x_m);
+        self.v_mps.push(v_mps);
+    }
+}
+
 impl Rosenbrock<'_> {
+    /// Integrates to `t_end`: the position and velocity there, nothing else computed.
+    fn advance_state(&mut self, t_end: f64) -> (f64, f64) {
+        match self {
+            Self::Ideal(integrator, state) => {
+                integrator.advance_to(state, t_end);
+                (state.x_m, state.v_mps)
+            }
+            Self::Lag(lag) => {
+                lag.advance_to(t_end);
+                lag.position_velocity()
+            }
+        }
+    }
+
     /// The law's output on the state `(x, v)` at `t`, with the loop's own `pow`.
     fn law_output(&self, t: f64, x: f64, v: f64) -> LawOutput {
         match self {

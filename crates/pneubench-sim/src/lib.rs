@@ -20,7 +20,7 @@ pub mod rosenbrock_lag;
 pub use pneubench_experiment::{config, metrics, trace};
 
 pub use config::{Config, ConfigError};
-pub use experiment::{Experiment, OwnedTrajectory, RigRun};
+pub use experiment::{Experiment, OwnedTrajectory, RigRun, StateGrid};
 pub use metrics::Metrics;
 pub use trace::{Trace, TraceRow};
 

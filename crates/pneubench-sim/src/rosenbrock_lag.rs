@@ -772,6 +772,14 @@ impl<'a> ValveLoop<'a> {
         }
     }
 
+    /// The position (m) and velocity (m/s) at the last sample point.
+    pub fn position_velocity(&self) -> (f64, f64) {
+        match self {
+            Self::FirstOrder(l) => (l.state().y[0], l.state().y[1]),
+            Self::SecondOrder(l) => (l.state().y[0], l.state().y[1]),
+        }
+    }
+
     /// As [`LagLoop::plant_state`].
     pub fn plant_state(&self, before: &PlantState, period_s: f64) -> (PlantState, LawOutput) {
         match self {

@@ -34,9 +34,10 @@
 //!   run, its metrics, the air used and the time-optimal bound, the bound from the process's
 //!   memo after the first run), `run=` (the run and its trace rows alone), `metrics=` (the
 //!   metrics and the air used from the trace), `bound_search=` (the bound's search itself,
-//!   as the first run of a case pays it) and, for `nominal`, `integrator=` (the closed loop's
-//!   Rosenbrock integration to each 1 ms sample, the positions only: the work a peer ODE
-//!   solver does on the same grid, with no trace row, sensor or law output per sample).
+//!   as the first run of a case pays it) and, for `nominal`, `integrator=` (`Experiment::solve_states`,
+//!   `pneubench.solve` of the Python package: the closed loop's Rosenbrock integration to
+//!   each 1 ms sample, the positions and velocities only: the work a peer ODE solver does on
+//!   the same grid, with no trace row, sensor or law output per sample).
 //! - `pneubench-bench scale RUNS THREADS`: a campaign of RUNS realistic 2 s runs (one seed
 //!   each) on THREADS worker threads; prints `runs_per_s=`, `wall_s=` and the process's peak
 //!   resident memory `peak_rss_mib=` (VmHWM).
@@ -354,25 +355,8 @@ fn main() {
                 .model(if distance < 0.0 { -1.0 } else { 1.0 });
             let trace = e.run();
             let integrator = || {
-                let rig = e.rig();
-                let plant = rig.plant().clone();
-                let mut closed = pneubench_sim::rosenbrock::ClosedLoop::new(
-                    e.law,
-                    &trajectory,
-                    &plant,
-                    e.continuous.1,
-                );
-                let mut state = pneubench_sim::rosenbrock::LoopState::at_rest(
-                    e.initial_position_m,
-                    e.period_s / 20.0,
-                );
-                let mut x = Vec::with_capacity(e.periods as usize + 1);
-                x.push(state.x_m);
-                for k in 1..=e.periods {
-                    closed.advance_to(&mut state, k as f64 * e.period_s);
-                    x.push(state.x_m);
-                }
-                x
+                e.solve_states()
+                    .expect("the nominal run takes the Rosenbrock path")
             };
             let names = ["whole", "run", "metrics", "bound_search", "integrator"];
             let parts = if nominal { 5 } else { 4 };
