@@ -378,12 +378,13 @@ impl Experiment {
         }
     }
 
-    /// Whether continuous mode takes the Rosenbrock integrator: asked for, with ideal valves
-    /// or first-order valves without dead time ([`Self::uses_valve_lag`]), no faults and no
-    /// lock (other rigs keep the fixed step).
+    /// Whether continuous mode takes the Rosenbrock integrator: asked for, with a valve that
+    /// delivers its target at once (the ideal valve, or a lag valve whose time constants are
+    /// all zero) or one whose states the loop carries ([`Self::uses_valve_lag`]), vented idle
+    /// chambers, regulated chambers, no faults and no lock (other rigs keep the fixed step).
     pub fn uses_rosenbrock(&self) -> bool {
         self.continuous.0 == ContinuousIntegratorName::Rosenbrock
-            && (self.plant.valve.kind == ValveKind::Ideal || self.uses_valve_lag())
+            && (self.ideal_valve() || self.uses_valve_lag())
             && self.plant.chambers.idle == IdleChamber::Vented
             && self.plant.chambers.orifice.is_none()
             && self.faults.is_empty()
@@ -394,17 +395,33 @@ impl Experiment {
     /// ([`crate::rosenbrock_lag`]): the fopdt valve with a time constant above zero, without
     /// dead time or with one of at least a hundredth of the control period (its steps are at
     /// most the dead time long: a shorter one keeps the fixed step, which bounds the work),
-    /// and the second-order valve with both time constants above zero.
+    /// and the second-order valve with a time constant above zero (with both, two stages a
+    /// chamber; with one, the first-order lag of that one).
     pub fn uses_valve_lag(&self) -> bool {
         let valve = &self.plant.valve;
-        valve.time_constant_s > 0.0
-            && match valve.kind {
-                ValveKind::Fopdt => {
-                    valve.dead_time_s == 0.0 || valve.dead_time_s >= self.period_s / 100.0
-                }
-                ValveKind::SecondOrder => valve.dead_time_s > 0.0,
-                ValveKind::Ideal | ValveKind::VentDeadTime => false,
+        match valve.kind {
+            ValveKind::Fopdt => {
+                valve.time_constant_s > 0.0
+                    && (valve.dead_time_s == 0.0 || valve.dead_time_s >= self.period_s / 100.0)
             }
+            // Either time constant zero: the first-order lag of the other.
+            ValveKind::SecondOrder => valve.time_constant_s > 0.0 || valve.dead_time_s > 0.0,
+            ValveKind::Ideal | ValveKind::VentDeadTime => false,
+        }
+    }
+
+    /// Whether the valve delivers its target at once: the ideal valve, the fopdt valve with
+    /// neither lag nor dead time, the second-order valve with both time constants zero.
+    fn ideal_valve(&self) -> bool {
+        let valve = &self.plant.valve;
+        let zero = |s: f64| s <= 0.0;
+        match valve.kind {
+            ValveKind::Ideal => true,
+            ValveKind::Fopdt | ValveKind::SecondOrder => {
+                zero(valve.time_constant_s) && zero(valve.dead_time_s)
+            }
+            ValveKind::VentDeadTime => false,
+        }
     }
 
     /// Continuous mode's Rosenbrock loop for this experiment's law, tolerance and valve, from

@@ -217,11 +217,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         (y[0], y[N - 2], y[N - 1]) = (state.position_m, state.chamber1_pa, state.chamber2_pa);
         let valve = &base.params.valve;
         assert!(
-            N == if valve.kind == ValveKind::SecondOrder {
-                6
-            } else {
-                4
-            },
+            N == if two_stages(valve) { 6 } else { 4 },
             "{N} states for the {:?} valve",
             valve.kind
         );
@@ -236,8 +232,15 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             pending.extend(base.breakpoints.iter().map(|b| b + delay_s));
             pending.make_contiguous().sort_by(f64::total_cmp);
         }
+        // A second-order valve with one time constant zero is the first-order lag of the
+        // other (its zero stage follows at once).
+        let lag_s = if valve.kind == ValveKind::SecondOrder && valve.time_constant_s <= 0.0 {
+            valve.dead_time_s
+        } else {
+            valve.time_constant_s
+        };
         Self {
-            rate: 1.0 / valve.time_constant_s,
+            rate: 1.0 / lag_s,
             second_rate: if N == 6 { 1.0 / valve.dead_time_s } else { 0.0 },
             delay_s,
             pending,
@@ -736,6 +739,12 @@ pub enum ValveLoop<'a> {
     SecondOrder(LagLoop<'a, 6>),
 }
 
+/// Whether the valve takes the two-stage loop: the second-order valve with both time
+/// constants above zero (with one of them zero it is the first-order lag of the other).
+fn two_stages(valve: &pneubench_plant::valve::ValveParameters) -> bool {
+    valve.kind == ValveKind::SecondOrder && valve.time_constant_s > 0.0 && valve.dead_time_s > 0.0
+}
+
 impl<'a> ValveLoop<'a> {
     /// The loop for the plant's valve (fopdt or second order), as [`LagLoop::new`].
     pub fn new(
@@ -745,7 +754,7 @@ impl<'a> ValveLoop<'a> {
         tolerance: f64,
         h_s: f64,
     ) -> Self {
-        if plant.parameters().valve.kind == ValveKind::SecondOrder {
+        if two_stages(&plant.parameters().valve) {
             Self::SecondOrder(LagLoop::new(law, trajectory, plant, tolerance, h_s))
         } else {
             Self::FirstOrder(LagLoop::new(law, trajectory, plant, tolerance, h_s))

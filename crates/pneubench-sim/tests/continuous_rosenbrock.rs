@@ -126,9 +126,10 @@ fn same_config_gives_the_same_run_bit_for_bit() {
 
 /// The fopdt valve, without dead time or with one of at least a hundredth of the period, and
 /// the second-order valve take the Rosenbrock path (their lags in the state,
-/// `tests/continuous_valve_lag.rs`); the vent-dead-time valve, the fopdt valve without a lag
-/// or with a shorter dead time, and the second-order valve without its second lag
-/// (`valve_dead_time_s = 0`, the default) the fixed step.
+/// `tests/continuous_valve_lag.rs`), as do the second-order valve without its second lag
+/// (`valve_dead_time_s = 0`, the default: the first-order lag of its first) and the fopdt
+/// valve with neither lag nor dead time (the ideal valve); the vent-dead-time valve and the
+/// fopdt valve with a dead time but no lag, or with a shorter dead time, the fixed step.
 #[test]
 fn valves_outside_the_rosenbrock_path_keep_the_fixed_step() {
     let valve = |v: &str| nominal("smc2", 38.1, 0.9, "").replace("\"ideal\"", v);
@@ -140,11 +141,12 @@ fn valves_outside_the_rosenbrock_path_keep_the_fixed_step() {
             "\"fopdt\"\nvalve_dead_time_s = 0.000009",
             "fixed_step_continuous",
         ),
+        ("\"fopdt\"\nvalve_time_constant_s = 0", "rosenbrock"),
         (
-            "\"fopdt\"\nvalve_time_constant_s = 0",
+            "\"fopdt\"\nvalve_time_constant_s = 0\nvalve_dead_time_s = 0.005",
             "fixed_step_continuous",
         ),
-        ("\"second_order\"", "fixed_step_continuous"),
+        ("\"second_order\"", "rosenbrock"),
         ("\"second_order\"\nvalve_dead_time_s = 0.03", "rosenbrock"),
         ("\"vent_dead_time\"", "fixed_step_continuous"),
     ] {

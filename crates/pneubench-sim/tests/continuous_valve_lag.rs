@@ -298,3 +298,65 @@ fn sine_reversals_behind_the_valves_agree_with_the_tight_tolerance() {
         }
     }
 }
+
+/// A lag valve with its time constants `tau` and `t0` (`valve_time_constant_s`,
+/// `valve_dead_time_s`) on the realistic rig, scheme 2, 38.1 mm, 1 s.
+fn lag_valve(valve: &str, tau: f64, t0: f64, run: &str) -> String {
+    format!(
+        "[plant]\nvalve = \"{valve}\"\nvalve_time_constant_s = {tau}\nvalve_dead_time_s = {t0}\n\
+         encoder_counts_per_inch = 0\nstatic_friction_n = 0.9\nadc_bits = 0\n\
+         [controller]\nscheme = \"smc2\"\n[trajectory]\ntarget_mm = 38.1\n\
+         [run]\ncontrol = \"continuous\"\nduration_s = 1.0\n{run}\n"
+    )
+}
+
+/// A second-order valve with one time constant zero is the first-order lag of the other (its
+/// zero stage follows at once), and a lag valve with no time constant at all delivers its
+/// target at once: continuous mode integrates them on the Rosenbrock paths of those limits
+/// (the same run, bit for bit, as the fopdt valve without dead time and as the ideal valve;
+/// they took the fixed step before), and the fixed step of the plant's own valve model
+/// converges to them (at 2000 sub-steps within 2e-6 m over the whole run; measured 1.7e-7 m
+/// for both second-order valves).
+#[test]
+fn degenerate_lag_valves_take_the_rosenbrock_paths_of_their_limits() {
+    let ideal = "[plant]\nvalve = \"ideal\"\nencoder_counts_per_inch = 0\n\
+                 static_friction_n = 0.9\nadc_bits = 0\n[controller]\nscheme = \"smc2\"\n\
+                 [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"continuous\"\n\
+                 duration_s = 1.0\n";
+    let limits = [
+        (
+            lag_valve("second_order", 0.02, 0.0, ""),
+            lag_valve("fopdt", 0.02, 0.0, ""),
+        ),
+        (
+            lag_valve("second_order", 0.0, 0.02, ""),
+            lag_valve("fopdt", 0.02, 0.0, ""),
+        ),
+        (lag_valve("second_order", 0.0, 0.0, ""), ideal.to_string()),
+        (lag_valve("fopdt", 0.0, 0.0, ""), ideal.to_string()),
+    ];
+    for (degenerate, limit) in &limits {
+        let ours = experiment(degenerate).simulate();
+        let theirs = experiment(limit).simulate();
+        assert_eq!(ours.metrics.plant_integrator, "rosenbrock", "{degenerate}");
+        assert_eq!(max_position_gap(&ours, &theirs), 0.0, "{degenerate}");
+        assert_eq!(ours.trace.rows, theirs.trace.rows, "{degenerate}");
+        assert!(ours.trace.rows.last().is_some_and(|r| r.x_m > 0.03));
+    }
+    for (tau, t0) in [(0.02, 0.0), (0.0, 0.02)] {
+        let tight = experiment(&lag_valve(
+            "second_order",
+            tau,
+            t0,
+            "continuous_tolerance = 1e-10",
+        ))
+        .simulate();
+        let fixed = experiment(&lag_valve("second_order", tau, t0, &fixed(2000))).simulate();
+        assert_eq!(fixed.metrics.plant_integrator, "fixed_step_continuous");
+        let gap = max_position_gap(&fixed, &tight);
+        assert!(
+            gap < 2e-6,
+            "second order {tau} {t0}: fixed step gap {gap:e} m"
+        );
+    }
+}
