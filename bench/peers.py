@@ -64,7 +64,8 @@ duration_s = 2.0
 continuous_tolerance = {tol}
 """
 
-# Three rungs a decade (5, 2, 1), for every solver alike.
+# Three rungs a decade (5, 2, 1), the same rungs for every solver (pneubench's from 1e-3 to
+# 1e-10, within its `continuous_tolerance` range).
 LADDER = [m * 10.0**e for e in range(-3, -13, -1) for m in (5, 2, 1)]
 
 

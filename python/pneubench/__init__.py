@@ -137,6 +137,8 @@ def solve(config: ConfigLike, seed: Optional[int] = None) -> Dict[str, Any]:
     call does on the same grid). Continuous mode on its Rosenbrock path only (``[run] control
     = "continuous"``; README "How the plant is integrated" says which configs take it);
     raises :class:`RunError` for any other config, :class:`ConfigError` for a bad one.
+    ``seed`` is taken as :func:`simulate` takes it, but reaches only the sensor noise, which
+    ``solve`` does not compute: the states are the same whatever the seed.
     """
     return _native.solve(config, seed)[0]
 

@@ -99,16 +99,30 @@ fn simulate<'py>(
     seed: Option<u64>,
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyAny>, EffectiveConfig, f64)> {
     let (config, experiment) = experiment_of(config, seed, None)?;
-    let (outcome, seconds) = py.detach(|| {
-        guarded(|| {
-            let started = Instant::now();
-            let outcome = experiment.simulate();
-            (outcome, started.elapsed().as_secs_f64())
-        })
-    })?;
+    let (outcome, seconds) = timed(py, || experiment.simulate())?;
     let trace = convert::trace_dict(py, &outcome.trace)?;
     let metrics = pyser::to_py(py, &outcome.metrics)?;
     Ok((trace, metrics, EffectiveConfig { config }, seconds))
+}
+
+/// Why a config has no state grid ([`Experiment::solve_states`]).
+fn no_state_grid() -> PyErr {
+    RunError::new_err(
+        "solve takes continuous mode on its Rosenbrock path (`[run] control = \"continuous\"`, \
+         `continuous_integrator = \"rosenbrock\"`, a valve and chambers that path integrates: \
+         README \"How the plant is integrated\"); simulate runs every other config",
+    )
+}
+
+/// `f` with the GIL released and a panic caught ([`guarded`]), and its own wall time, s.
+fn timed<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> PyResult<(T, f64)> {
+    py.detach(|| {
+        guarded(|| {
+            let started = Instant::now();
+            let out = f();
+            (out, started.elapsed().as_secs_f64())
+        })
+    })
 }
 
 /// The state grid of a run ([`Experiment::solve_states`]) as a dict of numpy arrays, or
@@ -118,11 +132,7 @@ fn state_dict<'py>(
     grid: Option<pneubench_sim::StateGrid>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let Some(grid) = grid else {
-        return Err(RunError::new_err(
-            "solve takes continuous mode on its Rosenbrock path (`[run] control = \"continuous\"`, \
-             `continuous_integrator = \"rosenbrock\"`, a valve and chambers that path integrates: \
-             README \"How the plant is integrated\"); simulate runs every other config",
-        ));
+        return Err(no_state_grid());
     };
     let dict = PyDict::new(py);
     dict.set_item("t_s", numpy::PyArray1::from_vec(py, grid.t_s))?;
@@ -144,13 +154,7 @@ fn solve<'py>(
     seed: Option<u64>,
 ) -> PyResult<(Bound<'py, PyDict>, f64)> {
     let (_, experiment) = experiment_of(config, seed, None)?;
-    let (grid, seconds) = py.detach(|| {
-        guarded(|| {
-            let started = Instant::now();
-            let grid = experiment.solve_states();
-            (grid, started.elapsed().as_secs_f64())
-        })
-    })?;
+    let (grid, seconds) = timed(py, || experiment.solve_states())?;
     Ok((state_dict(py, grid)?, seconds))
 }
 
@@ -160,15 +164,10 @@ fn solve<'py>(
 /// seconds (the benchmark's counterpart of a peer ODE solver's call, `bench/peers.py`).
 #[pyfunction(name = "_solve_prepared")]
 fn solve_prepared(py: Python<'_>, prepared: &Prepared) -> PyResult<f64> {
-    py.detach(|| {
-        guarded(|| {
-            let started = Instant::now();
-            let grid = prepared.experiment.solve_states();
-            let seconds = started.elapsed().as_secs_f64();
-            grid.map(|_| seconds)
-        })
-    })?
-    .ok_or_else(|| RunError::new_err("solve takes continuous mode on its Rosenbrock path"))
+    match timed(py, || prepared.experiment.solve_states())? {
+        (Some(_), seconds) => Ok(seconds),
+        (None, _) => Err(no_state_grid()),
+    }
 }
 
 /// A validated experiment, held for the overhead benchmark (`bench/python_overhead.py`):
@@ -194,15 +193,10 @@ fn prepare(config: &Bound<'_, PyAny>, seed: Option<u64>) -> PyResult<Prepared> {
 /// run's own time in seconds, measured as `simulate` measures it.
 #[pyfunction(name = "_run_prepared")]
 fn run_prepared(py: Python<'_>, prepared: &Prepared) -> PyResult<f64> {
-    py.detach(|| {
-        guarded(|| {
-            let started = Instant::now();
-            let outcome = prepared.experiment.simulate();
-            let seconds = started.elapsed().as_secs_f64();
-            drop(outcome);
-            seconds
-        })
-    })
+    // The outcome dropped after the clock stops, as before.
+    let (outcome, seconds) = timed(py, || prepared.experiment.simulate())?;
+    drop(outcome);
+    Ok(seconds)
 }
 
 /// A pool of `threads` workers (all cores when `None`).

@@ -200,9 +200,11 @@ fn lu_solve<const N: usize>(lu: &[[f64; N]; N], order: &[usize; N], r: [f64; N])
 
 impl<'a, const N: usize> LagLoop<'a, N> {
     /// The loop of a law on a plant with first-order valves (`N = 4`; time constant above
-    /// zero, the fopdt valve's dead time if any) or second-order ones (`N = 6`; both time
-    /// constants above zero), for a trajectory, from the plant's state (at rest, the valves
-    /// vented) at t = 0 with a first step of `h_s`. Panics if `N` does not fit the valve.
+    /// zero, the fopdt valve's dead time if any; or a second-order valve with one time
+    /// constant zero, the first-order lag of the other) or second-order ones (`N = 6`; both
+    /// time constants above zero), for a trajectory, from the plant's state (at rest, the
+    /// valves vented) at t = 0 with a first step of `h_s`. Panics if `N` does not fit the
+    /// valve or the valve has no lag (the ideal valve's loop is [`ClosedLoop`]).
     pub fn new(
         law: SlidingModeLaw,
         trajectory: &'a Trajectory<'a>,
@@ -239,6 +241,11 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         } else {
             valve.time_constant_s
         };
+        assert!(
+            lag_s > 0.0,
+            "the {:?} valve has no lag: the ideal loop",
+            valve.kind
+        );
         Self {
             rate: 1.0 / lag_s,
             second_rate: if N == 6 { 1.0 / valve.dead_time_s } else { 0.0 },

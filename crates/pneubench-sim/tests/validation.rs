@@ -453,3 +453,28 @@ fn layered_files_and_rigs() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A valve time constant or dead time above 0 but below a nanosecond is refused (0 is the
+/// valve without it): from about 1e-290 s down, `1 / tau` overflowed the integrators into a
+/// NaN trajectory or an infinite lag that held the piston still.
+#[test]
+fn valve_times_too_short_for_their_rate_are_refused() {
+    for key in [
+        "valve_time_constant_s",
+        "valve_dead_time_s",
+        "valve_exhaust_time_constant_s",
+    ] {
+        for value in ["1e-300", "5e-324", "1e-10"] {
+            assert_refused(
+                &format!("[plant]\nvalve = \"second_order\"\n{key} = {value}\n"),
+                &[key, "0, or a finite number of at least 1e-9"],
+            );
+        }
+        for value in ["0", "1e-9", "0.02"] {
+            let text = format!("[plant]\nvalve = \"second_order\"\n{key} = {value}\n");
+            let config = Config::from_toml_str(&text, "ok.toml").expect("parses");
+            Experiment::from_config(&config, "ok.toml")
+                .unwrap_or_else(|e| panic!("{key} = {value} refused: {e}"));
+        }
+    }
+}

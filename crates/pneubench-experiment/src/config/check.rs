@@ -68,6 +68,28 @@ impl Check<'_> {
         }
     }
 
+    /// `value` 0, or finite from `min` to `max` (a time constant: 0 for none, and none so
+    /// short that its rate `1 / value` leaves the floating-point range of the integrators).
+    pub fn zero_or_between(
+        &self,
+        section: &'static str,
+        key: &str,
+        value: f64,
+        min: f64,
+        max: f64,
+    ) -> Result<f64, ConfigError> {
+        if value == 0.0 || (value.is_finite() && (min..=max).contains(&value)) {
+            Ok(value)
+        } else {
+            Err(self.fail(
+                section,
+                key,
+                value,
+                &format!("0, or a finite number of at least {min:e} and at most {max}"),
+            ))
+        }
+    }
+
     /// `value` finite with `|value| <= max`.
     pub fn finite(
         &self,

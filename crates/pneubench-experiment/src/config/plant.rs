@@ -12,6 +12,11 @@ pub const PERFECT_ENCODER_COUNTS_PER_M: f64 = 1e9;
 /// Longest valve dead time, s: the dead time is a buffer of integrator steps.
 pub const MAX_DEAD_TIME_S: f64 = 1.0;
 
+/// Shortest valve time constant or dead time above 0, s (1 ns, far below any valve's: a
+/// shorter one, down to 1e-300 s, made the integrators' rates overflow into NaN or an
+/// infinite lag; 0 is the valve without it).
+pub const MIN_VALVE_TIME_S: f64 = 1.0e-9;
+
 /// Most integrator steps the dead-time buffer may hold (`valve_dead_time_s` times
 /// `control_rate_hz` times `integrator_substeps`).
 pub const MAX_DEAD_TIME_STEPS: f64 = 1.0e6;
@@ -271,16 +276,18 @@ impl PlantConfig {
         check.positive(PLANT, "max_pressure_pa", self.max_pressure_pa, PRESSURE)?;
         check.finite(PLANT, "spring_force_n", self.spring_force_n, FORCE)?;
         check.positive(PLANT, "valve_gain", self.valve_gain, 100.0)?;
-        check.non_negative(
+        check.zero_or_between(
             PLANT,
             "valve_time_constant_s",
             self.valve_time_constant_s,
+            MIN_VALVE_TIME_S,
             TIME,
         )?;
-        check.non_negative(
+        check.zero_or_between(
             PLANT,
             "valve_dead_time_s",
             self.valve_dead_time_s,
+            MIN_VALVE_TIME_S,
             MAX_DEAD_TIME_S,
         )?;
         self.validate_models(check)?;

@@ -178,10 +178,11 @@ impl PlantConfig {
 
     /// Checks the candidate models' keys.
     pub(crate) fn validate_models(&self, check: &Check<'_>) -> Result<(), ConfigError> {
-        check.non_negative(
+        check.zero_or_between(
             PLANT,
             "valve_exhaust_time_constant_s",
             self.exhaust_time_constant_s(),
+            super::plant::MIN_VALVE_TIME_S,
             TIME,
         )?;
         let vent = self.vent_pressure_pa();
