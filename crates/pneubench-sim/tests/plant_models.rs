@@ -36,7 +36,7 @@ fn vent_valve_keys_are_checked() {
         "[plant]\nvalve_exhaust_time_constant_s = -1\n",
         &[
             "[plant] valve_exhaust_time_constant_s = -1",
-            ">= 0 and at most 10",
+            "0, or a finite number of at least 1e-9 and at most 10",
         ],
     );
     assert_refused(
@@ -313,4 +313,33 @@ fn friction_grade_is_checked_and_used() {
     );
     assert_eq!(out.metrics.plant_integrator, "exact+adaptive");
     assert_eq!(out.metrics.fault, "none");
+}
+
+/// A second-order valve with its first time constant 0 is the first-order lag of its second
+/// (`valve_dead_time_s`), and it is modelled so everywhere: the plant's exact step, the law's
+/// default valve model and the supervisor's. On the thesis rig in sampled mode, a step with
+/// psmc (which rolls its valve model) and a 1 Hz sine with scheme 2 run bit for bit as the
+/// fopdt valve of that lag without dead time. (The supervisor and the law took the lag as 0
+/// before: on the sine the two runs were 25.7 mm apart.)
+#[test]
+fn a_second_order_valve_without_its_first_lag_is_the_lag_of_its_second() {
+    let runs = [
+        "[controller]\nscheme = \"psmc\"\n[trajectory]\ntarget_mm = 38.1\n",
+        "[controller]\nscheme = \"smc2\"\n[trajectory]\nkind = \"sine\"\nfrequency_hz = 1.0\n",
+    ];
+    for run in runs {
+        let with = |valve: &str| {
+            simulate(&format!(
+                "[plant]\nrig = \"thesis_chapter_5\"\n{valve}\n{run}[run]\nduration_s = 2.0\n"
+            ))
+        };
+        let second =
+            with("valve = \"second_order\"\nvalve_time_constant_s = 0\nvalve_dead_time_s = 0.02");
+        let first = with("valve = \"fopdt\"\nvalve_time_constant_s = 0.02\nvalve_dead_time_s = 0");
+        assert_eq!(second.trace.rows, first.trace.rows, "{run}");
+        assert!(
+            second.trace.rows.iter().any(|r| r.x_m > 0.01),
+            "{run}: it moved"
+        );
+    }
 }

@@ -270,7 +270,7 @@ impl ControllerConfig {
         let (lag, dead) = match plant.valve {
             ValveKind::Ideal => (0.0, 0.0),
             ValveKind::Fopdt => (plant.valve_time_constant_s, plant.valve_dead_time_s),
-            ValveKind::SecondOrder => (plant.valve_time_constant_s, 0.0),
+            ValveKind::SecondOrder => (plant.first_order_lag_s(), 0.0),
             // The delay always in the loop is the line's; the one from vent is not.
             ValveKind::VentDeadTime => (plant.valve_time_constant_s, plant.line_delay_s()),
         };

@@ -111,6 +111,21 @@ impl PlantConfig {
         }
     }
 
+    /// The valve's first-order lag as the law's default model and the supervisor's valve
+    /// model take it, s: 0 for the ideal valve, `valve_time_constant_s` for the others, and
+    /// for the second-order valve its second time constant (`valve_dead_time_s`) where the
+    /// first is 0 (it is then the first-order lag of the second, as continuous mode and the
+    /// plant integrate it).
+    pub fn first_order_lag_s(&self) -> f64 {
+        match self.valve {
+            super::ValveKind::Ideal => 0.0,
+            super::ValveKind::SecondOrder if self.valve_time_constant_s == 0.0 => {
+                self.valve_dead_time_s
+            }
+            _ => self.valve_time_constant_s,
+        }
+    }
+
     /// Whether a shut valve's chamber holds its air.
     pub fn trapped(&self) -> bool {
         self.idle_chamber == Some(IdleChamberName::Trapped)

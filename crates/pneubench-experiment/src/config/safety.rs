@@ -249,10 +249,7 @@ impl SupervisorSection {
             } else {
                 0.0
             }),
-            valve_time_constant_s: match p.valve {
-                pneubench_core::rig::ValveKind::Ideal => 0.0,
-                _ => p.valve_time_constant_s,
-            },
+            valve_time_constant_s: p.first_order_lag_s(),
             valve_dead_time_ticks: ticks(p.loop_delay_s()).min(127),
             valve_vent_model: p.valve == pneubench_core::rig::ValveKind::VentDeadTime,
             valve_exhaust_time_constant_s: p.exhaust_time_constant_s(),
