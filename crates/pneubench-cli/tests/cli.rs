@@ -241,3 +241,45 @@ fn campaign_writes_results_report_and_traces() {
     }
     assert!(html.contains("<svg") && html.contains("pneubench campaign"));
 }
+
+/// Continuous mode on a configuration its Rosenbrock integrator does not take (here the
+/// vent-dead-time valve) says so on stderr: the fixed step it falls back to is first order and
+/// not error-controlled. A configuration on the Rosenbrock path, and sampled mode, do not.
+#[test]
+fn simulate_warns_when_continuous_mode_falls_back_to_the_fixed_step() {
+    let dir = scratch("fixed_step_warning");
+    let run = |name: &str, text: &str| {
+        let config = write(&dir, name, text);
+        let out = dir.join(name.replace(".toml", ""));
+        let output = pneubench(&["simulate", &config, "--out", out.to_str().unwrap()]);
+        assert!(output.status.success(), "{name}");
+        String::from_utf8(output.stderr).unwrap()
+    };
+    let vent = run(
+        "vent.toml",
+        "[plant]\nrig = \"thesis_chapter_5_vent_dead_time\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
+    );
+    for part in [
+        "warning: ",
+        "vent.toml",
+        "the vent-dead-time valve",
+        "20 sub-steps a control period",
+        "not error-controlled",
+    ] {
+        assert!(vent.contains(part), "{vent:?} lacks {part:?}");
+    }
+    let quiet = [
+        (
+            "fopdt.toml",
+            "[plant]\nrig = \"thesis_chapter_5\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
+        ),
+        (
+            "sampled.toml",
+            "[plant]\nrig = \"thesis_chapter_5_vent_dead_time\"\n[run]\nduration_s = 0.2\n",
+        ),
+    ];
+    for (name, text) in quiet {
+        let stderr = run(name, text);
+        assert!(!stderr.contains("warning"), "{name}: {stderr:?}");
+    }
+}

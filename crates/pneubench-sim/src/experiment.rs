@@ -391,6 +391,33 @@ impl Experiment {
             && self.plant.lock.is_none()
     }
 
+    /// Why continuous mode integrates this configuration with the fixed step although the
+    /// Rosenbrock integrator is asked for (the default), or `None`: sampled mode, a config on
+    /// the Rosenbrock path, or `continuous_integrator = "fixed_step"` asked for. The fixed
+    /// step is first order and not error-controlled: `pneubench simulate` warns with this.
+    pub fn continuous_fixed_step_reason(&self) -> Option<&'static str> {
+        if self.mode != ControlMode::Continuous
+            || self.continuous.0 != ContinuousIntegratorName::Rosenbrock
+            || self.uses_rosenbrock()
+        {
+            return None;
+        }
+        let valve = &self.plant.valve;
+        Some(if self.plant.chambers.orifice.is_some() {
+            "orifice chambers (chamber_model = \"orifice\")"
+        } else if self.plant.chambers.idle != IdleChamber::Vented {
+            "a trapped idle chamber (idle_chamber = \"trapped\")"
+        } else if valve.kind == ValveKind::VentDeadTime {
+            "the vent-dead-time valve (valve = \"vent_dead_time\")"
+        } else if valve.kind == ValveKind::Fopdt && valve.time_constant_s == 0.0 {
+            "a fopdt valve with a dead time but no lag"
+        } else if valve.kind == ValveKind::Fopdt {
+            "a fopdt dead time below a hundredth of the control period"
+        } else {
+            "this configuration"
+        })
+    }
+
     /// Whether continuous mode's Rosenbrock path carries the valves' states in its own
     /// ([`crate::rosenbrock_lag`]): the fopdt valve with a time constant above zero, without
     /// dead time or with one of at least a hundredth of the control period (its steps are at
