@@ -21,6 +21,7 @@ crashing the interpreter. Long calls release the GIL and stop on Ctrl-C with
 from __future__ import annotations
 
 import os
+import warnings
 from typing import Any, Dict, Iterable, List, Optional, Tuple, Union
 
 from . import _native
@@ -124,9 +125,21 @@ def simulate(config: ConfigLike, seed: Optional[int] = None) -> Run:
     ``config``: a dict (sections as dicts, e.g. ``{"run": {"duration_s": 1.0}}``), a TOML
     string, a path, or a list of paths merged key by key. ``seed`` replaces ``[run] seed``.
     Same config and seed give the same run, bit for bit, as the CLI's trace.csv and
-    metrics.json. Raises :class:`ConfigError` for a bad config.
+    metrics.json. Raises :class:`ConfigError` for a bad config. Where continuous mode falls
+    back to its fixed step although the Rosenbrock integrator is asked for, warns
+    (``RuntimeWarning``) naming why, as ``pneubench simulate`` does on stderr.
     """
-    return Run(*_native.simulate(config, seed))
+    trace, metrics, effective, seconds, fixed_step = _native.simulate(config, seed)
+    if fixed_step is not None:
+        warnings.warn(
+            f"continuous mode integrates {fixed_step} with the fixed step "
+            f"(integrator_substeps a control period): first order and not error-controlled "
+            f'(README "How the plant is integrated"); a run at ten times the sub-steps shows '
+            f"how far it is from converged",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    return Run(trace, metrics, effective, seconds)
 
 
 def solve(config: ConfigLike, seed: Optional[int] = None) -> Dict[str, Any]:

@@ -175,3 +175,23 @@ def test_solve_refuses_what_its_path_does_not_integrate():
             pneubench.solve(config)
     with pytest.raises(pneubench.ConfigError):
         pneubench.solve("[run]\nduration_s = -1\n")
+
+
+def test_simulate_warns_where_continuous_mode_takes_the_fixed_step():
+    """As the CLI on stderr: a RuntimeWarning naming the cause, and none on the Rosenbrock path."""
+    vent = (
+        '[plant]\nrig = "thesis_chapter_5_vent_dead_time"\n'
+        '[run]\ncontrol = "continuous"\nduration_s = 0.1\n'
+    )
+    cause = r"the vent-dead-time valve \(valve = \"vent_dead_time\"\) with the fixed step"
+    with pytest.warns(RuntimeWarning, match=cause):
+        run = pneubench.simulate(vent)
+    assert run.metrics["plant_integrator"] == "fixed_step_continuous"
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        pneubench.simulate('[run]\ncontrol = "continuous"\nduration_s = 0.1\n')
+        pneubench.simulate(
+            '[plant]\nrig = "thesis_chapter_5_vent_dead_time"\n[run]\nduration_s = 0.1\n'
+        )

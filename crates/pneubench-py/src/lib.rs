@@ -89,20 +89,39 @@ fn experiment_of(
 /// One run on the simulated rig. `config` is a dict (sections as dicts), a TOML string, a path
 /// or a list of paths (merged key by key, later over earlier); `seed` replaces `[run] seed`.
 /// Returns the trace (column name to numpy array), the metrics (a dict, the keys of
-/// metrics.json), the effective config and the run's own time in seconds (without the
-/// conversions).
+/// metrics.json), the effective config, the run's own time in seconds (without the
+/// conversions) and, where continuous mode fell back to the fixed step although the
+/// Rosenbrock integrator was asked for, why (`Experiment::continuous_fixed_step_reason`; the
+/// package warns with it), else `None`.
 #[pyfunction]
 #[pyo3(signature = (config, seed=None))]
+#[allow(
+    clippy::type_complexity,
+    reason = "the tuple the Python wrapper unpacks"
+)]
 fn simulate<'py>(
     py: Python<'py>,
     config: &Bound<'py, PyAny>,
     seed: Option<u64>,
-) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyAny>, EffectiveConfig, f64)> {
+) -> PyResult<(
+    Bound<'py, PyDict>,
+    Bound<'py, PyAny>,
+    EffectiveConfig,
+    f64,
+    Option<&'static str>,
+)> {
     let (config, experiment) = experiment_of(config, seed, None)?;
     let (outcome, seconds) = timed(py, || experiment.simulate())?;
     let trace = convert::trace_dict(py, &outcome.trace)?;
     let metrics = pyser::to_py(py, &outcome.metrics)?;
-    Ok((trace, metrics, EffectiveConfig { config }, seconds))
+    let fixed_step = experiment.continuous_fixed_step_reason();
+    Ok((
+        trace,
+        metrics,
+        EffectiveConfig { config },
+        seconds,
+        fixed_step,
+    ))
 }
 
 /// Why a config has no state grid ([`Experiment::solve_states`]).
