@@ -131,14 +131,7 @@ def simulate(config: ConfigLike, seed: Optional[int] = None) -> Run:
     """
     trace, metrics, effective, seconds, fixed_step = _native.simulate(config, seed)
     if fixed_step is not None:
-        warnings.warn(
-            f"continuous mode integrates {fixed_step} with the fixed step "
-            f"(integrator_substeps a control period): first order and not error-controlled "
-            f'(README "How the plant is integrated"); a run at ten times the sub-steps shows '
-            f"how far it is from converged",
-            RuntimeWarning,
-            stacklevel=2,
-        )
+        warnings.warn(fixed_step, RuntimeWarning, stacklevel=2)
     return Run(trace, metrics, effective, seconds)
 
 

@@ -32,14 +32,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let origin = pneubench_sim::config::origin_of(&args.config);
     let config = Config::from_paths(&args.config)?;
     let experiment = Experiment::from_config(&config, &origin)?;
-    if let Some(reason) = experiment.continuous_fixed_step_reason() {
-        eprintln!(
-            "warning: {origin}: continuous mode integrates {reason} with the fixed step, {} \
-             sub-steps a control period (integrator_substeps): first order and not \
-             error-controlled (README \"How the plant is integrated\"); a run at ten times the \
-             sub-steps shows how far it is from converged",
-            experiment.substeps
-        );
+    if let Some(warning) = experiment.continuous_fixed_step_warning() {
+        eprintln!("warning: {origin}: {warning}");
     }
     let out = args.out.unwrap_or_else(|| {
         let stem = args

@@ -42,6 +42,19 @@ impl ValveKind {
             ValveKind::VentDeadTime => "vent_dead_time",
         }
     }
+
+    /// The valve's first-order lag, s, from its `valve_time_constant_s` and
+    /// `valve_dead_time_s`: 0 for the ideal valve, the time constant for the others, and for
+    /// the second-order valve its second time constant (the dead-time key) where the first is
+    /// 0 (the zero stage follows at once: it is the first-order lag of the second). The one
+    /// rule of the law's default valve model, the supervisor's and continuous mode's loop.
+    pub fn first_order_lag_s(self, time_constant_s: f64, dead_time_s: f64) -> f64 {
+        match self {
+            ValveKind::Ideal => 0.0,
+            ValveKind::SecondOrder if time_constant_s <= 0.0 => dead_time_s,
+            _ => time_constant_s,
+        }
+    }
 }
 
 /// Geometry and limits of the cylinder. Every field is SI and says its unit in its name.

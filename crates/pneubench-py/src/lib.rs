@@ -91,8 +91,8 @@ fn experiment_of(
 /// Returns the trace (column name to numpy array), the metrics (a dict, the keys of
 /// metrics.json), the effective config, the run's own time in seconds (without the
 /// conversions) and, where continuous mode fell back to the fixed step although the
-/// Rosenbrock integrator was asked for, why (`Experiment::continuous_fixed_step_reason`; the
-/// package warns with it), else `None`.
+/// Rosenbrock integrator was asked for, the warning that says why
+/// (`Experiment::continuous_fixed_step_warning`; the package warns with it), else `None`.
 #[pyfunction]
 #[pyo3(signature = (config, seed=None))]
 #[allow(
@@ -108,13 +108,13 @@ fn simulate<'py>(
     Bound<'py, PyAny>,
     EffectiveConfig,
     f64,
-    Option<&'static str>,
+    Option<String>,
 )> {
     let (config, experiment) = experiment_of(config, seed, None)?;
     let (outcome, seconds) = timed(py, || experiment.simulate())?;
     let trace = convert::trace_dict(py, &outcome.trace)?;
     let metrics = pyser::to_py(py, &outcome.metrics)?;
-    let fixed_step = experiment.continuous_fixed_step_reason();
+    let fixed_step = experiment.continuous_fixed_step_warning();
     Ok((
         trace,
         metrics,

@@ -384,37 +384,57 @@ impl Experiment {
     /// chambers, regulated chambers, no faults and no lock (other rigs keep the fixed step).
     pub fn uses_rosenbrock(&self) -> bool {
         self.continuous.0 == ContinuousIntegratorName::Rosenbrock
-            && (self.ideal_valve() || self.uses_valve_lag())
-            && self.plant.chambers.idle == IdleChamber::Vented
-            && self.plant.chambers.orifice.is_none()
-            && self.faults.is_empty()
-            && self.plant.lock.is_none()
+            && self.off_rosenbrock_path().is_none()
+    }
+
+    /// What keeps this rig off continuous mode's Rosenbrock path (whichever integrator is
+    /// asked for), or `None` where the path integrates it: the one rule of
+    /// [`Self::uses_rosenbrock`] and of the fixed step's warning.
+    fn off_rosenbrock_path(&self) -> Option<&'static str> {
+        let valve = &self.plant.valve;
+        if self.plant.chambers.orifice.is_some() {
+            Some("orifice chambers (chamber_model = \"orifice\")")
+        } else if self.plant.chambers.idle != IdleChamber::Vented {
+            Some("a trapped idle chamber (idle_chamber = \"trapped\")")
+        } else if !self.faults.is_empty() {
+            Some("faults ([[faults]])")
+        } else if self.plant.lock.is_some() {
+            Some("the lock ([lock])")
+        } else if self.ideal_valve() || self.uses_valve_lag() {
+            None
+        } else if valve.kind == ValveKind::VentDeadTime {
+            Some("the vent-dead-time valve (valve = \"vent_dead_time\")")
+        } else if valve.time_constant_s == 0.0 {
+            Some("a fopdt valve with a dead time but no lag")
+        } else {
+            Some("a fopdt dead time below a hundredth of the control period")
+        }
     }
 
     /// Why continuous mode integrates this configuration with the fixed step although the
     /// Rosenbrock integrator is asked for (the default), or `None`: sampled mode, a config on
     /// the Rosenbrock path, or `continuous_integrator = "fixed_step"` asked for. The fixed
-    /// step is first order and not error-controlled: `pneubench simulate` warns with this.
+    /// step is first order and not error-controlled.
     pub fn continuous_fixed_step_reason(&self) -> Option<&'static str> {
         if self.mode != ControlMode::Continuous
             || self.continuous.0 != ContinuousIntegratorName::Rosenbrock
-            || self.uses_rosenbrock()
         {
             return None;
         }
-        let valve = &self.plant.valve;
-        Some(if self.plant.chambers.orifice.is_some() {
-            "orifice chambers (chamber_model = \"orifice\")"
-        } else if self.plant.chambers.idle != IdleChamber::Vented {
-            "a trapped idle chamber (idle_chamber = \"trapped\")"
-        } else if valve.kind == ValveKind::VentDeadTime {
-            "the vent-dead-time valve (valve = \"vent_dead_time\")"
-        } else if valve.kind == ValveKind::Fopdt && valve.time_constant_s == 0.0 {
-            "a fopdt valve with a dead time but no lag"
-        } else if valve.kind == ValveKind::Fopdt {
-            "a fopdt dead time below a hundredth of the control period"
-        } else {
-            "this configuration"
+        self.off_rosenbrock_path()
+    }
+
+    /// The warning `pneubench simulate` (on stderr) and the Python package's `simulate` (a
+    /// `RuntimeWarning`) give where [`Self::continuous_fixed_step_reason`] has a reason.
+    pub fn continuous_fixed_step_warning(&self) -> Option<String> {
+        self.continuous_fixed_step_reason().map(|reason| {
+            format!(
+                "continuous mode integrates {reason} with the fixed step, {} sub-steps a \
+                 control period (integrator_substeps): first order and not error-controlled \
+                 (README \"How the plant is integrated\"); a run at ten times the sub-steps \
+                 shows how far it is from converged",
+                self.substeps
+            )
         })
     }
 

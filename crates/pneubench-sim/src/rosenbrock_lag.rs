@@ -234,13 +234,11 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             pending.extend(base.breakpoints.iter().map(|b| b + delay_s));
             pending.make_contiguous().sort_by(f64::total_cmp);
         }
-        // A second-order valve with one time constant zero is the first-order lag of the
-        // other (its zero stage follows at once).
-        let lag_s = if valve.kind == ValveKind::SecondOrder && valve.time_constant_s <= 0.0 {
-            valve.dead_time_s
-        } else {
-            valve.time_constant_s
-        };
+        // With two stages the first's lag; a second-order valve with one time constant zero
+        // is the first-order lag of the other.
+        let lag_s = valve
+            .kind
+            .first_order_lag_s(valve.time_constant_s, valve.dead_time_s);
         assert!(
             lag_s > 0.0,
             "the {:?} valve has no lag: the ideal loop",

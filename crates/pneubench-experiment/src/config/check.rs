@@ -28,6 +28,22 @@ impl Check<'_> {
         }
     }
 
+    /// `Ok(value)` where `ok`, else the error that `value` is not what `accepted` describes.
+    fn accept(
+        &self,
+        section: &'static str,
+        key: &str,
+        value: f64,
+        ok: bool,
+        accepted: impl FnOnce() -> String,
+    ) -> Result<f64, ConfigError> {
+        if ok {
+            Ok(value)
+        } else {
+            Err(self.fail(section, key, value, &accepted()))
+        }
+    }
+
     /// `value` finite, `> 0` and at most `max`.
     pub fn positive(
         &self,
@@ -36,16 +52,10 @@ impl Check<'_> {
         value: f64,
         max: f64,
     ) -> Result<f64, ConfigError> {
-        if value.is_finite() && value > 0.0 && value <= max {
-            Ok(value)
-        } else {
-            Err(self.fail(
-                section,
-                key,
-                value,
-                &format!("a finite number > 0 and at most {max}"),
-            ))
-        }
+        let ok = value.is_finite() && value > 0.0 && value <= max;
+        self.accept(section, key, value, ok, || {
+            format!("a finite number > 0 and at most {max}")
+        })
     }
 
     /// `value` finite, `>= 0` and at most `max`.
@@ -56,16 +66,10 @@ impl Check<'_> {
         value: f64,
         max: f64,
     ) -> Result<f64, ConfigError> {
-        if value.is_finite() && (0.0..=max).contains(&value) {
-            Ok(value)
-        } else {
-            Err(self.fail(
-                section,
-                key,
-                value,
-                &format!("a finite number >= 0 and at most {max}"),
-            ))
-        }
+        let ok = value.is_finite() && (0.0..=max).contains(&value);
+        self.accept(section, key, value, ok, || {
+            format!("a finite number >= 0 and at most {max}")
+        })
     }
 
     /// `value` 0, or finite from `min` to `max` (a time constant: 0 for none, and none so
@@ -78,16 +82,10 @@ impl Check<'_> {
         min: f64,
         max: f64,
     ) -> Result<f64, ConfigError> {
-        if value == 0.0 || (value.is_finite() && (min..=max).contains(&value)) {
-            Ok(value)
-        } else {
-            Err(self.fail(
-                section,
-                key,
-                value,
-                &format!("0, or a finite number of at least {min:e} and at most {max}"),
-            ))
-        }
+        let ok = value == 0.0 || (value.is_finite() && (min..=max).contains(&value));
+        self.accept(section, key, value, ok, || {
+            format!("0, or a finite number of at least {min:e} and at most {max}")
+        })
     }
 
     /// `value` finite with `|value| <= max`.
@@ -98,16 +96,10 @@ impl Check<'_> {
         value: f64,
         max: f64,
     ) -> Result<f64, ConfigError> {
-        if value.is_finite() && value.abs() <= max {
-            Ok(value)
-        } else {
-            Err(self.fail(
-                section,
-                key,
-                value,
-                &format!("a finite number from -{max} to {max}"),
-            ))
-        }
+        let ok = value.is_finite() && value.abs() <= max;
+        self.accept(section, key, value, ok, || {
+            format!("a finite number from -{max} to {max}")
+        })
     }
 
     /// An optional key: checked with `rule` when given.

@@ -117,13 +117,8 @@ impl PlantConfig {
     /// first is 0 (it is then the first-order lag of the second, as continuous mode and the
     /// plant integrate it).
     pub fn first_order_lag_s(&self) -> f64 {
-        match self.valve {
-            super::ValveKind::Ideal => 0.0,
-            super::ValveKind::SecondOrder if self.valve_time_constant_s == 0.0 => {
-                self.valve_dead_time_s
-            }
-            _ => self.valve_time_constant_s,
-        }
+        self.valve
+            .first_order_lag_s(self.valve_time_constant_s, self.valve_dead_time_s)
     }
 
     /// Whether a shut valve's chamber holds its air.
