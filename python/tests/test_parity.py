@@ -179,19 +179,23 @@ def test_solve_refuses_what_its_path_does_not_integrate():
 
 def test_simulate_warns_where_continuous_mode_takes_the_fixed_step():
     """As the CLI on stderr: a RuntimeWarning naming the cause, and none on the Rosenbrock path."""
-    vent = (
-        '[plant]\nrig = "thesis_chapter_5_vent_dead_time"\n'
+    trapped = (
+        '[plant]\nrig = "thesis_chapter_5"\nidle_chamber = "trapped"\n'
         '[run]\ncontrol = "continuous"\nduration_s = 0.1\n'
     )
-    cause = r"the vent-dead-time valve \(valve = \"vent_dead_time\"\) with the fixed step"
+    cause = r"a trapped idle chamber \(idle_chamber = \"trapped\"\) with the fixed step"
     with pytest.warns(RuntimeWarning, match=cause):
-        run = pneubench.simulate(vent)
+        run = pneubench.simulate(trapped)
     assert run.metrics["plant_integrator"] == "fixed_step_continuous"
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         pneubench.simulate('[run]\ncontrol = "continuous"\nduration_s = 0.1\n')
+        pneubench.simulate(
+            '[plant]\nrig = "thesis_chapter_5_vent_dead_time"\n'
+            '[run]\ncontrol = "continuous"\nduration_s = 0.1\n'
+        )
         pneubench.simulate(
             '[plant]\nrig = "thesis_chapter_5_vent_dead_time"\n[run]\nduration_s = 0.1\n'
         )

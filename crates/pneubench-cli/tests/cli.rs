@@ -255,23 +255,27 @@ fn simulate_warns_when_continuous_mode_falls_back_to_the_fixed_step() {
         assert!(output.status.success(), "{name}");
         String::from_utf8(output.stderr).unwrap()
     };
-    let vent = run(
-        "vent.toml",
-        "[plant]\nrig = \"thesis_chapter_5_vent_dead_time\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
+    let trapped = run(
+        "trapped.toml",
+        "[plant]\nrig = \"thesis_chapter_5\"\nidle_chamber = \"trapped\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
     );
     for part in [
         "warning: ",
-        "vent.toml",
-        "the vent-dead-time valve",
+        "trapped.toml",
+        "a trapped idle chamber",
         "20 sub-steps a control period",
         "not error-controlled",
     ] {
-        assert!(vent.contains(part), "{vent:?} lacks {part:?}");
+        assert!(trapped.contains(part), "{trapped:?} lacks {part:?}");
     }
     let quiet = [
         (
             "fopdt.toml",
             "[plant]\nrig = \"thesis_chapter_5\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
+        ),
+        (
+            "vent.toml",
+            "[plant]\nrig = \"thesis_chapter_5_vent_dead_time\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
         ),
         (
             "sampled.toml",

@@ -403,7 +403,11 @@ impl Experiment {
         } else if self.ideal_valve() || self.uses_valve_lag() {
             None
         } else if valve.kind == ValveKind::VentDeadTime {
-            Some("the vent-dead-time valve (valve = \"vent_dead_time\")")
+            if valve.time_constant_s == 0.0 || valve.exhaust_time_constant_s == 0.0 {
+                Some("a vent-dead-time valve with a filling or exhausting time constant of 0")
+            } else {
+                Some("a vent-dead-time valve's line delay below a hundredth of the control period")
+            }
         } else if valve.time_constant_s == 0.0 {
             Some("a fopdt valve with a dead time but no lag")
         } else {
@@ -442,18 +446,23 @@ impl Experiment {
     /// ([`crate::rosenbrock_lag`]): the fopdt valve with a time constant above zero, without
     /// dead time or with one of at least a hundredth of the control period (its steps are at
     /// most the dead time long: a shorter one keeps the fixed step, which bounds the work),
-    /// and the second-order valve with a time constant above zero (with both, two stages a
-    /// chamber; with one, the first-order lag of that one).
+    /// the second-order valve with a time constant above zero (with both, two stages a
+    /// chamber; with one, the first-order lag of that one), and the vent-dead-time valve with
+    /// both its lags above zero and its line delay, as the fopdt valve's dead time, 0 or at
+    /// least a hundredth of the period (its delay from vent, any).
     pub fn uses_valve_lag(&self) -> bool {
         let valve = &self.plant.valve;
+        let delay_ok = |delay_s: f64| delay_s == 0.0 || delay_s >= self.period_s / 100.0;
         match valve.kind {
-            ValveKind::Fopdt => {
-                valve.time_constant_s > 0.0
-                    && (valve.dead_time_s == 0.0 || valve.dead_time_s >= self.period_s / 100.0)
-            }
+            ValveKind::Fopdt => valve.time_constant_s > 0.0 && delay_ok(valve.dead_time_s),
             // Either time constant zero: the first-order lag of the other.
             ValveKind::SecondOrder => valve.time_constant_s > 0.0 || valve.dead_time_s > 0.0,
-            ValveKind::Ideal | ValveKind::VentDeadTime => false,
+            ValveKind::VentDeadTime => {
+                valve.time_constant_s > 0.0
+                    && valve.exhaust_time_constant_s > 0.0
+                    && delay_ok(valve.line_delay_s)
+            }
+            ValveKind::Ideal => false,
         }
     }
 

@@ -1,7 +1,9 @@
 //! Continuous mode's closed loop with the first-order valves of eq. 3.9 (`valve = "fopdt"`,
-//! with or without dead time; without, the realistic rig's valve) and the second-order valve
-//! of eqs. 3.10 to 3.12 (`valve = "second_order"`), integrated by the same ROS34PW2 method as
-//! the ideal valve's loop ([`crate::rosenbrock`]) with the valves' states in the state.
+//! with or without dead time; without, the realistic rig's valve), the second-order valve of
+//! eqs. 3.10 to 3.12 (`valve = "second_order"`) and the valve whose dead time applies on
+//! reopening from vent (`valve = "vent_dead_time"`, the calibrated twin's), integrated by the
+//! same ROS34PW2 method as the ideal valve's loop ([`crate::rosenbrock`]) with the valves'
+//! states in the state.
 //!
 //! The state is `y = (x, v, p1, p2)` (m, m/s, Pa, Pa). Each valve regulates its chamber toward
 //! the target `u_i = clamp(K w_i(u(t, x, v)), 0, P_max)` with the lag `tau` (thesis eq. 3.9,
@@ -47,6 +49,32 @@
 //! `dp_i'/dp_i = -1 / t0`; the 6x6 stage matrix is factorised the same way, the first stages'
 //! error weights are the pressures'.
 //!
+//! ## The vent-dead-time valve
+//!
+//! `valve = "vent_dead_time"` ([`pneubench_plant::valve`], "The valve whose dead time
+//! applies only on reopening from vent") on the 4-state loop: each chamber is vented or
+//! regulating, a discrete state constant over each step and updated where a step begins.
+//! With `D_i` whether the target is a demand (`u_i > P_v`, `P_v` = `valve_vent_pressure_pa`):
+//!
+//! ```text
+//! vented, or regulating under a vent command:  p_i' = -p_i / tau_e
+//! regulating under a demand:                   p_i' = (u_i - p_i) / tau,  tau = tau_f if u_i > p_i, else tau_e
+//! ```
+//!
+//! (`tau_f` = `valve_time_constant_s`, `tau_e` = `valve_exhaust_time_constant_s`; the rate is
+//! continuous where `u_i = p_i`, both sides 0 there, so that is no event). The mode changes,
+//! in the plant's order: a regulating chamber below `P_v` after a vent command is vented (its
+//! pressure only falls under one, so it passed `P_v` on the way); a vented chamber under a
+//! demand reopens `t_d` (`valve_dead_time_s`) after the demand began, a breakpoint, and a
+//! vent command before then cancels it; both start vented. The demand edges `u_i = P_v` are
+//! two more event functions (a step ends just past one, and the next begins with the new
+//! demand). With a line delay `t_L > 0` (`valve_line_delay_s`) the target is the law's of
+//! `t_L` ago, as with the fopdt valve's dead time below, and its demand edges, located on
+//! the accepted steps (and where a step begins with the law's target on the other side of
+//! `P_v`: the line's start, a jump at a stop or breakaway), are breakpoints `t_L` later that
+//! carry the new demand. The fixed step counts both delays in whole sub-steps and converges
+//! to this at first order (`tests/continuous_valve_lag.rs`).
+//!
 //! ## Dead time
 //!
 //! With a dead time `t0 > 0` the target is the law's of `t0` ago, `p_i' = (u_i(t - t0) -
@@ -83,8 +111,41 @@ fn floor(i: usize) -> f64 {
         _ => 1e5,
     }
 }
-/// Number of event functions.
-const EVENTS: usize = 9;
+/// Number of event functions: the stop (or breakaway), the law's five, the stroke ends and the
+/// back-cap zone's edge, and the vent valve's two demand edges (`u_i = P_v`).
+const EVENTS: usize = 11;
+
+/// The vent-dead-time valve's state of one chamber (module documentation, "The vent-dead-time
+/// valve"): constant over each step, updated where a step begins.
+#[derive(Debug, Clone, Copy)]
+struct VentChamber {
+    /// In the vent position: `p' = -p / tau_e` until it reopens.
+    vented: bool,
+    /// Whether the (delayed) target is above `P_v` over the step (a demand, not a vent
+    /// command).
+    demand: bool,
+    /// While vented under a demand: when it reopens, `t_d` after the demand began, s.
+    reopen_at: Option<f64>,
+}
+
+/// The vent-dead-time valve's rates, thresholds and per-chamber state.
+#[derive(Debug, Clone)]
+struct Vent {
+    /// `1 / tau_f`, `1 / tau_e`, 1/s.
+    fill_rate: f64,
+    exhaust_rate: f64,
+    /// `P_v`, Pa.
+    vent_pa: f64,
+    /// `t_d`, s.
+    reopen_delay_s: f64,
+    chambers: [VentChamber; 2],
+    /// With a line delay: where the delayed target crosses `P_v` ahead (time, chamber, the
+    /// demand after it), increasing; each also a breakpoint.
+    toggles: VecDeque<(f64, usize, bool)>,
+    /// With a line delay: the demand at the end of the accepted past (false before t = 0: the
+    /// line starts with zero targets).
+    recorded: [bool; 2],
+}
 
 /// The right-hand side at one point, its Jacobian and the event functions.
 #[derive(Debug, Clone, Copy)]
@@ -132,7 +193,7 @@ pub struct LagState<const N: usize> {
 }
 
 /// The closed loop of continuous mode with first-order valves (`N = 4`: `(x, v, p1, p2)`,
-/// with or without dead time) or second-order valves (`N = 6`: `(x, v, q1, q2, p1, p2)`).
+/// with or without dead time, and the vent-dead-time valve) or second-order valves (`N = 6`: `(x, v, q1, q2, p1, p2)`).
 pub struct LagLoop<'a, const N: usize> {
     base: ClosedLoop<'a>,
     /// `1 / tau`, 1/s.
@@ -152,6 +213,8 @@ pub struct LagLoop<'a, const N: usize> {
     /// start of the line at `t0`, and each kink of the law's target along the solution, all
     /// `t0` later), increasing.
     pending: VecDeque<f64>,
+    /// The vent-dead-time valve's state (`N = 4` only), `None` for the other valves.
+    vent: Option<Vent>,
     sample: LagState<N>,
 }
 
@@ -200,8 +263,9 @@ fn lu_solve<const N: usize>(lu: &[[f64; N]; N], order: &[usize; N], r: [f64; N])
 
 impl<'a, const N: usize> LagLoop<'a, N> {
     /// The loop of a law on a plant with first-order valves (`N = 4`; time constant above
-    /// zero, the fopdt valve's dead time if any; or a second-order valve with one time
-    /// constant zero, the first-order lag of the other) or second-order ones (`N = 6`; both
+    /// zero, the fopdt valve's dead time if any; a second-order valve with one time constant
+    /// zero, the first-order lag of the other; the vent-dead-time valve with both its lags
+    /// above zero) or second-order ones (`N = 6`; both
     /// time constants above zero), for a trajectory, from the plant's state (at rest, the
     /// valves vented) at t = 0 with a first step of `h_s`. Panics if `N` does not fit the
     /// valve or the valve has no lag (the ideal valve's loop is [`ClosedLoop`]).
@@ -223,10 +287,10 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             "{N} states for the {:?} valve",
             valve.kind
         );
-        let delay_s = if valve.kind == ValveKind::Fopdt {
-            valve.dead_time_s.max(0.0)
-        } else {
-            0.0
+        let delay_s = match valve.kind {
+            ValveKind::Fopdt => valve.dead_time_s.max(0.0),
+            ValveKind::VentDeadTime => valve.line_delay_s.max(0.0),
+            _ => 0.0,
         };
         let mut pending = VecDeque::new();
         if delay_s > 0.0 {
@@ -234,6 +298,26 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             pending.extend(base.breakpoints.iter().map(|b| b + delay_s));
             pending.make_contiguous().sort_by(f64::total_cmp);
         }
+        let vent = (valve.kind == ValveKind::VentDeadTime).then(|| {
+            assert!(
+                N == 4 && valve.exhaust_time_constant_s > 0.0,
+                "the vent valve needs both lags"
+            );
+            let chamber = VentChamber {
+                vented: true,
+                demand: false,
+                reopen_at: None,
+            };
+            Vent {
+                fill_rate: 1.0 / valve.time_constant_s,
+                exhaust_rate: 1.0 / valve.exhaust_time_constant_s,
+                vent_pa: valve.vent_pressure_pa,
+                reopen_delay_s: valve.dead_time_s.max(0.0),
+                chambers: [chamber; 2],
+                toggles: VecDeque::new(),
+                recorded: [false; 2],
+            }
+        });
         // With two stages the first's lag; a second-order valve with one time constant zero
         // is the first-order lag of the other.
         let lag_s = valve
@@ -249,6 +333,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             second_rate: if N == 6 { 1.0 / valve.dead_time_s } else { 0.0 },
             delay_s,
             pending,
+            vent,
             history: VecDeque::new(),
             base,
             counts: [0; 4],
@@ -368,11 +453,31 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         let events_at = |this: &Self, theta: f64| {
             let y = dense(theta, seg.y0, &seg.ks);
             let out = this.law_on(seg.t0 + theta * (seg.t1 - seg.t0), y, seg.d);
-            this.law_events(out.force_n, out.sliding_variable)
+            let law = this.law_events(out.force_n, out.sliding_variable);
+            let vent = this.vent_events(out.force_n);
+            [law[0], law[1], law[2], law[3], law[4], vent[0], vent[1]]
         };
         let (g0, g1) = (events_at(self, 0.0), events_at(self, 1.0));
         let h = seg.t1 - seg.t0;
-        for i in 0..5 {
+        let at = seg.t0 + self.delay_s;
+        let mut edge = false;
+        if let Some(vent) = self.vent.as_mut() {
+            // A demand edge where the step begins (the line's start, a jump of the law's
+            // target at a stop or breakaway), `t_L` later.
+            for i in 0..2 {
+                let on = g0[5 + i] > 0.0;
+                if on != vent.recorded[i] {
+                    let k = vent.toggles.partition_point(|&(b, ..)| b <= at);
+                    vent.toggles.insert(k, (at, i, on));
+                    edge = true;
+                }
+                vent.recorded[i] = g1[5 + i] > 0.0;
+            }
+        }
+        if edge {
+            self.push_breakpoint(at);
+        }
+        for i in 0..7 {
             if !crossed(g0[i], g1[i], 1) {
                 continue;
             }
@@ -385,8 +490,70 @@ impl<'a, const N: usize> LagLoop<'a, N> {
                 |mid| (events_at(self, mid)[i], ()),
             );
             self.counts[2] += iterations;
-            self.push_breakpoint(seg.t0 + hi * h + self.delay_s);
+            let at = seg.t0 + hi * h + self.delay_s;
+            self.push_breakpoint(at);
+            if let Some(vent) = self.vent.as_mut().filter(|_| i >= 5) {
+                // A demand edge of chamber `i - 5`, `t_L` later.
+                let k = vent.toggles.partition_point(|&(b, ..)| b <= at);
+                vent.toggles.insert(k, (at, i - 5, g1[i] > 0.0));
+            }
         }
+    }
+
+    /// The vent valve's demand edges for the law's force `u`: `u_i - P_v` for each chamber's
+    /// target `u_i` (1 for the other valves: never crossed).
+    fn vent_events(&self, u: f64) -> [f64; 2] {
+        match &self.vent {
+            Some(vent) => {
+                let target = self.base.pressures(u).0;
+                [target[0] - vent.vent_pa, target[1] - vent.vent_pa]
+            }
+            None => [1.0; 2],
+        }
+    }
+
+    /// Updates the vent valve's chambers where a step begins at `t` on `y`, from the demand
+    /// edges the step to here ended at (`events`: the right-hand side here, without a line
+    /// delay; the toggles from the accepted past, with one); whether the right-hand side
+    /// changed. In order, per chamber: a regulating chamber below `P_v` after a vent command
+    /// is vented (under a vent command its pressure only falls, so it passed `P_v` on the way
+    /// here); a vented one under a demand reopens `t_d` after the demand began (a breakpoint),
+    /// and a vent command cancels that.
+    fn update_vent(&mut self, t: f64, y: [f64; N], events: &[f64; EVENTS]) -> bool {
+        let line = self.delay_s > 0.0;
+        let Some(vent) = self.vent.as_mut() else {
+            return false;
+        };
+        let mut demand = [vent.chambers[0].demand, vent.chambers[1].demand];
+        if line {
+            while let Some(&(_, i, on)) = vent.toggles.front().filter(|&&(at, ..)| at <= t) {
+                demand[i] = on;
+                vent.toggles.pop_front();
+            }
+        } else {
+            demand = [events[9] > 0.0, events[10] > 0.0];
+        }
+        let mut changed = false;
+        for (i, c) in vent.chambers.iter_mut().enumerate() {
+            let before = *c;
+            if !c.vented && !c.demand && y[2 + i] < vent.vent_pa {
+                c.vented = true;
+                c.reopen_at = None;
+            }
+            c.demand = demand[i];
+            if c.vented {
+                if !c.demand {
+                    c.reopen_at = None;
+                } else {
+                    let at = *c.reopen_at.get_or_insert(t + vent.reopen_delay_s);
+                    if at <= t {
+                        (c.vented, c.reopen_at) = (false, None);
+                    }
+                }
+            }
+            changed |= (before.vented, before.demand) != (c.vented, c.demand);
+        }
+        changed
     }
 
     /// A stop or breakaway at `t`: with a dead time, the law's target jumps there (its
@@ -408,13 +575,25 @@ impl<'a, const N: usize> LagLoop<'a, N> {
     /// The first kink of the right-hand side's time dependence after `t`, if any: the
     /// reference's without dead time, the delayed target's with one.
     fn next_breakpoint(&mut self, t: f64) -> Option<f64> {
-        if self.delay_s == 0.0 {
-            return self.base.next_breakpoint(t);
+        let next = if self.delay_s == 0.0 {
+            self.base.next_breakpoint(t)
+        } else {
+            while self.pending.front().is_some_and(|&b| b <= t) {
+                self.pending.pop_front();
+            }
+            self.pending.front().copied()
+        };
+        // The vent valve's reopenings ahead.
+        let reopen = self.vent.as_ref().and_then(|vent| {
+            vent.chambers
+                .iter()
+                .filter_map(|c| c.reopen_at.filter(|&r| r > t))
+                .min_by(f64::total_cmp)
+        });
+        match (next, reopen) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
         }
-        while self.pending.front().is_some_and(|&b| b <= t) {
-            self.pending.pop_front();
-        }
-        self.pending.front().copied()
     }
 
     /// The right-hand side in direction `d` (0: stuck).
@@ -450,15 +629,32 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             let slopes = [[g1 * du_dx, g1 * du_dv], [g2 * du_dx, g2 * du_dv]];
             (target, slopes, self.law_events(u, s))
         };
+        // The vent valve's demand edges (without a line delay: with one they are breakpoints).
+        let vent_events = match &self.vent {
+            Some(vent) if self.delay_s == 0.0 => {
+                [target[0] - vent.vent_pa, target[1] - vent.vent_pa]
+            }
+            _ => [1.0; 2],
+        };
         let mut f = [0.0; N];
         let mut jac = [[0.0; N]; N];
-        let (r, r2) = (self.rate, self.second_rate);
+        let (r2, vent) = (self.second_rate, self.vent.as_ref());
         for i in 0..2 {
             // The stage the target drives (the chamber, or the second-order valve's first
             // stage), and the second stage fed by it.
             let a = 2 + i;
-            f[a] = (target[i] - y[a]) * r;
-            (jac[a][0], jac[a][1], jac[a][a]) = (slopes[i][0] * r, slopes[i][1] * r, -r);
+            // What it moves toward and how fast: the vent valve vents toward 0 with `tau_e`
+            // while vented or under a vent command, and regulates with `tau_f` filling and
+            // `tau_e` exhausting (the rate is continuous where the target meets the pressure:
+            // both sides give 0 there).
+            let (goal, r, slope) = match vent.map(|v| (v, v.chambers[i])) {
+                None => (target[i], self.rate, slopes[i]),
+                Some((v, c)) if c.vented || !c.demand => (0.0, v.exhaust_rate, [0.0; 2]),
+                Some((v, _)) if target[i] > y[a] => (target[i], v.fill_rate, slopes[i]),
+                Some((v, _)) => (target[i], v.exhaust_rate, slopes[i]),
+            };
+            f[a] = (goal - y[a]) * r;
+            (jac[a][0], jac[a][1], jac[a][a]) = (slope[0] * r, slope[1] * r, -r);
             if N == 6 {
                 let c = 4 + i;
                 f[c] = (y[a] - y[c]) * r2;
@@ -474,6 +670,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             let mut events = [1.0; EVENTS];
             events[0] = -margin;
             events[1..6].copy_from_slice(&law_events);
+            events[9..].copy_from_slice(&vent_events);
             return Point {
                 f,
                 jac,
@@ -500,7 +697,8 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         let mut events = [0.0; EVENTS];
         events[0] = d * v;
         events[1..6].copy_from_slice(&law_events);
-        events[6..].copy_from_slice(&[x, x - stroke, if zone > 0.0 { x - zone } else { 1.0 }]);
+        events[6..9].copy_from_slice(&[x, x - stroke, if zone > 0.0 { x - zone } else { 1.0 }]);
+        events[9..].copy_from_slice(&vent_events);
         (f[0], f[1]) = (v, force / mass);
         jac[0][1] = 1.0;
         (jac[1][0], jac[1][1]) = ((-k_end - d * dcoul_dx) / mass, (-c_end - c) / mass);
@@ -601,10 +799,14 @@ impl<'a, const N: usize> LagLoop<'a, N> {
     /// event), or a breakaway at the cursor.
     fn advance(&mut self, cur: &mut Cursor<N>) {
         let (t, y, d) = (cur.t, cur.y, cur.d);
-        let p0 = match cur.p {
+        let mut p0 = match cur.p {
             Some(p) => p,
             None => self.point(t, y, d),
         };
+        if self.update_vent(t, y, &p0.events) {
+            p0 = self.point(t, y, d);
+            cur.p = Some(p0);
+        }
         if d == 0.0 && p0.events[0] < 0.0 {
             // Stuck with the margin already positive: move off in the push's direction.
             (cur.d, cur.p) = (p0.push, None);
@@ -732,13 +934,14 @@ impl<'a, const N: usize> LagLoop<'a, N> {
     }
 }
 
-/// The valve loop of a config: [`LagLoop`] with 4 states (fopdt) or 6 (second order).
+/// The valve loop of a config: [`LagLoop`] with 4 states (fopdt, vent dead time) or 6 (second
+/// order).
 #[allow(
     clippy::large_enum_variant,
     reason = "one per run, the variants within 15 %"
 )]
 pub enum ValveLoop<'a> {
-    /// The fopdt valve: `(x, v, p1, p2)`.
+    /// The fopdt and vent-dead-time valves: `(x, v, p1, p2)`.
     FirstOrder(LagLoop<'a, 4>),
     /// The second-order valve: `(x, v, q1, q2, p1, p2)`, `q` the first stages.
     SecondOrder(LagLoop<'a, 6>),
@@ -751,7 +954,8 @@ fn two_stages(valve: &pneubench_plant::valve::ValveParameters) -> bool {
 }
 
 impl<'a> ValveLoop<'a> {
-    /// The loop for the plant's valve (fopdt or second order), as [`LagLoop::new`].
+    /// The loop for the plant's valve (fopdt, second order or vent dead time), as
+    /// [`LagLoop::new`].
     pub fn new(
         law: SlidingModeLaw,
         trajectory: &'a Trajectory<'a>,

@@ -148,7 +148,19 @@ fn valves_outside_the_rosenbrock_path_keep_the_fixed_step() {
         ),
         ("\"second_order\"", "rosenbrock"),
         ("\"second_order\"\nvalve_dead_time_s = 0.03", "rosenbrock"),
-        ("\"vent_dead_time\"", "fixed_step_continuous"),
+        ("\"vent_dead_time\"", "rosenbrock"),
+        (
+            "\"vent_dead_time\"\nvalve_line_delay_s = 0.005",
+            "rosenbrock",
+        ),
+        (
+            "\"vent_dead_time\"\nvalve_line_delay_s = 0.000009",
+            "fixed_step_continuous",
+        ),
+        (
+            "\"vent_dead_time\"\nvalve_exhaust_time_constant_s = 0",
+            "fixed_step_continuous",
+        ),
     ] {
         let o = experiment(&valve(kind)).simulate();
         assert_eq!(o.metrics.plant_integrator, integrator, "{kind}");

@@ -1,8 +1,8 @@
 //! Continuous mode's Rosenbrock integrator with the valves' states in its own (`valve =
 //! "fopdt"`: without dead time, the realistic rig's valve, and with one; `valve =
-//! "second_order"`): against itself at a tight tolerance, against the fixed step converging
-//! toward it as its sub-steps grow, and the lags (and the dead time) against their closed
-//! form.
+//! "second_order"`; `valve = "vent_dead_time"`, the calibrated twin's): against itself at a
+//! tight tolerance, against the fixed step converging toward it as its sub-steps grow, and the
+//! lags (and the dead times) against their closed form.
 
 use pneubench_sim::{Config, Experiment, Outcome};
 
@@ -358,5 +358,115 @@ fn degenerate_lag_valves_take_the_rosenbrock_paths_of_their_limits() {
             gap < 2e-6,
             "second order {tau} {t0}: fixed step gap {gap:e} m"
         );
+    }
+}
+
+/// The calibrated twin's valve (`thesis_chapter_5_vent_dead_time`: 30 ms from vent, 20 ms
+/// filling, 5.04 ms exhausting, vented below 500 Pa) with the line delay `line_s`, without
+/// quantisation, in continuous mode, 2 s, the 38.1 mm step.
+fn vent(scheme: &str, line_s: f64, run: &str) -> String {
+    format!(
+        "[plant]\nrig = \"thesis_chapter_5_vent_dead_time\"\nvalve_line_delay_s = {line_s}\n\
+         encoder_counts_per_inch = 0\nadc_bits = 0\n[controller]\nscheme = \"{scheme}\"\n\
+         [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"continuous\"\nduration_s = 2.0\n\
+         {run}\n"
+    )
+}
+
+/// The vent-dead-time valve on the Rosenbrock path (its chambers vented or regulating, the
+/// reopening `t_d` after a demand began a breakpoint, the demand edges events, or with a line
+/// delay breakpoints `t_L` after they happened): the default tolerance within 1e-7 m of 1e-10
+/// over the whole run and `time_to_band_s` within 0.1 ms (measured 3.5e-9 to 2.7e-8 m, within
+/// 3.4 us; scheme 2 with the 5 ms line delay never settles, at either tolerance); the fixed
+/// step, which counts both delays in whole sub-steps, converging toward it at first order
+/// (measured at 20, 200, 2000 sub-steps: 6.3e-6 to 8.9e-6, 5.9e-7 to 8.6e-7, 5.7e-8 to
+/// 8.6e-8 m without a line delay; 5.7e-5 to 2.4e-4, 5.8e-6 to 1.6e-5, 5.6e-7 to 2.6e-6 m with
+/// 5 ms), so each tenfold refinement shrinks its gap at least fourfold, and at 2000 within
+/// 5e-6 m.
+#[test]
+fn vent_valve_agrees_with_tight_and_converging_references() {
+    for line_s in [0.0, 0.005] {
+        for scheme in ["smc1", "smc2", "smc3"] {
+            let text = |run: &str| vent(scheme, line_s, run);
+            let tight = experiment(&text("continuous_tolerance = 1e-10")).simulate();
+            let ours = experiment(&text("")).simulate();
+            assert_eq!(ours.metrics.plant_integrator, "rosenbrock");
+            let gap = max_position_gap(&ours, &tight);
+            assert!(gap < 1e-7, "{line_s} {scheme}: position gap {gap:e} m");
+            match (ours.metrics.time_to_band_s, tight.metrics.time_to_band_s) {
+                (Some(a), Some(b)) => {
+                    assert!(
+                        (a - b).abs() < 1e-4,
+                        "{line_s} {scheme}: {a} s against {b} s"
+                    )
+                }
+                (a, b) => assert_eq!(a, b, "{line_s} {scheme}: time_to_band_s"),
+            }
+            let mut previous = f64::INFINITY;
+            for substeps in [20, 200, 2000] {
+                let run = experiment(&text(&fixed(substeps))).simulate();
+                assert_eq!(run.metrics.plant_integrator, "fixed_step_continuous");
+                let gap = max_position_gap(&run, &tight);
+                assert!(
+                    gap < previous / 4.0,
+                    "{line_s} {scheme} {substeps} sub-steps: gap {gap:e} m after {previous:e} m"
+                );
+                previous = gap;
+            }
+            assert!(
+                previous < 5e-6,
+                "{line_s} {scheme}: fixed step gap {previous:e} m"
+            );
+        }
+    }
+}
+
+/// A held piston (static friction above the largest pressure force) under a step's constant
+/// command behind the vent-dead-time valve: the driven chamber stays vented at 0 Pa for the
+/// line delay and the delay from vent, `t_L + t_d`, then fills as `p(t) = u (1 - exp(-(t -
+/// t_L - t_d) / tau_f))`; the other, commanded 0, stays at 0. To 1e-9 relative (of `u`) on
+/// every row at 1e-10 and 1e-6 at the default tolerance, forward and backward, with a delay
+/// from vent that is not a whole number of periods (30.5 ms), without and with a line delay
+/// of 2.5 ms (measured: at most 5.9e-11 and 5.3e-7).
+#[test]
+fn vent_chamber_pressure_follows_its_closed_form() {
+    for (run, bound) in [("continuous_tolerance = 1e-10", 1e-9), ("", 1e-6)] {
+        for line_s in [0.0, 0.0025] {
+            for target in [80.0, 20.0] {
+                let text = vent("smc2", line_s, run)
+                    .replace(
+                        "adc_bits = 0",
+                        "adc_bits = 0\nstatic_friction_n = 200\nvalve_dead_time_s = 0.0305",
+                    )
+                    .replace("duration_s = 2.0", "duration_s = 0.2")
+                    .replace(
+                        "target_mm = 38.1",
+                        &format!("target_mm = {target}\ninitial_position_mm = 50"),
+                    );
+                let o = experiment(&text).simulate();
+                assert_eq!(o.metrics.plant_integrator, "rosenbrock");
+                let rows = &o.trace.rows;
+                let command = [rows[0].p1_cmd_pa, rows[0].p2_cmd_pa];
+                let scale = command[0].max(command[1]);
+                assert!(scale > 1e5, "{command:?}");
+                let start = line_s + 0.0305;
+                let mut worst = 0.0f64;
+                for row in rows {
+                    assert!(row.stuck, "t = {}: moved", row.t_s);
+                    let lag = if row.t_s < start {
+                        0.0
+                    } else {
+                        1.0 - (-(row.t_s - start) / 0.02).exp()
+                    };
+                    for (i, p) in [row.p1_pa, row.p2_pa].into_iter().enumerate() {
+                        worst = worst.max((p - command[i] * lag).abs() / scale);
+                    }
+                }
+                assert!(
+                    worst <= bound,
+                    "{run} {line_s} {target}: relative error {worst:e}"
+                );
+            }
+        }
     }
 }

@@ -107,13 +107,14 @@ fn vent_valve_holds_off_the_first_fill_in_the_loop() {
     assert!(out.trace.rows.iter().any(|r| r.p1_pa > 1e5));
 }
 
-/// Continuous mode steps the same valve with the fixed-step integrator; the step settles.
+/// Continuous mode integrates the same valve on its Rosenbrock path (its convergence:
+/// `continuous_valve_lag.rs`); the step settles.
 #[test]
 fn vent_valve_runs_in_continuous_mode() {
     let out = simulate(&format!(
         "{VENT}[trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"continuous\"\nduration_s = 2\n"
     ));
-    assert_eq!(out.metrics.plant_integrator, "fixed_step_continuous");
+    assert_eq!(out.metrics.plant_integrator, "rosenbrock");
     assert!(out.metrics.first_time_in_band_s.is_some());
 }
 
