@@ -179,13 +179,13 @@ def test_solve_refuses_what_its_path_does_not_integrate():
 
 def test_simulate_warns_where_continuous_mode_takes_the_fixed_step():
     """As the CLI on stderr: a RuntimeWarning naming the cause, and none on the Rosenbrock path."""
-    trapped = (
-        '[plant]\nrig = "thesis_chapter_5"\nidle_chamber = "trapped"\n'
+    orifice = (
+        '[plant]\nrig = "thesis_chapter_5"\nchamber_model = "orifice"\n'
         '[run]\ncontrol = "continuous"\nduration_s = 0.1\n'
     )
-    cause = r"a trapped idle chamber \(idle_chamber = \"trapped\"\) with the fixed step"
+    cause = r"orifice chambers \(chamber_model = \"orifice\"\) with the fixed step"
     with pytest.warns(RuntimeWarning, match=cause):
-        run = pneubench.simulate(trapped)
+        run = pneubench.simulate(orifice)
     assert run.metrics["plant_integrator"] == "fixed_step_continuous"
     import warnings
 

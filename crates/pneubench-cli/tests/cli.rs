@@ -255,23 +255,27 @@ fn simulate_warns_when_continuous_mode_falls_back_to_the_fixed_step() {
         assert!(output.status.success(), "{name}");
         String::from_utf8(output.stderr).unwrap()
     };
-    let trapped = run(
-        "trapped.toml",
-        "[plant]\nrig = \"thesis_chapter_5\"\nidle_chamber = \"trapped\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
+    let orifice = run(
+        "orifice.toml",
+        "[plant]\nrig = \"thesis_chapter_5\"\nchamber_model = \"orifice\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
     );
     for part in [
         "warning: ",
-        "trapped.toml",
-        "a trapped idle chamber",
+        "orifice.toml",
+        "orifice chambers",
         "20 sub-steps a control period",
         "not error-controlled",
     ] {
-        assert!(trapped.contains(part), "{trapped:?} lacks {part:?}");
+        assert!(orifice.contains(part), "{orifice:?} lacks {part:?}");
     }
     let quiet = [
         (
             "fopdt.toml",
             "[plant]\nrig = \"thesis_chapter_5\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
+        ),
+        (
+            "trapped.toml",
+            "[plant]\nrig = \"thesis_chapter_5\"\nidle_chamber = \"trapped\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
         ),
         (
             "vent.toml",

@@ -380,8 +380,9 @@ impl Experiment {
 
     /// Whether continuous mode takes the Rosenbrock integrator: asked for, with a valve that
     /// delivers its target at once (the ideal valve, or a lag valve whose time constants are
-    /// all zero) or one whose states the loop carries ([`Self::uses_valve_lag`]), vented idle
-    /// chambers, regulated chambers, no faults and no lock (other rigs keep the fixed step).
+    /// all zero) with vented idle chambers, or one whose states the loop carries
+    /// ([`Self::uses_valve_lag`]) with vented or trapped idle chambers; regulated chambers, no
+    /// faults and no lock (other rigs keep the fixed step).
     pub fn uses_rosenbrock(&self) -> bool {
         self.continuous.0 == ContinuousIntegratorName::Rosenbrock
             && self.off_rosenbrock_path().is_none()
@@ -394,13 +395,16 @@ impl Experiment {
         let valve = &self.plant.valve;
         if self.plant.chambers.orifice.is_some() {
             Some("orifice chambers (chamber_model = \"orifice\")")
-        } else if self.plant.chambers.idle != IdleChamber::Vented {
-            Some("a trapped idle chamber (idle_chamber = \"trapped\")")
         } else if !self.faults.is_empty() {
             Some("faults ([[faults]])")
         } else if self.plant.lock.is_some() {
             Some("the lock ([lock])")
-        } else if self.ideal_valve() || self.uses_valve_lag() {
+        } else if self.ideal_valve() {
+            // The ideal loop has no chamber states to trap air in.
+            (self.plant.chambers.idle != IdleChamber::Vented).then_some(
+                "a trapped idle chamber behind a valve without a lag (idle_chamber = \"trapped\")",
+            )
+        } else if self.uses_valve_lag() {
             None
         } else if valve.kind == ValveKind::VentDeadTime {
             if valve.time_constant_s == 0.0 || valve.exhaust_time_constant_s == 0.0 {

@@ -1,9 +1,9 @@
 //! Continuous mode's closed loop with the first-order valves of eq. 3.9 (`valve = "fopdt"`,
 //! with or without dead time; without, the realistic rig's valve), the second-order valve of
 //! eqs. 3.10 to 3.12 (`valve = "second_order"`) and the valve whose dead time applies on
-//! reopening from vent (`valve = "vent_dead_time"`, the calibrated twin's), integrated by the
-//! same ROS34PW2 method as the ideal valve's loop ([`crate::rosenbrock`]) with the valves'
-//! states in the state.
+//! reopening from vent (`valve = "vent_dead_time"`, the calibrated twin's), vented or trapped
+//! idle chambers (`idle_chamber = "trapped"`), integrated by the same ROS34PW2 method as the
+//! ideal valve's loop ([`crate::rosenbrock`]) with the valves' states in the state.
 //!
 //! The state is `y = (x, v, p1, p2)` (m, m/s, Pa, Pa). Each valve regulates its chamber toward
 //! the target `u_i = clamp(K w_i(u(t, x, v)), 0, P_max)` with the lag `tau` (thesis eq. 3.9,
@@ -75,6 +75,25 @@
 //! carry the new demand. The fixed step counts both delays in whole sub-steps and converges
 //! to this at first order (`tests/continuous_valve_lag.rs`).
 //!
+//! ## The trapped idle chamber
+//!
+//! `idle_chamber = "trapped"` ([`pneubench_plant::trapped`]) behind the fopdt or the vent
+//! valve: a chamber whose valve is shut (its target at or below `P_v`, or the vent valve
+//! vented and not yet reopened) keeps its air, `(p_i + P_atm) V_i^n` constant, so its row is
+//!
+//! ```text
+//! p_i' = -n (p_i + P_atm) (dV_i/dx) v / V_i,    V_1 = V_0 + A1 x,  V_2 = V_0 + A2 (L - x)
+//! ```
+//!
+//! (0 while stuck; `dV/dx` 0 on the plant's floor of a thousandth of `V_0`), with its
+//! Jacobian `-n (dV_i/dx) v / V_i` in `p_i`, `-n (p_i + P_atm) (dV_i/dx) / V_i` in `v` and `n
+//! (p_i + P_atm) v (dV_i/dx)^2 / V_i^2` in `x`. Reopened, the chamber is regulated again from
+//! the pressure it holds. The shut state is the chamber's demand, with the demand edges as
+//! above (for the fopdt valve with a dead time, breakpoints `t0` later); behind the vent valve
+//! a trapped chamber below `P_v` is vented, and since its pressure moves with the volume its
+//! crossings of `P_v` are two more events. The ideal valve's loop has no chamber states: with
+//! a trapped chamber it keeps the fixed step.
+//!
 //! ## Dead time
 //!
 //! With a dead time `t0 > 0` the target is the law's of `t0` ago, `p_i' = (u_i(t - t0) -
@@ -98,6 +117,7 @@ use crate::rosenbrock::{
 };
 use pneubench_core::Trajectory;
 use pneubench_core::control::{LawOutput, SlidingModeLaw, sign};
+use pneubench_plant::trapped::{ATMOSPHERE_PA, IdleChamber};
 use pneubench_plant::valve::ValveKind;
 use pneubench_plant::{Plant, PlantState};
 use std::collections::VecDeque;
@@ -112,14 +132,16 @@ fn floor(i: usize) -> f64 {
     }
 }
 /// Number of event functions: the stop (or breakaway), the law's five, the stroke ends and the
-/// back-cap zone's edge, and the vent valve's two demand edges (`u_i = P_v`).
-const EVENTS: usize = 11;
+/// back-cap zone's edge, the chambers' two demand edges (`u_i = P_v`) and, for a trapped
+/// chamber behind the vent valve, its pressure's two crossings of `P_v`.
+const EVENTS: usize = 13;
 
-/// The vent-dead-time valve's state of one chamber (module documentation, "The vent-dead-time
-/// valve"): constant over each step, updated where a step begins.
+/// The discrete state of one chamber (module documentation, "The vent-dead-time valve" and
+/// "The trapped idle chamber"): constant over each step, updated where a step begins.
 #[derive(Debug, Clone, Copy)]
-struct VentChamber {
-    /// In the vent position: `p' = -p / tau_e` until it reopens.
+struct ChamberMode {
+    /// The vent valve in its vent position (`p' = -p / tau_e`, or trapped) until it reopens
+    /// (false for the fopdt valve).
     vented: bool,
     /// Whether the (delayed) target is above `P_v` over the step (a demand, not a vent
     /// command).
@@ -128,17 +150,19 @@ struct VentChamber {
     reopen_at: Option<f64>,
 }
 
-/// The vent-dead-time valve's rates, thresholds and per-chamber state.
+/// The chambers' discrete states where the valve or the idle chamber has them: the
+/// vent-dead-time valve's, a trapped idle chamber's.
 #[derive(Debug, Clone)]
-struct Vent {
-    /// `1 / tau_f`, `1 / tau_e`, 1/s.
-    fill_rate: f64,
-    exhaust_rate: f64,
+struct Modes {
+    /// The vent-dead-time valve's `1 / tau_f`, `1 / tau_e`, 1/s (`None`: the fopdt valve).
+    vent: Option<(f64, f64)>,
+    /// A trapped idle chamber's polytropic index `n` (`None`: the idle chamber vents).
+    trapped: Option<f64>,
     /// `P_v`, Pa.
     vent_pa: f64,
     /// `t_d`, s.
     reopen_delay_s: f64,
-    chambers: [VentChamber; 2],
+    chambers: [ChamberMode; 2],
     /// With a line delay: where the delayed target crosses `P_v` ahead (time, chamber, the
     /// demand after it), increasing; each also a breakpoint.
     toggles: VecDeque<(f64, usize, bool)>,
@@ -213,8 +237,9 @@ pub struct LagLoop<'a, const N: usize> {
     /// start of the line at `t0`, and each kink of the law's target along the solution, all
     /// `t0` later), increasing.
     pending: VecDeque<f64>,
-    /// The vent-dead-time valve's state (`N = 4` only), `None` for the other valves.
-    vent: Option<Vent>,
+    /// The chambers' modes (`N = 4` only): the vent-dead-time valve's or a trapped idle
+    /// chamber's, `None` otherwise.
+    modes: Option<Modes>,
     sample: LagState<N>,
 }
 
@@ -298,19 +323,31 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             pending.extend(base.breakpoints.iter().map(|b| b + delay_s));
             pending.make_contiguous().sort_by(f64::total_cmp);
         }
-        let vent = (valve.kind == ValveKind::VentDeadTime).then(|| {
+        let is_vent = valve.kind == ValveKind::VentDeadTime;
+        let chambers = &base.params.chambers;
+        let trapped = chambers.idle == IdleChamber::Trapped;
+        assert!(
+            chambers.orifice.is_none(),
+            "orifice chambers take the fixed step"
+        );
+        let modes = (is_vent || trapped).then(|| {
             assert!(
-                N == 4 && valve.exhaust_time_constant_s > 0.0,
-                "the vent valve needs both lags"
+                N == 4 && (!is_vent || valve.exhaust_time_constant_s > 0.0),
+                "the vent valve needs both lags, a trapped chamber the first-order valve"
             );
-            let chamber = VentChamber {
-                vented: true,
+            let chamber = ChamberMode {
+                vented: is_vent,
                 demand: false,
                 reopen_at: None,
             };
-            Vent {
-                fill_rate: 1.0 / valve.time_constant_s,
-                exhaust_rate: 1.0 / valve.exhaust_time_constant_s,
+            Modes {
+                vent: is_vent.then(|| {
+                    (
+                        1.0 / valve.time_constant_s,
+                        1.0 / valve.exhaust_time_constant_s,
+                    )
+                }),
+                trapped: trapped.then_some(chambers.polytropic_index),
                 vent_pa: valve.vent_pressure_pa,
                 reopen_delay_s: valve.dead_time_s.max(0.0),
                 chambers: [chamber; 2],
@@ -333,7 +370,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             second_rate: if N == 6 { 1.0 / valve.dead_time_s } else { 0.0 },
             delay_s,
             pending,
-            vent,
+            modes,
             history: VecDeque::new(),
             base,
             counts: [0; 4],
@@ -454,24 +491,24 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             let y = dense(theta, seg.y0, &seg.ks);
             let out = this.law_on(seg.t0 + theta * (seg.t1 - seg.t0), y, seg.d);
             let law = this.law_events(out.force_n, out.sliding_variable);
-            let vent = this.vent_events(out.force_n);
-            [law[0], law[1], law[2], law[3], law[4], vent[0], vent[1]]
+            let edges = this.demand_edges(out.force_n);
+            [law[0], law[1], law[2], law[3], law[4], edges[0], edges[1]]
         };
         let (g0, g1) = (events_at(self, 0.0), events_at(self, 1.0));
         let h = seg.t1 - seg.t0;
         let at = seg.t0 + self.delay_s;
         let mut edge = false;
-        if let Some(vent) = self.vent.as_mut() {
+        if let Some(modes) = self.modes.as_mut() {
             // A demand edge where the step begins (the line's start, a jump of the law's
             // target at a stop or breakaway), `t_L` later.
             for i in 0..2 {
                 let on = g0[5 + i] > 0.0;
-                if on != vent.recorded[i] {
-                    let k = vent.toggles.partition_point(|&(b, ..)| b <= at);
-                    vent.toggles.insert(k, (at, i, on));
+                if on != modes.recorded[i] {
+                    let k = modes.toggles.partition_point(|&(b, ..)| b <= at);
+                    modes.toggles.insert(k, (at, i, on));
                     edge = true;
                 }
-                vent.recorded[i] = g1[5 + i] > 0.0;
+                modes.recorded[i] = g1[5 + i] > 0.0;
             }
         }
         if edge {
@@ -492,51 +529,74 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             self.counts[2] += iterations;
             let at = seg.t0 + hi * h + self.delay_s;
             self.push_breakpoint(at);
-            if let Some(vent) = self.vent.as_mut().filter(|_| i >= 5) {
+            if let Some(modes) = self.modes.as_mut().filter(|_| i >= 5) {
                 // A demand edge of chamber `i - 5`, `t_L` later.
-                let k = vent.toggles.partition_point(|&(b, ..)| b <= at);
-                vent.toggles.insert(k, (at, i - 5, g1[i] > 0.0));
+                let k = modes.toggles.partition_point(|&(b, ..)| b <= at);
+                modes.toggles.insert(k, (at, i - 5, g1[i] > 0.0));
             }
         }
     }
 
-    /// The vent valve's demand edges for the law's force `u`: `u_i - P_v` for each chamber's
-    /// target `u_i` (1 for the other valves: never crossed).
-    fn vent_events(&self, u: f64) -> [f64; 2] {
-        match &self.vent {
-            Some(vent) => {
+    /// The chambers' demand edges for the law's force `u`: `u_i - P_v` for each chamber's
+    /// target `u_i` where the chambers have modes (1 otherwise: never crossed).
+    fn demand_edges(&self, u: f64) -> [f64; 2] {
+        match &self.modes {
+            Some(modes) => {
                 let target = self.base.pressures(u).0;
-                [target[0] - vent.vent_pa, target[1] - vent.vent_pa]
+                [target[0] - modes.vent_pa, target[1] - modes.vent_pa]
             }
             None => [1.0; 2],
         }
     }
 
-    /// Updates the vent valve's chambers where a step begins at `t` on `y`, from the demand
-    /// edges the step to here ended at (`events`: the right-hand side here, without a line
-    /// delay; the toggles from the accepted past, with one); whether the right-hand side
-    /// changed. In order, per chamber: a regulating chamber below `P_v` after a vent command
-    /// is vented (under a vent command its pressure only falls, so it passed `P_v` on the way
-    /// here); a vented one under a demand reopens `t_d` after the demand began (a breakpoint),
-    /// and a vent command cancels that.
-    fn update_vent(&mut self, t: f64, y: [f64; N], events: &[f64; EVENTS]) -> bool {
+    /// The volume of chamber `i` (0 bore side, 1 rod side) at `x` and its derivative in `x`,
+    /// m^3 and m^2: the plant's [`Plant::chamber_volume_m3`], whose floor (a thousandth of the
+    /// dead volume, deep in an end-stop cushion) has no slope.
+    fn chamber_volume(&self, i: usize, x: f64) -> (f64, f64) {
+        let p = &self.base.params;
+        let v0 = p.chambers.dead_volume_m3;
+        let (raw, slope) = if i == 0 {
+            (v0 + self.base.bore_area_m2 * x, self.base.bore_area_m2)
+        } else {
+            (
+                v0 + self.base.rod_area_m2 * (p.rig.stroke_m - x),
+                -self.base.rod_area_m2,
+            )
+        };
+        if raw < 1e-3 * v0 {
+            (1e-3 * v0, 0.0)
+        } else {
+            (raw, slope)
+        }
+    }
+
+    /// Updates the chambers' modes where a step begins at `t` on `y`, from the demand edges
+    /// the step to here ended at (`events`: the right-hand side here, without a line delay or
+    /// dead time; the toggles from the accepted past, with one); whether the right-hand side
+    /// changed. In order, per chamber of the vent valve: a regulating chamber below `P_v`
+    /// after a vent command is vented (under a vent command its pressure only falls, so it
+    /// passed `P_v` on the way here; trapped, its crossings are events); a vented one under a
+    /// demand reopens `t_d` after the demand began (a breakpoint), and a vent command cancels
+    /// that. The demand decides whether a trapped idle chamber's valve is shut.
+    fn update_modes(&mut self, t: f64, y: [f64; N], events: &[f64; EVENTS]) -> bool {
         let line = self.delay_s > 0.0;
-        let Some(vent) = self.vent.as_mut() else {
+        let Some(modes) = self.modes.as_mut() else {
             return false;
         };
-        let mut demand = [vent.chambers[0].demand, vent.chambers[1].demand];
+        let mut demand = [modes.chambers[0].demand, modes.chambers[1].demand];
         if line {
-            while let Some(&(_, i, on)) = vent.toggles.front().filter(|&&(at, ..)| at <= t) {
+            while let Some(&(_, i, on)) = modes.toggles.front().filter(|&&(at, ..)| at <= t) {
                 demand[i] = on;
-                vent.toggles.pop_front();
+                modes.toggles.pop_front();
             }
         } else {
             demand = [events[9] > 0.0, events[10] > 0.0];
         }
         let mut changed = false;
-        for (i, c) in vent.chambers.iter_mut().enumerate() {
+        let vent_valve = modes.vent.is_some();
+        for (i, c) in modes.chambers.iter_mut().enumerate() {
             let before = *c;
-            if !c.vented && !c.demand && y[2 + i] < vent.vent_pa {
+            if vent_valve && !c.vented && !c.demand && y[2 + i] < modes.vent_pa {
                 c.vented = true;
                 c.reopen_at = None;
             }
@@ -545,7 +605,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
                 if !c.demand {
                     c.reopen_at = None;
                 } else {
-                    let at = *c.reopen_at.get_or_insert(t + vent.reopen_delay_s);
+                    let at = *c.reopen_at.get_or_insert(t + modes.reopen_delay_s);
                     if at <= t {
                         (c.vented, c.reopen_at) = (false, None);
                     }
@@ -584,8 +644,9 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             self.pending.front().copied()
         };
         // The vent valve's reopenings ahead.
-        let reopen = self.vent.as_ref().and_then(|vent| {
-            vent.chambers
+        let reopen = self.modes.as_ref().and_then(|modes| {
+            modes
+                .chambers
                 .iter()
                 .filter_map(|c| c.reopen_at.filter(|&r| r > t))
                 .min_by(f64::total_cmp)
@@ -630,36 +691,59 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             (target, slopes, self.law_events(u, s))
         };
         // The vent valve's demand edges (without a line delay: with one they are breakpoints).
-        let vent_events = match &self.vent {
-            Some(vent) if self.delay_s == 0.0 => {
-                [target[0] - vent.vent_pa, target[1] - vent.vent_pa]
-            }
-            _ => [1.0; 2],
-        };
+        // The chambers' demand edges (without a line delay or dead time: with one they are
+        // breakpoints), and a trapped chamber's crossings of `P_v` behind the vent valve.
+        let mut mode_events = [1.0; 4];
         let mut f = [0.0; N];
         let mut jac = [[0.0; N]; N];
-        let (r2, vent) = (self.second_rate, self.vent.as_ref());
+        let r2 = self.second_rate;
         for i in 0..2 {
             // The stage the target drives (the chamber, or the second-order valve's first
             // stage), and the second stage fed by it.
             let a = 2 + i;
+            let Some(modes) = &self.modes else {
+                f[a] = (target[i] - y[a]) * self.rate;
+                let r = self.rate;
+                (jac[a][0], jac[a][1], jac[a][a]) = (slopes[i][0] * r, slopes[i][1] * r, -r);
+                if N == 6 {
+                    let c = 4 + i;
+                    f[c] = (y[a] - y[c]) * r2;
+                    (jac[c][a], jac[c][c]) = (r2, -r2);
+                }
+                continue;
+            };
+            if self.delay_s == 0.0 {
+                mode_events[i] = target[i] - modes.vent_pa;
+            }
+            let c = modes.chambers[i];
+            let shut = c.vented || !c.demand;
+            if let (Some(n), true) = (modes.trapped, shut) {
+                // Trapped: `(p + P_atm) V^n` constant, `p' = -n (p + P_atm) V' / V` with `V' =
+                // (dV/dx) v` (0 while stuck).
+                if modes.vent.is_some() && !c.vented {
+                    mode_events[2 + i] = y[a] - modes.vent_pa;
+                }
+                let v = if d == 0.0 { 0.0 } else { y[1] };
+                let (volume, dv_dx) = self.chamber_volume(i, x);
+                let absolute = y[a] + ATMOSPHERE_PA;
+                let k = n * dv_dx / volume;
+                f[a] = -k * absolute * v;
+                (jac[a][0], jac[a][1], jac[a][a]) =
+                    (k * dv_dx / volume * absolute * v, -k * absolute, -k * v);
+                continue;
+            }
             // What it moves toward and how fast: the vent valve vents toward 0 with `tau_e`
             // while vented or under a vent command, and regulates with `tau_f` filling and
             // `tau_e` exhausting (the rate is continuous where the target meets the pressure:
-            // both sides give 0 there).
-            let (goal, r, slope) = match vent.map(|v| (v, v.chambers[i])) {
+            // both sides give 0 there); the fopdt valve regulates with its lag.
+            let (goal, r, slope) = match modes.vent {
                 None => (target[i], self.rate, slopes[i]),
-                Some((v, c)) if c.vented || !c.demand => (0.0, v.exhaust_rate, [0.0; 2]),
-                Some((v, _)) if target[i] > y[a] => (target[i], v.fill_rate, slopes[i]),
-                Some((v, _)) => (target[i], v.exhaust_rate, slopes[i]),
+                Some((_, exhaust)) if shut => (0.0, exhaust, [0.0; 2]),
+                Some((fill, _)) if target[i] > y[a] => (target[i], fill, slopes[i]),
+                Some((_, exhaust)) => (target[i], exhaust, slopes[i]),
             };
             f[a] = (goal - y[a]) * r;
             (jac[a][0], jac[a][1], jac[a][a]) = (slope[0] * r, slope[1] * r, -r);
-            if N == 6 {
-                let c = 4 + i;
-                f[c] = (y[a] - y[c]) * r2;
-                (jac[c][a], jac[c][c]) = (r2, -r2);
-            }
         }
         let pressure_n = p1 * b.bore_area_m2 - p2 * b.rod_area_m2;
         let fr = &p.friction;
@@ -670,7 +754,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             let mut events = [1.0; EVENTS];
             events[0] = -margin;
             events[1..6].copy_from_slice(&law_events);
-            events[9..].copy_from_slice(&vent_events);
+            events[9..].copy_from_slice(&mode_events);
             return Point {
                 f,
                 jac,
@@ -698,7 +782,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         events[0] = d * v;
         events[1..6].copy_from_slice(&law_events);
         events[6..9].copy_from_slice(&[x, x - stroke, if zone > 0.0 { x - zone } else { 1.0 }]);
-        events[9..].copy_from_slice(&vent_events);
+        events[9..].copy_from_slice(&mode_events);
         (f[0], f[1]) = (v, force / mass);
         jac[0][1] = 1.0;
         (jac[1][0], jac[1][1]) = ((-k_end - d * dcoul_dx) / mass, (-c_end - c) / mass);
@@ -803,7 +887,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             Some(p) => p,
             None => self.point(t, y, d),
         };
-        if self.update_vent(t, y, &p0.events) {
+        if self.update_modes(t, y, &p0.events) {
             p0 = self.point(t, y, d);
             cur.p = Some(p0);
         }
@@ -850,8 +934,24 @@ impl<'a, const N: usize> LagLoop<'a, N> {
                 t1
             };
             let p1 = self.point(t_left, y1, d);
-            if let Some(i) = first_crossing(&p0.events, &p1.events) {
-                let (h_event, y_event, p_event, ks) = self.locate(t, y, &p0, h, d, i);
+            if let Some(first) = first_crossing(&p0.events, &p1.events) {
+                let (mut i, mut located) = (first, self.locate(t, y, &p0, h, d, first));
+                // A chamber's mode edge crossed before the event located (interpolation can
+                // order kinked event functions wrongly, the targets' clamps at `u = 0`):
+                // locate that one instead, so that the mode changes where it should.
+                for _ in 0..4 {
+                    let mut later = p0.events;
+                    later[9..].copy_from_slice(&located.2.events[9..]);
+                    later[i] = p0.events[i];
+                    match first_crossing(&p0.events, &later) {
+                        Some(j) => {
+                            i = j;
+                            located = self.locate(t, y, &p0, located.0, d, j);
+                        }
+                        None => break,
+                    }
+                }
+                let (h_event, y_event, p_event, ks) = located;
                 self.record(Segment {
                     t0: t,
                     t1: t + h_event,

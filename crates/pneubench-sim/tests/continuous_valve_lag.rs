@@ -470,3 +470,109 @@ fn vent_chamber_pressure_follows_its_closed_form() {
         }
     }
 }
+
+/// A trapped idle chamber (`idle_chamber = "trapped"`) behind the realistic rig's fopdt valve
+/// or the calibrated twin's vent valve, without quantisation, continuous mode, 2 s, the 38.1
+/// mm step, with the polytropic index `n`.
+fn trapped(valve_rig: &str, scheme: &str, n: f64, run: &str) -> String {
+    format!(
+        "[plant]\nrig = \"{valve_rig}\"\nidle_chamber = \"trapped\"\npolytropic_index = {n}\n\
+         encoder_counts_per_inch = 0\nadc_bits = 0\n[controller]\nscheme = \"{scheme}\"\n\
+         [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"continuous\"\nduration_s = 2.0\n\
+         {run}\n"
+    )
+}
+
+/// The trapped idle chamber on the Rosenbrock path (a shut valve's chamber `p' = -n (p +
+/// P_atm) V' / V`): the default tolerance within 1e-7 m of 1e-10 over the whole run (measured
+/// 5.8e-9 to 2.7e-8 m; none of these runs settles in the band: the trapped air springs the
+/// piston back), and the fixed step, which holds a trapped pressure over each sub-step, closer
+/// at 2000 sub-steps than at 20 and within 1e-6 m of it (measured 7.5e-6 to 7.2e-5 m at 20,
+/// 1.6e-7 to 5.9e-7 m at 2000).
+#[test]
+fn trapped_chamber_agrees_with_tight_and_converging_references() {
+    for rig in ["thesis_chapter_5", "thesis_chapter_5_vent_dead_time"] {
+        for scheme in ["smc1", "smc2", "smc3"] {
+            let text = |run: &str| trapped(rig, scheme, 1.0, run);
+            let tight = experiment(&text("continuous_tolerance = 1e-10")).simulate();
+            let ours = experiment(&text("")).simulate();
+            assert_eq!(ours.metrics.plant_integrator, "rosenbrock");
+            let gap = max_position_gap(&ours, &tight);
+            assert!(gap < 1e-7, "{rig} {scheme}: position gap {gap:e} m");
+            let coarse = experiment(&text(&fixed(20))).simulate();
+            let fine = experiment(&text(&fixed(2000))).simulate();
+            let (coarse, fine) = (
+                max_position_gap(&coarse, &tight),
+                max_position_gap(&fine, &tight),
+            );
+            assert!(
+                fine < coarse && fine < 1e-6,
+                "{rig} {scheme}: fixed step gaps {coarse:e} m at 20, {fine:e} m at 2000"
+            );
+        }
+    }
+}
+
+/// While a chamber's valve is shut its air keeps `(p + P_atm) V^n` (the trapped model's
+/// invariant): between consecutive rows whose command both shut the chamber (at or below
+/// `valve_vent_pressure_pa`: the pressure moved with the volume alone), the invariant of each
+/// chamber holds to 1e-9 relative at the tight tolerance and 1e-6 at the default one,
+/// isothermal and adiabatic, on both valves, forward (the rod side shut) and backward (the
+/// bore side shut) (measured at most 3.7e-12 and 4.0e-8).
+#[test]
+fn a_trapped_chamber_keeps_its_air() {
+    for (run, bound) in [("continuous_tolerance = 1e-10", 1e-9), ("", 1e-6)] {
+        for rig in ["thesis_chapter_5", "thesis_chapter_5_vent_dead_time"] {
+            let mut shut_rows = [0usize; 2];
+            for (n, backward) in [(1.0, false), (1.0, true), (1.4, false), (1.4, true)] {
+                let mut text = trapped(rig, "smc1", n, run);
+                if backward {
+                    text = text.replace(
+                        "target_mm = 38.1",
+                        "target_mm = 20\ninitial_position_mm = 60",
+                    );
+                }
+                let e = experiment(&text);
+                let o = e.simulate();
+                let rig_parameters = &e.plant.rig;
+                let (a1, a2) = (
+                    rig_parameters.bore_area_m2(),
+                    rig_parameters.rod_side_area_m2(),
+                );
+                let (v0, stroke) = (e.plant.chambers.dead_volume_m3, rig_parameters.stroke_m);
+                let volume = |i: usize, x: f64| {
+                    if i == 0 {
+                        v0 + a1 * x
+                    } else {
+                        v0 + a2 * (stroke - x)
+                    }
+                };
+                let vent_pa = e.plant.valve.vent_pressure_pa;
+                let invariant = |p: f64, volume: f64| (p + 101_325.0) * volume.powf(n);
+                let mut worst = 0.0f64;
+                for pair in o.trace.rows.windows(2) {
+                    let (a, b) = (&pair[0], &pair[1]);
+                    let commands = [(a.p1_cmd_pa, b.p1_cmd_pa), (a.p2_cmd_pa, b.p2_cmd_pa)];
+                    let pressures = [(a.p1_pa, b.p1_pa), (a.p2_pa, b.p2_pa)];
+                    for i in 0..2 {
+                        if commands[i].0 > vent_pa || commands[i].1 > vent_pa {
+                            continue;
+                        }
+                        shut_rows[i] += 1;
+                        let before = invariant(pressures[i].0, volume(i, a.x_m));
+                        let after = invariant(pressures[i].1, volume(i, b.x_m));
+                        worst = worst.max((after - before).abs() / before);
+                    }
+                }
+                assert!(
+                    worst <= bound,
+                    "{run} {rig} {n} {backward}: invariant off by {worst:e}"
+                );
+            }
+            assert!(
+                shut_rows[0] > 50 && shut_rows[1] > 50,
+                "{rig}: shut rows {shut_rows:?}"
+            );
+        }
+    }
+}

@@ -167,7 +167,8 @@ fn trapped_chamber_runs_in_the_sampled_loop() {
 
 /// The idle chamber's pressure rises as the piston compresses it (isothermal: P2 + P_atm =
 /// P_atm V2(x0) / V2(x)); in continuous mode the ideal valve with a trapped chamber keeps the
-/// fixed step (the Rosenbrock loop knows no trapped air).
+/// fixed step (the ideal valve's Rosenbrock loop has no chamber states to trap air in; behind
+/// the lag valves it takes theirs: `continuous_valve_lag.rs`).
 #[test]
 fn trapped_idle_chamber_in_the_loop() {
     let out = simulate(&format!(
