@@ -179,23 +179,21 @@ def test_solve_refuses_what_its_path_does_not_integrate():
 
 def test_simulate_warns_where_continuous_mode_takes_the_fixed_step():
     """As the CLI on stderr: a RuntimeWarning naming the cause, and none on the Rosenbrock path."""
-    orifice = (
-        '[plant]\nrig = "thesis_chapter_5"\nchamber_model = "orifice"\n'
+    short = (
+        '[plant]\nrig = "thesis_chapter_5"\nvalve_dead_time_s = 0.000005\n'
         '[run]\ncontrol = "continuous"\nduration_s = 0.1\n'
     )
-    cause = r"orifice chambers \(chamber_model = \"orifice\"\) with the fixed step"
+    cause = r"a fopdt dead time below a hundredth of the control period with the fixed step"
     with pytest.warns(RuntimeWarning, match=cause):
-        run = pneubench.simulate(orifice)
+        run = pneubench.simulate(short)
     assert run.metrics["plant_integrator"] == "fixed_step_continuous"
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         pneubench.simulate('[run]\ncontrol = "continuous"\nduration_s = 0.1\n')
-        pneubench.simulate(
-            '[plant]\nrig = "thesis_chapter_5_vent_dead_time"\n'
-            '[run]\ncontrol = "continuous"\nduration_s = 0.1\n'
-        )
+        for plant in ('rig = "thesis_chapter_5_vent_dead_time"', 'chamber_model = "orifice"'):
+            pneubench.simulate(f'[plant]\n{plant}\n[run]\ncontrol = "continuous"\nduration_s = 0.1\n')
         pneubench.simulate(
             '[plant]\nrig = "thesis_chapter_5_vent_dead_time"\n[run]\nduration_s = 0.1\n'
         )

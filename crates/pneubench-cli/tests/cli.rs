@@ -255,23 +255,27 @@ fn simulate_warns_when_continuous_mode_falls_back_to_the_fixed_step() {
         assert!(output.status.success(), "{name}");
         String::from_utf8(output.stderr).unwrap()
     };
-    let orifice = run(
-        "orifice.toml",
-        "[plant]\nrig = \"thesis_chapter_5\"\nchamber_model = \"orifice\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
+    let short = run(
+        "short_dead_time.toml",
+        "[plant]\nrig = \"thesis_chapter_5\"\nvalve_dead_time_s = 0.000005\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
     );
     for part in [
         "warning: ",
-        "orifice.toml",
-        "orifice chambers",
+        "short_dead_time.toml",
+        "a fopdt dead time below a hundredth of the control period",
         "20 sub-steps a control period",
         "not error-controlled",
     ] {
-        assert!(orifice.contains(part), "{orifice:?} lacks {part:?}");
+        assert!(short.contains(part), "{short:?} lacks {part:?}");
     }
     let quiet = [
         (
             "fopdt.toml",
             "[plant]\nrig = \"thesis_chapter_5\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
+        ),
+        (
+            "orifice.toml",
+            "[plant]\nrig = \"thesis_chapter_5\"\nchamber_model = \"orifice\"\n[run]\ncontrol = \"continuous\"\nduration_s = 0.2\n",
         ),
         (
             "trapped.toml",

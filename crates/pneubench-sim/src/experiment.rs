@@ -393,8 +393,13 @@ impl Experiment {
     /// [`Self::uses_rosenbrock`] and of the fixed step's warning.
     fn off_rosenbrock_path(&self) -> Option<&'static str> {
         let valve = &self.plant.valve;
-        if self.plant.chambers.orifice.is_some() {
-            Some("orifice chambers (chamber_model = \"orifice\")")
+        if self.plant.chambers.orifice.is_some()
+            && (self.ideal_valve() || valve.kind == ValveKind::SecondOrder)
+        {
+            // The orifice loop's pilots are a first-order valve's.
+            Some(
+                "orifice chambers behind the ideal or the second-order valve (chamber_model = \"orifice\")",
+            )
         } else if !self.faults.is_empty() {
             Some("faults ([[faults]])")
         } else if self.plant.lock.is_some() {

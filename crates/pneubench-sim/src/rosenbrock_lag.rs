@@ -2,8 +2,8 @@
 //! with or without dead time; without, the realistic rig's valve), the second-order valve of
 //! eqs. 3.10 to 3.12 (`valve = "second_order"`) and the valve whose dead time applies on
 //! reopening from vent (`valve = "vent_dead_time"`, the calibrated twin's), vented or trapped
-//! idle chambers (`idle_chamber = "trapped"`), integrated by the same ROS34PW2 method as the
-//! ideal valve's loop ([`crate::rosenbrock`]) with the valves' states in the state.
+//! idle chambers (`idle_chamber = "trapped"`) and orifice chambers (`chamber_model =
+//! "orifice"`), integrated by the same ROS34PW2 method as the ideal valve's loop ([`crate::rosenbrock`]) with the valves' states in the state.
 //!
 //! The state is `y = (x, v, p1, p2)` (m, m/s, Pa, Pa). Each valve regulates its chamber toward
 //! the target `u_i = clamp(K w_i(u(t, x, v)), 0, P_max)` with the lag `tau` (thesis eq. 3.9,
@@ -94,6 +94,27 @@
 //! crossings of `P_v` are two more events. The ideal valve's loop has no chamber states: with
 //! a trapped chamber it keeps the fixed step.
 //!
+//! ## Orifice chambers
+//!
+//! `chamber_model = "orifice"` ([`pneubench_plant::orifice`], after Richer and Hurmuzlu 2000)
+//! behind the fopdt or the vent valve takes the 6-state loop `y = (x, v, u1, u2, p1, p2)`: each
+//! valve's output `u_i` (its lag, dead time and modes as above) is the regulator's pilot, and
+//! each chamber's gauge pressure follows the orifice flows and its volume (eq. 13 of Richer
+//! and Hurmuzlu, `P = p + P_atm`):
+//!
+//! ```text
+//! p_i' = (R T / V_i) (alpha_in q_in - alpha_out q_out) - alpha P_i (dV_i/dx) v / V_i
+//! q_in  = A_fill clamp(e / b, 0, 1) q(P_s, P_i),   q_out = A_exh clamp(-e / b, 0, 1) q(P_i, P_atm),
+//! e = u_i - p_i
+//! ```
+//!
+//! (both orifices closed while a trapped idle chamber's valve is shut), with the flows'
+//! partial derivatives ([`orifice::regulator_flow_partials`]) in the Jacobian: `dp_i'/du_i`,
+//! `dp_i'/dp_i`, and the volume's in `x` and `v`. The flow law's kinks (the band's edges, the
+//! choked and laminar limits) are not events: the right-hand side is continuous there, and
+//! the error control takes them. The ideal and the second-order valves keep the fixed step
+//! with orifice chambers.
+//!
 //! ## Dead time
 //!
 //! With a dead time `t0 > 0` the target is the law's of `t0` ago, `p_i' = (u_i(t - t0) -
@@ -117,6 +138,7 @@ use crate::rosenbrock::{
 };
 use pneubench_core::Trajectory;
 use pneubench_core::control::{LawOutput, SlidingModeLaw, sign};
+use pneubench_plant::orifice::{self, GAS_CONSTANT, OrificeParameters, TEMPERATURE_K};
 use pneubench_plant::trapped::{ATMOSPHERE_PA, IdleChamber};
 use pneubench_plant::valve::ValveKind;
 use pneubench_plant::{Plant, PlantState};
@@ -222,8 +244,11 @@ pub struct LagLoop<'a, const N: usize> {
     base: ClosedLoop<'a>,
     /// `1 / tau`, 1/s.
     rate: f64,
-    /// The second-order valve's `1 / t0`, 1/s (0 for the fopdt valve).
+    /// The second-order valve's `1 / t0`, 1/s (0 for the other valves).
     second_rate: f64,
+    /// The orifice chambers' regulator (`N = 6`: the pilots' and the chambers' pressures),
+    /// `None` for chambers at the valves' pressure.
+    orifice: Option<OrificeParameters>,
     /// Accepted steps, rejected steps, event iterations, right-hand side evaluations (for
     /// tests and benchmarks).
     pub counts: [u64; 4],
@@ -303,14 +328,20 @@ impl<'a, const N: usize> LagLoop<'a, N> {
     ) -> Self {
         let base = ClosedLoop::new(law, trajectory, plant, tolerance);
         let state = plant.state();
-        // The first stages (second-order valve) start where the plant's do, vented.
+        // The first stages (second-order valve) and the pilots (orifice chambers) start
+        // where the plant's valves do, vented.
         let mut y = [0.0; N];
         (y[0], y[N - 2], y[N - 1]) = (state.position_m, state.chamber1_pa, state.chamber2_pa);
         let valve = &base.params.valve;
+        let orifice = base.params.chambers.orifice;
         assert!(
-            N == if two_stages(valve) { 6 } else { 4 },
+            N == if six_states(plant.parameters()) { 6 } else { 4 },
             "{N} states for the {:?} valve",
             valve.kind
+        );
+        assert!(
+            orifice.is_none() || valve.kind != ValveKind::SecondOrder,
+            "orifice chambers behind the second-order valve take the fixed step"
         );
         let delay_s = match valve.kind {
             ValveKind::Fopdt => valve.dead_time_s.max(0.0),
@@ -326,14 +357,10 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         let is_vent = valve.kind == ValveKind::VentDeadTime;
         let chambers = &base.params.chambers;
         let trapped = chambers.idle == IdleChamber::Trapped;
-        assert!(
-            chambers.orifice.is_none(),
-            "orifice chambers take the fixed step"
-        );
         let modes = (is_vent || trapped).then(|| {
             assert!(
-                N == 4 && (!is_vent || valve.exhaust_time_constant_s > 0.0),
-                "the vent valve needs both lags, a trapped chamber the first-order valve"
+                !is_vent || valve.exhaust_time_constant_s > 0.0,
+                "the vent valve needs both lags"
             );
             let chamber = ChamberMode {
                 vented: is_vent,
@@ -367,7 +394,12 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         );
         Self {
             rate: 1.0 / lag_s,
-            second_rate: if N == 6 { 1.0 / valve.dead_time_s } else { 0.0 },
+            second_rate: if N == 6 && orifice.is_none() {
+                1.0 / valve.dead_time_s
+            } else {
+                0.0
+            },
+            orifice,
             delay_s,
             pending,
             modes,
@@ -570,6 +602,38 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         }
     }
 
+    /// Chamber `i`'s row with the orifice model (module documentation, "Orifice chambers"):
+    /// the rate of its gauge pressure `p` for the pilot `u` (gauge), at `(x, v)` (`v` 0 while
+    /// stuck), its valve shut or not, and its derivatives in `x`, `v`, `u` and `p`.
+    fn orifice_row(
+        &self,
+        o: &OrificeParameters,
+        i: usize,
+        (x, v): (f64, f64),
+        (u, p): (f64, f64),
+        shut: bool,
+    ) -> [f64; 5] {
+        let (volume, dv_dx) = self.chamber_volume(i, x);
+        let absolute = p + ATMOSPHERE_PA;
+        let flows =
+            orifice::regulator_flow_partials(o, (u, absolute, o.supply_pa), shut, (0.0, 0.0));
+        let (w_in, w_out) = (
+            orifice::flow_weight(flows.q_in, o.alpha_in, o.alpha_out),
+            orifice::flow_weight(flows.q_out, o.alpha_out, o.alpha_in),
+        );
+        let gas = GAS_CONSTANT * TEMPERATURE_K / volume;
+        let net = w_in * flows.q_in - w_out * flows.q_out;
+        let rate = gas * net - o.alpha_volume * absolute * dv_dx * v / volume;
+        [
+            rate,
+            dv_dx / volume * (-gas * net + o.alpha_volume * absolute * dv_dx * v / volume),
+            -o.alpha_volume * absolute * dv_dx / volume,
+            gas * (w_in * flows.q_in_du - w_out * flows.q_out_du),
+            gas * (w_in * flows.q_in_dp - w_out * flows.q_out_dp)
+                - o.alpha_volume * dv_dx * v / volume,
+        ]
+    }
+
     /// Updates the chambers' modes where a step begins at `t` on `y`, from the demand edges
     /// the step to here ended at (`events`: the right-hand side here, without a line delay or
     /// dead time; the toggles from the accepted past, with one); whether the right-hand side
@@ -690,7 +754,6 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             let slopes = [[g1 * du_dx, g1 * du_dv], [g2 * du_dx, g2 * du_dv]];
             (target, slopes, self.law_events(u, s))
         };
-        // The vent valve's demand edges (without a line delay: with one they are breakpoints).
         // The chambers' demand edges (without a line delay or dead time: with one they are
         // breakpoints), and a trapped chamber's crossings of `P_v` behind the vent valve.
         let mut mode_events = [1.0; 4];
@@ -698,52 +761,70 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         let mut jac = [[0.0; N]; N];
         let r2 = self.second_rate;
         for i in 0..2 {
-            // The stage the target drives (the chamber, or the second-order valve's first
-            // stage), and the second stage fed by it.
+            // The stage the target drives (the chamber, the second-order valve's first stage,
+            // or the orifice regulator's pilot), and the chamber it feeds.
             let a = 2 + i;
-            let Some(modes) = &self.modes else {
-                f[a] = (target[i] - y[a]) * self.rate;
-                let r = self.rate;
-                (jac[a][0], jac[a][1], jac[a][a]) = (slopes[i][0] * r, slopes[i][1] * r, -r);
-                if N == 6 {
-                    let c = 4 + i;
+            let mut shut = false;
+            match &self.modes {
+                None => {
+                    let r = self.rate;
+                    f[a] = (target[i] - y[a]) * r;
+                    (jac[a][0], jac[a][1], jac[a][a]) = (slopes[i][0] * r, slopes[i][1] * r, -r);
+                }
+                Some(modes) => {
+                    if self.delay_s == 0.0 {
+                        mode_events[i] = target[i] - modes.vent_pa;
+                    }
+                    let c = modes.chambers[i];
+                    let closed = c.vented || !c.demand;
+                    shut = closed && modes.trapped.is_some();
+                    if shut && self.orifice.is_none() {
+                        // Trapped: `(p + P_atm) V^n` constant, `p' = -n (p + P_atm) V' / V`
+                        // with `V' = (dV/dx) v` (0 while stuck).
+                        if modes.vent.is_some() && !c.vented {
+                            mode_events[2 + i] = y[a] - modes.vent_pa;
+                        }
+                        let n = modes.trapped.unwrap_or(1.0);
+                        let v = if d == 0.0 { 0.0 } else { y[1] };
+                        let (volume, dv_dx) = self.chamber_volume(i, x);
+                        let absolute = y[a] + ATMOSPHERE_PA;
+                        let k = n * dv_dx / volume;
+                        f[a] = -k * absolute * v;
+                        (jac[a][0], jac[a][1], jac[a][a]) =
+                            (k * dv_dx / volume * absolute * v, -k * absolute, -k * v);
+                        continue;
+                    }
+                    // What it moves toward and how fast: the vent valve vents toward 0 with
+                    // `tau_e` while vented or under a vent command, and regulates with `tau_f`
+                    // filling and `tau_e` exhausting (the rate is continuous where the target
+                    // meets the pressure: both sides give 0 there); the fopdt valve regulates
+                    // with its lag.
+                    let (goal, r, slope) = match modes.vent {
+                        None => (target[i], self.rate, slopes[i]),
+                        Some((_, exhaust)) if closed => (0.0, exhaust, [0.0; 2]),
+                        Some((fill, _)) if target[i] > y[a] => (target[i], fill, slopes[i]),
+                        Some((_, exhaust)) => (target[i], exhaust, slopes[i]),
+                    };
+                    f[a] = (goal - y[a]) * r;
+                    (jac[a][0], jac[a][1], jac[a][a]) = (slope[0] * r, slope[1] * r, -r);
+                }
+            }
+            if N != 6 {
+                continue;
+            }
+            let c = 4 + i;
+            match &self.orifice {
+                None => {
                     f[c] = (y[a] - y[c]) * r2;
                     (jac[c][a], jac[c][c]) = (r2, -r2);
                 }
-                continue;
-            };
-            if self.delay_s == 0.0 {
-                mode_events[i] = target[i] - modes.vent_pa;
-            }
-            let c = modes.chambers[i];
-            let shut = c.vented || !c.demand;
-            if let (Some(n), true) = (modes.trapped, shut) {
-                // Trapped: `(p + P_atm) V^n` constant, `p' = -n (p + P_atm) V' / V` with `V' =
-                // (dV/dx) v` (0 while stuck).
-                if modes.vent.is_some() && !c.vented {
-                    mode_events[2 + i] = y[a] - modes.vent_pa;
+                Some(o) => {
+                    let v = if d == 0.0 { 0.0 } else { y[1] };
+                    let row = self.orifice_row(o, i, (x, v), (y[a], y[c]), shut);
+                    f[c] = row[0];
+                    (jac[c][0], jac[c][1], jac[c][a], jac[c][c]) = (row[1], row[2], row[3], row[4]);
                 }
-                let v = if d == 0.0 { 0.0 } else { y[1] };
-                let (volume, dv_dx) = self.chamber_volume(i, x);
-                let absolute = y[a] + ATMOSPHERE_PA;
-                let k = n * dv_dx / volume;
-                f[a] = -k * absolute * v;
-                (jac[a][0], jac[a][1], jac[a][a]) =
-                    (k * dv_dx / volume * absolute * v, -k * absolute, -k * v);
-                continue;
             }
-            // What it moves toward and how fast: the vent valve vents toward 0 with `tau_e`
-            // while vented or under a vent command, and regulates with `tau_f` filling and
-            // `tau_e` exhausting (the rate is continuous where the target meets the pressure:
-            // both sides give 0 there); the fopdt valve regulates with its lag.
-            let (goal, r, slope) = match modes.vent {
-                None => (target[i], self.rate, slopes[i]),
-                Some((_, exhaust)) if shut => (0.0, exhaust, [0.0; 2]),
-                Some((fill, _)) if target[i] > y[a] => (target[i], fill, slopes[i]),
-                Some((_, exhaust)) => (target[i], exhaust, slopes[i]),
-            };
-            f[a] = (goal - y[a]) * r;
-            (jac[a][0], jac[a][1], jac[a][a]) = (slope[0] * r, slope[1] * r, -r);
         }
         let pressure_n = p1 * b.bore_area_m2 - p2 * b.rod_area_m2;
         let fr = &p.friction;
@@ -1035,7 +1116,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
 }
 
 /// The valve loop of a config: [`LagLoop`] with 4 states (fopdt, vent dead time) or 6 (second
-/// order).
+/// order, or orifice chambers).
 #[allow(
     clippy::large_enum_variant,
     reason = "one per run, the variants within 15 %"
@@ -1043,14 +1124,20 @@ impl<'a, const N: usize> LagLoop<'a, N> {
 pub enum ValveLoop<'a> {
     /// The fopdt and vent-dead-time valves: `(x, v, p1, p2)`.
     FirstOrder(LagLoop<'a, 4>),
-    /// The second-order valve: `(x, v, q1, q2, p1, p2)`, `q` the first stages.
+    /// The second-order valve: `(x, v, q1, q2, p1, p2)`, `q` the first stages; orifice
+    /// chambers: `q` the regulators' pilots.
     SecondOrder(LagLoop<'a, 6>),
 }
 
-/// Whether the valve takes the two-stage loop: the second-order valve with both time
-/// constants above zero (with one of them zero it is the first-order lag of the other).
-fn two_stages(valve: &pneubench_plant::valve::ValveParameters) -> bool {
-    valve.kind == ValveKind::SecondOrder && valve.time_constant_s > 0.0 && valve.dead_time_s > 0.0
+/// Whether the plant takes the 6-state loop: the second-order valve with both time constants
+/// above zero (with one of them zero it is the first-order lag of the other), or orifice
+/// chambers (a pilot and a chamber each).
+fn six_states(plant: &pneubench_plant::PlantParameters) -> bool {
+    let valve = &plant.valve;
+    plant.chambers.orifice.is_some()
+        || (valve.kind == ValveKind::SecondOrder
+            && valve.time_constant_s > 0.0
+            && valve.dead_time_s > 0.0)
 }
 
 impl<'a> ValveLoop<'a> {
@@ -1063,7 +1150,7 @@ impl<'a> ValveLoop<'a> {
         tolerance: f64,
         h_s: f64,
     ) -> Self {
-        if two_stages(&plant.parameters().valve) {
+        if six_states(plant.parameters()) {
             Self::SecondOrder(LagLoop::new(law, trajectory, plant, tolerance, h_s))
         } else {
             Self::FirstOrder(LagLoop::new(law, trajectory, plant, tolerance, h_s))

@@ -576,3 +576,148 @@ fn a_trapped_chamber_keeps_its_air() {
         }
     }
 }
+
+/// Orifice chambers (`chamber_model = "orifice"`, the example's areas and dead volume) on the
+/// realistic rig without quantisation, continuous mode, 2 s, the 38.1 mm step, with extra
+/// `[plant]` keys.
+fn orifice(scheme: &str, plant: &str, run: &str) -> String {
+    format!(
+        "[plant]\nrig = \"thesis_chapter_5\"\nchamber_model = \"orifice\"\n\
+         orifice_fill_area_m2 = 2e-7\nchamber_dead_volume_m3 = 2e-6\n{plant}\n\
+         encoder_counts_per_inch = 0\nadc_bits = 0\n[controller]\nscheme = \"{scheme}\"\n\
+         [trajectory]\ntarget_mm = 38.1\n[run]\ncontrol = \"continuous\"\nduration_s = 2.0\n\
+         {run}\n"
+    )
+}
+
+/// Orifice chambers on the Rosenbrock path (6 states: each valve's output the regulator's
+/// pilot, each chamber's pressure by the orifice flows and its volume, Richer and Hurmuzlu's
+/// eq. 13, the analytic Jacobian of the flows): the default tolerance within 1e-6 m of 1e-10
+/// over the whole run (measured 2.5e-8 to 5.6e-7 m; scheme 1 creeps into the band at 2 s and
+/// is the loosest) and `time_to_band_s` within 0.1 ms where it settles; the fixed step (the
+/// pilots held at their mean over each sub-step) converging toward it at first order
+/// (measured at 20 and 200 sub-steps: 5.7e-5 to 7.2e-4 and 5.4e-6 to 1.3e-4 m; scheme 2
+/// behind the fopdt valve 6.9e-7 m at 2000), each tenfold refinement shrinking its gap at
+/// least threefold, within 2e-4 m at 200 and 2e-6 m at 2000. Behind the fopdt valve for each
+/// scheme, and scheme 2 behind the vent valve and with a trapped idle chamber.
+#[test]
+fn orifice_chambers_agree_with_tight_and_converging_references() {
+    for (scheme, plant) in [
+        ("smc1", ""),
+        ("smc2", ""),
+        ("smc3", ""),
+        ("smc2", "valve = \"vent_dead_time\""),
+        ("smc2", "idle_chamber = \"trapped\""),
+    ] {
+        let text = |run: &str| orifice(scheme, plant, run);
+        let tight = experiment(&text("continuous_tolerance = 1e-10")).simulate();
+        let ours = experiment(&text("")).simulate();
+        assert_eq!(ours.metrics.plant_integrator, "rosenbrock");
+        let gap = max_position_gap(&ours, &tight);
+        assert!(gap < 1e-6, "{scheme} {plant}: position gap {gap:e} m");
+        if let (Some(a), Some(b)) = (ours.metrics.time_to_band_s, tight.metrics.time_to_band_s) {
+            assert!(
+                (a - b).abs() < 1e-4,
+                "{scheme} {plant}: {a} s against {b} s"
+            );
+        }
+        // The fixed step's orifice chambers are adaptive within each sub-step: 2000 sub-steps
+        // cost seconds a run, so only the fopdt valve's scheme 2 goes that far.
+        let finest = if scheme == "smc2" && plant.is_empty() {
+            2000
+        } else {
+            200
+        };
+        let mut previous = f64::INFINITY;
+        for substeps in [20, 200, 2000].into_iter().filter(|&n| n <= finest) {
+            let run = experiment(&text(&fixed(substeps))).simulate();
+            assert_eq!(run.metrics.plant_integrator, "fixed_step_continuous");
+            let gap = max_position_gap(&run, &tight);
+            assert!(
+                gap < previous / 3.0,
+                "{scheme} {plant} {substeps} sub-steps: gap {gap:e} m after {previous:e} m"
+            );
+            previous = gap;
+        }
+        let bound = if finest == 2000 { 2e-6 } else { 2e-4 };
+        assert!(
+            previous < bound,
+            "{scheme} {plant}: fixed step gap {previous:e} m at {finest} sub-steps"
+        );
+    }
+}
+
+/// A held piston (fixed chamber volumes) behind a valve of 0.1 ms lag, commanded full
+/// pressure: once the pilot is up (after 5 ms) the supply orifice is fully open and the flow
+/// choked while the chamber is below the critical ratio of the supply (`P < 0.528 P_s`,
+/// absolute), so the pressure rises at the constant rate `R T alpha_in A_fill C1 P_s /
+/// (sqrt(T) V)` (eq. 13 with the choked flow, no volume change); the idle chamber, its pilot
+/// and its pressure at atmosphere, has no flow and stays at 0 Pa gauge. The rise between rows
+/// to 1e-9 relative of that rate at both tolerances (measured at most 2.3e-14: the rate is
+/// constant, which the method integrates exactly), forward and backward.
+#[test]
+fn a_held_chamber_fills_at_the_choked_rate() {
+    use pneubench_plant::orifice::{GAS_CONSTANT, TEMPERATURE_K, c1, critical_ratio};
+    const ATM: f64 = 101_325.0;
+    for run in ["continuous_tolerance = 1e-10", ""] {
+        for (target, chamber) in [(80.0, 0usize), (20.0, 1)] {
+            let text = orifice(
+                "smc2",
+                "static_friction_n = 200\nvalve_time_constant_s = 0.0001",
+                run,
+            )
+            .replace("duration_s = 2.0", "duration_s = 0.06")
+            .replace(
+                "target_mm = 38.1",
+                &format!("target_mm = {target}\ninitial_position_mm = 50"),
+            );
+            let e = experiment(&text);
+            let o = e.simulate();
+            assert_eq!(o.metrics.plant_integrator, "rosenbrock");
+            let rig = &e.plant.rig;
+            let x = 0.05;
+            let volume = e.plant.chambers.dead_volume_m3
+                + if chamber == 0 {
+                    rig.bore_area_m2() * x
+                } else {
+                    rig.rod_side_area_m2() * (rig.stroke_m - x)
+                };
+            let o_params = e.plant.chambers.orifice.expect("orifice chambers");
+            let supply = ATM + o_params.supply_pa;
+            let rate = GAS_CONSTANT
+                * TEMPERATURE_K
+                * o_params.alpha_in
+                * o_params.fill_area_m2
+                * c1()
+                * supply
+                / (TEMPERATURE_K.sqrt() * volume);
+            let pressure = |row: &pneubench_sim::TraceRow| {
+                if chamber == 0 {
+                    (row.p1_pa, row.p2_pa)
+                } else {
+                    (row.p2_pa, row.p1_pa)
+                }
+            };
+            let mut worst = 0.0f64;
+            let mut checked = 0;
+            for pair in o.trace.rows.windows(2) {
+                let (a, b) = (&pair[0], &pair[1]);
+                assert!(a.stuck, "t = {}: moved", a.t_s);
+                let ((pa, idle), (pb, _)) = (pressure(a), pressure(b));
+                assert!(
+                    idle.abs() < 1e-6,
+                    "t = {}: idle chamber at {idle} Pa",
+                    a.t_s
+                );
+                if a.t_s < 0.005 || pb + ATM > 0.95 * critical_ratio() * supply {
+                    continue;
+                }
+                checked += 1;
+                let slope = (pb - pa) / (b.t_s - a.t_s);
+                worst = worst.max((slope - rate).abs() / rate);
+            }
+            assert!(checked >= 10, "{run} {target}: {checked} rows checked");
+            assert!(worst <= 1e-9, "{run} {target}: rate off by {worst:e}");
+        }
+    }
+}

@@ -1,7 +1,7 @@
 //! `Experiment::solve_states`: continuous mode's Rosenbrock integration to every control
 //! period with nothing else computed (`pneubench.solve` of the Python package) gives the
 //! same bits as the position and velocity columns of the full run, for the ideal valve, the
-//! fopdt valve with and without dead time, the second-order valve, the vent-dead-time valve and a trapped idle chamber; configurations off the
+//! fopdt valve with and without dead time, the second-order valve, the vent-dead-time valve, a trapped idle chamber and orifice chambers; configurations off the
 //! Rosenbrock path get `None`.
 
 use pneubench_sim::{Config, Experiment};
@@ -27,6 +27,7 @@ fn the_states_are_the_runs_position_and_velocity_bit_for_bit() {
         "valve = \"second_order\"\nvalve_time_constant_s = 0.02\nvalve_dead_time_s = 0.03",
         "rig = \"thesis_chapter_5_vent_dead_time\"\nvalve_line_delay_s = 0.005",
         "rig = \"thesis_chapter_5\"\nidle_chamber = \"trapped\"",
+        "rig = \"thesis_chapter_5\"\nchamber_model = \"orifice\"",
     ];
     for plant in plants {
         for scheme in ["smc1", "smc2", "smc3"] {
@@ -72,9 +73,13 @@ fn configurations_off_the_rosenbrock_path_have_no_state_grid() {
         "continuous_integrator = \"fixed_step\"",
     );
     assert!(experiment(&fixed).solve_states().is_none(), "fixed step");
-    let orifice = continuous("chamber_model = \"orifice\"", "smc2", "");
+    let short = continuous(
+        "rig = \"thesis_chapter_5\"\nvalve_dead_time_s = 0.000005",
+        "smc2",
+        "",
+    );
     assert!(
-        experiment(&orifice).solve_states().is_none(),
-        "orifice chambers"
+        experiment(&short).solve_states().is_none(),
+        "a dead time below a hundredth of the period"
     );
 }

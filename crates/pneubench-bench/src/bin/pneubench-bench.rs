@@ -15,11 +15,12 @@
 //!   accepted): the largest position gap on the 1 kHz grid `max_dx_m=`, `time_to_band_s=`
 //!   and its gap `dttb_s=`, the integrator's accepted and rejected steps, event iterations
 //!   and right-hand side evaluations, and the median `seconds_per_run=` of N runs.
-//! - `pneubench-bench continuous-lag fopdt|second_order|vent_dead_time DEAD_S N`: the
+//! - `pneubench-bench continuous-lag fopdt|second_order|vent_dead_time|orifice DEAD_S N`: the
 //!   realistic rig's 2 s run ([`REALISTIC_2S`]) in continuous mode with that valve and
 //!   `valve_dead_time_s = DEAD_S` (fopdt 0: the realistic rig's own valve; the second-order
 //!   valve's second time constant, above 0; the vent valve's delay from vent, its other keys
-//!   their defaults), by the Rosenbrock integrator at each `continuous_tolerance`
+//!   their defaults; `orifice`: the fopdt valve with orifice chambers of the example's areas
+//!   and dead volume), by the Rosenbrock integrator at each `continuous_tolerance`
 //!   from 1e-4 to 1e-9 and by the fixed step at 20, 200 and 2000 sub-steps, against the
 //!   Rosenbrock run at 1e-10: one line each with the largest position gap on the 1 kHz grid
 //!   `max_dx_m=`, `time_to_band_s=` and its gap `dttb_s=`, and the median `seconds_per_run=`
@@ -50,7 +51,7 @@ use std::time::Instant;
 fn usage() -> ! {
     eprintln!(
         "usage: pneubench-bench time-run nominal|realistic|orifice_stiff N | continuous-ratio N | \
-         continuous-accuracy N | continuous-lag fopdt|second_order|vent_dead_time DEAD_S N | realistic-ratio N | \
+         continuous-accuracy N | continuous-lag fopdt|second_order|vent_dead_time|orifice DEAD_S N | realistic-ratio N | \
          plant-ratio N | bound-ratio N | parts nominal|realistic N | scale RUNS THREADS"
     );
     std::process::exit(2)
@@ -191,10 +192,17 @@ fn main() {
             }
         }
         Some("continuous-lag") => {
-            let valve = match args.next().as_deref() {
-                Some("fopdt") => "fopdt",
-                Some("second_order") => "second_order",
-                Some("vent_dead_time") => "vent_dead_time",
+            let (valve, chambers) = match args.next().as_deref() {
+                Some("fopdt") => ("fopdt", ""),
+                Some("second_order") => ("second_order", ""),
+                Some("vent_dead_time") => ("vent_dead_time", ""),
+                // The fopdt valve with orifice chambers (examples/orifice_chambers.toml's
+                // areas and dead volume).
+                Some("orifice") => (
+                    "fopdt",
+                    "\nchamber_model = \"orifice\"\norifice_fill_area_m2 = 2e-7\n\
+                     chamber_dead_volume_m3 = 2e-6",
+                ),
                 _ => usage(),
             };
             let dead_s: f64 = args
@@ -207,7 +215,10 @@ fn main() {
                 "{}continuous_integrator = ",
                 REALISTIC_2S
                     .replace("control = \"sampled\"", "control = \"continuous\"")
-                    .replace("valve = \"fopdt\"", &format!("valve = \"{valve}\""))
+                    .replace(
+                        "valve = \"fopdt\"",
+                        &format!("valve = \"{valve}\"{chambers}")
+                    )
                     .replace(
                         "valve_time_constant_s = 0.02\n",
                         &format!("valve_time_constant_s = 0.02\nvalve_dead_time_s = {dead_s}\n"),
