@@ -17,12 +17,13 @@ fn every_law_runs_in_every_case() {
     // Twenty-four step cases of 12 runs a law, seven ramp cases of 3, seven sines of 1, and
     // the ramps and the sine again for psmc and dsmc without the reference preview; the step
     // cases, the dead-time ramps and sine again for dsmc with the move profile, and once more
-    // with the robust recipe; the step cases for pid and pva over the cascaded pressure loop.
+    // with the robust recipe; the step cases for pid and pva over the cascaded pressure loop;
+    // the back cap's two with the robust recipe's shorter landing.
     let steps = STEP_CASES.len() + ROBUST_ONLY_CASES.len();
     assert_eq!(steps, 24);
     assert_eq!(
         campaign.runs.len(),
-        steps * 84 + 7 * 21 + 7 * 7 + 2 * 3 + 2 + 2 * (steps * 12 + 3 + 1) + steps * 24
+        steps * 84 + 7 * 21 + 7 * 7 + 2 * 3 + 2 + 2 * (steps * 12 + 3 + 1) + steps * 24 + 2 * 12
     );
     let mut laws: BTreeMap<&str, BTreeSet<String>> = BTreeMap::new();
     for run in &campaign.runs {
@@ -30,11 +31,14 @@ fn every_law_runs_in_every_case() {
             .or_default()
             .insert(pneubench_sim::config::name_of(&run.scheme()));
     }
-    assert_eq!(laws.len(), 116);
+    assert_eq!(laws.len(), 118);
     for (case, set) in &laws {
         let expected: BTreeSet<String> = if case.ends_with("_no_preview") {
             vec!["psmc", "dsmc"]
-        } else if case.ends_with("_move") || case.ends_with("_robust") {
+        } else if case.ends_with("_move")
+            || case.ends_with("_robust")
+            || case.ends_with("_short_landing")
+        {
             vec!["dsmc"]
         } else if case.ends_with("_cascade") {
             vec!["pid", "pva"]
@@ -175,6 +179,32 @@ fn the_robust_recipe_settles_every_step_of_the_campaign() {
         }
     }
     tracks_within_a_tenth(&campaign, "_robust");
+}
+
+/// The back cap's zone (0.9 N more friction over the first 10 mm) is the one rig where the
+/// thesis's three schemes settle every step and only the robust recipe holds; there it is 10.3
+/// and 10.5 times the bound at the campaign's seed (up to 10.6 and 10.7 over the seeds 1212 to
+/// 1219), above smc2's 10.07 with the load unknown. The landing is what it spends: with it
+/// shortened to 2.5 mm from 22 mm/s (`back_cap_*_short_landing`) every step still settles
+/// within a count, and the worst ratio is below the thesis's best with the load known and
+/// unknown (measured 8.57 and 8.54 against 14.18 and 10.07; the robust cases with this landing
+/// gave 8.4 to 8.8 over 30 other seeds, 1212 to 1219 and 2000 to 2019, none failing).
+#[test]
+fn a_shorter_landing_puts_the_back_cap_zone_below_the_thesis_laws() {
+    let campaign = control();
+    for case in ["back_cap_known", "back_cap_unknown"] {
+        let landed = format!("{case}_short_landing");
+        settles_within_a_count(&campaign, &landed, 14.0);
+        let ours = worst_ratio(&campaign, &landed, "dsmc").expect("every step settles");
+        let thesis = ["smc1", "smc2", "smc3"]
+            .iter()
+            .filter_map(|s| worst_ratio(&campaign, case, s))
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            ours < thesis,
+            "{case}: {ours} bounds against the thesis's best {thesis}"
+        );
+    }
 }
 
 /// The cascaded pressure loop under pid (gain 1, integral 50 1/s, the `*_cascade` cases): on

@@ -118,30 +118,37 @@ fn chamber_pressure_follows_the_lag_in_closed_form() {
             let text = with_dead_time("smc2", target, 200.0, dead, run)
                 .replace("duration_s = 2.0", "duration_s = 0.2")
                 .replace("[trajectory]", "[trajectory]\ninitial_position_mm = 50");
-            let o = experiment(&text).simulate();
-            assert_eq!(o.metrics.plant_integrator, "rosenbrock");
-            let rows = &o.trace.rows;
-            let command = [rows[0].p1_cmd_pa, rows[0].p2_cmd_pa];
-            assert!(command[0].max(command[1]) > 1e5, "{command:?}");
-            let scale = command[0].max(command[1]);
-            let mut worst = 0.0f64;
-            for row in rows {
-                assert!(row.stuck, "t = {}: moved", row.t_s);
-                let lag = if row.t_s < dead {
-                    0.0
-                } else {
-                    1.0 - (-(row.t_s - dead) / 0.02).exp()
-                };
-                for (i, p) in [row.p1_pa, row.p2_pa].into_iter().enumerate() {
-                    worst = worst.max((p - command[i] * lag).abs() / scale);
-                }
-            }
+            let worst = held_lag_error(&experiment(&text).simulate(), dead);
             assert!(
                 worst <= bound,
                 "{run} {target} {dead}: relative error {worst:e}"
             );
         }
     }
+}
+
+/// A held piston's run on the Rosenbrock path under a constant command (its first row's):
+/// the largest gap, relative to the larger command, of either chamber's pressure from the
+/// 20 ms lag's closed form `u (1 - exp(-(t - start_s) / 0.02 s))` after `start_s`, 0 before it.
+fn held_lag_error(o: &Outcome, start_s: f64) -> f64 {
+    assert_eq!(o.metrics.plant_integrator, "rosenbrock");
+    let rows = &o.trace.rows;
+    let command = [rows[0].p1_cmd_pa, rows[0].p2_cmd_pa];
+    let scale = command[0].max(command[1]);
+    assert!(scale > 1e5, "{command:?}");
+    let mut worst = 0.0f64;
+    for row in rows {
+        assert!(row.stuck, "t = {}: moved", row.t_s);
+        let lag = if row.t_s < start_s {
+            0.0
+        } else {
+            1.0 - (-(row.t_s - start_s) / 0.02).exp()
+        };
+        for (i, p) in [row.p1_pa, row.p2_pa].into_iter().enumerate() {
+            worst = worst.max((p - command[i] * lag).abs() / scale);
+        }
+    }
+    worst
 }
 
 /// The default tolerance against 1e-10 and the fixed step at 20, 200, 2000 sub-steps against
@@ -443,25 +450,7 @@ fn vent_chamber_pressure_follows_its_closed_form() {
                         "target_mm = 38.1",
                         &format!("target_mm = {target}\ninitial_position_mm = 50"),
                     );
-                let o = experiment(&text).simulate();
-                assert_eq!(o.metrics.plant_integrator, "rosenbrock");
-                let rows = &o.trace.rows;
-                let command = [rows[0].p1_cmd_pa, rows[0].p2_cmd_pa];
-                let scale = command[0].max(command[1]);
-                assert!(scale > 1e5, "{command:?}");
-                let start = line_s + 0.0305;
-                let mut worst = 0.0f64;
-                for row in rows {
-                    assert!(row.stuck, "t = {}: moved", row.t_s);
-                    let lag = if row.t_s < start {
-                        0.0
-                    } else {
-                        1.0 - (-(row.t_s - start) / 0.02).exp()
-                    };
-                    for (i, p) in [row.p1_pa, row.p2_pa].into_iter().enumerate() {
-                        worst = worst.max((p - command[i] * lag).abs() / scale);
-                    }
-                }
+                let worst = held_lag_error(&experiment(&text).simulate(), line_s + 0.0305);
                 assert!(
                     worst <= bound,
                     "{run} {line_s} {target}: relative error {worst:e}"
