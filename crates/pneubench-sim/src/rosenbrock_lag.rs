@@ -546,8 +546,17 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         if edge {
             self.push_breakpoint(at);
         }
+        // A demand edge is where the demand (`u_i > P_v`) changes, which a target leaving 0
+        // with `P_v` 0 does too (the law's events' sign test would not see that one).
+        let changed = |i: usize, a: f64, b: f64| {
+            if i >= 5 {
+                (a > 0.0) != (b > 0.0)
+            } else {
+                crossed(a, b, 1)
+            }
+        };
         for i in 0..7 {
-            if !crossed(g0[i], g1[i], 1) {
+            if !changed(i, g0[i], g1[i]) {
                 continue;
             }
             // Illinois iteration on the step's fraction.
@@ -555,7 +564,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
                 (0.0, 1.0),
                 (g0[i], g1[i]),
                 EVENT_WIDTH_S / h,
-                |a, b| crossed(a, b, 1),
+                |a, b| changed(i, a, b),
                 |mid| (events_at(self, mid)[i], ()),
             );
             self.counts[2] += iterations;

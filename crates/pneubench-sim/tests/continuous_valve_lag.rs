@@ -428,6 +428,38 @@ fn vent_valve_agrees_with_tight_and_converging_references() {
     }
 }
 
+/// With `valve_vent_pressure_pa = 0` every target above 0 is a demand, so a demand begins
+/// where the law's force passes from one chamber to the other and the target leaves 0; behind
+/// a 5 ms line delay that edge is found on the accepted steps, where a sign test of `u_i -
+/// P_v` alone does not see it (0 to positive) and the run went 23 mm from the fixed step's
+/// limit. The default tolerance within 5e-7 m of 1e-10 (measured 2.1e-7 and 7.7e-8 m, schemes
+/// 1 and 3), the fixed step converging toward it at first order (measured 1.2e-3, 1.3e-4,
+/// 1.3e-5 m at 20, 200, 2000 sub-steps), within 5e-5 m at 2000.
+#[test]
+fn vent_valve_without_a_threshold_agrees_with_tight_and_converging_references() {
+    for scheme in ["smc1", "smc3"] {
+        let text = |run: &str| {
+            vent(scheme, 0.005, run)
+                .replace("adc_bits = 0", "adc_bits = 0\nvalve_vent_pressure_pa = 0")
+        };
+        let tight = experiment(&text("continuous_tolerance = 1e-10")).simulate();
+        let ours = experiment(&text("")).simulate();
+        assert_eq!(ours.metrics.plant_integrator, "rosenbrock");
+        let gap = max_position_gap(&ours, &tight);
+        assert!(gap < 5e-7, "{scheme}: position gap {gap:e} m");
+        let mut previous = f64::INFINITY;
+        for substeps in [20, 200, 2000] {
+            let gap = max_position_gap(&experiment(&text(&fixed(substeps))).simulate(), &tight);
+            assert!(
+                gap < previous / 4.0,
+                "{scheme} {substeps} sub-steps: gap {gap:e} m after {previous:e} m"
+            );
+            previous = gap;
+        }
+        assert!(previous < 5e-5, "{scheme}: fixed step gap {previous:e} m");
+    }
+}
+
 /// A held piston (static friction above the largest pressure force) under a step's constant
 /// command behind the vent-dead-time valve: the driven chamber stays vented at 0 Pa for the
 /// line delay and the delay from vent, `t_L + t_d`, then fills as `p(t) = u (1 - exp(-(t -
