@@ -381,8 +381,9 @@ impl Experiment {
     /// Whether continuous mode takes the Rosenbrock integrator: asked for, with a valve that
     /// delivers its target at once (the ideal valve, or a lag valve whose time constants are
     /// all zero) with vented idle chambers, or one whose states the loop carries
-    /// ([`Self::uses_valve_lag`]) with vented or trapped idle chambers; regulated chambers, no
-    /// faults and no lock (other rigs keep the fixed step).
+    /// ([`Self::uses_valve_lag`]) with vented or trapped idle chambers, regulated or (behind
+    /// the fopdt or vent valve) orifice chambers; no faults and no lock (other rigs keep the
+    /// fixed step).
     pub fn uses_rosenbrock(&self) -> bool {
         self.continuous.0 == ContinuousIntegratorName::Rosenbrock
             && self.off_rosenbrock_path().is_none()
@@ -404,6 +405,13 @@ impl Experiment {
             Some("faults ([[faults]])")
         } else if self.plant.lock.is_some() {
             Some("the lock ([lock])")
+        } else if self.plant.chambers.idle != IdleChamber::Vented
+            && valve.kind == ValveKind::SecondOrder
+        {
+            // (The config refuses it; the loop's trapped row is a first-order valve's.)
+            Some(
+                "a trapped idle chamber behind the second-order valve (idle_chamber = \"trapped\")",
+            )
         } else if self.ideal_valve() {
             // The ideal loop has no chamber states to trap air in.
             (self.plant.chambers.idle != IdleChamber::Vented).then_some(

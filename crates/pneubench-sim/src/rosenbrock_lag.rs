@@ -3,7 +3,8 @@
 //! eqs. 3.10 to 3.12 (`valve = "second_order"`) and the valve whose dead time applies on
 //! reopening from vent (`valve = "vent_dead_time"`, the calibrated twin's), vented or trapped
 //! idle chambers (`idle_chamber = "trapped"`) and orifice chambers (`chamber_model =
-//! "orifice"`), integrated by the same ROS34PW2 method as the ideal valve's loop ([`crate::rosenbrock`]) with the valves' states in the state.
+//! "orifice"`), integrated by the same ROS34PW2 method as the ideal valve's loop
+//! ([`crate::rosenbrock`]) with the valves' states in the state.
 //!
 //! The state is `y = (x, v, p1, p2)` (m, m/s, Pa, Pa). Each valve regulates its chamber toward
 //! the target `u_i = clamp(K w_i(u(t, x, v)), 0, P_max)` with the lag `tau` (thesis eq. 3.9,
@@ -52,13 +53,15 @@
 //! ## The vent-dead-time valve
 //!
 //! `valve = "vent_dead_time"` ([`pneubench_plant::valve`], "The valve whose dead time
-//! applies only on reopening from vent") on the 4-state loop: each chamber is vented or
+//! applies only on reopening from vent") on the 4-state loop (the 6-state one with orifice
+//! chambers, the valve's output their pilot): each chamber is vented or
 //! regulating, a discrete state constant over each step and updated where a step begins.
 //! With `D_i` whether the target is a demand (`u_i > P_v`, `P_v` = `valve_vent_pressure_pa`):
 //!
 //! ```text
 //! vented, or regulating under a vent command:  p_i' = -p_i / tau_e
-//! regulating under a demand:                   p_i' = (u_i - p_i) / tau,  tau = tau_f if u_i > p_i, else tau_e
+//! regulating under a demand:                   p_i' = (u_i - p_i) / tau
+//!                                              tau = tau_f if u_i > p_i, else tau_e
 //! ```
 //!
 //! (`tau_f` = `valve_time_constant_s`, `tau_e` = `valve_exhaust_time_constant_s`; the rate is
@@ -104,8 +107,8 @@
 //!
 //! ```text
 //! p_i' = (R T / V_i) (alpha_in q_in - alpha_out q_out) - alpha P_i (dV_i/dx) v / V_i
-//! q_in  = A_fill clamp(e / b, 0, 1) q(P_s, P_i),   q_out = A_exh clamp(-e / b, 0, 1) q(P_i, P_atm),
-//! e = u_i - p_i
+//! q_in  = A_fill clamp(e / b, 0, 1) q(P_s, P_i)
+//! q_out = A_exh clamp(-e / b, 0, 1) q(P_i, P_atm),    e = u_i - p_i
 //! ```
 //!
 //! (both orifices closed while a trapped idle chamber's valve is shut), with the flows'
@@ -231,15 +234,16 @@ struct Segment<const N: usize> {
 pub struct LagState<const N: usize> {
     /// Time, s.
     pub t_s: f64,
-    /// Position (m), velocity (m/s), the second-order valves' first stages (Pa, `N = 6`
-    /// only), chamber pressures (Pa).
+    /// Position (m), velocity (m/s), the second-order valves' first stages or the orifice
+    /// regulators' pilots (Pa, `N = 6` only), chamber pressures (Pa).
     pub y: [f64; N],
     /// Sliding direction (±1), or 0 while stuck.
     pub direction: f64,
 }
 
 /// The closed loop of continuous mode with first-order valves (`N = 4`: `(x, v, p1, p2)`,
-/// with or without dead time, and the vent-dead-time valve) or second-order valves (`N = 6`: `(x, v, q1, q2, p1, p2)`).
+/// with or without dead time, and the vent-dead-time valve), second-order valves or orifice
+/// chambers (`N = 6`: `(x, v, q1, q2, p1, p2)`, `q` the first stages or the pilots).
 pub struct LagLoop<'a, const N: usize> {
     base: ClosedLoop<'a>,
     /// `1 / tau`, 1/s.
@@ -262,13 +266,13 @@ pub struct LagLoop<'a, const N: usize> {
     /// start of the line at `t0`, and each kink of the law's target along the solution, all
     /// `t0` later), increasing.
     pending: VecDeque<f64>,
-    /// The chambers' modes (`N = 4` only): the vent-dead-time valve's or a trapped idle
-    /// chamber's, `None` otherwise.
+    /// The chambers' modes: the vent-dead-time valve's or a trapped idle chamber's (with
+    /// orifice chambers too), `None` otherwise.
     modes: Option<Modes>,
     sample: LagState<N>,
 }
 
-/// The LU factors of the 4x4 `W` by Gaussian elimination with partial pivoting: `U` on and
+/// The LU factors of the `N x N` `W` by Gaussian elimination with partial pivoting: `U` on and
 /// above the diagonal, the multipliers below it, and the rows' order.
 fn lu<const N: usize>(mut w: [[f64; N]; N]) -> ([[f64; N]; N], [usize; N]) {
     let mut order: [usize; N] = std::array::from_fn(|i| i);
@@ -292,7 +296,7 @@ fn lu<const N: usize>(mut w: [[f64; N]; N]) -> ([[f64; N]; N], [usize; N]) {
     (w, order)
 }
 
-/// `W k = r` from the factors of [`lu4`].
+/// `W k = r` from the factors of [`lu`].
 fn lu_solve<const N: usize>(lu: &[[f64; N]; N], order: &[usize; N], r: [f64; N]) -> [f64; N] {
     let mut y: [f64; N] = std::array::from_fn(|i| r[order[i]]);
     for c in 0..N {
@@ -651,8 +655,10 @@ impl<'a, const N: usize> LagLoop<'a, N> {
     /// passed `P_v` on the way here; trapped, its crossings are events); a vented one under a
     /// demand reopens `t_d` after the demand began (a breakpoint), and a vent command cancels
     /// that. The demand decides whether a trapped idle chamber's valve is shut.
-    fn update_modes(&mut self, t: f64, y: [f64; N], events: &[f64; EVENTS]) -> bool {
+    fn update_modes(&mut self, t: f64, y: &mut [f64; N], events: &[f64; EVENTS]) -> bool {
         let line = self.delay_s > 0.0;
+        let orifice = self.orifice.is_some();
+        let ceiling = self.base.params.valve.max_pressure_pa;
         let Some(modes) = self.modes.as_mut() else {
             return false;
         };
@@ -669,7 +675,8 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         let vent_valve = modes.vent.is_some();
         for (i, c) in modes.chambers.iter_mut().enumerate() {
             let before = *c;
-            if vent_valve && !c.vented && !c.demand && y[2 + i] < modes.vent_pa {
+            // (The valve's output is at least 0: a round-off below it is not a vent.)
+            if vent_valve && !c.vented && !c.demand && y[2 + i].max(0.0) < modes.vent_pa {
                 c.vented = true;
                 c.reopen_at = None;
             }
@@ -685,6 +692,13 @@ impl<'a, const N: usize> LagLoop<'a, N> {
                 }
             }
             changed |= (before.vented, before.demand) != (c.vented, c.demand);
+            let (was_shut, shut) = (before.vented || !before.demand, c.vented || !c.demand);
+            if modes.trapped.is_some() && !orifice && was_shut && !shut {
+                // Reopened, the valve regulates from what the trapped air holds, within its
+                // range (compressed past its limit, or expanded below atmosphere, the plant's
+                // valve clips it to `[0, P_max]` at once).
+                y[2 + i] = y[2 + i].clamp(0.0, ceiling);
+            }
         }
         changed
     }
@@ -972,12 +986,13 @@ impl<'a, const N: usize> LagLoop<'a, N> {
     /// One accepted step (shortened to end at the reference's next kink or just past an
     /// event), or a breakaway at the cursor.
     fn advance(&mut self, cur: &mut Cursor<N>) {
-        let (t, y, d) = (cur.t, cur.y, cur.d);
+        let (t, mut y, d) = (cur.t, cur.y, cur.d);
         let mut p0 = match cur.p {
             Some(p) => p,
             None => self.point(t, y, d),
         };
-        if self.update_modes(t, y, &p0.events) {
+        if self.update_modes(t, &mut y, &p0.events) {
+            cur.y = y;
             p0 = self.point(t, y, d);
             cur.p = Some(p0);
         }

@@ -742,3 +742,44 @@ fn a_held_chamber_fills_at_the_choked_rate() {
         }
     }
 }
+
+/// Trapped air compressed past the valve's limit (the bore side's larger area pushing the rod
+/// side's shut chamber above a 350 kPa `max_pressure_pa`) is clipped to the limit where the
+/// valve reopens, as the plant's valve clips its output (without the clip the run stayed 1.2e-3
+/// m from the fixed step's limit at every sub-step count): a hold at 105 mm, then a point at
+/// 50 mm. The default tolerance within 1e-7 m of 1e-10 (measured 1.6e-8 m), the fixed step
+/// converging toward it at first order (measured 6.4e-6, 6.4e-7, 6.3e-8 m at 20, 200, 2000
+/// sub-steps), within 5e-7 m at 2000.
+#[test]
+fn a_trapped_chamber_reopens_within_the_valves_range() {
+    let text = |run: &str| {
+        format!(
+            "[plant]\nrig = \"thesis_chapter_5\"\nencoder_counts_per_inch = 0\nadc_bits = 0\n\
+             idle_chamber = \"trapped\"\npolytropic_index = 1.4\nmax_pressure_pa = 350000\n\
+             [controller]\nscheme = \"smc2\"\n[trajectory]\nkind = \"points\"\n\
+             [[trajectory.points]]\nt_s = 0.0\nposition_mm = 105\n\
+             [[trajectory.points]]\nt_s = 0.35\nposition_mm = 105\n\
+             [[trajectory.points]]\nt_s = 0.36\nposition_mm = 50\n\
+             [run]\ncontrol = \"continuous\"\nduration_s = 0.7\n{run}\n"
+        )
+    };
+    let tight = experiment(&text("continuous_tolerance = 1e-10")).simulate();
+    let ours = experiment(&text("")).simulate();
+    assert_eq!(ours.metrics.plant_integrator, "rosenbrock");
+    assert!(
+        tight.trace.rows.iter().any(|r| r.p2_pa > 350_000.0),
+        "the trapped air is not compressed past the limit"
+    );
+    let gap = max_position_gap(&ours, &tight);
+    assert!(gap < 1e-7, "position gap {gap:e} m");
+    let mut previous = f64::INFINITY;
+    for substeps in [20, 200, 2000] {
+        let gap = max_position_gap(&experiment(&text(&fixed(substeps))).simulate(), &tight);
+        assert!(
+            gap < previous / 4.0,
+            "{substeps} sub-steps: gap {gap:e} m after {previous:e} m"
+        );
+        previous = gap;
+    }
+    assert!(previous < 5e-7, "fixed step gap {previous:e} m");
+}
