@@ -416,16 +416,9 @@ impl Plant {
     /// The volume of chamber `i` at `x` and its rate for velocity `v`, m³ and m³/s (0 where
     /// the volume is at its floor, deep in a cushion).
     fn volume_and_rate(&self, i: usize, x: f64, v: f64) -> (f64, f64) {
-        let volume = self.chamber_volume_m3(i, x);
-        let floor = 1e-3 * self.parameters.chambers.dead_volume_m3;
-        let rate = if volume <= floor {
-            0.0
-        } else if i == 0 {
-            self.bore_area_m2 * v
-        } else {
-            -self.rod_side_area_m2 * v
-        };
-        (volume, rate)
+        let (volume, slope) = self.chamber_volume_and_slope(i, x);
+        // (+0 on the floor whatever the sign of `v`.)
+        (volume, if slope == 0.0 { 0.0 } else { slope * v })
     }
 
     /// The net force of the chambers' pressures on the piston, N.

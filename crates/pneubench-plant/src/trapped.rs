@@ -91,6 +91,21 @@ impl Plant {
         v.max(1e-3 * v0)
     }
 
+    /// [`Self::chamber_volume_m3`] and its slope in `x`, m³ and m² (`A_1` bore side, `-A_2`
+    /// rod side, 0 on the floor deep in a cushion): the orifice model's volume change and
+    /// continuous mode's trapped and orifice rows.
+    pub fn chamber_volume_and_slope(&self, i: usize, x: f64) -> (f64, f64) {
+        let volume = self.chamber_volume_m3(i, x);
+        let slope = if volume <= 1e-3 * self.parameters.chambers.dead_volume_m3 {
+            0.0
+        } else if i == 0 {
+            self.bore_area_m2
+        } else {
+            -self.rod_side_area_m2
+        };
+        (volume, slope)
+    }
+
     /// The gauge pressure of trapped chamber `i` at position `x`, Pa; `None` if not trapped.
     pub(crate) fn trapped_pa(&self, i: usize, x: f64) -> Option<f64> {
         let n = self.parameters.chambers.polytropic_index;

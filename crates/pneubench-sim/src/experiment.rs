@@ -394,6 +394,7 @@ impl Experiment {
     /// [`Self::uses_rosenbrock`] and of the fixed step's warning.
     fn off_rosenbrock_path(&self) -> Option<&'static str> {
         let valve = &self.plant.valve;
+        let trapped = self.plant.chambers.idle != IdleChamber::Vented;
         if self.plant.chambers.orifice.is_some()
             && (self.ideal_valve() || valve.kind == ValveKind::SecondOrder)
         {
@@ -405,16 +406,14 @@ impl Experiment {
             Some("faults ([[faults]])")
         } else if self.plant.lock.is_some() {
             Some("the lock ([lock])")
-        } else if self.plant.chambers.idle != IdleChamber::Vented
-            && valve.kind == ValveKind::SecondOrder
-        {
+        } else if trapped && valve.kind == ValveKind::SecondOrder {
             // (The config refuses it; the loop's trapped row is a first-order valve's.)
             Some(
                 "a trapped idle chamber behind the second-order valve (idle_chamber = \"trapped\")",
             )
         } else if self.ideal_valve() {
             // The ideal loop has no chamber states to trap air in.
-            (self.plant.chambers.idle != IdleChamber::Vented).then_some(
+            trapped.then_some(
                 "a trapped idle chamber behind a valve without a lag (idle_chamber = \"trapped\")",
             )
         } else if self.uses_valve_lag() {

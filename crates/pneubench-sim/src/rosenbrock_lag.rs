@@ -196,6 +196,15 @@ struct Modes {
     recorded: [bool; 2],
 }
 
+impl Modes {
+    /// Queues chamber `i`'s demand edge at `at` (with a line delay), after those at or before
+    /// it.
+    fn toggle(&mut self, at: f64, i: usize, on: bool) {
+        let k = self.toggles.partition_point(|&(b, ..)| b <= at);
+        self.toggles.insert(k, (at, i, on));
+    }
+}
+
 /// The right-hand side at one point, its Jacobian and the event functions.
 #[derive(Debug, Clone, Copy)]
 struct Point<const N: usize> {
@@ -540,8 +549,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             for i in 0..2 {
                 let on = g0[5 + i] > 0.0;
                 if on != modes.recorded[i] {
-                    let k = modes.toggles.partition_point(|&(b, ..)| b <= at);
-                    modes.toggles.insert(k, (at, i, on));
+                    modes.toggle(at, i, on);
                     edge = true;
                 }
                 modes.recorded[i] = g1[5 + i] > 0.0;
@@ -576,8 +584,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
             self.push_breakpoint(at);
             if let Some(modes) = self.modes.as_mut().filter(|_| i >= 5) {
                 // A demand edge of chamber `i - 5`, `t_L` later.
-                let k = modes.toggles.partition_point(|&(b, ..)| b <= at);
-                modes.toggles.insert(k, (at, i - 5, g1[i] > 0.0));
+                modes.toggle(at, i - 5, g1[i] > 0.0);
             }
         }
     }
@@ -594,27 +601,6 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         }
     }
 
-    /// The volume of chamber `i` (0 bore side, 1 rod side) at `x` and its derivative in `x`,
-    /// m^3 and m^2: the plant's [`Plant::chamber_volume_m3`], whose floor (a thousandth of the
-    /// dead volume, deep in an end-stop cushion) has no slope.
-    fn chamber_volume(&self, i: usize, x: f64) -> (f64, f64) {
-        let p = &self.base.params;
-        let v0 = p.chambers.dead_volume_m3;
-        let (raw, slope) = if i == 0 {
-            (v0 + self.base.bore_area_m2 * x, self.base.bore_area_m2)
-        } else {
-            (
-                v0 + self.base.rod_area_m2 * (p.rig.stroke_m - x),
-                -self.base.rod_area_m2,
-            )
-        };
-        if raw < 1e-3 * v0 {
-            (1e-3 * v0, 0.0)
-        } else {
-            (raw, slope)
-        }
-    }
-
     /// Chamber `i`'s row with the orifice model (module documentation, "Orifice chambers"):
     /// the rate of its gauge pressure `p` for the pilot `u` (gauge), at `(x, v)` (`v` 0 while
     /// stuck), its valve shut or not, and its derivatives in `x`, `v`, `u` and `p`.
@@ -626,7 +612,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         (u, p): (f64, f64),
         shut: bool,
     ) -> [f64; 5] {
-        let (volume, dv_dx) = self.chamber_volume(i, x);
+        let (volume, dv_dx) = self.base.plant.chamber_volume_and_slope(i, x);
         let absolute = p + ATMOSPHERE_PA;
         let flows =
             orifice::regulator_flow_partials(o, (u, absolute, o.supply_pa), shut, (0.0, 0.0));
@@ -783,6 +769,8 @@ impl<'a, const N: usize> LagLoop<'a, N> {
         let mut f = [0.0; N];
         let mut jac = [[0.0; N]; N];
         let r2 = self.second_rate;
+        // The piston's velocity in the chambers' volume terms (0 while stuck).
+        let v_chamber = if d == 0.0 { 0.0 } else { y[1] };
         for i in 0..2 {
             // The stage the target drives (the chamber, the second-order valve's first stage,
             // or the orifice regulator's pilot), and the chamber it feeds.
@@ -801,15 +789,14 @@ impl<'a, const N: usize> LagLoop<'a, N> {
                     let c = modes.chambers[i];
                     let closed = c.vented || !c.demand;
                     shut = closed && modes.trapped.is_some();
-                    if shut && self.orifice.is_none() {
+                    if let (Some(n), true) = (modes.trapped, shut && self.orifice.is_none()) {
                         // Trapped: `(p + P_atm) V^n` constant, `p' = -n (p + P_atm) V' / V`
                         // with `V' = (dV/dx) v` (0 while stuck).
                         if modes.vent.is_some() && !c.vented {
                             mode_events[2 + i] = y[a] - modes.vent_pa;
                         }
-                        let n = modes.trapped.unwrap_or(1.0);
-                        let v = if d == 0.0 { 0.0 } else { y[1] };
-                        let (volume, dv_dx) = self.chamber_volume(i, x);
+                        let v = v_chamber;
+                        let (volume, dv_dx) = self.base.plant.chamber_volume_and_slope(i, x);
                         let absolute = y[a] + ATMOSPHERE_PA;
                         let k = n * dv_dx / volume;
                         f[a] = -k * absolute * v;
@@ -842,8 +829,7 @@ impl<'a, const N: usize> LagLoop<'a, N> {
                     (jac[c][a], jac[c][c]) = (r2, -r2);
                 }
                 Some(o) => {
-                    let v = if d == 0.0 { 0.0 } else { y[1] };
-                    let row = self.orifice_row(o, i, (x, v), (y[a], y[c]), shut);
+                    let row = self.orifice_row(o, i, (x, v_chamber), (y[a], y[c]), shut);
                     f[c] = row[0];
                     (jac[c][0], jac[c][1], jac[c][a], jac[c][c]) = (row[1], row[2], row[3], row[4]);
                 }

@@ -49,6 +49,32 @@ fn max_position_gap(a: &Outcome, b: &Outcome) -> f64 {
     a.trace.max_position_gap(&b.trace)
 }
 
+/// The fixed step at each of `substeps` (increasing) against `tight`: each run on the fixed
+/// step, each gap at least `shrink` times smaller than the one before; the last gap, m.
+fn fixed_step_converges(
+    text: &dyn Fn(&str) -> String,
+    tight: &Outcome,
+    substeps: &[u32],
+    shrink: f64,
+    what: &str,
+) -> f64 {
+    let mut previous = f64::INFINITY;
+    for &n in substeps {
+        let run = experiment(&text(&fixed(n))).simulate();
+        assert_eq!(
+            run.metrics.plant_integrator, "fixed_step_continuous",
+            "{what}"
+        );
+        let gap = max_position_gap(&run, tight);
+        assert!(
+            gap < previous / shrink,
+            "{what} {n} sub-steps: gap {gap:e} m after {previous:e} m"
+        );
+        previous = gap;
+    }
+    previous
+}
+
 fn ttb(o: &Outcome) -> f64 {
     o.metrics.time_to_band_s.expect("reaches the band")
 }
@@ -118,7 +144,7 @@ fn chamber_pressure_follows_the_lag_in_closed_form() {
             let text = with_dead_time("smc2", target, 200.0, dead, run)
                 .replace("duration_s = 2.0", "duration_s = 0.2")
                 .replace("[trajectory]", "[trajectory]\ninitial_position_mm = 50");
-            let worst = held_lag_error(&experiment(&text).simulate(), dead);
+            let worst = held_chamber_error(&experiment(&text).simulate(), lag_from(dead));
             assert!(
                 worst <= bound,
                 "{run} {target} {dead}: relative error {worst:e}"
@@ -127,10 +153,22 @@ fn chamber_pressure_follows_the_lag_in_closed_form() {
     }
 }
 
-/// A held piston's run on the Rosenbrock path under a constant command (its first row's):
-/// the largest gap, relative to the larger command, of either chamber's pressure from the
-/// 20 ms lag's closed form `u (1 - exp(-(t - start_s) / 0.02 s))` after `start_s`, 0 before it.
-fn held_lag_error(o: &Outcome, start_s: f64) -> f64 {
+/// The 20 ms lag's response to a unit step at `start_s` from vented, `1 - exp(-(t - start_s)
+/// / 0.02 s)` after it, 0 before.
+fn lag_from(start_s: f64) -> impl Fn(f64) -> f64 {
+    move |t| {
+        if t < start_s {
+            0.0
+        } else {
+            1.0 - (-(t - start_s) / 0.02).exp()
+        }
+    }
+}
+
+/// A held piston's run on the Rosenbrock path under a constant command `u` (its first
+/// row's): the largest gap, relative to the larger command, of either chamber's pressure from
+/// its closed form `u response(t)`.
+fn held_chamber_error(o: &Outcome, response: impl Fn(f64) -> f64) -> f64 {
     assert_eq!(o.metrics.plant_integrator, "rosenbrock");
     let rows = &o.trace.rows;
     let command = [rows[0].p1_cmd_pa, rows[0].p2_cmd_pa];
@@ -139,13 +177,9 @@ fn held_lag_error(o: &Outcome, start_s: f64) -> f64 {
     let mut worst = 0.0f64;
     for row in rows {
         assert!(row.stuck, "t = {}: moved", row.t_s);
-        let lag = if row.t_s < start_s {
-            0.0
-        } else {
-            1.0 - (-(row.t_s - start_s) / 0.02).exp()
-        };
+        let fraction = response(row.t_s);
         for (i, p) in [row.p1_pa, row.p2_pa].into_iter().enumerate() {
-            worst = worst.max((p - command[i] * lag).abs() / scale);
+            worst = worst.max((p - command[i] * fraction).abs() / scale);
         }
     }
     worst
@@ -171,16 +205,8 @@ fn valve_case(valve: &str, dead_s: f64, bounds: (f64, f64), band: bool) {
             let dt = (ttb(&ours) - ttb(&tight)).abs();
             assert!(dt < 1e-4, "{dead_s} {scheme}: time_to_band by {dt} s");
         }
-        let mut previous = f64::INFINITY;
-        for substeps in [20, 200, 2000] {
-            let run = experiment(&text(&fixed(substeps))).simulate();
-            let gap = max_position_gap(&run, &tight);
-            assert!(
-                gap < previous / 5.0,
-                "{dead_s} {scheme} {substeps} sub-steps: gap {gap:e} m after {previous:e} m"
-            );
-            previous = gap;
-        }
+        let what = format!("{dead_s} {scheme}");
+        let previous = fixed_step_converges(&text, &tight, &[20, 200, 2000], 5.0, &what);
         assert!(
             previous < bounds.1,
             "{dead_s} {scheme}: fixed step gap {previous:e} m"
@@ -238,7 +264,8 @@ fn second_order_valve_of_the_thesis_agrees_with_tight_and_converging_references(
 /// A held piston under a constant command (as in
 /// [`chamber_pressure_follows_the_lag_in_closed_form`]) behind the second-order valve: from
 /// vented, `p(t) = u + C exp(-t / tau) - (u + C) exp(-t / t0)` with `C = -u tau / (tau -
-/// t0)` (the exact plant step's form), to 1e-9 relative on every row at 1e-10 and 1e-6 at
+/// t0)` (the exact plant step's form; `p / u` is written below with `k = C / u`), to 1e-9
+/// relative on every row at 1e-10 and 1e-6 at
 /// the default tolerance (measured, forward and backward: at most 6.2e-11 and 5.8e-7).
 #[test]
 fn second_order_chamber_pressure_follows_its_closed_form() {
@@ -248,22 +275,10 @@ fn second_order_chamber_pressure_follows_its_closed_form() {
             let text = with_valve("second_order", "smc2", target, 200.0, t0, run)
                 .replace("duration_s = 2.0", "duration_s = 0.3")
                 .replace("[trajectory]", "[trajectory]\ninitial_position_mm = 50");
-            let o = experiment(&text).simulate();
-            assert_eq!(o.metrics.plant_integrator, "rosenbrock");
-            let rows = &o.trace.rows;
-            let command = [rows[0].p1_cmd_pa, rows[0].p2_cmd_pa];
-            let scale = command[0].max(command[1]);
-            assert!(scale > 1e5, "{command:?}");
-            let mut worst = 0.0f64;
-            for row in rows {
-                assert!(row.stuck, "t = {}: moved", row.t_s);
-                for (i, p) in [row.p1_pa, row.p2_pa].into_iter().enumerate() {
-                    let u = command[i];
-                    let c = -u * tau / (tau - t0);
-                    let expected = u + c * (-row.t_s / tau).exp() - (u + c) * (-row.t_s / t0).exp();
-                    worst = worst.max((p - expected).abs() / scale);
-                }
-            }
+            let k = -tau / (tau - t0);
+            let worst = held_chamber_error(&experiment(&text).simulate(), |t| {
+                1.0 + k * (-t / tau).exp() - (1.0 + k) * (-t / t0).exp()
+            });
             assert!(worst <= bound, "{run} {target}: relative error {worst:e}");
         }
     }
@@ -409,17 +424,8 @@ fn vent_valve_agrees_with_tight_and_converging_references() {
                 }
                 (a, b) => assert_eq!(a, b, "{line_s} {scheme}: time_to_band_s"),
             }
-            let mut previous = f64::INFINITY;
-            for substeps in [20, 200, 2000] {
-                let run = experiment(&text(&fixed(substeps))).simulate();
-                assert_eq!(run.metrics.plant_integrator, "fixed_step_continuous");
-                let gap = max_position_gap(&run, &tight);
-                assert!(
-                    gap < previous / 4.0,
-                    "{line_s} {scheme} {substeps} sub-steps: gap {gap:e} m after {previous:e} m"
-                );
-                previous = gap;
-            }
+            let what = format!("{line_s} {scheme}");
+            let previous = fixed_step_converges(&text, &tight, &[20, 200, 2000], 4.0, &what);
             assert!(
                 previous < 5e-6,
                 "{line_s} {scheme}: fixed step gap {previous:e} m"
@@ -447,15 +453,7 @@ fn vent_valve_without_a_threshold_agrees_with_tight_and_converging_references() 
         assert_eq!(ours.metrics.plant_integrator, "rosenbrock");
         let gap = max_position_gap(&ours, &tight);
         assert!(gap < 5e-7, "{scheme}: position gap {gap:e} m");
-        let mut previous = f64::INFINITY;
-        for substeps in [20, 200, 2000] {
-            let gap = max_position_gap(&experiment(&text(&fixed(substeps))).simulate(), &tight);
-            assert!(
-                gap < previous / 4.0,
-                "{scheme} {substeps} sub-steps: gap {gap:e} m after {previous:e} m"
-            );
-            previous = gap;
-        }
+        let previous = fixed_step_converges(&text, &tight, &[20, 200, 2000], 4.0, scheme);
         assert!(previous < 5e-5, "{scheme}: fixed step gap {previous:e} m");
     }
 }
@@ -482,7 +480,8 @@ fn vent_chamber_pressure_follows_its_closed_form() {
                         "target_mm = 38.1",
                         &format!("target_mm = {target}\ninitial_position_mm = 50"),
                     );
-                let worst = held_lag_error(&experiment(&text).simulate(), line_s + 0.0305);
+                let worst =
+                    held_chamber_error(&experiment(&text).simulate(), lag_from(line_s + 0.0305));
                 assert!(
                     worst <= bound,
                     "{run} {line_s} {target}: relative error {worst:e}"
@@ -649,17 +648,12 @@ fn orifice_chambers_agree_with_tight_and_converging_references() {
         } else {
             200
         };
-        let mut previous = f64::INFINITY;
-        for substeps in [20, 200, 2000].into_iter().filter(|&n| n <= finest) {
-            let run = experiment(&text(&fixed(substeps))).simulate();
-            assert_eq!(run.metrics.plant_integrator, "fixed_step_continuous");
-            let gap = max_position_gap(&run, &tight);
-            assert!(
-                gap < previous / 3.0,
-                "{scheme} {plant} {substeps} sub-steps: gap {gap:e} m after {previous:e} m"
-            );
-            previous = gap;
-        }
+        let counts: Vec<u32> = [20, 200, 2000]
+            .into_iter()
+            .filter(|&n| n <= finest)
+            .collect();
+        let what = format!("{scheme} {plant}");
+        let previous = fixed_step_converges(&text, &tight, &counts, 3.0, &what);
         let bound = if finest == 2000 { 2e-6 } else { 2e-4 };
         assert!(
             previous < bound,
@@ -772,14 +766,6 @@ fn a_trapped_chamber_reopens_within_the_valves_range() {
     );
     let gap = max_position_gap(&ours, &tight);
     assert!(gap < 1e-7, "position gap {gap:e} m");
-    let mut previous = f64::INFINITY;
-    for substeps in [20, 200, 2000] {
-        let gap = max_position_gap(&experiment(&text(&fixed(substeps))).simulate(), &tight);
-        assert!(
-            gap < previous / 4.0,
-            "{substeps} sub-steps: gap {gap:e} m after {previous:e} m"
-        );
-        previous = gap;
-    }
+    let previous = fixed_step_converges(&text, &tight, &[20, 200, 2000], 4.0, "reopening");
     assert!(previous < 5e-7, "fixed step gap {previous:e} m");
 }
